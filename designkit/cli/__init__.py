@@ -1,0 +1,1 @@
+"""The ``designkit`` command line (typer); thin: parses, calls the library, prints."""

@@ -1,0 +1,50 @@
+"""``designkit prove``: run every claim check of ``proofs/`` and print a table."""
+
+from __future__ import annotations
+
+import typer
+from rich.progress import Progress
+from rich.table import Table
+
+from designkit.cli.common import console, print_json
+
+STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow"}
+
+
+def prove(
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+    only: str = typer.Option("", "--only", help="Run only claims whose id contains this text."),
+) -> None:
+    """Run one check per claim of the paper (proofs/); exit 1 on any FAIL or NOT VERIFIED."""
+    import proofs
+
+    mods = [m for m in proofs.claim_modules() if only in m.CLAIM_ID]
+    results = []
+    with Progress(console=console, transient=True, disable=json_out) as progress:
+        task = progress.add_task("checking claims", total=len(mods))
+        for mod in mods:
+            progress.update(task, description=f"checking {mod.CLAIM_ID}")
+            results.append(mod.check())
+            progress.advance(task)
+    if json_out:
+        print_json({"claims": [r.to_dict() for r in results],
+                    "all_passed": all(r.passed for r in results)})
+    else:
+        table = Table(title="Claims of the paper")
+        for col in ("id", "section", "status", "margin", "method", "time"):
+            table.add_column(col)
+        for r in results:
+            m = r.to_dict()["margin"]
+            table.add_row(r.id, r.section, f"[{STATUS_STYLE[r.status]}]{r.status}[/]",
+                          "" if m is None else (m if isinstance(m, str) else f"{m:.3g}"),
+                          r.method, f"{r.duration_s:.2f}s")
+        console.print(table)
+        for r in results:
+            if not r.passed:
+                console.print(f"[bold]{r.id}[/]: {r.status} — {r.evidence}")
+    if not all(r.passed for r in results):
+        raise typer.Exit(code=1)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("prove")(prove)

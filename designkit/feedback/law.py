@@ -1,0 +1,240 @@
+"""``FeedbackLaw``: one stabilizing feedback u(x̃, ỹ) for the feedback system (9), several views.
+
+A feedback law for (9) (equivalently for (4)) is a map u : ℝ² → [−u_max, u_max].  In the coupled
+loop (7) it is evaluated at the observer coordinates, u(ẑ) = u(ẑ₂, ẑ₃).  Every law offers
+
+* a vectorized numpy view ``law(xt, yt)`` (arrays of any shape, broadcast),
+* a CasADi view ``law.casadi(xt, yt)`` (SX/MX expression, NaN-free with its first and second
+  derivatives everywhere),
+* a sympy view ``law.sympy(xt, yt)`` where the law has a closed form (``None`` otherwise),
+* a compiled-kernel description (``kernel_source``/``kernel_params``) the simulator compiles
+  with numba: Python source of ``def law_u(xt, yt, p)`` using only ``math`` and arithmetic on
+  floats, where ``p`` is a float64 array equal to ``kernel_params``,
+
+plus ``u_max``, its smoothness class C^k (``math.inf`` for C^∞), its parameters and a JSON
+round-trip (``to_dict``/``from_dict``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["FeedbackLaw", "LawCheck", "register_law_kind", "law_from_dict"]
+
+_FACTORIES: dict[str, Callable[..., FeedbackLaw]] = {}
+
+
+def register_law_kind(kind: str) -> Callable[[Callable[..., FeedbackLaw]], Callable[..., FeedbackLaw]]:
+    """Decorator registering a factory ``f(u_max=..., **params) -> FeedbackLaw`` for ``kind``.
+
+    ``FeedbackLaw.from_dict`` rebuilds a law by calling the factory of its ``kind`` with the
+    stored parameters.
+    """
+
+    def deco(f: Callable[..., FeedbackLaw]) -> Callable[..., FeedbackLaw]:
+        _FACTORIES[kind] = f
+        return f
+
+    return deco
+
+
+@dataclass(frozen=True)
+class LawCheck:
+    """Outcome of :meth:`FeedbackLaw.check`: ``ok`` and the evidence behind it."""
+
+    ok: bool
+    max_abs_u: float
+    u_at_target: float
+    n_points: int
+    messages: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ok": self.ok,
+            "max_abs_u": self.max_abs_u,
+            "u_at_target": self.u_at_target,
+            "n_points": self.n_points,
+            "messages": list(self.messages),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class FeedbackLaw:
+    """A bounded feedback u(x̃, ỹ) ∈ [−u_max, u_max] for (9), stabilizing (0, −r) = ``target``.
+
+    Parameters
+    ----------
+    name : str
+        Display name.
+    kind : str
+        Registered family name (``"maillot"``, ``"smooth_step"``, ``"synthesized"``, …);
+        ``from_dict`` uses it to rebuild the law.
+    u_max : float
+        The input bound; the law must satisfy |u| ≤ u_max.
+    target : (float, float)
+        The point (x̃, ỹ) the law stabilizes, (0, −1/u_max) for the drone.
+    params : dict
+        The family parameters (JSON numbers or lists of numbers).
+    smoothness : int or math.inf
+        Regularity class C^k of u.
+    numpy_fn : callable (xt, yt) -> u
+    casadi_fn : callable (xt, yt) -> casadi expression, or None
+    sympy_fn : callable (xt, yt) -> sympy expression, or None
+    kernel_source : str or None
+        Source of ``def law_u(xt, yt, p)`` for the compiled simulator path.
+    kernel_params : tuple of float
+        The array ``p`` passed to ``law_u``.
+    certificate : dict or None
+        A stored GAS certificate (e.g. from synthesis), JSON-ready.
+    """
+
+    name: str
+    kind: str
+    u_max: float
+    target: tuple[float, float]
+    params: dict[str, Any]
+    smoothness: float
+    numpy_fn: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    casadi_fn: Callable[[Any, Any], Any] | None = None
+    sympy_fn: Callable[[sp.Expr, sp.Expr], sp.Expr] | None = None
+    kernel_source: str | None = None
+    kernel_params: tuple[float, ...] = ()
+    certificate: dict[str, Any] | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        um = float(self.u_max)
+        if not math.isfinite(um) or um <= 0:
+            raise ValueError(f"u_max must be a positive finite number; got {self.u_max!r}")
+        object.__setattr__(self, "u_max", um)
+        t = tuple(float(v) for v in self.target)
+        if len(t) != 2 or not all(math.isfinite(v) for v in t):
+            raise ValueError(f"target must be two finite numbers (x̃, ỹ); got {self.target!r}")
+        object.__setattr__(self, "target", t)
+        object.__setattr__(self, "kernel_params", tuple(float(v) for v in self.kernel_params))
+
+    # -- views ---------------------------------------------------------------------------------
+    def __call__(self, xt: Any, yt: Any) -> np.ndarray:
+        """u(x̃, ỹ), vectorized; arrays broadcast."""
+        xt_a = np.asarray(xt, dtype=float)
+        yt_a = np.asarray(yt, dtype=float)
+        return np.asarray(self.numpy_fn(xt_a, yt_a), dtype=float)
+
+    def casadi(self, xt: Any, yt: Any) -> Any:
+        """CasADi expression of u(x̃, ỹ) (SX or MX, as the arguments)."""
+        if self.casadi_fn is None:
+            raise NotImplementedError(f"law {self.name!r} has no CasADi view")
+        return self.casadi_fn(xt, yt)
+
+    def sympy(self, xt: sp.Expr | None = None, yt: sp.Expr | None = None) -> sp.Expr | None:
+        """Sympy expression of u(x̃, ỹ), or None when the law has no closed form."""
+        if self.sympy_fn is None:
+            return None
+        xt = sp.Symbol("xt", real=True) if xt is None else xt
+        yt = sp.Symbol("yt", real=True) if yt is None else yt
+        return self.sympy_fn(xt, yt)
+
+    @property
+    def r(self) -> float:
+        """Radius of the target circle, r = 1/u_max."""
+        return 1.0 / self.u_max
+
+    # -- checks --------------------------------------------------------------------------------
+    def check(self, half_width: float | None = None, n_grid: int = 201, n_random: int = 2000,
+              seed: int = 0) -> LawCheck:
+        """Check |u| ≤ u_max on a dense grid and at random points, u(target) = u_max, finiteness.
+
+        The grid covers [−L, L]² around the target with L = ``half_width`` (default 10 r) and
+        includes the lines x̄ = 0 and ỹ = −r where piecewise laws switch.
+        """
+        L = 10.0 * self.r if half_width is None else float(half_width)
+        x0, y0 = self.target
+        g = np.linspace(-L, L, n_grid)
+        g = np.union1d(g, [0.0])
+        X, Y = np.meshgrid(x0 + g, y0 + g)
+        rng = np.random.default_rng(seed)
+        R = rng.uniform(-L, L, size=(2, n_random))
+        xs = np.concatenate([X.ravel(), x0 + R[0]])
+        ys = np.concatenate([Y.ravel(), y0 + R[1]])
+        u = self(xs, ys)
+        msgs: list[str] = []
+        ok = True
+        if u.shape != xs.shape:
+            ok = False
+            msgs.append(f"numpy view returned shape {u.shape} for inputs of shape {xs.shape}")
+        finite = np.all(np.isfinite(u))
+        if not finite:
+            ok = False
+            msgs.append(f"{int(np.sum(~np.isfinite(u)))} non-finite values of u")
+        max_abs = float(np.nanmax(np.abs(u))) if u.size else 0.0
+        tol = 1e-12 * self.u_max
+        if max_abs > self.u_max + tol:
+            ok = False
+            msgs.append(f"|u| reaches {max_abs:.6g} > u_max = {self.u_max:g}")
+        ut = float(self(x0, y0))
+        if not abs(ut - self.u_max) <= 1e-9 * self.u_max:
+            ok = False
+            msgs.append(f"u(target) = {ut:.12g} differs from u_max = {self.u_max:g}")
+        return LawCheck(ok=ok, max_abs_u=max_abs, u_at_target=ut, n_points=int(xs.size),
+                        messages=tuple(msgs))
+
+    # -- serialization -------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description; ``FeedbackLaw.from_dict`` rebuilds the law from it."""
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "u_max": self.u_max,
+            "params": _jsonable(self.params),
+            "smoothness": "inf" if math.isinf(self.smoothness) else int(self.smoothness),
+            "certificate": self.certificate,
+        }
+
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> FeedbackLaw:
+        """Rebuild a law saved by :meth:`to_dict`."""
+        return law_from_dict(data)
+
+    def __repr__(self) -> str:
+        k = "∞" if math.isinf(self.smoothness) else str(int(self.smoothness))
+        return f"FeedbackLaw({self.name!r}, kind={self.kind!r}, u_max={self.u_max:g}, C^{k}, {self.params})"
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    return v
+
+
+def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
+    """Rebuild a :class:`FeedbackLaw` from ``to_dict`` output; clear errors on bad data."""
+    if not isinstance(data, dict):
+        raise ValueError(f"a law description must be a JSON object; got {type(data).__name__}")
+    for key in ("kind", "u_max", "params"):
+        if key not in data:
+            raise ValueError(f"law description lacks the key {key!r}; keys present: {sorted(data)}")
+    # make sure the built-in families are registered
+    import designkit.feedback.laws  # noqa: F401
+
+    kind = data["kind"]
+    if kind not in _FACTORIES:
+        raise ValueError(f"unknown law kind {kind!r}; known kinds: {sorted(_FACTORIES)}")
+    params = data["params"]
+    if not isinstance(params, dict):
+        raise ValueError(f"law 'params' must be an object; got {params!r}")
+    try:
+        law = _FACTORIES[kind](u_max=float(data["u_max"]), **params)
+    except TypeError as exc:
+        raise ValueError(f"bad parameters for law kind {kind!r}: {exc}") from exc
+    if data.get("certificate") is not None:
+        object.__setattr__(law, "certificate", data["certificate"])
+    return law

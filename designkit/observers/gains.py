@@ -1,0 +1,37 @@
+"""The paper's observer gain and the error dynamics of (6)/(8)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from designkit.systems import StateAffineSystem
+
+__all__ = ["paper_gain", "observer_error_matrix"]
+
+
+def paper_gain(system: StateAffineSystem, alpha: float) -> np.ndarray:
+    """The gain K = (α I + A') C' of the paper's observer, shape (n, p).
+
+    For the drone (C = e₁', A = 2 e₁₂) this is K' = (α, 2, 0) of Section 2.2, and
+    KC = A' + α e₁₁ as used in Section 3.1.  For a single output with A' C' C = A' (as for the
+    drone) the symmetric part of A + uB − KC is −α C'C whenever B is skew-symmetric, which is
+    identity (10).
+    """
+    a = float(alpha)
+    if not math.isfinite(a) or a <= 0:
+        raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
+    return (a * np.eye(system.n) + system.A.T) @ system.C.T
+
+
+def observer_error_matrix(system: StateAffineSystem, K: np.ndarray, u: float) -> np.ndarray:
+    """M(u) = A + u B − K C, the matrix of the error dynamics ε̇ = M(u) ε of (8)."""
+    K = np.asarray(K, dtype=float)
+    if K.ndim == 1:
+        K = K.reshape(-1, 1)
+    if K.shape != (system.n, system.p):
+        raise ValueError(f"K must have shape ({system.n}, {system.p}); got {K.shape}")
+    if not np.all(np.isfinite(K)):
+        raise ValueError("K has non-finite entries")
+    return system.A + float(u) * system.B - K @ system.C

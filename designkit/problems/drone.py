@@ -1,0 +1,80 @@
+"""The paper's kinematic drone: model (1), moving frame (4), state-affine embedding (5)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import sympy as sp
+
+from designkit.systems import Problem, StateAffineSystem, SymbolicModel
+
+__all__ = ["drone", "drone_original_model"]
+
+
+def drone_original_model() -> SymbolicModel:
+    """Model (1): ẋ = cos θ, ẏ = sin θ, θ̇ = u, output ρ² = x² + y²."""
+    x, y, th = sp.symbols("x y theta", real=True)
+    return SymbolicModel(
+        states=(x, y, th),
+        drift=sp.Matrix([sp.cos(th), sp.sin(th), 0]),
+        control_field=sp.Matrix([0, 0, 1]),
+        output=x**2 + y**2,
+        name="kinematic drone (1)",
+    )
+
+
+def drone(u_max: float = 1.0) -> Problem:
+    """The drone problem of the paper for a turning-rate bound u_max > 0.
+
+    The moving-frame form (4) is obtained from (1) by the rotation (3) and the state-affine
+    embedding (5) by closing the Lie derivatives of h = x̃² + ỹ² (both computed by sympy in
+    :mod:`designkit.symbolic`).  Target: the circle of radius r = 1/u_max travelled
+    counter-clockwise, at u* = u_max.
+
+    Note on the target: Section 2.2 of the paper writes z* = (r², −r, 0), but the equilibrium of
+    (4) at u = u_max is (x̃, ỹ) = (0, −r) (Section 2.1 and the point P* of Section 3), so in the
+    coordinates z = (x̃² + ỹ², x̃, ỹ) the target is z* = (r², 0, −r).  The constructor of
+    :class:`~designkit.systems.Problem` checks that z* is an equilibrium of (5).
+    """
+    try:
+        um = float(u_max)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"u_max must be a positive real number; got {u_max!r}") from exc
+    if not math.isfinite(um) or um <= 0:
+        raise ValueError(f"u_max must be a positive finite number; got u_max={u_max!r}")
+    from designkit.symbolic import embed, moving_frame_reduction
+
+    original = drone_original_model()
+    reduced = moving_frame_reduction(original)
+    emb = embed(
+        reduced.drift,
+        reduced.control_field,
+        reduced.output,
+        reduced.states,
+        u_min=-um,
+        u_max=um,
+    )
+    r = 1.0 / um
+    system = StateAffineSystem(
+        A=emb.system.A,
+        B=emb.system.B,
+        b=emb.system.b,
+        C=emb.system.C,
+        u_min=-um,
+        u_max=um,
+        relations=emb.system.relations,
+        symbols=emb.system.symbols,
+        name=f"drone embedding (5), u_max={um:g}",
+    )
+    return Problem(
+        name="drone",
+        system=system,
+        z_target=np.array([r * r, 0.0, -r]),
+        u_target=um,
+        feedback_indices=(1, 2),
+        original=original,
+        reduced=reduced,
+        coordinates=emb.coordinates,
+        parameters={"u_max": um, "r": r},
+    )

@@ -1,0 +1,266 @@
+"""State-affine embedding by closure of the observation space (the method of the paper's [25]).
+
+For a single-input system ẋ = f₀(x) + u f₁(x) with output h(x), the observation space is the
+span of h and of its iterated Lie derivatives along f₀ and f₁.  When that span, together with the
+constants, is finite-dimensional with basis φ₁ = h, φ₂, …, φₙ, the coordinates z = φ(x) satisfy
+
+    ż = A z + u B z + b,   s = C z,                                                   (5)
+
+with L_{f₀} φ = A φ + b and L_{f₁} φ = B φ (constants of L_{f₁} φ would need a u-affine b
+and are rejected).  Functions are compared in a canonical form: polynomials in the states and in
+sin/cos of the states, reduced modulo sin² + cos² − 1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from designkit.systems import StateAffineSystem
+
+__all__ = ["Embedding", "EmbeddingError", "embed", "lie_derivative"]
+
+
+class EmbeddingError(ValueError):
+    """The observation space did not close within ``max_dim`` or is not of the handled class."""
+
+    def __init__(self, message: str, span: Sequence[sp.Expr] = ()) -> None:
+        super().__init__(message)
+        self.span = list(span)
+
+
+@dataclass(frozen=True, eq=False)
+class Embedding:
+    """Result of :func:`embed`.
+
+    Attributes
+    ----------
+    coordinates : sympy Matrix
+        z(x) = (φ₁(x), …, φₙ(x)).
+    system : StateAffineSystem
+        The embedded system (5); its ``relations`` vanish on the image z(ℝᵈ).
+    relations : list of sympy expressions in ``system.symbols``
+        Polynomial relations among the coordinates (the invariant manifold, e.g. z₁ − z₂² − z₃²).
+    states : tuple of sympy symbols
+        The original states x.
+    """
+
+    coordinates: sp.Matrix
+    system: StateAffineSystem
+    relations: list[sp.Expr]
+    states: tuple[sp.Symbol, ...]
+
+
+def lie_derivative(phi: sp.Expr, field: sp.Matrix, states: Sequence[sp.Symbol]) -> sp.Expr:
+    """L_f φ = ∇φ · f."""
+    return sp.expand(sum(sp.diff(phi, s) * field[i] for i, s in enumerate(states)))
+
+
+class _Canon:
+    """Canonical polynomial form: states and sin/cos of states as generators, sin² → 1 − cos²."""
+
+    def __init__(self, states: Sequence[sp.Symbol]) -> None:
+        self.states = tuple(states)
+        self.sin = {s: sp.Dummy(f"S_{s}") for s in self.states}
+        self.cos = {s: sp.Dummy(f"C_{s}") for s in self.states}
+        self.gens = (
+            self.states
+            + tuple(self.sin[s] for s in self.states)
+            + tuple(self.cos[s] for s in self.states)
+        )
+        self.ideal = [self.sin[s] ** 2 + self.cos[s] ** 2 - 1 for s in self.states]
+        self.back = {self.sin[s]: sp.sin(s) for s in self.states}
+        self.back.update({self.cos[s]: sp.cos(s) for s in self.states})
+
+    def poly(self, expr: sp.Expr) -> sp.Poly:
+        e = sp.expand(sp.expand_trig(sp.sympify(expr)))
+        rep = {}
+        for s in self.states:
+            rep[sp.sin(s)] = self.sin[s]
+            rep[sp.cos(s)] = self.cos[s]
+        e = sp.expand(e.xreplace(rep))
+        try:
+            p = sp.Poly(e, *self.gens, domain="EX" if _has_float(e) else None)
+        except sp.PolynomialError as exc:
+            raise EmbeddingError(
+                f"{expr} is not a polynomial in the states and sin/cos of the states; "
+                "embed handles polynomial and trigonometric vector fields and outputs"
+            ) from exc
+        _, rem = sp.reduced(p.as_expr(), self.ideal, *self.gens, order="lex")
+        return sp.Poly(rem, *self.gens)
+
+    def to_expr(self, p: sp.Poly) -> sp.Expr:
+        return sp.expand(p.as_expr().xreplace(self.back))
+
+
+def _has_float(e: sp.Expr) -> bool:
+    return any(isinstance(a, sp.Float) for a in e.atoms(sp.Number))
+
+
+def _coeff_vector(p: sp.Poly, monomials: list[tuple[int, ...]]) -> sp.Matrix:
+    d = dict(p.terms())
+    return sp.Matrix([d.get(m, 0) for m in monomials])
+
+
+def _solve_in_span(
+    target: sp.Poly, basis: list[sp.Poly], canon: _Canon
+) -> tuple[list[sp.Expr], sp.Expr] | None:
+    """Write target = Σ a_j basis_j + c exactly (rational arithmetic), or return None."""
+    zero = (0,) * len(canon.gens)
+    monos = sorted({m for q in basis + [target] for m, _ in q.terms()} | {zero})
+    cols = [_coeff_vector(q, monos) for q in basis]
+    const = sp.Matrix([1 if m == zero else 0 for m in monos])
+    M = sp.Matrix.hstack(*cols, const) if cols else const
+    t = _coeff_vector(target, monos)
+    try:
+        sol, params = M.gauss_jordan_solve(t)
+    except ValueError:
+        return None
+    if params.shape[0]:
+        sol = sol.subs({p_: 0 for p_ in params})
+    return [sp.nsimplify(v) for v in sol[:-1]], sp.nsimplify(sol[-1])
+
+
+def embed(
+    drift: sp.Matrix | Sequence[sp.Expr],
+    control_field: sp.Matrix | Sequence[sp.Expr],
+    output: sp.Expr | Sequence[sp.Expr],
+    states: Sequence[sp.Symbol],
+    max_dim: int = 12,
+    u_min: float = -1.0,
+    u_max: float = 1.0,
+    relations: bool = True,
+    name: str = "state-affine embedding",
+) -> Embedding:
+    """Find a finite-dimensional state-affine embedding (5) of ẋ = f₀(x) + u f₁(x), y = h(x).
+
+    Closes span{1, h, L_{f₀}h, L_{f₁}h, L_{f₀}L_{f₀}h, …} breadth-first (f₀ before f₁), so the
+    coordinates come in the paper's order: for (4) with h = x̃² + ỹ² this returns
+    z = (x̃² + ỹ², x̃, ỹ) and exactly the A, B, b, C of (5).  Each new coordinate is the
+    component of a Lie derivative outside the current span, normalized to a monic polynomial
+    without constant term.
+
+    Parameters
+    ----------
+    drift, control_field : column vectors f₀(x), f₁(x) (sympy)
+    output : h(x), or a list of outputs (rows of C)
+    states : the state symbols x
+    max_dim : bound on n; exceeded → :class:`EmbeddingError` showing the span reached
+    u_min, u_max : input bounds of the returned system
+    relations : compute the polynomial relations among the coordinates (Gröbner elimination)
+
+    Returns
+    -------
+    Embedding
+    """
+    states = tuple(states)
+    f0 = sp.Matrix(drift)
+    f1 = sp.Matrix(control_field)
+    if f0.shape != (len(states), 1) or f1.shape != (len(states), 1):
+        raise ValueError(
+            f"drift and control_field must be column vectors of length {len(states)}; "
+            f"got {f0.shape} and {f1.shape}"
+        )
+    outputs = list(output) if isinstance(output, (list, tuple, sp.MatrixBase)) else [output]
+    if not outputs:
+        raise ValueError("output must contain at least one function h(x)")
+    if int(max_dim) < 1:
+        raise ValueError(f"max_dim must be a positive integer; got {max_dim!r}")
+    canon = _Canon(states)
+
+    basis: list[sp.Poly] = []
+    queue: list[sp.Poly] = []
+    zero = (0,) * len(canon.gens)
+
+    def add(p: sp.Poly, monic: bool) -> None:
+        if monic:
+            p = p - sp.Poly(p.coeff_monomial(zero), *canon.gens)
+            p = p.monic()
+        basis.append(p)
+        queue.append(p)
+        if len(basis) > max_dim:
+            raise EmbeddingError(
+                f"the observation space did not close within max_dim={max_dim}; span reached: "
+                + ", ".join(str(canon.to_expr(q)) for q in basis),
+                span=[canon.to_expr(q) for q in basis],
+            )
+
+    for h in outputs:
+        ph = canon.poly(h)
+        sol = _solve_in_span(ph, basis, canon)
+        if sol is None or sol[1] != 0:
+            if ph.coeff_monomial(zero) != 0:
+                raise EmbeddingError(f"output {h} has a constant term; subtract it first")
+            add(ph, monic=False)
+
+    lie0: dict[int, sp.Poly] = {}
+    lie1: dict[int, sp.Poly] = {}
+    done = 0
+    while done < len(basis):
+        phi = canon.to_expr(basis[done])
+        for store, field in ((lie0, f0), (lie1, f1)):
+            d = canon.poly(lie_derivative(phi, field, states))
+            store[done] = d
+            if _solve_in_span(d, basis, canon) is None:
+                add(d, monic=True)
+        done += 1
+
+    n = len(basis)
+    A = sp.zeros(n, n)
+    B = sp.zeros(n, n)
+    bvec = sp.zeros(n, 1)
+    for i in range(n):
+        a, c0 = _solve_in_span(lie0[i], basis, canon)  # type: ignore[misc]
+        bb, c1 = _solve_in_span(lie1[i], basis, canon)  # type: ignore[misc]
+        if c1 != 0:
+            raise EmbeddingError(
+                f"L_f1 of coordinate {i + 1} has a constant part {c1}: the embedding would need an "
+                "input-dependent affine term u·b₁, which (5) does not have"
+            )
+        A[i, :] = sp.Matrix([a])
+        B[i, :] = sp.Matrix([bb])
+        bvec[i] = c0
+    C_rows: list[list[sp.Expr]] = []
+    for h in outputs:
+        sol = _solve_in_span(canon.poly(h), basis, canon)
+        if sol is None or sol[1] != 0:
+            raise EmbeddingError(f"output {h} is not a linear function of the coordinates")
+        C_rows.append(sol[0])
+    C = sp.Matrix(C_rows)
+
+    coords = sp.Matrix([canon.to_expr(q) for q in basis])
+    zsyms = tuple(sp.symbols(f"z1:{n + 1}", real=True))
+    rels = _relations(coords, states, zsyms, canon) if relations else []
+    system = StateAffineSystem(
+        A=np.array(A.tolist(), dtype=float),
+        B=np.array(B.tolist(), dtype=float),
+        b=np.array(bvec.tolist(), dtype=float).reshape(-1),
+        C=np.array(C.tolist(), dtype=float),
+        u_min=u_min,
+        u_max=u_max,
+        relations=tuple(rels),
+        symbols=zsyms,
+        name=name,
+    )
+    return Embedding(coordinates=coords, system=system, relations=rels, states=states)
+
+
+def _relations(
+    coords: sp.Matrix, states: tuple[sp.Symbol, ...], zsyms: tuple[sp.Symbol, ...], canon: _Canon
+) -> list[sp.Expr]:
+    """Polynomial relations among z = φ(x): eliminate x (and sin, cos) from ⟨z − φ(x)⟩."""
+    used = set().union(*(canon.poly(c).as_expr().free_symbols for c in coords))
+    gens_x = [g for g in canon.gens if g in used]
+    ideal = [z - canon.poly(c).as_expr() for z, c in zip(zsyms, coords, strict=True)]
+    ideal += [q for q in canon.ideal if q.free_symbols & used]
+    if not gens_x:
+        return []
+    G = sp.groebner(ideal, *gens_x, *zsyms, order="lex")
+    out = []
+    for g in G.exprs:
+        if not (g.free_symbols & set(gens_x)):
+            out.append(sp.expand(g))
+    return out

@@ -1,0 +1,289 @@
+"""State-affine systems and control problems.
+
+A *state-affine system* (bilinear dynamics with linear observation) is, in the paper's notation,
+
+    ż = A z + u B z + b,      s = C z,      u ∈ [u_min, u_max],                       (5)
+
+with z ∈ ℝⁿ, s ∈ ℝᵖ and a scalar input u.  A :class:`Problem` bundles such a system with the
+target equilibrium (z*, u*), the symbolic models it came from and the coordinates that a
+feedback law reads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["StateAffineSystem", "SymbolicModel", "Problem", "as_matrix"]
+
+
+def as_matrix(value: Any, name: str, ndim: int) -> np.ndarray:
+    """Convert ``value`` to a finite float array with ``ndim`` dimensions or raise ValueError."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array; got {value!r}") from exc
+    if ndim == 1 and arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.reshape(-1)
+    if ndim == 2 and arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-dimensional; got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} has non-finite entries (NaN or inf): {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class StateAffineSystem:
+    """The bilinear system with linear observation ż = A z + u B z + b, s = C z  (eq. (5)).
+
+    Parameters
+    ----------
+    A, B : (n, n) arrays
+        Drift and input matrices.
+    b : (n,) array
+        Constant drift term.
+    C : (p, n) array
+        Output matrix.
+    u_min, u_max : float
+        Input bounds, u_min < u_max.
+    relations : sequence of sympy expressions in ``symbols``
+        Polynomial relations that vanish on the invariant image of the embedding
+        (for the drone z₁ − z₂² − z₃², the manifold 𝒵 of Section 2.2).
+    symbols : sequence of sympy symbols
+        Names of the coordinates z₁ … zₙ used in ``relations``.
+    name : str
+        Human-readable name.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    u_min: float
+    u_max: float
+    relations: tuple[sp.Expr, ...] = ()
+    symbols: tuple[sp.Symbol, ...] = ()
+    name: str = "state-affine system"
+
+    def __post_init__(self) -> None:
+        A = as_matrix(self.A, "A", 2)
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ValueError(f"A must be square; got shape {A.shape}")
+        B = as_matrix(self.B, "B", 2)
+        if B.shape != (n, n):
+            raise ValueError(f"B must have the shape of A, {(n, n)}; got {B.shape}")
+        b = as_matrix(self.b, "b", 1)
+        if b.shape != (n,):
+            raise ValueError(f"b must have shape ({n},) to match A {A.shape}; got {b.shape}")
+        C = as_matrix(self.C, "C", 2)
+        if C.shape[1] != n:
+            raise ValueError(f"C must have {n} columns to match A {A.shape}; got shape {C.shape}")
+        for nm in ("u_min", "u_max"):
+            v = getattr(self, nm)
+            try:
+                fv = float(v)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{nm} must be a real number; got {v!r}") from exc
+            if not np.isfinite(fv):
+                raise ValueError(f"{nm} must be finite; got {v!r}")
+            object.__setattr__(self, nm, fv)
+        if not self.u_min < self.u_max:
+            raise ValueError(f"u_min must be < u_max; got u_min={self.u_min}, u_max={self.u_max}")
+        syms = tuple(self.symbols) or tuple(sp.symbols(f"z1:{n + 1}", real=True))
+        if len(syms) != n:
+            raise ValueError(f"symbols must name the {n} coordinates; got {len(syms)}")
+        rels = tuple(sp.sympify(r) for r in self.relations)
+        for r in rels:
+            extra = r.free_symbols - set(syms)
+            if extra:
+                raise ValueError(f"relation {r} uses symbols {extra} that are not coordinates")
+        for nm, val in (("A", A), ("B", B), ("b", b), ("C", C)):
+            object.__setattr__(self, nm, val)
+        object.__setattr__(self, "symbols", syms)
+        object.__setattr__(self, "relations", rels)
+
+    # -- sizes ---------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """State dimension n."""
+        return self.A.shape[0]
+
+    @property
+    def p(self) -> int:
+        """Output dimension p."""
+        return self.C.shape[0]
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def check_input(self, u: float, name: str = "u") -> float:
+        """Return ``u`` as float after checking it is finite and within [u_min, u_max]."""
+        uf = float(u)
+        if not np.isfinite(uf):
+            raise ValueError(f"{name} must be finite; got {u!r}")
+        tol = 1e-12 * max(1.0, abs(self.u_min), abs(self.u_max))
+        if uf < self.u_min - tol or uf > self.u_max + tol:
+            raise ValueError(f"{name}={uf} is outside the input bounds [{self.u_min}, {self.u_max}]")
+        return uf
+
+    def frozen(self, u: float) -> np.ndarray:
+        """The frozen-input matrix A + u B of the linear part of (5)."""
+        return self.A + float(u) * self.B
+
+    def vector_field(self, z: np.ndarray, u: float | np.ndarray) -> np.ndarray:
+        """Evaluate ż = A z + u B z + b for z of shape (..., n) and u broadcastable to (...)."""
+        z = np.asarray(z, dtype=float)
+        if z.shape[-1] != self.n:
+            raise ValueError(f"z must have last dimension {self.n}; got shape {z.shape}")
+        u = np.asarray(u, dtype=float)[..., None]
+        return z @ self.A.T + u * (z @ self.B.T) + self.b
+
+    def output(self, z: np.ndarray) -> np.ndarray:
+        """s = C z for z of shape (..., n)."""
+        z = np.asarray(z, dtype=float)
+        return z @ self.C.T
+
+    def relation_residuals(self, z: np.ndarray) -> np.ndarray:
+        """Values of the invariant relations at z (shape (..., n)) -> (..., len(relations))."""
+        z = np.asarray(z, dtype=float)
+        if not self.relations:
+            return np.zeros(z.shape[:-1] + (0,))
+        f = sp.lambdify(self.symbols, list(self.relations), "numpy")
+        vals = f(*np.moveaxis(z, -1, 0))
+        return np.stack([np.broadcast_to(np.asarray(v, float), z.shape[:-1]) for v in vals], -1)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (matrices as nested lists)."""
+        return {
+            "name": self.name,
+            "A": self.A.tolist(),
+            "B": self.B.tolist(),
+            "b": self.b.tolist(),
+            "C": self.C.tolist(),
+            "u_min": self.u_min,
+            "u_max": self.u_max,
+            "coordinates": [str(s) for s in self.symbols],
+            "relations": [str(r) for r in self.relations],
+        }
+
+    def __repr__(self) -> str:
+        return (
+            f"StateAffineSystem(name={self.name!r}, n={self.n}, p={self.p}, "
+            f"u∈[{self.u_min:g}, {self.u_max:g}], relations={[str(r) for r in self.relations]})"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SymbolicModel:
+    """A single-input control-affine model ẋ = f₀(x) + u f₁(x), output h(x), in sympy."""
+
+    states: tuple[sp.Symbol, ...]
+    drift: sp.Matrix
+    control_field: sp.Matrix
+    output: sp.Expr
+    input_symbol: sp.Symbol = field(default_factory=lambda: sp.Symbol("u", real=True))
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        n = len(self.states)
+        f0 = sp.Matrix(self.drift)
+        f1 = sp.Matrix(self.control_field)
+        if f0.shape != (n, 1) or f1.shape != (n, 1):
+            raise ValueError(
+                f"drift and control_field must be column vectors of length {n}; "
+                f"got {f0.shape} and {f1.shape}"
+            )
+        object.__setattr__(self, "drift", f0)
+        object.__setattr__(self, "control_field", f1)
+        object.__setattr__(self, "output", sp.sympify(self.output))
+        object.__setattr__(self, "states", tuple(self.states))
+
+    @property
+    def vector_field(self) -> sp.Matrix:
+        """f₀(x) + u f₁(x)."""
+        return self.drift + self.input_symbol * self.control_field
+
+
+@dataclass(frozen=True, eq=False)
+class Problem:
+    """A dynamic output stabilization problem for a state-affine system.
+
+    Attributes
+    ----------
+    name : str
+    system : StateAffineSystem
+        The embedded system (5).
+    z_target : (n,) array
+        Target equilibrium z* (for the drone (r², −r, 0)).
+    u_target : float
+        Input at the target (for the drone u_max).
+    feedback_indices : tuple of int
+        Indices of the coordinates of ẑ that a feedback law reads (for the drone (1, 2): the law is
+        u(ẑ₂, ẑ₃), Section 2.2).
+    original : SymbolicModel or None
+        The original model (for the drone, model (1) in (x, y, θ)).
+    reduced : SymbolicModel or None
+        The reduced model whose output is embedded (for the drone the moving-frame form (4)).
+    coordinates : sympy Matrix or None
+        The embedding z(x) in the states of ``reduced``.
+    parameters : dict
+        Problem parameters (for the drone u_max and r).
+    """
+
+    name: str
+    system: StateAffineSystem
+    z_target: np.ndarray
+    u_target: float
+    feedback_indices: tuple[int, ...]
+    original: SymbolicModel | None = None
+    reduced: SymbolicModel | None = None
+    coordinates: sp.Matrix | None = None
+    parameters: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        zt = as_matrix(self.z_target, "z_target", 1)
+        if zt.shape != (self.system.n,):
+            raise ValueError(f"z_target must have shape ({self.system.n},); got {zt.shape}")
+        object.__setattr__(self, "z_target", zt)
+        object.__setattr__(self, "u_target", self.system.check_input(self.u_target, "u_target"))
+        idx = tuple(int(i) for i in self.feedback_indices)
+        if any(i < 0 or i >= self.system.n for i in idx):
+            raise ValueError(f"feedback_indices {idx} out of range for n={self.system.n}")
+        object.__setattr__(self, "feedback_indices", idx)
+        res = self.system.vector_field(zt, self.u_target)
+        if np.max(np.abs(res)) > 1e-9 * max(1.0, float(np.max(np.abs(zt)))):
+            raise ValueError(
+                f"z_target={zt.tolist()} is not an equilibrium at u_target={self.u_target}: "
+                f"A z* + u* B z* + b = {res.tolist()}"
+            )
+
+    @property
+    def u_max(self) -> float:
+        """Upper input bound of the system."""
+        return self.system.u_max
+
+    @property
+    def r(self) -> float:
+        """Minimal turning radius r = 1/u_max (drone); falls back to 1/u_max for any problem."""
+        return float(self.parameters.get("r", 1.0 / self.system.u_max))
+
+    @property
+    def feedback_target(self) -> np.ndarray:
+        """The target point in the coordinates the feedback reads (drone: (0, −r))."""
+        return self.z_target[list(self.feedback_indices)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description."""
+        return {
+            "name": self.name,
+            "system": self.system.to_dict(),
+            "z_target": self.z_target.tolist(),
+            "u_target": self.u_target,
+            "feedback_indices": list(self.feedback_indices),
+            "parameters": dict(self.parameters),
+        }
