@@ -90,6 +90,9 @@ class FeedbackLaw:
         Source of ``def law_u(xt, yt, p)`` for the compiled simulator path.
     kernel_params : tuple of float
         The array ``p`` passed to ``law_u``.
+    interval_fn : callable (xlo, xhi, ylo, yhi) -> (ulo, uhi), or None
+        A rigorous enclosure of u over boxes [xlo, xhi] × [ylo, yhi] (numpy arrays of boxes,
+        vectorized, outward rounded), used by the cell-based certificates.
     certificate : dict or None
         A stored GAS certificate (e.g. from synthesis), JSON-ready.
     """
@@ -105,6 +108,7 @@ class FeedbackLaw:
     sympy_fn: Callable[[sp.Expr, sp.Expr], sp.Expr] | None = None
     kernel_source: str | None = None
     kernel_params: tuple[float, ...] = ()
+    interval_fn: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
     certificate: dict[str, Any] | None = field(default=None)
 
     def __post_init__(self) -> None:
@@ -138,6 +142,15 @@ class FeedbackLaw:
         xt = sp.Symbol("xt", real=True) if xt is None else xt
         yt = sp.Symbol("yt", real=True) if yt is None else yt
         return self.sympy_fn(xt, yt)
+
+    def interval(self, xlo: Any, xhi: Any, ylo: Any, yhi: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Rigorous enclosure [ulo, uhi] ⊇ u([xlo, xhi] × [ylo, yhi]) (vectorized over boxes)."""
+        if self.interval_fn is None:
+            raise NotImplementedError(f"law {self.name!r} has no interval enclosure")
+        args = [np.asarray(v, dtype=float) for v in (xlo, xhi, ylo, yhi)]
+        if np.any(args[0] > args[1]) or np.any(args[2] > args[3]):
+            raise ValueError("interval boxes need xlo <= xhi and ylo <= yhi")
+        return self.interval_fn(*args)
 
     @property
     def r(self) -> float:

@@ -21,7 +21,7 @@ import sympy as sp
 from designkit.feedback.law import FeedbackLaw, register_law_kind
 from designkit.systems import Problem
 
-__all__ = ["maillot_law", "smooth_step_law", "maillot_band_margin"]
+__all__ = ["maillot_law", "smooth_step_law", "maillot_band_margin", "monotone_in_x_interval"]
 
 
 def _check_u_max(u_max: float) -> float:
@@ -32,6 +32,22 @@ def _check_u_max(u_max: float) -> float:
     if not math.isfinite(um) or um <= 0:
         raise ValueError(f"u_max must be a positive finite number; got {u_max!r}")
     return um
+
+
+def monotone_in_x_interval(numpy_fn: Any, u_max: float) -> Any:
+    """Enclosure of a law u(x̄) that depends on x̄ only and is non-decreasing in x̄.
+
+    u([xlo, xhi] × ·) = [u(xlo), u(xhi)]; widened outward by 4 ulp-scaled units and clipped to
+    [−u_max, u_max] (the laws are bounded by construction).
+    """
+
+    def interval_fn(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
+        lo = numpy_fn(xlo, ylo)
+        hi = numpy_fn(xhi, yhi)
+        pad = 8 * np.finfo(float).eps * u_max
+        return np.maximum(lo - pad, -u_max), np.minimum(hi + pad, u_max)
+
+    return interval_fn
 
 
 def _problem_u_max(problem: Problem | float) -> float:
@@ -120,6 +136,7 @@ def _maillot(u_max: float, a: float = 0.1, eps: float = 2.0) -> FeedbackLaw:
         sympy_fn=sympy_fn,
         kernel_source=_MAILLOT_KERNEL,
         kernel_params=(um, a, eps),
+        interval_fn=monotone_in_x_interval(numpy_fn, um),
     )
 
 
@@ -195,6 +212,7 @@ def _smooth_step(u_max: float, k: int = 3, w: float = 0.3) -> FeedbackLaw:
         sympy_fn=sympy_fn,
         kernel_source=_SMOOTH_STEP_KERNEL,
         kernel_params=(um, float(k), wr),
+        interval_fn=monotone_in_x_interval(numpy_fn, um),
     )
 
 

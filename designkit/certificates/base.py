@@ -1,0 +1,78 @@
+"""Common certificate types."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import sympy as sp
+
+__all__ = ["Verdict", "LyapunovCertificate", "SolveStatus"]
+
+SolveStatus = Literal["optimal", "optimal_inaccurate", "infeasible", "solver_error", "not_strict",
+                      "failed", "verified_bound"]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Outcome of an independent re-check: ``verified``, a numeric ``margin`` and the method."""
+
+    verified: bool
+    margin: float | None
+    method: str
+    message: str = ""
+    details: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"verified": self.verified, "margin": self.margin, "method": self.method,
+                "message": self.message, "details": self.details}
+
+
+@dataclass(frozen=True, eq=False)
+class LyapunovCertificate:
+    """A Lyapunov function V(x̃, ỹ) for the feedback system (9) and what it proves.
+
+    V decreases strictly on the annulus {c_in ≤ V ≤ c_out}: L_f V ≤ −m < 0 there, and
+    G ≥ sup |∂V/∂x̃| on the annulus — the two numbers Section 3.3 needs.  ``V`` is a sympy
+    expression in the symbols ``xt``, ``yt`` (x̃, ỹ).
+
+    Subclasses (SOS certificates, cell certificates) implement :meth:`verify`.
+    """
+
+    V: sp.Expr
+    levels: tuple[float, float]
+    m: float
+    G: float
+    status: str
+    message: str
+    method: str
+    solve_time_s: float
+    law_name: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def xt(self) -> sp.Symbol:
+        return sp.Symbol("xt", real=True)
+
+    @property
+    def yt(self) -> sp.Symbol:
+        return sp.Symbol("yt", real=True)
+
+    def verify(self) -> Verdict:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        v = self.verify()
+        return {
+            "V": str(self.V),
+            "levels": list(self.levels),
+            "m": self.m,
+            "G": self.G,
+            "status": self.status,
+            "message": self.message,
+            "method": self.method,
+            "solve_time_s": self.solve_time_s,
+            "law": self.law_name,
+            "verified": v.verified,
+            "verification": v.to_dict(),
+        }
