@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
+from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from designkit.systems import Problem, StateAffineSystem, SymbolicModel
 
-__all__ = ["drone", "drone_original_model"]
+__all__ = ["drone", "drone_original_model", "drone_derivation"]
 
 
 def drone_original_model() -> SymbolicModel:
@@ -22,6 +25,28 @@ def drone_original_model() -> SymbolicModel:
         output=x**2 + y**2,
         name="kinematic drone (1)",
     )
+
+
+@functools.lru_cache(maxsize=1)
+def _cached_drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Any]:
+    from designkit.symbolic import embed, moving_frame_reduction
+
+    original = drone_original_model()
+    reduced = moving_frame_reduction(original)
+    emb = embed(reduced.drift, reduced.control_field, reduced.output, reduced.states,
+                u_min=-1.0, u_max=1.0, name="drone embedding (5)")
+    return original, reduced, emb
+
+
+def drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Any]:
+    """The u_max-independent symbolic derivation (1) → (4) → (5), computed once and cached.
+
+    Returns (original model (1), moving-frame model (4), :class:`~designkit.symbolic.Embedding`
+    of (4) with h = x̃² + ỹ²).  The embedding's ``system`` carries the placeholder bounds
+    u ∈ [−1, 1]; :func:`drone` rebuilds the system with the requested u_max.  Treat the returned
+    objects as read-only: they are shared between calls.
+    """
+    return _cached_drone_derivation()
 
 
 def drone(u_max: float = 1.0) -> Problem:
@@ -43,18 +68,11 @@ def drone(u_max: float = 1.0) -> Problem:
         raise ValueError(f"u_max must be a positive real number; got {u_max!r}") from exc
     if not math.isfinite(um) or um <= 0:
         raise ValueError(f"u_max must be a positive finite number; got u_max={u_max!r}")
-    from designkit.symbolic import embed, moving_frame_reduction
-
-    original = drone_original_model()
-    reduced = moving_frame_reduction(original)
-    emb = embed(
-        reduced.drift,
-        reduced.control_field,
-        reduced.output,
-        reduced.states,
-        u_min=-um,
-        u_max=um,
-    )
+    original, reduced, emb = drone_derivation()
+    # fresh SymbolicModel objects (their matrices are mutable sympy Matrices) so that a caller
+    # cannot alter the cached derivation
+    original = dataclasses.replace(original)
+    reduced = dataclasses.replace(reduced)
     r = 1.0 / um
     system = StateAffineSystem(
         A=emb.system.A,

@@ -21,7 +21,14 @@ import sympy as sp
 
 from designkit.systems import StateAffineSystem
 
-__all__ = ["Embedding", "EmbeddingError", "embed", "lie_derivative"]
+__all__ = [
+    "Embedding",
+    "EmbeddingError",
+    "embed",
+    "lie_derivative",
+    "linear_equivalence",
+    "canonical_zero",
+]
 
 
 class EmbeddingError(ValueError):
@@ -46,12 +53,42 @@ class Embedding:
         Polynomial relations among the coordinates (the invariant manifold, e.g. z₁ − z₂² − z₃²).
     states : tuple of sympy symbols
         The original states x.
+    A_exact, B_exact, b_exact, C_exact : sympy ImmutableMatrix
+        The matrices of (5) in exact (rational) arithmetic; ``system`` holds their float values.
+    drift, control_field : sympy ImmutableMatrix
+        The fields f₀, f₁ that were embedded.
+    outputs : tuple of sympy expressions
+        The outputs h(x) (one per row of C).
     """
 
     coordinates: sp.Matrix
     system: StateAffineSystem
     relations: list[sp.Expr]
     states: tuple[sp.Symbol, ...]
+    A_exact: sp.ImmutableMatrix | None = None
+    B_exact: sp.ImmutableMatrix | None = None
+    b_exact: sp.ImmutableMatrix | None = None
+    C_exact: sp.ImmutableMatrix | None = None
+    drift: sp.ImmutableMatrix | None = None
+    control_field: sp.ImmutableMatrix | None = None
+    outputs: tuple[sp.Expr, ...] = ()
+
+    def identity_residuals(self) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix]:
+        """Residuals of the embedding identity, canonically simplified (zero when it holds).
+
+        Returns (r_f, r_h) with r_f = ∂z/∂x (f₀ + u f₁) − (A z + u B z + b), stacked as
+        [r_f|_{u=0}, coefficient of u], and r_h = h(x) − C z(x): the identity behind (5).
+        """
+        if self.A_exact is None or self.drift is None or self.control_field is None:
+            raise ValueError("this Embedding does not carry its exact matrices and fields")
+        z = sp.Matrix(self.coordinates)
+        jac = z.jacobian(sp.Matrix(self.states))
+        r0 = jac * sp.Matrix(self.drift) - (sp.Matrix(self.A_exact) * z + sp.Matrix(self.b_exact))
+        r1 = jac * sp.Matrix(self.control_field) - sp.Matrix(self.B_exact) * z
+        rh = sp.Matrix(list(self.outputs)) - sp.Matrix(self.C_exact) * z
+        canon = _Canon(self.states)
+        simp = lambda m: sp.ImmutableMatrix([canonical_zero(e, canon) for e in m]).reshape(*m.shape)  # noqa: E731
+        return simp(sp.Matrix.vstack(r0, r1)), simp(rh)
 
 
 def lie_derivative(phi: sp.Expr, field: sp.Matrix, states: Sequence[sp.Symbol]) -> sp.Expr:
@@ -94,6 +131,15 @@ class _Canon:
 
     def to_expr(self, p: sp.Poly) -> sp.Expr:
         return sp.expand(p.as_expr().xreplace(self.back))
+
+
+def canonical_zero(expr: sp.Expr, canon: _Canon | Sequence[sp.Symbol]) -> sp.Expr:
+    """Canonical form of ``expr`` (polynomial in states and sin/cos, modulo sin² + cos² − 1).
+
+    The result is 0 exactly when ``expr`` vanishes identically.
+    """
+    c = canon if isinstance(canon, _Canon) else _Canon(canon)
+    return c.to_expr(c.poly(expr))
 
 
 def _has_float(e: sp.Expr) -> bool:
@@ -157,8 +203,15 @@ def embed(
     Embedding
     """
     states = tuple(states)
-    f0 = sp.Matrix(drift)
-    f1 = sp.Matrix(control_field)
+    if not states or not all(isinstance(s, sp.Symbol) for s in states):
+        raise ValueError(f"states must be a non-empty sequence of sympy Symbols; got {states!r}")
+    if len(set(states)) != len(states):
+        raise ValueError(f"states must be distinct; got {states!r}")
+    try:
+        f0 = sp.Matrix(drift)
+        f1 = sp.Matrix(control_field)
+    except (TypeError, ValueError, sp.SympifyError) as exc:
+        raise ValueError(f"drift and control_field must be vectors of sympy expressions: {exc}") from exc
     if f0.shape != (len(states), 1) or f1.shape != (len(states), 1):
         raise ValueError(
             f"drift and control_field must be column vectors of length {len(states)}; "
@@ -167,7 +220,15 @@ def embed(
     outputs = list(output) if isinstance(output, (list, tuple, sp.MatrixBase)) else [output]
     if not outputs:
         raise ValueError("output must contain at least one function h(x)")
-    if int(max_dim) < 1:
+    outputs = [sp.sympify(h) for h in outputs]
+    for nm, exprs in (("drift", list(f0)), ("control_field", list(f1)), ("output", outputs)):
+        extra = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(states)
+        if extra:
+            raise ValueError(
+                f"{nm} uses symbols {sorted(map(str, extra))} that are not states; substitute "
+                "numeric values for parameters before embedding"
+            )
+    if isinstance(max_dim, bool) or int(max_dim) != max_dim or int(max_dim) < 1:
         raise ValueError(f"max_dim must be a positive integer; got {max_dim!r}")
     canon = _Canon(states)
 
@@ -245,7 +306,49 @@ def embed(
         symbols=zsyms,
         name=name,
     )
-    return Embedding(coordinates=coords, system=system, relations=rels, states=states)
+    return Embedding(
+        coordinates=sp.ImmutableMatrix(coords),
+        system=system,
+        relations=rels,
+        states=states,
+        A_exact=sp.ImmutableMatrix(A),
+        B_exact=sp.ImmutableMatrix(B),
+        b_exact=sp.ImmutableMatrix(bvec),
+        C_exact=sp.ImmutableMatrix(C),
+        drift=sp.ImmutableMatrix(f0),
+        control_field=sp.ImmutableMatrix(f1),
+        outputs=tuple(outputs),
+    )
+
+
+def linear_equivalence(
+    first: Embedding, second: Embedding, substitution: dict[sp.Symbol, sp.Expr] | None = None
+) -> sp.ImmutableMatrix | None:
+    """The constant invertible T with z⁽²⁾ = T z⁽¹⁾, or None when there is none.
+
+    ``substitution`` expresses the states of ``first`` in the states of ``second`` (for the
+    drone, the rotation (3): x̃ = x cos θ + y sin θ, ỹ = −x sin θ + y cos θ), so that both
+    coordinate maps are functions of the same variables.  When T exists the two embeddings (5)
+    are equivalent: A⁽²⁾ = T A⁽¹⁾ T⁻¹, B⁽²⁾ = T B⁽¹⁾ T⁻¹, b⁽²⁾ = T b⁽¹⁾, C⁽²⁾ = C⁽¹⁾ T⁻¹
+    (checked by the caller; see ``designkit.symbolic.identities.embedding_equivalence``).
+    """
+    sub = substitution or {}
+    z1 = [sp.sympify(e).subs(sub, simultaneous=True) for e in first.coordinates]
+    z2 = list(second.coordinates)
+    if len(z1) != len(z2):
+        return None
+    canon = _Canon(second.states)
+    basis = [canon.poly(e) for e in z1]
+    rows = []
+    for target in z2:
+        sol = _solve_in_span(canon.poly(target), basis, canon)
+        if sol is None or sol[1] != 0:
+            return None
+        rows.append(sol[0])
+    T = sp.Matrix(rows)
+    if T.det() == 0:
+        return None
+    return sp.ImmutableMatrix(T)
 
 
 def _relations(
