@@ -1,0 +1,34 @@
+"""The shared simulator: the coupled closed loop (7) (plant (5), observer (6), feedback u(ẑ)),
+batched, with per-trajectory DOPRI5 step control, events, noise, and a compiled fast path.
+
+Public API: :func:`simulate` (one trajectory, both frames), :func:`simulate_batch` (N trajectories
+of (7)), :func:`simulate_feedback_batch` (the state-feedback loop (9), ε ≡ 0 exactly),
+:func:`basin_statistics`/:func:`estimate_basin`/:func:`sample_initial_states` (basin helper),
+:func:`report_data` (Figure 2 for the report).
+"""
+
+from designkit.simulation.engine import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    BatchResult,
+    Trajectory,
+    planar_frame,
+    simulate,
+    simulate_batch,
+    simulate_feedback_batch,
+    z_from_reduced,
+)
+from designkit.simulation.spec import STATUS_NAMES
+
+__all__ = [
+    "DEFAULT_ATOL",
+    "DEFAULT_RTOL",
+    "STATUS_NAMES",
+    "BatchResult",
+    "Trajectory",
+    "planar_frame",
+    "simulate",
+    "simulate_batch",
+    "simulate_feedback_batch",
+    "z_from_reduced",
+]

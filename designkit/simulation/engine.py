@@ -1,0 +1,695 @@
+"""Public simulation API: :func:`simulate`, :func:`simulate_batch`, :func:`simulate_feedback_batch`.
+
+All three integrate a closed loop of :mod:`designkit.simulation.spec` with the Dormand–Prince 5(4)
+pair, one step size per trajectory (a hard trajectory does not slow the others down), through
+the compiled kernel of :mod:`designkit.simulation.kernel` when the law has a ``kernel_source``
+and through the law's numpy view otherwise (with a one-line warning).
+
+Initial states.  The plant state z(0) must lie on the invariant manifold of the embedding (for the
+drone 𝒵 = {z₁ = z₂² + z₃²}, Section 2.2): the plant *is* the drone only there.  An initial z(0)
+off the manifold is an error (``ValueError`` naming ``z0`` with the largest residual), never
+silently projected: use :func:`z_from_reduced` to build z(0) from moving-frame coordinates, or
+pass ``x0 = (x, y, θ)`` to :func:`simulate`.  The observer ẑ(0) is arbitrary in ℝⁿ.
+
+Events (checked at every accepted step, and at t = 0):
+
+* ``converged`` — (ẑ_i, ẑ_j) within ``target_tol`` of ``problem.feedback_target`` (Euclidean)
+  *and* ‖ε‖ = ‖ẑ − z‖ ≤ ``eps_tol``; ``time_to_target`` is the first accepted step time where
+  this holds (resolution: one step).  With ``stop_on_target=True`` (default) the trajectory stops
+  there; otherwise it runs on to ``t_final`` and keeps the status ``converged``.
+* ``horizon`` — reached ``t_final`` without entering the neighbourhood.
+* ``left_box`` — some |z_k| or |ẑ_k| exceeded ``box``.
+* ``non_finite`` — the vector field produced NaN/inf.
+* ``max_steps`` / ``step_too_small`` — the step controller gave up.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from designkit.feedback.law import FeedbackLaw
+from designkit.simulation.spec import STATUS_NAMES, LoopSpec, Options, build_spec
+from designkit.systems import Problem
+
+__all__ = [
+    "Trajectory",
+    "BatchResult",
+    "simulate",
+    "simulate_batch",
+    "simulate_feedback_batch",
+    "z_from_reduced",
+    "planar_frame",
+    "DEFAULT_RTOL",
+    "DEFAULT_ATOL",
+]
+
+#: default tolerances: ≤ 1e-6 final-state error at T = 100 against DOP853 at 1e-12 (tests,
+#: benchmarks/simulate.py); see the module docstring of numpy_path for the controller.
+DEFAULT_RTOL = 1e-9
+DEFAULT_ATOL = 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Result of :func:`simulate_batch` / :func:`simulate_feedback_batch` for N trajectories.
+
+    Attributes
+    ----------
+    final_z, final_zhat : (N, n)
+        z and ẑ at the end of each trajectory (``t_end``): t_final, or the event time.
+    final_theta : (N,)
+        θ(t_end) = θ(0) + ∫ u dt.
+    t_end : (N,)
+    status : (N,) array of str
+        One of ``"converged"``, ``"horizon"``, ``"left_box"``, ``"non_finite"``, ``"max_steps"``,
+        ``"step_too_small"``.
+    time_to_target : (N,)
+        First time in the target neighbourhood, NaN where never reached.
+    max_eps : (N,)
+        max over t = 0 and all accepted steps of ‖ε‖ = ‖ẑ − z‖ (0 in feedback mode).
+    max_monitor : (N,) or None
+        max over t = 0 and all accepted steps of the user monitor at (ẑ_i, ẑ_j).
+    n_accepted, n_rejected, n_stiff, n_sign_changes : (N,) int
+        Accepted/rejected steps, accepted steps flagged stiff (h|λ| > 3.25), sign changes of u
+        between consecutive accepted steps.
+    alpha : (N,)
+        Observer parameter per trajectory (NaN when a fixed K was given).
+    t_eval : (m,) or None; samples_z, samples_zhat : (N, m, n) or None; samples_theta : (N, m)
+        Dense-output samples on the grid (NaN after a trajectory stopped).
+    engine : str
+        ``"compiled"`` or ``"numpy"``.
+    mode : str
+        ``"coupled"`` (loop (7)) or ``"feedback"`` (loop (9), ε ≡ 0).
+    """
+
+    final_z: np.ndarray
+    final_zhat: np.ndarray
+    final_theta: np.ndarray
+    t_end: np.ndarray
+    status: np.ndarray
+    time_to_target: np.ndarray
+    max_eps: np.ndarray
+    max_monitor: np.ndarray | None
+    n_accepted: np.ndarray
+    n_rejected: np.ndarray
+    n_stiff: np.ndarray
+    n_sign_changes: np.ndarray
+    alpha: np.ndarray
+    t_final: float
+    engine: str
+    mode: str
+    t_eval: np.ndarray | None = None
+    samples_z: np.ndarray | None = None
+    samples_zhat: np.ndarray | None = None
+    samples_theta: np.ndarray | None = None
+    options: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of trajectories N."""
+        return int(self.status.shape[0])
+
+    @property
+    def final_eps(self) -> np.ndarray:
+        """ε = ẑ − z at ``t_end``."""
+        return self.final_zhat - self.final_z
+
+    @property
+    def converged(self) -> np.ndarray:
+        """Boolean mask of the trajectories with status ``converged``."""
+        return self.status == "converged"
+
+    def counts(self) -> dict[str, int]:
+        """Number of trajectories per status."""
+        vals, cnt = np.unique(self.status, return_counts=True)
+        return {str(v): int(c) for v, c in zip(vals, cnt, strict=True)}
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary and per-trajectory arrays."""
+        d = {
+            "status": self.status.tolist(),
+            "final_z": self.final_z.tolist(),
+            "final_zhat": self.final_zhat.tolist(),
+            "t_end": self.t_end.tolist(),
+            "time_to_target": [None if not math.isfinite(v) else float(v) for v in self.time_to_target],
+            "max_eps": self.max_eps.tolist(),
+            "n_accepted": self.n_accepted.tolist(),
+            "counts": self.counts(),
+            "engine": self.engine,
+            "mode": self.mode,
+            "t_final": self.t_final,
+        }
+        if self.max_monitor is not None:
+            d["max_monitor"] = self.max_monitor.tolist()
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """One trajectory of the loop (7) sampled on a time grid (dense output of DOPRI5).
+
+    ``t`` (m,), ``z``/``zhat``/``eps`` (m, n), ``u`` (m,) = u(ẑ_i, ẑ_j) at the samples, ``theta``
+    (m,) the integral of u (the drone heading), ``s`` (m, p) the output C z (ρ² for the drone),
+    and for problems with a planar original model (the drone): ``x``, ``y`` (m,) from the inverse
+    rotation (3), (x, y)' = R(θ)'(x̃, ỹ)', and ``xhat``, ``yhat`` (m,) the observer's estimate
+    placed with the same θ.  ``u_zero_times`` are the sign changes of u located by linear
+    interpolation between samples.  Samples stop at ``t_end``.
+    """
+
+    t: np.ndarray
+    z: np.ndarray
+    zhat: np.ndarray
+    u: np.ndarray
+    theta: np.ndarray
+    s: np.ndarray
+    status: str
+    t_end: float
+    time_to_target: float | None
+    max_eps: float
+    n_sign_changes: int
+    n_accepted: int
+    n_rejected: int
+    n_stiff: int
+    alpha: float
+    x: np.ndarray | None = None
+    y: np.ndarray | None = None
+    xhat: np.ndarray | None = None
+    yhat: np.ndarray | None = None
+    engine: str = "compiled"
+
+    @property
+    def eps(self) -> np.ndarray:
+        """ε = ẑ − z at the samples."""
+        return self.zhat - self.z
+
+    @property
+    def final_z(self) -> np.ndarray:
+        return self.z[-1]
+
+    @property
+    def final_zhat(self) -> np.ndarray:
+        return self.zhat[-1]
+
+    @property
+    def u_zero_times(self) -> np.ndarray:
+        """Times where u changes sign (linear interpolation between consecutive samples)."""
+        u = self.u
+        sg = np.sign(u)
+        i = np.nonzero((sg[:-1] * sg[1:]) < 0)[0]
+        if i.size == 0:
+            return np.zeros(0)
+        return self.t[i] - u[i] * (self.t[i + 1] - self.t[i]) / (u[i + 1] - u[i])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON summary of the CLI (keys status, t_final, final_z, final_zhat, max_eps, …)."""
+        return {
+            "status": self.status,
+            "t_final": float(self.t_end),
+            "final_z": self.final_z.tolist(),
+            "final_zhat": self.final_zhat.tolist(),
+            "max_eps": float(self.max_eps),
+            "time_to_target": self.time_to_target,
+            "n_sign_changes": int(self.n_sign_changes),
+            "n_accepted": int(self.n_accepted),
+            "alpha": self.alpha,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# validation helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def _pos(value: Any, name: str, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number; got {value!r}") from exc
+    if not math.isfinite(v) or (v < 0 if allow_zero else v <= 0):
+        kind = "non-negative" if allow_zero else "positive"
+        raise ValueError(f"{name} must be a {kind} finite number; got {name}={value!r}")
+    return v
+
+
+def _states(value: Any, name: str, n: int) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a numeric array of shape (N, {n}); got {value!r}") from exc
+    if arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ValueError(f"{name} must have shape (N, {n}); got shape {np.shape(value)}")
+    if arr.shape[0] == 0:
+        raise ValueError(f"{name} is empty: need at least one initial state")
+    bad = ~np.all(np.isfinite(arr), axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ValueError(f"{name} has non-finite entries (row {k}: {arr[k].tolist()})")
+    return arr
+
+
+def _check_manifold(problem: Problem, z0: np.ndarray, name: str = "z0") -> None:
+    rel = problem.system.relations
+    if not rel:
+        return
+    f = sp.lambdify(problem.system.symbols, list(rel), "numpy")
+    vals = f(*z0.T)
+    res = np.stack([np.broadcast_to(np.asarray(v, float), (z0.shape[0],)) for v in vals], axis=1)
+    scale = 1.0 + np.max(z0 * z0, axis=1)
+    worst = np.max(np.abs(res), axis=1) / scale
+    k = int(np.argmax(worst))
+    if worst[k] > 1e-9:
+        raise ValueError(
+            f"{name} is off the invariant manifold of the embedding ({', '.join(map(str, rel))} = 0): "
+            f"row {k} = {z0[k].tolist()} has residual {np.max(np.abs(res[k])):.3g}. The plant state "
+            "must satisfy the relations (not projected silently); build it with z_from_reduced or x0."
+        )
+
+
+def planar_frame(problem: Problem) -> tuple[int, int] | None:
+    """Indices (i, j) of the moving-frame coordinates (x̃, ỹ) inside z, when the problem comes from a
+    planar model (x, y, θ) with θ̇ = u reduced by the rotation (3); None otherwise."""
+    orig, red, coords = problem.original, problem.reduced, problem.coordinates
+    if orig is None or red is None or coords is None:
+        return None
+    if len(orig.states) != 3 or len(red.states) != 2:
+        return None
+    if sp.Matrix(orig.control_field) != sp.Matrix([0, 0, 1]):
+        return None
+    idx = []
+    for sym in red.states:
+        hits = [i for i in range(coords.shape[0]) if sp.simplify(coords[i] - sym) == 0]
+        if not hits:
+            return None
+        idx.append(hits[0])
+    return (idx[0], idx[1])
+
+
+def z_from_reduced(problem: Problem, w: Any) -> np.ndarray:
+    """z = φ(x̃, ỹ) by the problem's embedding (drone: φ = (x̃² + ỹ², x̃, ỹ)); w of shape (N, 2)."""
+    if problem.reduced is None or problem.coordinates is None:
+        raise ValueError(f"problem {problem.name!r} has no embedding z(reduced state) to build z0 from")
+    m = len(problem.reduced.states)
+    W = _states(w, "xt_yt0", m)
+    f = sp.lambdify(problem.reduced.states, list(problem.coordinates), "numpy")
+    cols = f(*W.T)
+    return np.stack([np.broadcast_to(np.asarray(c, float), (W.shape[0],)) for c in cols], axis=1)
+
+
+def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
+    if alpha is None:
+        if K is None:
+            raise ValueError("alpha is required (or give a fixed observer gain K)")
+        return np.full(N, np.nan)
+    a = np.array(alpha, dtype=float)
+    if a.ndim == 0:
+        a = np.full(N, float(a))
+    if a.shape != (N,):
+        raise ValueError(f"alpha must be one number or one per trajectory, shape ({N},); got {a.shape}")
+    if not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"alpha must be positive and finite; got alpha={a.tolist()[:5]}…")
+    if K is not None:
+        warnings.warn("a fixed gain K was given: alpha is only recorded, not used", stacklevel=3)
+    return a
+
+
+def _options(problem: Problem, t_final: Any, rtol: Any, atol: Any, h0: Any, max_steps: Any, box: Any,
+             target_tol: Any, eps_tol: Any, stop_on_target: bool, noise_sigma: Any, bias: Any, seed: Any,
+             noise_dt: Any, t_eval: Any) -> Options:
+    tf = _pos(t_final, "t_final")
+    p = problem.system.p
+    b = np.array(0.0 if bias is None else bias, dtype=float)
+    if b.ndim == 0:
+        b = np.full(p, float(b))
+    if b.shape != (p,) or not np.all(np.isfinite(b)):
+        raise ValueError(f"bias must be a finite number or one per output ({p}); got {bias!r}")
+    te = None
+    if t_eval is not None:
+        te = np.array(t_eval, dtype=float).reshape(-1)
+        if te.size == 0 or not np.all(np.isfinite(te)):
+            raise ValueError("t_eval must be a non-empty array of finite times")
+        if np.any(np.diff(te) < 0) or te[0] < 0 or te[-1] > tf * (1 + 1e-12):
+            raise ValueError(f"t_eval must be sorted within [0, t_final={tf:g}]")
+    try:
+        ms = int(max_steps)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"max_steps must be a positive integer; got {max_steps!r}") from exc
+    if ms <= 0:
+        raise ValueError(f"max_steps must be a positive integer; got {max_steps!r}")
+    try:
+        sd = int(seed)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"seed must be an integer; got {seed!r}") from exc
+    return Options(
+        t_final=tf,
+        rtol=_pos(rtol, "rtol"),
+        atol=_pos(atol, "atol"),
+        h0=_pos(h0, "h0"),
+        h_min=1e-12 * max(1.0, tf),
+        max_steps=ms,
+        box=_pos(box, "box"),
+        target_tol=_pos(target_tol, "target_tol"),
+        eps_tol=_pos(eps_tol, "eps_tol"),
+        stop_on_target=bool(stop_on_target),
+        noise_sigma=_pos(noise_sigma, "noise_sigma", allow_zero=True),
+        bias=b,
+        seed=sd,
+        noise_dt=_pos(noise_dt, "noise_dt"),
+        t_eval=te,
+    )
+
+
+def _parse_monitor(monitor: Any) -> tuple[str, np.ndarray] | None:
+    if monitor is None:
+        return None
+    try:
+        src, params = monitor
+    except (TypeError, ValueError) as exc:
+        raise ValueError("monitor must be a pair (source, params)") from exc
+    if not isinstance(src, str):
+        raise ValueError("monitor source must be a string defining def monitor(xt, yt, p)")
+    try:
+        tree = ast.parse(src)
+    except SyntaxError as exc:
+        raise ValueError(f"monitor source does not parse: {exc}") from exc
+    fns = [nd for nd in tree.body if isinstance(nd, ast.FunctionDef) and nd.name == "monitor"]
+    if not fns or len(fns[0].args.args) != 3:
+        raise ValueError("monitor source must define def monitor(xt, yt, p) with three arguments")
+    pa = np.array(list(params), dtype=float).reshape(-1)
+    if not np.all(np.isfinite(pa)):
+        raise ValueError("monitor params must be finite numbers")
+    return src, (pa if pa.size else np.zeros(1))
+
+
+def _python_monitor(src: str):
+    ns: dict[str, Any] = {"math": math}
+    exec(compile(src, "<monitor>", "exec"), ns)  # noqa: S102 - user-supplied numeric source
+    return ns["monitor"]
+
+
+# ---------------------------------------------------------------------------------------------
+# dispatch
+# ---------------------------------------------------------------------------------------------
+
+
+def _integrate(spec: LoopSpec, opts: Options, Y0: np.ndarray, alpha: np.ndarray,
+               monitor: tuple[str, np.ndarray] | None, engine: str) -> tuple[dict[str, np.ndarray], str]:
+    if engine not in ("auto", "compiled", "numpy"):
+        raise ValueError(f"engine must be 'auto', 'compiled' or 'numpy'; got {engine!r}")
+    use_compiled = engine != "numpy" and spec.law.kernel_source is not None
+    if engine == "compiled" and spec.law.kernel_source is None:
+        raise ValueError(f"engine='compiled' needs a law with kernel_source; {spec.law.name!r} has none")
+    if use_compiled:
+        try:
+            from designkit.simulation.kernel import integrate_compiled
+        except ImportError as exc:  # numba missing or kernel not built: stay correct, get slower
+            if engine == "compiled":
+                raise ValueError(f"the compiled engine is unavailable: {exc}") from exc
+            warnings.warn(f"compiled simulator unavailable ({exc}); using the numpy path", stacklevel=3)
+        else:
+            return integrate_compiled(spec, opts, Y0, alpha, monitor), "compiled"
+    if engine == "auto":
+        warnings.warn(
+            f"law {spec.law.name!r} has no kernel_source: integrating through its numpy view (slower)",
+            stacklevel=3,
+        )
+    from designkit.simulation.numpy_path import integrate_numpy
+
+    mon = None if monitor is None else _python_monitor(monitor[0])
+    mp = None if monitor is None else monitor[1]
+    return integrate_numpy(spec, opts, Y0, alpha, mon, mp), "numpy"
+
+
+def _batch_result(spec: LoopSpec, opts: Options, raw: dict[str, np.ndarray], alpha: np.ndarray,
+                  engine: str, has_monitor: bool) -> BatchResult:
+    n = spec.n
+    Y = raw["Y"]
+    status = np.array([STATUS_NAMES[int(c)] for c in raw["status"]], dtype=object).astype(str)
+    if spec.mode == "coupled":
+        fz, fzh, fth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n]
+    else:
+        fz, fzh, fth = Y[:, :n], Y[:, :n].copy(), Y[:, n]
+    sz = szh = sth = None
+    if raw.get("samples") is not None:
+        S = raw["samples"]
+        sz = S[:, :, :n]
+        szh = S[:, :, n : 2 * n] if spec.mode == "coupled" else S[:, :, :n]
+        sth = S[:, :, -1]
+    return BatchResult(
+        final_z=fz.copy(),
+        final_zhat=fzh.copy(),
+        final_theta=fth.copy(),
+        t_end=raw["t"].copy(),
+        status=status,
+        time_to_target=raw["time_to_target"].copy(),
+        max_eps=raw["max_eps"].copy(),
+        max_monitor=raw["max_monitor"].copy() if has_monitor else None,
+        n_accepted=raw["n_accepted"].astype(np.int64),
+        n_rejected=raw["n_rejected"].astype(np.int64),
+        n_stiff=raw["n_stiff"].astype(np.int64),
+        n_sign_changes=raw["n_sign_changes"].astype(np.int64),
+        alpha=alpha,
+        t_final=opts.t_final,
+        engine=engine,
+        mode=spec.mode,
+        t_eval=opts.t_eval,
+        samples_z=sz,
+        samples_zhat=szh,
+        samples_theta=sth,
+        options={"rtol": opts.rtol, "atol": opts.atol, "target_tol": opts.target_tol,
+                 "eps_tol": opts.eps_tol, "box": opts.box, "noise_sigma": opts.noise_sigma,
+                 "bias": opts.bias.tolist(), "stop_on_target": opts.stop_on_target},
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# public functions
+# ---------------------------------------------------------------------------------------------
+
+
+def simulate_batch(
+    problem: Problem,
+    law: FeedbackLaw,
+    alpha: float | Sequence[float] | np.ndarray | None,
+    z0: Any,
+    zhat0: Any,
+    t_final: float,
+    *,
+    K: Any = None,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    t_eval: Any = None,
+    target_tol: float = 0.05,
+    eps_tol: float = 0.05,
+    stop_on_target: bool = True,
+    box: float = 1e4,
+    max_steps: int = 1_000_000,
+    h0: float = 1e-3,
+    noise_sigma: float = 0.0,
+    bias: Any = 0.0,
+    noise_dt: float = 0.01,
+    seed: int = 0,
+    theta0: Any = 0.0,
+    monitor: tuple[str, Sequence[float]] | None = None,
+    engine: str = "auto",
+) -> BatchResult:
+    """Integrate N copies of the coupled loop (7) from (z(0), ẑ(0)) = (z0[k], zhat0[k]).
+
+    Parameters
+    ----------
+    problem, law
+        Any :class:`~designkit.systems.Problem` whose law reads ``problem.feedback_indices`` of ẑ.
+    alpha
+        α > 0 of the paper's gain K = (αI + A')C' (K' = (α, 2, 0) for the drone): one value or one
+        per trajectory.  May be None when a fixed ``K`` (n, p) is given.
+    z0, zhat0 : (N, n)
+        Plant states (on the invariant manifold, else ValueError) and observer states.
+    t_final : float
+        Horizon T > 0.
+    rtol, atol
+        DOPRI5 tolerances on (z, ẑ); the defaults give ≤ 1e-6 final-state error at T = 100.
+    t_eval : (m,) or None
+        Optional sample grid (dense output) → ``samples_z``, ``samples_zhat``, ``samples_theta``.
+    target_tol, eps_tol, stop_on_target, box, max_steps, h0
+        Events and controller limits (module docstring).
+    noise_sigma, bias, noise_dt, seed
+        Measured output s = C z + β + w(t): constant bias β and a zero-order-hold Gaussian noise w
+        with standard deviation σ, a new independent sample every ``noise_dt`` (steps stop at the
+        sample instants), reproducible from ``seed`` and independent of the batch composition.
+    theta0
+        Initial heading θ(0) (one or per trajectory); θ̇ = u.
+    monitor : (source, params) or None
+        ``source`` defines ``def monitor(xt, yt, p)`` (``math`` and float arithmetic only, like a
+        law's ``kernel_source``); it is evaluated at (ẑ_i, ẑ_j) at t = 0 and after every
+        accepted step, and ``max_monitor`` holds its maximum (e.g. to check that the estimate
+        stays in a sublevel set of a Lyapunov function of (9)).
+    engine : "auto" | "compiled" | "numpy"
+
+    Returns
+    -------
+    BatchResult
+    """
+    spec = build_spec(problem, law, "coupled", K)
+    n = spec.n
+    Z0 = _states(z0, "z0", n)
+    ZH0 = _states(zhat0, "zhat0", n)
+    if ZH0.shape[0] != Z0.shape[0]:
+        raise ValueError(
+            f"z0 and zhat0 must have the same number of rows; got {Z0.shape[0]} and {ZH0.shape[0]}"
+        )
+    _check_manifold(problem, Z0)
+    N = Z0.shape[0]
+    a = _alpha_vec(alpha, N, K)
+    opts = _options(problem, t_final, rtol, atol, h0, max_steps, box, target_tol, eps_tol, stop_on_target,
+                    noise_sigma, bias, seed, noise_dt, t_eval)
+    th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
+    if not np.all(np.isfinite(th0)):
+        raise ValueError("theta0 must be finite")
+    mon = _parse_monitor(monitor)
+    Y0 = np.concatenate([Z0, ZH0, th0[:, None]], axis=1)
+    alpha_run = np.where(np.isnan(a), 0.0, a)
+    raw, eng = _integrate(spec, opts, Y0, alpha_run, mon, engine)
+    return _batch_result(spec, opts, raw, a, eng, mon is not None)
+
+
+def simulate_feedback_batch(
+    problem: Problem,
+    law: FeedbackLaw,
+    xt_yt0: Any = None,
+    t_final: float = 100.0,
+    *,
+    z0: Any = None,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    t_eval: Any = None,
+    target_tol: float = 0.05,
+    stop_on_target: bool = True,
+    box: float = 1e4,
+    max_steps: int = 1_000_000,
+    h0: float = 1e-3,
+    theta0: Any = 0.0,
+    monitor: tuple[str, Sequence[float]] | None = None,
+    engine: str = "auto",
+) -> BatchResult:
+    """Integrate the state-feedback loop (9) (u evaluated at the true state) for N initial states.
+
+    This is the coupled loop (7) with ẑ(0) = z(0): the error ε = ẑ − z solves
+    ε̇ = (A + uB − KC) ε with ε(0) = 0, so ε ≡ 0 exactly for every α and K, and the loop is
+    ż = A z + u(z_i, z_j) B z + b (for the drone (9) lifted to 𝒵).  Only z (and θ) are integrated;
+    ``final_zhat`` equals ``final_z`` and ``max_eps`` is 0.
+
+    Give the initial states either as moving-frame points ``xt_yt0`` (N, 2) (z0 built by
+    :func:`z_from_reduced`) or directly as ``z0`` (N, n) on the manifold.  Other parameters as in
+    :func:`simulate_batch`; the target event only tests the distance to the feedback target.
+    """
+    spec = build_spec(problem, law, "feedback", None)
+    if (xt_yt0 is None) == (z0 is None):
+        raise ValueError("give exactly one of xt_yt0 (N, 2) and z0 (N, n)")
+    Z0 = z_from_reduced(problem, xt_yt0) if z0 is None else _states(z0, "z0", spec.n)
+    _check_manifold(problem, Z0)
+    N = Z0.shape[0]
+    opts = _options(problem, t_final, rtol, atol, h0, max_steps, box, target_tol, 1.0, stop_on_target,
+                    0.0, 0.0, 0, 1.0, t_eval)
+    th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
+    if not np.all(np.isfinite(th0)):
+        raise ValueError("theta0 must be finite")
+    mon = _parse_monitor(monitor)
+    Y0 = np.concatenate([Z0, th0[:, None]], axis=1)
+    raw, eng = _integrate(spec, opts, Y0, np.zeros(N), mon, engine)
+    return _batch_result(spec, opts, raw, np.full(N, np.nan), eng, mon is not None)
+
+
+def simulate(
+    problem: Problem,
+    law: FeedbackLaw,
+    alpha: float | None,
+    x0: Sequence[float] | None = None,
+    *,
+    z0: Sequence[float] | None = None,
+    zhat0: Sequence[float],
+    t_final: float,
+    t_eval: Any = None,
+    n_points: int = 2001,
+    K: Any = None,
+    stop_on_target: bool = False,
+    **kwargs: Any,
+) -> Trajectory:
+    """One trajectory of the coupled loop (7), sampled on a grid, in both frames for the drone.
+
+    Give the initial plant state as ``x0 = (x, y, θ)`` in the original frame of (1) (mapped by the
+    rotation (3), (x̃, ỹ)' = R(θ)(x, y)', and the embedding z = (x̃² + ỹ², x̃, ỹ)), or as ``z0`` on
+    the manifold (then θ(0) = 0).  ``zhat0`` is the observer's initial state ẑ(0).  The samples are
+    the dense output on ``t_eval`` (default ``n_points`` equally spaced times in [0, t_final]);
+    by default the trajectory runs to ``t_final`` (``stop_on_target=False``) and reports the
+    first entry into the target neighbourhood as ``time_to_target``.  Other keyword arguments as
+    in :func:`simulate_batch`.
+    """
+    if (x0 is None) == (z0 is None):
+        raise ValueError("give exactly one of x0 = (x, y, θ) and z0")
+    frame = planar_frame(problem)
+    theta0 = 0.0
+    if x0 is not None:
+        if frame is None:
+            raise ValueError(
+                f"x0 needs a problem with a planar original model (x, y, θ); use z0 for {problem.name!r}"
+            )
+        x0a = _states(x0, "x0", 3)[0]
+        if z0 is None:
+            c, s = math.cos(x0a[2]), math.sin(x0a[2])
+            w = np.array([[c * x0a[0] + s * x0a[1], -s * x0a[0] + c * x0a[1]]])
+            z0a = z_from_reduced(problem, w)
+        theta0 = float(x0a[2])
+    else:
+        z0a = _states(z0, "z0", problem.system.n)
+        if z0a.shape[0] != 1:
+            raise ValueError("simulate takes one initial state; use simulate_batch for several")
+    zh = _states(zhat0, "zhat0", problem.system.n)
+    if zh.shape[0] != 1:
+        raise ValueError("simulate takes one observer state zhat0")
+    tf = _pos(t_final, "t_final")
+    if t_eval is None:
+        if int(n_points) < 2:
+            raise ValueError(f"n_points must be ≥ 2; got {n_points!r}")
+        t_eval = np.linspace(0.0, tf, int(n_points))
+    res = simulate_batch(problem, law, alpha, z0a, zh, tf, K=K, t_eval=t_eval, theta0=theta0,
+                         stop_on_target=stop_on_target, **kwargs)
+    te = res.t_eval
+    keep = te <= res.t_end[0] * (1 + 1e-12)
+    t = te[keep]
+    z = res.samples_z[0][keep]
+    zhat = res.samples_zhat[0][keep]
+    theta = res.samples_theta[0][keep]
+    i0, i1 = problem.feedback_indices
+    u = np.asarray(law(zhat[:, i0], zhat[:, i1]), float)
+    s = problem.system.output(z)
+    x = y = xh = yh = None
+    if frame is not None:
+        j0, j1 = frame
+        c, sn = np.cos(theta), np.sin(theta)
+        # inverse of the rotation (3): (x, y)' = R(θ)' (x̃, ỹ)'
+        x = c * z[:, j0] - sn * z[:, j1]
+        y = sn * z[:, j0] + c * z[:, j1]
+        xh = c * zhat[:, j0] - sn * zhat[:, j1]
+        yh = sn * zhat[:, j0] + c * zhat[:, j1]
+    ttt = float(res.time_to_target[0])
+    return Trajectory(
+        t=t, z=z, zhat=zhat, u=u, theta=theta, s=s, status=str(res.status[0]), t_end=float(res.t_end[0]),
+        time_to_target=None if not math.isfinite(ttt) else ttt, max_eps=float(res.max_eps[0]),
+        n_sign_changes=int(res.n_sign_changes[0]), n_accepted=int(res.n_accepted[0]),
+        n_rejected=int(res.n_rejected[0]), n_stiff=int(res.n_stiff[0]),
+        alpha=float(res.alpha[0]), x=x, y=y, xhat=xh, yhat=yh, engine=res.engine,
+    )

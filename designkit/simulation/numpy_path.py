@@ -1,0 +1,285 @@
+"""Reference integrator in numpy: DOPRI5 with per-trajectory step control, vectorized over the batch.
+
+This is the path for laws without a compiled kernel (``law.kernel_source is None``): the law is
+evaluated through its numpy view.  It implements exactly the algorithm of the compiled kernel
+(:mod:`designkit.simulation.kernel`) — same tableau, error norm, step-size controller, events and
+noise sequence — so that the two paths check each other; the independent accuracy checks are
+against scipy's DOP853 (tests).
+
+Step-size control (Hairer–Nørsett–Wanner II.4, the PI controller of DOPRI5): with
+err = ‖(y₅ − y₄)/(atol + rtol·max(|y₀|, |y₁|))‖_RMS over z and ẑ,
+
+    fac = clip(err^{11/64} / err_prev^{5/128} / 0.9, 1/10, 5),   h_new = h / fac,
+
+accept when err ≤ 1 (after a rejection the step may not grow).  The exponents 11/64 ≈ 0.17 and
+5/128 ≈ 0.04 are DOPRI5's 0.2 − 0.75β and β = 0.04 rounded to dyadic fractions, so that the
+compiled kernel evaluates them with square roots only (vectorizable).  Stiffness is detected as
+in DOPRI5: h·|λ| is estimated by h‖k₇ − k₆‖/‖y₇ − y₆‖ on each accepted step and the step is
+counted as stiff when it exceeds 3.25 (the boundary of the stability region of DOPRI5 on the
+negative real axis is at ≈ −3.3).  The PI controller keeps the step at that boundary stable
+(no divergence, no step-size oscillation blow-up); the count is reported as ``n_stiff``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from designkit.simulation import tableau as tb
+from designkit.simulation.spec import LoopSpec, Options
+
+__all__ = ["integrate_numpy", "gauss_noise", "EXPO1", "BETA", "SAFE", "FACC1", "FACC2", "STIFF_HLAMBDA"]
+
+EXPO1 = 11.0 / 64.0
+BETA = 5.0 / 128.0
+SAFE = 0.9
+FACC1 = 5.0  # 1/fac1, fac1 = 0.2: the step shrinks at most by 5
+FACC2 = 0.1  # 1/fac2, fac2 = 10: the step grows at most by 10
+FACOLD_MIN = 1e-4
+STIFF_HLAMBDA = 3.25
+
+_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
+_G1 = np.uint64(0x9E3779B97F4A7C15)
+_G2 = np.uint64(0xD1B54A32D192ED03)
+_G3 = np.uint64(0x8CB92BA72F3D8DD7)
+_G4 = np.uint64(0xF1357AEA2E62A9C5)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    x = (x ^ (x >> np.uint64(30))) * _M1
+    x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def gauss_noise(seed: int, traj: Any, idx: Any, comp: Any) -> np.ndarray:
+    """Standard normal sample number ``idx`` of output ``comp`` of trajectory ``traj``.
+
+    Counter-based (splitmix64 hash of (seed, traj, idx, comp), Box–Muller), so the noise seen by
+    a trajectory does not depend on the batch it runs in or on the integration path.
+    """
+    with np.errstate(over="ignore"):
+        s = np.uint64(seed & 0xFFFFFFFFFFFFFFFF)
+        key = (
+            (s * _G1)
+            ^ (np.asarray(traj).astype(np.uint64) * _G2)
+            ^ (np.asarray(idx).astype(np.uint64) * _G3)
+            ^ (np.asarray(comp).astype(np.uint64) * _G4)
+        )
+        a = _mix(key)
+        bb = _mix(a ^ _G1)
+    u1 = ((a >> np.uint64(11)).astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
+    u2 = (bb >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+def _rhs(spec: LoopSpec, Y: np.ndarray, alpha: np.ndarray, nz: np.ndarray) -> np.ndarray:
+    n = spec.n
+    i0, i1 = spec.law_indices
+    u = np.asarray(spec.law(Y[:, i0], Y[:, i1]), dtype=float)
+    z = Y[:, :n]
+    dz = z @ spec.A.T + u[:, None] * (z @ spec.B.T) + spec.b
+    if spec.mode == "feedback":
+        return np.concatenate([dz, u[:, None]], axis=1)
+    zh = Y[:, n : 2 * n]
+    innov = (zh - z) @ spec.C.T - nz  # C ẑ − s with s = C z + β + w
+    Kx = spec.K0[None, :, :] + alpha[:, None, None] * spec.K1[None, :, :]
+    dzh = zh @ spec.A.T + u[:, None] * (zh @ spec.B.T) + spec.b - np.einsum("nij,nj->ni", Kx, innov)
+    return np.concatenate([dz, dzh, u[:, None]], axis=1)
+
+
+def _metrics(spec: LoopSpec, Y: np.ndarray, monitor: Callable | None, mparams: np.ndarray):
+    n = spec.n
+    i0, i1 = spec.law_indices
+    if spec.mode == "coupled":
+        eps = np.sqrt(np.sum((Y[:, n : 2 * n] - Y[:, :n]) ** 2, axis=1))
+        amax = np.max(np.abs(Y[:, : 2 * n]), axis=1)
+    else:
+        eps = np.zeros(Y.shape[0])
+        amax = np.max(np.abs(Y[:, :n]), axis=1)
+    dist = np.hypot(Y[:, i0] - spec.target[0], Y[:, i1] - spec.target[1])
+    mon = None
+    if monitor is not None:
+        pts = zip(Y[:, i0], Y[:, i1], strict=True)
+        mon = np.array([monitor(float(a), float(b), mparams) for a, b in pts])
+    return eps, dist, amax, mon
+
+
+def integrate_numpy(
+    spec: LoopSpec,
+    opts: Options,
+    Y0: np.ndarray,
+    alpha: np.ndarray,
+    monitor: Callable[[float, float, np.ndarray], float] | None = None,
+    mparams: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Integrate the batch Y0 (N, ns); returns the raw result arrays (see ``engine.BatchResult``)."""
+    N, ns = Y0.shape
+    p = spec.p
+    nc = spec.n_controlled
+    tf = opts.t_final
+    mparams = np.zeros(1) if mparams is None else mparams
+    i0, i1 = spec.law_indices
+    Y = Y0.astype(float).copy()
+    t = np.zeros(N)
+    h = np.full(N, min(opts.h0, tf))
+    status = np.zeros(N, dtype=np.int64)
+    nidx = np.zeros(N, dtype=np.int64)
+    ar = np.arange(N)
+    if opts.noisy:
+        nz = opts.bias[None, :] + opts.noise_sigma * np.stack(
+            [gauss_noise(opts.seed, ar, 0, c) for c in range(p)], axis=1
+        )
+        tbd = np.full(N, min(tf, opts.noise_dt))
+    else:
+        nz = np.broadcast_to(opts.bias, (N, p)).copy()
+        tbd = np.full(N, tf)
+    k1 = _rhs(spec, Y, alpha, nz)
+    facold_b = np.full(N, FACOLD_MIN**BETA)
+    lastrej = np.zeros(N, dtype=bool)
+    nacc = np.zeros(N, dtype=np.int64)
+    nrej = np.zeros(N, dtype=np.int64)
+    nstiff = np.zeros(N, dtype=np.int64)
+    nsign = np.zeros(N, dtype=np.int64)
+    u0 = k1[:, -1]
+    slast = np.sign(u0)
+    eps0, dist0, _, mon0 = _metrics(spec, Y, monitor, mparams)
+    maxeps = eps0.copy()
+    maxmon = mon0.copy() if mon0 is not None else np.full(N, np.nan)
+    reached = (dist0 <= opts.target_tol) & (eps0 <= opts.eps_tol)
+    ttt = np.where(reached, 0.0, np.nan)
+    t_eval = opts.t_eval
+    samples = None
+    nextj = np.zeros(N, dtype=np.int64)
+    if t_eval is not None:
+        samples = np.full((N, t_eval.size, ns), np.nan)
+        while True:
+            m = (nextj < t_eval.size) & (t_eval[np.minimum(nextj, t_eval.size - 1)] <= 0.0)
+            if not m.any():
+                break
+            samples[m, nextj[m]] = Y[m]
+            nextj[m] += 1
+    if opts.stop_on_target:
+        status[reached] = 2
+    hmin = opts.h_min
+    while True:
+        idx = np.nonzero(status == 0)[0]
+        if idx.size == 0:
+            break
+        y = Y[idx]
+        hh = h[idx]
+        al = alpha[idx]
+        nzi = nz[idx]
+        ks = [k1[idx]]
+        ys = y
+        y6 = y
+        for s in range(1, 7):
+            acc = np.zeros_like(y)
+            for j in range(s):
+                if tb.A[s, j] != 0.0:
+                    acc += tb.A[s, j] * ks[j]
+            ys = y + hh[:, None] * acc
+            if s == 5:
+                y6 = ys
+            ks.append(_rhs(spec, ys, al, nzi))
+        ynew = ys
+        e = np.zeros_like(y)
+        for j in range(7):
+            if tb.E[j] != 0.0:
+                e += tb.E[j] * ks[j]
+        e = hh[:, None] * e
+        sk = opts.atol + opts.rtol * np.maximum(np.abs(y[:, :nc]), np.abs(ynew[:, :nc]))
+        with np.errstate(invalid="ignore", over="ignore"):
+            err = np.sqrt(np.mean((e[:, :nc] / sk) ** 2, axis=1))
+        bad = ~np.isfinite(err)
+        ok = (err <= 1.0) & ~bad
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            fac11 = err**EXPO1
+            fac = np.clip(fac11 / facold_b[idx] / SAFE, FACC2, FACC1)
+            hacc = hh / fac
+            hacc = np.where(lastrej[idx], np.minimum(hacc, hh), hacc)
+            hrej = hh / np.minimum(FACC1, fac11 / SAFE)
+        tn = t[idx] + hh
+        tbi = tbd[idx]
+        snap = tn >= tbi - 1e-12 * np.maximum(1.0, np.abs(tbi))
+        tn = np.where(snap, tbi, tn)
+        # dense output before the state is overwritten
+        if t_eval is not None:
+            for q in np.nonzero(ok)[0]:
+                g = idx[q]
+                while nextj[g] < t_eval.size and t_eval[nextj[g]] <= tn[q]:
+                    th = (t_eval[nextj[g]] - t[g]) / hh[q]
+                    bvec = tb.P @ np.array([th, th**2, th**3, th**4])
+                    samples[g, nextj[g]] = y[q] + hh[q] * sum(bvec[j] * ks[j][q] for j in range(7))
+                    nextj[g] += 1
+        # stiffness estimate h|λ| ≈ h‖k7 − k6‖/‖y7 − y6‖
+        with np.errstate(invalid="ignore", divide="ignore"):
+            stnum = np.sum((ks[6][:, :nc] - ks[5][:, :nc]) ** 2, axis=1)
+            stden = np.sum((ynew[:, :nc] - y6[:, :nc]) ** 2, axis=1)
+            stiff = ok & (stden > 0) & (hh * np.sqrt(stnum / np.where(stden > 0, stden, 1.0)) > STIFF_HLAMBDA)
+        nstiff[idx] += stiff
+        # accept
+        a_idx = idx[ok]
+        Y[a_idx] = ynew[ok]
+        k1[a_idx] = ks[6][ok]
+        t[a_idx] = tn[ok]
+        nacc[a_idx] += 1
+        nrej[idx[~ok & ~bad]] += 1
+        facold_b[a_idx] = np.maximum(err[ok] ** BETA, FACOLD_MIN**BETA)
+        lastrej[idx] = ~ok
+        hn = np.where(ok, hacc, hrej)
+        h[idx] = hn
+        # metrics on accepted
+        if a_idx.size:
+            eps, dist, amax, mon = _metrics(spec, Y[a_idx], monitor, mparams)
+            maxeps[a_idx] = np.maximum(maxeps[a_idx], eps)
+            if mon is not None:
+                maxmon[a_idx] = np.maximum(maxmon[a_idx], mon)
+            u7 = k1[a_idx, -1]
+            sn = np.sign(u7)
+            change = (sn != 0) & (slast[a_idx] != 0) & (sn != slast[a_idx])
+            nsign[a_idx] += change
+            slast[a_idx] = np.where(sn != 0, sn, slast[a_idx])
+            inside = (dist <= opts.target_tol) & (eps <= opts.eps_tol)
+            newly = inside & np.isnan(ttt[a_idx])
+            ttt[a_idx[newly]] = t[a_idx[newly]]
+            st = np.zeros(a_idx.size, dtype=np.int64)
+            at_end = t[a_idx] >= tf
+            st = np.where(at_end, np.where(np.isnan(ttt[a_idx]), 1, 2), st)
+            st = np.where(nacc[a_idx] >= opts.max_steps, np.where(at_end, st, 5), st)
+            if opts.stop_on_target:
+                st = np.where(inside, 2, st)
+            st = np.where(amax > opts.box, 3, st)
+            status[a_idx] = st
+            # noise boundary
+            if opts.noisy:
+                live = a_idx[(st == 0) & (t[a_idx] >= tbd[a_idx])]
+                if live.size:
+                    nidx[live] += 1
+                    nz[live] = opts.bias[None, :] + opts.noise_sigma * np.stack(
+                        [gauss_noise(opts.seed, live, nidx[live], c) for c in range(p)], axis=1
+                    )
+                    tbd[live] = np.minimum(tf, (nidx[live] + 1) * opts.noise_dt)
+                    k1[live] = _rhs(spec, Y[live], alpha[live], nz[live])
+        # clip next steps to the next boundary (t_final or noise sample)
+        h[idx] = np.minimum(h[idx], np.maximum(tbd[idx] - t[idx], 0.0))
+        status[idx[bad]] = 4
+        small = (status[idx] == 0) & (h[idx] < hmin) & (tbd[idx] - t[idx] > hmin)
+        status[idx[small]] = 6
+    out = {
+        "Y": Y,
+        "t": t,
+        "status": status,
+        "time_to_target": ttt,
+        "max_eps": maxeps,
+        "max_monitor": maxmon,
+        "n_accepted": nacc,
+        "n_rejected": nrej,
+        "n_stiff": nstiff,
+        "n_sign_changes": nsign,
+        "samples": samples,
+    }
+    return out
