@@ -237,6 +237,7 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
             raise ValueError(f"law description lacks the key {key!r}; keys present: {sorted(data)}")
     # make sure the built-in families are registered
     import designkit.feedback.laws  # noqa: F401
+    import designkit.feedback.structured  # noqa: F401
 
     kind = data["kind"]
     if kind not in _FACTORIES:
