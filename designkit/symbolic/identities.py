@@ -264,7 +264,11 @@ def manifold_invariance(system: SystemSource = None) -> Identity:
     for g in rels:
         dg = sp.expand((sp.Matrix([g]).jacobian(z) * field)[0])
         derivs.append(dg)
-        remainders.append(G.reduce(dg)[1] if dg != 0 else sp.Integer(0))
+        # reduce the u⁰ and u¹ parts separately (the relations do not involve u)
+        parts = sp.Poly(dg, U).all_coeffs() if dg != 0 else []
+        rem = sum((G.reduce(sp.expand(c))[1] * U**k for k, c in enumerate(reversed(parts))
+                   if sp.expand(c) != 0), sp.Integer(0))
+        remainders.append(sp.expand(rem))
     holds = all(sp.expand(r) == 0 for r in remainders)
     return Identity(
         name="manifold_invariance",
@@ -522,39 +526,58 @@ def lyapunov_identity(system: SystemSource = None) -> Identity:
     )
 
 
-def observability_identity(system: SystemSource = None) -> Identity:
+def observability_identity(system: SystemSource = None,
+                           u_values: Sequence[float] | None = None) -> Identity:
     """The pair (C, A − A' + uB − α e₁₁) is observable at u = ±u_max for every α > 0.
 
-    Symbolic in α and u: the observability matrix O = [C; CM; …; CMⁿ⁻¹] of M = A − A' + uB − α e₁₁
-    has determinant (det(O'O) when C has several rows) an exact polynomial; sympy decides it is
-    nonzero at u = ±u_max for α > 0, u_max > 0 (for the drone det O = 4u), and it vanishes at
-    u = 0 (the observability singularity).
+    M(u) = A + uB − KC with K = (αI + A')C' is the matrix of the error dynamics of (8); for the
+    drone KC = A' + α e₁₁, so M(u) = A − A' + uB − α e₁₁ (recorded as a step).  Symbolic in α and
+    u: the observability matrix O = [C; CM; …; CMⁿ⁻¹] has determinant (det(O'O) when C has several
+    rows) an exact polynomial; sympy decides it is nonzero at u = ±u_max for α > 0, u_max > 0
+    (for the drone det O = 4u), and that it vanishes at u = 0 (the observability singularity).
+
+    ``u_values``: check these input values (exact rationals) instead of the symbolic ±u_max; then
+    ``holds`` means "nonzero at each of them" and the value at u = 0 is only recorded.
     """
     es = exact_system(system)
     n = es.n
     e11 = sp.zeros(n, n)
     e11[0, 0] = 1
-    M = es.A - es.A.T + U * es.B - ALPHA * e11
+    M = es.A + U * es.B - _paper_gain(es) * es.C
     rows = [es.C]
     for _ in range(n - 1):
         rows.append(rows[-1] * M)
     O = sp.Matrix.vstack(*rows)
     det = sp.factor(O.det() if O.shape[0] == n else (O.T * O).det())
-    at_plus = sp.factor(det.subs(U, U_MAX))
-    at_minus = sp.factor(det.subs(U, -U_MAX))
     at_zero = sp.factor(det.subs(U, 0))
-    nonzero = at_plus.is_zero is False and at_minus.is_zero is False
+    steps: list[tuple[str, Any]] = [("observability matrix", sp.ImmutableMatrix(O)),
+                                    ("det at u = 0", at_zero)]
+    if es.p == 1:
+        paper_form = es.A - es.A.T + U * es.B - ALPHA * e11
+        steps.append(("(A + uB − KC) − (A − A' + uB − α e₁₁)",
+                      sp.ImmutableMatrix((M - paper_form).applyfunc(sp.expand))))
+    if u_values is None:
+        values: list[Any] = [U_MAX, -U_MAX]
+        labels = ["u_max", "−u_max"]
+    else:
+        values = [sp.nsimplify(float(v), rational=True) for v in u_values]
+        labels = [str(v) for v in values]
+    at_values = [sp.factor(det.subs(U, v)) for v in values]
+    for lab, v in zip(labels, at_values, strict=True):
+        steps.append((f"det at u = {lab}", v))
+    nonzero = all(v.is_zero is False for v in at_values)
+    holds = nonzero and (at_zero == 0 if u_values is None else True)
     return Identity(
         name="observability_pm_umax",
         equation="Section 3.1, 3.2",
         statement="det of the observability matrix of (C, A − A' + uB − α e₁₁) is nonzero at "
-                  "u = ±u_max for every α > 0 and zero at u = 0.",
+                  "u = ±u_max for every α > 0 and zero at u = 0." if u_values is None else
+                  f"(C, A + uB − KC) is observable at u ∈ {labels} for every α > 0.",
         lhs=det,
-        rhs="nonzero at u = ±u_max",
-        residual=[at_plus, at_minus],
-        holds=bool(nonzero and at_zero == 0),
-        steps=(("observability matrix", sp.ImmutableMatrix(O)), ("det at u = u_max", at_plus),
-               ("det at u = −u_max", at_minus), ("det at u = 0", at_zero)),
+        rhs="nonzero at " + ", ".join(f"u = {lab}" for lab in labels),
+        residual=at_values,
+        holds=bool(holds),
+        steps=tuple(steps),
     )
 
 

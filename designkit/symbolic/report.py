@@ -113,7 +113,7 @@ def _identities_for(problem: Problem, quick: bool) -> list[ids.Identity]:
         return [f() for f in fns]
     # a general problem: the identities that make sense for any state-affine system
     out = [ids.manifold_invariance(problem), ids.lyapunov_identity(problem),
-           ids.observability_identity(problem)]
+           ids.observability_identity(problem, u_values=[problem.u_target])]
     return out
 
 

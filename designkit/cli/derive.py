@@ -1,0 +1,83 @@
+"""``designkit derive``: the moving-frame form (4) and the state-affine embedding (5)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+
+
+def _matrix_text(rows: list[list[float]]) -> str:
+    cells = [[f"{v:g}" for v in row] for row in rows]
+    width = max((len(c) for row in cells for c in row), default=1)
+    return "\n".join("[" + " ".join(c.rjust(width) for c in row) + "]" for row in cells)
+
+
+def _show(data: dict[str, Any]) -> None:
+    mf = data["moving_frame"]
+    if mf is not None:
+        t = Table(title="Moving frame (3) → (4)")
+        t.add_column("model")
+        t.add_column("equations")
+        t.add_column("output")
+        t.add_row("original (1)", "\n".join(mf["original"]["equations"]), mf["original"]["output"])
+        t.add_row("frame (3)", "\n".join(mf["frame"]), "")
+        t.add_row("moving frame (4)", "\n".join(mf["reduced"]["equations"]), mf["reduced"]["output"])
+        console.print(t)
+    elif data["model"] is not None:
+        t = Table(title="Embedded model")
+        t.add_column("equations")
+        t.add_column("output")
+        t.add_row("\n".join(data["model"]["equations"]), data["model"]["output"])
+        console.print(t)
+    t = Table(title=f"Embedding (5) of {data['problem']}")
+    t.add_column("coordinate")
+    t.add_column("z(x)")
+    for c in data["coordinates"]:
+        t.add_row(c["symbol"], c["expression"])
+    console.print(t)
+    m = Table(title="ż = A z + u B z + b,  s = C z")
+    for k in ("A", "B", "b", "C"):
+        m.add_column(k)
+    m.add_row(_matrix_text(data["A"]), _matrix_text(data["B"]),
+              _matrix_text([[v] for v in data["b"]]), _matrix_text(data["C"]))
+    console.print(m)
+    if data["relations"]:
+        console.print("[bold]invariant relations[/] (vanish on the image of z): "
+                      + ", ".join(f"{r} = 0" for r in data["relations"]))
+    else:
+        console.print("[bold]invariant relations[/]: (none)")
+    console.print(f"u ∈ [{data['u_min']:g}, {data['u_max']:g}]")
+
+
+def derive(
+    problem: str = typer.Option("drone", "--problem", "-p", help=PROBLEM_HELP),
+    u_max: float = typer.Option(None, "--u-max",
+                                help="Input bound u_max of the built-in drone (default 1)."),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Derive the moving-frame form (4) and the state-affine embedding (5) of a problem.
+
+    JSON keys: moving_frame (null for a problem file without an original planar model),
+    coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max.
+    """
+    from designkit.problems import load_problem
+    from designkit.symbolic.report import derivation_data
+
+    with user_errors():
+        if u_max is not None and problem != "drone":
+            raise ValueError("--u-max applies only to the built-in drone; "
+                             "a problem file sets its own bounds")
+        prob = load_problem(problem, u_max=u_max)
+        data = derivation_data(prob)
+    if json_out:
+        print_json(data)
+    else:
+        _show(data)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("derive")(derive)
