@@ -1,0 +1,94 @@
+"""``designkit report``: run the whole pipeline and write the certificate report."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from designkit.cli.common import PROBLEM_HELP, console, err_console
+
+STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow",
+                "ok": "green", "failed": "bold red", "not built": "yellow"}
+
+
+def report(
+    problem: Annotated[str, typer.Option("--problem", help=PROBLEM_HELP)] = "drone",
+    law: Annotated[str, typer.Option(
+        "--law", help="'recommended', a law name (paper, baseline, maillot, smooth_step, …) or the "
+                      "path of a law JSON file.")] = "recommended",
+    alpha: Annotated[float | None, typer.Option(
+        "--alpha", help="Observer gain α > 0 (default: the observer section's recommendation, the "
+                        "maximizer of the decay rate at u_max).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("report"),
+    quick: Annotated[bool, typer.Option("--quick", help="Smaller grids and samples in every stage.")] = False,
+    cache: Annotated[Path | None, typer.Option(
+        "--cache", help="Cache stage results in this directory across runs.")] = None,
+) -> None:
+    """Run every stage and write DIR/report.html, DIR/certificate.json and DIR/figures/.
+
+    Exit status 0 when every required claim verified, 1 when some claim failed or could not be
+    verified, 2 on bad input.
+    """
+    from designkit.report import ProgressHooks, build_report
+
+    t_start = time.perf_counter()
+    progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                        TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
+                        console=console, transient=False)
+    tasks: dict[str, int] = {}
+
+    def start(key: str, title: str) -> None:
+        tasks[key] = progress.add_task(title, total=1, status="")
+
+    def done(key: str, status: str, seconds: float) -> None:
+        style = STATUS_STYLE.get(status.split(" (")[0], "yellow")
+        progress.update(tasks[key], completed=1, status=f"[{style}]{status}[/] {seconds:.1f}s")
+
+    def claim(name: str, i: int, n: int) -> None:
+        t = tasks.get("claims")
+        if t is not None:
+            progress.update(t, total=n, completed=i, status=f"{name}")
+
+    try:
+        with progress:
+            res = build_report(problem=problem, law=None if law == "recommended" else law,
+                               alpha=alpha, out=out, quick=quick, cache=cache,
+                               hooks=ProgressHooks(start=start, done=done, claim=claim))
+    except (ValueError, FileNotFoundError) as exc:
+        err_console.print(f"[bold red]error:[/] {exc}")
+        raise typer.Exit(code=2) from None
+
+    table = Table(title="Claims")
+    for col in ("id", "status", "margin", "required", "checked by"):
+        table.add_column(col)
+    for mc in res.claims:
+        d = mc.to_dict()
+        m = d["margin"]
+        table.add_row(mc.claim.id, f"[{STATUS_STYLE[mc.claim.status]}]{mc.claim.status}[/]",
+                      "" if m is None else (m if isinstance(m, str) else f"{m:.3g}"),
+                      "yes" if mc.required else "no", ", ".join(mc.sources))
+    console.print(table)
+    sec = Table(title="Sections")
+    for col in ("section", "status", "claims", "time"):
+        sec.add_column(col)
+    for s in res.sections:
+        sec.add_row(s.key, f"[{STATUS_STYLE.get(s.status, 'yellow')}]{s.status}[/]", str(len(s.claims)),
+                    f"{s.duration_s:.1f}s" + (" (cached)" if s.cached else ""))
+    console.print(sec)
+    console.print(f"α = {res.alpha.value:g} ({res.alpha.source})")
+    if res.verified:
+        console.print("[bold green]VERIFIED[/]: every required claim passed.")
+    else:
+        console.print("[bold red]NOT VERIFIED[/]: " + "; ".join(res.certificate["not_verified_because"][:6]))
+    console.print(f"report: {res.html_path.resolve()}  ({time.perf_counter() - t_start:.1f} s)")
+    console.print(f"data:   {res.json_path.resolve()}")
+    raise typer.Exit(code=res.exit_code)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("report")(report)

@@ -1,0 +1,403 @@
+"""Run every stage of the pipeline and write the certificate report.
+
+``build_report`` resolves the inputs (problem, law, α), runs the stages of
+:data:`designkit.report.stages.STAGES` and the paper's claims of ``proofs/``, merges the claims,
+decides the verdict (see :data:`designkit.report.stages.REQUIRED_RULE`) and writes
+
+* ``DIR/report.html`` — one self-contained page (inline CSS, MathML, inline SVG; no script, no
+  network),
+* ``DIR/certificate.json`` — the same results as deterministic data,
+* ``DIR/figures/<section>__<name>.svg`` and ``.png`` — each figure as its own files,
+* ``DIR/timings.json`` — wall-clock time per stage (kept out of the certificate, which must not
+  change between identical runs).
+
+Nothing is cached across runs unless ``cache_dir`` is given; then each stage's rendered result
+is stored as JSON under a key made of the inputs and a hash of the designkit and proofs sources,
+so any code change invalidates it.
+"""
+
+from __future__ import annotations
+
+import base64
+import datetime as _dt
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from designkit.claims import ClaimResult
+from designkit.report.figures import RenderedFigure, file_stem, render_figure
+from designkit.report.inputs import AlphaChoice, resolve_alpha, resolve_law, resolve_problem
+from designkit.report.jsonout import canonical, dumps, versions
+from designkit.report.stages import (
+    REQUIRED_RULE,
+    REQUIRED_SECTIONS,
+    STAGES,
+    MergedClaim,
+    Stage,
+    merge_claims,
+    run_paper_claims,
+    run_stage,
+)
+from designkit.sections import SectionResult
+
+__all__ = ["RenderedSection", "ReportResult", "ProgressHooks", "build_report", "CLAIMS_KEY"]
+
+CLAIMS_KEY = "claims"
+SCHEMA_VERSION = 1
+
+
+@dataclass
+class ProgressHooks:
+    """Callbacks for a progress display: ``start(key, title)`` and ``done(key, status, seconds)``."""
+
+    start: Callable[[str, str], None] = lambda key, title: None
+    done: Callable[[str, str, float], None] = lambda key, status, seconds: None
+    claim: Callable[[str, int, int], None] = lambda name, i, n: None
+
+
+@dataclass
+class RenderedSection:
+    """A stage's result made ready for the page and the JSON: figures and formulas rendered."""
+
+    key: str
+    title: str
+    status: str
+    message: str
+    text: str
+    data: dict[str, Any]
+    claims: list[ClaimResult]
+    figures: list[RenderedFigure]
+    math: list[tuple[str, str]]
+    entry_point: str
+    duration_s: float
+    required: bool
+    cached: bool = False
+    notes: list[str] = field(default_factory=list)
+
+    # -- cache round trip (JSON, no pickle) --------------------------------------------------
+    def to_cache(self) -> dict[str, Any]:
+        return {
+            "key": self.key, "title": self.title, "status": self.status, "message": self.message,
+            "text": self.text, "data": self.data, "entry_point": self.entry_point,
+            "duration_s": self.duration_s, "notes": self.notes,
+            "claims": [_claim_to_cache(c) for c in self.claims],
+            "figures": [{"name": f.name, "svg": f.svg, "inline": f.inline,
+                         "png": base64.b64encode(f.png).decode("ascii"),
+                         "width_pt": f.width_pt, "height_pt": f.height_pt} for f in self.figures],
+            "math": [list(m) for m in self.math],
+        }
+
+    @staticmethod
+    def from_cache(d: dict[str, Any], required: bool) -> RenderedSection:
+        return RenderedSection(
+            key=d["key"], title=d["title"], status=d["status"], message=d["message"], text=d["text"],
+            data=d["data"], entry_point=d["entry_point"], duration_s=float(d["duration_s"]),
+            notes=list(d.get("notes", [])), required=required, cached=True,
+            claims=[_claim_from_cache(c) for c in d["claims"]],
+            figures=[RenderedFigure(name=f["name"], svg=f["svg"], inline=f["inline"],
+                                    png=base64.b64decode(f["png"]), width_pt=f["width_pt"],
+                                    height_pt=f["height_pt"]) for f in d["figures"]],
+            math=[(m[0], m[1]) for m in d["math"]],
+        )
+
+
+def _claim_to_cache(c: ClaimResult) -> dict[str, Any]:
+    m = c.margin
+    return {"id": c.id, "statement": c.statement, "method": c.method, "status": c.status,
+            "evidence": canonical(c.evidence, drop_timings=False), "section": c.section,
+            "duration_s": c.duration_s,
+            "margin": None if m is None else (repr(m) if not math.isfinite(m) else m)}
+
+
+def _claim_from_cache(d: dict[str, Any]) -> ClaimResult:
+    m = d["margin"]
+    margin = None if m is None else (float(m) if isinstance(m, str) else m)
+    return ClaimResult(id=d["id"], statement=d["statement"], method=d["method"], status=d["status"],
+                       evidence=d["evidence"], margin=margin, section=d["section"],
+                       duration_s=d["duration_s"])
+
+
+@dataclass
+class ReportResult:
+    """What ``build_report`` produced."""
+
+    out_dir: Path
+    html_path: Path
+    json_path: Path
+    verified: bool
+    sections: list[RenderedSection]
+    claims: list[MergedClaim]
+    alpha: AlphaChoice
+    certificate: dict[str, Any]
+    timings: dict[str, float]
+
+    @property
+    def exit_code(self) -> int:
+        """0 when verified, 1 otherwise (bad input never gets this far: it raises ValueError)."""
+        return 0 if self.verified else 1
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def _render_math(section: SectionResult) -> tuple[list[tuple[str, str]], list[str]]:
+    """Section formulas → MathML blocks; unparseable ones are reported in notes."""
+    from designkit.report.mathml import math_block, to_mathml
+
+    out: list[tuple[str, str]] = []
+    notes: list[str] = []
+    for name, value in (section.math or {}).items():
+        if isinstance(value, str) and value.lstrip().startswith("<math"):
+            out.append((str(name), value))
+            continue
+        try:
+            out.append((str(name), math_block(to_mathml(value))))
+        except Exception as exc:
+            notes.append(f"formula {name!r} could not be printed as MathML ({type(exc).__name__}: "
+                         f"{exc}); shown as text: {value}")
+    return out, notes
+
+
+def render_section(stage: Stage, section: SectionResult, duration_s: float) -> RenderedSection:
+    """Render the figures and formulas of a stage's SectionResult."""
+    figs: list[RenderedFigure] = []
+    notes: list[str] = []
+    for name, fig in (section.figures or {}).items():
+        try:
+            figs.append(render_figure(str(name), fig, key=stage.key))
+        except Exception as exc:
+            notes.append(f"figure {name!r} could not be rendered: {type(exc).__name__}: {exc}")
+    math_blocks, math_notes = _render_math(section)
+    notes.extend(math_notes)
+    try:
+        data = canonical(section.data or {}, drop_timings=False)
+    except Exception as exc:  # canonical() converts anything; this is belt and braces
+        data = {}
+        notes.append(f"data could not be converted to JSON: {exc}")
+    return RenderedSection(
+        key=stage.key, title=section.title or stage.title, status=section.status,
+        message=section.message or "", text=section.text or "", data=data,
+        claims=list(section.claims or []), figures=figs, math=math_blocks,
+        entry_point=stage.entry_point, duration_s=duration_s,
+        required=stage.key in REQUIRED_SECTIONS, notes=notes,
+    )
+
+
+def source_hash() -> str:
+    """sha256 over the source files of designkit and proofs (the cache's code fingerprint)."""
+    import designkit
+    import proofs
+
+    h = hashlib.sha256()
+    for pkg in (designkit, proofs):
+        root = Path(pkg.__file__).parent
+        for p in sorted(root.rglob("*")):
+            if p.suffix in (".py", ".json", ".toml", ".html") and "__pycache__" not in p.parts:
+                h.update(str(p.relative_to(root)).encode())
+                h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+class _Cache:
+    """Per-stage JSON cache in a directory, keyed by inputs and source hash."""
+
+    def __init__(self, root: Path | None, inputs: dict[str, Any]) -> None:
+        self.root = root
+        self.inputs = inputs
+        self._src = source_hash() if root is not None else ""
+        if root is not None:
+            root.mkdir(parents=True, exist_ok=True)
+
+    def _path(self, key: str) -> Path:
+        assert self.root is not None
+        blob = json.dumps({"stage": key, "inputs": self.inputs, "source": self._src}, sort_keys=True)
+        return self.root / f"{key}-{hashlib.sha256(blob.encode()).hexdigest()[:24]}.json"
+
+    def get(self, key: str) -> dict[str, Any] | None:
+        if self.root is None:
+            return None
+        p = self._path(key)
+        if not p.is_file():
+            return None
+        try:
+            return json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            return None
+
+    def put(self, key: str, value: dict[str, Any]) -> None:
+        if self.root is None:
+            return
+        p = self._path(key)
+        tmp = p.with_suffix(".tmp")
+        tmp.write_text(json.dumps(value), encoding="utf-8")
+        tmp.replace(p)
+
+
+def _section_json(s: RenderedSection) -> dict[str, Any]:
+    return {
+        "title": s.title,
+        "status": s.status,
+        "message": s.message,
+        "entry_point": s.entry_point,
+        "required": s.required,
+        "data": s.data,
+        "claims": [c.id for c in s.claims],
+        "figures": [f"figures/{file_stem(s.key, f.name)}.svg" for f in s.figures],
+        "notes": s.notes,
+    }
+
+
+def build_report(
+    problem: str = "drone",
+    law: str | None = None,
+    alpha: float | None = None,
+    out: str | Path = "report",
+    quick: bool = False,
+    cache: str | Path | None = None,
+    hooks: ProgressHooks | None = None,
+    generated_at: str | None = None,
+) -> ReportResult:
+    """Run the pipeline on ``problem`` with ``law`` and ``alpha`` and write the report to ``out``.
+
+    Raises ``ValueError`` (one-line message) on bad input: unknown problem or missing file, bad
+    law name or file, α ≤ 0, an output path that is not a directory.
+    """
+    hooks = hooks or ProgressHooks()
+    t_all = time.perf_counter()
+    out_dir = Path(out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"--out {out_dir} exists and is not a directory")
+    if cache is not None and Path(cache).exists() and not Path(cache).is_dir():
+        raise ValueError(f"--cache {cache} exists and is not a directory")
+
+    hooks.start("inputs", "Resolving problem, law and α")
+    t0 = time.perf_counter()
+    prob = resolve_problem(problem)
+    the_law, law_source = resolve_law(law, prob)
+    alpha_choice = resolve_alpha(prob, alpha)
+    timings: dict[str, float] = {"inputs": time.perf_counter() - t0}
+    hooks.done("inputs", "ok", timings["inputs"])
+
+    inputs = {"problem": canonical(prob.to_dict()), "law": canonical(the_law.to_dict()),
+              "alpha": alpha_choice.value, "quick": bool(quick)}
+    store = _Cache(Path(cache) if cache is not None else None, inputs)
+    context: dict[str, Any] = {"problem": prob, "law": the_law, "alpha": alpha_choice.value,
+                               "quick": bool(quick)}
+    if cache is not None:
+        context["cache_dir"] = Path(cache)
+
+    sections: list[RenderedSection] = []
+    for stage in STAGES:
+        hooks.start(stage.key, stage.title)
+        hit = store.get(stage.key)
+        if hit is not None:
+            rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
+        else:
+            run = run_stage(stage, context)
+            rs = render_section(stage, run.section, run.duration_s)
+            if run.traceback:
+                rs.notes.append("traceback (last lines): "
+                                + " | ".join(run.traceback.strip().splitlines()[-3:]))
+            if rs.status == "ok":
+                store.put(stage.key, rs.to_cache())
+        sections.append(rs)
+        timings[stage.key] = rs.duration_s
+        hooks.done(stage.key, rs.status + (" (cached)" if rs.cached else ""), rs.duration_s)
+
+    # the paper's claims (proofs/)
+    hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
+    t0 = time.perf_counter()
+    hit = store.get(CLAIMS_KEY)
+    if hit is not None:
+        paper = [_claim_from_cache(c) for c in hit["claims"]]
+    else:
+        paper = run_paper_claims(on_start=hooks.claim)
+        store.put(CLAIMS_KEY, {"claims": [_claim_to_cache(c) for c in paper]})
+    timings[CLAIMS_KEY] = time.perf_counter() - t0
+    n_fail = sum(c.status != "PASS" for c in paper)
+    hooks.done(CLAIMS_KEY, "ok" if n_fail == 0 else f"{n_fail} not passed", timings[CLAIMS_KEY])
+
+    merged = merge_claims([("proofs", paper)] + [(s.key, s.claims) for s in sections])
+    required_claims = [c for c in merged if c.required]
+    sections_ok = {s.key: s.status == "ok" for s in sections if s.required}
+    verified = (bool(required_claims) and all(c.claim.status == "PASS" for c in required_claims)
+                and all(sections_ok.values()))
+    reasons: list[str] = []
+    if not required_claims:
+        reasons.append("no required claim was checked")
+    for c in required_claims:
+        if c.claim.status != "PASS":
+            reasons.append(f"required claim {c.claim.id}: {c.claim.status}")
+    for key, ok in sections_ok.items():
+        if not ok:
+            st = next(s for s in sections if s.key == key)
+            reasons.append(f"required section {key}: {st.status}")
+
+    hooks.start("write", "Writing report.html, certificate.json, figures/")
+    t0 = time.perf_counter()
+    gen = generated_at or _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
+    cert: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "generated_at": gen,
+        "inputs": {
+            "problem": str(problem), "law": law or "recommended", "law_source": law_source,
+            "alpha": alpha_choice.to_dict(), "quick": bool(quick),
+        },
+        "alpha": alpha_choice.value,
+        "law": canonical(the_law.to_dict()),
+        CLAIMS_KEY: [c.to_dict() for c in merged],
+        "required": {"rule": REQUIRED_RULE, "sections": list(REQUIRED_SECTIONS),
+                     "claims": [c.claim.id for c in required_claims]},
+        "verified": verified,
+        "not_verified_because": reasons,
+        "versions": versions(),
+    }
+    for s in sections:
+        sec = _section_json(s)
+        if s.key == "problem":
+            sec["input"] = canonical(prob.to_dict())
+        cert[s.key] = sec
+    cert_text = dumps(cert)
+    cert_loaded = json.loads(cert_text)
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    for s in sections:
+        for f in s.figures:
+            stem = file_stem(s.key, f.name)
+            (fig_dir / f"{stem}.svg").write_text(f.svg, encoding="utf-8")
+            (fig_dir / f"{stem}.png").write_bytes(f.png)
+    json_path = out_dir / "certificate.json"
+    json_path.write_text(cert_text, encoding="utf-8")
+
+    from designkit.report.definitions import definitions, lyapunov_formula, z_target_note
+    from designkit.report.render import render_html
+
+    defs = definitions(prob, the_law, alpha_choice.value)
+    lyap = next((s for s in sections if s.key == "lyapunov"), None)
+    if lyap is not None and lyap.status == "ok":
+        defs["lyapunov"] = lyapunov_formula(lyap.data.get("V"))
+    timings["write"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_all
+    html = render_html(
+        certificate=cert_loaded, sections=sections, claims=merged, definitions=defs,
+        alpha=alpha_choice, law=the_law, law_source=law_source, problem=prob,
+        target_note=z_target_note(prob), timings=timings, quick=bool(quick),
+    )
+    html_path = out_dir / "report.html"
+    html_path.write_text(html, encoding="utf-8")
+    timings["write"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_all
+    (out_dir / "timings.json").write_text(
+        json.dumps({k: round(v, 3) for k, v in timings.items()}, indent=2, sort_keys=True) + "\n",
+        encoding="utf-8")
+    hooks.done("write", "ok", timings["write"])
+    return ReportResult(out_dir=out_dir, html_path=html_path, json_path=json_path, verified=verified,
+                        sections=sections, claims=merged, alpha=alpha_choice, certificate=cert_loaded,
+                        timings=timings)

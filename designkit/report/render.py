@@ -1,0 +1,116 @@
+"""The HTML page of the certificate report (jinja2 template ``templates/report.html``).
+
+The page is self-contained: CSS inline, formulas as MathML, figures as inline SVG, no script and
+no external resource, so it reads the same offline.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from markupsafe import Markup, escape
+
+from designkit.report.figures import file_stem
+from designkit.report.stages import REQUIRED_RULE, REQUIRED_SECTIONS
+
+__all__ = ["render_html", "data_html", "fmt_margin"]
+
+STATUS_CLASS = {"PASS": "pass", "FAIL": "fail", "NOT VERIFIED": "nv",
+                "ok": "pass", "failed": "fail", "not built": "nv"}
+
+
+def fmt_margin(m: Any) -> str:
+    """A margin for the table: ``exact``, a number with 4 significant digits, or an em dash."""
+    if m is None:
+        return "—"
+    if isinstance(m, str):
+        return m
+    if isinstance(m, bool):
+        return str(m)
+    if isinstance(m, (int, float)):
+        if math.isnan(m):
+            return "nan"
+        if math.isinf(m):
+            return "exact" if m > 0 else "−∞"
+        return f"{m:.4g}"
+    return str(m)
+
+
+def _scalar(v: Any) -> bool:
+    return v is None or isinstance(v, (str, int, float, bool))
+
+
+def _fmt_scalar(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if v is None:
+        return "null"
+    return str(v)
+
+
+def data_html(data: dict[str, Any]) -> Markup:
+    """A section's data: scalars and short numeric lists in a table, the rest as folded JSON."""
+    if not data:
+        return Markup("")
+    rows: list[str] = []
+    folded: list[str] = []
+    for k in sorted(data):
+        v = data[k]
+        if _scalar(v):
+            rows.append(f"<tr><th>{escape(k)}</th><td>{escape(_fmt_scalar(v))}</td></tr>")
+        elif (isinstance(v, list) and len(v) <= 12 and all(_scalar(x) for x in v)):
+            rows.append(f"<tr><th>{escape(k)}</th><td>[{escape(', '.join(_fmt_scalar(x) for x in v))}]"
+                        "</td></tr>")
+        else:
+            text = json.dumps(v, indent=1, sort_keys=True, ensure_ascii=False)
+            if len(text) > 20000:
+                text = text[:20000] + "\n… (truncated on the page; full data in certificate.json)"
+            folded.append(f"<details><summary>{escape(k)}</summary><pre>{escape(text)}</pre></details>")
+    html = ""
+    if rows:
+        html += '<table class="kv">' + "".join(rows) + "</table>"
+    html += "".join(folded)
+    return Markup(html)
+
+
+def _env() -> Any:
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("designkit.report", "templates"),
+        autoescape=jinja2.select_autoescape(["html"]),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    env.filters["margin"] = fmt_margin
+    env.filters["data_html"] = data_html
+    env.filters["status_class"] = lambda s: STATUS_CLASS.get(str(s).split(" (")[0], "nv")
+    env.filters["secs"] = lambda s: f"{float(s):.2f} s"
+    return env
+
+
+def render_html(*, certificate: dict[str, Any], sections: list[Any], claims: list[Any],
+                definitions: dict[str, list[tuple[str, str]]], alpha: Any, law: Any, law_source: str,
+                problem: Any, target_note: str, timings: dict[str, float], quick: bool) -> str:
+    """The report page as one HTML string."""
+    counts = {"PASS": 0, "FAIL": 0, "NOT VERIFIED": 0}
+    for c in claims:
+        counts[c.claim.status] = counts.get(c.claim.status, 0) + 1
+    section_claims = {s.key: [c.id for c in s.claims] for s in sections}
+    claim_index = {c.claim.id: c for c in claims}
+    tmpl = _env().get_template("report.html")
+    return tmpl.render(
+        cert=certificate, sections=sections, claims=claims, counts=counts,
+        definitions={k: [(lab, Markup(mm)) for lab, mm in v] for k, v in definitions.items()},
+        section_math={s.key: [(lab, Markup(mm)) for lab, mm in s.math] for s in sections},
+        inline_svgs={s.key: [Markup(f.inline) for f in s.figures] for s in sections},
+        figure_files={s.key: [file_stem(s.key, f.name) for f in s.figures] for s in sections},
+        alpha=alpha, law=law, law_source=law_source, problem=problem, target_note=target_note,
+        timings=timings, quick=quick, required_rule=REQUIRED_RULE,
+        required_sections=REQUIRED_SECTIONS, section_claims=section_claims, claim_index=claim_index,
+    )
