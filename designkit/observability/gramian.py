@@ -1,0 +1,263 @@
+"""Finite-window observability Gramians of the time-varying pair (C, A + u(t)B).
+
+For an input signal u(t), the linear part of (5) along the trajectory is ż = M(t) z with
+M(t) = A + u(t)B and transition matrix Φ(s, t₀).  The observability Gramian of the window
+[t₀, t₀ + T] is
+
+    W(t₀, t₀ + T) = ∫_{t₀}^{t₀+T} Φ(s, t₀)' C'C Φ(s, t₀) ds,                              (G)
+
+positive definite iff the pair is observable on the window; λ_min(W) measures how well the
+window's output determines the initial error.  Sliding the window along a closed-loop input
+shows the dips of λ_min where u(t) passes through a singular input (u = 0 for the drone).
+
+Computation (one route; the tests use another): the block matrix X = [[Φ^{−T}, Φ^{−T}W], [0, Φ]]
+solves the *linear* system Ẋ = L(t) X with L = [[−M', C'C], [0, M]] (Van Loan's construction),
+so W = Φ' X₁₂.  X is advanced with the fourth-order Magnus integrator with two Gauss points per
+step,
+
+    X(t + h) = exp(h/2 (L₁ + L₂) + (√3/12) h² [L₂, L₁]) X(t),   Lᵢ = L(t + cᵢ h),          (M4)
+
+c₁,₂ = 1/2 ∓ √3/6.  For a piecewise-constant input (M4) is exact (the Van Loan formula).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from designkit.systems import StateAffineSystem, as_matrix
+
+__all__ = ["InputSignal", "SlidingGramian", "input_signal", "observability_gramian", "sliding_gramian"]
+
+_C1 = 0.5 - np.sqrt(3.0) / 6.0
+_C2 = 0.5 + np.sqrt(3.0) / 6.0
+
+
+@dataclass(frozen=True)
+class InputSignal:
+    """A scalar input u(t) on [t_start, t_end], as a vectorized callable."""
+
+    fn: Callable[[np.ndarray], np.ndarray]
+    t_start: float
+    t_end: float
+    description: str = ""
+
+    def __call__(self, t: Any) -> np.ndarray:
+        return np.asarray(self.fn(np.asarray(t, dtype=float)), dtype=float)
+
+
+def input_signal(
+    u: float | Callable[[Any], Any] | tuple[Any, Any] | InputSignal,
+    t_start: float = 0.0,
+    t_end: float = np.inf,
+) -> InputSignal:
+    """Make an :class:`InputSignal` from a constant, a callable u(t), or samples (t, u).
+
+    Samples are interpolated linearly and define the signal only on [t[0], t[-1]].
+    """
+    if isinstance(u, InputSignal):
+        return u
+    if isinstance(u, tuple) and len(u) == 2:
+        ts = as_matrix(u[0], "u samples t", 1)
+        us = as_matrix(u[1], "u samples u", 1)
+        if ts.shape != us.shape or ts.size < 2:
+            raise ValueError(f"u samples (t, u) must be two equal-length arrays of ≥ 2 entries; "
+                             f"got shapes {ts.shape} and {us.shape}")
+        if np.any(np.diff(ts) <= 0):
+            raise ValueError("u samples t must be strictly increasing")
+        return InputSignal(lambda t: np.interp(t, ts, us), float(ts[0]), float(ts[-1]),
+                           "sampled input (linear interpolation)")
+    if callable(u):
+        f = u
+
+        def fn(t: np.ndarray) -> np.ndarray:
+            try:
+                v = np.asarray(f(t), dtype=float)
+                if v.shape == t.shape:
+                    return v
+            except (TypeError, ValueError):
+                pass
+            return np.array([float(f(float(s))) for s in t.ravel()]).reshape(t.shape)
+
+        return InputSignal(fn, float(t_start), float(t_end), "callable u(t)")
+    try:
+        c = float(u)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"u must be a number, a callable u(t) or samples (t, u); got {u!r}") from exc
+    if not np.isfinite(c):
+        raise ValueError(f"u must be finite; got {u!r}")
+    return InputSignal(lambda t: np.full(np.shape(t), c), -np.inf, np.inf, f"u ≡ {c:g}")
+
+
+def _block_generators(system: StateAffineSystem, uvals: np.ndarray) -> np.ndarray:
+    """L(u) = [[−(A + uB)', C'C], [0, A + uB]] for each u in ``uvals`` → (len, 2n, 2n)."""
+    n = system.n
+    M = system.A[None] + uvals[:, None, None] * system.B[None]
+    L = np.zeros((uvals.size, 2 * n, 2 * n))
+    L[:, :n, :n] = -np.transpose(M, (0, 2, 1))
+    L[:, :n, n:] = system.C.T @ system.C
+    L[:, n:, n:] = M
+    return L
+
+
+def _step_propagators(system: StateAffineSystem, sig: InputSignal, grid: np.ndarray,
+                      check_bounds: bool) -> np.ndarray:
+    """exp(Ω_k) of (M4) for each step [grid[k], grid[k+1]] → (K, 2n, 2n)."""
+    h = np.diff(grid)
+    t1 = grid[:-1] + _C1 * h
+    t2 = grid[:-1] + _C2 * h
+    u1, u2 = sig(t1), sig(t2)
+    uu = np.concatenate([u1, u2])
+    if not np.all(np.isfinite(uu)):
+        raise ValueError("u(t) returned non-finite values on the window")
+    if check_bounds:
+        tol = 1e-9 * max(1.0, abs(system.u_min), abs(system.u_max))
+        lo, hi = float(np.min(uu)), float(np.max(uu))
+        if lo < system.u_min - tol or hi > system.u_max + tol:
+            raise ValueError(f"u(t) leaves the input bounds [{system.u_min:g}, {system.u_max:g}]: "
+                             f"range [{lo:g}, {hi:g}] (pass check_bounds=False to allow)")
+    L1 = _block_generators(system, u1)
+    L2 = _block_generators(system, u2)
+    omega = 0.5 * h[:, None, None] * (L1 + L2) + (np.sqrt(3.0) / 12.0) * (h**2)[:, None, None] * (
+        L2 @ L1 - L1 @ L2
+    )
+    return expm(omega)
+
+
+def _gramians_from_products(P: np.ndarray, n: int) -> np.ndarray:
+    Phi = P[..., n:, n:]
+    W = np.swapaxes(Phi, -1, -2) @ P[..., :n, n:]
+    return 0.5 * (W + np.swapaxes(W, -1, -2))
+
+
+def _check_time(value: float, name: str, positive: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a real number; got {value!r}") from exc
+    if not np.isfinite(v) or (positive and v <= 0):
+        raise ValueError(f"{name} must be {'a positive' if positive else 'a'} finite number; got {value!r}")
+    return v
+
+
+def observability_gramian(
+    system: StateAffineSystem,
+    u: float | Callable[[Any], Any] | tuple[Any, Any] | InputSignal,
+    t0: float,
+    T: float,
+    *,
+    steps: int | None = None,
+    check_bounds: bool = True,
+) -> np.ndarray:
+    """W(t₀, t₀ + T) of (G) for the pair (C, A + u(t)B), by the Magnus scheme (M4).
+
+    ``steps`` (default max(50, ⌈100 T⌉)) equal steps on the window; error O(h⁴) for smooth u.
+    """
+    if not isinstance(system, StateAffineSystem):
+        raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
+    t0 = _check_time(t0, "t0")
+    T = _check_time(T, "T", positive=True)
+    sig = input_signal(u, t0, t0 + T)
+    k = max(50, int(np.ceil(100 * T))) if steps is None else int(steps)
+    if k < 1:
+        raise ValueError(f"steps must be a positive integer; got {steps!r}")
+    grid = np.linspace(t0, t0 + T, k + 1)
+    E = _step_propagators(system, sig, grid, check_bounds)
+    P = np.eye(2 * system.n)
+    for Ek in E:
+        P = Ek @ P
+    return _gramians_from_products(P, system.n)
+
+
+@dataclass(frozen=True)
+class SlidingGramian:
+    """Gramians W(t₀, t₀ + T) of (G) on sliding windows.
+
+    Attributes
+    ----------
+    t_start : (m,) window starts t₀
+    window : float, T
+    gramians : (m, n, n)
+    lambda_min, lambda_max : (m,) extreme eigenvalues of each W
+    u_abs_min : (m,) min |u| over the quadrature nodes of each window
+    step : float, integration step h
+    """
+
+    t_start: np.ndarray
+    window: float
+    gramians: np.ndarray
+    lambda_min: np.ndarray
+    lambda_max: np.ndarray
+    u_abs_min: np.ndarray
+    step: float
+
+    @property
+    def t_center(self) -> np.ndarray:
+        """Window centres t₀ + T/2 (where a plot against u(t) puts λ_min)."""
+        return self.t_start + 0.5 * self.window
+
+    def to_dict(self) -> dict[str, Any]:
+        i = int(np.argmin(self.lambda_min))
+        return {
+            "window": self.window,
+            "step": self.step,
+            "n_windows": int(self.t_start.size),
+            "lambda_min_min": float(self.lambda_min[i]),
+            "lambda_min_argmin_t_center": float(self.t_center[i]),
+            "lambda_min_max": float(np.max(self.lambda_min)),
+        }
+
+
+def sliding_gramian(
+    system: StateAffineSystem,
+    u: float | Callable[[Any], Any] | tuple[Any, Any] | InputSignal,
+    t_start: float,
+    t_end: float,
+    window: float,
+    *,
+    step: float = 0.01,
+    stride: int = 1,
+    check_bounds: bool = True,
+) -> SlidingGramian:
+    """W(t₀, t₀ + T) of (G) and its eigenvalues for t₀ = t_start, t_start + stride·h, …
+
+    The windows lie in [t_start, t_end]; T = ``window`` is rounded to a whole number of steps
+    h ≈ ``step``.  All windows share the per-step propagators of (M4) and are advanced together.
+    """
+    if not isinstance(system, StateAffineSystem):
+        raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
+    t_start = _check_time(t_start, "t_start")
+    t_end = _check_time(t_end, "t_end")
+    T = _check_time(window, "window", positive=True)
+    h = _check_time(step, "step", positive=True)
+    if t_end - t_start < T:
+        raise ValueError(f"window={T:g} is longer than [t_start, t_end] = [{t_start:g}, {t_end:g}]")
+    if int(stride) != stride or int(stride) < 1:
+        raise ValueError(f"stride must be a positive integer; got {stride!r}")
+    sig = input_signal(u, t_start, t_end)
+    if t_start < sig.t_start - 1e-12 or t_end > sig.t_end + 1e-12:
+        raise ValueError(f"[t_start, t_end] = [{t_start:g}, {t_end:g}] exceeds the input samples' "
+                         f"range [{sig.t_start:g}, {sig.t_end:g}]")
+    m = max(1, int(round(T / h)))
+    h = T / m
+    K = int(np.floor((t_end - t_start) / h + 1e-9))
+    grid = t_start + h * np.arange(K + 1)
+    E = _step_propagators(system, sig, grid, check_bounds)
+    starts = np.arange(0, K - m + 1, int(stride))
+    n2 = 2 * system.n
+    P = np.broadcast_to(np.eye(n2), (starts.size, n2, n2)).copy()
+    for j in range(m):
+        P = E[starts + j] @ P
+    W = _gramians_from_products(P, system.n)
+    eig = np.linalg.eigvalsh(W)
+    nodes = np.concatenate([grid[:-1] + _C1 * h, grid[:-1] + _C2 * h]).reshape(2, -1)
+    uabs = np.abs(sig(nodes)).min(axis=0)
+    u_abs_min = np.array([uabs[s:s + m].min() for s in starts])
+    return SlidingGramian(
+        t_start=grid[starts], window=T, gramians=W, lambda_min=eig[:, 0], lambda_max=eig[:, -1],
+        u_abs_min=u_abs_min, step=h,
+    )

@@ -1,0 +1,156 @@
+"""The observability section of the certificate report, and the summary behind the CLI."""
+
+from __future__ import annotations
+
+import traceback
+from typing import Any
+
+import numpy as np
+
+from designkit.feedback.law import FeedbackLaw
+from designkit.observability.error_pair import error_pair_observability
+from designkit.observability.frozen import frozen_observability, rank_scan
+from designkit.observability.nonlinear import nonlinear_rank
+from designkit.observability.singular import singular_inputs
+from designkit.sections import SectionResult
+from designkit.systems import Problem
+
+__all__ = ["summary", "report_data", "gramian_along_loop", "DEFAULT_ENGINE"]
+
+DEFAULT_ENGINE = "scipy"
+"""Closed-loop engine for the report: "scipy" (this package's reference integration of (7)) until
+the shared simulator of issue 4 has landed, then "auto" (use it when importable)."""
+
+
+def _key(u: float) -> str:
+    return repr(float(u))
+
+
+def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
+    """Frozen ranks at u_min, 0, u_max (and at the singular inputs in bounds), the singular input
+    set, the nonlinear rank condition of the reduced model (None without a symbolic model) and
+    the error pair at the input bounds.  JSON-ready; keys of ``rank_at`` are ``repr(float(u))``.
+    """
+    if not isinstance(problem, Problem):
+        raise ValueError(f"problem must be a Problem; got {type(problem).__name__}")
+    sysm = problem.system
+    sing = singular_inputs(sysm)
+    us = {sysm.u_min, sysm.u_max}
+    if sysm.u_min <= 0.0 <= sysm.u_max:
+        us.add(0.0)
+    us.update(sing.in_bounds)
+    frozen = [frozen_observability(sysm, u) for u in sorted(us)]
+    nl = nonlinear_rank(problem.reduced) if problem.reduced is not None else None
+    nl_orig = None
+    if problem.original is not None and problem.original is not problem.reduced:
+        nl_orig = nonlinear_rank(problem.original)
+    return {
+        "problem": problem.name,
+        "n": sysm.n,
+        "rank_at": {_key(f.u): f.rank for f in frozen},
+        "sigma_min_at": {_key(f.u): f.sigma_min for f in frozen},
+        "singular_inputs": list(sing.values),
+        "singular_inputs_exact": [str(e) for e in sing.exact],
+        "singular_inputs_in_bounds": list(sing.in_bounds),
+        "never_observable": sing.never_observable,
+        "generic_rank": sing.generic_rank,
+        "gcd_of_maximal_minors": str(sing.gcd),
+        "nonlinear": nl.to_dict() if nl is not None else None,
+        "nonlinear_original": nl_orig.to_dict() if nl_orig is not None else None,
+        "error_pair": [e.to_dict() for e in error_pair_observability(sysm, alpha)],
+    }
+
+
+def gramian_along_loop(
+    problem: Problem, law: FeedbackLaw, alpha: float, *, t_final: float = 40.0,
+    window: float = 2.0, step: float = 0.01, stride: int = 5, engine: str = DEFAULT_ENGINE,
+) -> tuple[dict[str, Any], Any, Any]:
+    """Sliding-window Gramian along the closed loop from the paper's initial state.
+
+    Returns (data, loop, sliding): at each zero crossing t_c of u the λ_min of the window centred
+    nearest t_c and the ratio to the median λ_min over all windows.
+    """
+    from designkit.observability.gramian import sliding_gramian
+    from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0, closed_loop_input
+
+    loop = closed_loop_input(problem, law, alpha, t_final=t_final, engine=engine,  # type: ignore[arg-type]
+                             n_samples=int(round(t_final / (step / 2))) + 1)
+    sg = sliding_gramian(problem.system, loop.signal(), 0.0, t_final, window, step=step,
+                         stride=stride)
+    med = float(np.median(sg.lambda_min))
+    crossings = loop.zero_crossings()
+    dips = []
+    for tc in crossings:
+        k = int(np.argmin(np.abs(sg.t_center - tc)))
+        if abs(sg.t_center[k] - tc) <= sg.step * stride:
+            dips.append({"t_crossing": float(tc), "lambda_min": float(sg.lambda_min[k]),
+                         "ratio_to_median": float(sg.lambda_min[k] / med)})
+    data = {
+        "alpha": float(alpha),
+        "law": law.name,
+        "x0": list(PAPER_X0),
+        "zhat0": list(PAPER_ZHAT0),
+        "engine": loop.engine,
+        "loop_status": loop.status,
+        "t_final": float(t_final),
+        "u_range": [float(np.min(loop.u)), float(np.max(loop.u))],
+        "u_zero_crossings": [float(t) for t in crossings],
+        "lambda_min_median": med,
+        "dips_at_zero_crossings": dips,
+        **sg.to_dict(),
+        "method": "4th-order Magnus on Van Loan's block system (G)/(M4), step "
+                  f"{sg.step:g}; u(t): {loop.signal().description}",
+    }
+    return data, loop, sg
+
+
+def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
+                **kw: Any) -> SectionResult:
+    """The "observability" section: frozen ranks, singular set, nonlinear rank, Figure-1 pairs,
+    the Gramian along the closed loop from (3, 5, π/4), ẑ₀ = (−7, 5, 4), and the error pair.
+
+    Never raises: a failure gives ``status="failed"`` with the message.
+    """
+    from designkit.observability.figures import figure1, gramian_figure
+    from designkit.observability.pairs import figure1_pairs
+
+    section = SectionResult(key="observability", title="Observability")
+    try:
+        data = summary(problem, alpha=alpha)
+        scan = rank_scan(problem.system, 41 if quick else 201)
+        data["rank_scan"] = scan.to_dict()
+        figures: dict[str, Any] = {}
+        messages = []
+        if problem.original is not None and len(problem.original.states) == 3:
+            pairs = figure1_pairs(problem.original, problem.reduced,
+                                  n_samples=201 if quick else 401)
+            data["indistinguishable_pairs"] = [p.to_dict() for p in pairs]
+            figures["figure1"] = figure1(pairs)
+        else:
+            data["indistinguishable_pairs"] = None
+            messages.append("no planar original model: Figure-1 pairs skipped")
+        g, loop, sg = gramian_along_loop(problem, law, alpha, t_final=20.0 if quick else 40.0,
+                                         step=0.02 if quick else 0.01)
+        data["gramian_along_loop"] = g
+        figures["gramian_along_loop"] = gramian_figure(loop, sg, alpha)
+        if not g["u_zero_crossings"]:
+            messages.append(f"u(t) does not cross 0 on this trajectory (range {g['u_range']})")
+        section.data = data
+        section.figures = figures
+        section.message = "; ".join(messages)
+        sing = ", ".join(data["singular_inputs_exact"]) or "none"
+        section.text = (
+            f"The frozen pair (C, A + uB) loses rank exactly at u ∈ {{{sing}}}"
+            + (" (never observable)" if data["never_observable"] else "")
+            + ". "
+            + (f"Nonlinear rank condition of the reduced model: {data['nonlinear']['summary']}. "
+               if data["nonlinear"] else "")
+            + f"Along the closed loop (α = {alpha:g}) λ_min of the Gramian on windows of length "
+            f"{g['window']:g} has its minimum {g['lambda_min_min']:.3g} at t = "
+            f"{g['lambda_min_argmin_t_center']:.3g}."
+        )
+    except Exception as exc:  # a stage reports failure, never raises
+        section.status = "failed"
+        section.message = f"{type(exc).__name__}: {exc}"
+        section.data = {"error": section.message, "traceback": traceback.format_exc(limit=5)}
+    return section
