@@ -1,0 +1,603 @@
+"""Observer-error certificates for the error dynamics ε̇ = (A + uB − KC) ε of (8).
+
+* :func:`paper_observer_certificate` — the paper's certificate: with K = (αI + A')C'
+  (K' = (α, 2, 0) for the drone), the symmetric part of M(u) = A + uB − KC is exactly −α C'C
+  (= −α e₁₁) for every u, so V = ‖ε‖² satisfies ½ d/dt ‖ε‖² = −α ε₁², identity (10).  Checked
+  exactly with sympy for a symbolic α > 0 and a symbolic u.
+* :func:`decay_rate_lmi` — the largest λ such that one P ≻ 0 satisfies
+  M(u)'P + P M(u) ⪯ −2λP for every u of a finite input set, by bisection on the bounded,
+  always-feasible program
+
+      minimize t   s.t.   I ⪯ P ⪯ cI,   M(uᵢ)'P + P M(uᵢ) + 2λP ⪯ tI,
+
+  deciding λ by the sign of t; a returned P is accepted only for the rate it certifies,
+  −½ λ_max(P^{−½}(M'P + PM)P^{−½}).
+* :func:`polytope_dual_certificate` — the strict common-P program on the vertices
+  {−u_max, u_max} is infeasible; the theorem of alternatives gives Zᵢ ⪰ 0 with Σ tr Zᵢ = 1 and
+  S = Σᵢ (M(uᵢ)Zᵢ + ZᵢM(uᵢ)') ⪰ 0.  Indeed, if P ≻ 0 had M'ᵢP + PMᵢ ≺ 0 for all i, then
+  0 ≤ ⟨P, S⟩ = Σᵢ ⟨M'ᵢP + PMᵢ, Zᵢ⟩ < 0.  The dual is rounded to rationals and checked exactly.
+* :func:`synthesize_gain` — K by the change of variables Y = PK maximizing the decay rate at
+  u = u_max under a gain bound ‖K‖₂ ≤ κ (enforced by ‖Y‖₂ ≤ κ and P ⪰ I).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+from sympy import QQ
+
+from designkit.certificates.base import Verdict
+from designkit.certificates.sos import exact_psd, qq_matrix, qq_to_float
+from designkit.observers.gains import observer_error_matrix, paper_gain
+from designkit.systems import StateAffineSystem
+
+__all__ = [
+    "ObserverIdentityCertificate",
+    "DecayRateCertificate",
+    "PolytopeDualCertificate",
+    "GainSynthesisResult",
+    "paper_observer_certificate",
+    "decay_rate_lmi",
+    "certified_rate",
+    "spectral_rate",
+    "polytope_dual_certificate",
+    "synthesize_gain",
+    "decay_rate_curve",
+    "best_alpha",
+]
+
+
+def _sym_matrix(a: np.ndarray) -> sp.Matrix:
+    """Exact rational sympy matrix of a float array (the system matrices are derived exactly)."""
+    return sp.Matrix([[sp.nsimplify(float(v), rational=True) for v in row] for row in np.atleast_2d(a)])
+
+
+# ---------------------------------------------------------------------------------------------
+# The paper's certificate, identity (10)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ObserverIdentityCertificate:
+    """Sym(A + uB − KC) = −α C'C for all u, with K = (αI + A')C'  (Sections 2.2 and 3.1, (10)).
+
+    ``symmetric_part`` is the exact sympy matrix ½(M + M') in the symbols ``alpha`` and ``u``.
+    """
+
+    system_name: str
+    symmetric_part: sp.Matrix
+    expected: sp.Matrix
+    alpha: sp.Expr
+    u: sp.Symbol
+    A: sp.Matrix
+    B: sp.Matrix
+    C: sp.Matrix
+
+    def verify(self) -> Verdict:
+        """Recompute ½(M + M') − (−α C'C) from A, B, C with sympy and require it to be 0."""
+        K = (self.alpha * sp.eye(self.A.shape[0]) + self.A.T) * self.C.T
+        M = self.A + self.u * self.B - K * self.C
+        diff = sp.simplify((M + M.T) / 2 - self.expected)
+        ok = diff == sp.zeros(*diff.shape)
+        return Verdict(
+            verified=bool(ok),
+            margin=math.inf if ok else -1.0,
+            method="exact sympy: ½(M + M') − (−α C'C) simplifies to the zero matrix, α, u symbolic",
+            message="" if ok else f"residual {diff}",
+            details={"symmetric_part": str(self.symmetric_part), "expected": str(self.expected)},
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        v = self.verify()
+        return {
+            "system": self.system_name,
+            "alpha": str(self.alpha),
+            "symmetric_part": str(self.symmetric_part.tolist()),
+            "expected": str(self.expected.tolist()),
+            "identity_10": "½ d/dt ‖ε‖² = ε' Sym(M) ε = −α (Cε)²",
+            "verified": v.verified,
+            "verification": v.to_dict(),
+        }
+
+
+def paper_observer_certificate(system: StateAffineSystem,
+                               alpha: float | sp.Expr | None = None) -> ObserverIdentityCertificate:
+    """The paper's observer certificate (10) for the gain K = (αI + A')C' of :func:`paper_gain`.
+
+    With ``alpha=None`` α is a positive symbol; u is always a real symbol, so the identity is
+    proved for every input, including the unobservable u = 0.
+    """
+    a = sp.Symbol("alpha", positive=True) if alpha is None else sp.nsimplify(alpha, rational=True)
+    u = sp.Symbol("u", real=True)
+    A, B, C = _sym_matrix(system.A), _sym_matrix(system.B), _sym_matrix(system.C)
+    K = (a * sp.eye(system.n) + A.T) * C.T
+    M = A + u * B - K * C
+    S = sp.simplify((M + M.T) / 2)
+    return ObserverIdentityCertificate(
+        system_name=system.name, symmetric_part=S, expected=-a * C.T * C, alpha=a, u=u,
+        A=A, B=B, C=C,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Decay rate by LMI
+# ---------------------------------------------------------------------------------------------
+
+
+def spectral_rate(M: np.ndarray) -> float:
+    """−(spectral abscissa) = −max Re λ(M): the exact decay rate of ε̇ = Mε (numpy eigenvalues)."""
+    return float(-np.max(np.linalg.eigvals(np.asarray(M, float)).real))
+
+
+def certified_rate(P: np.ndarray, Ms: list[np.ndarray]) -> float:
+    """The decay rate a given P certifies: min over i of −½ λ_max(P^{−½}(Mᵢ'P + PMᵢ)P^{−½}).
+
+    Uses a Cholesky factor P = LL' (congruent to the symmetric square root); −inf if P is not
+    positive definite.
+    """
+    P = np.asarray(P, float)
+    P = 0.5 * (P + P.T)
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        return -math.inf
+    Li = np.linalg.inv(L)
+    rates = []
+    for M in Ms:
+        W = M.T @ P + P @ M
+        W = Li @ W @ Li.T
+        rates.append(-0.5 * float(np.max(np.linalg.eigvalsh(0.5 * (W + W.T)))))
+    return min(rates)
+
+
+@dataclass(frozen=True, eq=False)
+class DecayRateCertificate:
+    """A common P ≻ 0 with M(uᵢ)'P + PM(uᵢ) ⪯ −2λP for all inputs uᵢ: ‖ε‖_P decays at rate λ.
+
+    ``decay_rate`` is the rate P certifies (computed from P, not taken from the solver);
+    ``upper_bound`` = minᵢ −max Re λ(M(uᵢ)) bounds every common-P rate from above.
+    """
+
+    inputs: tuple[float, ...]
+    K: np.ndarray
+    P: np.ndarray | None
+    decay_rate: float
+    upper_bound: float
+    spectral_rates: tuple[float, ...]
+    status: str
+    message: str
+    solve_time_s: float
+    n_solves: int
+    cond_bound: float
+    solver_log: dict[str, int] = field(default_factory=dict)
+    Ms: tuple[np.ndarray, ...] = ()
+
+    def verify(self) -> Verdict:
+        """Re-derive the rate from P alone (Cholesky, numpy eigenvalues), independent of the SDP."""
+        if self.P is None:
+            return Verdict(False, None, "no P", self.message)
+        rate = certified_rate(self.P, list(self.Ms))
+        ok = math.isfinite(rate) and rate >= self.decay_rate - 1e-9 * max(1.0, abs(self.decay_rate))
+        gap = self.upper_bound - rate
+        return Verdict(
+            verified=bool(ok),
+            margin=rate,
+            method="Cholesky of P and eigenvalues of L⁻¹(M'P + PM)L⁻ᵀ (numpy), per input",
+            message="" if ok else f"P certifies only {rate:.6g} < claimed {self.decay_rate:.6g}",
+            details={"certified_rate": rate, "gap_to_spectral_bound": gap,
+                     "cond_P": float(np.linalg.cond(self.P))},
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        v = self.verify()
+        return {
+            "inputs": list(self.inputs),
+            "K": self.K.ravel().tolist(),
+            "decay_rate": self.decay_rate,
+            "upper_bound": self.upper_bound,
+            "spectral_rates": list(self.spectral_rates),
+            "P": None if self.P is None else self.P.tolist(),
+            "status": self.status,
+            "message": self.message,
+            "solve_time_s": self.solve_time_s,
+            "n_solves": self.n_solves,
+            "cond_bound": self.cond_bound,
+            "solver_log": dict(self.solver_log),
+            "verified": v.verified,
+            "verification": v.to_dict(),
+        }
+
+
+class _BoundedRateProgram:
+    """minimize t s.t. I ⪯ P ⪯ cI, Mᵢ'P + PMᵢ + 2λP ⪯ tI, with λ a cvxpy parameter (DPP)."""
+
+    def __init__(self, Ms: list[np.ndarray], cond_bound: float) -> None:
+        import cvxpy as cp
+
+        n = Ms[0].shape[0]
+        self.P = cp.Variable((n, n), symmetric=True)
+        self.t = cp.Variable()
+        self.lam = cp.Parameter()
+        eye = np.eye(n)
+        cons = [self.P >> eye, self.P << cond_bound * eye]
+        for M in Ms:
+            cons.append(M.T @ self.P + self.P @ M + 2 * self.lam * self.P << self.t * eye)
+        self.problem = cp.Problem(cp.Minimize(self.t), cons)
+
+    def solve(self, lam: float, log: dict[str, int]) -> tuple[float | None, np.ndarray | None]:
+        """(t, P) at λ = ``lam``: Clarabel, SCS if Clarabel errors or returns no point.
+
+        An "optimal_inaccurate" answer is kept: its t decides the bisection step and its P is
+        judged only by the rate it certifies (:func:`certified_rate`).
+        """
+        import warnings
+
+        self.lam.value = float(lam)
+        for solver in ("CLARABEL", "SCS"):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    self.problem.solve(solver=solver)
+            except Exception:  # noqa: BLE001 - a solver error is recorded, then the fallback runs
+                log[f"{solver}:error"] = log.get(f"{solver}:error", 0) + 1
+                continue
+            st = self.problem.status
+            log[f"{solver}:{st}"] = log.get(f"{solver}:{st}", 0) + 1
+            if st in ("optimal", "optimal_inaccurate") and self.P.value is not None:
+                return float(self.t.value), np.array(self.P.value)
+        return None, None
+
+
+def decay_rate_lmi(system: StateAffineSystem, K: np.ndarray, inputs: list[float] | tuple[float, ...],
+                   *, cond_bound: float = 1e4, rel_tol: float = 1e-9,
+                   max_iter: int = 60) -> DecayRateCertificate:
+    """Largest common-P decay rate λ of ε̇ = M(u)ε over the finite input set ``inputs``.
+
+    λ* = sup { λ : ∃ P ≻ 0, M(uᵢ)'P + P M(uᵢ) ⪯ −2λP ∀i } (the rate of ‖ε‖_P, a Lyapunov rate of
+    the error dynamics of (8) under any switching among the uᵢ).  Bisection between the rate of
+    P = I and the spectral bound minᵢ −max Re λ(M(uᵢ)); each step solves the bounded program of
+    the module docstring (cond(P) ≤ ``cond_bound``), and the certified rate of every returned P
+    is computed; the best one is returned.  Never raises on solver trouble: the status says.
+    """
+    t0 = time.perf_counter()
+    us = tuple(float(system.check_input(u)) for u in inputs)
+    K = np.asarray(K, float).reshape(system.n, system.p)
+    Ms = [observer_error_matrix(system, K, u) for u in us]
+    spec = tuple(spectral_rate(M) for M in Ms)
+    hi = min(spec)
+    P_best = np.eye(system.n)
+    lo = certified_rate(P_best, Ms)
+    log: dict[str, int] = {}
+    n_solves = 0
+    status, message = "optimal", ""
+    if hi - lo > rel_tol * max(1.0, abs(hi)):
+        try:
+            prog = _BoundedRateProgram(Ms, cond_bound)
+        except Exception as exc:  # noqa: BLE001
+            return DecayRateCertificate(us, K, P_best, lo, hi, spec, "solver_error",
+                                        f"could not build the LMI: {exc}", time.perf_counter() - t0,
+                                        0, cond_bound, log, tuple(Ms))
+        b_lo, b_hi = lo, hi
+        failures = 0
+        for _ in range(max_iter):
+            if b_hi - b_lo <= rel_tol * max(1.0, abs(b_hi)):
+                break
+            mid = 0.5 * (b_lo + b_hi)
+            t, P = prog.solve(mid, log)
+            n_solves += 1
+            if P is None:
+                failures += 1
+                b_hi = mid  # undecided: shrink conservatively; only P's own rate is claimed
+                continue
+            rate = certified_rate(P, Ms)
+            if rate > lo:
+                lo, P_best = rate, P
+            if t is not None and t < 0:
+                b_lo = max(mid, min(rate, b_hi)) if rate > mid else mid
+            else:
+                b_hi = mid
+        if failures:
+            status = "optimal_inaccurate"
+            message = f"{failures} undecided bisection steps (both Clarabel and SCS failed)"
+    gap = hi - lo
+    if not message:
+        message = (f"certified rate {lo:.9g}; spectral upper bound {hi:.9g}; gap {gap:.2e}")
+    return DecayRateCertificate(
+        inputs=us, K=K, P=P_best, decay_rate=lo, upper_bound=hi, spectral_rates=spec,
+        status=status, message=message, solve_time_s=time.perf_counter() - t0, n_solves=n_solves,
+        cond_bound=cond_bound, solver_log=log, Ms=tuple(Ms),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Polytope infeasibility: the singular input as an LMI fact
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class PolytopeDualCertificate:
+    """Theorem-of-alternatives certificate that no P ≻ 0 has Mᵢ'P + PMᵢ ≺ 0 for all i.
+
+    Zᵢ ⪰ 0 (exact rationals), Σᵢ tr Zᵢ = 1, S = Σᵢ (MᵢZᵢ + ZᵢMᵢ') ⪰ 0.  For any P ≻ 0 with
+    Mᵢ'P + PMᵢ ⪯ −2λP this gives 0 ≤ ⟨P, S⟩ ≤ −2λ Σ ⟨P, Zᵢ⟩, so λ ≤ 0: no common quadratic
+    decay on the polytope.
+    """
+
+    inputs: tuple[float, ...]
+    K: np.ndarray
+    Z: tuple[list[list[Any]], ...] | None
+    status: str
+    message: str
+    solve_time_s: float
+    Ms: tuple[np.ndarray, ...] = ()
+    primal_feasible: bool = False
+
+    def verify(self) -> Verdict:
+        """Exact check over ℚ: each Zᵢ ⪰ 0 (LDLᵀ), Σ tr Zᵢ = 1, S ⪰ 0; plus numpy eigenvalues."""
+        if self.Z is None:
+            return Verdict(False, None, "no dual certificate", self.message)
+        Mq = [qq_matrix(M) for M in self.Ms]
+        n = len(Mq[0])
+        trace = sum(sum(Z[i][i] for i in range(n)) for Z in self.Z)
+        S = [[sum(((sum(Mi[a][k] * Zi[k][b] for k in range(n)) + sum(Zi[a][k] * Mi[b][k] for k in range(n)))
+                   for Mi, Zi in zip(Mq, self.Z, strict=True)), start=QQ(0)) for b in range(n)]
+             for a in range(n)]
+        z_checks = [exact_psd(Z) for Z in self.Z]
+        s_check = exact_psd(S)
+        Sf = np.array([[qq_to_float(v) for v in row] for row in S])
+        eig_S = np.linalg.eigvalsh(Sf)
+        eig_Z = [np.linalg.eigvalsh(np.array([[qq_to_float(v) for v in row] for row in Z])).tolist()
+                 for Z in self.Z]
+        ok = all(c.psd for c in z_checks) and s_check.psd and trace == 1
+        reason = ""
+        if not ok:
+            bad = [c.reason for c in z_checks if not c.psd]
+            reason = "; ".join(bad + ([f"S: {s_check.reason}"] if not s_check.psd else [])
+                               + ([f"Σ tr Zᵢ = {trace}"] if trace != 1 else []))
+        return Verdict(
+            verified=bool(ok),
+            margin=float(min(eig_S)) if ok else -1.0,
+            method="exact rational LDLᵀ of Zᵢ and S = Σ(MᵢZᵢ + ZᵢMᵢ'), exact trace; numpy eigenvalues",
+            message=reason,
+            details={"eig_S": eig_S.tolist(), "eig_Z": eig_Z, "trace_sum": str(trace),
+                     "S": [[str(v) for v in row] for row in S]},
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        v = self.verify()
+        return {
+            "inputs": list(self.inputs),
+            "feasible": self.primal_feasible,
+            "status": self.status,
+            "message": self.message,
+            "Z": None if self.Z is None else [[[str(x) for x in row] for row in Z] for Z in self.Z],
+            "dual_verified": v.verified,
+            "verification": v.to_dict(),
+            "solve_time_s": self.solve_time_s,
+        }
+
+
+def polytope_dual_certificate(system: StateAffineSystem, K: np.ndarray,
+                              inputs: list[float] | tuple[float, ...] | None = None
+                              ) -> PolytopeDualCertificate:
+    """Prove that no common P ≻ 0 gives strict decrease at all ``inputs`` (default ±u_max).
+
+    Solves max s s.t. Zᵢ ⪰ 0, Σ tr Zᵢ = 1, Σ(MᵢZᵢ + ZᵢMᵢ') ⪰ sI with Clarabel (SCS fallback);
+    s ≥ 0 means the strict primal is infeasible.  The numerical Zᵢ are rounded to rationals of
+    growing denominator until the exact check of :meth:`PolytopeDualCertificate.verify` passes.
+    If s < 0 the primal is (numerically) feasible and no dual certificate exists.
+    """
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    us = tuple(float(system.check_input(u)) for u in
+               (inputs if inputs is not None else (system.u_min, system.u_max)))
+    K = np.asarray(K, float).reshape(system.n, system.p)
+    Ms = tuple(observer_error_matrix(system, K, u) for u in us)
+    n = system.n
+    Z = [cp.Variable((n, n), symmetric=True) for _ in Ms]
+    s = cp.Variable()
+    S = sum(M @ Zi + Zi @ M.T for M, Zi in zip(Ms, Z, strict=True))
+    cons = [Zi >> 0 for Zi in Z] + [S >> s * np.eye(n), sum(cp.trace(Zi) for Zi in Z) == 1, s <= 1]
+    prob = cp.Problem(cp.Maximize(s), cons)
+    status, msg = "solver_error", ""
+    for solver in ("CLARABEL", "SCS"):
+        try:
+            prob.solve(solver=solver)
+        except Exception as exc:  # noqa: BLE001
+            msg += f"{solver} failed: {exc}; "
+            continue
+        status = str(prob.status)
+        if status in ("optimal", "optimal_inaccurate"):
+            break
+    if status not in ("optimal", "optimal_inaccurate") or s.value is None:
+        return PolytopeDualCertificate(us, K, None, "solver_error", msg or status,
+                                       time.perf_counter() - t0, Ms)
+    if s.value < -1e-6:
+        return PolytopeDualCertificate(
+            us, K, None, "primal_feasible",
+            f"max s = {float(s.value):.3e} < 0: a common P with strict decrease exists",
+            time.perf_counter() - t0, Ms, primal_feasible=True)
+    Zn = [np.array(Zi.value) for Zi in Z]
+    last_reason = ""
+    for den in (10, 100, 1000, 10**4, 10**6, 10**8):
+        Zq = [qq_matrix(Zi, max_den=den, symmetrize=True) for Zi in Zn]
+        tr = sum(sum(Zk[i][i] for i in range(n)) for Zk in Zq)
+        if tr == 0:
+            continue
+        Zq = [[[v / tr for v in row] for row in Zk] for Zk in Zq]
+        cert = PolytopeDualCertificate(us, K, tuple(Zq), "infeasible",
+                                       f"strict common-P program infeasible (max s = {float(s.value):.2e}); "
+                                       f"dual rounded with denominators ≤ {den}",
+                                       time.perf_counter() - t0, Ms)
+        v = cert.verify()
+        if v.verified:
+            return cert
+        last_reason = v.message
+    return PolytopeDualCertificate(us, K, tuple(qq_matrix(Zi) for Zi in Zn), "not_strict",
+                                   f"dual found numerically (max s = {float(s.value):.2e}) but no rational "
+                                   f"rounding verified exactly: {last_reason}",
+                                   time.perf_counter() - t0, Ms)
+
+
+# ---------------------------------------------------------------------------------------------
+# Gain synthesis with Y = PK
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class GainSynthesisResult:
+    """K = P⁻¹Y maximizing the common-P decay rate at ``u`` under ‖K‖₂ ≤ ``gain_bound``."""
+
+    u: float
+    gain_bound: float
+    K: np.ndarray | None
+    certificate: DecayRateCertificate | None
+    status: str
+    message: str
+    solve_time_s: float
+    paper: dict[str, Any] = field(default_factory=dict)
+
+    def verify(self) -> Verdict:
+        """Re-certify the synthesized K alone: its decay rate by LMI+eigenvalues, and ‖K‖₂ ≤ κ."""
+        if self.K is None or self.certificate is None:
+            return Verdict(False, None, "no gain", self.message)
+        v = self.certificate.verify()
+        norm_ok = float(np.linalg.norm(self.K, 2)) <= self.gain_bound * (1 + 1e-6)
+        return Verdict(v.verified and norm_ok, v.margin, v.method + "; spectral norm of K",
+                       v.message if v.verified else v.message or "", v.details)
+
+    def to_dict(self) -> dict[str, Any]:
+        v = self.verify()
+        return {"u": self.u, "gain_bound": self.gain_bound,
+                "K": None if self.K is None else self.K.ravel().tolist(),
+                "decay_rate": None if self.certificate is None else self.certificate.decay_rate,
+                "spectral_rate": None if self.certificate is None else self.certificate.spectral_rates[0],
+                "status": self.status, "message": self.message, "solve_time_s": self.solve_time_s,
+                "paper": self.paper, "verified": v.verified, "verification": v.to_dict()}
+
+
+def synthesize_gain(system: StateAffineSystem, u: float | None = None, *,
+                    gain_bound: float | None = None, cond_bound: float = 1e4,
+                    rel_tol: float = 1e-6, max_iter: int = 40) -> GainSynthesisResult:
+    """Gain K maximizing the decay rate at the input u (default u_max), by LMI with Y = PK.
+
+    The error LMI (A + uB − KC)'P + P(A + uB − KC) ⪯ −2λP becomes, with Y = PK,
+
+        (A + uB)'P + P(A + uB) − C'Y' − YC + 2λP ⪯ tI,   I ⪯ P ⪯ cI,   ‖Y‖₂ ≤ κ,
+
+    [[P, Y], [Y', κ²I]] ⪰ 0,
+
+    linear in (P, Y, t) for fixed λ; bisection on λ by the sign of t.  The last LMI is
+    K'PK ⪯ κ²I, and with P ⪰ I it gives ‖K‖₂ ≤ κ (a sufficient, conservative bound).
+    Without a bound the rate is unbounded (the pair (C, A + uB) is observable at u ≠ 0), so
+    κ defaults to the norm of the paper's best gain, K' = (α*, 2, 0) with α* of
+    :func:`best_alpha`, for a comparison at equal gain size.  The synthesized K is then
+    re-certified on its own by :func:`decay_rate_lmi`.
+    """
+    import cvxpy as cp
+
+    t0 = time.perf_counter()
+    uu = float(system.check_input(system.u_max if u is None else u))
+    a_star, rate_star = best_alpha(system, uu)
+    K_paper = paper_gain(system, a_star)
+    kappa = float(np.linalg.norm(K_paper, 2)) if gain_bound is None else float(gain_bound)
+    paper = {"alpha_star": a_star, "K": K_paper.ravel().tolist(), "spectral_rate": rate_star,
+             "norm_K": float(np.linalg.norm(K_paper, 2))}
+    if not (math.isfinite(kappa) and kappa > 0):
+        return GainSynthesisResult(uu, kappa, None, None, "failed", "gain bound must be positive",
+                                   time.perf_counter() - t0, paper)
+    n, p = system.n, system.p
+    M0 = system.frozen(uu)
+    P = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((n, p))
+    t = cp.Variable()
+    lam = cp.Parameter()
+    eye = np.eye(n)
+    C = system.C
+    cons = [P >> eye, P << cond_bound * eye, cp.bmat([[P, Y], [Y.T, kappa**2 * np.eye(p)]]) >> 0,
+            M0.T @ P + P @ M0 - C.T @ Y.T - Y @ C + 2 * lam * P << t * eye]
+    prob = cp.Problem(cp.Minimize(t), cons)
+    lo, hi = 0.0, float(np.linalg.norm(M0, 2) + kappa * np.linalg.norm(C, 2))
+    best: tuple[float, np.ndarray] | None = None
+    log: dict[str, int] = {}
+    for _ in range(max_iter):
+        if hi - lo <= rel_tol * max(1.0, hi):
+            break
+        mid = 0.5 * (lo + hi)
+        lam.value = mid
+        tv = None
+        for solver in ("CLARABEL", "SCS"):
+            try:
+                prob.solve(solver=solver)
+            except Exception:  # noqa: BLE001
+                log[f"{solver}:error"] = log.get(f"{solver}:error", 0) + 1
+                continue
+            log[f"{solver}:{prob.status}"] = log.get(f"{solver}:{prob.status}", 0) + 1
+            if prob.status == "optimal":
+                tv = float(t.value)
+                break
+        if tv is not None and tv < 0:
+            lo = mid
+            best = (mid, np.linalg.solve(P.value, Y.value))
+        else:
+            hi = mid
+    if best is None:
+        return GainSynthesisResult(uu, kappa, None, None, "infeasible",
+                                   f"no gain with positive rate found ({log})", time.perf_counter() - t0,
+                                   paper)
+    K = best[1]
+    cert = decay_rate_lmi(system, K, [uu], cond_bound=cond_bound)
+    paper["lmi_rate"] = decay_rate_lmi(system, K_paper, [uu], cond_bound=cond_bound).decay_rate
+    msg = (f"synthesized rate {cert.decay_rate:.6g} (spectral {cert.spectral_rates[0]:.6g}) with "
+           f"‖K‖₂ = {np.linalg.norm(K, 2):.4g} ≤ {kappa:.4g}; paper's best α* = {a_star:.6g} gives "
+           f"{rate_star:.6g}")
+    return GainSynthesisResult(uu, kappa, K, cert, "optimal", msg, time.perf_counter() - t0, paper)
+
+
+# ---------------------------------------------------------------------------------------------
+# λ(α) for the paper's family
+# ---------------------------------------------------------------------------------------------
+
+
+def best_alpha(system: StateAffineSystem, u: float | None = None,
+               bounds: tuple[float, float] = (1e-3, 100.0)) -> tuple[float, float]:
+    """α* maximizing the exact decay rate −max Re λ(A + uB − K(α)C) of the paper's family.
+
+    Golden-section search (scipy ``minimize_scalar``, bounded) on the spectral rate, which is
+    unimodal in α for the drone; returns (α*, rate).
+    """
+    from scipy.optimize import minimize_scalar
+
+    uu = system.u_max if u is None else float(u)
+
+    def neg(a: float) -> float:
+        return -spectral_rate(observer_error_matrix(system, paper_gain(system, a), uu))
+
+    # coarse log grid first (the rate is a max of branches, non-smooth at its peak)
+    grid = np.geomspace(bounds[0], bounds[1], 200)
+    vals = np.array([neg(a) for a in grid])
+    i = int(np.argmin(vals))
+    lo_b, hi_b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    res = minimize_scalar(neg, bounds=(lo_b, hi_b), method="bounded", options={"xatol": 1e-10})
+    return float(res.x), float(-res.fun)
+
+
+def decay_rate_curve(system: StateAffineSystem, alphas: np.ndarray | list[float], u: float | None = None,
+                     *, cond_bound: float = 1e4, rel_tol: float = 1e-7) -> dict[str, Any]:
+    """λ(α) at input u (default u_max): LMI-certified rate and spectral rate for each α."""
+    uu = system.u_max if u is None else float(u)
+    out: dict[str, list[Any]] = {"alpha": [], "lmi_rate": [], "spectral_rate": [], "status": []}
+    for a in alphas:
+        c = decay_rate_lmi(system, paper_gain(system, float(a)), [uu], cond_bound=cond_bound,
+                           rel_tol=rel_tol)
+        out["alpha"].append(float(a))
+        out["lmi_rate"].append(c.decay_rate)
+        out["spectral_rate"].append(c.spectral_rates[0])
+        out["status"].append(c.status)
+    return out
