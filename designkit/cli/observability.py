@@ -1,0 +1,77 @@
+"""``designkit observability``: frozen ranks, the singular input set and the nonlinear rank."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+
+
+def _show(data: dict[str, Any]) -> None:
+    t = Table(title=f"Frozen pair (C, A + uB) of {data['problem']}: observability matrix obsv(A + uB, C)")
+    t.add_column("u", justify="right")
+    t.add_column("rank", justify="right")
+    t.add_column("σ_min", justify="right")
+    t.add_column("observable")
+    for key, rank in data["rank_at"].items():
+        ok = rank == data["n"]
+        t.add_row(key, f"{rank}/{data['n']}", f"{data['sigma_min_at'][key]:.3g}",
+                  "[green]yes[/]" if ok else "[bold red]no[/]")
+    console.print(t)
+    if data["never_observable"]:
+        console.print(f"[bold red]never observable[/]: generic rank {data['generic_rank']} < "
+                      f"{data['n']} for every u")
+    else:
+        exact = ", ".join(data["singular_inputs_exact"]) or "∅"
+        console.print(f"[bold]singular input set[/] (gcd of maximal minors "
+                      f"{data['gcd_of_maximal_minors']}): {{{exact}}}")
+    for key, label in (("nonlinear", "reduced model"), ("nonlinear_original", "original model")):
+        nl = data.get(key)
+        if nl is None:
+            continue
+        console.print(f"[bold]nonlinear rank condition[/], {label} (states {', '.join(nl['states'])},"
+                      f" Lie derivatives up to order {nl['max_order']}): {nl['summary']}")
+    e = Table(title="Error pair (C, A + uB − KC), K = (αI + A')C' (Section 3.1)")
+    for col in ("u", "α", "rank", "σ_min", "max Re λ"):
+        e.add_column(col, justify="right")
+    for row in data["error_pair"]:
+        e.add_row(f"{row['u']:g}", f"{row['alpha']:g}", str(row["rank"]), f"{row['sigma_min']:.3g}",
+                  f"{row['max_real_eigenvalue']:.3g}")
+    console.print(e)
+
+
+def observability(
+    problem: str = typer.Option("drone", "--problem", "-p", help=PROBLEM_HELP),
+    u_max: float = typer.Option(None, "--u-max",
+                                help="Input bound u_max of the built-in drone (default 1)."),
+    alpha: float = typer.Option(3.0, "--alpha", help="Observer parameter α of K = (αI + A')C'."),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Observability of a problem: rank and σ_min of obsv(A + uB, C) at u_min, 0, u_max, the
+    exact singular input set, the nonlinear rank condition and the error pair of Section 3.1.
+
+    JSON keys: rank_at (input → rank; keys are the input values as strings), singular_inputs
+    (floats), never_observable, nonlinear (object, or null without a symbolic model), and
+    sigma_min_at, singular_inputs_exact, singular_inputs_in_bounds, generic_rank,
+    nonlinear_original, error_pair.
+    """
+    from designkit.observability import summary
+    from designkit.problems import load_problem
+
+    with user_errors():
+        if u_max is not None and problem != "drone":
+            raise ValueError("--u-max applies only to the built-in drone; "
+                             "a problem file sets its own bounds")
+        prob = load_problem(problem, u_max=u_max)
+        data = summary(prob, alpha=alpha)
+    if json_out:
+        print_json(data)
+    else:
+        _show(data)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("observability")(observability)
