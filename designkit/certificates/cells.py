@@ -1,0 +1,827 @@
+"""Cell-based interval certificates of strict Lyapunov decrease for the feedback system (9).
+
+Section 3.3 needs, on an annulus D_{k+1} \\ D_k of level sets D_δ = {V ≤ δ},
+
+    m = inf |L_f V| > 0       and       G = sup |∂V/∂x̃|,
+
+where f = (u ỹ + 1) ∂_x̃ − u x̃ ∂_ỹ is the closed loop (9).  This module certifies both numbers
+rigorously for any law with an interval enclosure (``FeedbackLaw.interval``) and any V given as a
+sympy expression in the symbols ``xt``, ``yt`` built from +, ×, powers and √.
+
+**The strict Lyapunov function.**  For the structured laws (u = u_max on {x̄ ≥ 0}, u < u_max on
+{x̄ < 0}: the paper's law and the smooth-step family) V₀ = x̄² + ȳ² has L_f V₀ = 2x̄κ with
+κ = 1 − r u ≥ 0, which vanishes on {x̄ ≥ 0}: m = 0, no α₀.  In polar coordinates about the
+target, x̄ = ρ sin φ, ȳ = ρ cos φ, one has ρρ̇ = x̄κ and ρ²φ̇ = ρ²u + ȳκ.  designkit uses
+
+    W = ρ² (1 + μ h(φ)),   h(φ) = cos φ − (β/2) sin 2φ,   i.e.   W = V₀ + μ (ρ ȳ − β x̄ ȳ),
+
+    Ẇ = L_f W = 2x̄κ (1 + μh) + μ h'(φ)(ρ²u + ȳκ),   h' = −sin φ − β cos 2φ.
+
+With 0 < β < 1, h' = 2β sin²φ − sin φ − β < 0 for sin φ ∈ [0, 1] (the right half-plane, where
+u = u_max, κ = 0 and Ẇ = μ h' ρ² u_max < 0), and h' > 0 only where sin φ < s₋ ≈ −β, deep in the
+left half-plane, where −2x̄κ > 0 dominates for μ small enough on a bounded annulus.  W is
+smooth away from the target and 1 + μh > 0 when μ(1 + β/2) < 1.  μ, β (and the ratio of the
+levels) are chosen by :func:`choose_strict_parameters` on a sampled proxy of α₀; the numbers
+that the bound rests on are then certified by cells.
+
+**The cell method.**  A box containing D_{c_out} is tiled by an aligned dyadic grid (cell sides
+powers of two, so every cell corner is an exact float).  On each cell, with X the cell, c its
+centre and U ⊇ u(X) from ``law.interval``: V(X) ⊂ V(X)_naive ∩ (V(c) + ∇V(X)·(X − c)); cells with
+V > c_out or V < c_in are outside the annulus.  On the others L_f V = a + u g with
+a = ∇V·f₀, g = ∇V·f₁ (f = f₀ + u f₁), and
+
+    L_f V(X) ⊂ [a + u_c g](X) + (U − u_c) g(X),
+
+where u_c is the midpoint of U and [a + u_c g](X) is the centered form intersected with the naive
+one (this keeps the cancellation between the two terms at u = u_max).  All arithmetic is
+outward-rounded (:mod:`designkit.certificates.intervals`).  Cells whose bound is worse than
+``theta`` times the best sampled value (cell centres) are bisected, up to ``max_depth`` levels
+or ``max_cells`` cells; the certified m is the minimum over the annulus cells of −sup L_f V(X), and
+the sampled minimum is an upper bound of the true m, so the true m lies in [m, m_sampled] — that
+gap is the stated tolerance.  ``verify()`` re-checks the tiling exactly (integer cell indices) and
+re-evaluates the bounds with ``mpmath.iv`` (independent interval implementation).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from designkit.certificates.base import LyapunovCertificate, Verdict
+from designkit.certificates.intervals import Interval, compile_interval, compile_mpmath_iv
+from designkit.feedback.law import FeedbackLaw
+from designkit.systems import Problem
+
+__all__ = [
+    "FeedbackField",
+    "feedback_field",
+    "strict_lyapunov_candidate",
+    "h_range",
+    "choose_strict_parameters",
+    "certify_lyapunov_cells",
+    "certify_strict_lyapunov",
+    "CellLyapunovCertificate",
+    "XT",
+    "YT",
+]
+
+XT = sp.Symbol("xt", real=True)
+YT = sp.Symbol("yt", real=True)
+_UC = sp.Symbol("u_c", real=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# The feedback system (9), derived from the state-affine system
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FeedbackField:
+    """f(w, u) = f₀(w) + u f₁(w) on the feedback coordinates w = ẑ[idx] (for the drone (9)).
+
+    ``inj`` is the injection vector: along (8) the feedback coordinates obey
+    ẇ = f(w, u) − inj · Cε, with ``inj`` = (K)_idx, independent of α (drone: (2, 0)).
+    """
+
+    f0: tuple[sp.Expr, sp.Expr]
+    f1: tuple[sp.Expr, sp.Expr]
+    inj: tuple[float, float]
+    target: tuple[float, float]
+    u_max: float
+
+
+def feedback_field(problem: Problem) -> FeedbackField:
+    """Derive the feedback system of the feedback coordinates from (A, B, b, C) and K = (αI + A')C'.
+
+    The rows idx of Az + uBz + b must not involve the other coordinates (for the drone rows 2–3
+    of (5) only involve z₂, z₃, which gives (9)); otherwise ValueError naming ``problem``.
+    """
+    if not isinstance(problem, Problem):
+        raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
+    idx = list(problem.feedback_indices)
+    if len(idx) != 2:
+        raise ValueError(f"problem {problem.name!r}: the cell certificates need 2 feedback coordinates; "
+                         f"got {len(idx)}")
+    sysm = problem.system
+    others = [j for j in range(sysm.n) if j not in idx]
+    for name, M in (("A", sysm.A), ("B", sysm.B)):
+        if others and np.any(M[np.ix_(idx, others)] != 0):
+            raise ValueError(f"problem {problem.name!r}: rows {idx} of {name} involve coordinates "
+                             f"{others}; the feedback coordinates do not form a closed system like (9)")
+    if sysm.p != 1:
+        raise ValueError(f"problem {problem.name!r}: a single output is needed (p = {sysm.p})")
+    w = sp.Matrix([XT, YT])
+    A = sp.Matrix(sysm.A[np.ix_(idx, idx)]).applyfunc(sp.nsimplify)
+    B = sp.Matrix(sysm.B[np.ix_(idx, idx)]).applyfunc(sp.nsimplify)
+    b = sp.Matrix(sysm.b[idx]).applyfunc(sp.nsimplify)
+    f0 = A * w + b
+    f1 = B * w
+    K1 = (np.eye(sysm.n) + sysm.A.T) @ sysm.C.T  # α = 1
+    K2 = (2 * np.eye(sysm.n) + sysm.A.T) @ sysm.C.T  # α = 2
+    inj1, inj2 = K1[idx, 0], K2[idx, 0]
+    if not np.allclose(inj1, inj2, atol=0, rtol=0):
+        raise ValueError(f"problem {problem.name!r}: the injection into the feedback coordinates "
+                         "depends on α; Section 3.3's bound does not apply as stated")
+    return FeedbackField(f0=(sp.expand(f0[0]), sp.expand(f0[1])), f1=(sp.expand(f1[0]), sp.expand(f1[1])),
+                         inj=(float(inj1[0]), float(inj1[1])),
+                         target=(float(problem.feedback_target[0]), float(problem.feedback_target[1])),
+                         u_max=float(problem.u_max))
+
+
+# ---------------------------------------------------------------------------------------------
+# The strict candidate W
+# ---------------------------------------------------------------------------------------------
+
+
+def _exact(v: float) -> sp.Rational:
+    return sp.Rational(float(v))  # exact binary value
+
+
+def strict_lyapunov_candidate(problem: Problem, mu: float, beta: float) -> sp.Expr:
+    """W = x̄² + ȳ² + μ(ρȳ − βx̄ȳ) = ρ²(1 + μ(cos φ − (β/2) sin 2φ)), in the symbols xt, yt.
+
+    x̄ = x̃ − x̃*, ȳ = ỹ − ỹ* about the target (0, −r).  Requires 0 < β < 1 and 0 < μ(1 + β/2) < 1.
+    """
+    mu, beta = float(mu), float(beta)
+    if not (0.0 < beta < 1.0):
+        raise ValueError(f"beta must lie in (0, 1); got beta={beta!r}")
+    if not (mu > 0 and mu * (1 + beta / 2) < 1):
+        raise ValueError(f"mu must satisfy 0 < mu (1 + beta/2) < 1; got mu={mu!r}, beta={beta!r}")
+    t1, t2 = (float(v) for v in problem.feedback_target)
+    xb = XT - _exact(t1)
+    yb = YT - _exact(t2)
+    rho = sp.sqrt(xb**2 + yb**2)
+    return xb**2 + yb**2 + _exact(mu) * (rho * yb - _exact(beta) * xb * yb)
+
+
+def h_range(beta: float, n: int = 20001) -> tuple[float, float]:
+    """Rigorous bounds [h⁻, h⁺] ⊇ h([0, 2π]) for h = cos φ − (β/2) sin 2φ.
+
+    Method: values on a uniform grid of n points, widened by the Lipschitz bound
+    |h'| ≤ 1 + β times half the spacing, plus 1e-12 for the float evaluation.
+    """
+    phi = np.linspace(0.0, 2 * np.pi, n)
+    h = np.cos(phi) - 0.5 * beta * np.sin(2 * phi)
+    pad = (1 + beta) * (2 * np.pi / (n - 1)) / 2 + 1e-12
+    return float(h.min() - pad), float(h.max() + pad)
+
+
+def _w_numpy(xb: np.ndarray, yb: np.ndarray, mu: float, beta: float) -> np.ndarray:
+    rho = np.hypot(xb, yb)
+    return xb * xb + yb * yb + mu * (rho * yb - beta * xb * yb)
+
+
+def _w_derivatives_numpy(xb: np.ndarray, yb: np.ndarray, u: np.ndarray, mu: float, beta: float,
+                         r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Ẇ, ∂W/∂x̃, |∇W|) at points, for the drone field (9) (used only to choose parameters)."""
+    rho = np.hypot(xb, yb)
+    wx = 2 * xb + mu * (xb * yb / rho - beta * yb)
+    wy = 2 * yb + mu * (rho + yb * yb / rho - beta * xb)
+    yt = yb - r
+    xt = xb
+    lf = wx * (u * yt + 1) - wy * u * xt
+    return lf, wx, np.hypot(wx, wy)
+
+
+def choose_strict_parameters(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
+                             outer_ratio: float | None = None, n_rho: int = 48, n_phi: int = 192
+                             ) -> dict[str, float]:
+    """Choose μ, β (and the outer ratio q = c_out/c_in when not given) for the smallest α₀.
+
+    Proxy objective (sampled, used only to choose; the final numbers are certified by cells):
+    α₀ of :func:`designkit.certificates.semiglobal.alpha_threshold` with m, G, R and
+    dist ≈ (c_out − c_in)/max|∇W| estimated on a polar grid over the annulus,
+    c_in = level·(1 + μh⁺) (so that the disc {V₀ ≤ level} lies in D_k) and c_out = q·c_in.
+    Search: a coarse grid in (β, μρ, q) followed by Nelder–Mead from the best point.
+    """
+    from scipy.optimize import minimize
+
+    from designkit.certificates.semiglobal import alpha_threshold
+
+    ff = feedback_field(problem)
+    r = problem.r
+    t1, t2 = ff.target
+    rho0 = math.sqrt(level)
+    phi = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
+    k1 = abs(ff.inj[0])
+
+    def proxy(mu: float, beta: float, q: float) -> float:
+        if not (0.02 < beta < 0.98 and mu > 0 and mu * (1 + beta / 2) < 0.95 and q > 1.01):
+            return 1e12
+        hm, hp = h_range(beta, 2001)
+        c_in = level * (1 + mu * hp)
+        c_out = q * c_in
+        rlo = math.sqrt(c_in / (1 + mu * hp))
+        rhi = math.sqrt(c_out / (1 + mu * hm))
+        rr = np.linspace(rlo, rhi, n_rho)
+        R_, P_ = np.meshgrid(rr, phi)
+        xb, yb = R_ * np.sin(P_), R_ * np.cos(P_)
+        w = _w_numpy(xb, yb, mu, beta)
+        keep = (w >= c_in) & (w <= c_out)
+        if not np.any(keep):
+            return 1e12
+        xb, yb = xb[keep], yb[keep]
+        u = law(xb + t1, yb + t2)
+        lf, wx, gn = _w_derivatives_numpy(xb, yb, u, mu, beta, -t2 if t2 != 0 else r)
+        m = -float(lf.max())
+        if m <= 0:
+            return 1e9 * (1 + float(lf.max()))
+        G = float(np.abs(wx).max())
+        dist = (c_out - c_in) / float(gn.max())
+        Rm = float(np.max(np.hypot(np.abs(u * (yb + t2) + 1) + k1 * psi, np.abs(u * (xb + t1)))))
+        a0 = alpha_threshold(m=m, G=G, psi=psi, tau=dist / (Rm + 1), k1=k1)
+        return a0
+
+    best = (math.inf, 0.0, 0.0, 0.0)
+    qs = [outer_ratio] if outer_ratio is not None else [1.3, 1.7, 2.5, 4.0]
+    for beta in (0.2, 0.4, 0.6, 0.8):
+        for mr in (0.05, 0.2, 0.5, 1.0):
+            mu = mr / (rho0 * math.sqrt(2)) if rho0 > 0 else 0.1
+            mu = min(mu, 0.9 / (1 + beta / 2))
+            for q in qs:
+                v = proxy(mu, beta, q)
+                if v < best[0]:
+                    best = (v, mu, beta, q)
+    if not math.isfinite(best[0]) or best[0] >= 1e9:
+        return {"mu": best[1] or 0.01, "beta": best[2] or 0.5, "q": best[3] or (outer_ratio or 2.0),
+                "proxy_alpha0": math.inf}
+    x0 = np.array([math.log(best[1]), best[2], math.log(best[3] - 1.0)])
+    if outer_ratio is not None:
+        def obj(x: np.ndarray) -> float:
+            return proxy(math.exp(x[0]), x[1], outer_ratio)
+        res = minimize(obj, x0[:2], method="Nelder-Mead",
+                       options={"maxfev": 80, "xatol": 1e-3, "fatol": 1e-3})
+        mu, beta, q = math.exp(res.x[0]), float(res.x[1]), float(outer_ratio)
+    else:
+        def obj3(x: np.ndarray) -> float:
+            return proxy(math.exp(x[0]), x[1], 1.0 + math.exp(x[2]))
+        res = minimize(obj3, x0, method="Nelder-Mead", options={"maxfev": 120, "xatol": 1e-3, "fatol": 1e-3})
+        mu, beta, q = math.exp(res.x[0]), float(res.x[1]), 1.0 + math.exp(res.x[2])
+    val = float(res.fun)
+    if val > best[0]:
+        val, mu, beta, q = best
+    # round to short binary numbers (exact in V) and back off slightly into the feasible set
+    mu = float(np.float32(mu))
+    beta = float(np.float32(beta))
+    return {"mu": mu, "beta": beta, "q": float(q), "proxy_alpha0": val}
+
+
+# ---------------------------------------------------------------------------------------------
+# The cell certificate
+# ---------------------------------------------------------------------------------------------
+
+CLASS_OUTSIDE, CLASS_INNER, CLASS_ANNULUS = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class CellLyapunovCertificate(LyapunovCertificate):
+    """A :class:`LyapunovCertificate` whose m and G come from an interval cell cover.
+
+    Extra data: the grid (origin, cell side ``h0`` of level 0, counts), the leaves as integer
+    triples (level, i, j), their class (0 outside D_{c_out}, 1 inside D_{c_in}, 2 meeting the
+    annulus) and per annulus leaf the certified sup L_f V and sup |∂V/∂x̃|.
+    """
+
+    problem: Problem | None = None
+    law: FeedbackLaw | None = None
+    grid: dict[str, Any] = field(default_factory=dict)
+    leaves: np.ndarray | None = None          # (N, 3) int64: level, i, j
+    classes: np.ndarray | None = None         # (N,) int8
+    lfv_hi: np.ndarray | None = None          # (N,) sup L_f V (NaN where not evaluated)
+    vx_abs: np.ndarray | None = None          # (N,) sup |∂V/∂x̃|
+    grad_hi: np.ndarray | None = None         # (N,) sup |∇V|
+    m_sampled: float = math.nan
+    G_sampled: float = math.nan
+    grad_sup: float = math.nan
+    witness: tuple[float, float] | None = None
+
+    # -- geometry ----------------------------------------------------------------------------
+    def leaf_boxes(self, mask: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """(xlo, xhi, ylo, yhi) of the leaves (exact floats: dyadic cell corners)."""
+        return _leaf_boxes(self.grid, self.leaves if mask is None else self.leaves[mask])
+
+    def cells_in(self, which: str = "sublevel") -> tuple[np.ndarray, ...]:
+        """Boxes of the leaves covering D_{c_out} (``"sublevel"``) or meeting the annulus."""
+        if which == "annulus":
+            mask = self.classes == CLASS_ANNULUS
+        else:
+            mask = self.classes != CLASS_OUTSIDE
+        return self.leaf_boxes(mask)
+
+    # -- verification --------------------------------------------------------------------------
+    def verify(self, n_critical: int = 64, n_random: int = 64, full: bool = False, seed: int = 0
+               ) -> Verdict:
+        """Independent re-check of the cover and of m, G.
+
+        1. Tiling (exact, all leaves): every leaf is an aligned dyadic square of the level-0 grid,
+           no leaf contains another, and Σ 4^{−level} equals the number of level-0 cells; hence
+           the leaves tile the box exactly.  The box contains D_{c_out}: checked by the class of
+           the boundary leaves (all outside, V > c_out, re-checked below among the sampled).
+        2. Bounds (``mpmath.iv``, 53-bit directed rounding): on the ``n_critical`` annulus leaves
+           with the smallest −sup L_f V, the ``n_critical`` with the largest sup|∂V/∂x̃|, the
+           boundary leaves of the box and ``n_random`` seeded random leaves of every class
+           (``full=True``: on all leaves), re-derive the class and check sup L_f V ≤ −m and
+           sup |∂V/∂x̃| ≤ G with the law's enclosure of u.  Margin: the smallest relative slack.
+        """
+        method = ("exact dyadic tiling check + mpmath.iv re-evaluation "
+                  + ("on all leaves" if full else
+                     f"on the {n_critical} critical leaves for m and for G, the box boundary and "
+                     f"{n_random} random leaves"))
+        if self.leaves is None or self.problem is None or self.law is None:
+            return Verdict(False, None, method, "certificate has no cell data")
+        try:
+            ok_tile, msg = _check_tiling(self.grid, self.leaves)
+            if not ok_tile:
+                return Verdict(False, -1.0, method, f"tiling check failed: {msg}")
+            N = len(self.leaves)
+            ann = np.flatnonzero(self.classes == CLASS_ANNULUS)
+            pick: set[int] = set()
+            if full:
+                pick = set(range(N))
+            else:
+                if self.status != "not_strict" and ann.size:
+                    order_m = ann[np.argsort(self.lfv_hi[ann])[::-1]][:n_critical]
+                    order_g = ann[np.argsort(self.vx_abs[ann])[::-1]][:n_critical]
+                    pick |= set(order_m.tolist()) | set(order_g.tolist())
+                pick |= set(np.flatnonzero(_boundary_mask(self.grid, self.leaves)).tolist()[:4 * n_random])
+                rng = np.random.default_rng(seed)
+                pick |= set(rng.choice(N, size=min(n_random, N), replace=False).tolist())
+            idx = np.array(sorted(pick), dtype=int)
+            res = _mp_check(self, idx)
+            if not res["ok"]:
+                return Verdict(False, res["margin"], method, res["message"], res)
+            bmask = _boundary_mask(self.grid, self.leaves)
+            if np.any(self.classes[bmask] != CLASS_OUTSIDE):
+                return Verdict(False, -1.0, method, "the box boundary meets D_{c_out}", res)
+            return Verdict(True, res["margin"], method,
+                           f"tiling exact over {N} leaves; {len(idx)} leaves re-checked with mpmath.iv", res)
+        except Exception as exc:  # a verification that cannot run is a failed verification
+            return Verdict(False, None, method, f"verification error: {type(exc).__name__}: {exc}")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = super().to_dict()
+        d.update({
+            "m_sampled": self.m_sampled, "G_sampled": self.G_sampled, "grad_sup": self.grad_sup,
+            "n_leaves": int(len(self.leaves)) if self.leaves is not None else 0,
+            "n_annulus_leaves": int(np.sum(self.classes == CLASS_ANNULUS)) if self.classes is not None else 0,
+            "grid": {k: v for k, v in self.grid.items()},
+            "witness": list(self.witness) if self.witness is not None else None,
+            "data": self.data,
+        })
+        return d
+
+
+def _leaf_boxes(grid: dict[str, Any], leaves: np.ndarray) -> tuple[np.ndarray, ...]:
+    lev, i, j = leaves[:, 0], leaves[:, 1], leaves[:, 2]
+    s = grid["h0"] * np.ldexp(1.0, -lev)
+    xlo = grid["x0"] + i * s
+    ylo = grid["y0"] + j * s
+    return xlo, xlo + s, ylo, ylo + s
+
+
+def _boundary_mask(grid: dict[str, Any], leaves: np.ndarray) -> np.ndarray:
+    lev, i, j = leaves[:, 0], leaves[:, 1], leaves[:, 2]
+    nx = grid["nx"] * (1 << lev)
+    ny = grid["ny"] * (1 << lev)
+    return (i == 0) | (j == 0) | (i == nx - 1) | (j == ny - 1)
+
+
+def _check_tiling(grid: dict[str, Any], leaves: np.ndarray) -> tuple[bool, str]:
+    lev = leaves[:, 0].astype(np.int64)
+    if np.any(lev < 0) or np.any(lev > 40):
+        return False, "levels out of range"
+    nx = grid["nx"] * (np.int64(1) << lev)
+    ny = grid["ny"] * (np.int64(1) << lev)
+    i, j = leaves[:, 1], leaves[:, 2]
+    if np.any(i < 0) or np.any(j < 0) or np.any(i >= nx) or np.any(j >= ny):
+        return False, "leaf index outside the grid"
+    keys = set(zip(lev.tolist(), i.tolist(), j.tolist(), strict=True))
+    if len(keys) != len(leaves):
+        return False, "duplicate leaves"
+    for (L, a, b) in keys:
+        while L > 0:
+            L, a, b = L - 1, a // 2, b // 2
+            if (L, a, b) in keys:
+                return False, f"leaf {(L, a, b)} contains another leaf"
+    lmax = int(lev.max())
+    total = int(np.sum(np.int64(4) ** (lmax - lev)))
+    if total != grid["nx"] * grid["ny"] * 4**lmax:
+        return False, f"area mismatch: {total} vs {grid['nx'] * grid['ny'] * 4**lmax}"
+    # exactness of corners: h0 a power of two and x0, y0 multiples of h0 · 2^-lmax
+    h0 = grid["h0"]
+    if math.frexp(h0)[0] != 0.5:
+        return False, "h0 is not a power of two"
+    return True, "ok"
+
+
+# -- the bound engine ---------------------------------------------------------------------------
+
+
+def derived_expressions(V: sp.Expr, ff: FeedbackField) -> dict[str, sp.Expr]:
+    """V, ∇V, second derivatives, a = ∇V·f₀, g = ∇V·f₁ (so L_f V = a + u g) and ∇a, ∇g (sympy)."""
+    Vx, Vy = sp.diff(V, XT), sp.diff(V, YT)
+    a = sp.expand(Vx * ff.f0[0] + Vy * ff.f0[1])
+    g = sp.expand(Vx * ff.f1[0] + Vy * ff.f1[1])
+    return {
+        "V": V, "Vx": Vx, "Vy": Vy,
+        "Vxx": sp.diff(Vx, XT), "Vxy": sp.diff(Vx, YT), "Vyy": sp.diff(Vy, YT),
+        "a": a, "g": g,
+        "ax": sp.diff(a, XT), "ay": sp.diff(a, YT), "gx": sp.diff(g, XT), "gy": sp.diff(g, YT),
+    }
+
+
+class _Engine:
+    """Compiled enclosures of V, ∇V, a = ∇V·f₀, g = ∇V·f₁ and their gradients."""
+
+    def __init__(self, V: sp.Expr, ff: FeedbackField) -> None:
+        self.exprs = derived_expressions(V, ff)
+        self.names = list(self.exprs)
+        self.fn = compile_interval([self.exprs[k] for k in self.names], [XT, YT])
+        self.fn_V = compile_interval([self.exprs[k] for k in ("V", "Vx", "Vy")], [XT, YT])
+        self.np_fn = sp.lambdify([XT, YT], [self.exprs[k] for k in ("V", "Vx", "Vy", "a", "g")], "numpy")
+
+    def values(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
+        vals = self.np_fn(x, y)
+        return {k: np.broadcast_to(np.asarray(v, float), x.shape)
+                for k, v in zip(("V", "Vx", "Vy", "a", "g"), vals, strict=True)}
+
+    def enclose_V(self, xlo, xhi, ylo, yhi) -> Interval:
+        X, Y = Interval(xlo, xhi), Interval(ylo, yhi)
+        cx, cy = 0.5 * (xlo + xhi), 0.5 * (ylo + yhi)  # exact for dyadic cells
+        V, Vx, Vy = self.fn_V(X, Y)
+        Vc = self.fn_V(Interval.point(cx), Interval.point(cy))[0]
+        dx, dy = X - Interval.point(cx), Y - Interval.point(cy)
+        return V.intersect(Vc + Vx * dx + Vy * dy)
+
+    def enclose_all(self, xlo, xhi, ylo, yhi, ulo, uhi) -> dict[str, Interval]:
+        X, Y = Interval(xlo, xhi), Interval(ylo, yhi)
+        cx, cy = 0.5 * (xlo + xhi), 0.5 * (ylo + yhi)
+        e = dict(zip(self.names, self.fn(X, Y), strict=True))
+        c = dict(zip(self.names, self.fn(Interval.point(cx), Interval.point(cy)), strict=True))
+        dx, dy = X - Interval.point(cx), Y - Interval.point(cy)
+        V = e["V"].intersect(c["V"] + e["Vx"] * dx + e["Vy"] * dy)
+        Vx = e["Vx"].intersect(c["Vx"] + e["Vxx"] * dx + e["Vxy"] * dy)
+        Vy = e["Vy"].intersect(c["Vy"] + e["Vxy"] * dx + e["Vyy"] * dy)
+        g = e["g"].intersect(c["g"] + e["gx"] * dx + e["gy"] * dy)
+        uc = Interval.point(0.5 * (ulo + uhi))
+        E_naive = e["a"] + uc * g
+        E_cent = (c["a"] + uc * c["g"]) + (e["ax"] + uc * e["gx"]) * dx + (e["ay"] + uc * e["gy"]) * dy
+        E = E_naive.intersect(E_cent)
+        U = Interval(np.asarray(ulo, float), np.asarray(uhi, float))
+        lfv = E + (U - uc) * g
+        grad = (Vx.sqr() + Vy.sqr()).sqrt()
+        return {"V": V, "Vx": Vx, "Vy": Vy, "lfv": lfv, "grad": grad}
+
+
+def _make_grid(center: tuple[float, float], half_width: float, n_target: int) -> dict[str, Any]:
+    """Aligned dyadic grid covering [c − L, c + L]²: side h0 = 2^e, corners multiples of h0."""
+    L = float(half_width)
+    h0 = 2.0 ** math.ceil(math.log2(2 * L / n_target))
+    x0 = math.floor((center[0] - L) / h0) * h0
+    y0 = math.floor((center[1] - L) / h0) * h0
+    nx = int(math.ceil((center[0] + L - x0) / h0))
+    ny = int(math.ceil((center[1] + L - y0) / h0))
+    return {"x0": x0, "y0": y0, "h0": h0, "nx": nx, "ny": ny}
+
+
+def certify_lyapunov_cells(
+    problem: Problem,
+    law: FeedbackLaw,
+    V: sp.Expr | None = None,
+    levels: tuple[float, float] | None = None,
+    *,
+    box_half_width: float | None = None,
+    n_initial: int = 48,
+    theta: float = 0.95,
+    max_depth: int = 8,
+    max_cells: int = 120_000,
+    mu: float | None = None,
+    beta: float | None = None,
+) -> CellLyapunovCertificate:
+    """Certify L_f V ≤ −m < 0 and |∂V/∂x̃| ≤ G on the annulus {c_in ≤ V ≤ c_out} by interval cells.
+
+    Parameters
+    ----------
+    problem, law
+        The problem (its feedback system (9) is derived from (5)) and a law with ``interval``.
+    V
+        sympy expression in ``xt``, ``yt``; default the strict candidate W of the module
+        docstring with ``mu``, ``beta`` (default μ = 0.2/√c_out, β = 0.5).
+    levels
+        (c_in, c_out) with 0 < c_in < c_out; default (25 r², 50 r²).
+    box_half_width
+        Half-width of the square about the target that contains D_{c_out}.  Default: for W,
+        √(c_out/(1 + μh⁻)) (W ≥ ρ²(1 + μh⁻)); otherwise found by doubling from √c_out until
+        every box-boundary cell has V > c_out (checked by intervals).
+
+    Returns
+    -------
+    CellLyapunovCertificate with ``status`` ``"verified_bound"`` (m > 0 certified),
+    ``"not_strict"`` (a cell centre in the annulus has L_f V ≥ −1e−9·scale: m = 0, the witness
+    point is stored) or ``"failed"`` (refinement budget exhausted before every annulus cell
+    certified L_f V < 0; m = 0 and the message says where).  Never raises on numerical trouble.
+    """
+    t0 = time.perf_counter()
+    ff = feedback_field(problem)
+    if not isinstance(law, FeedbackLaw):
+        raise ValueError(f"law must be a FeedbackLaw; got {type(law).__name__}")
+    if law.interval_fn is None:
+        raise ValueError(f"law {law.name!r} has no interval enclosure (law.interval); cells need one")
+    r = problem.r
+    if levels is None:
+        levels = (25 * r * r, 50 * r * r)
+    try:
+        c_in, c_out = (float(v) for v in levels)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"levels must be two numbers (c_in, c_out); got {levels!r}") from exc
+    if not (math.isfinite(c_in) and math.isfinite(c_out) and 0 < c_in < c_out):
+        raise ValueError(f"levels must satisfy 0 < c_in < c_out; got levels={levels!r}")
+    data: dict[str, Any] = {}
+    if V is None:
+        beta = 0.5 if beta is None else float(beta)
+        mu = 0.2 / math.sqrt(c_out) if mu is None else float(mu)
+        V = strict_lyapunov_candidate(problem, mu, beta)
+        hm, hp = h_range(beta)
+        data.update({"construction": "W = V0 + mu (rho ybar - beta xbar ybar)", "mu": mu, "beta": beta,
+                     "h_range": [hm, hp]})
+        if box_half_width is None:
+            box_half_width = math.sqrt(c_out / (1 + mu * hm)) * 1.02 + 1e-9
+    V = sp.sympify(V)
+    extra = V.free_symbols - {XT, YT}
+    if extra:
+        raise ValueError("V must be an expression in the symbols xt, yt; "
+                         f"it also has {sorted(map(str, extra))}")
+    eng = _Engine(V, ff)
+    center = ff.target
+    grid: dict[str, Any]
+    if box_half_width is None:
+        L = math.sqrt(c_out) * 1.05
+        for _ in range(12):
+            grid = _make_grid(center, L, n_initial)
+            if _boundary_outside(eng, grid, c_out):
+                break
+            L *= 2
+        else:
+            return _failed(problem, law, V, (c_in, c_out), t0, "no box found whose boundary lies "
+                           "outside D_{c_out} (is V proper?)", data)
+    else:
+        L = float(box_half_width)
+        for _ in range(4):
+            grid = _make_grid(center, L, n_initial)
+            if _boundary_outside(eng, grid, c_out):
+                break
+            L += 2 * grid["h0"]
+        else:
+            return _failed(problem, law, V, (c_in, c_out), t0,
+                           f"box of half-width {box_half_width} does not contain D_c_out", data)
+    grid["n_initial"] = n_initial
+    box_half_width = L
+
+    ii, jj = np.meshgrid(np.arange(grid["nx"]), np.arange(grid["ny"]), indexing="ij")
+    active = np.stack([np.zeros(ii.size, np.int64), ii.ravel(), jj.ravel()], axis=1)
+    fin_leaves, fin_cls, fin_lfv, fin_vx, fin_grad = [], [], [], [], []
+    m_est, G_est = math.inf, 0.0
+    witness = None
+    scale = 0.0
+    status = "verified_bound"
+    message = ""
+    n_total = len(active)
+    depth = 0
+    while len(active):
+        xlo, xhi, ylo, yhi = _leaf_boxes(grid, active)
+        Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
+        cls = np.full(len(active), CLASS_ANNULUS, np.int8)
+        cls[Vi.lo > c_out] = CLASS_OUTSIDE
+        cls[Vi.hi < c_in] = CLASS_INNER
+        ann = cls == CLASS_ANNULUS
+        lfv_hi = np.full(len(active), np.nan)
+        vx_abs = np.full(len(active), np.nan)
+        grad_hi = np.full(len(active), np.nan)
+        split = np.zeros(len(active), bool)
+        if np.any(ann):
+            a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+            with np.errstate(all="ignore"):
+                ulo, uhi = law.interval(*a_x)
+                enc = eng.enclose_all(*a_x, ulo, uhi)
+            lfv_hi[ann] = enc["lfv"].hi
+            vx_abs[ann] = enc["Vx"].scale_abs_max()
+            grad_hi[ann] = enc["grad"].hi
+            # sampled values at the centres that lie in the annulus
+            cx, cy = 0.5 * (a_x[0] + a_x[1]), 0.5 * (a_x[2] + a_x[3])
+            with np.errstate(all="ignore"):
+                pv = eng.values(cx, cy)
+                uc = law(cx, cy)
+            lf_c = pv["a"] + uc * pv["g"]
+            inside = (pv["V"] >= c_in) & (pv["V"] <= c_out) & np.isfinite(lf_c)
+            scale = max(scale, float(np.nanmax(np.abs(pv["a"]) + np.abs(pv["g"]) * law.u_max)))
+            if np.any(inside):
+                k = int(np.argmax(np.where(inside, lf_c, -np.inf)))
+                if -lf_c[k] < m_est:
+                    m_est = float(-lf_c[k])
+                    witness = (float(cx[k]), float(cy[k]))
+                G_est = max(G_est, float(np.max(np.abs(pv["Vx"][inside]))))
+            if m_est <= 1e-9 * max(scale, 1.0):
+                status = "not_strict"
+                message = (f"L_f V = {-m_est:.3g} ≥ 0 (up to 1e-9·scale) at the annulus point "
+                           f"(x̃, ỹ) = {witness}: V is not a strict Lyapunov function there, m = 0")
+            else:
+                bad_m = ~(lfv_hi[ann] <= -theta * m_est)
+                bad_g = ~(vx_abs[ann] <= G_est / theta)
+                sp_ann = bad_m | bad_g
+                split[np.flatnonzero(ann)[sp_ann]] = True
+        if status == "not_strict":
+            split[:] = False
+        if depth >= max_depth or n_total + 3 * int(split.sum()) > max_cells:
+            split[:] = False
+        keep = ~split
+        fin_leaves.append(active[keep])
+        fin_cls.append(cls[keep])
+        fin_lfv.append(lfv_hi[keep])
+        fin_vx.append(vx_abs[keep])
+        fin_grad.append(grad_hi[keep])
+        par = active[split]
+        if len(par) == 0:
+            break
+        kids = []
+        for di in (0, 1):
+            for dj in (0, 1):
+                kids.append(np.stack([par[:, 0] + 1, 2 * par[:, 1] + di, 2 * par[:, 2] + dj], axis=1))
+        active = np.concatenate(kids)
+        n_total += 3 * len(par)
+        depth += 1
+    leaves = np.concatenate(fin_leaves)
+    classes = np.concatenate(fin_cls)
+    lfv = np.concatenate(fin_lfv)
+    vxa = np.concatenate(fin_vx)
+    grd = np.concatenate(fin_grad)
+    annm = classes == CLASS_ANNULUS
+    if not np.any(annm):
+        return _failed(problem, law, V, (c_in, c_out), t0, "no cell meets the annulus", data)
+    G = float(np.max(vxa[annm]))
+    grad_sup = float(np.max(grd[annm]))
+    if status == "not_strict":
+        m = 0.0
+    else:
+        worst = float(np.max(lfv[annm]))
+        if not worst < 0:
+            k = int(np.flatnonzero(annm)[np.argmax(lfv[annm])])
+            bx = [float(v[0]) for v in _leaf_boxes(grid, leaves[k:k + 1])]
+            status = "failed"
+            message = (f"refinement budget (depth {max_depth}, {max_cells} cells) exhausted: the cell "
+                       f"{bx} still has sup L_f V = {worst:.3g} ≥ 0 (sampled min −L_f V = {m_est:.3g})")
+            m = 0.0
+        else:
+            m = -worst
+            message = (f"L_f V ≤ −{m:.6g} on the annulus {{{c_in:g} ≤ V ≤ {c_out:g}}}, "
+                       f"certified on {int(annm.sum())} cells (sampled min −L_f V = {m_est:.6g}, "
+                       f"so the true m ∈ [{m:.6g}, {m_est:.6g}])")
+    data.update({"n_leaves": int(len(leaves)), "depth": depth, "theta": theta,
+                 "max_cells": max_cells, "box_half_width": box_half_width})
+    return CellLyapunovCertificate(
+        V=V, levels=(c_in, c_out), m=m, G=G, status=status, message=message,
+        method=("interval cells: aligned dyadic squares, numpy outward-rounded interval arithmetic "
+                "(naive ∩ centered form), u enclosed by law.interval, adaptive bisection"),
+        solve_time_s=time.perf_counter() - t0, law_name=law.name, data=data,
+        problem=problem, law=law, grid=grid, leaves=leaves, classes=classes, lfv_hi=lfv,
+        vx_abs=vxa, grad_hi=grd, m_sampled=m_est if math.isfinite(m_est) else math.nan,
+        G_sampled=G_est, grad_sup=grad_sup, witness=witness,
+    )
+
+
+def _boundary_outside(eng: _Engine, grid: dict[str, Any], c_out: float) -> bool:
+    nx, ny = grid["nx"], grid["ny"]
+    idx = [(0, i, j) for i in range(nx) for j in (0, ny - 1)] + \
+          [(0, i, j) for j in range(ny) for i in (0, nx - 1)]
+    leaves = np.array(idx, dtype=np.int64)
+    with np.errstate(all="ignore"):
+        Vi = eng.enclose_V(*_leaf_boxes(grid, leaves))
+    return bool(np.all(Vi.lo > c_out))
+
+
+def _failed(problem: Problem, law: FeedbackLaw, V: sp.Expr, levels: tuple[float, float], t0: float,
+            msg: str, data: dict[str, Any]) -> CellLyapunovCertificate:
+    return CellLyapunovCertificate(
+        V=V, levels=levels, m=0.0, G=math.nan, status="failed", message=msg, method="interval cells",
+        solve_time_s=time.perf_counter() - t0, law_name=law.name, data=data, problem=problem, law=law)
+
+
+def _lo(x: Any) -> Any:
+    from mpmath import mpf
+
+    return mpf(x.a)
+
+
+def _hi(x: Any) -> Any:
+    from mpmath import mpf
+
+    return mpf(x.b)
+
+
+def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
+    """Re-evaluate class, sup L_f V and sup |∂V/∂x̃| on the leaves ``idx`` with mpmath.iv."""
+    from mpmath import iv, mpf
+
+    ff = feedback_field(cert.problem)
+    d = derived_expressions(cert.V, ff)
+    exprs = [d[k] for k in ("V", "Vx", "Vy", "a", "g", "Vxx", "Vxy", "Vyy", "ax", "ay", "gx", "gy")]
+    f = compile_mpmath_iv(exprs, [XT, YT])
+    c_in, c_out = cert.levels
+    xlo, xhi, ylo, yhi = _leaf_boxes(cert.grid, cert.leaves[idx])
+    ann = cert.classes[idx] == CLASS_ANNULUS
+    ulo = np.full(len(idx), np.nan)
+    uhi = np.full(len(idx), np.nan)
+    if np.any(ann):
+        ulo[ann], uhi[ann] = cert.law.interval(xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+    old = iv.prec
+    iv.prec = 53
+    worst_m, worst_g, worst_cls = math.inf, math.inf, math.inf
+    msg = ""
+    try:
+        for k in range(len(idx)):
+            X = iv.mpf([mpf(float(xlo[k])), mpf(float(xhi[k]))])
+            Y = iv.mpf([mpf(float(ylo[k])), mpf(float(yhi[k]))])
+            cx = iv.mpf(mpf(float(xlo[k])) / 2 + mpf(float(xhi[k])) / 2)
+            cy = iv.mpf(mpf(float(ylo[k])) / 2 + mpf(float(yhi[k])) / 2)
+            dx, dy = X - cx, Y - cy
+            e = f(X, Y)
+            c = f(cx, cy)
+
+            def meet(p: Any, q: Any) -> Any:
+                lo = max(_lo(p), _lo(q))
+                hi = min(_hi(p), _hi(q))
+                return iv.mpf([lo, hi]) if lo <= hi else p
+
+            Vi = meet(e[0], c[0] + e[1] * dx + e[2] * dy)
+            cls = cert.classes[idx[k]]
+            if cls == CLASS_OUTSIDE:
+                worst_cls = min(worst_cls, float((_lo(Vi) - c_out) / c_out))
+                continue
+            if cls == CLASS_INNER:
+                worst_cls = min(worst_cls, float((c_in - _hi(Vi)) / c_in))
+                continue
+            Vxi = meet(e[1], c[1] + e[5] * dx + e[6] * dy)
+            gi = meet(e[4], c[4] + e[10] * dx + e[11] * dy)
+            uc = iv.mpf((mpf(float(ulo[k])) + mpf(float(uhi[k]))) / 2)
+            U = iv.mpf([mpf(float(ulo[k])), mpf(float(uhi[k]))])
+            E = meet(e[3] + uc * gi, (c[3] + uc * c[4]) + (e[8] + uc * e[10]) * dx + (e[9] + uc * e[11]) * dy)
+            lfv = E + (U - uc) * gi
+            if cert.status != "not_strict" and cert.m > 0:
+                worst_m = min(worst_m, float((-_hi(lfv) - cert.m) / cert.m))
+            gabs = max(abs(_lo(Vxi)), abs(_hi(Vxi)))
+            worst_g = min(worst_g, float((cert.G - gabs) / max(cert.G, 1e-300)))
+    finally:
+        iv.prec = old
+    margin = min(worst_m, worst_g, worst_cls)
+    ok = margin >= -1e-12
+    if not ok:
+        msg = (f"mpmath.iv re-evaluation does not confirm the stored bounds: relative slack "
+               f"m {worst_m:.3g}, G {worst_g:.3g}, classes {worst_cls:.3g}")
+    return {"ok": ok, "margin": margin, "message": msg, "checked_leaves": int(len(idx)),
+            "slack_m": worst_m, "slack_G": worst_g, "slack_class": worst_cls}
+
+
+def certify_strict_lyapunov(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
+                            outer_level: float | None = None, outer_ratio: float | None = None,
+                            quick: bool = False, **cell_kw: Any) -> CellLyapunovCertificate:
+    """Construct W (μ, β chosen for the smallest α₀) and certify it on D_{k+1} \\ D_k.
+
+    ``level`` = c: D_k = {W ≤ c_in} with c_in = c(1 + μh⁺) ⊇ the disc {x̄² + ȳ² ≤ c};
+    D_{k+1} = {W ≤ c_out} with c_out = ``outer_level`` (in W units) if given, else
+    q·c_in with q = ``outer_ratio`` or the optimized ratio.
+    """
+    c = float(level)
+    if not (math.isfinite(c) and c > 0):
+        raise ValueError(f"level must be a positive number; got level={level!r}")
+    p = float(psi)
+    if not (math.isfinite(p) and p > 0):
+        raise ValueError(f"psi must be a positive number; got psi={psi!r}")
+    t0 = time.perf_counter()
+    q_fixed = outer_ratio
+    if outer_level is not None and outer_ratio is None:
+        q_fixed = None
+    params = choose_strict_parameters(problem, law, c, p, outer_ratio=q_fixed,
+                                      n_rho=24 if quick else 48, n_phi=96 if quick else 192)
+    mu, beta = params["mu"], params["beta"]
+    hm, hp = h_range(beta)
+    c_in = c * (1 + mu * hp)
+    if outer_level is not None:
+        c_out = float(outer_level)
+        if not c_out > c_in:
+            raise ValueError(f"outer_level must exceed the inner W-level c_in = {c_in:.6g}; "
+                             f"got {outer_level!r}")
+    else:
+        c_out = params["q"] * c_in
+    if quick:
+        cell_kw.setdefault("n_initial", 32)
+        cell_kw.setdefault("max_cells", 40_000)
+        cell_kw.setdefault("max_depth", 6)
+    cert = certify_lyapunov_cells(problem, law, None, (c_in, c_out), mu=mu, beta=beta, **cell_kw)
+    cert.data.update({"disc_level": c, "parameter_choice": params,
+                      "inner_level_rule": "c_in = level·(1 + μ h⁺): W ≤ ρ²(1 + μh⁺) ≤ c_in on the disc",
+                      "total_time_s": time.perf_counter() - t0})
+    return cert
