@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, err_console
+from designkit.cli.common import PROBLEM_HELP, console
 
 STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow",
                 "ok": "green", "failed": "bold red", "not built": "yellow"}
@@ -60,7 +60,7 @@ def report(
                                alpha=alpha, out=out, quick=quick, cache=cache,
                                hooks=ProgressHooks(start=start, done=done, claim=claim))
     except (ValueError, FileNotFoundError) as exc:
-        err_console.print(f"[bold red]error:[/] {exc}")
+        typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
         raise typer.Exit(code=2) from None
 
     table = Table(title="Claims")

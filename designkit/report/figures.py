@@ -81,7 +81,7 @@ def render_figure(name: str, fig: Any, *, key: str = "") -> RenderedFigure:
     body = svg[svg.index("<svg"):]
     prefix = f"{_safe_name(key)}-{_safe_name(name)}-"
     inline = _prefix_ids(body, prefix)
-    inline = re.sub(r"<!--.*?-->", "", inline, flags=re.S)
+    inline = re.sub(r"<!--.*?-->|<metadata>.*?</metadata>", "", inline, flags=re.S)
     inline = inline.replace("<svg ", f'<svg class="figure" role="img" aria-label="{_esc(name)}" ', 1)
     return RenderedFigure(name=name, svg=svg, inline=inline, png=pbuf.getvalue(),
                           width_pt=float(w_in) * 72.0, height_pt=float(h_in) * 72.0)

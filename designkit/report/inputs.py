@@ -149,13 +149,35 @@ _RECOMMENDERS = (
 )
 
 
+def _call_recommender(fn: Any, problem: Problem) -> float:
+    """Call an α recommender that takes ``problem`` or ``system`` (and maybe the input ``u``)."""
+    import inspect
+
+    params = inspect.signature(fn).parameters
+    kwargs: dict[str, Any] = {}
+    if "problem" in params:
+        kwargs["problem"] = problem
+    elif "system" in params:
+        kwargs["system"] = problem.system
+        if "u" in params:
+            kwargs["u"] = problem.u_target
+    else:
+        raise TypeError(f"{fn.__name__} takes neither 'problem' nor 'system'")
+    got = fn(**kwargs)
+    return float(got[0] if isinstance(got, tuple) else getattr(got, "alpha", got))
+
+
 def resolve_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
     """α from ``--alpha``, else the observer section's recommendation, else computed here."""
     if alpha is not None:
-        a = float(alpha)
+        try:
+            a = float(alpha)
+        except (TypeError, ValueError):
+            raise ValueError(f"--alpha must be a positive finite number; got {alpha!r}") from None
         if not math.isfinite(a) or a <= 0:
             raise ValueError(f"--alpha must be a positive finite number; got {alpha!r}")
         return AlphaChoice(a, "--alpha", f"α = {a:g} given on the command line.")
+    problems: list[str] = []
     for module, name in _RECOMMENDERS:
         try:
             mod = importlib.import_module(module)
@@ -164,16 +186,21 @@ def resolve_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
         fn = getattr(mod, name, None)
         if fn is None:
             continue
-        got = fn(problem)
-        value = float(got[0] if isinstance(got, tuple) else getattr(got, "alpha", got))
+        try:
+            value = _call_recommender(fn, problem)
+        except Exception as exc:  # a recommender under construction must not stop the report
+            problems.append(f"{module}.{name} failed ({type(exc).__name__}: {exc})")
+            continue
         if math.isfinite(value) and value > 0:
-            return AlphaChoice(float(f"{value:.6g}"), f"{module}.{name}",
-                               f"α = {value:.6g}: the observer section's recommendation, the "
-                               f"maximizer of the decay rate of the observer error at "
+            v = float(f"{value:.6g}")
+            return AlphaChoice(v, f"{module}.{name}",
+                               f"α = {v:g}: the observer section's recommendation, the maximizer "
+                               f"of the decay rate of the observer error ε̇ = (A + uB − KC)ε at "
                                f"u = u* = {problem.u_target:g}.")
+        problems.append(f"{module}.{name} returned {value!r}")
     best, rate = decay_rate_maximizer(problem)
+    why = ("; ".join(problems) if problems else "the observer section exposes no recommendation")
     return AlphaChoice(best, "designkit.report.inputs.decay_rate_maximizer",
                        f"α = {best:g}: maximizer of the decay rate {rate:.6g} of the observer "
                        f"error at u = u* = {problem.u_target:g} (−max Re λ(A + u*B − KC), which "
-                       "equals the one-input LMI decay rate), computed by the report because "
-                       "the observer section exposes no recommendation yet.")
+                       f"equals the one-input LMI decay rate), computed by the report because {why}.")

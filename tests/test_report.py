@@ -1,0 +1,430 @@
+"""Tests of the certificate report (issue 8).
+
+Unit tests build reports from SectionResults constructed here (fake stages registered in
+``sys.modules``), so the verdict rules, the failure handling, the JSON and the figures are tested
+independently of the stages being built in parallel.  The integration tests run
+``designkit report --quick`` twice through the CLI (once per test session, shared by the xdist
+workers) and check the files it writes and the byte-identity of ``certificate.json``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import sympy as sp  # noqa: E402
+from typer.testing import CliRunner  # noqa: E402
+
+from designkit.claims import ClaimResult  # noqa: E402
+from designkit.cli.main import app  # noqa: E402
+from designkit.report import build as build_mod  # noqa: E402
+from designkit.report.figures import render_figure  # noqa: E402
+from designkit.report.jsonout import canonical, dumps, is_timing_key  # noqa: E402
+from designkit.report.mathml import to_mathml  # noqa: E402
+from designkit.report.stages import REQUIRED_SECTIONS, Stage, merge_claims  # noqa: E402
+from designkit.sections import SectionResult  # noqa: E402
+
+TOP_KEYS = ("problem", "embedding", "observability", "feedback", "observer", "local_stability",
+            "lyapunov", "semiglobal", "simulations", "claims", "verified", "versions",
+            "generated_at")
+
+
+# ---------------------------------------------------------------------------------------------
+# fake stages
+# ---------------------------------------------------------------------------------------------
+
+
+def _claim(cid: str, status: str = "PASS", margin: float | None = 1.0) -> ClaimResult:
+    return ClaimResult(id=cid, statement=f"statement of {cid}", method="test", status=status,  # type: ignore[arg-type]
+                       margin=margin, section="test")
+
+
+def _figure(seed: int = 0) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(4, 3))
+    rng = np.random.default_rng(seed)
+    ax.plot(rng.normal(size=20), "o-", label="a")
+    ax.set_title(f"figure {seed}")
+    ax.legend()
+    return fig
+
+
+def _install_fake(monkeypatch: pytest.MonkeyPatch, behaviours: dict[str, object],
+                  paper: list[ClaimResult]) -> None:
+    """Replace the report's stages by one fake stage per required section key (plus 'extra')."""
+    mod = types.ModuleType("fake_report_stages")
+    stages = []
+    for key, behaviour in behaviours.items():
+        if behaviour == "missing":
+            pass
+        else:
+            def fn(problem, law, *, alpha, quick=False, _b=behaviour, _k=key):  # noqa: ANN001
+                if _b == "raise":
+                    raise RuntimeError(f"boom in {_k}")
+                if _b == "not a section":
+                    return {"key": _k}
+                assert isinstance(_b, SectionResult)
+                return _b
+
+            setattr(mod, f"report_{key}", fn)
+        stages.append(Stage(key, f"Title {key}", "fake_report_stages", f"report_{key}", "things", 0))
+    monkeypatch.setitem(sys.modules, "fake_report_stages", mod)
+    monkeypatch.setattr(build_mod, "STAGES", tuple(stages))
+    monkeypatch.setattr(build_mod, "run_paper_claims", lambda on_start=None: list(paper))
+
+
+def _ok(key: str, claims: list[ClaimResult] | None = None, **kw: object) -> SectionResult:
+    kw.setdefault("data", {"value": 1.5, "key": key})
+    return SectionResult(key=key, title=f"T {key}", claims=claims or [_claim(f"{key}_claim")],
+                         **kw)  # type: ignore[arg-type]
+
+
+def _all_ok() -> dict[str, object]:
+    return {k: _ok(k) for k in REQUIRED_SECTIONS}
+
+
+def test_all_required_pass_is_verified(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    beh = _all_ok()
+    beh["simulations"] = _ok("simulations", [_claim("sim_converges", "FAIL", -0.5)],
+                             figures={"trajectory": _figure()})
+    _install_fake(monkeypatch, beh, [_claim("paper_a"), _claim("paper_b", margin=math.inf)])
+    res = build_mod.build_report(alpha=2.0, out=tmp_path / "r", quick=True)
+    # a FAIL in a section that does not gate the verdict (simulations) leaves it verified
+    assert res.verified and res.exit_code == 0
+    cert = json.loads((tmp_path / "r" / "certificate.json").read_text())
+    assert cert["verified"] is True
+    ids = [c["id"] for c in cert["claims"]]
+    assert ids[:2] == ["paper_a", "paper_b"]
+    assert set(ids) == {"paper_a", "paper_b", "sim_converges"} | {f"{k}_claim" for k in REQUIRED_SECTIONS}
+    by_id = {c["id"]: c for c in cert["claims"]}
+    assert by_id["sim_converges"]["required"] is False
+    assert by_id["paper_a"]["required"] is True and by_id["observer_claim"]["required"] is True
+    assert by_id["paper_b"]["margin"] == "exact"
+    assert cert["alpha"] == 2.0 and cert["inputs"]["alpha"]["source"] == "--alpha"
+    # figure files and the inline figure
+    fig_files = sorted(p.name for p in (tmp_path / "r" / "figures").iterdir())
+    assert fig_files == ["simulations__trajectory.png", "simulations__trajectory.svg"]
+    assert cert["simulations"]["figures"] == ["figures/simulations__trajectory.svg"]
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert html.count('<svg class="figure"') == 1
+    assert ">VERIFIED<" in html
+
+
+@pytest.mark.parametrize("bad", ["missing", "raise", "not a section", "failed-status", "fail-claim",
+                                 "nv-claim"])
+def test_required_problem_is_not_verified(bad: str, tmp_path: Path,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    beh = _all_ok()
+    if bad == "failed-status":
+        beh["lyapunov"] = SectionResult(key="lyapunov", title="L", status="failed", message="solver error")
+    elif bad == "fail-claim":
+        beh["lyapunov"] = _ok("lyapunov", [_claim("lyap_decrease", "FAIL", -1e-3)])
+    elif bad == "nv-claim":
+        beh["lyapunov"] = _ok("lyapunov", [_claim("lyap_decrease", "NOT VERIFIED", None)])
+    else:
+        beh["lyapunov"] = bad
+    _install_fake(monkeypatch, beh, [_claim("paper_a")])
+    res = build_mod.build_report(alpha=1.0, out=tmp_path / "r", quick=True)
+    assert not res.verified and res.exit_code == 1
+    sec = {s.key: s for s in res.sections}["lyapunov"]
+    cert = json.loads((tmp_path / "r" / "certificate.json").read_text())
+    assert cert["verified"] is False and cert["not_verified_because"]
+    expected_status = {"missing": "not built", "raise": "failed", "not a section": "failed",
+                       "failed-status": "failed"}.get(bad, "ok")
+    assert sec.status == expected_status == cert["lyapunov"]["status"]
+    html = (tmp_path / "r" / "report.html").read_text()
+    section_html = html[html.index('<section id="lyapunov">'):]
+    section_html = section_html[:section_html.index("</section>")]
+    if bad == "raise":
+        assert "boom in lyapunov" in sec.message and "boom in lyapunov" in section_html
+    if bad == "missing":
+        assert "not built" in section_html and "report_lyapunov" in sec.message
+
+
+def test_no_claims_at_all_is_not_verified(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    beh = {k: SectionResult(key=k, title=k) for k in REQUIRED_SECTIONS}
+    _install_fake(monkeypatch, beh, [])
+    res = build_mod.build_report(alpha=1.0, out=tmp_path / "r", quick=True)
+    assert not res.verified
+    assert "no required claim was checked" in res.certificate["not_verified_because"]
+
+
+def test_merge_claims_keeps_worst_and_all_sources() -> None:
+    merged = merge_claims([("proofs", [_claim("x"), _claim("y")]),
+                           ("observer", [_claim("x", "FAIL", -2.0)]),
+                           ("simulations", [_claim("y"), _claim("z", "NOT VERIFIED", None)])])
+    by = {m.claim.id: m for m in merged}
+    assert [m.claim.id for m in merged] == ["x", "y", "z"]
+    assert by["x"].claim.status == "FAIL" and by["x"].sources == ["proofs", "observer"]
+    assert "observer reports FAIL" in by["x"].disagreement
+    assert by["y"].sources == ["proofs", "simulations"] and not by["y"].disagreement
+    assert by["z"].required is False and by["x"].required is True
+
+
+def test_section_with_wrong_key_and_bad_claims(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    beh = _all_ok()
+    wrong = _ok("observer")
+    wrong.key = "obs"
+    wrong.claims = [_claim("observer_claim"), "not a claim"]  # type: ignore[list-item]
+    beh["observer"] = wrong
+    _install_fake(monkeypatch, beh, [_claim("paper_a")])
+    res = build_mod.build_report(alpha=1.0, out=tmp_path / "r", quick=True)
+    sec = {s.key: s for s in res.sections}["observer"]
+    assert sec.status == "failed" and "not ClaimResult" in sec.message and "'obs'" in sec.message
+    assert not res.verified
+
+
+def test_math_of_sections_is_mathml(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    beh = _all_ok()
+    xt = sp.Symbol("xt", real=True)
+    beh["lyapunov"] = _ok("lyapunov", math={"V": xt**2 + (sp.Symbol("yt") + 1) ** 2, "bad": "1 +* 2"},
+                          data={"V": "xt**2 + (yt + 1)**2"})
+    _install_fake(monkeypatch, beh, [_claim("p")])
+    res = build_mod.build_report(alpha=1.0, out=tmp_path / "r", quick=True)
+    sec = {s.key: s for s in res.sections}["lyapunov"]
+    labels = [lab for lab, _ in sec.math]
+    assert labels == ["V"]
+    assert sec.math[0][1].startswith('<math xmlns="http://www.w3.org/1998/Math/MathML"')
+    assert any("'bad'" in n for n in sec.notes)
+    html = (tmp_path / "r" / "report.html").read_text()
+    # the report's own V formula from the section data: V(x̃, ỹ) = …
+    assert "Lyapunov function of (9)" in html
+
+
+def test_cache_reuses_ok_sections(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    calls = {"n": 0}
+    beh = _all_ok()
+    mod_fig = _figure(3)
+    beh["observer"] = _ok("observer", figures={"decay": mod_fig})
+    _install_fake(monkeypatch, beh, [_claim("p")])
+    fake = sys.modules["fake_report_stages"]
+    orig = fake.report_observer
+
+    def counted(problem, law, *, alpha, quick=False):  # noqa: ANN001
+        calls["n"] += 1
+        res = orig(problem, law, alpha=alpha, quick=quick)
+        res.figures = {"decay": _figure(3)}
+        return res
+
+    fake.report_observer = counted
+    a = build_mod.build_report(alpha=1.0, out=tmp_path / "a", quick=True, cache=tmp_path / "c")
+    b = build_mod.build_report(alpha=1.0, out=tmp_path / "b", quick=True, cache=tmp_path / "c")
+    assert calls["n"] == 1
+    assert {s.key: s.cached for s in b.sections}["observer"] is True
+    assert not any(s.cached for s in a.sections)
+    ta = (tmp_path / "a" / "figures" / "observer__decay.svg").read_text()
+    tb = (tmp_path / "b" / "figures" / "observer__decay.svg").read_text()
+    assert ta == tb
+    # a different α is a different cache entry
+    build_mod.build_report(alpha=2.0, out=tmp_path / "c2", quick=True, cache=tmp_path / "c")
+    assert calls["n"] == 2
+    # without --cache nothing is reused
+    build_mod.build_report(alpha=1.0, out=tmp_path / "d", quick=True)
+    assert calls["n"] == 3
+
+
+# ---------------------------------------------------------------------------------------------
+# pieces
+# ---------------------------------------------------------------------------------------------
+
+
+def test_canonical_json_rounds_sorts_and_drops_timings() -> None:
+    a = {"b": 1 / 3, "a": [np.float64(2.0) + 1e-15, np.int64(3)], "solve_time_s": 0.123,
+         "nested": {"duration_s": 5.0, "time_to_target": 4.25, "x": float("nan"), "y": -np.inf}}
+    b = {"a": [2.0, 3], "b": 0.33333333333333337, "solve_time_s": 9.9,
+         "nested": {"time_to_target": 4.25, "duration_s": 1.0, "x": float("nan"), "y": -np.inf}}
+    assert dumps(a) == dumps(b)
+    c = canonical(a)
+    assert "solve_time_s" not in c and "duration_s" not in c["nested"]
+    assert c["nested"]["time_to_target"] == 4.25  # a result, not a wall-clock timing
+    assert c["nested"]["x"] == "nan" and c["nested"]["y"] == "-inf"
+    text = dumps(a)
+    assert text.index('"a"') < text.index('"b"') < text.index('"nested"')
+    assert is_timing_key("compile_time_s") and not is_timing_key("t_final")
+
+
+def test_svg_is_deterministic_and_ids_are_unique_per_page() -> None:
+    f1 = render_figure("one", _figure(1), key="sec")
+    f1b = render_figure("one", _figure(1), key="sec")
+    f2 = render_figure("two", _figure(1), key="sec")
+    assert f1.svg == f1b.svg and f1.inline == f1b.inline
+    assert f1.png[:8] == b"\x89PNG\r\n\x1a\n"
+    page = f1.inline + f2.inline
+    ids = re.findall(r'\bid="([^"]+)"', page)
+    assert ids and len(ids) == len(set(ids))
+    refs = re.findall(r'url\(#([^)]+)\)', page) + re.findall(r'href="#([^"]+)"', page)
+    assert refs and set(refs) <= set(ids)
+
+
+def test_mathml_piecewise_and_paper_symbols() -> None:
+    xt = sp.Symbol("xt", real=True)
+    m = to_mathml(sp.Piecewise((1, xt >= 0), (xt**2, True)))
+    assert "<mtable" in m and "otherwise" in m and "piecewise" not in m
+    assert "x&#771;" in m  # x̃: x with a combining tilde
+    assert "&InvisibleTimes;" not in to_mathml(sp.Symbol("a") * sp.Symbol("b"))
+
+
+def test_observer_gain_in_the_page_is_the_papers() -> None:
+    from designkit.problems import drone
+    from designkit.report.definitions import observer_formulas
+
+    f = dict(observer_formulas(drone(1.0), 3.0))
+    gain = f["Gain K = (αI + A′)C′, computed from A and C"]
+    # K′ = (α, 2, 0) as written in Section 2.2 of the paper
+    cells = re.findall(r"<mtd>(.*?)</mtd>", gain)
+    assert cells == ["<mi>&#945;</mi>", "<mn>2</mn>", "<mn>0</mn>"]
+
+
+def test_default_alpha_maximizes_the_decay_rate() -> None:
+    from designkit.observers import observer_error_matrix, paper_gain
+    from designkit.problems import drone
+    from designkit.report.inputs import decay_rate_maximizer
+
+    p = drone(1.0)
+    best, rate = decay_rate_maximizer(p)
+
+    def decay(a: float) -> float:
+        return -max(np.linalg.eigvals(observer_error_matrix(p.system, paper_gain(p.system, a), 1.0)).real)
+
+    # independent dense scan
+    grid = np.linspace(0.5, 10, 1901)
+    scan = grid[int(np.argmax([decay(a) for a in grid]))]
+    assert abs(best - scan) <= 0.006
+    assert math.isclose(rate, decay(best), rel_tol=1e-9)
+    assert decay(best) >= max(decay(best * 0.99), decay(best * 1.01))
+
+
+# ---------------------------------------------------------------------------------------------
+# CLI: bad input is exit status 2 with a one-line message
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--alpha", "0"], "alpha"),
+    (["--alpha", "-1"], "alpha"),
+    (["--alpha", "nan"], "alpha"),
+    (["--problem", "no/such/file.toml"], "not found"),
+    (["--problem", "helicopter"], "unknown problem"),
+    (["--law", "no_such_law"], "unknown law"),
+    (["--law", "missing.json"], "not found"),
+    (["--law", "BADJSON"], "not valid JSON"),
+    (["--law", "NOTALAW"], "lacks the key"),
+    (["--out", "AFILE"], "not a directory"),
+])
+def test_bad_input_exits_2(args: list[str], words: str, tmp_path: Path) -> None:
+    bad_json = tmp_path / "bad.json"
+    bad_json.write_text("{not json")
+    not_law = tmp_path / "notlaw.json"
+    not_law.write_text('{"name": "x"}')
+    a_file = tmp_path / "afile"
+    a_file.write_text("x")
+    subst = {"BADJSON": str(bad_json), "NOTALAW": str(not_law), "AFILE": str(a_file)}
+    args = [subst.get(a, a) for a in args]
+    if "--out" not in args:
+        args += ["--out", str(tmp_path / "out")]
+    res = CliRunner().invoke(app, ["report", "--quick", *args])
+    assert res.exit_code == 2, res.output
+    msg = res.output.strip().splitlines()[-1]
+    assert msg.startswith("error:") and words in msg
+    assert not (tmp_path / "out" / "report.html").exists()
+
+
+def test_law_json_round_trip_is_accepted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from designkit.feedback import smooth_step_law
+    from designkit.problems import drone
+    from designkit.report.inputs import resolve_law
+
+    p = drone(1.0)
+    path = tmp_path / "law.json"
+    path.write_text(json.dumps(smooth_step_law(p, k=4, w=0.5).to_dict()))
+    law, src = resolve_law(str(path), p)
+    assert law.kind == "smooth_step" and law.params == {"k": 4, "w": 0.5} and str(path) in src
+    with pytest.raises(ValueError, match="u_max"):
+        resolve_law(str(path), drone(2.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# integration: designkit report --quick, twice (shared by the xdist workers)
+# ---------------------------------------------------------------------------------------------
+
+
+def _run_cli(out: Path) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, MPLBACKEND="Agg", COLUMNS="160")
+    cmd = [sys.executable, "-m", "designkit.cli.main", "report", "--quick", "--out", str(out)]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+
+
+def quick_reports(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> tuple[Path, Path, dict]:
+    """Two ``designkit report --quick`` runs (A and B), built once per test session."""
+    base = tmp_path_factory.getbasetemp()
+    root = (base if worker_id == "master" else base.parent) / "designkit-quick-report"
+    root.mkdir(exist_ok=True)
+    with open(root / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        done = root / "done.json"
+        if not done.exists():
+            rcs = {}
+            for name in ("A", "B"):
+                proc = _run_cli(root / name)
+                rcs[name] = {"rc": proc.returncode, "stdout": proc.stdout[-4000:],
+                             "stderr": proc.stderr[-4000:]}
+            done.write_text(json.dumps(rcs))
+        info = json.loads(done.read_text())
+    return root / "A", root / "B", info
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> tuple[Path, Path, dict]:
+    return quick_reports(tmp_path_factory, worker_id)
+
+
+def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) -> None:
+    a, _, info = reports
+    rc = info["A"]["rc"]
+    assert rc in (0, 1), info["A"]
+    cert = json.loads((a / "certificate.json").read_text())
+    for k in TOP_KEYS:
+        assert k in cert, k
+    assert (rc == 0) == (cert["verified"] is True)
+    assert "report.html" in info["A"]["stdout"]
+    for c in cert["claims"]:
+        assert set(c) >= {"id", "statement", "status", "margin"}
+        assert c["status"] in ("PASS", "FAIL", "NOT VERIFIED")
+    if cert["verified"]:
+        assert all(c["status"] == "PASS" for c in cert["claims"] if c["required"])
+    assert cert["versions"]["designkit"] and cert["versions"]["sympy"]
+    for key in TOP_KEYS[:9]:
+        assert cert[key]["status"] in ("ok", "failed", "not built")
+        for fig in cert[key]["figures"]:
+            assert (a / fig).is_file() and (a / fig).with_suffix(".png").is_file()
+    html = (a / "report.html").read_text()
+    assert "<script" not in html and "http://" not in html.replace("http://www.w3.org/", "")
+    assert "https://" not in html
+    for c in cert["claims"]:
+        assert f'data-claim-id="{c["id"]}"' in html
+    n_figs = sum(len(cert[k]["figures"]) for k in TOP_KEYS[:9])
+    assert html.count('<svg class="figure"') == n_figs
+    assert f"α = {cert['alpha']:g}" in html
+
+
+def test_quick_report_is_deterministic(reports: tuple[Path, Path, dict]) -> None:
+    a, b, _ = reports
+    ta = (a / "certificate.json").read_text()
+    tb = (b / "certificate.json").read_text()
+    strip = re.compile(r'^  "generated_at": "[^"]*",?\n', re.M)
+    assert len(strip.findall(ta)) == 1
+    assert strip.sub("", ta) == strip.sub("", tb)
+    for f in sorted((a / "figures").glob("*.svg")):
+        assert f.read_text() == (b / "figures" / f.name).read_text(), f.name
