@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
@@ -53,6 +56,15 @@ def _show(data: dict[str, Any]) -> None:
     console.print(f"u ∈ [{data['u_min']:g}, {data['u_max']:g}]")
 
 
+@contextmanager
+def _markup_safe() -> Iterator[None]:
+    """Escape rich markup in error messages: '[system]' in a message must print as text."""
+    try:
+        yield
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        raise type(exc)(escape(str(exc))) from None
+
+
 def derive(
     problem: str = typer.Option("drone", "--problem", "-p", help=PROBLEM_HELP),
     u_max: float = typer.Option(None, "--u-max",
@@ -67,7 +79,7 @@ def derive(
     from designkit.problems import load_problem
     from designkit.symbolic.report import derivation_data
 
-    with user_errors():
+    with user_errors(), _markup_safe():
         if u_max is not None and problem != "drone":
             raise ValueError("--u-max applies only to the built-in drone; "
                              "a problem file sets its own bounds")
