@@ -1,13 +1,37 @@
-"""Feedback laws for the feedback system (9): the ``FeedbackLaw`` type and built-in families."""
+"""Feedback laws for the feedback system (9): the ``FeedbackLaw`` type, built-in families, the
+structured C² family and its IPOPT synthesis, the recommended law, the time-optimal benchmark,
+the evaluation set and the report section."""
 
-from designkit.feedback.law import FeedbackLaw, LawCheck, law_from_dict, register_law_kind
+from designkit.feedback.evaluation import LawEvaluation, evaluate_law, evaluation_states, time_optimal_times
+from designkit.feedback.gas import half_plane_gas_certificate
+from designkit.feedback.law import FeedbackLaw, LawCheck, law_from_dict, load_law, register_law_kind, save_law
 from designkit.feedback.laws import maillot_law, smooth_step_law
+from designkit.feedback.recommended import recommended_law
+from designkit.feedback.report import report_data
+from designkit.feedback.structured import structured_law
+from designkit.feedback.synthesis import SynthesisResult, synthesize
+from designkit.feedback.time_optimal import TimeOptimalResult, brute_force_min_time, time_optimal
 
 __all__ = [
     "FeedbackLaw",
     "LawCheck",
+    "LawEvaluation",
+    "SynthesisResult",
+    "TimeOptimalResult",
+    "brute_force_min_time",
+    "evaluate_law",
+    "evaluation_states",
+    "half_plane_gas_certificate",
     "law_from_dict",
-    "register_law_kind",
+    "load_law",
     "maillot_law",
+    "recommended_law",
+    "register_law_kind",
+    "report_data",
+    "save_law",
     "smooth_step_law",
+    "structured_law",
+    "synthesize",
+    "time_optimal",
+    "time_optimal_times",
 ]

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-__all__ = ["FeedbackLaw", "LawCheck", "register_law_kind", "law_from_dict"]
+__all__ = ["FeedbackLaw", "LawCheck", "register_law_kind", "law_from_dict", "save_law", "load_law"]
 
 _FACTORIES: dict[str, Callable[..., FeedbackLaw]] = {}
 
@@ -252,3 +252,29 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
     if data.get("certificate") is not None:
         object.__setattr__(law, "certificate", data["certificate"])
     return law
+
+
+def save_law(law: FeedbackLaw, path: Any) -> None:
+    """Write ``law.to_dict()`` as JSON to ``path`` (the format ``load_law`` and the CLI read)."""
+    import json
+    from pathlib import Path
+
+    Path(path).write_text(json.dumps(law.to_dict(), indent=2, default=str) + "\n", encoding="utf-8")
+
+
+def load_law(path: Any) -> FeedbackLaw:
+    """Read a law saved by :func:`save_law`; ValueError naming the file when it does not parse."""
+    import json
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"law file {str(p)!r} does not exist")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"law file {str(p)!r} is not valid JSON: {exc}") from exc
+    try:
+        return law_from_dict(data)
+    except ValueError as exc:
+        raise ValueError(f"law file {str(p)!r}: {exc}") from exc

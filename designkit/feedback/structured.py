@@ -38,7 +38,8 @@ import sympy as sp
 
 from designkit.feedback.law import FeedbackLaw, register_law_kind
 
-__all__ = ["THETA_NAMES", "THETA_DIM", "structured_law", "structured_parts"]
+__all__ = ["THETA_NAMES", "THETA_DIM", "THETA_START", "structured_law", "structured_parts",
+           "structured_casadi"]
 
 THETA_NAMES = ("a0", "a1", "a2", "a3", "b0", "b1", "b2", "b3", "b4", "b5")
 THETA_DIM = len(THETA_NAMES)
@@ -197,3 +198,20 @@ def structured_law(u_max: float, theta: Any = THETA_START, trained_on: Any = Non
     u_max is the law for u_max = 1 with (x̃, ỹ) scaled by r and u by u_max.
     """
     return _structured(u_max, theta=theta, trained_on=trained_on)
+
+
+def structured_casadi(X: Any, Y: Any, theta: Any) -> Any:
+    """The normalized law u/u_max = (D − m³N)/(D + m³N) as a CasADi expression of (X, Y, θ).
+
+    Used by :func:`designkit.feedback.synthesis.synthesize` with θ symbolic; same formula as the
+    law's CasADi view (module docstring).
+    """
+    a0, a1, a2, a3, b0, b1, b2, b3, b4, b5 = (theta[i] for i in range(THETA_DIM))
+    m = ca.fmax(0.0, -X)
+    m3 = m * m * m
+    la = a1 + a2 * Y + a3 * m
+    lb = b3 + b4 * Y + b5 * m
+    N = ca.exp(a0) + la * la
+    D = ca.exp(b0) + ca.exp(b1) * (X * X + Y * Y) + m3 * (ca.exp(b2) + lb * lb)
+    q = m3 * N
+    return (D - q) / (D + q)

@@ -1,0 +1,261 @@
+"""``synthesize``: optimize a structured C² law with CasADi + IPOPT over a training set.
+
+The law is the structure-preserving rational family of :mod:`designkit.feedback.structured`,
+
+    u = u_max (1 − 2 s),  s = T/(1 + T),  T = m³ N/D,  m = max(0, −x̄/r),
+
+bounded by construction (−u_max < u ≤ u_max), equal to u_max on {x̄ ≥ 0} and hence at the target,
+C² for every parameter θ, and GAS for every θ by the structural Lyapunov/LaSalle argument of
+:mod:`designkit.feedback.gas` (V = x̄² + ȳ², V̇ = 2x̄(1 − r u) = 4x̄ s ≤ 0) — so the optimizer only
+shapes the transient, it cannot break stability.
+
+The NLP (direct multiple shooting): for training states ξ⁽ⁱ⁾, i = 1…n, the loop (9) is integrated
+by RK4 with step h on [0, T_h], grouped in shooting intervals of K steps with node states as
+variables and continuity constraints; the cost is the time-weighted distance
+
+    J(θ) = (1/n) Σᵢ ∫₀^{T_h} (t/T_h) √(x̄² + ȳ² + δ² r²) dt / (r T_h)
+
+(accumulated by the same RK4 steps).  Note (guidance (a) of the design notes): at the target u
+attains its maximum, ∇u = 0 there, and the linearization of (9) at (0, −r) is the rotation with
+eigenvalues ±i u_max for every smooth law; the decay near the target is algebraic, never
+exponential, and the cost above rewards making it fast down to the 0.05 r neighbourhood.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.structured import THETA_DIM, THETA_NAMES, THETA_START, structured_law
+from designkit.feedback.subsystem import feedback_subsystem
+from designkit.systems import Problem
+
+__all__ = ["SynthesisResult", "synthesize", "training_states", "THETA_BOUNDS"]
+
+#: box constraints on θ inside the NLP (exponents and linear coefficients of N and D)
+THETA_BOUNDS: dict[str, tuple[float, float]] = {
+    "a0": (-6.0, 8.0), "a1": (-10.0, 10.0), "a2": (-10.0, 10.0), "a3": (-10.0, 10.0),
+    "b0": (-10.0, 2.0), "b1": (-6.0, 6.0), "b2": (-6.0, 6.0), "b3": (-10.0, 10.0),
+    "b4": (-10.0, 10.0), "b5": (-10.0, 10.0),
+}
+
+
+@dataclass
+class SynthesisResult:
+    """Outcome of :func:`synthesize`.
+
+    ``law`` is the optimized law (or the starting law when the solve failed, see ``status``);
+    ``status`` ∈ {"optimal", "acceptable", "max_iter", "failed"}; ``cost_start``/``cost`` are
+    J(θ₀) and J(θ*) under the NLP's own RK4 discretization; ``certificate`` is the structural GAS
+    certificate stored on the law.
+    """
+
+    law: FeedbackLaw
+    status: str
+    message: str
+    theta: tuple[float, ...]
+    theta_start: tuple[float, ...]
+    cost_start: float
+    cost: float
+    iterations: int
+    solve_time_s: float
+    training: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("optimal", "acceptable", "max_iter") and self.cost <= self.cost_start
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"status": self.status, "message": self.message, "theta": dict(zip(THETA_NAMES, self.theta,
+                                                                               strict=True)),
+                "theta_start": list(self.theta_start), "cost_start": self.cost_start, "cost": self.cost,
+                "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+                "training": self.training, "law": self.law.to_dict()}
+
+
+def training_states(problem: Problem, n: int, seed: int = 1, half_width: float = 10.0) -> np.ndarray:
+    """n initial states (x̃, ỹ) uniform in [−w r, w r]² (numpy ``default_rng(seed)``)."""
+    if int(n) != n or n < 1:
+        raise ValueError(f"n_train must be a positive integer; got {n!r}")
+    r = problem.r
+    return np.random.default_rng(seed).uniform(-half_width * r, half_width * r, size=(int(n), 2))
+
+
+def _rk4_numpy(law: FeedbackLaw, fs: Any, S0: np.ndarray, h: float, n_steps: int) -> np.ndarray:
+    """RK4 of (9) for all rows of S0; returns the states at every step, shape (n_steps+1, n, 2)."""
+    out = np.empty((n_steps + 1,) + S0.shape)
+    out[0] = S0
+    x, y = S0[:, 0].copy(), S0[:, 1].copy()
+
+    def f(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return fs.field(x, y, law(x, y))
+
+    for k in range(n_steps):
+        k1 = f(x, y)
+        k2 = f(x + h / 2 * k1[0], y + h / 2 * k1[1])
+        k3 = f(x + h / 2 * k2[0], y + h / 2 * k2[1])
+        k4 = f(x + h * k3[0], y + h * k3[1])
+        x = x + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        y = y + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        out[k + 1, :, 0], out[k + 1, :, 1] = x, y
+    return out
+
+
+def synthesize(
+    problem: Problem,
+    *,
+    n_train: int = 24,
+    horizon: float = 30.0,
+    step: float = 0.05,
+    steps_per_interval: int = 10,
+    delta: float = 0.02,
+    seed: int = 1,
+    theta_start: Any = THETA_START,
+    max_iter: int = 60,
+    on_iteration: Callable[[int, float], None] | None = None,
+) -> SynthesisResult:
+    """Optimize θ of the structured C² law for ``problem`` with IPOPT (module docstring).
+
+    ``horizon`` and ``step`` are in units of r (T_h = horizon·r, h = step·r); the NLP has
+    n_train·(T_h/(K h) + 1) node states plus θ.  ``on_iteration(k, J)`` is called after every
+    IPOPT iteration (progress display).  Never raises on a solver failure: the result carries
+    ``status`` "failed" and the starting law.
+    """
+    import casadi as ca
+
+    from designkit.feedback.gas import half_plane_gas_certificate
+    from designkit.feedback.structured import structured_casadi
+
+    fs = feedback_subsystem(problem)
+    if not math.isclose(problem.u_target, problem.u_max):
+        raise ValueError(f"synthesize needs u_target = u_max (the target is travelled at full input); "
+                         f"got u_target={problem.u_target}, u_max={problem.u_max}")
+    for nm, v in (("horizon", horizon), ("step", step), ("delta", delta)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{nm} must be a positive finite number; got {v!r}")
+    if int(steps_per_interval) != steps_per_interval or steps_per_interval < 1:
+        raise ValueError(f"steps_per_interval must be a positive integer; got {steps_per_interval!r}")
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise ValueError(f"max_iter must be a non-negative integer; got {max_iter!r}")
+    th0 = tuple(float(v) for v in np.asarray(theta_start, dtype=float).ravel())
+    if len(th0) != THETA_DIM or not all(math.isfinite(v) for v in th0):
+        raise ValueError(f"theta_start must be {THETA_DIM} finite numbers {THETA_NAMES}; got {theta_start!r}")
+    r, um = fs.r, fs.u_max
+    h = step * r
+    K = int(steps_per_interval)
+    n_int = max(1, int(round(horizon / (step * K))))
+    T_h = n_int * K * h
+    xi = training_states(problem, n_train, seed=seed)
+    n = xi.shape[0]
+    t_start = time.perf_counter()
+    tx, ty = (float(v) for v in fs.target)
+    law0 = structured_law(um, th0)
+    # -- the interval map: K RK4 steps of (9) with the running cost as a third state ----------
+    xs = ca.SX.sym("x", 3)
+    ts = ca.SX.sym("t0")
+    th = ca.SX.sym("theta", THETA_DIM)
+    A, B, b = ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b)
+
+    def f(x: Any, t: Any) -> Any:
+        p = x[:2]
+        u = um * structured_casadi((p[0] - tx) / r, (p[1] - ty) / r, th)
+        dp = ca.mtimes(A, p) + u * ca.mtimes(B, p) + b
+        dist = ca.sqrt((p[0] - tx) ** 2 + (p[1] - ty) ** 2 + (delta * r) ** 2)
+        return ca.vertcat(dp, (t / T_h) * dist / (r * T_h))
+
+    x, t = xs, ts
+    for _ in range(K):
+        k1 = f(x, t)
+        k2 = f(x + h / 2 * k1, t + h / 2)
+        k3 = f(x + h / 2 * k2, t + h / 2)
+        k4 = f(x + h * k3, t + h)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t = t + h
+    interval = ca.Function("interval", [xs, ts, th], [x])
+    n_nodes = n * n_int
+    mapped = interval.map(n_nodes)
+    # -- NLP variables: θ and the node states of every trajectory ------------------------------
+    opti = ca.Opti()
+    theta = opti.variable(THETA_DIM)
+    S = opti.variable(2, n * (n_int + 1))
+    idx_start = np.array([i * (n_int + 1) + j for i in range(n) for j in range(n_int)])
+    idx_next = idx_start + 1
+    t0s = np.tile(np.arange(n_int) * K * h, n)
+    starts = S[:, idx_start.tolist()]
+    out = mapped(ca.vertcat(starts, ca.DM.zeros(1, n_nodes)), ca.DM(t0s).T, ca.repmat(theta, 1, n_nodes))
+    opti.subject_to(out[:2, :] == S[:, idx_next.tolist()])
+    opti.subject_to(S[:, (np.arange(n) * (n_int + 1)).tolist()] == ca.DM(xi.T))
+    J = ca.sum2(out[2, :]) / n
+    opti.minimize(J)
+    for i, nm in enumerate(THETA_NAMES):
+        lo, hi = THETA_BOUNDS[nm]
+        opti.subject_to(opti.bounded(lo, theta[i], hi))
+    # warm start: the trajectories of the starting law under the same RK4
+    traj = _rk4_numpy(law0, fs, xi, h, n_int * K)
+    S0 = traj[:: K].transpose(1, 0, 2).reshape(-1, 2)
+    opti.set_initial(S, S0.T)
+    opti.set_initial(theta, ca.DM(th0))
+    cost_fn = ca.Function("J", [theta, S], [J])
+    cost_start = float(cost_fn(ca.DM(th0), ca.DM(S0.T)))
+    history: list[float] = []
+
+    def callback(k: int) -> None:
+        try:
+            val = float(opti.debug.value(J))
+        except Exception:  # pragma: no cover - debug values unavailable
+            val = math.nan
+        history.append(val)
+        if on_iteration is not None:
+            on_iteration(k, val)
+
+    opti.callback(callback)
+    opti.solver("ipopt", {"print_time": False},
+                {"print_level": 0, "max_iter": int(max_iter), "tol": 1e-6, "acceptable_tol": 1e-4,
+                 "sb": "yes"})
+    training = {"n_train": n, "seed": seed, "horizon_r": horizon, "step_r": step,
+                "steps_per_interval": K, "n_intervals": n_int, "delta": delta,
+                "cost": "mean over training states of ∫ (t/T_h) sqrt(x̄²+ȳ²+δ²r²) dt / (r T_h)"}
+    status, message = "failed", ""
+    theta_opt = th0
+    cost = cost_start
+    iters = 0
+    try:
+        sol = opti.solve()
+        stats = sol.stats()
+        rs = str(stats.get("return_status", ""))
+        status = "optimal" if rs == "Solve_Succeeded" else "acceptable"
+        theta_opt = tuple(float(v) for v in np.asarray(sol.value(theta)).ravel())
+        cost = float(sol.value(J))
+        iters = int(stats.get("iter_count", 0))
+        message = rs
+    except RuntimeError as exc:
+        stats = opti.stats()
+        rs = str(stats.get("return_status", exc))
+        iters = int(stats.get("iter_count", 0))
+        message = f"IPOPT: {rs}"
+        if rs == "Maximum_Iterations_Exceeded":
+            th_dbg = tuple(float(v) for v in np.asarray(opti.debug.value(theta)).ravel())
+            if all(math.isfinite(v) for v in th_dbg):
+                status = "max_iter"
+                theta_opt = th_dbg
+                cost = float(opti.debug.value(J))
+                # the debug point may violate continuity; re-measure J on a consistent trajectory
+                law_dbg = structured_law(um, theta_opt)
+                tr = _rk4_numpy(law_dbg, fs, xi, h, n_int * K)
+                cost = float(cost_fn(ca.DM(theta_opt), ca.DM(tr[::K].transpose(1, 0, 2).reshape(-1, 2).T)))
+    if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
+        message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
+        status, theta_opt, cost = "failed", th0, cost_start
+    law = structured_law(um, theta_opt, trained_on=training)
+    cert = half_plane_gas_certificate(problem, law)
+    object.__setattr__(law, "certificate", cert)
+    return SynthesisResult(law=law, status=status, message=message, theta=theta_opt, theta_start=th0,
+                           cost_start=cost_start, cost=cost, iterations=iters,
+                           solve_time_s=time.perf_counter() - t_start,
+                           training=training | {"history": history})
