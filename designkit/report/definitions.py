@@ -62,7 +62,8 @@ def problem_formulas(problem: Problem) -> list[Formula]:
                 math_block(to_mathml(zdot), "<mo>=</mo>", rhs5, "<mo>,</mo><mspace width='1em'/>",
                            to_mathml(sp.Symbol("s")), "<mo>=</mo>", to_mathml(C * z),
                            "<mo>,</mo><mspace width='1em'/>",
-                           to_mathml(sp.Interval(_num(s.u_min), _num(s.u_max)).as_relational(u)),
+                           to_mathml(u), "<mo>&#x2208;</mo>",
+                           to_mathml(sp.Interval(_num(s.u_min), _num(s.u_max))),
                            '<mspace width="2em"/><mtext>(5)</mtext>')))
     out.append(("with", matrix_equations([("A", _rational_matrix(s.A)), ("B", _rational_matrix(s.B)),
                                           ("b", _rational_matrix(s.b.reshape(-1, 1))),

@@ -93,6 +93,7 @@ class _Printer(MathMLPresentationPrinter):
         return mrow
 
 
+_NEG_MN = re.compile(r"<mn>-([^<]*)</mn>")
 _ENTITY = re.compile(r"&([A-Za-z]+);")
 _NAMED = {"InvisibleTimes": "&#x2062;", "ApplyFunction": "&#x2061;", "amp": "&amp;", "lt": "&lt;",
           "gt": "&gt;", "quot": "&quot;"}
@@ -105,7 +106,10 @@ def to_mathml(expr: Any) -> str:
     """
     obj = expr if isinstance(expr, sp.Basic | sp.MatrixBase) else sp.sympify(expr)
     out = _Printer({"order": "none"}).doprint(obj)
-    return _ENTITY.sub(lambda m: _NAMED.get(m.group(1), m.group(0)), out)
+    out = _ENTITY.sub(lambda m: _NAMED.get(m.group(1), m.group(0)), out)
+    # a true minus sign (U+2212), also in negative numbers
+    out = out.replace("<mo>-</mo>", "<mo>&#x2212;</mo>")
+    return _NEG_MN.sub(r"<mrow><mo>&#x2212;</mo><mn>\1</mn></mrow>", out)
 
 
 def math_block(*parts: str, display: bool = True) -> str:
