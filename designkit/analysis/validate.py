@@ -1,0 +1,338 @@
+"""Monte Carlo validation of Theorem 2's α₀ with the shared batch simulator.
+
+B = {(ẑ(0), z(0)) : z(0) ∈ 𝒵, Π(ẑ(0)) ∈ D_k, ‖ẑ(0) − z(0)‖ ≤ ψ}, sampled uniformly (seeded) in
+the coordinates (Π(ẑ(0)), ε(0)): Π(ẑ(0)) uniform in D_k = {V ≤ c_in} (rejection from the
+certificate's box), ε(0) uniform in the ball ‖ε‖ ≤ ψ; then z₂,₃(0) = ẑ₂,₃(0) − ε₂,₃(0),
+z₁(0) = z₂(0)² + z₃(0)² (on 𝒵) and ẑ₁(0) = z₁(0) + ε₁(0).
+
+For each trajectory of (7) at a given α the checks are what Section 3.3 claims:
+
+* **bounded**: max_t V(Π(ẑ(t))) ≤ c_out (the simulator's ``max_monitor`` with V as monitor,
+  evaluated after every accepted step), i.e. Π(ẑ) never leaves D_{k+1};
+* **ε non-increasing**: max_t ‖ε(t)‖ ≤ ‖ε(0)‖(1 + 1e−6) + 1e−9 (identity (10));
+* **converged**: the simulator's target event — ‖Π(ẑ) − (0, −r)‖ < ``target_tol`` and
+  ‖ε‖ < ``eps_tol`` — within the horizon ``t_final``.
+
+The empirical threshold is found by bisection on α (the smallest α at which all samples pass
+all three checks; monotonicity in α is assumed, not proved, and the sample count is reported).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from designkit.certificates.cells import XT, YT, CellLyapunovCertificate
+from designkit.feedback.law import FeedbackLaw
+from designkit.systems import Problem
+
+__all__ = ["monitor_for", "sample_B", "run_checks", "validate", "find_threshold",
+           "validation_section", "basin_slice"]
+
+_W_MONITOR = '''
+def monitor(xt, yt, p):
+    # W = xb^2 + yb^2 + mu (rho yb - beta xb yb), p = (x*, y*, mu, beta)
+    xb = xt - p[0]
+    yb = yt - p[1]
+    rho = math.sqrt(xb * xb + yb * yb)
+    return xb * xb + yb * yb + p[2] * (rho * yb - p[3] * xb * yb)
+'''
+
+
+def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
+    """(source, params) of ``def monitor(xt, yt, p)`` evaluating the certificate's V.
+
+    For the constructed W the source is fixed and (x*, y*, μ, β) are parameters (the compiled
+    kernel is reused across certificates); any other V is printed by ``sympy.pycode``.
+    """
+    d = cert.data
+    if "mu" in d and "beta" in d and cert.problem is not None:
+        t1, t2 = (float(v) for v in cert.problem.feedback_target)
+        return _W_MONITOR, [t1, t2, float(d["mu"]), float(d["beta"])]
+    body = sp.pycode(sp.sympify(cert.V).subs({XT: sp.Symbol("xt"), YT: sp.Symbol("yt")}),
+                     fully_qualified_modules=True)
+    return f"def monitor(xt, yt, p):\n    return {body}\n", []
+
+
+def _V_numpy(cert: CellLyapunovCertificate) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    return sp.lambdify([XT, YT], cert.V, "numpy")
+
+
+def sample_B(problem: Problem, cert: CellLyapunovCertificate, psi: float, n: int, seed: int = 0
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(z0, zhat0), each (n, 3), uniform on B in the coordinates (Π(ẑ(0)), ε(0)) (module doc)."""
+    if int(n) != n or n < 1:
+        raise ValueError(f"samples must be a positive integer; got {n!r}")
+    if not (psi > 0 and math.isfinite(psi)):
+        raise ValueError(f"psi must be a positive number; got {psi!r}")
+    n = int(n)
+    rng = np.random.default_rng(seed)
+    Vf = _V_numpy(cert)
+    c_in = cert.levels[0]
+    g = cert.grid
+    x0, y0 = g["x0"], g["y0"]
+    x1, y1 = x0 + g["nx"] * g["h0"], y0 + g["ny"] * g["h0"]
+    pts: list[np.ndarray] = []
+    got = 0
+    while got < n:
+        cand = np.column_stack([rng.uniform(x0, x1, 4 * n), rng.uniform(y0, y1, 4 * n)])
+        keep = cand[Vf(cand[:, 0], cand[:, 1]) <= c_in]
+        pts.append(keep)
+        got += len(keep)
+    w = np.concatenate(pts)[:n]
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rad = psi * rng.uniform(0, 1, n) ** (1 / 3)
+    eps = d * rad[:, None]
+    idx = list(problem.feedback_indices)
+    other = [j for j in range(problem.system.n) if j not in idx]
+    if other != [0] or problem.system.n != 3:
+        raise ValueError("sample_B is written for the drone-shaped embedding z = (x̃² + ỹ², x̃, ỹ)")
+    z = np.empty((n, 3))
+    z[:, 1:] = w - eps[:, 1:]
+    z[:, 0] = z[:, 1] ** 2 + z[:, 2] ** 2
+    zh = np.empty((n, 3))
+    zh[:, 1:] = w
+    zh[:, 0] = z[:, 0] + eps[:, 0]
+    return z, zh
+
+
+def run_checks(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate, alpha: float,
+               z0: np.ndarray, zh0: np.ndarray, *, t_final: float, target_tol: float, eps_tol: float,
+               t_eval: np.ndarray | None = None) -> dict[str, Any]:
+    """Simulate (7) at α from (z0, zh0) and apply the three checks (module docstring)."""
+    from designkit.simulation import simulate_batch
+
+    res = simulate_batch(problem, law, float(alpha), z0, zh0, t_final, target_tol=target_tol,
+                         eps_tol=eps_tol, monitor=monitor_for(cert), t_eval=t_eval)
+    c_out = cert.levels[1]
+    e0 = np.linalg.norm(zh0 - z0, axis=1)
+    bounded = (res.max_monitor <= c_out) & np.isin(res.status, ["converged", "horizon"])
+    eps_ok = res.max_eps <= e0 * (1 + 1e-6) + 1e-9
+    conv = res.status == "converged"
+    return {"result": res, "bounded": bounded, "eps_ok": eps_ok, "converged": conv,
+            "ok": bounded & eps_ok & conv}
+
+
+def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
+             cert: CellLyapunovCertificate, samples: int = 1000, seed: int = 0,
+             t_final: float | None = None, target_tol: float | None = None, eps_tol: float = 0.1,
+             find_threshold_flag: bool = False, progress: Callable[[str, float], None] | None = None,
+             threshold_samples: int | None = None) -> dict[str, Any]:
+    """Validate α (normally α₀) on ``samples`` draws of B; optionally bisect the empirical threshold.
+
+    Defaults: horizon ``t_final`` = 200 r, neighbourhood ``target_tol`` = 0.25 r, ``eps_tol`` = 0.1
+    (the paper's law is infinitely flat at x̄ = 0 and approaches the target very slowly, so the
+    neighbourhood is not small).  Returns JSON-ready numbers and the failing initial states.
+    """
+    a = float(alpha)
+    if not (math.isfinite(a) and a > 0):
+        raise ValueError(f"alpha must be a positive number; got alpha={alpha!r}")
+    r = problem.r
+    T = 200.0 * r if t_final is None else float(t_final)
+    tt = 0.25 * r if target_tol is None else float(target_tol)
+    t0 = time.perf_counter()
+    z0, zh0 = sample_B(problem, cert, psi, samples, seed)
+    if progress:
+        progress(f"simulating {samples} samples at α = {a:.4g}", 0.0)
+    chk = run_checks(problem, law, cert, a, z0, zh0, t_final=T, target_tol=tt, eps_tol=eps_tol)
+    fails = np.flatnonzero(~chk["ok"])
+    out: dict[str, Any] = {
+        "alpha": a, "samples": int(samples), "seed": int(seed), "psi": float(psi),
+        "levels": list(cert.levels), "t_final": T, "target_tol": tt, "eps_tol": eps_tol,
+        "stayed_bounded": int(chk["bounded"].sum()), "eps_nonincreasing": int(chk["eps_ok"].sum()),
+        "converged": int(chk["converged"].sum()), "all_ok": bool(chk["ok"].all()),
+        "max_V_over_c_out": float(np.max(chk["result"].max_monitor) / cert.levels[1]),
+        "median_time_to_target": _nanmed(chk["result"].time_to_target),
+        "failures": [_state(z0[k], zh0[k], chk, k) for k in fails[:5]],
+        "n_failures": int(len(fails)), "engine": chk["result"].engine,
+        "criteria": {"bounded": "max_t V(Π(ẑ(t))) ≤ c_out", "eps": "max‖ε‖ ≤ ‖ε(0)‖(1+1e-6)+1e-9",
+                     "converged": f"‖Π(ẑ) − target‖ < {tt:g} and ‖ε‖ < {eps_tol:g} before t = {T:g}"},
+    }
+    if find_threshold_flag:
+        ns = samples if threshold_samples is None else min(samples, threshold_samples)
+        thr = find_threshold(problem, law, cert, z0[:ns], zh0[:ns], hi=a, t_final=T, target_tol=tt,
+                             eps_tol=eps_tol, progress=progress)
+        out.update(thr)
+    out["duration_s"] = time.perf_counter() - t0
+    return out
+
+
+def _nanmed(v: np.ndarray) -> float | None:
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if v.size else None
+
+
+def _state(z: np.ndarray, zh: np.ndarray, chk: dict[str, Any], k: int) -> dict[str, Any]:
+    return {"z0": z.tolist(), "zhat0": zh.tolist(), "bounded": bool(chk["bounded"][k]),
+            "eps_nonincreasing": bool(chk["eps_ok"][k]), "converged": bool(chk["converged"][k]),
+            "status": str(chk["result"].status[k]),
+            "max_V": float(chk["result"].max_monitor[k])}
+
+
+def find_threshold(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate,
+                   z0: np.ndarray, zh0: np.ndarray, *, hi: float, t_final: float, target_tol: float,
+                   eps_tol: float, rel_tol: float = 0.05, lo: float | None = None,
+                   progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+    """Bisection (geometric) on α for the smallest α at which every sample passes every check.
+
+    Starts from ``hi`` (must pass; else it is doubled up to 8 times) and ``lo`` (default hi/256;
+    halved while it passes).  Stops when hi/lo < 1 + rel_tol.  Returns ``alpha_empirical`` (the
+    smallest passing α found), the largest failing α, the sample count and the failures there.
+    """
+    def ok_at(a: float) -> tuple[bool, dict[str, Any]]:
+        c = run_checks(problem, law, cert, a, z0, zh0, t_final=t_final, target_tol=target_tol,
+                       eps_tol=eps_tol)
+        return bool(c["ok"].all()), c
+
+    steps = 0
+    good, _ = ok_at(hi)
+    while not good and steps < 8:
+        hi *= 2
+        good, _ = ok_at(hi)
+        steps += 1
+    if not good:
+        return {"alpha_empirical": None, "threshold_samples": int(len(z0)),
+                "threshold_message": f"samples still fail at α = {hi:g}"}
+    lo = hi / 256 if lo is None else lo
+    bad, cbad = ok_at(lo)
+    while bad and lo > 1e-3:
+        hi = lo
+        lo /= 4
+        bad, cbad = ok_at(lo)
+    n_iter = 0
+    while hi / lo > 1 + rel_tol and n_iter < 30:
+        mid = math.sqrt(hi * lo)
+        g, c = ok_at(mid)
+        if g:
+            hi = mid
+        else:
+            lo, cbad = mid, c
+        n_iter += 1
+        if progress:
+            progress(f"bisection α ∈ [{lo:.4g}, {hi:.4g}]", n_iter / 12)
+    fails = np.flatnonzero(~cbad["ok"])
+    return {"alpha_empirical": hi, "alpha_failing": lo, "threshold_samples": int(len(z0)),
+            "threshold_rel_tol": rel_tol, "threshold_iterations": n_iter,
+            "failures_below_threshold": [_state(z0[k], zh0[k], cbad, k) for k in fails[:5]],
+            "n_failures_below_threshold": int(len(fails)),
+            "failure_kinds_below_threshold": {
+                "left_D_k+1": int((~cbad["bounded"]).sum()),
+                "not_converged": int((~cbad["converged"]).sum()),
+                "eps_increased": int((~cbad["eps_ok"]).sum())}}
+
+
+def basin_slice(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate, alphas: list[float],
+                *, psi: float, n_grid: int = 25, t_final: float | None = None,
+                target_tol: float | None = None, eps_tol: float = 0.1) -> dict[str, Any]:
+    """Outcome over the slice ε(0) = (−ψ, 0, 0) of B (Π(ẑ(0)) on a grid over D_k) at several α.
+
+    Outcome codes: 0 bounded and converged, 1 left D_{k+1} (converged or not), 2 stayed in
+    D_{k+1} but did not converge within the horizon; NaN outside D_k.
+    """
+    r = problem.r
+    T = 200.0 * r if t_final is None else float(t_final)
+    tt = 0.25 * r if target_tol is None else float(target_tol)
+    Vf = _V_numpy(cert)
+    g = cert.grid
+    xs = np.linspace(g["x0"], g["x0"] + g["nx"] * g["h0"], n_grid)
+    ys = np.linspace(g["y0"], g["y0"] + g["ny"] * g["h0"], n_grid)
+    X, Y = np.meshgrid(xs, ys)
+    inside = Vf(X, Y) <= cert.levels[0]
+    w = np.column_stack([X[inside], Y[inside]])
+    eps = np.array([-psi, 0.0, 0.0])
+    z0 = np.column_stack([w[:, 0] ** 2 + w[:, 1] ** 2, w])
+    zh0 = z0 + eps
+    out = {"x": xs.tolist(), "y": ys.tolist(), "alphas": list(alphas), "outcomes": [], "eps0": eps.tolist()}
+    for a in alphas:
+        c = run_checks(problem, law, cert, a, z0, zh0, t_final=T, target_tol=tt, eps_tol=eps_tol)
+        code = np.where(~c["bounded"], 1, np.where(~c["converged"], 2, 0)).astype(float)
+        grid = np.full(X.shape, np.nan)
+        grid[inside] = code
+        out["outcomes"].append(grid)
+    return out
+
+
+def _basin_figure(bs: dict[str, Any], cert: CellLyapunovCertificate) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    k = len(bs["alphas"])
+    fig, axes = plt.subplots(1, k, figsize=(3.2 * k, 3.2), squeeze=False)
+    cmap = ListedColormap(["#2b8a3e", "#c92a2a", "#f08c00"])
+    Vf = _V_numpy(cert)
+    X, Y = np.meshgrid(bs["x"], bs["y"])
+    for ax, a, grid in zip(axes[0], bs["alphas"], bs["outcomes"], strict=True):
+        ax.pcolormesh(X, Y, grid, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
+        ax.contour(X, Y, Vf(X, Y), levels=list(cert.levels), colors="k", linewidths=0.8)
+        ax.set_title(f"α = {a:.3g}")
+        ax.set_aspect("equal")
+        ax.set_xlabel("ẑ₂(0)")
+    axes[0][0].set_ylabel("ẑ₃(0)")
+    fig.suptitle("basin slice ε(0) = (−ψ, 0, 0): green ok, red left D_{k+1}, orange not converged",
+                 fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _failure_figure(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate, alpha: float,
+                    state: dict[str, Any], t_final: float) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from designkit.simulation import simulate_batch
+
+    z0 = np.array([state["z0"]])
+    zh0 = np.array([state["zhat0"]])
+    te = np.linspace(0, t_final, 2000)
+    res = simulate_batch(problem, law, alpha, z0, zh0, t_final, t_eval=te, stop_on_target=False)
+    zh = res.samples_zhat[0]
+    zz = res.samples_z[0]
+    Vf = _V_numpy(cert)
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    g = cert.grid
+    xs = np.linspace(g["x0"], g["x0"] + g["nx"] * g["h0"], 200)
+    ys = np.linspace(g["y0"], g["y0"] + g["ny"] * g["h0"], 200)
+    X, Y = np.meshgrid(xs, ys)
+    ax.contour(X, Y, Vf(X, Y), levels=list(cert.levels), colors="k", linewidths=0.8)
+    ax.plot(zh[:, 1], zh[:, 2], "-", lw=0.8, label="observer Π(ẑ)")
+    ax.plot(zz[:, 1], zz[:, 2], "--", lw=0.8, label="state (x̃, ỹ)")
+    ax.plot(*problem.feedback_target, "k*", ms=8)
+    ax.set_title(f"a failure below threshold: α = {alpha:.3g}", fontsize=9)
+    ax.legend(fontsize=7)
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    return fig
+
+
+def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bool = False,
+                       samples: int | None = None, seed: int = 0) -> dict[str, Any]:
+    """Validation data and figures for the report (used by semiglobal.report_data)."""
+    cert = sg.lyapunov
+    n = samples if samples is not None else (64 if quick else 1000)
+    data = validate(problem, law, alpha=sg.alpha_0, psi=sg.psi, cert=cert, samples=n, seed=seed,
+                    find_threshold_flag=not quick, threshold_samples=200)
+    figures: dict[str, Any] = {}
+    if not quick:
+        a_emp = data.get("alpha_empirical")
+        fl = data.get("failures_below_threshold") or []
+        if fl and data.get("alpha_failing"):
+            figures["semiglobal_failure"] = _failure_figure(problem, law, cert, data["alpha_failing"],
+                                                            fl[0], data["t_final"])
+        base = a_emp if a_emp else sg.alpha_0
+        alphas = sorted({base / 8, base / 2, base, sg.alpha_0})
+        bs = basin_slice(problem, law, cert, alphas, psi=sg.psi, n_grid=21)
+        figures["semiglobal_basin"] = _basin_figure(bs, cert)
+        data["basin"] = {"alphas": alphas,
+                         "fraction_ok": [float(np.nanmean(g == 0)) for g in bs["outcomes"]]}
+    return {"data": data, "figures": figures}
