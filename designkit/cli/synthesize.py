@@ -1,0 +1,79 @@
+"""``designkit synthesize``: optimize the structured C² law with IPOPT, certify it, evaluate it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, user_errors
+
+
+def synthesize_cmd(
+    problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
+    u_max: float = typer.Option(None, "--u-max", help="Input bound of the built-in drone (default 1)."),
+    out: Path = typer.Option(None, "--out", help="Write the synthesized law as JSON to this file."),
+    n_train: int = typer.Option(24, "--n-train", help="Training initial states."),
+    max_iter: int = typer.Option(60, "--max-iter", help="IPOPT iteration limit."),
+    horizon: float = typer.Option(30.0, "--horizon", help="Training horizon in units of r."),
+    n_eval: int = typer.Option(200, "--n-eval", help="Evaluation states (0 skips the evaluation)."),
+    eval_horizon: float = typer.Option(3000.0, "--eval-horizon", help="Evaluation horizon."),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
+    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed."""
+    from designkit.feedback import evaluate_law, evaluation_states, save_law, smooth_step_law, synthesize
+    from designkit.problems import load_problem
+
+    with user_errors():
+        prob = load_problem(problem, u_max=u_max)
+        for nm, v in (("--n-train", n_train), ("--max-iter", max_iter)):
+            if v < (1 if nm == "--n-train" else 0):
+                raise ValueError(f"{nm} must be {'positive' if nm == '--n-train' else 'non-negative'}; got {v}")
+        if n_eval < 0:
+            raise ValueError(f"--n-eval must be non-negative; got {n_eval}")
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+                      TimeElapsedColumn(), console=err_console, transient=True, disable=json_out) as prog:
+            task = prog.add_task("IPOPT", total=max_iter, info="")
+
+            def on_iter(k: int, J: float) -> None:
+                prog.update(task, completed=min(k, max_iter), info=f"iter {k}  J = {J:.6g}")
+
+            res = synthesize(prob, n_train=n_train, max_iter=max_iter, horizon=horizon, on_iteration=on_iter)
+            evals: list[dict[str, Any]] = []
+            if n_eval > 0:
+                X = evaluation_states(prob, n=n_eval)
+                for law in (smooth_step_law(prob, k=3, w=0.3), res.law):
+                    prog.update(task, description=f"evaluating {law.name}", info="")
+                    evals.append(evaluate_law(prob, law, X, horizon=eval_horizon).to_dict())
+        if out is not None:
+            save_law(res.law, out)
+    data = res.to_dict() | {"evaluation": evals, "out": None if out is None else str(out),
+                            "certified": bool((res.law.certificate or {}).get("ok"))}
+    if json_out:
+        print_json(data)
+    else:
+        console.print(f"[bold]synthesis[/]: {res.status} ({res.message}), {res.iterations} iterations, "
+                      f"{res.solve_time_s:.1f} s; J: {res.cost_start:.6g} → {res.cost:.6g}")
+        console.print(f"GAS certificate: {'[green]checked[/]' if data['certified'] else '[red]NOT checked[/]'}"
+                      f" — {(res.law.certificate or {}).get('message', '')}")
+        if evals:
+            t = Table(title=f"evaluation: {n_eval} states in [−10r, 10r]², horizon {eval_horizon:g}, tol 0.05 r")
+            for col in ("law", "reached", "median time", "max time", "engine"):
+                t.add_column(col)
+            for e in evals:
+                t.add_row(e["law"], f"{e['fraction_reached']:.3f}",
+                          "inf" if e["median_time"] is None else f"{e['median_time']:.3f}",
+                          "inf" if e["max_time"] is None else f"{e['max_time']:.3f}", e["engine"])
+            console.print(t)
+        if out is not None:
+            console.print(f"law written to {out}")
+    if not res.ok:
+        raise typer.Exit(code=1)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("synthesize")(synthesize_cmd)
