@@ -15,7 +15,7 @@ from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json,
 def synthesize_cmd(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     u_max: float = typer.Option(None, "--u-max", help="Input bound of the built-in drone (default 1)."),
-    out: Path = typer.Option(None, "--out", help="Write the synthesized law as JSON to this file."),
+    out_file: str = typer.Option("", "--out", help="Write the synthesized law as JSON to this file."),
     n_train: int = typer.Option(24, "--n-train", help="Training initial states."),
     max_iter: int = typer.Option(60, "--max-iter", help="IPOPT iteration limit."),
     horizon: float = typer.Option(30.0, "--horizon", help="Training horizon in units of r."),
@@ -28,11 +28,13 @@ def synthesize_cmd(
     from designkit.feedback import evaluate_law, evaluation_states, save_law, smooth_step_law, synthesize
     from designkit.problems import load_problem
 
+    out = Path(out_file) if out_file else None
     with user_errors():
         prob = load_problem(problem, u_max=u_max)
-        for nm, v in (("--n-train", n_train), ("--max-iter", max_iter)):
-            if v < (1 if nm == "--n-train" else 0):
-                raise ValueError(f"{nm} must be {'positive' if nm == '--n-train' else 'non-negative'}; got {v}")
+        if n_train < 1:
+            raise ValueError(f"--n-train must be positive; got {n_train}")
+        if max_iter < 0:
+            raise ValueError(f"--max-iter must be non-negative; got {max_iter}")
         if n_eval < 0:
             raise ValueError(f"--n-eval must be non-negative; got {n_eval}")
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
@@ -58,10 +60,11 @@ def synthesize_cmd(
     else:
         console.print(f"[bold]synthesis[/]: {res.status} ({res.message}), {res.iterations} iterations, "
                       f"{res.solve_time_s:.1f} s; J: {res.cost_start:.6g} → {res.cost:.6g}")
-        console.print(f"GAS certificate: {'[green]checked[/]' if data['certified'] else '[red]NOT checked[/]'}"
-                      f" — {(res.law.certificate or {}).get('message', '')}")
+        mark = "[green]checked[/]" if data["certified"] else "[red]NOT checked[/]"
+        console.print(f"GAS certificate: {mark} — {(res.law.certificate or {}).get('message', '')}")
         if evals:
-            t = Table(title=f"evaluation: {n_eval} states in [−10r, 10r]², horizon {eval_horizon:g}, tol 0.05 r")
+            t = Table(title=f"evaluation: {n_eval} states in [−10r, 10r]², horizon {eval_horizon:g}, "
+                            "tol 0.05 r")
             for col in ("law", "reached", "median time", "max time", "engine"):
                 t.add_column(col)
             for e in evals:
