@@ -170,3 +170,30 @@ def test_example_toml_problem_embeds_the_same_system():
     np.testing.assert_array_equal(p.system.B, emb.system.B)
     np.testing.assert_array_equal(p.system.b, emb.system.b)
     assert all(sp.expand(a - b) == 0 for a, b in zip(p.coordinates, emb.coordinates, strict=True))
+
+
+def test_change_coordinates_maps_the_embedding_of_1_to_the_papers():
+    emb1 = _embedded("drone via (1)")[0]
+    paper = emb1.change_coordinates([[1, 0, 0], [0, 1, 0], [0, 0, -1]])
+    assert paper.system.A.tolist() == [[0, 2, 0], [0, 0, 0], [0, 0, 0]]
+    assert paper.system.B.tolist() == [[0, 0, 0], [0, 0, 1], [0, -1, 0]]
+    assert paper.system.b.tolist() == [0, 1, 0] and paper.system.C.tolist() == [[1, 0, 0]]
+    # z'(x, y, θ) = (x² + y², x̃, ỹ) with (x̃, ỹ) the frame (3)
+    frame = [x**2 + y**2, x * sp.cos(th) + y * sp.sin(th), -x * sp.sin(th) + y * sp.cos(th)]
+    assert all(sp.simplify(a - b) == 0 for a, b in zip(paper.coordinates, frame, strict=True))
+
+
+@settings(max_examples=15, deadline=None)
+@given(entries=st.lists(st.integers(-3, 3), min_size=9, max_size=9))
+def test_change_coordinates_preserves_the_embedding_identity(entries):
+    T = sp.Matrix(3, 3, entries)
+    emb = _embedded("quadratic lift")[0]
+    if T.det() == 0:
+        with pytest.raises(ValueError, match="invertible"):
+            emb.change_coordinates(T)
+        return
+    new = emb.change_coordinates(T)
+    r_f, r_h = new.identity_residuals()
+    assert all(e == 0 for e in r_f) and all(e == 0 for e in r_h)
+    Tn = np.array(T.tolist(), float)
+    np.testing.assert_allclose(new.system.A, Tn @ emb.system.A @ np.linalg.inv(Tn), atol=1e-12)

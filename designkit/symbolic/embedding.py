@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -87,8 +88,47 @@ class Embedding:
         r1 = jac * sp.Matrix(self.control_field) - sp.Matrix(self.B_exact) * z
         rh = sp.Matrix(list(self.outputs)) - sp.Matrix(self.C_exact) * z
         canon = _Canon(self.states)
-        simp = lambda m: sp.ImmutableMatrix([canonical_zero(e, canon) for e in m]).reshape(*m.shape)  # noqa: E731
+
+        def simp(m: sp.Matrix) -> sp.ImmutableMatrix:
+            return sp.ImmutableMatrix([canonical_zero(e, canon) for e in m]).reshape(*m.shape)
+
         return simp(sp.Matrix.vstack(r0, r1)), simp(rh)
+
+    def change_coordinates(self, T: sp.MatrixBase | Sequence[Sequence[Any]]) -> Embedding:
+        """The same embedding in the coordinates z' = T z (T constant, invertible).
+
+        A' = T A T⁻¹, B' = T B T⁻¹, b' = T b, C' = C T⁻¹, z'(x) = T z(x), and each relation
+        g(z) becomes g(T⁻¹ z').  For example the embedding of (1) maps to the paper's ordering and
+        signs of (5) with T = diag(1, 1, −1).
+        """
+        if self.A_exact is None:
+            raise ValueError("this Embedding does not carry its exact matrices")
+        Tm = sp.Matrix(T).applyfunc(sp.nsimplify)
+        n = self.system.n
+        if Tm.shape != (n, n):
+            raise ValueError(f"T must be {n} × {n}; got shape {Tm.shape}")
+        if Tm.det() == 0:
+            raise ValueError("T must be invertible")
+        Ti = Tm.inv()
+        A = Tm * self.A_exact * Ti
+        B = Tm * self.B_exact * Ti
+        bvec = Tm * self.b_exact
+        C = self.C_exact * Ti
+        zs = self.system.symbols
+        back = dict(zip(zs, list(Ti * sp.Matrix(zs)), strict=True))
+        rels = [sp.expand(sp.sympify(r).xreplace(back)) for r in self.relations]
+        system = StateAffineSystem(
+            A=np.array(A.tolist(), dtype=float), B=np.array(B.tolist(), dtype=float),
+            b=np.array(bvec.tolist(), dtype=float).reshape(-1), C=np.array(C.tolist(), dtype=float),
+            u_min=self.system.u_min, u_max=self.system.u_max, relations=tuple(rels), symbols=zs,
+            name=self.system.name,
+        )
+        return Embedding(
+            coordinates=sp.ImmutableMatrix((Tm * sp.Matrix(self.coordinates)).applyfunc(sp.expand)),
+            system=system, relations=rels, states=self.states, A_exact=sp.ImmutableMatrix(A),
+            B_exact=sp.ImmutableMatrix(B), b_exact=sp.ImmutableMatrix(bvec), C_exact=sp.ImmutableMatrix(C),
+            drift=self.drift, control_field=self.control_field, outputs=self.outputs,
+        )
 
 
 def lie_derivative(phi: sp.Expr, field: sp.Matrix, states: Sequence[sp.Symbol]) -> sp.Expr:
