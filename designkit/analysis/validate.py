@@ -104,12 +104,15 @@ def sample_B(problem: Problem, cert: CellLyapunovCertificate, psi: float, n: int
 
 def run_checks(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate, alpha: float,
                z0: np.ndarray, zh0: np.ndarray, *, t_final: float, target_tol: float, eps_tol: float,
-               t_eval: np.ndarray | None = None) -> dict[str, Any]:
-    """Simulate (7) at α from (z0, zh0) and apply the three checks (module docstring)."""
+               t_eval: np.ndarray | None = None, engine: str = "auto") -> dict[str, Any]:
+    """Simulate (7) at α from (z0, zh0) and apply the three checks (module docstring).
+
+    ``engine`` is passed to ``simulate_batch`` ("auto": the compiled kernel).
+    """
     from designkit.simulation import simulate_batch
 
     res = simulate_batch(problem, law, float(alpha), z0, zh0, t_final, target_tol=target_tol,
-                         eps_tol=eps_tol, monitor=monitor_for(cert), t_eval=t_eval)
+                         eps_tol=eps_tol, monitor=monitor_for(cert), t_eval=t_eval, engine=engine)
     c_out = cert.levels[1]
     e0 = np.linalg.norm(zh0 - z0, axis=1)
     bounded = (res.max_monitor <= c_out) & np.isin(res.status, ["converged", "horizon"])
@@ -123,7 +126,7 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
              cert: CellLyapunovCertificate, samples: int = 1000, seed: int = 0,
              t_final: float | None = None, target_tol: float | None = None, eps_tol: float = 0.1,
              find_threshold_flag: bool = False, progress: Callable[[str, float], None] | None = None,
-             threshold_samples: int | None = None) -> dict[str, Any]:
+             threshold_samples: int | None = None, engine: str = "auto") -> dict[str, Any]:
     """Validate α (normally α₀) on ``samples`` draws of B; optionally bisect the empirical threshold.
 
     Defaults: horizon ``t_final`` = 200 r, neighbourhood ``target_tol`` = 0.25 r, ``eps_tol`` = 0.1
@@ -140,7 +143,8 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
     z0, zh0 = sample_B(problem, cert, psi, samples, seed)
     if progress:
         progress(f"simulating {samples} samples at α = {a:.4g}", 0.0)
-    chk = run_checks(problem, law, cert, a, z0, zh0, t_final=T, target_tol=tt, eps_tol=eps_tol)
+    chk = run_checks(problem, law, cert, a, z0, zh0, t_final=T, target_tol=tt, eps_tol=eps_tol,
+                     engine=engine)
     fails = np.flatnonzero(~chk["ok"])
     out: dict[str, Any] = {
         "alpha": a, "samples": int(samples), "seed": int(seed), "psi": float(psi),
@@ -157,7 +161,7 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
     if find_threshold_flag:
         ns = samples if threshold_samples is None else min(samples, threshold_samples)
         thr = find_threshold(problem, law, cert, z0[:ns], zh0[:ns], hi=a, t_final=T, target_tol=tt,
-                             eps_tol=eps_tol, progress=progress)
+                             eps_tol=eps_tol, progress=progress, engine=engine)
         out.update(thr)
     out["duration_s"] = time.perf_counter() - t0
     return out
@@ -178,7 +182,8 @@ def _state(z: np.ndarray, zh: np.ndarray, chk: dict[str, Any], k: int) -> dict[s
 def find_threshold(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate,
                    z0: np.ndarray, zh0: np.ndarray, *, hi: float, t_final: float, target_tol: float,
                    eps_tol: float, rel_tol: float = 0.05, lo: float | None = None,
-                   progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+                   progress: Callable[[str, float], None] | None = None, engine: str = "auto"
+                   ) -> dict[str, Any]:
     """Bisection (geometric) on α for the smallest α at which every sample passes every check.
 
     Starts from ``hi`` (must pass; else it is doubled up to 8 times) and ``lo`` (default hi/256;
@@ -187,7 +192,7 @@ def find_threshold(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertifi
     """
     def ok_at(a: float) -> tuple[bool, dict[str, Any]]:
         c = run_checks(problem, law, cert, a, z0, zh0, t_final=t_final, target_tol=target_tol,
-                       eps_tol=eps_tol)
+                       eps_tol=eps_tol, engine=engine)
         return bool(c["ok"].all()), c
 
     steps = 0

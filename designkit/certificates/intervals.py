@@ -99,7 +99,7 @@ class Interval:
     def reciprocal(self) -> Interval:
         """1/X; the whole line when 0 ∈ X."""
         zero_in = (self.lo <= 0) & (self.hi >= 0)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo = _down(1.0 / self.hi)
             hi = _up(1.0 / self.lo)
         lo = np.where(zero_in, -_INF, lo)
@@ -120,7 +120,7 @@ class Interval:
     def sqr(self) -> Interval:
         """X² (tight: never negative)."""
         a = self.abs()
-        return Interval(_down(a.lo * a.lo), _up(a.hi * a.hi))
+        return Interval(np.maximum(_down(a.lo * a.lo), 0.0), _up(a.hi * a.hi))
 
     def ipow(self, n: int) -> Interval:
         """Xⁿ for an integer n (repeated outward-rounded products; n < 0 via the reciprocal)."""
