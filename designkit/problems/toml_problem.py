@@ -122,7 +122,8 @@ def _string_list(tab: dict[str, Any], key: str, table: str, w: _Where) -> list[s
 
 def _parse(text: str, names: dict[str, sp.Symbol], label: str, table: str, w: _Where) -> sp.Expr:
     try:
-        expr = sp.parse_expr(text, local_dict=dict(names), evaluate=True)
+        # decimals become exact rationals so that invariance checks are exact
+        expr = sp.nsimplify(sp.parse_expr(text, local_dict=dict(names), evaluate=True), rational=True)
     except Exception as exc:  # sympy raises many types on bad syntax
         raise w.error(table, f"{label} = {text!r} is not a valid sympy expression: {exc}") from None
     extra = {str(s) for s in expr.free_symbols} - set(names)

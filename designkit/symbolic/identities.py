@@ -332,7 +332,7 @@ def embedding_equivalence(original: SymbolicModel | None = None) -> Identity:
     A⁽¹⁾ = T A T⁻¹, B⁽¹⁾ = T B T⁻¹, b⁽¹⁾ = T b, C⁽¹⁾ = C T⁻¹ — so (1) and (4) have the same
     state-affine embedding up to a linear change of coordinates.
     """
-    from designkit.problems.drone import drone_derivation, drone_original_model
+    from designkit.problems.drone import drone_original_model
 
     original = original or drone_original_model()
     red = moving_frame_reduction(original)
@@ -356,7 +356,6 @@ def embedding_equivalence(original: SymbolicModel | None = None) -> Identity:
     r_f, r_h = emb1.identity_residuals()
     inv = manifold_invariance(emb1)
     holds = all(_is_zero(v) for v in res.values()) and _is_zero(r_f) and _is_zero(r_h) and inv.holds
-    _ = drone_derivation  # the cached (4)-embedding is the same computation as emb4
     return Identity(
         name="embedding_from_1",
         equation="(1) → (5)",
