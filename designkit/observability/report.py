@@ -63,12 +63,15 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
 
 def gramian_along_loop(
     problem: Problem, law: FeedbackLaw, alpha: float, *, t_final: float = 40.0,
-    window: float = 2.0, step: float = 0.01, stride: int = 5, engine: str = DEFAULT_ENGINE,
+    window: float = 0.5, step: float = 0.01, stride: int = 1, engine: str = DEFAULT_ENGINE,
 ) -> tuple[dict[str, Any], Any, Any]:
     """Sliding-window Gramian along the closed loop from the paper's initial state.
 
-    Returns (data, loop, sliding): at each zero crossing t_c of u the λ_min of the window centred
-    nearest t_c and the ratio to the median λ_min over all windows.
+    Returns (data, loop, sliding).  For each zero crossing t_c of u: the smallest λ_min over the
+    windows whose centre lies within T/2 of t_c, and its ratio to the median λ_min over all
+    windows; and whether the global minimum of λ_min lies within T of a crossing.  The window
+    must be short against the time u spends near 0 (a window that also covers |u| ≈ u_max does
+    not see the crossing), hence the default T = 0.5 for u_max = 1.
     """
     from designkit.observability.gramian import sliding_gramian
     from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0, closed_loop_input
@@ -81,10 +84,15 @@ def gramian_along_loop(
     crossings = loop.zero_crossings()
     dips = []
     for tc in crossings:
-        k = int(np.argmin(np.abs(sg.t_center - tc)))
-        if abs(sg.t_center[k] - tc) <= sg.step * stride:
-            dips.append({"t_crossing": float(tc), "lambda_min": float(sg.lambda_min[k]),
+        near = np.abs(sg.t_center - tc) <= 0.5 * sg.window + 1e-12
+        if np.any(near):
+            k = int(np.flatnonzero(near)[np.argmin(sg.lambda_min[near])])
+            dips.append({"t_crossing": float(tc), "t_center": float(sg.t_center[k]),
+                         "lambda_min": float(sg.lambda_min[k]),
                          "ratio_to_median": float(sg.lambda_min[k] / med)})
+    i_min = int(np.argmin(sg.lambda_min))
+    at_crossing = bool(crossings.size) and bool(
+        np.min(np.abs(crossings - sg.t_center[i_min])) <= sg.window)
     data = {
         "alpha": float(alpha),
         "law": law.name,
@@ -97,6 +105,7 @@ def gramian_along_loop(
         "u_zero_crossings": [float(t) for t in crossings],
         "lambda_min_median": med,
         "dips_at_zero_crossings": dips,
+        "global_min_at_zero_crossing": at_crossing,
         **sg.to_dict(),
         "method": "4th-order Magnus on Van Loan's block system (G)/(M4), step "
                   f"{sg.step:g}; u(t): {loop.signal().description}",
