@@ -215,10 +215,10 @@ def control_structure(u: np.ndarray, u_max: float, tol: float = 0.05) -> dict[st
     u = np.asarray(u, float)
     lab = np.where(u > (1 - tol) * u_max, "+", np.where(u < -(1 - tol) * u_max, "-",
                    np.where(np.abs(u) < tol * u_max, "0", "?")))
-    # a single "?" interval between two different arcs is the interval containing the switch
+    # a short run of "?" (≤ 2 intervals) between two arcs is where the switch falls inside the grid
     groups = [(k, len(list(g))) for k, g in itertools.groupby(lab.tolist())]
     kept = [k for i, (k, n) in enumerate(groups)
-            if not (k == "?" and n == 1 and 0 < i < len(groups) - 1)]
+            if not (k == "?" and n <= 2 and 0 < i < len(groups) - 1)]
     runs = [k for k, _ in itertools.groupby(kept)]
     return {"sequence": "".join(runs), "switchings": max(0, len(runs) - 1),
             "fraction_other": float(np.mean(lab == "?")) if lab.size else 0.0}
