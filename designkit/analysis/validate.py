@@ -324,9 +324,11 @@ def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bo
                        samples: int | None = None, seed: int = 0) -> dict[str, Any]:
     """Validation data and figures for the report (used by semiglobal.report_data)."""
     cert = sg.lyapunov
-    n = samples if samples is not None else (64 if quick else 1000)
+    n = samples if samples is not None else (16 if quick else 1000)
+    # quick: the numpy path (no kernel compilation, a few seconds); full: the compiled kernel
     data = validate(problem, law, alpha=sg.alpha_0, psi=sg.psi, cert=cert, samples=n, seed=seed,
-                    find_threshold_flag=not quick, threshold_samples=200)
+                    find_threshold_flag=not quick, threshold_samples=200,
+                    engine="numpy" if quick else "auto", t_final=100.0 * problem.r if quick else None)
     figures: dict[str, Any] = {}
     if not quick:
         a_emp = data.get("alpha_empirical")
