@@ -601,6 +601,11 @@ def rotational_symmetry(model: SymbolicModel | None = None, position: tuple[int,
     from designkit.problems.drone import drone_original_model
 
     model = model or drone_original_model()
+    d = len(model.states)
+    idx = (*position, heading)
+    if len(position) != 2 or any(not isinstance(i, int) or not 0 <= i < d for i in idx) or len(set(idx)) != 3:
+        raise ValueError(f"position {position!r} and heading {heading!r} must be three distinct state "
+                         f"indices in 0..{d - 1}")
     names = [str(s) for s in model.states]
     t, funcs, uf = _time_functions(names)
     th0 = sp.Symbol("theta_0", real=True)
@@ -651,6 +656,9 @@ def reflection_symmetry(reduced: SymbolicModel | None = None, reflected: int = 1
 
     if reduced is None:
         _, reduced, _ = drone_derivation()
+    if not isinstance(reflected, int) or not 0 <= reflected < len(reduced.states):
+        raise ValueError(f"reflected must be a state index in 0..{len(reduced.states) - 1}; "
+                         f"got {reflected!r}")
     names = [str(s) for s in reduced.states]
     t, funcs, uf = _time_functions(names)
     st = dict(zip(reduced.states, funcs, strict=True))

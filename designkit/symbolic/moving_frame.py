@@ -29,6 +29,13 @@ def moving_frame_reduction(
     Raises ``ValueError`` when the result still depends on θ (the model is not invariant under
     rotations, so the heading cannot be quotiented out).
     """
+    d = len(model.states)
+    idx = (*position, heading)
+    if len(position) != 2 or any(not isinstance(i, int) or not 0 <= i < d for i in idx) or len(set(idx)) != 3:
+        raise ValueError(
+            f"position {position!r} and heading {heading!r} must be three distinct state indices "
+            f"in 0..{d - 1} (the model has states {[str(s) for s in model.states]})"
+        )
     x, y = (model.states[i] for i in position)
     th = model.states[heading]
     xt, yt = sp.symbols(names, real=True)
