@@ -61,7 +61,7 @@ def law_u(xt, yt, p):
     N = p[2] + la * la
     D = p[6] + p[7] * (X * X + Y * Y) + m3 * (p[8] + lb * lb)
     q = m3 * N
-    return p[0] * (D - q) / (D + q)
+    return p[0] * ((D - q) / (D + q))
 '''
 
 
@@ -121,7 +121,7 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
         D = (c["eB0"] + c["eB1"] * (X * X + Y * Y)
              + m3 * (c["eB2"] + (c["b3"] + c["b4"] * Y + c["b5"] * m) ** 2))
         q = m3 * N
-        return um * (D - q) / (D + q)
+        return um * ((D - q) / (D + q))  # the ratio lies in [−1, 1] in floating point
 
     def casadi_fn(xt: Any, yt: Any) -> Any:
         X = xt / r + 0 * yt
@@ -133,7 +133,7 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
         N = c["eA0"] + la * la
         D = c["eB0"] + c["eB1"] * (X * X + Y * Y) + m3 * (c["eB2"] + lb * lb)
         q = m3 * N
-        return um * (D - q) / (D + q)
+        return um * ((D - q) / (D + q))  # the ratio lies in [−1, 1] in floating point
 
     def sympy_fn(xt: sp.Expr, yt: sp.Expr) -> sp.Expr:
         R = {k: sp.Rational(v) for k, v in c.items()}  # exact binary values of the floats
