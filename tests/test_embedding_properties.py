@@ -197,3 +197,32 @@ def test_change_coordinates_preserves_the_embedding_identity(entries):
     assert all(e == 0 for e in r_f) and all(e == 0 for e in r_h)
     Tn = np.array(T.tolist(), float)
     np.testing.assert_allclose(new.system.A, Tn @ emb.system.A @ np.linalg.inv(Tn), atol=1e-12)
+
+
+small_ints = st.integers(-2, 2)
+
+
+@settings(max_examples=20, deadline=None)
+@given(F=st.lists(small_ints, min_size=9, max_size=9), G=st.lists(small_ints, min_size=9, max_size=9),
+       g=st.lists(small_ints, min_size=3, max_size=3), c=st.lists(small_ints, min_size=3, max_size=3),
+       point=st.lists(st.floats(-2, 2), min_size=3, max_size=3), u=inputs)
+def test_random_bilinear_systems_embed_exactly(F, G, g, c, point, u):
+    """ẋ = F x + g + u G x, h = c·x: the span closes in dimension ≤ 3 and (5) holds at a random x."""
+    s = sp.symbols("s1:4", real=True)
+    X = sp.Matrix(s)
+    Fm, Gm = sp.Matrix(3, 3, F), sp.Matrix(3, 3, G)
+    h = (sp.Matrix([c]) * X)[0]
+    if h == 0:
+        with pytest.raises(EmbeddingError, match="identically zero"):
+            embed(Fm * X + sp.Matrix(g), Gm * X, h, s)
+        return
+    emb = embed(Fm * X + sp.Matrix(g), Gm * X, h, s)
+    assert 1 <= emb.system.n <= 3
+    # independent evaluation: z(x) is linear, z = W x, so d/dt z = W (F x + g + u G x)
+    W = np.array(sp.Matrix(emb.coordinates).jacobian(X).tolist(), float)
+    xv = np.array(point)
+    z = W @ xv
+    xdot = np.array(Fm.tolist(), float) @ xv + np.array(g, float) + u * (np.array(Gm.tolist(), float) @ xv)
+    sysm = emb.system
+    np.testing.assert_allclose(W @ xdot, sysm.A @ z + u * (sysm.B @ z) + sysm.b, atol=1e-9)
+    np.testing.assert_allclose(sysm.C @ z, [np.dot(c, xv)], atol=1e-12)

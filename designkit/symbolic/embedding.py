@@ -297,6 +297,9 @@ def embed(
                 raise EmbeddingError(f"output {h} has a constant term; subtract it first")
             add(ph, monic=False)
 
+    if not basis:
+        raise EmbeddingError(f"the output {outputs} is identically zero: there is nothing to embed")
+
     lie0: dict[int, sp.Poly] = {}
     lie1: dict[int, sp.Poly] = {}
     done = 0
