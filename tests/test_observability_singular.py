@@ -80,7 +80,15 @@ FLOOR = 1e-6
 @given(bilinear_systems())
 def test_singular_set_matches_dense_scan(system):
     res = singular_inputs(system)
-    sig = np.array([_sv(system, u) for u in SCAN])
+    # the Cauchy–Binet route (real roots of det O'O) gives the same exact set
+    gram = singular_inputs(system, method="gram")
+    assert gram.never_observable == res.never_observable
+    np.testing.assert_allclose(gram.values, res.values, rtol=1e-12, atol=1e-12)
+    M = system.A[None] + SCAN[:, None, None] * system.B[None]
+    rows = [np.broadcast_to(system.C, (SCAN.size,) + system.C.shape)]
+    for _ in range(system.n - 1):
+        rows.append(rows[-1] @ M)
+    sig = np.linalg.svd(np.concatenate(rows, axis=1), compute_uv=False)
     smin, smax = sig[:, -1], sig[:, 0]
     if res.never_observable:
         # unobservable for every u: the scan never leaves round-off level
@@ -91,10 +99,11 @@ def test_singular_set_matches_dense_scan(system):
         sv = _sv(system, v)
         assert sv[-1] <= 1e-9 * max(1.0, sv[0]), (v, sv)
     # 2) away from the exact set, σ_min on the scan is bounded below
-    dist = np.array([min([abs(u - v) for v in res.values] + [np.inf]) for u in SCAN])
+    roots = np.array(res.values)
+    dist = (np.min(np.abs(SCAN[:, None] - roots[None, :]), axis=1) if roots.size
+            else np.full(SCAN.size, np.inf))
     away = dist > AWAY
     assert np.all(smin[away] > FLOOR), (res.values, SCAN[away][np.argmin(smin[away])])
     # 3) every dip of the scan close to 0 lies next to an exact singular input (completeness)
-    dips = SCAN[smin <= 1e-9 * np.maximum(1.0, smax)]
-    for u in dips:
-        assert min([abs(u - v) for v in res.values] + [np.inf]) <= 2 * (SCAN[1] - SCAN[0])
+    dips = smin <= 1e-9 * np.maximum(1.0, smax)
+    assert np.all(dist[dips] <= 2 * (SCAN[1] - SCAN[0]))

@@ -11,18 +11,24 @@ maximal (n × n) minor of O(u) vanishes at u.  Hence
 
 For the drone, O(u) = [[1, 0, 0], [0, 2, 0], [0, 0, 2u]], det O(u) = 4u and the set is {0}.
 
-The float entries of A, B, C are read as the rationals they denote (``sympy.nsimplify`` with
-``rational=True``: 0.1 → 1/10), so the arithmetic is exact.
+When there are many maximal minors (C(pn, n) > ``max_minors``) the same set is obtained from
+one determinant: by Cauchy–Binet, det(O(u)'O(u)) = Σ_I m_I(u)², which for real u vanishes iff
+every minor m_I(u) does, so the singular set is the set of real roots of det(O'O).
+
+The float entries of A, B, C are read as the rationals of their shortest decimal form
+(0.1 → 1/10, 1/3 as a float → 3333333333333333/10000000000000000), so the arithmetic is exact.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import sympy as sp
+from sympy.polys.matrices import DomainMatrix
 
 from designkit.systems import StateAffineSystem
 
@@ -31,10 +37,13 @@ __all__ = ["SingularInputs", "singular_inputs", "symbolic_observability_matrix"]
 U = sp.Symbol("u", real=True)
 
 
+def _rational(v: float) -> sp.Rational:
+    """The rational whose shortest decimal form is ``repr(v)`` (0.1 → 1/10, 2.0 → 2)."""
+    return sp.Integer(int(v)) if float(v).is_integer() else sp.Rational(repr(float(v)))
+
+
 def _rational_matrix(M: np.ndarray) -> sp.Matrix:
-    return sp.Matrix(
-        M.shape[0], M.shape[1], [sp.nsimplify(float(v), rational=True) for v in M.ravel()]
-    )
+    return sp.Matrix(M.shape[0], M.shape[1], [_rational(v) for v in M.ravel()])
 
 
 def symbolic_observability_matrix(system: StateAffineSystem, u: sp.Symbol = U) -> sp.Matrix:
@@ -65,9 +74,12 @@ class SingularInputs:
     generic_rank : int
         Rank of O(u) over the field ℚ(u) (n unless ``never_observable``).
     gcd : sympy expression
-        g(u), the gcd of the maximal minors (0 when ``never_observable``).
+        g(u), the gcd of the maximal minors (0 when ``never_observable``); with
+        ``method == "gram"`` the square-free part of det(O'O) instead, which has the same real
+        roots.
     n_minors : int
         Number of maximal minors examined (stops early once g is constant).
+    method : "minors" or "gram"
     u_min, u_max : float
         The system's input bounds, for :attr:`in_bounds`.
     """
@@ -80,6 +92,7 @@ class SingularInputs:
     n_minors: int
     u_min: float
     u_max: float
+    method: str = "minors"
 
     @property
     def in_bounds(self) -> tuple[float, ...]:
@@ -100,32 +113,55 @@ class SingularInputs:
             "never_observable": self.never_observable,
             "generic_rank": self.generic_rank,
             "gcd_of_maximal_minors": str(self.gcd),
+            "method": self.method,
         }
 
 
-def singular_inputs(system: StateAffineSystem) -> SingularInputs:
-    """The exact singular input set {u ∈ ℝ : rank obsv(A + uB, C) < n} of (5).
+def _poly_det(M: sp.Matrix) -> sp.Poly:
+    """det M for a matrix polynomial in u with rational coefficients, in the domain ℚ[u]."""
+    ring = sp.QQ[U]
+    return sp.Poly(ring.to_sympy(DomainMatrix.from_Matrix(M).convert_to(ring).det()), U)
 
-    Computes the gcd of the maximal minors of the symbolic observability matrix (module
-    docstring) and its real roots (``sympy.real_roots``: exact, with multiplicity removed).
-    """
-    O = symbolic_observability_matrix(system)
-    n = system.n
+
+def _minors_gcd(O: sp.Matrix, n: int) -> tuple[sp.Poly, int]:
     g = sp.Poly(0, U)
     count = 0
     for rows in itertools.combinations(range(O.shape[0]), n):
-        minor = sp.Poly(sp.expand(O.extract(list(rows), list(range(n))).det(method="berkowitz")), U)
+        minor = _poly_det(O.extract(list(rows), list(range(n))))
         count += 1
         if minor.is_zero:
             continue
         g = minor if g.is_zero else sp.gcd(g, minor)
         if g.degree() == 0:
             break
+    return g, count
+
+
+def singular_inputs(system: StateAffineSystem, *, method: str = "auto",
+                    max_minors: int = 200) -> SingularInputs:
+    """The exact singular input set {u ∈ ℝ : rank obsv(A + uB, C) < n} of (5).
+
+    ``method="minors"``: gcd of the maximal minors of the symbolic observability matrix;
+    ``"gram"``: real roots of det(O'O) (Cauchy–Binet, module docstring); ``"auto"``: minors when
+    there are at most ``max_minors`` of them.  Roots by ``sympy.real_roots`` (exact).
+    """
+    if method not in ("auto", "minors", "gram"):
+        raise ValueError(f"method must be 'auto', 'minors' or 'gram'; got {method!r}")
+    O = symbolic_observability_matrix(system)
+    n = system.n
+    n_minors = math.comb(O.shape[0], n)
+    use = method if method != "auto" else ("minors" if n_minors <= max_minors else "gram")
+    if use == "minors":
+        g, count = _minors_gcd(O, n)
+    else:
+        gram = _poly_det(sp.expand(O.T * O))
+        g = gram if gram.is_zero else sp.Poly(sp.quo(gram, sp.gcd(gram, gram.diff(U))), U)
+        count = 0
     if g.is_zero:
         generic_rank = int(O.rank(simplify=True))
         return SingularInputs(
             values=(), exact=(), never_observable=True, generic_rank=generic_rank, gcd=sp.S.Zero,
-            n_minors=count, u_min=system.u_min, u_max=system.u_max,
+            n_minors=count, u_min=system.u_min, u_max=system.u_max, method=use,
         )
     roots = [] if g.degree() == 0 else sorted(set(sp.real_roots(g)), key=lambda e: float(e))
     return SingularInputs(
@@ -137,4 +173,5 @@ def singular_inputs(system: StateAffineSystem) -> SingularInputs:
         n_minors=count,
         u_min=system.u_min,
         u_max=system.u_max,
+        method=use,
     )
