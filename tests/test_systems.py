@@ -206,3 +206,26 @@ def test_readme_problem_file_example_loads(tmp_path):
     p = load_toml_problem(_write(tmp_path, block))
     assert p.name == "my system" and p.system.n == 3 and p.reduced is not None
     np.testing.assert_array_equal(p.system.A, drone(1.0).system.A)
+
+
+def test_toml_model_that_does_not_embed(tmp_path):
+    text = """
+[system]
+u_min = -1.0
+u_max = 1.0
+[target]
+z = [0.0]
+u = 0.0
+feedback_indices = [0]
+[model]
+states = ["s"]
+drift = ["s**2"]
+control_field = ["0"]
+output = "s"
+"""
+    with pytest.raises(ValueError, match=r"\[model\]: cannot embed the model: .*did not close"):
+        load_toml_problem(_write(tmp_path, text))
+    with pytest.raises(ValueError, match="'drift' must have 1 entries"):
+        load_toml_problem(_write(tmp_path, text.replace('drift = ["s**2"]', 'drift = ["s", "0"]')))
+    with pytest.raises(ValueError, match="unknown names"):
+        load_toml_problem(_write(tmp_path, text.replace('output = "s"', 'output = "q"')))
