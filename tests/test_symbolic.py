@@ -300,7 +300,7 @@ def test_report_sections_for_the_drone_and_a_problem_file():
     sec = report_data(drone(1.0), None, alpha=3.0)
     assert sec.key == "embedding" and sec.status == "ok"
     assert sec.data["A"] == A_PAPER.tolist() and sec.data["all_identities_hold"]
-    assert sec.data["gain_K"] == [3.0, 2.0, 0.0]
+    assert sec.data["gain_K"] == [3.0, 2.0, 0.0] and "manifold" in sec.figures
     assert {c.id for c in sec.claims} >= {"identity_10", "kc_identity", "error_dynamics_8"}
     json.dumps(sec.data)
     assert report_data(drone(1.0), None, alpha=-1.0).status == "failed"

@@ -144,6 +144,7 @@ def report_data(problem: Problem, law: Any = None, *, alpha: float, quick: bool 
         data["alpha"] = a
         data["gain_K"] = paper_gain(problem.system, a).reshape(-1).tolist()
         claims = [identity_claim(i, elapsed) for i in identities] if _is_drone(problem) else []
+        figures = {"manifold": _manifold_figure(problem)} if _is_drone(problem) and not quick else {}
         es = ids.exact_system(problem)
         math_items: dict[str, Any] = {
             "z(x)": sp.ImmutableMatrix(problem.coordinates) if problem.coordinates is not None
@@ -158,10 +159,42 @@ def report_data(problem: Problem, law: Any = None, *, alpha: float, quick: bool 
                 f"closes in dimension n = {problem.system.n}; {len(identities) - n_fail} of "
                 f"{len(identities)} identities hold exactly.")
         return SectionResult(key="embedding", title=title, data=data, claims=claims, status="ok",
-                             math=math_items, text=text)
+                             math=math_items, text=text, figures=figures)
     except Exception as exc:  # a stage reports its failure, never raises
         return SectionResult(key="embedding", title=title, status="failed",
                              message=f"{type(exc).__name__}: {exc}")
+
+
+def _manifold_figure(problem: Problem) -> Any:
+    """𝒵 = {z₁ = z₂² + z₃²} with the target z* = (r², 0, −r) and the paper's printed (r², −r, 0).
+
+    Both points lie on 𝒵; only z* is an equilibrium of (5) at u = u_max (field arrows shown).
+    """
+    from matplotlib.figure import Figure
+
+    r = problem.r
+    sysm = problem.system
+    fig = Figure(figsize=(5.0, 4.2))
+    ax = fig.add_subplot(1, 1, 1, projection="3d")
+    rad = np.linspace(0.0, 1.6 * r, 12)
+    ang = np.linspace(0.0, 2 * np.pi, 33)
+    R, T = np.meshgrid(rad, ang)
+    Z2, Z3 = R * np.cos(T), R * np.sin(T)
+    ax.plot_wireframe(Z2, Z3, Z2**2 + Z3**2, color="0.7", linewidth=0.4)
+    pts = {"z* = (r², 0, −r)": np.array([r * r, 0.0, -r]), "printed (r², −r, 0)": np.array([r * r, -r, 0.0])}
+    for (label, z), colour in zip(pts.items(), ("C2", "C3"), strict=True):
+        f = sysm.vector_field(z, problem.u_target)
+        ax.scatter([z[1]], [z[2]], [z[0]], color=colour, s=30,
+                   label=f"{label}: |ż| = {np.linalg.norm(f):.2g}")
+        if np.linalg.norm(f) > 0:
+            v = 0.4 * r * f / np.linalg.norm(f)
+            ax.quiver(z[1], z[2], z[0], v[1], v[2], v[0], color=colour)
+    ax.set_xlabel("z₂ = x̃")
+    ax.set_ylabel("z₃ = ỹ")
+    ax.set_zlabel("z₁")
+    ax.set_title(r"invariant manifold $\mathcal{Z}$ and the target, u = u_max", fontsize=9)
+    ax.legend(loc="upper left", fontsize=7)
+    return fig
 
 
 def _target_figure(problem: Problem) -> Any:
