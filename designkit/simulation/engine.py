@@ -53,8 +53,8 @@ __all__ = [
 
 #: default tolerances: ≤ 1e-6 final-state error at T = 100 against DOP853 at 1e-12 (tests,
 #: benchmarks/simulate.py); see the module docstring of numpy_path for the controller.
-DEFAULT_RTOL = 1e-9
-DEFAULT_ATOL = 1e-9
+DEFAULT_RTOL = 2e-9
+DEFAULT_ATOL = 2e-9
 
 
 # ---------------------------------------------------------------------------------------------

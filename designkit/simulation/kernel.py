@@ -1,0 +1,789 @@
+"""The compiled fast path: a numba DOPRI5 over SIMD lanes of trajectories, generated per loop.
+
+For one closed loop (system matrices, gain structure, law, monitor) this module writes the
+Python source of a numba module and imports it from an on-disk cache directory
+(``$DESIGNKIT_CACHE_DIR`` or ``~/.cache/designkit/simkernels``), so numba's ``cache=True`` keeps the
+machine code across runs; the file name is a hash of the source.
+
+Design (measured on the 2-core AVX-512 class machine of ``notes/simulation-anchors.md``):
+
+* Trajectories run in blocks of up to ``LANES = 32`` lanes; every lane has its own t, h, error
+  history and events, and the innermost loops run over lanes so LLVM vectorizes them.  A lane
+  whose trajectory finished is refilled with the next trajectory of its chunk, so one slow
+  trajectory does not idle the block; chunks are pulled by worker threads (the kernel releases the GIL;
+  plain threads compile much faster than numba's ``parallel=True``).
+* The right-hand side is generated with the nonzero entries of A, B, b, C, K₀, K₁ as literals.
+* The law's ``kernel_source`` is inlined after an AST rewrite that keeps it vectorizable:
+  ``math.exp``/``math.tanh`` become :func:`_vexp`/:func:`_vtanh` below (no SVML on this CPU, and a
+  libm call in a lane loop blocks vectorization) and ``x ** p[i]`` with an integral parameter
+  becomes repeated multiplication.  Anything else (``math.sin``, …) still compiles, scalar.
+* The step-size controller uses exponents 11/64 and 5/128 so that err^{11/64} is a product of
+  nested square roots (vectorizable); see :mod:`designkit.simulation.numpy_path`.
+
+_vexp(x) = P₁₆(x/2¹⁰)^{2¹⁰} with P₁₆ the degree-16 Taylor polynomial (truncation < 5e−18 relative
+for |x| ≤ 709), relative error ≲ 1e−13 after the squarings; _vtanh(x) = (e − 1)/(e + 1) with
+e = P₁₆(2x/2⁶)^{2⁶} and x clipped to [−20, 20] (|tanh(20) − 1| < 1e−17); absolute error ≲ 1e−14.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import math
+import os
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from designkit.simulation import tableau as tb
+from designkit.simulation.numpy_path import BETA, FACC1, FACC2, FACOLD_MIN, SAFE, STIFF_HLAMBDA
+from designkit.simulation.spec import LoopSpec, Options
+
+__all__ = ["integrate_compiled", "kernel_source_for", "compile_kernel", "cache_dir", "n_threads", "LANES"]
+
+LANES = 32
+_FASTMATH = "{'contract'}"
+
+# rows of the per-lane state table st (NV, L)
+_ROWS = ["T", "H", "TB", "AL", "ACT", "FOB", "LREJ", "NACC", "NREJ", "NSTIFF", "NSIGN", "SLAST",
+         "MAXEPS", "MAXMON", "TTT", "TRAJ", "NIDX", "NEXTJ", "TNEXT", "OK", "FLAG", "TOLD", "HOLD",
+         "REFRESH"]
+# columns of the per-trajectory float output table
+_OUT = ["T_END", "STATUS", "TTT", "MAXEPS", "MAXMON", "NACC", "NREJ", "NSTIFF", "NSIGN"]
+
+_LOADED: dict[str, Any] = {}
+
+
+def cache_dir() -> Path:
+    """Directory of the generated kernel modules (numba caches their machine code next to them)."""
+    env = os.environ.get("DESIGNKIT_CACHE_DIR")
+    if env:
+        base = Path(env)
+    else:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        base = (Path(xdg) if xdg else Path.home() / ".cache") / "designkit"
+    d = base / "simkernels"
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / ".probe"
+        probe.touch()
+        return d
+    except OSError:
+        d = Path(tempfile.gettempdir()) / "designkit-simkernels"
+        d.mkdir(parents=True, exist_ok=True)
+        return d
+
+
+# ---------------------------------------------------------------------------------------------
+# law rewriting
+# ---------------------------------------------------------------------------------------------
+
+
+class _Vectorizable(ast.NodeTransformer):
+    def __init__(self, params: tuple[float, ...]):
+        self.params = params
+        self.powers: set[int] = set()
+        self.hoisted: set[int] = set()
+
+    def visit_Call(self, node: ast.Call) -> Any:
+        self.generic_visit(node)
+        f = node.func
+        if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "math":
+            if f.attr == "exp":
+                return ast.copy_location(ast.Call(ast.Name("_vexp", ast.Load()), node.args, []), node)
+            if f.attr == "tanh":
+                return ast.copy_location(ast.Call(ast.Name("_vtanh", ast.Load()), node.args, []), node)
+        return node
+
+    def _int_exponent(self, e: ast.expr) -> int | None:
+        val = None
+        if isinstance(e, ast.Constant) and isinstance(e.value, (int, float)):
+            val = float(e.value)
+        elif isinstance(e, ast.Name) and e.id.startswith("_p") and e.id[2:].isdigit():
+            i = int(e.id[2:])
+            if 0 <= i < len(self.params):
+                val = self.params[i]
+        if val is not None and val == int(val) and 0 <= val <= 16:
+            return int(val)
+        return None
+
+    def visit_Subscript(self, node: ast.Subscript) -> Any:
+        self.generic_visit(node)
+        sl = node.slice
+        if (isinstance(node.value, ast.Name) and node.value.id == "p" and isinstance(sl, ast.Constant)
+                and isinstance(sl.value, int) and sl.value >= 0 and isinstance(node.ctx, ast.Load)):
+            self.hoisted.add(node.slice.value)
+            return ast.copy_location(ast.Name(f"_p{node.slice.value}", ast.Load()), node)
+        return node
+
+    def visit_BinOp(self, node: ast.BinOp) -> Any:
+        self.generic_visit(node)
+        if isinstance(node.op, ast.Pow):
+            k = self._int_exponent(node.right)
+            if k is not None:
+                self.powers.add(k)
+                return ast.copy_location(ast.Call(ast.Name(f"_ipow{k}", ast.Load()), [node.left], []), node)
+        return node
+
+
+def _rewrite(source: str, fname: str, params: tuple[float, ...]) -> tuple[str, set[int]]:
+    tree = ast.parse(source)
+    fns = [nd for nd in tree.body if isinstance(nd, ast.FunctionDef) and nd.name == fname]
+    if not fns:
+        raise ValueError(f"kernel source does not define {fname}(xt, yt, p)")
+    tr = _Vectorizable(params)
+    tree = tr.visit(tree)
+    # constant-index parameter reads p[i] become locals loaded once at entry: unconditional loads
+    # are hoisted out of the lane loop (inside branches they would become masked gathers)
+    for nd in tree.body:
+        if isinstance(nd, ast.FunctionDef) and nd.name == fname and tr.hoisted:
+            pname = nd.args.args[2].arg if len(nd.args.args) > 2 else "p"
+            pre = [ast.parse(f"_p{i} = {pname}[{i}]").body[0] for i in sorted(tr.hoisted)]
+            nd.body = pre + nd.body
+    ast.fix_missing_locations(tree)
+    out = []
+    for nd in tree.body:
+        if isinstance(nd, (ast.Import, ast.ImportFrom)):
+            continue  # math and numpy are imported by the generated module
+        if isinstance(nd, ast.FunctionDef):
+            nd.decorator_list = []
+            out.append(f'@njit(inline="always", cache=True, fastmath={_FASTMATH})\n' + ast.unparse(nd))
+        else:
+            out.append(ast.unparse(nd))
+    return "\n\n".join(out), tr.powers
+
+
+# ---------------------------------------------------------------------------------------------
+# source generation
+# ---------------------------------------------------------------------------------------------
+
+
+def _lin(coefs: np.ndarray, names: list[str]) -> str:
+    parts = []
+    for c, nm in zip(coefs, names, strict=True):
+        c = float(c)
+        if c == 0.0:
+            continue
+        if c == 1.0:
+            parts.append(f"+ {nm}")
+        elif c == -1.0:
+            parts.append(f"- {nm}")
+        else:
+            parts.append(f"+ {c!r} * {nm}")
+    return " ".join(parts)
+
+
+def _expr(*pieces: str) -> str:
+    s = " ".join(p for p in pieces if p).strip()
+    if not s:
+        return "0.0"
+    if s.startswith("+ "):
+        s = s[2:]
+    return s
+
+
+_HELPERS = '''
+@njit(inline="always", cache=True, fastmath=FM)
+def _poly16(y):
+    return 1.0 + y * (1.0 + y * (C2 + y * (C3 + y * (C4 + y * (C5 + y * (C6 + y * (C7 + y * (C8
+        + y * (C9 + y * (C10 + y * (C11 + y * (C12 + y * (C13 + y * (C14 + y * (C15 + y * C16)))))))))))))))
+
+
+@njit(inline="always", cache=True, fastmath=FM)
+def _vexp(x):
+    x = min(max(x, -708.0), 709.0)
+    r = _poly16(x * 0.0009765625)
+    for _ in range(10):
+        r = r * r
+    return r
+
+
+@njit(inline="always", cache=True, fastmath=FM)
+def _vtanh(x):
+    x = min(max(x, -20.0), 20.0)
+    e = _poly16(x * 0.03125)
+    for _ in range(6):
+        e = e * e
+    return (e - 1.0) / (e + 1.0)
+
+
+@njit(cache=True)
+def _mix(x):
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True)
+def _gauss(seed, traj, idx, comp):
+    key = ((np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15))
+           ^ (np.uint64(traj) * np.uint64(0xD1B54A32D192ED03))
+           ^ (np.uint64(idx) * np.uint64(0x8CB92BA72F3D8DD7))
+           ^ (np.uint64(comp) * np.uint64(0xF1357AEA2E62A9C5)))
+    a = _mix(key)
+    b = _mix(a ^ np.uint64(0x9E3779B97F4A7C15))
+    u1 = (float(a >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
+    u2 = float(b >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+'''
+
+
+def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
+    """The Python source of the numba module integrating ``spec`` (see the module docstring).
+
+    All per-block data live in one flat work array ``W`` with rows of ``LANES`` doubles at
+    compile-time constant offsets, so that LLVM's dependence analysis sees constant distances
+    between the rows it loads and stores and vectorizes the lane loops without runtime checks.
+    """
+    law = spec.law
+    if law.kernel_source is None:
+        raise ValueError(f"law {law.name!r} has no kernel_source")
+    law_src, powers = _rewrite(law.kernel_source, "law_u", law.kernel_params)
+    if monitor_src is not None:
+        mon_src, p2 = _rewrite(monitor_src, "monitor", ())
+        powers |= p2
+        has_mon = True
+    else:
+        mon_src = (f'@njit(inline="always", cache=True, fastmath={_FASTMATH})\n'
+                   "def monitor(xt, yt, p):\n    return 0.0")
+        has_mon = False
+    n, p, ns = spec.n, spec.p, spec.ns
+    coupled = spec.mode == "coupled"
+    nc = spec.n_controlled
+    li0, li1 = spec.law_indices
+    LN = LANES
+    OY, OS, OS6 = 0, ns * LN, 2 * ns * LN
+    OK = [(3 + j) * ns * LN for j in range(6)] + [9 * ns * LN]  # k7 lives in the RHS output rows KT
+    OKT = OK[6]
+    OST = 10 * ns * LN
+    ONZ = OST + len(_ROWS) * LN
+    NW = ONZ + p * LN
+
+    def y(i: int) -> str:
+        return f"W[{OY + i * LN} + l]"
+
+    def sS(i: int) -> str:
+        return f"W[{OS + i * LN} + l]"
+
+    def s6(i: int) -> str:
+        return f"W[{OS6 + i * LN} + l]"
+
+    def k(j: int, i: int) -> str:
+        return f"W[{OK[j] + i * LN} + l]"
+
+    L = [f"# generated by designkit.simulation.kernel for {spec.problem.name!r} / {law.name!r} "
+         f"/ mode {spec.mode}", "import math", "import numpy as np", "from numba import njit", ""]
+    L.append(f"FM = {_FASTMATH}")
+    for kk in range(2, 17):
+        L.append(f"C{kk} = {1.0 / math.factorial(kk)!r}")
+    for i, r in enumerate(_ROWS):
+        L.append(f"R_{r} = {OST + i * LN}")
+    for i, r in enumerate(_OUT):
+        L.append(f"O_{r} = {i}")
+    L.append(f"LANES = {LN}\nNS = {ns}\nNP = {p}\nNW = {NW}\nOY = {OY}\nOS = {OS}\nOKT = {OKT}\nONZ = {ONZ}")
+    L.append(f"OK1 = {OK[0]}\nOK7 = {OK[6]}")
+    L.append(f"PT = np.array({tb.P.tolist()!r})")
+    L.append(f"OKS = np.array({OK!r}, dtype=np.int64)")
+    L.append(_HELPERS.replace("@njit(", "@njit(error_model='numpy', "))
+    for kk in sorted(powers):
+        body = " * ".join(["x"] * kk) if kk > 0 else "1.0"
+        L.append(f'@njit(inline="always", cache=True)\ndef _ipow{kk}(x):\n    return {body}\n')
+    L.append(law_src.replace("@njit(", "@njit(error_model='numpy', ") + "\n")
+    L.append(mon_src.replace("@njit(", "@njit(error_model='numpy', ") + "\n")
+
+    # ---- right-hand side over lanes: rows S -> rows KT
+    v = [f"v{i}" for i in range(ns)]
+    zn = v[:n]
+
+    def bu(row: np.ndarray, names: list[str]) -> str:
+        return _lin(row, names).replace("+ ", "+ u * ").replace("- ", "- u * ")
+
+    g = ["@njit(cache=True, error_model='numpy', fastmath=FM)", "def _rhs(W, lp, nl):",
+         "    for l in range(nl):"]
+    for i in range(ns):
+        g.append(f"        v{i} = {sS(i)}")
+    g.append(f"        u = law_u(v{li0}, v{li1}, lp)")
+    for i in range(n):
+        g.append(f"        W[{OKT + i * LN} + l] = " + _expr(_lin(spec.A[i], zn), bu(spec.B[i], zn),
+                                                          _lin([spec.b[i]], ["1.0"])))
+    if coupled:
+        zh = v[n: 2 * n]
+        g.append("        a = W[R_AL + l]")
+        for kq in range(p):
+            diff = [f"({zh[j]} - {zn[j]})" for j in range(n)]
+            g.append(f"        q{kq} = " + _expr(_lin(spec.C[kq], diff), f"- W[{ONZ + kq * LN} + l]"))
+        for i in range(n):
+            kt = []
+            for kq in range(p):
+                k0, k1 = float(spec.K0[i, kq]), float(spec.K1[i, kq])
+                if k0 == 0.0 and k1 == 0.0:
+                    continue
+                coef = []
+                if k0 != 0.0:
+                    coef.append(repr(k0))
+                if k1 != 0.0:
+                    coef.append("a" if k1 == 1.0 else f"{k1!r} * a")
+                kt.append(f"- ({' + '.join(coef)}) * q{kq}")
+            g.append(f"        W[{OKT + (n + i) * LN} + l] = " + _expr(
+                _lin(spec.A[i], zh), bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt)))
+    g.append(f"        W[{OKT + (ns - 1) * LN} + l] = u")
+    L.append("\n".join(g) + "\n")
+
+    # ---- per-lane metrics of the state in rows starting at `off` (scalar helper)
+    m = ["@njit(inline='always', cache=True, error_model='numpy', fastmath=FM)",
+         "def _metrics(W, off, l, tgx, tgy):"]
+    if coupled:
+        m.append("    e2 = " + " + ".join(f"(W[off + {(n + i) * LN} + l] - W[off + {i * LN} + l]) ** 2"
+                                        for i in range(n)))
+    else:
+        m.append("    e2 = 0.0")
+    m.append(f"    d2 = (W[off + {li0 * LN} + l] - tgx) ** 2 + (W[off + {li1 * LN} + l] - tgy) ** 2")
+    m.append("    am = " + _nested_max([f"abs(W[off + {i * LN} + l])" for i in range(nc)]))
+    m.append("    return math.sqrt(e2), math.sqrt(d2), am")
+    L.append("\n".join(m) + "\n")
+
+    # ---- stages 2..7
+    sl = []
+    for s in range(1, 7):
+        sl.append("            for l in range(nl):")
+        sl.append("                hl = W[R_H + l]")
+        for i in range(ns):
+            terms = [f"{tb.A[s, j]!r} * {k(j, i)}" for j in range(s) if tb.A[s, j] != 0.0]
+            sl.append(f"                {sS(i)} = {y(i)} + hl * ({' + '.join(terms)})")
+        if s == 5:
+            sl.append("            for l in range(nl):")
+            for i in range(ns):
+                sl.append(f"                {s6(i)} = {sS(i)}")
+        sl.append("            _rhs(W, lp, nl)")
+        if s < 6:
+            sl.append("            for l in range(nl):")
+            for i in range(ns):
+                sl.append(f"                {k(s, i)} = W[{OKT + i * LN} + l]")
+    stage_code = "\n".join(sl)
+
+    # ---- error / control / events (vectorized over lanes)
+    c = ["            for l in range(nl):",
+         "                hl = W[R_H + l]",
+         "                acc = 0.0", "                stn = 0.0", "                std = 0.0"]
+    for i in range(nc):
+        eterm = " + ".join(f"{tb.E[j]!r} * {k(j, i)}" for j in range(7) if tb.E[j] != 0.0)
+        c.append(f"                sk = atol + rtol * max(abs({y(i)}), abs({sS(i)}))")
+        c.append(f"                ei = hl * ({eterm}) / sk")
+        c.append("                acc += ei * ei")
+        c.append(f"                dk = {k(6, i)} - {k(5, i)}")
+        c.append(f"                dy = {sS(i)} - {s6(i)}")
+        c.append("                stn += dk * dk")
+        c.append("                std += dy * dy")
+    c += [
+        f"                err = math.sqrt(acc * {1.0 / nc!r})",
+        "                q1 = math.sqrt(err)",
+        "                q2 = math.sqrt(q1)",
+        "                q3 = math.sqrt(q2)",
+        "                q4 = math.sqrt(q3)",
+        "                q5 = math.sqrt(q4)",
+        "                q6 = math.sqrt(q5)",
+        "                q7 = math.sqrt(q6)",
+        "                fac11 = q3 * q5 * q6",
+        f"                fac = min({FACC1!r}, max({FACC2!r}, fac11 / W[R_FOB + l] / {SAFE!r}))",
+        "                hacc = hl / fac",
+        "                hacc = min(hacc, hl) if W[R_LREJ + l] > 0.0 else hacc",
+        f"                hrej = hl / min({FACC1!r}, fac11 / {SAFE!r})",
+        "                active = W[R_ACT + l] > 0.0",
+        "                okl = (err <= 1.0) and active",
+        "                bad = (not (err < 1e300)) and active",
+        "                tl = W[R_T + l]",
+        "                tbl = W[R_TB + l]",
+        "                tnl = tl + hl",
+        "                tnl = tbl if tnl >= tbl - 1e-12 * max(1.0, abs(tbl)) else tnl",
+        "                epsn, dist, am = _metrics(W, OS, l, tgx, tgy)",
+        (f"                mon = monitor({sS(li0)}, {sS(li1)}, mp)" if has_mon
+         else "                mon = 0.0"),
+        "                inside = (dist <= tgt_tol) and (epsn <= eps_tol)",
+        f"                stiff = 1.0 if (std > 0.0 and hl * hl * stn > {STIFF_HLAMBDA**2!r} * std) else 0.0",
+        f"                u7 = {k(6, ns - 1)}",
+        "                sn = 1.0 if u7 > 0.0 else (-1.0 if u7 < 0.0 else 0.0)",
+        "                slv = W[R_SLAST + l]",
+        "                chg = 1.0 if (sn != 0.0 and slv != 0.0 and sn != slv) else 0.0",
+        "                nacc1 = W[R_NACC + l] + 1.0",
+        "                rem = tbl - tnl",
+        "                hcl = min(hacc, rem) if rem > 0.0 else hacc",
+        "                W[R_TOLD + l] = tl",
+        "                W[R_HOLD + l] = hl",
+        "                W[R_OK + l] = 1.0 if okl else 0.0",
+        "                W[R_T + l] = tnl if okl else tl",
+        "                W[R_H + l] = hcl if okl else (hrej if active else 0.0)",
+        f"                W[R_FOB + l] = max(q5 * q7, {FACOLD_MIN**BETA!r}) if okl else W[R_FOB + l]",
+        "                W[R_LREJ + l] = 0.0 if okl else (1.0 if active else 0.0)",
+        "                W[R_NACC + l] = nacc1 if okl else W[R_NACC + l]",
+        "                W[R_NREJ + l] = W[R_NREJ + l] + (1.0 if (active and not okl and not bad) else 0.0)",
+        "                W[R_NSTIFF + l] = W[R_NSTIFF + l] + (stiff if okl else 0.0)",
+        "                W[R_NSIGN + l] = W[R_NSIGN + l] + (chg if okl else 0.0)",
+        "                W[R_SLAST + l] = sn if (okl and sn != 0.0) else slv",
+        "                W[R_MAXEPS + l] = max(W[R_MAXEPS + l], epsn) if okl else W[R_MAXEPS + l]",
+        "                W[R_MAXMON + l] = max(W[R_MAXMON + l], mon) if okl else W[R_MAXMON + l]",
+        "                ttt = W[R_TTT + l]",
+        "                W[R_TTT + l] = tnl if (okl and inside and ttt != ttt) else ttt",
+        "                fl = 1.0 if bad else 0.0",
+        "                fl += 2.0 if (active and not okl and not bad and hrej < hmin) else 0.0",
+        "                fl += 4.0 if (okl and am > box) else 0.0",
+        "                fl += 8.0 if (okl and inside and stop) else 0.0",
+        "                fl += 16.0 if (okl and tnl >= tf) else 0.0",
+        "                fl += 32.0 if (okl and nacc1 >= max_steps) else 0.0",
+        "                fl += 64.0 if (okl and tnl >= tbl) else 0.0",
+        "                fl += 128.0 if (okl and W[R_TNEXT + l] <= tnl) else 0.0",
+        "                W[R_FLAG + l] = fl",
+    ]
+    ctrl_code = "\n".join(c)
+
+    copy = ["            for l in range(nl):", "                okl = W[R_OK + l] > 0.0"]
+    for i in range(ns):
+        copy.append(f"                {y(i)} = {sS(i)} if okl else {y(i)}")
+        copy.append(f"                {k(0, i)} = {k(6, i)} if okl else {k(0, i)}")
+    copy_code = "\n".join(copy)
+
+    mon_call = f"monitor(W[{OY + li0 * LN} + l], W[{OY + li1 * LN} + l], mp)" if has_mon else "math.nan"
+    def dedent4(code: str) -> str:
+        return "\n".join(ln[4:] if ln.startswith("    ") else ln for ln in code.split("\n"))
+
+    stage_code, ctrl_code, copy_code = dedent4(stage_code), dedent4(ctrl_code), dedent4(copy_code)
+    L.append(_RUN_TEMPLATE.format(stage_code=stage_code, ctrl_code=ctrl_code, copy_code=copy_code,
+                                  yl0=f"W[{OY + li0 * LN} + l]", yl1=f"W[{OY + li1 * LN} + l]",
+                                  fob=FACOLD_MIN**BETA, mon_call=mon_call))
+    return "\n".join(L) + "\n"
+
+
+def _nested_max(items: list[str]) -> str:
+    out = items[0]
+    for it in items[1:]:
+        out = f"max({out}, {it})"
+    return out
+
+
+_RUN_TEMPLATE = """
+@njit(cache=True, error_model='numpy')
+def _finish(l, code, W, o_f, o_y):
+    k = int(W[R_TRAJ + l])
+    for i in range(NS):
+        o_y[k, i] = W[OY + i * LANES + l]
+    o_f[k, O_T_END] = W[R_T + l]
+    o_f[k, O_STATUS] = code
+    o_f[k, O_TTT] = W[R_TTT + l]
+    o_f[k, O_MAXEPS] = W[R_MAXEPS + l]
+    o_f[k, O_MAXMON] = W[R_MAXMON + l]
+    o_f[k, O_NACC] = W[R_NACC + l]
+    o_f[k, O_NREJ] = W[R_NREJ + l]
+    o_f[k, O_NSTIFF] = W[R_NSTIFF + l]
+    o_f[k, O_NSIGN] = W[R_NSIGN + l]
+    W[R_ACT + l] = 0.0
+    W[R_H + l] = 0.0
+    W[R_TNEXT + l] = math.inf
+
+
+@njit(cache=True, error_model='numpy')
+def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samples, o_f, o_y):
+    tf = cf[0]
+    sigma = cf[12]
+    noise_dt = cf[13]
+    for i in range(NS):
+        W[OY + i * LANES + l] = Y0[k, i]
+    W[R_T + l] = 0.0
+    W[R_H + l] = min(cf[3], tf)
+    W[R_AL + l] = alpha[k]
+    W[R_ACT + l] = 1.0
+    W[R_FOB + l] = {fob!r}
+    W[R_LREJ + l] = 0.0
+    W[R_NACC + l] = 0.0
+    W[R_NREJ + l] = 0.0
+    W[R_NSTIFF + l] = 0.0
+    W[R_NSIGN + l] = 0.0
+    W[R_TRAJ + l] = k
+    W[R_NIDX + l] = 0.0
+    for c in range(NP):
+        W[ONZ + c * LANES + l] = bias[c] + (sigma * _gauss(seed, k, 0, c) if sigma > 0.0 else 0.0)
+    W[R_TB + l] = min(tf, noise_dt) if sigma > 0.0 else tf
+    if W[R_TB + l] < W[R_H + l]:
+        W[R_H + l] = W[R_TB + l]
+    u0 = law_u({yl0}, {yl1}, lp)
+    W[R_SLAST + l] = 1.0 if u0 > 0.0 else (-1.0 if u0 < 0.0 else 0.0)
+    epsn, dist, am = _metrics(W, OY, l, cf[7], cf[8])
+    W[R_MAXEPS + l] = epsn
+    W[R_MAXMON + l] = {mon_call}
+    inside = dist <= cf[9] and epsn <= cf[10]
+    W[R_TTT + l] = 0.0 if inside else math.nan
+    j = 0
+    if do_samples:
+        while j < t_eval.shape[0] and t_eval[j] <= 0.0:
+            for i in range(NS):
+                o_samples[k, j, i] = Y0[k, i]
+            j += 1
+    W[R_NEXTJ + l] = j
+    W[R_TNEXT + l] = t_eval[j] if (do_samples and j < t_eval.shape[0]) else math.inf
+    W[R_REFRESH + l] = 1.0
+    if am > cf[6]:
+        _finish(l, 3.0, W, o_f, o_y)
+        return False
+    if inside and cf[11] > 0.0:
+        _finish(l, 2.0, W, o_f, o_y)
+        return False
+    return True
+
+
+@njit(cache=True, error_model='numpy')
+def _dense(W, l, t_eval, o_samples):
+    k = int(W[R_TRAJ + l])
+    j = int(W[R_NEXTJ + l])
+    told = W[R_TOLD + l]
+    hold = W[R_HOLD + l]
+    tnew = W[R_T + l]
+    M = t_eval.shape[0]
+    while j < M and t_eval[j] <= tnew:
+        th = (t_eval[j] - told) / hold
+        for i in range(NS):
+            acc = 0.0
+            for jj in range(7):
+                bj = th * (PT[jj, 0] + th * (PT[jj, 1] + th * (PT[jj, 2] + th * PT[jj, 3])))
+                acc += bj * W[OKS[jj] + i * LANES + l]
+            o_samples[k, j, i] = W[OY + i * LANES + l] + hold * acc
+        j += 1
+    W[R_NEXTJ + l] = j
+    W[R_TNEXT + l] = t_eval[j] if j < M else math.inf
+
+
+@njit(cache=True, error_model='numpy', fastmath=FM)
+def _refresh(W, lp, nl):
+    for i in range(NS):
+        for l in range(nl):
+            W[OS + i * LANES + l] = W[OY + i * LANES + l]
+    _rhs(W, lp, nl)
+    for i in range(NS):
+        for l in range(nl):
+            r = W[R_REFRESH + l] > 0.0
+            W[OK1 + i * LANES + l] = W[OKT + i * LANES + l] if r else W[OK1 + i * LANES + l]
+    for l in range(nl):
+        W[R_REFRESH + l] = 0.0
+
+
+@njit(nogil=True, cache=True, error_model='numpy', fastmath=FM)
+def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_f, o_y, o_samples):
+    tf = cf[0]
+    rtol = cf[1]
+    atol = cf[2]
+    hmin = cf[4]
+    max_steps = cf[5]
+    box = cf[6]
+    tgx = cf[7]
+    tgy = cf[8]
+    tgt_tol = cf[9]
+    eps_tol = cf[10]
+    stop = cf[11] > 0.0
+    sigma = cf[12]
+    noise_dt = cf[13]
+    if end <= start:
+        return
+    nl = min(LANES, end - start)
+    W = np.zeros(NW)
+    for l in range(LANES):
+        W[R_TNEXT + l] = math.inf
+    nxt = start
+    for l in range(nl):
+        while nxt < end:
+            kk = nxt
+            nxt += 1
+            if _load(l, kk, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samples, o_f, o_y):
+                break
+    nact = 0
+    for l in range(nl):
+        if W[R_ACT + l] > 0.0:
+            nact += 1
+    _refresh(W, lp, nl)
+    while nact > 0:
+{stage_code}
+{ctrl_code}
+        anyflag = False
+        for l in range(nl):
+            if W[R_FLAG + l] != 0.0:
+                anyflag = True
+        if anyflag and do_samples:
+            for l in range(nl):
+                if W[R_OK + l] > 0.0 and W[R_TNEXT + l] <= W[R_T + l]:
+                    _dense(W, l, t_eval, o_samples)
+{copy_code}
+        if anyflag:
+            anyref = False
+            for l in range(nl):
+                fl = int(W[R_FLAG + l])
+                if fl == 0 or fl == 128:
+                    continue
+                code = 0.0
+                if fl & 1:
+                    code = 4.0
+                elif fl & 2:
+                    code = 6.0
+                elif fl & 4:
+                    code = 3.0
+                elif fl & 8:
+                    code = 2.0
+                elif fl & 16:
+                    code = 1.0 if W[R_TTT + l] != W[R_TTT + l] else 2.0
+                elif fl & 32:
+                    code = 5.0
+                elif fl & 64:
+                    nid = W[R_NIDX + l] + 1.0
+                    W[R_NIDX + l] = nid
+                    kk = int(W[R_TRAJ + l])
+                    for cc in range(NP):
+                        W[ONZ + cc * LANES + l] = bias[cc] + sigma * _gauss(seed, kk, int(nid), cc)
+                    W[R_TB + l] = min(tf, (nid + 1.0) * noise_dt)
+                    W[R_H + l] = min(W[R_H + l], W[R_TB + l] - W[R_T + l])
+                    W[R_REFRESH + l] = 1.0
+                    anyref = True
+                if code != 0.0:
+                    _finish(l, code, W, o_f, o_y)
+                    nact -= 1
+                    while nxt < end:
+                        kk = nxt
+                        nxt += 1
+                        if _load(l, kk, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples,
+                                 o_samples, o_f, o_y):
+                            nact += 1
+                            anyref = True
+                            break
+            if anyref:
+                _refresh(W, lp, nl)
+"""
+
+
+# ---------------------------------------------------------------------------------------------
+# loading and running
+# ---------------------------------------------------------------------------------------------
+
+
+def _load_module(source: str) -> Any:
+    key = hashlib.sha256(source.encode()).hexdigest()[:20]
+    if key in _LOADED:
+        return _LOADED[key]
+    d = cache_dir()
+    name = f"dk_sim_{key}"
+    path = d / f"{name}.py"
+    if not path.exists() or path.read_text() != source:
+        tmp = d / f".{name}.{os.getpid()}.tmp"
+        tmp.write_text(source)
+        os.replace(tmp, path)
+    modname = f"designkit_simkernels.{name}"
+    spec = importlib.util.spec_from_file_location(modname, path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[modname] = mod
+    spec.loader.exec_module(mod)
+    _LOADED[key] = mod
+    return mod
+
+
+def _module_for(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None) -> Any:
+    return _load_module(kernel_source_for(spec, None if monitor is None else monitor[0]))
+
+
+def n_threads() -> int:
+    """Worker threads of the compiled path: ``$DESIGNKIT_SIM_THREADS`` or the usable CPU count."""
+    env = os.environ.get("DESIGNKIT_SIM_THREADS")
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            pass
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _run_chunks(run_chunk: Any, N: int, args: tuple) -> None:
+    """Split [0, N) into chunks of whole lane blocks and let worker threads pull them (the kernel
+    releases the GIL), so a chunk of hard trajectories does not leave the other core idle."""
+    nth = n_threads()
+    if N <= 2 * LANES or nth == 1:
+        run_chunk(0, N, *args)
+        return
+    n_chunks = int(min(max(2 * nth, math.ceil(N / (8 * LANES))), 16 * nth))
+    bounds = [(c * N) // n_chunks for c in range(n_chunks + 1)]
+    lock = threading.Lock()
+    nxt = [0]
+    errors: list[BaseException] = []
+
+    def worker() -> None:
+        while True:
+            with lock:
+                c = nxt[0]
+                nxt[0] += 1
+            if c >= n_chunks or errors:
+                return
+            try:
+                run_chunk(bounds[c], bounds[c + 1], *args)
+            except BaseException as exc:  # pragma: no cover - re-raised below
+                errors.append(exc)
+                return
+
+    threads = [threading.Thread(target=worker) for _ in range(min(nth, n_chunks))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
+
+
+def integrate_compiled(spec: LoopSpec, opts: Options, Y0: np.ndarray, alpha: np.ndarray,
+                       monitor: tuple[str, np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Integrate the batch with the generated numba kernel; same outputs as ``integrate_numpy``."""
+    mod = _module_for(spec, monitor)
+    N, ns = Y0.shape
+    cf = np.array([opts.t_final, opts.rtol, opts.atol, opts.h0, opts.h_min, float(opts.max_steps), opts.box,
+                   float(spec.target[0]), float(spec.target[1]), opts.target_tol, opts.eps_tol,
+                   1.0 if opts.stop_on_target else 0.0, opts.noise_sigma, opts.noise_dt])
+    lp = np.array(spec.law.kernel_params, dtype=float) if spec.law.kernel_params else np.zeros(1)
+    mp = monitor[1] if monitor is not None else np.zeros(1)
+    te = opts.t_eval
+    do_s = te is not None
+    t_eval = te.astype(float) if do_s else np.zeros(1)
+    o_f = np.full((N, len(_OUT)), np.nan)
+    o_y = np.full((N, ns), np.nan)
+    o_s = np.full((N, t_eval.size, ns), np.nan) if do_s else np.zeros((1, 1, ns))
+    args = (np.ascontiguousarray(Y0, dtype=float), np.ascontiguousarray(alpha, dtype=float), cf,
+            np.ascontiguousarray(opts.bias, dtype=float), int(opts.seed) & 0x7FFFFFFFFFFFFFFF, lp, mp,
+            t_eval, do_s, o_f, o_y, o_s)
+    _run_chunks(mod.run_chunk, N, args)
+    ix = {nm: i for i, nm in enumerate(_OUT)}
+    return {
+        "Y": o_y,
+        "t": o_f[:, ix["T_END"]],
+        "status": o_f[:, ix["STATUS"]].astype(np.int64),
+        "time_to_target": o_f[:, ix["TTT"]],
+        "max_eps": o_f[:, ix["MAXEPS"]],
+        "max_monitor": o_f[:, ix["MAXMON"]],
+        "n_accepted": o_f[:, ix["NACC"]].astype(np.int64),
+        "n_rejected": o_f[:, ix["NREJ"]].astype(np.int64),
+        "n_stiff": o_f[:, ix["NSTIFF"]].astype(np.int64),
+        "n_sign_changes": o_f[:, ix["NSIGN"]].astype(np.int64),
+        "samples": o_s if do_s else None,
+    }
+
+
+def compile_kernel(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None = None) -> float:
+    """Compile (or load from the on-disk cache) the kernel of ``spec``; returns the seconds it took."""
+    t0 = time.perf_counter()
+    n = spec.n
+    Y0 = np.zeros((1, spec.ns))
+    Y0[0, :n] = spec.problem.z_target
+    if spec.mode == "coupled":
+        Y0[0, n: 2 * n] = spec.problem.z_target
+    opts = Options(t_final=1e-3, rtol=1e-6, atol=1e-6, h0=1e-3, h_min=1e-15, max_steps=10, box=1e9,
+                   target_tol=1e-30, eps_tol=1e-30, stop_on_target=False, noise_sigma=0.0,
+                   bias=np.zeros(spec.p), seed=0, noise_dt=1.0, t_eval=None)
+    integrate_compiled(spec, opts, Y0, np.ones(1), monitor)
+    return time.perf_counter() - t0
