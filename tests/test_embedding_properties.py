@@ -11,6 +11,7 @@ span does not close (EmbeddingError showing the span) and malformed input.
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,8 @@ from hypothesis import strategies as st
 from designkit.problems import load_problem
 from designkit.problems.drone import drone_derivation, drone_original_model
 from designkit.symbolic import EmbeddingError, embed
+
+EXAMPLE_TOML = str(Path(__file__).resolve().parents[1] / "examples" / "custom_system.toml")
 
 x, y, th = sp.symbols("x y theta", real=True)
 xt, yt = sp.symbols("xt yt", real=True)
@@ -164,7 +167,7 @@ def test_non_polynomial_field_is_a_clear_error():
 
 
 def test_example_toml_problem_embeds_the_same_system():
-    p = load_problem("examples/custom_system.toml")
+    p = load_problem(EXAMPLE_TOML)
     emb = _embedded("elliptic range")[0]
     np.testing.assert_array_equal(p.system.A, emb.system.A)
     np.testing.assert_array_equal(p.system.B, emb.system.B)

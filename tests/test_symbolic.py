@@ -8,6 +8,7 @@ values compared with are the paper's statements, never the code's own output.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from designkit.symbolic import identities as ids
 from designkit.symbolic import moving_frame_reduction
 from designkit.systems import StateAffineSystem, SymbolicModel
 
+EXAMPLE_TOML = str(Path(__file__).resolve().parents[1] / "examples" / "custom_system.toml")
 RNG = np.random.default_rng(12345)
 
 # the paper's printed matrices of (5) (Section 2.1): the statement under test
@@ -307,7 +309,7 @@ def test_report_sections_for_the_drone_and_a_problem_file():
     prob = problem_report_data(drone(2.0))
     assert prob.status == "ok" and prob.data["target_is_equilibrium"] and "target_set" in prob.figures
     assert prob.data["paper_printed_target_residual"] == pytest.approx(1.0)  # max |(−2r, 1, 1)|, r = ½
-    custom = load_problem("examples/custom_system.toml")
+    custom = load_problem(EXAMPLE_TOML)
     sec = report_data(custom, None, alpha=1.0, quick=True)
     assert sec.status == "ok" and sec.data["moving_frame"] is None and sec.claims == []
     # (10) does not hold for this system (B is not skew-symmetric): reported, not hidden
@@ -319,7 +321,7 @@ def test_custom_example_observability_determinant_is_576_u8():
     """The example file's comment: det obsv(C, A + uB) = 576 u⁸ (numerically, at several u)."""
     from designkit.problems import load_problem
 
-    s = load_problem("examples/custom_system.toml").system
+    s = load_problem(EXAMPLE_TOML).system
     for u in (-1.0, -0.3, 0.5, 1.0):
         M = s.A + u * s.B
         O = np.vstack([s.C @ np.linalg.matrix_power(M, k) for k in range(5)])

@@ -1,6 +1,7 @@
 """StateAffineSystem / Problem validation and the drone problem's basic facts."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -61,6 +62,8 @@ import sympy as sp  # noqa: E402
 from designkit.problems import load_problem  # noqa: E402
 from designkit.problems.toml_problem import load_toml_problem  # noqa: E402
 
+EXAMPLE_TOML = str(Path(__file__).resolve().parents[1] / "examples" / "custom_system.toml")
+
 # the drone (5) at u_max = 1 written as a problem file; the matrices are the paper's (Section 2.1)
 DRONE_TOML = """
 name = "drone from a file"
@@ -118,7 +121,7 @@ output = "xt**2 + yt**2"
 
 
 def test_example_custom_system_loads_and_target_is_equilibrium():
-    p = load_problem("examples/custom_system.toml")
+    p = load_problem(EXAMPLE_TOML)
     assert p.system.n == 5 and p.feedback_indices == (1, 3)
     np.testing.assert_allclose(p.feedback_target, [0.0, -1.0])
     np.testing.assert_allclose(p.system.vector_field(p.z_target, p.u_target), 0.0, atol=1e-15)
@@ -198,8 +201,6 @@ def test_toml_syntax_error_and_missing_file(tmp_path):
 
 def test_readme_problem_file_example_loads(tmp_path):
     """The TOML block of README's section "Problem files (TOML)" is a valid problem."""
-    from pathlib import Path
-
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     section = readme.split("## Problem files (TOML)", 1)[1]
     block = section.split("```toml", 1)[1].split("```", 1)[0]
