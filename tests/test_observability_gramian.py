@@ -121,3 +121,12 @@ def test_closed_loop_input_scipy_path_is_consistent():
         closed_loop_input(prob, law, 0.0)
     with pytest.raises(ValueError, match="engine"):
         closed_loop_input(prob, law, 1.0, engine="matlab")
+
+
+@pytest.mark.parametrize("scale", [1e-3, 0.2, 5.0])
+def test_batched_exponential_matches_scipy(scale):
+    from designkit.observability.gramian import expm_batch
+
+    X = np.random.default_rng(5).normal(size=(20, 6, 6)) * scale
+    R = np.array([expm(x) for x in X])
+    np.testing.assert_allclose(expm_batch(X), R, rtol=1e-12, atol=1e-13 * np.abs(R).max())

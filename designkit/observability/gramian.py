@@ -27,7 +27,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from designkit.systems import StateAffineSystem, as_matrix
 
@@ -93,6 +92,27 @@ def input_signal(
     return InputSignal(lambda t: np.full(np.shape(t), c), -np.inf, np.inf, f"u ≡ {c:g}")
 
 
+def expm_batch(X: np.ndarray, degree: int = 12, radius: float = 0.25) -> np.ndarray:
+    """exp of a stack of small matrices (..., m, m) by scaling and squaring with Taylor(degree).
+
+    X is scaled by 2^−s so that its ∞-norm is ≤ ``radius``; the truncation error of the Taylor
+    polynomial is then ≤ radius^(d+1)/(d+1)! (≈ 2.4e−18 for the defaults) relative, before the s
+    squarings.  scipy.linalg.expm gives the same to round-off but is ~100× slower on stacks of
+    6 × 6 matrices.
+    """
+    X = np.asarray(X, dtype=float)
+    norms = np.max(np.sum(np.abs(X), axis=-1), axis=-1)
+    s = int(max(0, np.ceil(np.log2(max(float(np.max(norms, initial=0.0)), 1e-300) / radius))))
+    Y = X / 2.0**s
+    eye = np.broadcast_to(np.eye(X.shape[-1]), X.shape)
+    E = eye + Y / degree
+    for k in range(degree - 1, 0, -1):
+        E = eye + (Y @ E) / k
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
 def _block_generators(system: StateAffineSystem, uvals: np.ndarray) -> np.ndarray:
     """L(u) = [[−(A + uB)', C'C], [0, A + uB]] for each u in ``uvals`` → (len, 2n, 2n)."""
     n = system.n
@@ -125,7 +145,7 @@ def _step_propagators(system: StateAffineSystem, sig: InputSignal, grid: np.ndar
     omega = 0.5 * h[:, None, None] * (L1 + L2) + (np.sqrt(3.0) / 12.0) * (h**2)[:, None, None] * (
         L2 @ L1 - L1 @ L2
     )
-    return expm(omega)
+    return expm_batch(omega)
 
 
 def _gramians_from_products(P: np.ndarray, n: int) -> np.ndarray:

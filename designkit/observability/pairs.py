@@ -76,7 +76,27 @@ class SymmetryCheck:
 
 
 def _simplify_zero(e: sp.Expr) -> sp.Expr:
-    return sp.simplify(sp.trigsimp(sp.expand_trig(sp.expand(e))))
+    """Canonical form of a polynomial in symbols and sin/cos of symbols (0 iff e ≡ 0).
+
+    sin(a + b), sin(2a), … are expanded to products of sin/cos of symbols, which are replaced
+    by fresh generators S_a, C_a and reduced modulo S_a² + C_a² − 1 (a Gröbner basis, so the
+    remainder is unique); the result is mapped back and factored.
+    """
+    e = sp.expand(sp.expand_trig(sp.expand(e)))
+    args = sorted({f.args[0] for f in e.atoms(sp.sin, sp.cos)}, key=str)
+    if not args:
+        return sp.factor(e)
+    if not all(isinstance(a, sp.Symbol) for a in args):
+        return sp.simplify(e)
+    S = {a: sp.Dummy(f"S_{a}") for a in args}
+    Cc = {a: sp.Dummy(f"C_{a}") for a in args}
+    rep = {sp.sin(a): S[a] for a in args} | {sp.cos(a): Cc[a] for a in args}
+    poly_e = sp.expand(e.xreplace(rep))
+    gens = [*S.values(), *Cc.values()]
+    ideal = [S[a] ** 2 + Cc[a] ** 2 - 1 for a in args]
+    _, rem = sp.reduced(poly_e, ideal, *gens, order="lex")
+    back = {S[a]: sp.sin(a) for a in args} | {Cc[a]: sp.cos(a) for a in args}
+    return sp.factor(sp.expand(rem).xreplace(back))
 
 
 def symmetry_inputs(model: SymbolicModel, mapping: Sequence[sp.Expr]) -> SymmetryCheck:
