@@ -103,6 +103,8 @@ def _str(v: Any) -> Any:
         return [[str(e) for e in row] for row in v.tolist()]
     if isinstance(v, (list, tuple)):
         return [_str(e) for e in v]
+    if isinstance(v, dict):
+        return {str(k): _str(e) for k, e in v.items()}
     if isinstance(v, bool):
         return v
     return str(v)
