@@ -21,6 +21,8 @@ def synthesize_cmd(
     horizon: float = typer.Option(30.0, "--horizon", help="Training horizon in units of r."),
     n_eval: int = typer.Option(200, "--n-eval", help="Evaluation states (0 skips the evaluation)."),
     eval_horizon: float = typer.Option(3000.0, "--eval-horizon", help="Evaluation horizon."),
+    engine: str = typer.Option("auto", "--engine",
+                               help="Evaluation integrator: auto (compiled simulator), numpy, scipy."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
@@ -35,6 +37,8 @@ def synthesize_cmd(
             raise ValueError(f"--n-train must be positive; got {n_train}")
         if max_iter < 0:
             raise ValueError(f"--max-iter must be non-negative; got {max_iter}")
+        if engine not in ("auto", "numpy", "scipy"):
+            raise ValueError(f"--engine must be auto, numpy or scipy; got {engine!r}")
         if n_eval < 0:
             raise ValueError(f"--n-eval must be non-negative; got {n_eval}")
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
@@ -50,7 +54,10 @@ def synthesize_cmd(
                 X = evaluation_states(prob, n=n_eval)
                 for law in (smooth_step_law(prob, k=3, w=0.3), res.law):
                     prog.update(task, description=f"evaluating {law.name}", info="")
-                    evals.append(evaluate_law(prob, law, X, horizon=eval_horizon).to_dict())
+                    ev = evaluate_law(prob, law, X, horizon=eval_horizon,
+                                      engine="scipy" if engine == "scipy" else "auto",
+                                      simulator_engine="numpy" if engine == "numpy" else "auto")
+                    evals.append(ev.to_dict())
         if out is not None:
             save_law(res.law, out)
     data = res.to_dict() | {"evaluation": evals, "out": None if out is None else str(out),

@@ -59,7 +59,7 @@ def _figure(problem: Problem, law: FeedbackLaw, quick: bool) -> Any:
         from designkit.simulation import simulate_feedback_batch
 
         res = simulate_feedback_batch(problem, law, starts, t_final=t_f, t_eval=t_eval,
-                                      stop_on_target=False)
+                                      stop_on_target=False, engine="numpy" if quick else "auto")
         idx = list(problem.feedback_indices)
         paths = [res.samples_z[i][:, idx] for i in range(len(starts))]
     except Exception:  # fall back to a plain RK4 of (9) for the picture
@@ -119,8 +119,9 @@ def report_data(problem: Problem, law: FeedbackLaw | None = None, *, alpha: floa
             shipped = shipped_law_data()
             if list(shipped["params"]["theta"]) == list(law.params["theta"]):
                 data["synthesis"] = shipped.get("synthesis")
-        n, hor = (40, 300.0) if quick else (200, 3000.0)
-        ev = evaluate_law(problem, law, evaluation_states(problem, n=n), horizon=hor)
+        n, hor = (20, 200.0) if quick else (200, 3000.0)
+        ev = evaluate_law(problem, law, evaluation_states(problem, n=n), horizon=hor,
+                          simulator_engine="numpy" if quick else "auto")
         data["evaluation"] = ev.to_dict() | {"states": f"{n} uniform in [−10r, 10r]², seed 0"}
         figs = {"feedback_law": _figure(problem, law, quick)}
         status = "ok" if chk.ok and cert.get("ok") else "failed"

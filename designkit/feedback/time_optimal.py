@@ -155,7 +155,8 @@ def brute_force_min_time(problem: Problem, x0: Any, max_switches: int = 3, n_gri
             i1 = idx.copy()
             i1[:, -1] += 1
             g1 = g[tuple(i1.T)]
-            frac = np.where(g1 != g0, g0 / (g0 - g1), 0.0)
+            den = g0 - g1
+            frac = np.divide(g0, den, out=np.zeros_like(g0), where=den != 0)
             d_fine = fine[i_last] + frac * (fine[1] - fine[0])
             x, y = np.full(d_fine.shape, x0[0]), np.full(d_fine.shape, x0[1])
             for c, d in zip(seq[:-2], pre, strict=True):

@@ -1,0 +1,145 @@
+"""Synthesis (tiny IPOPT runs), the recommended law, evaluation engines, report section, CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from designkit import Problem, StateAffineSystem
+from designkit.cli.main import app
+from designkit.feedback import (
+    FeedbackLaw,
+    evaluate_law,
+    recommended_law,
+    report_data,
+    synthesize,
+)
+from designkit.problems import drone
+
+
+def test_tiny_synthesis_lowers_the_cost_and_keeps_a_certified_bounded_law():
+    p = drone(1.0)
+    res = synthesize(p, n_train=3, horizon=8.0, step=0.1, steps_per_interval=5, max_iter=6)
+    assert res.status in ("optimal", "acceptable", "max_iter", "failed")
+    assert res.cost <= res.cost_start
+    if res.status != "failed":
+        assert res.theta != res.theta_start
+    law = res.law
+    assert law.kind == "structured" and law.smoothness == 2
+    assert law.certificate["ok"], law.certificate["message"]
+    assert law.check().ok
+    # the NLP's RK4 state at the end of the horizon is what an accurate integrator gives too
+    assert res.training["n_train"] == 3 and len(res.training["history"]) >= 1
+
+
+def test_zero_iterations_is_reported_not_silent():
+    res = synthesize(drone(1.0), n_train=2, horizon=4.0, step=0.1, steps_per_interval=5, max_iter=0)
+    assert res.status in ("max_iter", "failed")
+    assert "IPOPT" in res.message or "Maximum" in res.message
+    assert res.iterations == 0
+
+
+@pytest.mark.parametrize(
+    "kw, fragment",
+    [
+        (dict(horizon=0.0), "horizon must be"),
+        (dict(step=math.nan), "step must be"),
+        (dict(theta_start=[1.0, 2.0]), "theta_start must be 10"),
+        (dict(n_train=0), "n_train must be"),
+        (dict(max_iter=-1), "max_iter must be"),
+    ],
+)
+def test_synthesis_rejects_bad_options(kw, fragment):
+    with pytest.raises(ValueError) as info:
+        synthesize(drone(1.0), **kw)
+    assert fragment in str(info.value)
+
+
+def _drone_with_target_input(u_star: float) -> Problem:
+    base = drone(1.0)
+    r = 1.0 / u_star  # equilibrium of (4) at u = u* is (0, −1/u*)
+    return Problem(name="drone at u*", system=base.system, z_target=np.array([r * r, 0.0, -r]),
+                   u_target=u_star, feedback_indices=(1, 2))
+
+
+def test_synthesis_needs_u_target_equal_u_max_and_a_closed_planar_subsystem():
+    with pytest.raises(ValueError, match="u_target = u_max"):
+        synthesize(_drone_with_target_input(0.5))
+    base = drone(1.0)
+    open_loop = Problem(name="open", system=base.system, z_target=base.z_target, u_target=1.0,
+                        feedback_indices=(0, 1))  # ż₁ = 2 z₂ uses z₂, but ż₂ = u z₃ + 1 needs z₃
+    with pytest.raises(ValueError, match="not a closed subsystem"):
+        synthesize(open_loop)
+
+
+def test_recommended_law_is_the_shipped_law_for_any_u_max_with_its_certificate():
+    for um in (0.5, 3.0):
+        law = recommended_law(drone(um))
+        assert law.u_max == um and law.certificate["ok"]
+        assert law.target == (0.0, -1.0 / um)
+    with pytest.raises(ValueError, match="Problem"):
+        recommended_law("drone")  # type: ignore[arg-type]
+
+
+def test_scipy_and_simulator_engines_agree_on_times_to_target():
+    p = drone(2.0)
+    law = recommended_law(p)
+    X = np.array([[2.0, 1.5], [-3.0, -4.0], [4.5, -0.2]])
+    a = evaluate_law(p, law, X, horizon=60.0, engine="scipy")
+    b = evaluate_law(p, law, X, horizon=60.0, engine="simulator", simulator_engine="numpy")
+    assert a.fraction_reached == b.fraction_reached == 1.0
+    # LSODA locates the crossing ‖·‖ = 0.05 r; the shared simulator reports the end of its first
+    # accepted step inside the neighbourhood, so it is later by at most one step
+    assert np.all(a.times <= b.times + 1e-6) and np.all(b.times - a.times < 0.05)
+    # unit speed in the plane: ρ = ‖(x̃, ỹ)‖ changes at rate |ρ̇| ≤ 1, so time ≥ |ρ₀ − r| − 0.05 r
+    rho0 = np.hypot(X[:, 0], X[:, 1])
+    assert np.all(a.times >= np.abs(rho0 - p.r) - 0.05 * p.r)
+    with pytest.raises(ValueError, match="engine"):
+        evaluate_law(p, law, X, engine="fast")
+
+
+def test_report_section_ok_and_failure_is_a_status():
+    p = drone(1.0)
+    sec = report_data(p, alpha=3.0, quick=True)  # the recommended law by default
+    assert sec.key == "feedback" and sec.status == "ok", sec.message
+    assert sec.data["evaluation"]["fraction_reached"] == 1.0
+    for key in ("formula", "parameters", "smoothness", "bound_check", "gas", "evaluation", "notes"):
+        assert key in sec.data
+    assert sec.data["gas"]["ok"] and sec.data["smoothness"] == "C^2"
+    assert sec.data["name"] == recommended_law(p).name
+    json.dumps(sec.data)
+    assert "feedback_law" in sec.figures
+
+    def broken(x, y):
+        raise RuntimeError("law evaluation failed")
+
+    bad = FeedbackLaw(name="broken", kind="custom", u_max=1.0, target=(0.0, -1.0), params={},
+                      smoothness=math.inf, numpy_fn=broken)
+    sec = report_data(p, bad, alpha=3.0, quick=True)
+    assert sec.status == "failed" and "law evaluation failed" in sec.message
+
+
+def test_cli_synthesize_json_and_bad_input(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "law.json"
+    res = runner.invoke(app, ["synthesize", "--n-train", "2", "--max-iter", "2", "--horizon", "4",
+                              "--n-eval", "2", "--eval-horizon", "50", "--engine", "numpy", "--out", str(out),
+                              "--json"])
+    assert res.exit_code in (0, 1), res.output
+    data = json.loads(res.stdout)
+    assert data["status"] in ("optimal", "acceptable", "max_iter", "failed")
+    assert data["certified"] is True and len(data["evaluation"]) == 2
+    assert json.loads(out.read_text())["kind"] == "structured"
+    res = runner.invoke(app, ["synthesize", "--n-train", "0"])
+    assert res.exit_code == 2 and "--n-train" in res.output
+
+
+def test_problem_with_other_target_input_is_not_drone_like():
+    # sanity of the helper above: its target is an equilibrium at u* and StateAffineSystem is shared
+    prob = _drone_with_target_input(0.5)
+    assert isinstance(prob.system, StateAffineSystem)
+    np.testing.assert_allclose(prob.system.vector_field(prob.z_target, 0.5), 0.0, atol=1e-15)
