@@ -7,6 +7,13 @@ of (7)), :func:`simulate_feedback_batch` (the state-feedback loop (9), ε ≡ 0 
 :func:`report_data` (Figure 2 for the report).
 """
 
+from designkit.simulation.basin import (
+    BasinStats,
+    basin_statistics,
+    estimate_basin,
+    sample_initial_states,
+    wilson_interval,
+)
 from designkit.simulation.engine import (
     DEFAULT_ATOL,
     DEFAULT_RTOL,
@@ -18,9 +25,17 @@ from designkit.simulation.engine import (
     simulate_feedback_batch,
     z_from_reduced,
 )
+from designkit.simulation.report import figure2, report_data
 from designkit.simulation.spec import STATUS_NAMES
 
 __all__ = [
+    "report_data",
+    "figure2",
+    "basin_statistics",
+    "estimate_basin",
+    "sample_initial_states",
+    "BasinStats",
+    "wilson_interval",
     "DEFAULT_ATOL",
     "DEFAULT_RTOL",
     "STATUS_NAMES",

@@ -327,9 +327,23 @@ def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
     return a
 
 
-def _options(problem: Problem, t_final: Any, rtol: Any, atol: Any, h0: Any, max_steps: Any, box: Any,
-             target_tol: Any, eps_tol: Any, stop_on_target: bool, noise_sigma: Any, bias: Any, seed: Any,
-             noise_dt: Any, t_eval: Any) -> Options:
+def _options(
+    problem: Problem,
+    t_final: Any,
+    rtol: Any,
+    atol: Any,
+    h0: Any,
+    max_steps: Any,
+    box: Any,
+    target_tol: Any,
+    eps_tol: Any,
+    stop_on_target: bool,
+    noise_sigma: Any,
+    bias: Any,
+    seed: Any,
+    noise_dt: Any,
+    t_eval: Any,
+) -> Options:
     tf = _pos(t_final, "t_final")
     p = problem.system.p
     b = np.array(0.0 if bias is None else bias, dtype=float)
@@ -406,8 +420,14 @@ def _python_monitor(src: str):
 # ---------------------------------------------------------------------------------------------
 
 
-def _integrate(spec: LoopSpec, opts: Options, Y0: np.ndarray, alpha: np.ndarray,
-               monitor: tuple[str, np.ndarray] | None, engine: str) -> tuple[dict[str, np.ndarray], str]:
+def _integrate(
+    spec: LoopSpec,
+    opts: Options,
+    Y0: np.ndarray,
+    alpha: np.ndarray,
+    monitor: tuple[str, np.ndarray] | None,
+    engine: str,
+) -> tuple[dict[str, np.ndarray], str]:
     if engine not in ("auto", "compiled", "numpy"):
         raise ValueError(f"engine must be 'auto', 'compiled' or 'numpy'; got {engine!r}")
     use_compiled = engine != "numpy" and spec.law.kernel_source is not None
@@ -434,8 +454,14 @@ def _integrate(spec: LoopSpec, opts: Options, Y0: np.ndarray, alpha: np.ndarray,
     return integrate_numpy(spec, opts, Y0, alpha, mon, mp), "numpy"
 
 
-def _batch_result(spec: LoopSpec, opts: Options, raw: dict[str, np.ndarray], alpha: np.ndarray,
-                  engine: str, has_monitor: bool) -> BatchResult:
+def _batch_result(
+    spec: LoopSpec,
+    opts: Options,
+    raw: dict[str, np.ndarray],
+    alpha: np.ndarray,
+    engine: str,
+    has_monitor: bool,
+) -> BatchResult:
     n = spec.n
     Y = raw["Y"]
     status = np.array([STATUS_NAMES[int(c)] for c in raw["status"]], dtype=object).astype(str)
@@ -470,9 +496,16 @@ def _batch_result(spec: LoopSpec, opts: Options, raw: dict[str, np.ndarray], alp
         samples_z=sz,
         samples_zhat=szh,
         samples_theta=sth,
-        options={"rtol": opts.rtol, "atol": opts.atol, "target_tol": opts.target_tol,
-                 "eps_tol": opts.eps_tol, "box": opts.box, "noise_sigma": opts.noise_sigma,
-                 "bias": opts.bias.tolist(), "stop_on_target": opts.stop_on_target},
+        options={
+            "rtol": opts.rtol,
+            "atol": opts.atol,
+            "target_tol": opts.target_tol,
+            "eps_tol": opts.eps_tol,
+            "box": opts.box,
+            "noise_sigma": opts.noise_sigma,
+            "bias": opts.bias.tolist(),
+            "stop_on_target": opts.stop_on_target,
+        },
     )
 
 
@@ -554,8 +587,23 @@ def simulate_batch(
     _check_manifold(problem, Z0)
     N = Z0.shape[0]
     a = _alpha_vec(alpha, N, K)
-    opts = _options(problem, t_final, rtol, atol, h0, max_steps, box, target_tol, eps_tol, stop_on_target,
-                    noise_sigma, bias, seed, noise_dt, t_eval)
+    opts = _options(
+        problem,
+        t_final,
+        rtol,
+        atol,
+        h0,
+        max_steps,
+        box,
+        target_tol,
+        eps_tol,
+        stop_on_target,
+        noise_sigma,
+        bias,
+        seed,
+        noise_dt,
+        t_eval,
+    )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
         raise ValueError("theta0 must be finite")
@@ -602,8 +650,23 @@ def simulate_feedback_batch(
     Z0 = z_from_reduced(problem, xt_yt0) if z0 is None else _states(z0, "z0", spec.n)
     _check_manifold(problem, Z0)
     N = Z0.shape[0]
-    opts = _options(problem, t_final, rtol, atol, h0, max_steps, box, target_tol, 1.0, stop_on_target,
-                    0.0, 0.0, 0, 1.0, t_eval)
+    opts = _options(
+        problem,
+        t_final,
+        rtol,
+        atol,
+        h0,
+        max_steps,
+        box,
+        target_tol,
+        1.0,
+        stop_on_target,
+        0.0,
+        0.0,
+        0,
+        1.0,
+        t_eval,
+    )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
         raise ValueError("theta0 must be finite")
@@ -665,8 +728,19 @@ def simulate(
         if int(n_points) < 2:
             raise ValueError(f"n_points must be ≥ 2; got {n_points!r}")
         t_eval = np.linspace(0.0, tf, int(n_points))
-    res = simulate_batch(problem, law, alpha, z0a, zh, tf, K=K, t_eval=t_eval, theta0=theta0,
-                         stop_on_target=stop_on_target, **kwargs)
+    res = simulate_batch(
+        problem,
+        law,
+        alpha,
+        z0a,
+        zh,
+        tf,
+        K=K,
+        t_eval=t_eval,
+        theta0=theta0,
+        stop_on_target=stop_on_target,
+        **kwargs,
+    )
     te = res.t_eval
     keep = te <= res.t_end[0] * (1 + 1e-12)
     t = te[keep]
@@ -687,9 +761,24 @@ def simulate(
         yh = sn * zhat[:, j0] + c * zhat[:, j1]
     ttt = float(res.time_to_target[0])
     return Trajectory(
-        t=t, z=z, zhat=zhat, u=u, theta=theta, s=s, status=str(res.status[0]), t_end=float(res.t_end[0]),
-        time_to_target=None if not math.isfinite(ttt) else ttt, max_eps=float(res.max_eps[0]),
-        n_sign_changes=int(res.n_sign_changes[0]), n_accepted=int(res.n_accepted[0]),
-        n_rejected=int(res.n_rejected[0]), n_stiff=int(res.n_stiff[0]),
-        alpha=float(res.alpha[0]), x=x, y=y, xhat=xh, yhat=yh, engine=res.engine,
+        t=t,
+        z=z,
+        zhat=zhat,
+        u=u,
+        theta=theta,
+        s=s,
+        status=str(res.status[0]),
+        t_end=float(res.t_end[0]),
+        time_to_target=None if not math.isfinite(ttt) else ttt,
+        max_eps=float(res.max_eps[0]),
+        n_sign_changes=int(res.n_sign_changes[0]),
+        n_accepted=int(res.n_accepted[0]),
+        n_rejected=int(res.n_rejected[0]),
+        n_stiff=int(res.n_stiff[0]),
+        alpha=float(res.alpha[0]),
+        x=x,
+        y=y,
+        xhat=xh,
+        yhat=yh,
+        engine=res.engine,
     )

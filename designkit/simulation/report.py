@@ -1,0 +1,235 @@
+"""The report section "simulations": the paper's Figure 2 reproduced, with its numbers.
+
+Figure 2 of the paper (Section 4): the output-feedback loop (7) from (x₀, y₀, θ₀) = (3, 5, π/4)
+and ẑ₀ = (−7, 5, 4), for α = 30 (left column) and α = 0.5 (right column); top row the drone (1)
+in the (x, y)-plane, bottom row the moving frame (4) (x̃, ỹ) = (z₂, z₃) with the observer
+(ẑ₂, ẑ₃) dashed; the points where u changes sign (the unobservable input u = 0 is crossed) are
+marked.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from designkit.claims import ClaimResult, timed_check
+from designkit.feedback.law import FeedbackLaw
+from designkit.sections import SectionResult
+from designkit.simulation.engine import Trajectory, planar_frame, simulate
+from designkit.systems import Problem
+
+__all__ = ["report_data", "figure2", "PAPER_X0", "PAPER_ZHAT0", "PAPER_ALPHAS"]
+
+PAPER_X0 = (3.0, 5.0, math.pi / 4)
+PAPER_ZHAT0 = (-7.0, 5.0, 4.0)
+PAPER_ALPHAS = (30.0, 0.5)
+
+
+def _draw(trajs: list[Trajectory], problem: Problem, alphas: tuple[float, ...]) -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.2 * len(trajs), 9.0), layout="constrained")
+    axes = fig.subplots(2, len(trajs), squeeze=False)
+    r = problem.r
+    frame = planar_frame(problem)
+    i0, i1 = problem.feedback_indices
+    circ = np.linspace(0, 2 * np.pi, 400)
+    for col, (tr, a) in enumerate(zip(trajs, alphas, strict=True)):
+        top, bot = axes[0, col], axes[1, col]
+        zt = tr.u_zero_times
+        if frame is not None and tr.x is not None:
+            top.plot(tr.x, tr.y, "-", color="C0", lw=1.4, label="drone (x, y)")
+            top.plot(tr.xhat, tr.yhat, "--", color="C1", lw=1.1, label="observer estimate")
+            top.plot(
+                r * np.cos(circ), r * np.sin(circ), ":", color="k", lw=1.0, label=f"target circle r = {r:g}"
+            )
+            top.plot([tr.x[0]], [tr.y[0]], "o", color="C0", ms=5)
+            if zt.size:
+                top.plot(
+                    np.interp(zt, tr.t, tr.x),
+                    np.interp(zt, tr.t, tr.y),
+                    "x",
+                    color="C3",
+                    ms=7,
+                    label="u changes sign",
+                )
+            top.set_xlabel("x")
+            top.set_ylabel("y")
+            top.set_aspect("equal", adjustable="datalim")
+        else:
+            top.plot(tr.t, tr.u, color="C0")
+            top.set_xlabel("t")
+            top.set_ylabel("u")
+        top.set_title(f"α = {a:g}: original frame")
+        top.legend(fontsize=7, loc="best")
+        bot.plot(tr.z[:, i0], tr.z[:, i1], "-", color="C0", lw=1.4, label="state (z₂, z₃) = (x̃, ỹ)")
+        bot.plot(tr.zhat[:, i0], tr.zhat[:, i1], "--", color="C1", lw=1.1, label="observer (ẑ₂, ẑ₃)")
+        tgt = problem.feedback_target
+        bot.plot([tgt[0]], [tgt[1]], "*", color="k", ms=10, label="target (0, −r)")
+        if zt.size:
+            bot.plot(
+                np.interp(zt, tr.t, tr.zhat[:, i0]),
+                np.interp(zt, tr.t, tr.zhat[:, i1]),
+                "x",
+                color="C3",
+                ms=7,
+                label="u changes sign",
+            )
+        bot.set_xlabel("x̃")
+        bot.set_ylabel("ỹ")
+        bot.set_title(f"α = {a:g}: moving frame (4)")
+        bot.set_aspect("equal", adjustable="datalim")
+        bot.legend(fontsize=7, loc="best")
+        if not zt.size:
+            bot.text(
+                0.02, 0.02, "u does not change sign on this trajectory", transform=bot.transAxes, fontsize=7
+            )
+    return fig
+
+
+def figure2(
+    problem: Problem,
+    law: FeedbackLaw,
+    *,
+    alphas: tuple[float, ...] = PAPER_ALPHAS,
+    t_final: float = 60.0,
+    n_points: int = 3001,
+    x0: tuple[float, float, float] = PAPER_X0,
+    zhat0: tuple[float, float, float] = PAPER_ZHAT0,
+    **kwargs: Any,
+) -> tuple[Any, list[Trajectory]]:
+    """Simulate and draw Figure 2; returns (matplotlib Figure, the trajectories, one per α)."""
+    trajs = [
+        simulate(problem, law, a, x0=x0, zhat0=zhat0, t_final=t_final, n_points=n_points, **kwargs)
+        for a in alphas
+    ]
+    return _draw(trajs, problem, tuple(alphas)), trajs
+
+
+def _traj_data(tr: Trajectory) -> dict[str, Any]:
+    zt = tr.u_zero_times
+    return {
+        "alpha": tr.alpha,
+        "status": tr.status,
+        "t_final": tr.t_end,
+        "final_z": tr.final_z.tolist(),
+        "final_zhat": tr.final_zhat.tolist(),
+        "final_xy_theta": (None if tr.x is None else [float(tr.x[-1]), float(tr.y[-1]), float(tr.theta[-1])]),
+        "time_to_target": tr.time_to_target,
+        "max_eps": tr.max_eps,
+        "final_eps_norm": float(np.linalg.norm(tr.final_zhat - tr.final_z)),
+        "n_u_sign_changes": tr.n_sign_changes,
+        "u_zero_times": [float(v) for v in zt],
+        "min_u": float(np.min(tr.u)),
+        "n_accepted_steps": tr.n_accepted,
+        "n_rejected_steps": tr.n_rejected,
+        "n_stiff_steps": tr.n_stiff,
+        "engine": tr.engine,
+    }
+
+
+def _identity10_claim(trajs: list[Trajectory]) -> ClaimResult:
+    """‖ε(t)‖ is non-increasing along the simulated loop, as identity (10) requires."""
+
+    def body() -> tuple[bool, dict[str, Any], float | None]:
+        worst = 0.0
+        per = {}
+        for tr in trajs:
+            e = np.linalg.norm(tr.eps, axis=1)
+            inc = float(np.max(np.diff(e) / np.maximum(1.0, e[:-1])))
+            per[f"alpha={tr.alpha:g}"] = inc
+            worst = max(worst, inc)
+        tol = 1e-7
+        return (
+            worst <= tol,
+            {
+                "max_relative_increase_of_norm_eps": per,
+                "tolerance": tol,
+                "samples": int(sum(tr.t.size for tr in trajs)),
+            },
+            tol - worst,
+        )
+
+    return timed_check(
+        "simulation_identity_10",
+        "Along (7) (no noise) ‖ε‖ never increases: d/dt ‖ε‖² = −2α ε₁² ≤ 0 (identity (10)).",
+        "DOPRI5 simulation of Figure 2's trajectories, ‖ε‖ on the dense-output grid; tolerance 1e-7 "
+        "relative to max(1, ‖ε‖) (integration error at the default tolerances).",
+        "3.1 (10), 4",
+        body,
+    )
+
+
+def report_data(
+    problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False, **kwargs: Any
+) -> SectionResult:
+    """The "simulations" section: Figure 2 (α = 30 and α = 0.5) and, at the report's ``alpha``,
+    a sampled basin estimate.  Never raises: failures give ``status="failed"`` with the message."""
+    t0 = time.perf_counter()
+    title = "Simulations of the output-feedback loop (Figure 2)"
+    try:
+        t_final = float(kwargs.pop("t_final", 40.0 if quick else 60.0))
+        fig, trajs = figure2(problem, law, t_final=t_final, n_points=1201 if quick else 3001)
+        data: dict[str, Any] = {
+            "status": "ok",
+            "x0": list(PAPER_X0),
+            "zhat0": list(PAPER_ZHAT0),
+            "law": law.to_dict(),
+            "figure2": [_traj_data(tr) for tr in trajs],
+            "note": (
+                "Figure 2 uses the problem's target z* = "
+                + str(problem.z_target.tolist())
+                + " (the paper prints (r², −r, 0); see designkit.problems.drone)."
+            ),
+        }
+        if min(float(np.min(tr.u)) for tr in trajs) > 0:
+            data["note"] += (
+                " With this law u stays positive on both trajectories, so u = 0 is never crossed"
+                " (the paper's remark on inflexion points needs a law with u < 0 somewhere)."
+            )
+        claims = [_identity10_claim(trajs)]
+        from designkit.simulation.basin import estimate_basin
+
+        nb = 256 if quick else 2048
+        stats, _ = estimate_basin(
+            problem, law, float(alpha), n=nb, t_final=100.0, seed=0, target_tol=0.25, eps_tol=0.25
+        )
+        bd = stats.to_dict()
+        bd.pop("alpha", None)
+        data["basin"] = {
+            "alpha": float(alpha),
+            "sample": "(x̃, ỹ) uniform in [−10, 10]², ẑ = z + N(0, 3²)",
+            "target_tol": 0.25,
+            "eps_tol": 0.25,
+            **bd,
+        }
+        data["elapsed_s"] = time.perf_counter() - t0
+        status = "ok" if all(c.passed for c in claims) else "failed"
+        return SectionResult(
+            key="simulations",
+            title=title,
+            data=data,
+            figures={"figure2": fig},
+            claims=claims,
+            status=status,
+            message="" if status == "ok" else "identity (10) check failed",
+            text=(
+                "Figure 2 of the paper reproduced with designkit's simulator (DOPRI5, "
+                "per-trajectory step control, dense output). Plain: the drone; dashed: the "
+                "observer. Crosses mark sign changes of u."
+            ),
+        )
+    except Exception as exc:  # the report stage never raises
+        return SectionResult(
+            key="simulations",
+            title=title,
+            data={"status": "failed", "error": str(exc)},
+            status="failed",
+            message=f"{type(exc).__name__}: {exc}",
+        )
