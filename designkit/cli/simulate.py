@@ -1,0 +1,131 @@
+"""``designkit simulate``: one trajectory of the output-feedback loop (7)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, user_errors
+
+LAW_HELP = "maillot (the paper's law), smooth_step, recommended (default) or a law .json file."
+
+
+def resolve_law(spec: str | None, problem: Any) -> Any:
+    """The law named by ``--law``: maillot | smooth_step | recommended | path of a .json law."""
+    from designkit.feedback import maillot_law, smooth_step_law
+
+    s = "recommended" if spec is None else str(spec)
+    if s == "maillot":
+        return maillot_law(problem)
+    if s == "smooth_step":
+        return smooth_step_law(problem)
+    if s == "recommended":
+        try:
+            from designkit.feedback import recommended_law
+        except ImportError:
+            return maillot_law(problem)
+        return recommended_law(problem)
+    path = Path(s)
+    if path.suffix == ".json":
+        from designkit.feedback import FeedbackLaw
+
+        if not path.is_file():
+            raise FileNotFoundError(f"law file {s!r} does not exist")
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"law file {s!r} is not valid JSON: {exc}") from exc
+        return FeedbackLaw.from_dict(data)
+    raise ValueError(f"unknown --law {s!r}: use maillot, smooth_step, recommended or a .json file")
+
+
+def _floats(text: str, name: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError as exc:
+        raise ValueError(f"{name} must be numbers separated by commas or spaces; got {text!r}") from exc
+    return vals
+
+
+def simulate_cmd(
+    alpha: float = typer.Option(..., "--alpha", help="Observer parameter α > 0 (K' = (α, 2, 0))."),
+    x0: tuple[float, float, float] = typer.Option(
+        (3.0, 5.0, math.pi / 4), "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's)."
+    ),
+    z0: str = typer.Option(None, "--z0", help="Initial z instead of --x0 (comma-separated, on 𝒵)."),
+    zhat0: str = typer.Option("-7 5 4", "--zhat0", help="Initial observer state ẑ(0) (default -7 5 4)."),
+    t_final: float = typer.Option(60.0, "--t-final", help="Horizon T."),
+    law: str = typer.Option(None, "--law", help=LAW_HELP),
+    problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
+    target_tol: float = typer.Option(0.05, "--target-tol", help="Radius of the target neighbourhood."),
+    eps_tol: float = typer.Option(0.05, "--eps-tol", help="Bound on ‖ε‖ in the target neighbourhood."),
+    noise_sigma: float = typer.Option(0.0, "--noise-sigma", help="σ of the measurement noise on ρ²."),
+    bias: float = typer.Option(0.0, "--bias", help="Constant bias on the measured ρ²."),
+    seed: int = typer.Option(0, "--seed", help="Noise seed."),
+    plot: str = typer.Option(None, "--plot", help="Write the figure (both frames) to a PNG/SVG/PDF file."),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃)."""
+    from designkit.problems import load_problem
+    from designkit.simulation import simulate
+
+    with user_errors():
+        if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
+            raise ValueError(f"--plot must end in .png, .svg or .pdf; got {plot!r}")
+        prob = load_problem(problem)
+        lw = resolve_law(law, prob)
+        zh = _floats(zhat0, "--zhat0")
+        kw: dict[str, Any] = dict(
+            zhat0=zh,
+            t_final=t_final,
+            target_tol=target_tol,
+            eps_tol=eps_tol,
+            noise_sigma=noise_sigma,
+            bias=bias,
+            seed=seed,
+        )
+        msg = "simulating (the first run compiles the kernel; it is cached)"
+        with console.status(msg, spinner="dots"):
+            if z0 is not None:
+                tr = simulate(prob, lw, alpha, z0=_floats(z0, "--z0"), **kw)
+            else:
+                tr = simulate(prob, lw, alpha, x0=x0, **kw)
+    out = tr.to_dict()
+    out["law"] = lw.name
+    out["problem"] = prob.name
+    if plot is not None:
+        from designkit.simulation.report import _draw
+
+        fig = _draw([tr], prob, (alpha,))
+        fig.savefig(plot, dpi=120)
+        out["plot"] = str(plot)
+    if json_out:
+        print_json(out)
+        return
+    t = Table(title=f"(7) with α = {alpha:g}, {lw.name}, {prob.name}")
+    t.add_column("quantity")
+    t.add_column("value")
+    fmt = lambda v: "[" + ", ".join(f"{x:.6g}" for x in v) + "]"  # noqa: E731
+    t.add_row("status", out["status"])
+    t.add_row("t_final", f"{out['t_final']:g}")
+    t.add_row("final z", fmt(out["final_z"]))
+    t.add_row("final ẑ", fmt(out["final_zhat"]))
+    t.add_row("max ‖ε‖", f"{out['max_eps']:.6g}")
+    ttt = out["time_to_target"]
+    t.add_row("time to target", "not reached" if ttt is None else f"{ttt:.6g}")
+    t.add_row("sign changes of u", str(out["n_sign_changes"]))
+    t.add_row("accepted steps", str(out["n_accepted"]))
+    if tr.x is not None:
+        t.add_row("final (x, y, θ)", fmt([tr.x[-1], tr.y[-1], tr.theta[-1]]))
+    console.print(t)
+    if plot is not None:
+        err_console.print(f"figure written to {plot}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("simulate")(simulate_cmd)
