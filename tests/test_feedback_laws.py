@@ -221,3 +221,14 @@ def test_check_reports_unbounded_nonfinite_and_wrong_target_value():
     wrong_target = _custom(lambda x, y: np.full(np.broadcast(x, y).shape, 0.5))
     res = wrong_target.check()
     assert not res.ok and any("u(target)" in m for m in res.messages)
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_check_rejects_an_overclaimed_smoothness_class(k):
+    # t^k with t = max(0, −x̄/(w r)) has a jump of its k-th derivative at x̄ = 0: it is C^{k−1} only
+    true = smooth_step_law(1.0, k=k)
+    assert true.check().ok
+    lie = FeedbackLaw(name="overclaimed", kind="custom", u_max=1.0, target=(0.0, -1.0), params={},
+                      smoothness=k, numpy_fn=true.numpy_fn, casadi_fn=true.casadi_fn)
+    res = lie.check()
+    assert not res.ok and any(f"order {k} jumps" in m for m in res.messages)

@@ -193,8 +193,72 @@ class FeedbackLaw:
         if not abs(ut - self.u_max) <= 1e-9 * self.u_max:
             ok = False
             msgs.append(f"u(target) = {ut:.12g} differs from u_max = {self.u_max:g}")
+        if self.casadi_fn is not None and finite:
+            s_ok, s_msg = self.check_smoothness()
+            ok = ok and s_ok
+            if not s_ok:
+                msgs.append(s_msg)
         return LawCheck(ok=ok, max_abs_u=max_abs, u_at_target=ut, n_points=int(xs.size),
                         messages=tuple(msgs))
+
+    def switching_lines(self) -> tuple[float, ...]:
+        """Values of x̄ where the formula switches branches: x̄ = 0, and x̄ = −ε for the paper's law."""
+        lines = [0.0]
+        if "eps" in self.params:
+            lines.append(-float(self.params["eps"]))
+        return tuple(lines)
+
+    def check_smoothness(self, h: float | None = None, n_y: int = 9) -> tuple[bool, str]:
+        """Regularity consistent with the declared class C^k on the switching lines.
+
+        With the CasADi view, for every derivative of order j ≤ min(k, 2), the difference
+        δ(h) = |D^j u(ℓ + h) − D^j u(ℓ − h)| / (1 + |D^j u|) across each switching line x̄ = ℓ, at n_y
+        values of ȳ in [−5r, 5r], must either be small (≤ 1e−3) or shrink with h: a jump of D^j u
+        keeps δ(h/100) ≈ δ(h) = O(1), continuity gives δ(h/100) ≈ δ(h)/100.  h = 1e−6 r by default;
+        all derivatives must be finite.  Returns (ok, message).
+        """
+        import casadi as ca
+
+        kmax = 2 if math.isinf(self.smoothness) else min(int(self.smoothness), 2)
+        h = 1e-6 * self.r if h is None else float(h)
+        z = ca.SX.sym("z", 2)
+        u = self.casadi(z[0], z[1])
+        outs = [u, ca.gradient(u, z), ca.hessian(u, z)[0]][: kmax + 1]
+        F = ca.Function("D", [z], outs)
+        x0, y0 = self.target
+
+        def jumps(x: float, yy: float, step: float) -> list[tuple[float, float]]:
+            """(raw jump, relative jump) of each derivative order across x̄ = x at ỹ = yy."""
+            left = F(ca.DM([x - step, yy]))
+            right = F(ca.DM([x + step, yy]))
+            left = left if isinstance(left, (list, tuple)) else [left]
+            right = right if isinstance(right, (list, tuple)) else [right]
+            out = []
+            for a, b in zip(left, right, strict=True):
+                a, b = np.array(a, float), np.array(b, float)
+                if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+                    return [(math.inf, math.inf)] * len(left)
+                d = np.abs(a - b)
+                out.append((float(np.max(d)),
+                            float(np.max(d / (1 + np.maximum(np.abs(a), np.abs(b)))))))
+            return out
+
+        worst = 0.0
+        for line in self.switching_lines():
+            for yy in y0 + np.linspace(-5 * self.r, 5 * self.r, n_y):
+                big = jumps(x0 + line, yy, h)
+                if any(math.isinf(v[0]) for v in big):
+                    return False, f"non-finite derivative next to x̄ = {line:g}, ỹ = {yy:g}"
+                small = jumps(x0 + line, yy, h / 100) if max(v[1] for v in big) > 1e-3 else big
+                for j, ((db, rb), (ds, _rs)) in enumerate(zip(big, small, strict=True)):
+                    # continuity: the jump shrinks like h; a true jump stays the same size
+                    if rb > 1e-3 and ds > 0.5 * db:
+                        return False, (f"derivative of order {j} jumps across x̄ = {line:g} at ỹ = {yy:g} "
+                                       f"(jump {ds:.3g} at h/100, {db:.3g} at h), inconsistent with "
+                                       f"C^{self.smoothness}")
+                    worst = max(worst, rb if ds <= 0.5 * db else 0.0)
+        return True, (f"derivatives of order ≤ {kmax} continuous across x̄ ∈ {self.switching_lines()} "
+                      f"(max relative jump {worst:.1e})")
 
     # -- serialization -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
