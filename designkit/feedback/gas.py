@@ -101,8 +101,9 @@ def left_half_plane_witness(law: FeedbackLaw) -> tuple[sp.Expr, sp.Expr] | None:
     """(u_max − u on the branch x̄ < 0 written in x̄ = −p, p > 0; a factored positive form of it).
 
     The second expression is the family's structural form whose positivity sympy decides from
-    the assumptions p > 0, ȳ real; the first is the law's own sympy branch.  None if the law's
-    family has no structural witness.
+    the assumptions p > 0, ȳ real; the first is the law's own sympy branch.  For a family
+    without a known form the second is the factored branch itself.  None if the sympy view is
+    not a two-branch Piecewise (u_max on {x̄ ≥ 0}, one formula elsewhere).
     """
     piece = _left_branch(law)
     if piece is None:
@@ -127,7 +128,8 @@ def left_half_plane_witness(law: FeedbackLaw) -> tuple[sp.Expr, sp.Expr] | None:
              + m**3 * (c["eB2"] + (c["b3"] + c["b4"] * Y + c["b5"] * m) ** 2))
         q = m**3 * N
         return own, 2 * U * q / (D + q)
-    return None
+    # any other family: ask sympy to decide the sign of the law's own branch (may be undecided)
+    return own, sp.factor(sp.cancel(own)) if own.is_rational_function() else own
 
 
 def _left_branch(law: FeedbackLaw) -> sp.Expr | None:
@@ -185,7 +187,8 @@ def half_plane_gas_certificate(problem: Problem, law: FeedbackLaw) -> dict[str, 
         else:
             w = left_half_plane_witness(law)
             if w is None:
-                ok1, d1 = False, f"no structural witness for law kind {law.kind!r}"
+                ok1, d1 = False, (f"law kind {law.kind!r}: the sympy view is not a Piecewise "
+                                  "(u_max on x̄ ≥ 0, one formula on x̄ < 0)")
             else:
                 own, form = w
                 same = sp.cancel(sp.together(own - form)) == 0
