@@ -69,7 +69,7 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path):
 
 def test_report_section_and_failure_status():
     prob = drone(1.0)
-    sec = report_data(prob, smooth_step_law(prob), alpha=3.0, quick=True)
+    sec = report_data(prob, smooth_step_law(prob), alpha=3.0, quick=True, engine="scipy")
     assert sec.key == "observability" and sec.status == "ok", sec.message
     assert set(sec.figures) == {"figure1", "gramian_along_loop"}
     d = sec.data

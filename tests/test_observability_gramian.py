@@ -130,3 +130,15 @@ def test_batched_exponential_matches_scipy(scale):
     X = np.random.default_rng(5).normal(size=(20, 6, 6)) * scale
     R = np.array([expm(x) for x in X])
     np.testing.assert_allclose(expm_batch(X), R, rtol=1e-12, atol=1e-13 * np.abs(R).max())
+
+
+def test_shared_simulator_and_reference_path_give_the_same_input():
+    # two integrators of (7): the shared DOPRI5 engine (numpy path) and scipy DOP853 here
+    prob = drone(1.0)
+    law = smooth_step_law(prob)
+    ref = closed_loop_input(prob, law, 3.0, t_final=4.0, n_samples=401, engine="scipy")
+    dk = closed_loop_input(prob, law, 3.0, t_final=4.0, n_samples=401, engine="designkit",
+                           simulator_options={"engine": "numpy"})
+    assert dk.engine == "designkit"
+    np.testing.assert_allclose(dk.z, ref.z, atol=1e-5)
+    np.testing.assert_allclose(dk.u, ref.u, atol=1e-5)

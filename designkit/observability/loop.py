@@ -18,6 +18,7 @@ from typing import Any, Literal
 import numpy as np
 import sympy as sp
 from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.observability.gramian import InputSignal
@@ -54,13 +55,16 @@ class ClosedLoopInput:
     dense_u: Callable[[np.ndarray], np.ndarray] | None = None
 
     def signal(self) -> InputSignal:
-        """The input as an :class:`InputSignal` (dense output if any, else linear interpolation)."""
+        """The input as an :class:`InputSignal`: the dense output if any, else the cubic spline of
+        the samples (clipped to the sampled range of u, so it cannot overshoot the bounds)."""
         if self.dense_u is not None:
             return InputSignal(self.dense_u, float(self.t[0]), float(self.t[-1]),
                                f"closed-loop input ({self.engine}, dense output)")
-        t, u = self.t, self.u
-        return InputSignal(lambda s: np.interp(s, t, u), float(t[0]), float(t[-1]),
-                           f"closed-loop input ({self.engine}, interpolated)")
+        spline = CubicSpline(self.t, self.u)
+        lo, hi = float(np.min(self.u)), float(np.max(self.u))
+        return InputSignal(lambda s: np.clip(spline(s), lo, hi), float(self.t[0]),
+                           float(self.t[-1]), f"closed-loop input ({self.engine}, cubic spline "
+                           f"of {self.t.size} samples)")
 
     def zero_crossings(self) -> np.ndarray:
         """Times where u changes sign (linear interpolation between samples)."""
@@ -126,11 +130,15 @@ def closed_loop_input(
     t_final: float = 40.0,
     n_samples: int = 4001,
     engine: Literal["auto", "designkit", "scipy"] = "auto",
+    simulator_options: dict[str, Any] | None = None,
 ) -> ClosedLoopInput:
     """Simulate (7) from (z(0), ẑ(0)) and return u(t) = u(ẑ₂, ẑ₃) with the states.
 
     ``z0`` takes precedence over ``x0``; the default is the paper's Figure-2 start
-    (x₀, y₀, θ₀) = (3, 5, π/4), ẑ₀ = (−7, 5, 4).
+    (x₀, y₀, θ₀) = (3, 5, π/4), ẑ₀ = (−7, 5, 4).  ``engine``: "designkit" = the shared
+    simulator (``simulator_options`` are passed to it, e.g. ``{"engine": "numpy"}``), "scipy" =
+    this module's DOP853 reference path (rtol = atol = 1e−10, dense output), "auto" = the shared
+    simulator when importable, falling back to scipy (with the reason in ``engine``) if it fails.
     """
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a Problem; got {type(problem).__name__}")
@@ -165,15 +173,25 @@ def closed_loop_input(
                 raise ValueError("engine='designkit' but designkit.simulation.simulate is not "
                                  "available; use engine='scipy'") from None
         else:
-            return _designkit_loop(simulate, problem, law, a, z0v, zh, tf, int(n_samples))
+            if engine == "designkit":
+                return _designkit_loop(simulate, problem, law, a, z0v, zh, tf, int(n_samples),
+                                       simulator_options or {})
+            try:
+                return _designkit_loop(simulate, problem, law, a, z0v, zh, tf, int(n_samples),
+                                       simulator_options or {})
+            except Exception as exc:  # the reference path still answers; say why
+                res = _scipy_loop(problem, law, a, z0v, zh, tf, int(n_samples))
+                return ClosedLoopInput(t=res.t, u=res.u, z=res.z, zhat=res.zhat,
+                                       engine=f"scipy (shared simulator failed: {exc})",
+                                       status=res.status, dense_u=res.dense_u)
     return _scipy_loop(problem, law, a, z0v, zh, tf, int(n_samples))
 
 
 def _designkit_loop(simulate: Any, problem: Problem, law: FeedbackLaw, alpha: float,
                     z0: np.ndarray, zhat0: np.ndarray, t_final: float,
-                    n_samples: int) -> ClosedLoopInput:
+                    n_samples: int, options: dict[str, Any]) -> ClosedLoopInput:
     traj = simulate(problem, law, alpha, z0=z0, zhat0=zhat0, t_final=t_final,
-                    t_eval=np.linspace(0.0, t_final, n_samples))
+                    t_eval=np.linspace(0.0, t_final, n_samples), **options)
     t = np.asarray(traj.t, dtype=float)
     zh = np.asarray(traj.zhat, dtype=float)
     i, j = problem.feedback_indices[:2]

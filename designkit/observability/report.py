@@ -17,9 +17,9 @@ from designkit.systems import Problem
 
 __all__ = ["summary", "report_data", "gramian_along_loop", "DEFAULT_ENGINE"]
 
-DEFAULT_ENGINE = "scipy"
-"""Closed-loop engine for the report: "scipy" (this package's reference integration of (7)) until
-the shared simulator of issue 4 has landed, then "auto" (use it when importable)."""
+DEFAULT_ENGINE = "auto"
+"""Closed-loop engine for the report: "auto" = the shared simulator (issue 4) when importable, else
+(or if it fails) this package's scipy reference integration of (7); "scipy" forces the latter."""
 
 
 def _key(u: float) -> str:
@@ -77,7 +77,7 @@ def gramian_along_loop(
     from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0, closed_loop_input
 
     loop = closed_loop_input(problem, law, alpha, t_final=t_final, engine=engine,  # type: ignore[arg-type]
-                             n_samples=int(round(t_final / (step / 2))) + 1)
+                             n_samples=int(round(t_final / (step / 10))) + 1)
     sg = sliding_gramian(problem.system, loop.signal(), 0.0, t_final, window, step=step,
                          stride=stride)
     med = float(np.median(sg.lambda_min))
@@ -114,11 +114,12 @@ def gramian_along_loop(
 
 
 def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
-                **kw: Any) -> SectionResult:
+                engine: str = DEFAULT_ENGINE, **kw: Any) -> SectionResult:
     """The "observability" section: frozen ranks, singular set, nonlinear rank, Figure-1 pairs,
     the Gramian along the closed loop from (3, 5, π/4), ẑ₀ = (−7, 5, 4), and the error pair.
 
-    Never raises: a failure gives ``status="failed"`` with the message.
+    ``engine`` chooses the closed-loop integrator (see :data:`DEFAULT_ENGINE`).  Never raises: a
+    failure gives ``status="failed"`` with the message.
     """
     from designkit.observability.figures import figure1, gramian_figure
     from designkit.observability.pairs import figure1_pairs
@@ -139,7 +140,7 @@ def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool
             data["indistinguishable_pairs"] = None
             messages.append("no planar original model: Figure-1 pairs skipped")
         g, loop, sg = gramian_along_loop(problem, law, alpha, t_final=20.0 if quick else 40.0,
-                                         step=0.02 if quick else 0.01)
+                                         step=0.02 if quick else 0.01, engine=engine)
         data["gramian_along_loop"] = g
         figures["gramian_along_loop"] = gramian_figure(loop, sg, alpha)
         if not g["u_zero_crossings"]:
