@@ -88,6 +88,7 @@ class PiecewisePolyField:
     regions: tuple[Region, ...]
     center: tuple[float, float]
     law_name: str
+    scale: Any = 1  # s (a sympy Rational): the polynomials are in q = (x̄, ȳ)/s, q̇ = f(s q)/s
 
 
 def _as_poly_or_none(expr: sp.Expr) -> sp.Expr | None:
@@ -137,8 +138,11 @@ def has_piecewise_rational_view(law: FeedbackLaw) -> bool:
     return True
 
 
-def piecewise_field(problem: Problem, law: FeedbackLaw) -> PiecewisePolyField:
+def piecewise_field(problem: Problem, law: FeedbackLaw, scale: float = 1.0) -> PiecewisePolyField:
     """Regions and polynomial fields D·f of (9) for a piecewise-rational law (ValueError if not).
+
+    With ``scale`` s the polynomials are written in the scaled coordinates q = (x̄, ȳ)/s (so
+    that the certificate's monomials are O(1) on the unit disk): D(sq), D(sq) f(sq)/s, g(sq).
 
     Branch i of Piecewise((e₁, c₁), …) applies on c_i ∧ ¬c₁ ∧ … ∧ ¬c_{i−1}; the closure of each
     negated single inequality is used (continuity of u makes the closed pieces consistent), a
@@ -162,6 +166,7 @@ def piecewise_field(problem: Problem, law: FeedbackLaw) -> PiecewisePolyField:
     if any(s.A[i, j] != 0 or s.B[i, j] != 0 for i in F for j in others):
         raise ValueError("the feedback coordinates do not form a closed subsystem (9)")
     X = sp.Matrix([XB + cx, YB + cy])
+    S = sp.nsimplify(float(scale), rational=True)
     regions = []
     previous: list[list[sp.Expr] | None] = []
     for e, c in branches:
@@ -181,13 +186,15 @@ def piecewise_field(problem: Problem, law: FeedbackLaw) -> PiecewisePolyField:
         if float(den.subs({XB: 0, YB: 0})) < 0:
             num, den = -num, -den
         Df = den * (AFF * X + bF) + num * (BFF * X)
+        sub = {XB: S * XB, YB: S * YB}
         regions.append(Region(
-            ineqs=tuple(qpoly_from_sympy(g, (XB, YB)) for g in ineqs),
-            Df=(qpoly_from_sympy(Df[0], (XB, YB)), qpoly_from_sympy(Df[1], (XB, YB))),
-            D=qpoly_from_sympy(den, (XB, YB)),
+            ineqs=tuple(qpoly_from_sympy(g.subs(sub, simultaneous=True), (XB, YB)) for g in ineqs),
+            Df=(qpoly_from_sympy(Df[0].subs(sub, simultaneous=True) / S, (XB, YB)),
+                qpoly_from_sympy(Df[1].subs(sub, simultaneous=True) / S, (XB, YB))),
+            D=qpoly_from_sympy(den.subs(sub, simultaneous=True), (XB, YB)),
             description=f"{' ∧ '.join(f'{g} ≥ 0' for g in ineqs) or 'everywhere'}: u = {sp.simplify(e)}",
         ))
-    return PiecewisePolyField(tuple(regions), (x0, y0), law.name)
+    return PiecewisePolyField(tuple(regions), (x0, y0), law.name, S)
 
 
 def _f(p: QPoly) -> dict[Mono, float]:
@@ -313,11 +320,13 @@ def _level_sdp(V_basis: list[Mono], V: QPoly, rho: float, outer: bool) -> tuple[
     deg = max(sum(m) for m in V)
     deg += deg % 2
     P = SOSProgram(2, deg + 2)
-    Vf = P.const(_f(V))
+    # in the scaled coordinates q = (x̄, ȳ)/ρ: V_ρ(q) = V(ρq), ring |q|² − 1 (well conditioned)
+    R = to_qq(rho, max_den=10**9)
+    Vf = P.const(_f(qpoly_rescale(V, R)))
     c = P.scalar("c")
     s0 = P.gram("s0", _half_basis(deg))
     s1 = P.gram("s1", _half_basis(deg - 2))
-    ring = {(2, 0): 1.0, (0, 2): 1.0, _ONE: -rho**2}
+    ring = {(2, 0): 1.0, (0, 2): 1.0, _ONE: -1.0}
     if outer:
         P.identity("level", Vf - c - s0 - s1.mul(ring))
         P.build(cp.Maximize(P.blocks["c"]))
@@ -337,7 +346,12 @@ def _level_sdp(V_basis: list[Mono], V: QPoly, rho: float, outer: bool) -> tuple[
     if rec2.status not in ("optimal", "optimal_inaccurate"):
         return None, {}, rec2
     return target, {"s0": (P.bases["s0"], np.array(P.blocks["s0"].value)),
-                    "s1": (P.bases["s1"], np.array(P.blocks["s1"].value))}, rec2
+                    "s1": (P.bases["s1"], np.array(P.blocks["s1"].value)), "R": R}, rec2
+
+
+def qpoly_rescale(p: QPoly, R: Any) -> QPoly:
+    """p(R·q) as a polynomial in q, exactly."""
+    return {m: c * R ** sum(m) for m, c in p.items()}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -420,8 +434,8 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
         return Verdict(False, None, "exact rational SOS re-verification", f"Q_V not PSD: {cV.reason}")
     V = qpoly_add(qpoly_gram(basis_V, QV), {(2, 0): eps_v, (0, 2): eps_v})
     m = d["m_exact"]
-    ri2 = to_qq(d["rho_in"]) ** 2
-    ro2 = to_qq(d["rho_out"]) ** 2
+    ri2 = d["rho_in_q"] ** 2
+    ro2 = d["rho_out_q"] ** 2
     rho2 = {(2, 0): QQ(1), (0, 2): QQ(1)}
     ring_in = qpoly_add(rho2, {_ONE: -ri2})
     ring_out = qpoly_add({_ONE: ro2}, qpoly_scale(rho2, QQ(-1)))
@@ -485,14 +499,20 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
         c_out, c_in = d["c_out_exact"], d["c_in_exact"]
         lev = d["level_grams"]
         # outer: V − c_out⁺ − s1 (ρ² − ρ_out²) = s0, and c_out < c_out⁺
+        # in q = p/R: V(Rq) − c⁺ − s₁(|q|² − 1) = s₀ proves V ≥ c⁺ on |p| ≥ R (R = ρ_out), and
+        # c⁻ − V(Rq) − s₁(1 − |q|²) = s₀ proves V ≤ c⁻ on |p| ≤ R (R = ρ_in)
         cplus = d["c_out_plus_exact"]
-        s1o, _ = _sos_from(lev["outer"]["s1"])
-        sl = qpoly_add(V, {_ONE: -cplus}, qpoly_scale(qpoly_mul(s1o, qpoly_add(rho2, {_ONE: -ro2})), QQ(-1)))
+        if lev["outer"]["R"] ** 2 != ro2 or lev["inner"]["R"] ** 2 != ri2:
+            raise _NotVerified("level programs were solved for other radii")
+        s1o, _ = _sos_from((lev["outer"]["s1"][0], lev["outer"]["s1"][1]))
+        unit = qpoly_add(rho2, {_ONE: QQ(-1)})
+        sl = qpoly_add(qpoly_rescale(V, lev["outer"]["R"]), {_ONE: -cplus},
+                       qpoly_scale(qpoly_mul(s1o, unit), QQ(-1)))
         _close_from(lev["outer"]["s0"], sl, "level_out")
         cminus = d["c_in_minus_exact"]
         s1i, _ = _sos_from(lev["inner"]["s1"])
-        sl = qpoly_add({_ONE: cminus}, qpoly_scale(V, QQ(-1)),
-                       qpoly_scale(qpoly_mul(s1i, qpoly_add({_ONE: ri2}, qpoly_scale(rho2, QQ(-1)))), QQ(-1)))
+        sl = qpoly_add({_ONE: cminus}, qpoly_scale(qpoly_rescale(V, lev["inner"]["R"]), QQ(-1)),
+                       qpoly_mul(s1i, unit))
         _close_from(lev["inner"]["s0"], sl, "level_in")
         if not (cminus < c_in < c_out < cplus):
             raise _NotVerified(f"levels out of order: c_in⁻={cminus}, c_in={c_in}, c_out={c_out}, "
@@ -551,37 +571,47 @@ def _fail(law: FeedbackLaw, status: str, msg: str, t0: float, **data: Any) -> SO
 
 
 def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in: float | None = None,
-                 rho_max: float | None = None, rho_min: float | None = None, bisection_steps: int = 7,
-                 eps_v: float | None = None, backoff: float = 0.99) -> SOSLyapunovCertificate:
+                 rho_max: float | None = None, rho_min: float | None = None, bisection_steps: int = 6,
+                 eps_v: float | None = None, backoffs: tuple[float, ...] = (0.9, 0.5, 0.25),
+                 warm_start: bool = True) -> SOSLyapunovCertificate:
     """Strict SOS Lyapunov certificate on an annulus for a piecewise-rational law (module doc).
 
-    ``degree`` ∈ {2, 4, 6}: V has degree ``degree`` (even: V ≥ ε_V ρ² is SOS).  ρ_in defaults to
-    r/4, the bisection on ρ_out runs over [ρ_min, ρ_max] (default [1.5 ρ_in, 4r]); for degree 6
-    the degree-4 radius is the starting lower end (the warm start).  Never raises: infeasible
-    programs, solver failures and failed verifications are statuses.
+    ``degree`` ∈ {2, 4, 6, 8}: V has that degree (V ≥ ε_V ρ² by an SOS Gram).  ρ_in defaults to
+    r/4; ρ_out is searched in [ρ_min, ρ_max] (default [1.5 ρ_in, 4r]): ρ_max first, then bisection
+    — for degree ≥ 6 the bracket starts at the degree-4 radius (warm start).  ε_V defaults to
+    0.01/max(1, ρ_max).  The optimal m is backed off (factors
+    ``backoffs``) until the exact verification passes.  Never raises: infeasible programs,
+    solver failures and failed verifications are statuses.
     """
     t0 = time.perf_counter()
     r = problem.r
     degree = int(degree)
     if degree not in (2, 4, 6, 8):
         return _fail(law, "failed", f"degree must be 2, 4, 6 or 8; got {degree}", t0)
-    try:
-        pf = piecewise_field(problem, law)
-    except ValueError as exc:
-        return _fail(law, "failed", f"no piecewise-rational form: {exc}", t0)
     rin = 0.25 * r if rho_in is None else float(rho_in)
     rmax = 4.0 * r if rho_max is None else float(rho_max)
     rmin = 1.5 * rin if rho_min is None else float(rho_min)
-    ev = (0.01 / max(1.0, rmax)) if eps_v is None else float(eps_v)
+    if not (0 < rin < rmin <= rmax):
+        return _fail(law, "failed", f"need 0 < ρ_in < ρ_min ≤ ρ_max; got {rin}, {rmin}, {rmax}", t0)
+    # Programs are solved in the original centred coordinates (scale 1): rescaling to the unit disk
+    # multiplies the steep rational branches' coefficients (e.g. 1000 x̄³ → 64000 q³) and was
+    # measured to make Clarabel return wrong "optimal" answers.
+    sf = 1.0
+    ev_default = 0.01 / max(1.0, rmax)
+    try:
+        pf = piecewise_field(problem, law, scale=sf)
+    except ValueError as exc:
+        return _fail(law, "failed", f"no piecewise-rational form: {exc}", t0)
+    eps_v = ev_default if eps_v is None else float(eps_v)
     solves: list[dict[str, Any]] = []
     try:
-        sdp = _AnnulusSDP(pf, degree, rin, ev)
+        sdp = _AnnulusSDP(pf, degree, rin / sf, eps_v)
     except Exception as exc:  # noqa: BLE001
         return _fail(law, "solver_error", f"could not build the SOS program: {exc}", t0)
     setup_s = time.perf_counter() - t0
 
     def attempt(rho: float) -> tuple[bool, SolveRecord]:
-        rec = sdp.solve(rho)
+        rec = sdp.solve(rho / sf)
         d = rec.to_dict()
         d["rho_out"] = rho
         solves.append(d)
@@ -589,18 +619,25 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
               and rec.objective > 0)
         return ok, rec
 
-    best: tuple[float, float] | None = None
     lo, hi = rmin, rmax
     ok_hi, rec = attempt(hi)
+    warm = None
     if ok_hi:
         best = (hi, rec.objective)
     else:
+        if warm_start and degree >= 6:
+            c4 = sos_lyapunov(problem, law, degree=4, rho_in=rin, rho_max=rmax, rho_min=rmin,
+                              bisection_steps=bisection_steps, eps_v=eps_v, backoffs=backoffs[:1],
+                              warm_start=False)
+            warm = {"degree4_status": c4.status, "degree4_rho_out": c4.data.get("rho_out")}
+            if c4.data.get("rho_out") is not None and c4.status in ("optimal", "optimal_inaccurate"):
+                lo = float(c4.data["rho_out"])
         ok_lo, rec = attempt(lo)
         if not ok_lo:
             return _fail(law, "infeasible",
                          f"no degree-{degree} V decreases on the annulus ρ ∈ [{rin:.3g}, {lo:.3g}] "
                          f"(last solve: {rec.status}, m = {rec.objective})", t0, solves=solves,
-                         degree=degree, rho_in=rin)
+                         degree=degree, rho_in=rin, warm_start=warm)
         best = (lo, rec.objective)
         for _ in range(bisection_steps):
             mid = 0.5 * (lo + hi)
@@ -610,12 +647,36 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
             else:
                 hi = mid
     rho_out, m_opt = best
-    # re-solve at the chosen radius, then back off m for interior (strictly PD) Gram matrices
-    sdp.rho2.value = rho_out**2
+    sdp.rho2.value = (rho_out / sf) ** 2
+    last: SOSLyapunovCertificate | None = None
+    for bo in backoffs:
+        cert = _certificate_at(problem, law, sdp, pf, degree, rin, rho_out, m_opt, bo, eps_v, solves, t0)
+        cert.data.update(setup_s=setup_s, warm_start=warm,
+                         bisection={"rho_min": rmin, "rho_max": rmax, "steps": bisection_steps})
+        if cert.status in ("solver_error", "failed"):
+            last = cert
+            continue
+        v = cert.verify()
+        cert.data["verdict"] = v
+        if v.verified:
+            object.__setattr__(cert, "solve_time_s", time.perf_counter() - t0)
+            return cert
+        last = cert
+        object.__setattr__(cert, "message", cert.message + f" — not verified at back-off {bo}: {v.message}")
+    assert last is not None
+    object.__setattr__(last, "status", "not_verified" if last.status.startswith("optimal") else last.status)
+    object.__setattr__(last, "solve_time_s", time.perf_counter() - t0)
+    return last
+
+
+def _certificate_at(problem: Problem, law: FeedbackLaw, sdp: _AnnulusSDP, pf: PiecewisePolyField,
+                    degree: int, rin: float, rho_out: float, m_opt: float, backoff: float, eps_v: float,
+                    solves: list[dict[str, Any]], t0: float) -> SOSLyapunovCertificate:
+    """Back off m to ``backoff``·m_opt, take the interior point, compute the levels, build the object."""
+    sf = float(pf.scale)
     rec_b = sdp.backoff(backoff * m_opt)
     sb = rec_b.to_dict()
-    sb["rho_out"] = rho_out
-    sb["backoff"] = backoff
+    sb.update(rho_out=rho_out, backoff=backoff)
     solves.append(sb)
     if rec_b.status not in ("optimal", "optimal_inaccurate"):
         return _fail(law, "solver_error", f"back-off solve failed: {rec_b.status} {rec_b.message}", t0,
@@ -623,49 +684,50 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
     grams = sdp.grams()
     scal = sdp.scalars()
     QV = _round_gram(grams["Q_V"])
-    m_exact = to_qq(backoff * m_opt * (1 - 1e-9), max_den=10**12)
-    V = qpoly_add(qpoly_gram(sdp.basis_V, QV), {(2, 0): to_qq(ev), (0, 2): to_qq(ev)})
-    # levels for the fixed V
-    cplus, lev_o, rec_o = _level_sdp(sdp.basis_V, V, rho_out, outer=True)
-    cminus, lev_i, rec_i = _level_sdp(sdp.basis_V, V, rin, outer=False)
+    m_exact = _dyadic(min(scal.get("m", backoff * m_opt), backoff * m_opt) * (1 - 1e-9))
+    ev = _dyadic(eps_v)
+    V = qpoly_add(qpoly_gram(sdp.basis_V, QV), {(2, 0): ev, (0, 2): ev})
+    rin_q = to_qq(rin / sf, max_den=10**9)
+    rout_q = to_qq(rho_out / sf, max_den=10**9)
+    cplus, lev_o, rec_o = _level_sdp(sdp.basis_V, V, qq_to_float(rout_q), outer=True)
+    cminus, lev_i, rec_i = _level_sdp(sdp.basis_V, V, qq_to_float(rin_q), outer=False)
     for nm, rr in (("level_out", rec_o), ("level_in", rec_i)):
         dd = rr.to_dict()
         dd["program"] = nm
         solves.append(dd)
     if cplus is None or cminus is None:
-        return _fail(law, "solver_error", "level programs failed", t0, solves=solves, degree=degree)
-    cplus_q = to_qq(cplus, max_den=10**12)
-    cminus_q = to_qq(cminus, max_den=10**12)
-    c_out_q = to_qq(cplus * 0.999, max_den=10**12)
-    c_in_q = to_qq(cminus * 1.001 + 1e-12, max_den=10**12)
+        return _fail(law, "solver_error", f"level programs failed ({rec_o.status}, {rec_i.status})", t0,
+                     solves=solves, degree=degree)
+    cplus_q, cminus_q = _dyadic(cplus), _dyadic(cminus)
+    c_out_q, c_in_q = _dyadic(cplus * 0.999), _dyadic(cminus * 1.001 + 1e-12)
     deltas = {}
     for j, entry in enumerate(sdp.plan["regions"]):
         if entry["den"] is not None:
-            deltas[j] = to_qq(scal[entry["den"]["delta"]] * (1 - 1e-6), max_den=10**12)
+            deltas[j] = _dyadic(scal[entry["den"]["delta"]] * (1 - 1e-6))
     xt, yt = sp.symbols("xt yt", real=True)
-    cx, cy = pf.center
-    V_sym = qpoly_to_sympy(V, (xt - sp.nsimplify(cx, rational=True), yt - sp.nsimplify(cy, rational=True)))
-    status = "optimal" if all(s["status"] == "optimal" for s in solves[-3:]) else "optimal_inaccurate"
+    cx, cy = (sp.nsimplify(c, rational=True) for c in pf.center)
+    S = pf.scale
+    V_sym = sp.expand(qpoly_to_sympy(V, ((xt - cx) / S, (yt - cy) / S)))
+    status = "optimal" if all(x["status"] == "optimal" for x in solves[-3:]) else "optimal_inaccurate"
+    G = 1.0 / sf * (1 + 1e-12)
+    mf = qq_to_float(m_exact)
     data = {
         "field": pf, "V_gram": (sdp.basis_V, QV), "eps_v": ev, "m_exact": m_exact,
-        "rho_in": rin, "rho_out": rho_out, "grams": {n: (sdp.P.bases[n], grams[n]) for n in grams},
-        "plan": sdp.plan, "deltas": deltas, "G_exact": QQ(1),
-        "c_out_exact": c_out_q, "c_in_exact": c_in_q, "c_out_plus_exact": cplus_q,
+        "rho_in": rin, "rho_out": rho_out, "rho_in_q": rin_q, "rho_out_q": rout_q, "scale": str(S),
+        "grams": {n: (sdp.P.bases[n], grams[n]) for n in grams}, "plan": sdp.plan, "deltas": deltas,
+        "G_exact": QQ(1), "c_out_exact": c_out_q, "c_in_exact": c_in_q, "c_out_plus_exact": cplus_q,
         "c_in_minus_exact": cminus_q, "level_grams": {"outer": lev_o, "inner": lev_i},
-        "degree": degree, "solves": solves, "setup_s": setup_s,
-        "regions": [reg.description for reg in pf.regions],
-        "ratio_m_over_G": qq_to_float(m_exact),
-        "bisection": {"rho_min": rmin, "rho_max": rmax, "steps": bisection_steps},
+        "degree": degree, "solves": solves, "backoff": backoff,
+        "regions": [reg.description for reg in pf.regions], "ratio_m_over_G": mf / G,
     }
     if not qq_to_float(c_in_q) < qq_to_float(c_out_q):
         status = "failed"
-    cert = SOSLyapunovCertificate(
-        V=sp.expand(V_sym), levels=(qq_to_float(c_in_q), qq_to_float(c_out_q)), m=qq_to_float(m_exact),
-        G=1.0, status=status,
-        message=(f"degree {degree}: L_f V ≤ −{qq_to_float(m_exact):.4g} on {{{qq_to_float(c_in_q):.4g} ≤ V ≤ "
-                 f"{qq_to_float(c_out_q):.4g}}} ⊂ {{{rin:.3g} ≤ ρ ≤ {rho_out:.3g}}}; |∂V/∂x̃| ≤ 1 there"),
+    return SOSLyapunovCertificate(
+        V=V_sym, levels=(qq_to_float(c_in_q), qq_to_float(c_out_q)), m=mf, G=G, status=status,
+        message=(f"degree {degree}: L_f V ≤ −{mf:.4g} on {{{qq_to_float(c_in_q):.4g} ≤ V ≤ "
+                 f"{qq_to_float(c_out_q):.4g}}} ⊂ {{{rin:.3g} ≤ ρ ≤ {rho_out:.3g}}}; "
+                 f"|∂V/∂x̃| ≤ {G:.4g} there"),
         method="SOS on cvxpy (Gram matrices, S-procedure on the ρ-annulus and the law's regions; "
-               "Clarabel, SCS fallback)",
+               "Clarabel, SCS fallback), exact rational re-verification",
         solve_time_s=time.perf_counter() - t0, law_name=law.name, data=data,
     )
-    return cert
