@@ -86,3 +86,43 @@ def test_report_section_and_failure_status():
     assert np.isfinite(g["lambda_min_min"])
     bad = report_data(None, smooth_step_law(prob), alpha=3.0, quick=True)
     assert bad.status == "failed" and "problem" in bad.message
+
+
+TOML_WITH_MODEL = """
+name = "moving-frame vehicle"
+[system]
+u_min = -1.0
+u_max = 1.0
+[target]
+z = [1.0, 0.0, -1.0]
+u = 1.0
+feedback_indices = [1, 2]
+[model]
+states = ["xt", "yt"]
+drift = ["1", "0"]
+control_field = ["yt", "-xt"]
+output = "xt**2 + yt**2"
+"""
+
+
+def test_cli_toml_problem_with_model(tmp_path):
+    # the model (4) given in a file: the embedding is derived, the nonlinear condition is reported
+    f = tmp_path / "vehicle.toml"
+    f.write_text(TOML_WITH_MODEL)
+    res = runner.invoke(app, ["observability", "--problem", str(f), "--json"])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["singular_inputs"] == [0.0]
+    assert data["nonlinear"]["drop_conditions"] == [{"u": "0", "yt": "0"}]
+
+
+def test_report_section_without_planar_model(tmp_path):
+    from designkit.problems import load_problem
+
+    f = tmp_path / "rotor.toml"
+    f.write_text(TOML)
+    prob = load_problem(str(f))
+    sec = report_data(prob, smooth_step_law(1.0), alpha=3.0, quick=True, engine="scipy")
+    assert sec.status == "ok", sec.message
+    assert sec.data["gramian_along_loop"] is None and "skipped" in sec.message
+    assert sec.data["singular_inputs"] == [0.0]

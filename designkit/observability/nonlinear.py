@@ -191,8 +191,13 @@ def nonlinear_rank(model: SymbolicModel, *, max_order: int | None = None) -> Non
         except (NotImplementedError, ValueError, TypeError):
             sols, solved = [], False
         if solved:
+            seen: set[str] = set()
             for s in sols:
                 cond = {k: sp.simplify(v) for k, v in s.items()}
+                key = str(sorted((str(k), str(v)) for k, v in cond.items()))
+                if key in seen:
+                    continue
+                seen.add(key)
                 if any(not v.is_real and v.is_real is not None for v in cond.values()):
                     continue  # complex-only solution: no real state drops rank there
                 conditions.append(cond)
@@ -200,6 +205,9 @@ def nonlinear_rank(model: SymbolicModel, *, max_order: int | None = None) -> Non
                     drop_inputs.append(cond[u])
                 else:
                     every = True
+    # a solution family that adds equations to another one is contained in it: keep the larger
+    conditions = [c for c in conditions
+                  if not any(o is not c and set(o.items()) < set(c.items()) for o in conditions)]
     drop_set = sorted(set(drop_inputs), key=lambda e: float(e))
     rank_at_drops = tuple(_generic_rank(J.xreplace({u: v}), states) for v in drop_set)
     return NonlinearRank(

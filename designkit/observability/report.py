@@ -40,7 +40,12 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
         us.add(0.0)
     us.update(sing.in_bounds)
     frozen = [frozen_observability(sysm, u) for u in sorted(us)]
-    nl = nonlinear_rank(problem.reduced) if problem.reduced is not None else None
+    # for a model embedded in (5) of dimension n_z, orders ≤ n_z − 1 span the whole
+    # codistribution (d L_f^k h = C (A + uB)^k ∂z/∂x and Cayley–Hamilton), so use that order
+    nl = None
+    if problem.reduced is not None:
+        nl = nonlinear_rank(problem.reduced,
+                            max_order=max(len(problem.reduced.states), sysm.n - 1))
     nl_orig = None
     if problem.original is not None and problem.original is not problem.reduced:
         nl_orig = nonlinear_rank(problem.original)
@@ -139,12 +144,24 @@ def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool
         else:
             data["indistinguishable_pairs"] = None
             messages.append("no planar original model: Figure-1 pairs skipped")
-        g, loop, sg = gramian_along_loop(problem, law, alpha, t_final=20.0 if quick else 40.0,
-                                         step=0.02 if quick else 0.01, engine=engine)
+        g = None
+        try:
+            from designkit.observability.loop import z0_from_original_state
+
+            z0_from_original_state(problem, (3.0, 5.0, np.pi / 4))
+            if problem.system.n != 3:
+                raise ValueError(f"the paper's ẑ₀ = (−7, 5, 4) needs n = 3, not {problem.system.n}")
+        except ValueError as exc:
+            messages.append(f"Gramian along the loop skipped: the paper's initial state does not "
+                            f"apply to this problem ({exc})")
+        else:
+            g, loop, sg = gramian_along_loop(problem, law, alpha,
+                                             t_final=20.0 if quick else 40.0,
+                                             step=0.02 if quick else 0.01, engine=engine)
+            figures["gramian_along_loop"] = gramian_figure(loop, sg, alpha)
+            if not g["u_zero_crossings"]:
+                messages.append(f"u(t) does not cross 0 on this trajectory (range {g['u_range']})")
         data["gramian_along_loop"] = g
-        figures["gramian_along_loop"] = gramian_figure(loop, sg, alpha)
-        if not g["u_zero_crossings"]:
-            messages.append(f"u(t) does not cross 0 on this trajectory (range {g['u_range']})")
         section.data = data
         section.figures = figures
         section.message = "; ".join(messages)
@@ -155,9 +172,9 @@ def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool
             + ". "
             + (f"Nonlinear rank condition of the reduced model: {data['nonlinear']['summary']}. "
                if data["nonlinear"] else "")
-            + f"Along the closed loop (α = {alpha:g}) λ_min of the Gramian on windows of length "
-            f"{g['window']:g} has its minimum {g['lambda_min_min']:.3g} at t = "
-            f"{g['lambda_min_argmin_t_center']:.3g}."
+            + (f"Along the closed loop (α = {alpha:g}) λ_min of the Gramian on windows of "
+               f"length {g['window']:g} has its minimum {g['lambda_min_min']:.3g} at t = "
+               f"{g['lambda_min_argmin_t_center']:.3g}." if g is not None else "")
         )
     except Exception as exc:  # a stage reports failure, never raises
         section.status = "failed"
