@@ -147,6 +147,11 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
         return sp.Piecewise((R["u_max"], xt >= 0), (R["u_max"] * (D - q) / (D + q), True))
 
     def interval_fn(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
+        # overflow on absurdly large boxes gives inf/NaN bounds, which end as the trivial ±u_max
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _enclose(xlo, xhi, ylo, yhi)
+
+    def _enclose(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
         Xlo, Xhi = xlo / r, xhi / r
         Ylo, Yhi = (ylo + r) / r, (yhi + r) / r
         mlo, mhi = np.maximum(0.0, -Xhi), np.maximum(0.0, -Xlo)
@@ -165,10 +170,12 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
         widen = 1e-12
         Tlo = np.maximum(m3lo * Nlo / Dhi * (1 - widen), 0.0)
         Thi = m3hi * Nhi / Dlo * (1 + widen)
-        # u = u_max (1 − T)/(1 + T) is decreasing in T
+        # u = u_max (2/(1 + T) − 1) is decreasing in T (and → −u_max as T → ∞, also for T = inf)
         pad = 1e-13 * um
-        ulo = um * (1 - Thi) / (1 + Thi) - pad
-        uhi = um * (1 - Tlo) / (1 + Tlo) + pad
+        ulo = um * (2.0 / (1.0 + Thi) - 1.0) - pad
+        uhi = um * (2.0 / (1.0 + Tlo) - 1.0) + pad
+        ulo = np.where(np.isnan(ulo), -um, ulo)
+        uhi = np.where(np.isnan(uhi), um, uhi)
         return np.maximum(ulo, -um), np.minimum(uhi, um)
 
     params: dict[str, Any] = {"theta": list(th)}
