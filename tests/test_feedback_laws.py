@@ -232,3 +232,15 @@ def test_check_rejects_an_overclaimed_smoothness_class(k):
                       smoothness=k, numpy_fn=true.numpy_fn, casadi_fn=true.casadi_fn)
     res = lie.check()
     assert not res.ok and any(f"order {k} jumps" in m for m in res.messages)
+
+
+def test_structured_enclosure_on_the_right_half_plane_and_on_huge_boxes():
+    law = recommended_law(drone(2.0))
+    # u ≡ u_max on {x̄ ≥ 0}: the enclosure of a box there is u_max up to the outward padding
+    lo, hi = law.interval(np.array([0.0, 1.0]), np.array([3.0, 2.0]), np.array([-5.0, 1.0]),
+                          np.array([5.0, 9.0]))
+    assert np.all(hi == 2.0) and np.all(lo >= 2.0 - 1e-12)
+    # overflow inside the formula must end in the trivial, still rigorous, bound — not NaN
+    with np.errstate(all="raise"):
+        lo, hi = law.interval(np.array([-1e200]), np.array([1e200]), np.array([-1e200]), np.array([1e200]))
+    assert lo[0] == -2.0 and hi[0] == 2.0
