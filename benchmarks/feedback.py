@@ -2,7 +2,8 @@
 
 Evaluation set: 200 states (x̃, ỹ) uniform in [−10r, 10r]² (numpy default_rng(0)), horizon 3000,
 neighbourhood ‖(x̃, ỹ) − (0, −r)‖ < 0.05 r.  Per law: fraction reaching it, median and max time,
-and the ratio of the median to the time-optimal median (CasADi OCP on the first 50 states).
+and the ratio of the median to the time-optimal median (CasADi OCP on the first 50 states): "med50/opt"
+compares medians on the same 50 states, "med/opt" the 200-state median with the 50-state optimum.
 Targets: the synthesized law reaches from all 200 states with median ≤ 0.5× the baseline's
 (smooth step k = 3, w = 0.3); its ratio to the time-optimal median is printed (aim ≤ 5).
 
@@ -47,7 +48,8 @@ def run(u_max: float, skip_paper: bool, engine: str, n_opt: int) -> dict[str, fl
     laws = [("baseline", smooth_step_law(p, k=3, w=0.3)), ("synthesized", recommended_law(p))]
     if not skip_paper:
         laws.insert(0, ("paper", maillot_law(p)))
-    print(f"{'law':<46} {'reached':>8} {'median':>9} {'max':>9} {'med/opt':>8} {'engine':>20} {'wall':>7}")
+    print(f"{'law':<54} {'reached':>8} {'median':>9} {'max':>9} {'med50/opt':>9} {'med/opt':>8} "
+          f"{'engine':>19} {'wall':>7}")
     out: dict[str, float] = {"T_opt_median": med_opt}
     for key, law in laws:
         ev = evaluate_law(p, law, X, horizon=3000.0, tol=0.05, engine=engine)
@@ -55,8 +57,9 @@ def run(u_max: float, skip_paper: bool, engine: str, n_opt: int) -> dict[str, fl
         t_first = ev.times[:n_opt]
         med_first = float(np.median(t_first)) if np.all(np.isfinite(t_first)) else math.inf
         ratio = med_first / med_opt if math.isfinite(med_opt) else math.nan
-        print(f"{law.name:<46} {ev.fraction_reached:8.3f} {fmt(ev.median_time):>9} {fmt(ev.max_time):>9} "
-              f"{ratio:8.3f} {ev.engine:>20} {ev.wall_time_s:6.1f}s")
+        ratio_all = ev.median_time / med_opt if math.isfinite(med_opt) else math.nan
+        print(f"{law.name:<54} {ev.fraction_reached:8.3f} {fmt(ev.median_time):>9} {fmt(ev.max_time):>9} "
+              f"{ratio:9.3f} {ratio_all:8.3f} {ev.engine:>19} {ev.wall_time_s:6.1f}s")
         out[f"{key}_fraction"] = ev.fraction_reached
         out[f"{key}_median"] = ev.median_time
         out[f"{key}_ratio_opt"] = ratio
@@ -67,8 +70,10 @@ def run(u_max: float, skip_paper: bool, engine: str, n_opt: int) -> dict[str, fl
     print(f"target 2 — synthesized median ≤ 0.5 × baseline median: {'MET' if speed <= 0.5 else 'NOT MET'} "
           f"({out['synthesized_median']:.3f} / {out['baseline_median']:.3f} = {speed:.3f})")
     rat = out["synthesized_ratio_opt"]
-    print(f"aim — synthesized median / time-optimal median ≤ 5 (first {n_opt} states): "
-          f"{'MET' if rat <= 5 else 'NOT MET'} ({rat:.3f})")
+    rat_all = out["synthesized_median"] / med_opt
+    met = "MET" if max(rat, rat_all) <= 5 else "NOT MET"
+    print(f"aim — synthesized median / time-optimal median ≤ 5: {met} "
+          f"({rat:.3f} on the same {n_opt} states; {rat_all:.3f} with the 200-state median)")
     return out
 
 
