@@ -183,8 +183,13 @@ def piecewise_field(problem: Problem, law: FeedbackLaw, scale: float = 1.0) -> P
         if num is None or den is None:
             raise ValueError(f"branch {e} is not a rational function of (x̃, ỹ)")
         # orient the denominator positive at a point of the region (checked by the SOS program)
+        # and normalize u = N/D (sp.together can leave coefficients of 1e34)
         if float(den.subs({XB: 0, YB: 0})) < 0:
             num, den = -num, -den
+        cmax = max(abs(c) for c in sp.Poly(den, XB, YB).coeffs())
+        d0 = den.subs({XB: 0, YB: 0})
+        norm = d0 if d0 >= cmax / 1000 else cmax  # D(target) = 1 unless that blows up the others
+        num, den = sp.expand(num / norm), sp.expand(den / norm)
         Df = den * (AFF * X + bF) + num * (BFF * X)
         sub = {XB: S * XB, YB: S * YB}
         regions.append(Region(
@@ -218,7 +223,7 @@ class _AnnulusSDP:
     """The decrease program of the module docstring with ρ_out² a cvxpy parameter (DPP)."""
 
     def __init__(self, pf: PiecewisePolyField, degree: int, rho_in: float, eps_v: float,
-                 delta_min: float = 1e-6) -> None:
+                 delta_min: float = 1e-9) -> None:
         import cvxpy as cp
 
         self.pf, self.degree, self.rho_in, self.eps_v = pf, degree, rho_in, eps_v
@@ -262,7 +267,8 @@ class _AnnulusSDP:
                 dD = max(sum(m) for m in reg.D)
                 dD += dD % 2
                 dlt = P.scalar(f"delta{j}")
-                P.constraints.append(P.blocks[f"delta{j}"] >= delta_min)
+                d0 = qq_to_float(reg.D.get(_ONE, QQ(0)))
+                P.constraints.append(P.blocks[f"delta{j}"] >= (1e-3 * d0 if d0 > 0 else delta_min))
                 rhs_d = P.gram(f"t{j}_0", _half_basis(dD))
                 t1 = P.gram(f"t{j}_out", _half_basis(dD - 2))
                 rhs_d = rhs_d + t1.scale(1.0, param=self.rho2) - t1.mul(rho2)
@@ -285,9 +291,13 @@ class _AnnulusSDP:
         self.m_var = P.blocks["m"]
         self.m_fix = cp.Parameter(name="m_fix")
         P.build(cp.Maximize(self.m_var))
-        # feasibility version for the back-off solve (interior point, strictly PD Grams)
-        self.feas = cp.Problem(cp.Maximize(0), P.constraints + [c for _, c in P._eq]
-                               + [self.m_var >= self.m_fix])
+        # back-off version: m ≥ m_fix, and the free SOS terms pushed into the interior,
+        # Q ⪰ τ I with τ ≤ 1 maximized (the exact projection of the verification needs room)
+        self.tau = cp.Variable(name="tau")
+        free = [n for n in P.bases if n.endswith("_0")]
+        extra = [P.blocks[n] >> self.tau * np.eye(len(P.bases[n])) for n in free]
+        self.feas = cp.Problem(cp.Maximize(self.tau), P.constraints + [c for _, c in P._eq]
+                               + [self.m_var >= self.m_fix, self.tau <= 1] + extra)
 
     def solve(self, rho_out: float) -> SolveRecord:
         self.rho2.value = float(rho_out) ** 2
