@@ -136,6 +136,14 @@ def synthesize(
     if not math.isclose(problem.u_target, problem.u_max):
         raise ValueError(f"synthesize needs u_target = u_max (the target is travelled at full input); "
                          f"got u_target={problem.u_target}, u_max={problem.u_max}")
+    if not np.allclose(fs.target, [0.0, -fs.r], rtol=0, atol=1e-12 * max(1.0, fs.r)):
+        raise ValueError(f"the structured family is centred at (x̃, ỹ) = (0, −r) = (0, {-fs.r:g}); the "
+                         f"problem's feedback target is {tuple(fs.target)}")
+    from designkit.feedback.gas import lyapunov_identity
+
+    if not lyapunov_identity(problem)["ok"]:
+        raise ValueError("synthesize needs V̇ = κ x̄ (u_max − u) along (9) for V = x̄² + ȳ² (the structure "
+                         "that makes every structured law GAS); it does not hold for this problem")
     for nm, v in (("horizon", horizon), ("step", step), ("delta", delta)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{nm} must be a positive finite number; got {v!r}")
