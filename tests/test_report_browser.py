@@ -82,6 +82,8 @@ def test_report_renders_in_chromium(browser_page, tmp_path_factory: pytest.TempP
     assert len(fig_boxes) == n_figs
     assert all(w > 0 and h > 0 for w, h in fig_boxes), fig_boxes
 
+    # formulas folded in <details> (very long ones) are measured unfolded
+    page.evaluate("() => document.querySelectorAll('details').forEach(d => { d.open = true; })")
     math_boxes = page.eval_on_selector_all(
         "math", "els => els.map(e => { const r = e.getBoundingClientRect();"
                 " return [r.width, r.height, e.namespaceURI]; })")

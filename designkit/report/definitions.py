@@ -132,8 +132,22 @@ def law_formulas(law: Any) -> list[Formula]:
         expr = None
     if expr is None:
         return []
-    return [(f"The feedback law: {law.name}",
-             equation(sp.Function("u")(xt, yt), expr))]
+    return [(f"The feedback law: {law.name}" + (" (coefficients to 4 significant digits)"
+                                                if _has_long_rationals(expr) else ""),
+             equation(sp.Function("u")(xt, yt), _short(expr)))]
+
+
+def _has_long_rationals(expr: sp.Expr) -> bool:
+    return any(not r.is_Integer and (abs(r.p) > 10**4 or r.q > 10**4) for r in expr.atoms(sp.Rational))
+
+
+def _short(expr: sp.Expr) -> sp.Expr:
+    """Rationals with long numerators/denominators (fitted coefficients) as 4-digit floats."""
+    if not _has_long_rationals(expr):
+        return expr
+    reps = {r: sp.Float(float(r), 4) for r in expr.atoms(sp.Rational)
+            if not r.is_Integer and (abs(r.p) > 10**4 or r.q > 10**4)}
+    return expr.xreplace(reps)
 
 
 def lyapunov_formula(V: Any) -> list[Formula]:
@@ -145,7 +159,7 @@ def lyapunov_formula(V: Any) -> list[Formula]:
         expr = V if isinstance(V, sp.Basic) else sp.sympify(str(V), locals={"xt": xt, "yt": yt})
     except (sp.SympifyError, SyntaxError, TypeError):
         return []
-    return [("Lyapunov function of (9)", equation(sp.Function("V")(xt, yt), expr))]
+    return [("Lyapunov function of (9)", equation(sp.Function("V")(xt, yt), _short(expr)))]
 
 
 def z_target_note(problem: Problem) -> str:

@@ -77,6 +77,20 @@ def data_html(data: dict[str, Any]) -> Markup:
     return Markup(html)
 
 
+def find_key(data: Any, key: str, depth: int = 3) -> Any:
+    """The value of ``key`` in nested dicts, shallowest first (None when absent)."""
+    level = [data]
+    for _ in range(depth + 1):
+        nxt = []
+        for d in level:
+            if isinstance(d, dict):
+                if key in d:
+                    return d[key]
+                nxt.extend(v for v in d.values() if isinstance(v, dict))
+        level = nxt
+    return None
+
+
 def _env() -> Any:
     import jinja2
 
@@ -103,6 +117,10 @@ def render_html(*, certificate: dict[str, Any], sections: list[Any], claims: lis
         counts[c.claim.status] = counts.get(c.claim.status, 0) + 1
     section_claims = {s.key: [c.id for c in s.claims] for s in sections}
     claim_index = {c.claim.id: c for c in claims}
+    sg = certificate.get("semiglobal", {})
+    alpha0 = find_key(sg.get("data", {}), "alpha_0") if sg.get("status") == "ok" else None
+    if not isinstance(alpha0, (int, float)) or isinstance(alpha0, bool):
+        alpha0 = None
     tmpl = _env().get_template("report.html")
     return tmpl.render(
         cert=certificate, sections=sections, claims=claims, counts=counts,
@@ -111,6 +129,6 @@ def render_html(*, certificate: dict[str, Any], sections: list[Any], claims: lis
         inline_svgs={s.key: [Markup(f.inline) for f in s.figures] for s in sections},
         figure_files={s.key: [file_stem(s.key, f.name) for f in s.figures] for s in sections},
         alpha=alpha, law=law, law_source=law_source, problem=problem, target_note=target_note,
-        timings=timings, quick=quick, required_rule=REQUIRED_RULE,
+        timings=timings, quick=quick, required_rule=REQUIRED_RULE, alpha0=alpha0,
         required_sections=REQUIRED_SECTIONS, section_claims=section_claims, claim_index=claim_index,
     )
