@@ -76,6 +76,9 @@ _ROWS = [
     "TOLD",
     "HOLD",
     "REFRESH",
+    "ACC",
+    "STN",
+    "STD",
 ]
 # columns of the per-trajectory float output table
 _OUT = ["T_END", "STATUS", "TTT", "MAXEPS", "MAXMON", "NACC", "NREJ", "NSTIFF", "NSIGN"]
@@ -396,42 +399,57 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
     m.append("    return math.sqrt(e2), math.sqrt(d2), am")
     L.append("\n".join(m) + "\n")
 
-    # ---- stages 2..7
+    # ---- stages 2..7: loops over states i (runtime) and lanes l (vectorized; rows at constant
+    # distances, so no runtime alias checks) keep the generated code — and numba's typing time — small
     sl = []
     for s in range(1, 7):
-        sl.append("            for l in range(nl):")
-        sl.append("                hl = W[R_H + l]")
-        for i in range(ns):
-            terms = [f"{tb.A[s, j]!r} * {k(j, i)}" for j in range(s) if tb.A[s, j] != 0.0]
-            sl.append(f"                {sS(i)} = {y(i)} + hl * ({' + '.join(terms)})")
+        terms = " + ".join(f"{tb.A[s, j]!r} * W[{OK[j]} + o + l]" for j in range(s) if tb.A[s, j] != 0.0)
+        sl += [
+            "            for i in range(NS):",
+            "                o = i * LANES",
+            "                for l in range(nl):",
+            f"                    W[{OS} + o + l] = W[{OY} + o + l] + W[R_H + l] * ({terms})",
+        ]
         if s == 5:
-            sl.append("            for l in range(nl):")
-            for i in range(ns):
-                sl.append(f"                {s6(i)} = {sS(i)}")
+            sl += [
+                "            for i in range(NS):",
+                "                o = i * LANES",
+                "                for l in range(nl):",
+                f"                    W[{OS6} + o + l] = W[{OS} + o + l]",
+            ]
         sl.append("            _rhs(W, lp, nl)")
         if s < 6:
-            sl.append("            for l in range(nl):")
-            for i in range(ns):
-                sl.append(f"                {k(s, i)} = W[{OKT + i * LN} + l]")
+            sl += [
+                "            for i in range(NS):",
+                "                o = i * LANES",
+                "                for l in range(nl):",
+                f"                    W[{OK[s]} + o + l] = W[{OKT} + o + l]",
+            ]
     stage_code = "\n".join(sl)
 
-    # ---- error / control / events (vectorized over lanes)
+    # ---- error norm and stiffness estimate, accumulated over the controlled states
+    eterm = " + ".join(f"{tb.E[j]!r} * W[{OK[j]} + o + l]" for j in range(7) if tb.E[j] != 0.0)
     c = [
         "            for l in range(nl):",
+        "                W[R_ACC + l] = 0.0",
+        "                W[R_STN + l] = 0.0",
+        "                W[R_STD + l] = 0.0",
+        f"            for i in range({nc}):",
+        "                o = i * LANES",
+        "                for l in range(nl):",
+        f"                    sk = atol + rtol * max(abs(W[{OY} + o + l]), abs(W[{OS} + o + l]))",
+        f"                    ei = W[R_H + l] * ({eterm}) / sk",
+        "                    W[R_ACC + l] += ei * ei",
+        f"                    dk = W[{OK[6]} + o + l] - W[{OK[5]} + o + l]",
+        f"                    dy = W[{OS} + o + l] - W[{OS6} + o + l]",
+        "                    W[R_STN + l] += dk * dk",
+        "                    W[R_STD + l] += dy * dy",
+        "            for l in range(nl):",
         "                hl = W[R_H + l]",
-        "                acc = 0.0",
-        "                stn = 0.0",
-        "                std = 0.0",
+        "                acc = W[R_ACC + l]",
+        "                stn = W[R_STN + l]",
+        "                std = W[R_STD + l]",
     ]
-    for i in range(nc):
-        eterm = " + ".join(f"{tb.E[j]!r} * {k(j, i)}" for j in range(7) if tb.E[j] != 0.0)
-        c.append(f"                sk = atol + rtol * max(abs({y(i)}), abs({sS(i)}))")
-        c.append(f"                ei = hl * ({eterm}) / sk")
-        c.append("                acc += ei * ei")
-        c.append(f"                dk = {k(6, i)} - {k(5, i)}")
-        c.append(f"                dy = {sS(i)} - {s6(i)}")
-        c.append("                stn += dk * dk")
-        c.append("                std += dy * dy")
     c += [
         f"                err = math.sqrt(acc * {1.0 / nc!r})",
         "                q1 = math.sqrt(err)",
@@ -496,10 +514,14 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
     ]
     ctrl_code = "\n".join(c)
 
-    copy = ["            for l in range(nl):", "                okl = W[R_OK + l] > 0.0"]
-    for i in range(ns):
-        copy.append(f"                {y(i)} = {sS(i)} if okl else {y(i)}")
-        copy.append(f"                {k(0, i)} = {k(6, i)} if okl else {k(0, i)}")
+    copy = [
+        "            for i in range(NS):",
+        "                o = i * LANES",
+        "                for l in range(nl):",
+        "                    okl = W[R_OK + l] > 0.0",
+        f"                    W[{OY} + o + l] = W[{OS} + o + l] if okl else W[{OY} + o + l]",
+        f"                    W[{OK[0]} + o + l] = W[{OK[6]} + o + l] if okl else W[{OK[0]} + o + l]",
+    ]
     copy_code = "\n".join(copy)
 
     mon_call = f"monitor(W[{OY + li0 * LN} + l], W[{OY + li1 * LN} + l], mp)" if has_mon else "math.nan"
