@@ -2,8 +2,55 @@
 
 Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
 independently of the solver that found it, and ``to_dict()`` for the report.
+
+Report hand-offs (each returns a :class:`designkit.sections.SectionResult`, never raises):
+``report_data_observer`` (key "observer"), ``report_data_local`` (key "local_stability"),
+``report_data_lyapunov`` (key "lyapunov").
 """
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
+from designkit.certificates.local import LocalStabilityResult, local_stability, report_data_local
+from designkit.certificates.lyapunov import (
+    SOSLyapunovCertificate,
+    certify_lyapunov,
+    lyapunov_summary,
+    report_data_lyapunov,
+    sos_lyapunov,
+)
+from designkit.certificates.observer import (
+    DecayRateCertificate,
+    GainSynthesisResult,
+    ObserverIdentityCertificate,
+    PolytopeDualCertificate,
+    best_alpha,
+    decay_rate_curve,
+    decay_rate_lmi,
+    paper_observer_certificate,
+    polytope_dual_certificate,
+    report_data_observer,
+    synthesize_gain,
+)
 
-__all__ = ["LyapunovCertificate", "Verdict"]
+__all__ = [
+    "LyapunovCertificate",
+    "Verdict",
+    "ObserverIdentityCertificate",
+    "DecayRateCertificate",
+    "PolytopeDualCertificate",
+    "GainSynthesisResult",
+    "paper_observer_certificate",
+    "decay_rate_lmi",
+    "polytope_dual_certificate",
+    "synthesize_gain",
+    "decay_rate_curve",
+    "best_alpha",
+    "report_data_observer",
+    "LocalStabilityResult",
+    "local_stability",
+    "report_data_local",
+    "SOSLyapunovCertificate",
+    "sos_lyapunov",
+    "certify_lyapunov",
+    "lyapunov_summary",
+    "report_data_lyapunov",
+]

@@ -419,3 +419,80 @@ def _local_stability(problem: Problem, law: FeedbackLaw, alpha: float, K: np.nda
               "target_P_star": [0.0] * n + [float(v) for v in zF]},
         _numeric={"field": field_fn, "point": point},
     )
+
+
+LOCAL_STATEMENT = (
+    "At P* = (ε = 0, ẑ₂ = 0, ẑ₃ = −r) the Jacobian of (8) is block lower triangular; the ε-block "
+    "A + u_max B − KC has all eigenvalues with negative real part (every α > 0), and for any "
+    "differentiable law bounded by u_max the ẑ-block has eigenvalues ±i u_max (∇u = 0 at the "
+    "maximum), so local asymptotic stability follows by the center manifold {ε = 0} (Section 3.1).")
+
+
+def claim_local_stability(problem: Problem, law: FeedbackLaw, alpha: float = 1.0) -> Any:
+    """ClaimResult of Section 3.1 for ``law``: exact blocks, generic ẑ-block, symbolic α Hurwitz test."""
+    from designkit.claims import timed_check
+
+    def body() -> tuple[bool, dict[str, Any], float | None]:
+        res = local_stability(problem, law, alpha=alpha)
+        v = res.verify()
+        gen = generic_zhat_block(problem)
+        # Hurwitz for every α > 0: Routh–Hurwitz with α a positive symbol
+        a = sp.Symbol("alpha", positive=True)
+        s = problem.system
+        A, B, C = _qmat(s.A), _qmat(s.B), _qmat(s.C)
+        K = (a * sp.eye(s.n) + A.T) * C.T
+        M = A + _q(problem.u_target) * B - K * C
+        lam = sp.Symbol("s")
+        hz, dets = routh_hurwitz(sp.Poly((lam * sp.eye(s.n) - M).det(), lam))
+        um = _q(problem.u_target)
+        generic_ok = set(gen.get("eigenvalues", [])) == {sp.I * um, -sp.I * um}
+        ok = (res.status == "ok" and v.verified and res.coupling_block_zero and bool(res.eps_hurwitz)
+              and generic_ok and hz is True and set(res.zhat_eigenvalues) == {sp.I * um, -sp.I * um})
+        return ok, {"law": law.name, "alpha": alpha, "eps_charpoly": res.eps_charpoly,
+                    "eps_eigenvalues": [[z.real, z.imag] for z in res.eps_eigenvalues],
+                    "zhat_eigenvalues": [str(e) for e in res.zhat_eigenvalues],
+                    "generic_zhat_block": str(gen.get("block")),
+                    "hurwitz_all_alpha": {"decided": hz, "determinants": [str(d) for d in dets]},
+                    "gradient": res.to_dict()["gradient_at_target"],
+                    "finite_difference_check": v.to_dict()}, v.margin
+
+    return timed_check("local_stability_3_1", LOCAL_STATEMENT,
+                       "sympy Jacobian (one-sided Piecewise limits), exact Routh–Hurwitz with α symbolic, "
+                       "generic ∇u = 0 block; finite differences of the numpy field", "3.1", body)
+
+
+def report_data_local(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False) -> Any:
+    """SectionResult "local_stability": Jacobian blocks at P*, eigenvalues (figure), the conclusion
+    of Section 3.1 and its claim.  Never raises."""
+    from designkit.sections import SectionResult
+
+    try:
+        from matplotlib.figure import Figure
+
+        res = local_stability(problem, law, alpha=alpha)
+        v = res.verify()
+        fig = Figure(figsize=(4.6, 3.6))
+        ax = fig.add_subplot(1, 1, 1)
+        e = np.array(res.eps_eigenvalues, dtype=complex)
+        z = np.array(res.zhat_eigenvalues_numeric, dtype=complex)
+        ax.axvline(0, color="0.6", lw=0.8)
+        ax.axhline(0, color="0.6", lw=0.8)
+        if e.size:
+            ax.plot(e.real, e.imag, "o", label="ε-block  A + u_max B − KC")
+        if z.size:
+            ax.plot(z.real, z.imag, "s", mfc="none", ms=9, label="ẑ-block (±i u_max)")
+        ax.set_xlabel("Re λ")
+        ax.set_ylabel("Im λ")
+        ax.set_title(f"Jacobian of (8) at P*, α = {alpha:g}")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        claims = [claim_local_stability(problem, law, alpha)]
+        return SectionResult(
+            key="local_stability", title="Local asymptotic stability at P* (Section 3.1)",
+            data=res.to_dict(), figures={"local_eigenvalues": fig}, claims=claims,
+            status="ok" if res.status == "ok" and v.verified else "failed",
+            message=res.message or ("" if v.verified else v.message), text=res.conclusion,
+        )
+    except Exception as exc:  # noqa: BLE001
+        return SectionResult(key="local_stability", title="Local asymptotic stability at P* (Section 3.1)",
+                             status="failed", message=f"{type(exc).__name__}: {exc}")

@@ -741,3 +741,131 @@ def _certificate_at(problem: Problem, law: FeedbackLaw, sdp: _AnnulusSDP, pf: Pi
                "Clarabel, SCS fallback), exact rational re-verification",
         solve_time_s=time.perf_counter() - t0, law_name=law.name, data=data,
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Dispatch (SOS for piecewise-rational laws, interval cells otherwise) and the report section
+# ---------------------------------------------------------------------------------------------
+
+
+class NotBuiltCertificate(LyapunovCertificate):
+    """Placeholder result when no certificate engine applies to the law (status "not built")."""
+
+    def verify(self) -> Verdict:
+        return Verdict(False, None, "none", self.message)
+
+
+def certify_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, quick: bool = False,
+                     **kw: Any) -> LyapunovCertificate:
+    """A strict Lyapunov certificate on an annulus for (9), by the engine that fits the law.
+
+    Piecewise-rational sympy view → :func:`sos_lyapunov` (degree ``degree``; ``quick`` uses 4);
+    otherwise ``designkit.certificates.cells.certify_lyapunov_cells`` (interval cells) when that
+    engine is installed; otherwise a result with status "not built".  Never raises.
+    """
+    import importlib
+    import importlib.util
+
+    t0 = time.perf_counter()
+    try:
+        if has_piecewise_rational_view(law):
+            return sos_lyapunov(problem, law, degree=4 if quick else degree, **kw)
+        if importlib.util.find_spec("designkit.certificates.cells") is not None:
+            cells = importlib.import_module("designkit.certificates.cells")
+            fn = getattr(cells, "certify_lyapunov_cells", None)
+            if fn is not None:
+                return fn(problem, law)
+        xt = sp.Symbol("xt", real=True)
+        return NotBuiltCertificate(V=sp.Integer(0) * xt, levels=(math.nan, math.nan), m=math.nan,
+                                   G=math.nan, status="not built",
+                                   message=f"law {law.name!r} has no piecewise-rational view and the cell "
+                                           "engine (designkit.certificates.cells) is not installed",
+                                   method="none", solve_time_s=time.perf_counter() - t0,
+                                   law_name=law.name)
+    except Exception as exc:  # noqa: BLE001
+        return _fail(law, "failed", f"{type(exc).__name__}: {exc}", t0)
+
+
+def lyapunov_summary(cert: LyapunovCertificate) -> dict[str, Any]:
+    """The CLI/report keys: V, levels, m, G, status, solve_time_s, verified (+ details)."""
+    v = cert.data.get("verdict") if isinstance(cert.data.get("verdict"), Verdict) else cert.verify()
+    out = {
+        "V": str(cert.V), "levels": [float(x) for x in cert.levels], "m": cert.m, "G": cert.G,
+        "status": cert.status, "solve_time_s": cert.solve_time_s, "verified": bool(v.verified),
+        "law": cert.law_name, "method": cert.method, "message": cert.message,
+        "verification": v.to_dict(),
+    }
+    d = cert.data
+    for k in ("degree", "rho_in", "rho_out", "regions", "backoff", "warm_start"):
+        if k in d:
+            out[k] = d[k]
+    if "solves" in d:
+        out["solves"] = d["solves"]
+        out["fallbacks"] = sum(1 for s in d["solves"] if s.get("fallback"))
+    return out
+
+
+LYAPUNOV_STATEMENT = ("For the law's feedback system (9) there are V and levels c_in < c_out with "
+                      "L_f V ≤ −m < 0 on the annulus {c_in ≤ V ≤ c_out} and |∂V/∂x̃| ≤ G there "
+                      "(the m and G of Section 3.3).")
+
+
+def report_data_lyapunov(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
+                         degree: int = 6) -> Any:
+    """SectionResult "lyapunov": the annulus certificate (SOS or cells), level-set figure, claim."""
+    from designkit.claims import ClaimResult
+    from designkit.sections import SectionResult
+
+    title = "Strict Lyapunov function on an annulus (Section 3.3: m and G)"
+    try:
+        cert = certify_lyapunov(problem, law, degree=degree, quick=quick)
+        summ = lyapunov_summary(cert)
+        ok = summ["verified"]
+        claim = ClaimResult(
+            id="lyapunov_annulus", statement=LYAPUNOV_STATEMENT, method=cert.method,
+            status="PASS" if ok else ("NOT VERIFIED" if cert.status in ("not built", "failed", "solver_error")
+                                      else "FAIL"),
+            evidence={k: summ[k] for k in ("levels", "m", "G", "status", "verified", "message")},
+            margin=summ["verification"].get("margin"), section="3.3", duration_s=cert.solve_time_s)
+        figs = {}
+        if ok:
+            figs["lyapunov_level_sets"] = _level_figure(problem, cert)
+        status = "ok" if ok else ("not built" if cert.status == "not built" else "failed")
+        return SectionResult(key="lyapunov", title=title, data=summ, figures=figs, claims=[claim],
+                             status=status, message="" if ok else cert.message,
+                             text=cert.message)
+    except Exception as exc:  # noqa: BLE001
+        return SectionResult(key="lyapunov", title=title, status="failed",
+                             message=f"{type(exc).__name__}: {exc}")
+
+
+def _level_figure(problem: Problem, cert: LyapunovCertificate) -> Any:
+    from matplotlib.figure import Figure
+
+    xt, yt = sp.symbols("xt yt", real=True)
+    Vf = sp.lambdify((xt, yt), cert.V, "numpy")
+    x0, y0 = (float(v) for v in problem.feedback_target)
+    R = float(cert.data.get("rho_out", 4 * problem.r)) * 1.1
+    g = np.linspace(-R, R, 241)
+    X, Y = np.meshgrid(x0 + g, y0 + g)
+    Z = np.asarray(Vf(X, Y), float) * np.ones_like(X)
+    fig = Figure(figsize=(5.2, 4.6))
+    ax = fig.add_subplot(1, 1, 1)
+    c_in, c_out = cert.levels
+    ax.contourf(X, Y, Z, levels=[c_in, c_out], colors=["#cfe3f7"])
+    cs = ax.contour(X, Y, Z, levels=sorted({c_in, c_out, *np.linspace(c_in, c_out, 5)[1:-1]}),
+                    colors="C0", linewidths=0.8)
+    ax.clabel(cs, fontsize=6, fmt="%.3g")
+    th = np.linspace(0, 2 * np.pi, 200)
+    for rr, lab in ((cert.data.get("rho_in"), "ρ_in"), (cert.data.get("rho_out"), "ρ_out")):
+        if rr:
+            ax.plot(x0 + rr * np.cos(th), y0 + rr * np.sin(th), "k--", lw=0.6)
+            ax.annotate(lab, (x0 + rr * 0.71, y0 + rr * 0.71), fontsize=7)
+    ax.axvline(x0, color="0.6", lw=0.6)
+    ax.plot([x0], [y0], "k+")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x̃")
+    ax.set_ylabel("ỹ")
+    ax.set_title(f"Level sets of V; annulus {c_in:.3g} ≤ V ≤ {c_out:.3g} (L_f V ≤ −{cert.m:.2g})", fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -601,3 +601,122 @@ def decay_rate_curve(system: StateAffineSystem, alphas: np.ndarray | list[float]
         out["spectral_rate"].append(c.spectral_rates[0])
         out["status"].append(c.status)
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Claims and the report section
+# ---------------------------------------------------------------------------------------------
+
+IDENTITY_STATEMENT = ("With K' = (α, 2, 0), the symmetric part of A + uB − KC is exactly −α e₁₁ for every "
+                      "α > 0 and every input u, so ½ d/dt ‖ε‖² = −α ε₁² (identity (10)).")
+POLYTOPE_STATEMENT = ("No P ≻ 0 gives (A + uB − KC)'P + P(A + uB − KC) ≺ 0 at both u = ±u_max: the "
+                      "theorem-of-alternatives dual Zᵢ ⪰ 0, Σ tr Zᵢ = 1, Σ(MᵢZᵢ + ZᵢMᵢ') ⪰ 0 exists "
+                      "(the unobservable input u = 0 lies in the polytope).")
+
+
+def claim_observer_identity(system: StateAffineSystem) -> Any:
+    """ClaimResult: identity (10), exact, α and u symbolic; compared with an independent −α e₁₁."""
+    from designkit.claims import timed_check
+
+    def body() -> tuple[bool, dict[str, Any], float | None]:
+        cert = paper_observer_certificate(system)
+        v = cert.verify()
+        a = cert.alpha
+        e11 = sp.zeros(system.n, system.n)
+        e11[0, 0] = 1
+        matches_paper = sp.simplify(cert.symmetric_part + a * e11) == sp.zeros(system.n, system.n)
+        K = (a * sp.eye(system.n) + cert.A.T) * cert.C.T
+        return (v.verified and bool(matches_paper),
+                {"symmetric_part": str(cert.symmetric_part.tolist()), "K'": str(K.T.tolist()),
+                 "equals_minus_alpha_e11": bool(matches_paper), "verdict": v.to_dict()},
+                math.inf if v.verified and matches_paper else -1.0)
+
+    return timed_check("observer_identity_10", IDENTITY_STATEMENT,
+                       "exact sympy: ½(M + M') with α > 0 and u symbolic, compared with −α e₁₁",
+                       "3.1, eq. (10)", body)
+
+
+def claim_polytope_singular(system: StateAffineSystem,
+                            alphas: tuple[float, ...] = (0.5, 1.0, 3.0, 30.0)) -> Any:
+    """ClaimResult: the ±u_max common-P program is infeasible for each α, by an exact dual."""
+    from designkit.claims import timed_check
+
+    def body() -> tuple[bool, dict[str, Any], float | None]:
+        ev: dict[str, Any] = {}
+        ok = True
+        for a in alphas:
+            c = polytope_dual_certificate(system, paper_gain(system, a))
+            v = c.verify()
+            ev[f"alpha={a:g}"] = {"status": c.status, "dual_verified": v.verified,
+                                  "Z": c.to_dict()["Z"], "eig_S": v.details.get("eig_S")}
+            ok = ok and v.verified and not c.primal_feasible
+        return ok, ev, 0.0 if ok else -1.0
+
+    return timed_check("observer_polytope_singular", POLYTOPE_STATEMENT,
+                       "cvxpy+Clarabel dual SDP, rounded to rationals, exact LDLᵀ and trace over ℚ",
+                       "2.1 (u = 0 unobservable), 3.2", body)
+
+
+def report_data_observer(problem: Any, law: Any, *, alpha: float, quick: bool = False) -> Any:
+    """SectionResult "observer": identity (10), decay rates, λ(α) with its maximizer, the polytope
+    dual and the LMI gain synthesis.  Never raises (a failure is status "failed")."""
+    from designkit.sections import SectionResult
+
+    try:
+        return _report_observer(problem, alpha, quick)
+    except Exception as exc:  # noqa: BLE001
+        return SectionResult(key="observer", title="Observer-error certificates", status="failed",
+                             message=f"{type(exc).__name__}: {exc}")
+
+
+def _report_observer(problem: Any, alpha: float, quick: bool) -> Any:
+    from matplotlib.figure import Figure
+
+    from designkit.sections import SectionResult
+
+    s = problem.system
+    um = problem.u_target
+    ident = paper_observer_certificate(s)
+    K = paper_gain(s, alpha)
+    rate = decay_rate_lmi(s, K, [um])
+    poly = polytope_dual_certificate(s, K)
+    a_star, r_star = best_alpha(s, um)
+    alphas = np.geomspace(0.1, 50.0, 12 if quick else 30) * (um if um > 0 else 1.0)
+    alphas = np.unique(np.concatenate([alphas, [alpha, a_star]]))
+    curve = decay_rate_curve(s, alphas, um)
+    synth = synthesize_gain(s, um)
+    fig = Figure(figsize=(6.0, 3.6))
+    ax = fig.add_subplot(1, 1, 1)
+    ax.semilogx(curve["alpha"], curve["spectral_rate"], "-", label="−max Re λ(A + u_max B − K(α)C)")
+    ax.semilogx(curve["alpha"], curve["lmi_rate"], "o", ms=3, label="LMI-certified rate (common P)")
+    ax.axvline(a_star, color="0.5", ls="--", lw=0.8)
+    ax.plot([a_star], [r_star], "k*", ms=9, label=f"maximizer α* = {a_star:.4g}, λ* = {r_star:.4g}")
+    ax.axvline(alpha, color="C3", ls=":", lw=0.8, label=f"α = {alpha:g}")
+    ax.set_xlabel("α")
+    ax.set_ylabel("decay rate λ at u = u_max")
+    ax.set_title("Observer-error decay rate λ(α), K' = (α, 2, 0)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    claims = [claim_observer_identity(s), claim_polytope_singular(s, (alpha,))]
+    v_rate, v_poly = rate.verify(), poly.verify()
+    data = {
+        "alpha": float(alpha),
+        "identity_10": ident.to_dict(),
+        "decay_rate": rate.to_dict(),
+        "spectral_abscissa": -rate.spectral_rates[0],
+        "polytope": {**poly.to_dict(), "feasible": poly.primal_feasible, "dual_verified": v_poly.verified},
+        "curve": curve,
+        "maximizer": {"alpha_star": a_star, "rate_star": r_star,
+                      "method": "golden section on the spectral rate; LMI rate on the grid"},
+        "gain_synthesis": synth.to_dict(),
+    }
+    ok = ident.verify().verified and v_rate.verified and v_poly.verified
+    return SectionResult(
+        key="observer", title="Observer-error certificates (Sections 2.2, 3.1)", data=data,
+        figures={"observer_decay_rate": fig}, claims=claims, status="ok" if ok else "failed",
+        message="" if ok else "a certificate did not re-verify",
+        text=(f"At u = u_max the error decays at rate {rate.decay_rate:.6g} (LMI, common P; spectral "
+              f"{rate.spectral_rates[0]:.6g}); the best α of the paper's family is {a_star:.4g} "
+              f"(rate {r_star:.4g}). On the polytope u ∈ [−u_max, u_max] no common quadratic decay "
+              "exists: the dual certificate is the unobservable direction ε₃ at u = 0."),
+    )
