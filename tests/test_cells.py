@@ -27,6 +27,7 @@ from designkit.certificates.cells import (
     certify_lyapunov_cells,
     certify_strict_lyapunov,
     h_range,
+    harmonic_h_range,
     strict_lyapunov_candidate,
 )
 from designkit.certificates.intervals import Interval, compile_interval, compile_mpmath_iv
@@ -83,12 +84,16 @@ def test_mpmath_backend_agrees_in_containment():
 
 
 def test_h_range_brackets_dense_values():
+    phi = np.linspace(0, 2 * np.pi, 200_001)
     for beta in (0.1, 0.5, 0.9):
         lo, hi = h_range(beta)
-        phi = np.linspace(0, 2 * np.pi, 200_001)
         h = np.cos(phi) - 0.5 * beta * np.sin(2 * phi)
         assert lo <= h.min() and h.max() <= hi
         assert hi - h.max() < 1e-3 and h.min() - lo < 1e-3
+    c = [0.3, -0.2, 0.1, 0.05, -0.04, 0.02]
+    lo, hi = harmonic_h_range(c)
+    h = sum(c[2 * j - 2] * np.cos(j * phi) + c[2 * j - 1] * np.sin(j * phi) for j in (1, 2, 3))
+    assert lo <= h.min() and h.max() <= hi and hi - h.max() < 1e-3
 
 
 @pytest.mark.parametrize("lawf", [maillot_law, smooth_step_law])
@@ -102,15 +107,23 @@ def test_V0_is_not_strict_for_structured_laws(lawf):
     assert cert.witness is not None and cert.witness[0] >= 0
 
 
-def _polar_Wdot(problem, law, xb, yb, mu, beta):
+def _polar(problem, law, xb, yb, coeffs):
+    """Ẇ = 2x̄κ(1 + h) + h'(ρ²u + ȳκ), κ = 1 − r u, and ∂W/∂x̄ = 2x̄(1 + h) + h'ȳ for
+    W = ρ²(1 + h(φ)), x̄ = ρ sin φ, ȳ = ρ cos φ, h = Σ a_j cos jφ + b_j sin jφ (by hand)."""
     r = problem.r
     rho = np.hypot(xb, yb)
     phi = np.arctan2(xb, yb)
     u = law(xb, yb - r)
     kap = 1 - r * u
-    h = np.cos(phi) - 0.5 * beta * np.sin(2 * phi)
-    hp = -np.sin(phi) - beta * np.cos(2 * phi)
-    return 2 * xb * kap * (1 + mu * h) + mu * hp * (rho**2 * u + yb * kap)
+    h = np.zeros_like(phi)
+    hp = np.zeros_like(phi)
+    for j in range(1, len(coeffs) // 2 + 1):
+        a, b = coeffs[2 * j - 2], coeffs[2 * j - 1]
+        h += a * np.cos(j * phi) + b * np.sin(j * phi)
+        hp += j * (b * np.cos(j * phi) - a * np.sin(j * phi))
+    wdot = 2 * xb * kap * (1 + h) + hp * (rho**2 * u + yb * kap)
+    wx = 2 * xb * (1 + h) + hp * yb
+    return wdot, wx, (rho**2) * (1 + h)
 
 
 @pytest.mark.parametrize("lawf,u_max", [(maillot_law, 1.0), (smooth_step_law, 2.0)])
@@ -120,18 +133,18 @@ def test_strict_certificate_bounds_dominate_dense_samples(lawf, u_max):
     r = p.r
     cert = certify_strict_lyapunov(p, law, level=16 * r * r, psi=0.5)
     assert cert.status == "verified_bound", cert.message
-    mu, beta = cert.data["mu"], cert.data["beta"]
+    coeffs = cert.data["harmonics"]
     c_in, c_out = cert.levels
     rng = np.random.default_rng(3)
-    L = math.sqrt(c_out / (1 + mu * h_range(beta)[0]))
+    L = math.sqrt(c_out / (1 + cert.data["h_range"][0]))
     xb, yb = rng.uniform(-L, L, (2, 400_000))
-    W = sp.lambdify([XT, YT], strict_lyapunov_candidate(p, mu, beta), "numpy")(xb, yb - r)
+    _, _, Wp = _polar(p, law, xb, yb, coeffs)
+    W = sp.lambdify([XT, YT], cert.V, "numpy")(xb, yb - r)
+    np.testing.assert_allclose(W, Wp, rtol=1e-9, atol=1e-9)  # the Cartesian W is ρ²(1 + h(φ))
     inside = (W >= c_in) & (W <= c_out)
     assert inside.sum() > 10_000
-    wd = _polar_Wdot(p, law, xb[inside], yb[inside], mu, beta)
+    wd, wx, _ = _polar(p, law, xb[inside], yb[inside], coeffs)
     assert np.max(wd) <= -cert.m  # dense samples never beat the certified m
-    rho = np.hypot(xb[inside], yb[inside])
-    wx = 2 * xb[inside] + mu * (xb[inside] * yb[inside] / rho - beta * yb[inside])
     assert np.max(np.abs(wx)) <= cert.G
     # and the bounds are not vacuous: within 30 % of the sampled extremes
     assert cert.m >= 0.7 * (-np.max(wd))

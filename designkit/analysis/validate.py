@@ -44,6 +44,29 @@ def monitor(xt, yt, p):
 '''
 
 
+_H_MONITOR = '''
+def monitor(xt, yt, p):
+    # W = rho^2 (1 + sum_{j<=4} a_j cos(j phi) + b_j sin(j phi)), x̄ = rho sin phi, ȳ = rho cos phi
+    # p = (x*, y*, a1, b1, a2, b2, a3, b3, a4, b4)
+    xb = xt - p[0]
+    yb = yt - p[1]
+    r2 = xb * xb + yb * yb
+    if r2 == 0.0:
+        return 0.0
+    rho = math.sqrt(r2)
+    c1 = yb / rho
+    s1 = xb / rho
+    c2 = c1 * c1 - s1 * s1
+    s2 = 2.0 * s1 * c1
+    c3 = c2 * c1 - s2 * s1
+    s3 = s2 * c1 + c2 * s1
+    c4 = c3 * c1 - s3 * s1
+    s4 = s3 * c1 + c3 * s1
+    h = p[2] * c1 + p[3] * s1 + p[4] * c2 + p[5] * s2 + p[6] * c3 + p[7] * s3 + p[8] * c4 + p[9] * s4
+    return r2 * (1.0 + h)
+'''
+
+
 def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
     """(source, params) of ``def monitor(xt, yt, p)`` evaluating the certificate's V.
 
@@ -51,6 +74,10 @@ def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
     kernel is reused across certificates); any other V is printed by ``sympy.pycode``.
     """
     d = cert.data
+    if "harmonics" in d and len(d["harmonics"]) <= 8 and cert.problem is not None:
+        t1, t2 = (float(v) for v in cert.problem.feedback_target)
+        c = list(d["harmonics"]) + [0.0] * (8 - len(d["harmonics"]))
+        return _H_MONITOR, [t1, t2, *[float(v) for v in c]]
     if "mu" in d and "beta" in d and cert.problem is not None:
         t1, t2 = (float(v) for v in cert.problem.feedback_target)
         return _W_MONITOR, [t1, t2, float(d["mu"]), float(d["beta"])]

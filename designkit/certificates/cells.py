@@ -65,6 +65,10 @@ __all__ = [
     "choose_strict_parameters",
     "certify_lyapunov_cells",
     "certify_strict_lyapunov",
+    "choose_harmonic",
+    "harmonic_h",
+    "harmonic_h_range",
+    "harmonic_lyapunov_candidate",
     "CellLyapunovCertificate",
     "XT",
     "YT",
@@ -272,6 +276,156 @@ def choose_strict_parameters(problem: Problem, law: FeedbackLaw, level: float, p
 
 
 # ---------------------------------------------------------------------------------------------
+# The harmonic family W = ρ²(1 + h(φ)), h a trigonometric polynomial (chosen by a linear program)
+# ---------------------------------------------------------------------------------------------
+
+HARMONIC_ORDER = 4
+
+
+def harmonic_h(coeffs: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """h(φ) = Σ_j a_j cos jφ + b_j sin jφ and h'(φ); ``coeffs`` = (a₁, b₁, …, a_J, b_J)."""
+    c = np.asarray(coeffs, float)
+    h = np.zeros_like(phi)
+    hp = np.zeros_like(phi)
+    for j in range(1, len(c) // 2 + 1):
+        a, b = c[2 * j - 2], c[2 * j - 1]
+        h += a * np.cos(j * phi) + b * np.sin(j * phi)
+        hp += j * (-a * np.sin(j * phi) + b * np.cos(j * phi))
+    return h, hp
+
+
+def harmonic_h_range(coeffs: np.ndarray, n: int = 20001) -> tuple[float, float]:
+    """Rigorous [h⁻, h⁺] ⊇ h([0, 2π]): grid of n values widened by sup|h'| · spacing/2 + 1e-12,
+    with sup|h'| ≤ Σ_j j(|a_j| + |b_j|)."""
+    c = np.asarray(coeffs, float)
+    phi = np.linspace(0.0, 2 * np.pi, n)
+    h, _ = harmonic_h(c, phi)
+    lip = sum(j * (abs(c[2 * j - 2]) + abs(c[2 * j - 1])) for j in range(1, len(c) // 2 + 1))
+    pad = lip * (2 * np.pi / (n - 1)) / 2 + 1e-12
+    return float(h.min() - pad), float(h.max() + pad)
+
+
+def harmonic_lyapunov_candidate(problem: Problem, coeffs: Any) -> sp.Expr:
+    """W = ρ²(1 + Σ_j a_j cos jφ + b_j sin jφ) in xt, yt, with x̄ = ρ sin φ, ȳ = ρ cos φ:
+
+    ρ² cos jφ = ρ^{2−j} Re (ȳ + i x̄)^j,   ρ² sin jφ = ρ^{2−j} Im (ȳ + i x̄)^j.
+
+    The β family is the case a₁ = μ, b₂ = −μβ/2.  Requires max |h| < 1 (W > 0 off the target).
+    """
+    c = [float(v) for v in np.asarray(coeffs, float).ravel()]
+    if len(c) % 2 or not c or not all(math.isfinite(v) for v in c):
+        raise ValueError(f"coeffs must be 2J finite numbers (a1, b1, ..., aJ, bJ); got {coeffs!r}")
+    hm, hp = harmonic_h_range(np.array(c))
+    if not (hm > -1 and hp < 1):
+        raise ValueError(f"coeffs give h ∈ [{hm:.3g}, {hp:.3g}]; need |h| < 1 so that W > 0")
+    t1, t2 = (float(v) for v in problem.feedback_target)
+    xb = XT - _exact(t1)
+    yb = YT - _exact(t2)
+    rho2 = xb**2 + yb**2
+    W = rho2
+    for j in range(1, len(c) // 2 + 1):
+        re, im = sp.expand((yb + sp.I * xb) ** j).as_real_imag()
+        fac = rho2 ** sp.Rational(2 - j, 2)
+        a, b = _exact(c[2 * j - 2]), _exact(c[2 * j - 1])
+        if a != 0:
+            W += a * fac * re
+        if b != 0:
+            W += b * fac * im
+    return W
+
+
+def choose_harmonic(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
+                    order: int = HARMONIC_ORDER, outer_ratio: float | None = None, h_bound: float = 0.6,
+                    n_rho: int = 12, n_phi: int = 256) -> dict[str, Any]:
+    """Choose h (order J) by a linear program, then the ratio q = c_out/c_in by a proxy α₀.
+
+    For a ratio q the W-annulus lies in the ρ-annulus [√(c_in/(1+h_b)), √(c_out/(1−h_b))] when
+    |h| ≤ h_b.  On samples of that ρ-annulus Ẇ = 2ρρ̇(1 + h) + h'·ρ²φ̇ is linear in the
+    coefficients; the LP maximizes t subject to Ẇ ≤ −t at every sample and |h(φ_k)| ≤ h_b on a
+    φ grid (HiGHS via scipy.optimize.linprog).  The proxy α₀ (sampled m, G, R, dist) picks q.
+    Used only to choose; the final numbers are certified by cells.
+    """
+    from scipy.optimize import linprog
+
+    from designkit.certificates.semiglobal import alpha_threshold
+
+    ff = feedback_field(problem)
+    t1, t2 = ff.target
+    k1 = abs(ff.inj[0])
+    f0 = sp.lambdify([XT, YT], list(ff.f0), "numpy")
+    f1 = sp.lambdify([XT, YT], list(ff.f1), "numpy")
+    phi = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
+    J = int(order)
+    qs = [outer_ratio] if outer_ratio is not None else [1.2, 1.5, 2.0, 3.0]
+    best: dict[str, Any] = {"proxy_alpha0": math.inf}
+    for q in qs:
+        c_in_max = level * (1 + h_bound)
+        rlo = math.sqrt(level)  # c_in ≥ level·(1 + h⁺) ≥ level·(1 + min h) ... ρ² ≥ c_in/(1 + h⁺) ≥ level
+        rhi = math.sqrt(q * c_in_max / (1 - h_bound))
+        rr = np.linspace(rlo, rhi, n_rho)
+        R_, P_ = np.meshgrid(rr, phi)
+        xb, yb = (R_ * np.sin(P_)).ravel(), (R_ * np.cos(P_)).ravel()
+        ph = P_.ravel()
+        xt, yt = xb + t1, yb + t2
+        u = law(xt, yt)
+        a0, a1 = f0(xt, yt), f1(xt, yt)
+        fx = np.broadcast_to(a0[0], xt.shape) + u * np.broadcast_to(a1[0], xt.shape)
+        fy = np.broadcast_to(a0[1], xt.shape) + u * np.broadcast_to(a1[1], xt.shape)
+        rr_dot = xb * fx + yb * fy            # ρρ̇
+        r2phi = yb * fx - xb * fy             # ρ²φ̇
+        cols = []
+        for j in range(1, J + 1):
+            for kind in ("cos", "sin"):
+                if kind == "cos":
+                    hk, hpk = np.cos(j * ph), -j * np.sin(j * ph)
+                else:
+                    hk, hpk = np.sin(j * ph), j * np.cos(j * ph)
+                cols.append(2 * rr_dot * hk + hpk * r2phi)
+        Amat = np.column_stack(cols)
+        nc = 2 * J
+        # variables (c, t); minimize −t; Ẇ_i = 2ρρ̇ + A c ≤ −t  →  A c + t ≤ −2ρρ̇
+        A_ub = [np.column_stack([Amat, np.ones(len(xb))])]
+        b_ub = [-2 * rr_dot]
+        phg = np.linspace(0, 2 * np.pi, 512, endpoint=False)
+        H = np.column_stack([f(j * phg) for j in range(1, J + 1) for f in (np.cos, np.sin)])
+        A_ub += [np.column_stack([H, np.zeros(len(phg))]), np.column_stack([-H, np.zeros(len(phg))])]
+        b_ub += [np.full(len(phg), h_bound), np.full(len(phg), h_bound)]
+        res = linprog(np.r_[np.zeros(nc), -1.0], A_ub=np.vstack(A_ub), b_ub=np.concatenate(b_ub),
+                      bounds=[(-h_bound, h_bound)] * nc + [(None, None)], method="highs")
+        if res.status != 0:
+            continue
+        coeffs = np.array([float(np.float32(v)) for v in res.x[:nc]])
+        try:
+            hm, hp = harmonic_h_range(coeffs, 4001)
+        except ValueError:
+            continue
+        if not (hm > -1 and hp < 1):
+            continue
+        c_in = level * (1 + hp)
+        c_out = q * c_in
+        h, hpr = harmonic_h(coeffs, ph)
+        W = (xb**2 + yb**2) * (1 + h)
+        keep = (W >= c_in) & (W <= c_out)
+        if not np.any(keep):
+            continue
+        wd = 2 * rr_dot * (1 + h) + hpr * r2phi
+        m = -float(wd[keep].max())
+        if m <= 0:
+            continue
+        # ∂W/∂x̄ = 2x̄(1 + h) + h'·∂φ/∂x̄·ρ² = 2x̄(1 + h) + h'ȳ ;  ∂W/∂ȳ = 2ȳ(1 + h) − h'x̄
+        wx = 2 * xb * (1 + h) + hpr * yb
+        wy = 2 * yb * (1 + h) - hpr * xb
+        G = float(np.abs(wx[keep]).max())
+        dist = (c_out - c_in) / float(np.hypot(wx, wy)[keep].max())
+        Rm = float(np.max(np.hypot(np.abs(fx) + k1 * psi, np.abs(fy))[W <= c_out]))
+        a_0 = alpha_threshold(m=m, G=G, psi=psi, tau=dist / (Rm + 1), k1=k1)
+        if a_0 < best["proxy_alpha0"]:
+            best = {"coeffs": coeffs.tolist(), "q": q, "proxy_alpha0": a_0, "lp_t": float(res.x[-1]),
+                    "proxy_m": m, "proxy_G": G}
+    return best
+
+
+# ---------------------------------------------------------------------------------------------
 # The cell certificate
 # ---------------------------------------------------------------------------------------------
 
@@ -330,8 +484,8 @@ class CellLyapunovCertificate(LyapunovCertificate):
         """
         method = ("exact dyadic tiling check + mpmath.iv re-evaluation "
                   + ("on all leaves" if full else
-                     f"on the {n_critical} critical leaves for m and for G, the box boundary and "
-                     f"{n_random} random leaves"))
+                     f"on the {n_critical} critical leaves for m and for G, {n_random} random leaves "
+                     f"of the box boundary and {n_random} random leaves"))
         if self.leaves is None or self.problem is None or self.law is None:
             return Verdict(False, None, method, "certificate has no cell data")
         try:
@@ -348,7 +502,9 @@ class CellLyapunovCertificate(LyapunovCertificate):
                     order_m = ann[np.argsort(self.lfv_hi[ann])[::-1]][:n_critical]
                     order_g = ann[np.argsort(self.vx_abs[ann])[::-1]][:n_critical]
                     pick |= set(order_m.tolist()) | set(order_g.tolist())
-                pick |= set(np.flatnonzero(_boundary_mask(self.grid, self.leaves)).tolist()[:4 * n_random])
+                bidx = np.flatnonzero(_boundary_mask(self.grid, self.leaves))
+                rngb = np.random.default_rng(seed + 1)
+                pick |= set(rngb.choice(bidx, size=min(n_random, bidx.size), replace=False).tolist())
                 rng = np.random.default_rng(seed)
                 pick |= set(rng.choice(N, size=min(n_random, N), replace=False).tolist())
             idx = np.array(sorted(pick), dtype=int)
@@ -422,11 +578,18 @@ def _check_tiling(grid: dict[str, Any], leaves: np.ndarray) -> tuple[bool, str]:
 # -- the bound engine ---------------------------------------------------------------------------
 
 
+def _smaller(e: sp.Expr) -> sp.Expr:
+    """``e`` or its expansion, whichever has fewer operations (expansion exposes cancellations
+    such as ∇V₀·f₁ = −2r x̄, but blows up the harmonic W)."""
+    ex = sp.expand(e)
+    return ex if sp.count_ops(ex) <= sp.count_ops(e) else e
+
+
 def derived_expressions(V: sp.Expr, ff: FeedbackField) -> dict[str, sp.Expr]:
     """V, ∇V, second derivatives, a = ∇V·f₀, g = ∇V·f₁ (so L_f V = a + u g) and ∇a, ∇g (sympy)."""
     Vx, Vy = sp.diff(V, XT), sp.diff(V, YT)
-    a = sp.expand(Vx * ff.f0[0] + Vy * ff.f0[1])
-    g = sp.expand(Vx * ff.f1[0] + Vy * ff.f1[1])
+    a = _smaller(Vx * ff.f0[0] + Vy * ff.f0[1])
+    g = _smaller(Vx * ff.f1[0] + Vy * ff.f1[1])
     return {
         "V": V, "Vx": Vx, "Vy": Vy,
         "Vxx": sp.diff(Vx, XT), "Vxy": sp.diff(Vx, YT), "Vyy": sp.diff(Vy, YT),
@@ -438,17 +601,14 @@ def derived_expressions(V: sp.Expr, ff: FeedbackField) -> dict[str, sp.Expr]:
 class _Engine:
     """Compiled enclosures of V, ∇V, a = ∇V·f₀, g = ∇V·f₁ and their gradients."""
 
-    def __init__(self, V: sp.Expr, ff: FeedbackField) -> None:
+    def __init__(self, V: sp.Expr, ff: FeedbackField,
+                 sandwich: tuple[float, float] | None = None) -> None:
         self.exprs = derived_expressions(V, ff)
+        self.sandwich = sandwich
+        self.center = ff.target
         self.names = list(self.exprs)
         self.fn = compile_interval([self.exprs[k] for k in self.names], [XT, YT])
         self.fn_V = compile_interval([self.exprs[k] for k in ("V", "Vx", "Vy")], [XT, YT])
-        self.np_fn = sp.lambdify([XT, YT], [self.exprs[k] for k in ("V", "Vx", "Vy", "a", "g")], "numpy")
-
-    def values(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
-        vals = self.np_fn(x, y)
-        return {k: np.broadcast_to(np.asarray(v, float), x.shape)
-                for k, v in zip(("V", "Vx", "Vy", "a", "g"), vals, strict=True)}
 
     def enclose_V(self, xlo, xhi, ylo, yhi) -> Interval:
         X, Y = Interval(xlo, xhi), Interval(ylo, yhi)
@@ -456,7 +616,16 @@ class _Engine:
         V, Vx, Vy = self.fn_V(X, Y)
         Vc = self.fn_V(Interval.point(cx), Interval.point(cy))[0]
         dx, dy = X - Interval.point(cx), Y - Interval.point(cy)
-        return V.intersect(Vc + Vx * dx + Vy * dy)
+        out = V.intersect(Vc + Vx * dx + Vy * dy)
+        if self.sandwich is not None:
+            # k⁻ ρ² ≤ V ≤ k⁺ ρ² (proved for the family; finite where the formula is 0/0)
+            bx = X - Interval.point(self.center[0])
+            by = Y - Interval.point(self.center[1])
+            r2 = bx.sqr() + by.sqr()
+            lo = r2 * Interval.point(self.sandwich[0])
+            hi = r2 * Interval.point(self.sandwich[1])
+            out = out.intersect(Interval(lo.lo, hi.hi))
+        return out
 
     def enclose_all(self, xlo, xhi, ylo, yhi, ulo, uhi) -> dict[str, Interval]:
         X, Y = Interval(xlo, xhi), Interval(ylo, yhi)
@@ -475,7 +644,9 @@ class _Engine:
         U = Interval(np.asarray(ulo, float), np.asarray(uhi, float))
         lfv = E + (U - uc) * g
         grad = (Vx.sqr() + Vy.sqr()).sqrt()
-        return {"V": V, "Vx": Vx, "Vy": Vy, "lfv": lfv, "grad": grad}
+        # float values at the centres (midpoints of the point enclosures), for the sampled bounds
+        centre = {k: 0.5 * (c[k].lo + c[k].hi) for k in ("V", "Vx", "Vy", "a", "g")}
+        return {"V": V, "Vx": Vx, "Vy": Vy, "lfv": lfv, "grad": grad, "centre": centre}
 
 
 def _make_grid(center: tuple[float, float], half_width: float, n_target: int) -> dict[str, Any]:
@@ -502,6 +673,7 @@ def certify_lyapunov_cells(
     max_cells: int = 120_000,
     mu: float | None = None,
     beta: float | None = None,
+    sandwich: tuple[float, float] | None = None,
 ) -> CellLyapunovCertificate:
     """Certify L_f V ≤ −m < 0 and |∂V/∂x̃| ≤ G on the annulus {c_in ≤ V ≤ c_out} by interval cells.
 
@@ -514,6 +686,10 @@ def certify_lyapunov_cells(
         docstring with ``mu``, ``beta`` (default μ = 0.2/√c_out, β = 0.5).
     levels
         (c_in, c_out) with 0 < c_in < c_out; default (25 r², 50 r²).
+    sandwich
+        Optional (k⁻, k⁺) with k⁻ρ² ≤ V ≤ k⁺ρ² everywhere (ρ the distance to the target), proved
+        by the caller (the harmonic family: k± = 1 + h±); intersected with the enclosure of V,
+        which keeps it finite where the formula of V is 0/0 at the target.
     box_half_width
         Half-width of the square about the target that contains D_{c_out}.  Default: for W,
         √(c_out/(1 + μh⁻)) (W ≥ ρ²(1 + μh⁻)); otherwise found by doubling from √c_out until
@@ -548,7 +724,9 @@ def certify_lyapunov_cells(
         V = strict_lyapunov_candidate(problem, mu, beta)
         hm, hp = h_range(beta)
         data.update({"construction": "W = V0 + mu (rho ybar - beta xbar ybar)", "mu": mu, "beta": beta,
-                     "h_range": [hm, hp]})
+                     "h_range": [mu * hm, mu * hp],
+                     "harmonics": [mu, 0.0, 0.0, -0.5 * mu * beta]})
+        sandwich = (1 + mu * hm, 1 + mu * hp)
         if box_half_width is None:
             box_half_width = math.sqrt(c_out / (1 + mu * hm)) * 1.02 + 1e-9
     V = sp.sympify(V)
@@ -556,7 +734,10 @@ def certify_lyapunov_cells(
     if extra:
         raise ValueError("V must be an expression in the symbols xt, yt; "
                          f"it also has {sorted(map(str, extra))}")
-    eng = _Engine(V, ff)
+    if sandwich is not None:
+        sandwich = (float(sandwich[0]), float(sandwich[1]))
+        data["sandwich"] = list(sandwich)
+    eng = _Engine(V, ff, sandwich)
     center = ff.target
     grid: dict[str, Any]
     if box_half_width is None:
@@ -614,7 +795,7 @@ def certify_lyapunov_cells(
             # sampled values at the centres that lie in the annulus
             cx, cy = 0.5 * (a_x[0] + a_x[1]), 0.5 * (a_x[2] + a_x[3])
             with np.errstate(all="ignore"):
-                pv = eng.values(cx, cy)
+                pv = enc["centre"]
                 uc = law(cx, cy)
             lf_c = pv["a"] + uc * pv["g"]
             inside = (pv["V"] >= c_in) & (pv["V"] <= c_out) & np.isfinite(lf_c)
@@ -730,6 +911,7 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
     d = derived_expressions(cert.V, ff)
     exprs = [d[k] for k in ("V", "Vx", "Vy", "a", "g", "Vxx", "Vxy", "Vyy", "ax", "ay", "gx", "gy")]
     f = compile_mpmath_iv(exprs, [XT, YT])
+    fV = compile_mpmath_iv(exprs[:3], [XT, YT])
     c_in, c_out = cert.levels
     xlo, xhi, ylo, yhi = _leaf_boxes(cert.grid, cert.leaves[idx])
     ann = cert.classes[idx] == CLASS_ANNULUS
@@ -737,6 +919,15 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
     uhi = np.full(len(idx), np.nan)
     if np.any(ann):
         ulo[ann], uhi[ann] = cert.law.interval(xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+    sw = cert.data.get("sandwich")
+    t1, t2 = ff.target
+
+    def ivsq(a: Any) -> Any:
+        lo, hi = _lo(a), _hi(a)
+        mn = 0 if lo <= 0 <= hi else min(abs(lo), abs(hi))
+        mx = max(abs(lo), abs(hi))
+        return iv.mpf([mn, mx]) * iv.mpf([mn, mx])
+
     old = iv.prec
     iv.prec = 53
     worst_m, worst_g, worst_cls = math.inf, math.inf, math.inf
@@ -748,8 +939,10 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
             cx = iv.mpf(mpf(float(xlo[k])) / 2 + mpf(float(xhi[k])) / 2)
             cy = iv.mpf(mpf(float(ylo[k])) / 2 + mpf(float(yhi[k])) / 2)
             dx, dy = X - cx, Y - cy
-            e = f(X, Y)
-            c = f(cx, cy)
+            cls = cert.classes[idx[k]]
+            fk = f if cls == CLASS_ANNULUS else fV
+            e = fk(X, Y)
+            c = fk(cx, cy)
 
             def meet(p: Any, q: Any) -> Any:
                 lo = max(_lo(p), _lo(q))
@@ -757,6 +950,10 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
                 return iv.mpf([lo, hi]) if lo <= hi else p
 
             Vi = meet(e[0], c[0] + e[1] * dx + e[2] * dy)
+            if sw is not None:
+                bx, by = X - iv.mpf(t1), Y - iv.mpf(t2)
+                r2 = ivsq(bx) + ivsq(by)
+                Vi = meet(Vi, iv.mpf([_lo(r2 * sw[0]), _hi(r2 * sw[1])]))
             cls = cert.classes[idx[k]]
             if cls == CLASS_OUTSIDE:
                 worst_cls = min(worst_cls, float((_lo(Vi) - c_out) / c_out))
@@ -787,12 +984,18 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
 
 def certify_strict_lyapunov(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
                             outer_level: float | None = None, outer_ratio: float | None = None,
-                            quick: bool = False, **cell_kw: Any) -> CellLyapunovCertificate:
-    """Construct W (μ, β chosen for the smallest α₀) and certify it on D_{k+1} \\ D_k.
+                            quick: bool = False, family: str = "auto", **cell_kw: Any
+                            ) -> CellLyapunovCertificate:
+    """Construct a strict W for (9) (chosen for the smallest α₀) and certify it on D_{k+1} \\ D_k.
 
-    ``level`` = c: D_k = {W ≤ c_in} with c_in = c(1 + μh⁺) ⊇ the disc {x̄² + ȳ² ≤ c};
-    D_{k+1} = {W ≤ c_out} with c_out = ``outer_level`` (in W units) if given, else
-    q·c_in with q = ``outer_ratio`` or the optimized ratio.
+    ``family``: ``"beta"`` (W = V₀ + μ(ρȳ − βx̄ȳ), μ, β by Nelder–Mead on a proxy),
+    ``"harmonic"`` (W = ρ²(1 + h(φ)), h a trigonometric polynomial of order 4 from a linear
+    program, :func:`choose_harmonic`; it contains the β family) or ``"auto"`` (both; the one with
+    the smaller proxy α₀ is certified).
+
+    ``level`` = c: D_k = {W ≤ c_in} with c_in = c(1 + h⁺) ⊇ the disc {x̄² + ȳ² ≤ c} (h⁺ a rigorous
+    upper bound of h); D_{k+1} = {W ≤ c_out} with c_out = ``outer_level`` (in W units) if given,
+    else q·c_in with q = ``outer_ratio`` or the optimized ratio.
     """
     c = float(level)
     if not (math.isfinite(c) and c > 0):
@@ -800,15 +1003,33 @@ def certify_strict_lyapunov(problem: Problem, law: FeedbackLaw, level: float, ps
     p = float(psi)
     if not (math.isfinite(p) and p > 0):
         raise ValueError(f"psi must be a positive number; got psi={psi!r}")
+    if family not in ("auto", "beta", "harmonic"):
+        raise ValueError(f"family must be 'auto', 'beta' or 'harmonic'; got {family!r}")
     t0 = time.perf_counter()
     q_fixed = outer_ratio
-    if outer_level is not None and outer_ratio is None:
-        q_fixed = None
-    params = choose_strict_parameters(problem, law, c, p, outer_ratio=q_fixed,
-                                      n_rho=24 if quick else 48, n_phi=96 if quick else 192)
-    mu, beta = params["mu"], params["beta"]
-    hm, hp = h_range(beta)
-    c_in = c * (1 + mu * hp)
+    choice: dict[str, Any] = {}
+    if family in ("auto", "beta"):
+        prm = choose_strict_parameters(problem, law, c, p, outer_ratio=q_fixed,
+                                       n_rho=24 if quick else 48, n_phi=96 if quick else 192)
+        choice["beta"] = prm
+    if family in ("auto", "harmonic"):
+        hp_ = choose_harmonic(problem, law, c, p, outer_ratio=q_fixed,
+                              n_rho=8 if quick else 12, n_phi=128 if quick else 256)
+        if math.isfinite(hp_["proxy_alpha0"]):
+            choice["harmonic"] = hp_
+    if not choice:
+        raise ValueError("no strict candidate found")  # pragma: no cover - beta always returns
+    kind = min(choice, key=lambda k: choice[k]["proxy_alpha0"])
+    params = choice[kind]
+    if kind == "beta":
+        mu, beta = params["mu"], params["beta"]
+        coeffs = np.array([mu, 0.0, 0.0, -0.5 * mu * beta])
+        hm, hp = h_range(beta)
+        hm, hp = mu * hm, mu * hp
+    else:
+        coeffs = np.array(params["coeffs"])
+        hm, hp = harmonic_h_range(coeffs)
+    c_in = c * (1 + hp)
     if outer_level is not None:
         c_out = float(outer_level)
         if not c_out > c_in:
@@ -820,8 +1041,17 @@ def certify_strict_lyapunov(problem: Problem, law: FeedbackLaw, level: float, ps
         cell_kw.setdefault("n_initial", 32)
         cell_kw.setdefault("max_cells", 40_000)
         cell_kw.setdefault("max_depth", 6)
-    cert = certify_lyapunov_cells(problem, law, None, (c_in, c_out), mu=mu, beta=beta, **cell_kw)
-    cert.data.update({"disc_level": c, "parameter_choice": params,
-                      "inner_level_rule": "c_in = level·(1 + μ h⁺): W ≤ ρ²(1 + μh⁺) ≤ c_in on the disc",
+    if kind == "beta":
+        cert = certify_lyapunov_cells(problem, law, None, (c_in, c_out), mu=mu, beta=beta, **cell_kw)
+        cert.data["harmonics"] = coeffs.tolist()  # the same W: a₁ = μ, b₂ = −μβ/2
+    else:
+        W = harmonic_lyapunov_candidate(problem, coeffs)
+        cell_kw.setdefault("box_half_width", math.sqrt(c_out / (1 + hm)) * 1.02 + 1e-9)
+        cert = certify_lyapunov_cells(problem, law, W, (c_in, c_out), sandwich=(1 + hm, 1 + hp),
+                                      **cell_kw)
+        cert.data.update({"construction": "W = rho^2 (1 + sum_j a_j cos(j phi) + b_j sin(j phi))",
+                          "harmonics": coeffs.tolist(), "h_range": [hm, hp]})
+    cert.data.update({"disc_level": c, "family": kind, "parameter_choice": choice,
+                      "inner_level_rule": "c_in = level·(1 + h⁺): W ≤ ρ²(1 + h⁺) ≤ c_in on the disc",
                       "total_time_s": time.perf_counter() - t0})
     return cert

@@ -86,13 +86,12 @@ class Interval:
     def __mul__(self, o: Any) -> Interval:
         o = _as_iv(o)
         with np.errstate(invalid="ignore"):
-            p = np.stack(np.broadcast_arrays(self.lo * o.lo, self.lo * o.hi,
-                                             self.hi * o.lo, self.hi * o.hi))
-        # 0 × ∞ gives NaN: treat as unbounded
-        bad = np.any(np.isnan(p), axis=0)
-        lo = np.where(bad, -_INF, _down(np.nanmin(np.where(np.isnan(p), _INF, p), axis=0)))
-        hi = np.where(bad, _INF, _up(np.nanmax(np.where(np.isnan(p), -_INF, p), axis=0)))
-        return Interval(lo, hi)
+            p1, p2 = self.lo * o.lo, self.lo * o.hi
+            p3, p4 = self.hi * o.lo, self.hi * o.hi
+        # np.minimum/maximum propagate NaN (0 × ∞); _clean turns it into the whole line
+        lo = _down(np.minimum(np.minimum(p1, p2), np.minimum(p3, p4)))
+        hi = _up(np.maximum(np.maximum(p1, p2), np.maximum(p3, p4)))
+        return Interval(*_clean(lo, hi))
 
     __rmul__ = __mul__
 
@@ -258,11 +257,12 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
                      ) -> Callable[..., list[Interval]]:
     """f(*intervals) -> [enclosure of each expr] with numpy :class:`Interval` arithmetic.
 
-    Common subexpressions are shared (``sympy.cse``); the enclosure of an expression does not
-    depend on that (each node is evaluated once either way).
+    Structurally equal subexpressions are evaluated once (the evaluation memo is keyed by the
+    sympy node, which hashes structurally); the enclosure does not depend on that.
     """
     exprs = [sp.sympify(e) for e in exprs]
-    repl, reduced = sp.cse(exprs, optimizations=None)
+    repl: list[tuple[sp.Symbol, sp.Expr]] = []
+    reduced = exprs
     syms = tuple(symbols)
     for e in exprs:
         extra = e.free_symbols - set(syms)
