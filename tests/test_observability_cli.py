@@ -72,6 +72,7 @@ def test_report_section_and_failure_status():
     sec = report_data(prob, smooth_step_law(prob), alpha=3.0, quick=True, engine="scipy")
     assert sec.key == "observability" and sec.status == "ok", sec.message
     assert set(sec.figures) == {"figure1", "gramian_along_loop"}
+    assert [c.status for c in sec.claims] == ["PASS"]  # error pair at ±u_max, α = 3
     d = sec.data
     assert d["rank_at"]["0.0"] == 2 and d["singular_inputs"] == [0.0]
     assert all(p["indistinguishable"] for p in d["indistinguishable_pairs"])

@@ -118,11 +118,35 @@ def gramian_along_loop(
     return data, loop, sg
 
 
+def _error_pair_claim(problem: Problem, alpha: float) -> Any:
+    """Claim: (C, A + uB − KC) is observable with Re λ < 0 at u = u_min and u = u_max, for this α."""
+    from designkit.claims import timed_check
+
+    def body() -> tuple[bool, dict[str, Any], float | None]:
+        rows = error_pair_observability(problem.system, alpha)
+        ok = all(r.pair.observable and r.max_real_part < 0 for r in rows)
+        margin = min(min(r.pair.sigma_min - r.pair.tol, -r.max_real_part) for r in rows)
+        return ok, {"rows": [r.to_dict() for r in rows]}, float(margin)
+
+    return timed_check(
+        "error_pair_observable_at_bounds",
+        f"For α = {alpha:g} the error pair (C, A − A' + uB − αe₁₁) of Section 3.1 is observable at "
+        "u = ±u_max and A + uB − KC is Hurwitz there (used by LaSalle in 3.1 and 3.2)",
+        "numerical: rank and σ_min of obsv(A + uB − KC, C), eigenvalues of A + uB − KC; margin = "
+        "min(σ_min − rank tolerance, −max Re λ)",
+        "3.1, 3.2",
+        body,
+    )
+
+
 def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
-                engine: str = DEFAULT_ENGINE, **kw: Any) -> SectionResult:
+                engine: str = DEFAULT_ENGINE, gramian_alpha: float = 3.0,
+                **kw: Any) -> SectionResult:
     """The "observability" section: frozen ranks, singular set, nonlinear rank, Figure-1 pairs,
     the Gramian along the closed loop from (3, 5, π/4), ẑ₀ = (−7, 5, 4), and the error pair.
 
+    The error pair uses ``alpha``; the loop for the Gramian uses ``gramian_alpha`` (default 3,
+    the report contract's fixed setting, so the section does not move with the recommended α).
     ``engine`` chooses the closed-loop integrator (see :data:`DEFAULT_ENGINE`).  Never raises: a
     failure gives ``status="failed"`` with the message.
     """
@@ -155,13 +179,14 @@ def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool
             messages.append(f"Gramian along the loop skipped: the paper's initial state does not "
                             f"apply to this problem ({exc})")
         else:
-            g, loop, sg = gramian_along_loop(problem, law, alpha,
+            g, loop, sg = gramian_along_loop(problem, law, gramian_alpha,
                                              t_final=20.0 if quick else 40.0,
                                              step=0.02 if quick else 0.01, engine=engine)
-            figures["gramian_along_loop"] = gramian_figure(loop, sg, alpha)
+            figures["gramian_along_loop"] = gramian_figure(loop, sg, gramian_alpha)
             if not g["u_zero_crossings"]:
                 messages.append(f"u(t) does not cross 0 on this trajectory (range {g['u_range']})")
         data["gramian_along_loop"] = g
+        section.claims = [_error_pair_claim(problem, alpha)]
         section.data = data
         section.figures = figures
         section.message = "; ".join(messages)
@@ -172,7 +197,7 @@ def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool
             + ". "
             + (f"Nonlinear rank condition of the reduced model: {data['nonlinear']['summary']}. "
                if data["nonlinear"] else "")
-            + (f"Along the closed loop (α = {alpha:g}) λ_min of the Gramian on windows of "
+            + (f"Along the closed loop (α = {gramian_alpha:g}) λ_min of the Gramian on windows of "
                f"length {g['window']:g} has its minimum {g['lambda_min_min']:.3g} at t = "
                f"{g['lambda_min_argmin_t_center']:.3g}." if g is not None else "")
         )
