@@ -31,7 +31,7 @@ from designkit.certificates.cells import XT, YT, CellLyapunovCertificate
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
-__all__ = ["monitor_for", "sample_B", "run_checks", "validate", "find_threshold",
+__all__ = ["monitor_for", "sample_B", "run_checks", "validate", "find_threshold", "default_horizon",
            "validation_section", "basin_slice"]
 
 _W_MONITOR = '''
@@ -156,15 +156,16 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
              threshold_samples: int | None = None, engine: str = "auto") -> dict[str, Any]:
     """Validate α (normally α₀) on ``samples`` draws of B; optionally bisect the empirical threshold.
 
-    Defaults: horizon ``t_final`` = 200 r, neighbourhood ``target_tol`` = 0.25 r, ``eps_tol`` = 0.1
-    (the paper's law is infinitely flat at x̄ = 0 and approaches the target very slowly, so the
-    neighbourhood is not small).  Returns JSON-ready numbers and the failing initial states.
+    Defaults: horizon ``t_final`` from :func:`default_horizon`, neighbourhood ``target_tol`` =
+    0.25 r, ``eps_tol`` = 0.1 (the paper's law is infinitely flat at x̄ = 0 and approaches the
+    target very slowly, so the neighbourhood is not small).  Returns JSON-ready numbers and the
+    failing initial states.
     """
     a = float(alpha)
     if not (math.isfinite(a) and a > 0):
         raise ValueError(f"alpha must be a positive number; got alpha={alpha!r}")
     r = problem.r
-    T = 200.0 * r if t_final is None else float(t_final)
+    T = default_horizon(problem, a, psi, eps_tol) if t_final is None else float(t_final)
     tt = 0.25 * r if target_tol is None else float(target_tol)
     t0 = time.perf_counter()
     z0, zh0 = sample_B(problem, cert, psi, samples, seed)
@@ -182,6 +183,8 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
         "median_time_to_target": _nanmed(chk["result"].time_to_target),
         "failures": [_state(z0[k], zh0[k], chk, k) for k in fails[:5]],
         "n_failures": int(len(fails)), "engine": chk["result"].engine,
+        "t_final_rule": "200 r + 3 ln(ψ/eps_tol)/λ(α), λ = −spectral abscissa of A + u_max B − KC"
+        if t_final is None else "given",
         "criteria": {"bounded": "max_t V(Π(ẑ(t))) ≤ c_out", "eps": "max‖ε‖ ≤ ‖ε(0)‖(1+1e-6)+1e-9",
                      "converged": f"‖Π(ẑ) − target‖ < {tt:g} and ‖ε‖ < {eps_tol:g} before t = {T:g}"},
     }
@@ -192,6 +195,23 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
         out.update(thr)
     out["duration_s"] = time.perf_counter() - t0
     return out
+
+
+def default_horizon(problem: Problem, alpha: float, psi: float, eps_tol: float) -> float:
+    """T = 200 r + 3 ln(max(ψ, ε_tol)/ε_tol)/λ(α), λ(α) = −max Re eig(A + u_max B − KC).
+
+    Near the target u = u_max and ε decays like e^{−λ(α)t}; λ(α) ≈ 4/α for large α (the slow
+    mode ε₂ ≈ −(4/α)ε₂), so a large certified α₀ needs a long horizon to reach ‖ε‖ < ε_tol.
+    """
+    from designkit.observers.gains import observer_error_matrix, paper_gain
+
+    s = problem.system
+    M = observer_error_matrix(s, paper_gain(s, alpha), problem.u_target)
+    lam = -float(np.max(np.linalg.eigvals(M).real))
+    base = 200.0 * problem.r
+    if not lam > 0:
+        return base
+    return base + 3.0 * math.log(max(psi, eps_tol) / eps_tol) / lam
 
 
 def _nanmed(v: np.ndarray) -> float | None:
@@ -268,7 +288,7 @@ def basin_slice(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificat
     D_{k+1} but did not converge within the horizon; NaN outside D_k.
     """
     r = problem.r
-    T = 200.0 * r if t_final is None else float(t_final)
+    T = default_horizon(problem, max(alphas), psi, eps_tol) if t_final is None else float(t_final)
     tt = 0.25 * r if target_tol is None else float(target_tol)
     Vf = _V_numpy(cert)
     g = cert.grid
@@ -280,7 +300,8 @@ def basin_slice(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificat
     eps = np.array([-psi, 0.0, 0.0])
     z0 = np.column_stack([w[:, 0] ** 2 + w[:, 1] ** 2, w])
     zh0 = z0 + eps
-    out = {"x": xs.tolist(), "y": ys.tolist(), "alphas": list(alphas), "outcomes": [], "eps0": eps.tolist()}
+    out = {"t_final": T, "x": xs.tolist(), "y": ys.tolist(), "alphas": list(alphas), "outcomes": [],
+           "eps0": eps.tolist()}
     for a in alphas:
         c = run_checks(problem, law, cert, a, z0, zh0, t_final=T, target_tol=tt, eps_tol=eps_tol)
         code = np.where(~c["bounded"], 1, np.where(~c["converged"], 2, 0)).astype(float)
