@@ -583,14 +583,15 @@ def _fail(law: FeedbackLaw, status: str, msg: str, t0: float, **data: Any) -> SO
 def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in: float | None = None,
                  rho_max: float | None = None, rho_min: float | None = None, bisection_steps: int = 6,
                  eps_v: float | None = None, backoffs: tuple[float, ...] = (0.9, 0.5, 0.25),
-                 warm_start: bool = True) -> SOSLyapunovCertificate:
+                 warm_start: bool = True, m_tol: float = 1e-7) -> SOSLyapunovCertificate:
     """Strict SOS Lyapunov certificate on an annulus for a piecewise-rational law (module doc).
 
     ``degree`` ∈ {2, 4, 6, 8}: V has that degree (V ≥ ε_V ρ² by an SOS Gram).  ρ_in defaults to
     r/4; ρ_out is searched in [ρ_min, ρ_max] (default [1.5 ρ_in, 4r]): ρ_max first, then bisection
     — for degree ≥ 6 the bracket starts at the degree-4 radius (warm start).  ε_V defaults to
     0.01/max(1, ρ_max).  The optimal m is backed off (factors
-    ``backoffs``) until the exact verification passes.  Never raises: infeasible programs,
+    ``backoffs``) until the exact verification passes; an optimal m ≤ ``m_tol`` counts as
+    infeasible (solver noise: degree 2 is provably infeasible, m* = 0).  Never raises: infeasible programs,
     solver failures and failed verifications are statuses.
     """
     t0 = time.perf_counter()
@@ -626,7 +627,7 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
         d["rho_out"] = rho
         solves.append(d)
         ok = (rec.status in ("optimal", "optimal_inaccurate") and rec.objective is not None
-              and rec.objective > 0)
+              and rec.objective > m_tol)
         return ok, rec
 
     lo, hi = rmin, rmax

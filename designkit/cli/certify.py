@@ -1,0 +1,195 @@
+"""``designkit certify``: observer-error LMIs, local stability at P*, Lyapunov certificates.
+
+Subcommands ``observer``, ``local``, ``lyapunov`` (and ``semiglobal`` when
+``designkit.cli.certify_semiglobal`` is installed).  Exit status 0 when the certificate
+re-verifies, 1 when it does not, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from typing import Any
+
+import typer
+from rich.table import Table
+
+from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+
+certify_app = typer.Typer(name="certify", no_args_is_help=True,
+                          help="Certificates: observer LMIs, local stability, Lyapunov/SOS, α₀.")
+
+LAW_HELP = ("maillot | smooth_step | recommended (default) | paper | baseline | a registered kind | "
+            "path to a law .json")
+
+
+def _inputs(problem: str, law: str | None) -> tuple[Any, Any, str]:
+    from designkit.report.inputs import resolve_law, resolve_problem
+
+    prob = resolve_problem(problem)
+    lw, src = resolve_law(law, prob)
+    return prob, lw, src
+
+
+def _fmt(x: Any) -> str:
+    return f"{x:.6g}" if isinstance(x, float) else str(x)
+
+
+@certify_app.command("observer")
+def observer(
+    alpha: float = typer.Option(..., "--alpha", help="Observer gain parameter α > 0, K' = (α, 2, 0)."),
+    u: list[float] = typer.Option(None, "--u", help="Input(s) for the decay rate (default u_max)."),  # noqa: B008
+    problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
+    synthesize: bool = typer.Option(False, "--synthesize", help="Also synthesize K by LMI (Y = PK)."),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Identity (10), the LMI decay rate at the input(s), and the ±u_max polytope dual certificate."""
+    from designkit.certificates.observer import (
+        decay_rate_lmi,
+        paper_observer_certificate,
+        polytope_dual_certificate,
+        synthesize_gain,
+    )
+    from designkit.observers.gains import paper_gain
+
+    with user_errors():
+        from designkit.report.inputs import resolve_problem
+
+        prob = resolve_problem(problem)
+        s = prob.system
+        K = paper_gain(s, alpha)
+        inputs = list(u) if u else [prob.u_target]
+        for ui in inputs:
+            s.check_input(ui)
+        ident = paper_observer_certificate(s)
+        rate = decay_rate_lmi(s, K, inputs)
+        poly = polytope_dual_certificate(s, K)
+        synth = synthesize_gain(s) if synthesize else None
+    vi, vr, vp = ident.verify(), rate.verify(), poly.verify()
+    out: dict[str, Any] = {
+        "alpha": alpha,
+        "inputs": inputs,
+        "decay_rate": rate.decay_rate,
+        "spectral_abscissa": [-x for x in rate.spectral_rates],
+        "P": None if rate.P is None else rate.P.tolist(),
+        "polytope": {"inputs": list(poly.inputs), "feasible": poly.primal_feasible,
+                     "dual_verified": vp.verified, "status": poly.status, "message": poly.message,
+                     "Z": poly.to_dict()["Z"]},
+        "identity_10": {"verified": vi.verified, "symmetric_part": str(ident.symmetric_part.tolist())},
+        "status": rate.status,
+        "message": rate.message,
+        "solve_time_s": rate.solve_time_s,
+        "verified": bool(vi.verified and vr.verified),
+        "verification": vr.to_dict(),
+    }
+    if synth is not None:
+        out["gain_synthesis"] = synth.to_dict()
+    if json_out:
+        print_json(out)
+    else:
+        t = Table(title=f"Observer error ε̇ = (A + uB − KC)ε, K' = (α, 2, 0), α = {alpha:g}")
+        t.add_column("certificate")
+        t.add_column("result")
+        t.add_column("verified")
+        t.add_row("identity (10): Sym(A + uB − KC) = −α e₁₁", str(ident.symmetric_part.tolist()),
+                  "yes (exact)" if vi.verified else "NO")
+        t.add_row(f"decay rate at u ∈ {inputs}", f"{rate.decay_rate:.9g} (spectral bound "
+                  f"{rate.upper_bound:.9g})", "yes" if vr.verified else f"NO: {vr.message}")
+        t.add_row(f"common P on u ∈ {list(poly.inputs)}",
+                  "infeasible (dual certificate)" if not poly.primal_feasible else "feasible",
+                  "yes (exact ℚ)" if vp.verified else f"NO: {vp.message}")
+        if synth is not None:
+            t.add_row("LMI gain synthesis at u_max", synth.message,
+                      "yes" if synth.verify().verified else "NO")
+        console.print(t)
+    if not out["verified"]:
+        raise typer.Exit(code=1)
+
+
+@certify_app.command("local")
+def local(
+    law: str = typer.Option(None, "--law", help=LAW_HELP),
+    alpha: float = typer.Option(1.0, "--alpha", help="Observer gain parameter α > 0."),
+    problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1."""
+    from designkit.certificates.local import local_stability
+
+    with user_errors():
+        prob, lw, src = _inputs(problem, law)
+        if not alpha > 0:
+            raise ValueError(f"--alpha must be positive; got {alpha}")
+        res = local_stability(prob, lw, alpha=alpha)
+    d = res.to_dict()
+    d["law_source"] = src
+    if json_out:
+        print_json(d)
+    else:
+        t = Table(title=f"Local stability at P*, law: {lw.name}, α = {alpha:g}")
+        t.add_column("item")
+        t.add_column("value")
+        t.add_row("ε-block char. polynomial", d["eps_charpoly"])
+        t.add_row("Routh–Hurwitz determinants", ", ".join(d["hurwitz_determinants"]))
+        t.add_row("ε-block eigenvalues", ", ".join(f"{a:.4g}{b:+.4g}i" for a, b in d["eps_eigenvalues"]))
+        t.add_row("∇u at the target", str(d["gradient_at_target"]))
+        t.add_row("ẑ-block eigenvalues", ", ".join(d["zhat_eigenvalues"]))
+        t.add_row("independent check", "yes" if d["verified"] else f"NO: {d['verification']['message']}")
+        console.print(t)
+        console.print(res.conclusion)
+    if res.status != "ok" or not d["verified"]:
+        raise typer.Exit(code=1)
+
+
+@certify_app.command("lyapunov")
+def lyapunov(
+    law: str = typer.Option(None, "--law", help=LAW_HELP),
+    degree: int = typer.Option(6, "--degree", help="Degree of V (2, 4, 6) for the SOS path."),
+    rho_in: float = typer.Option(None, "--rho-in", help="Inner radius of the annulus (default r/4)."),
+    rho_max: float = typer.Option(None, "--rho-max", help="Largest outer radius searched (default 4r)."),
+    problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells)."""
+    from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
+
+    with user_errors():
+        prob, lw, src = _inputs(problem, law)
+        if degree not in (2, 4, 6, 8):
+            raise ValueError(f"--degree must be 2, 4, 6 or 8; got {degree}")
+        kw = {k: v for k, v in (("rho_in", rho_in), ("rho_max", rho_max)) if v is not None}
+        with console.status("certifying", spinner="dots") if not json_out else _Null():
+            cert = certify_lyapunov(prob, lw, degree=degree, **kw)
+        out = lyapunov_summary(cert)
+    out["law_source"] = src
+    if json_out:
+        print_json(out)
+    else:
+        t = Table(title=f"Lyapunov certificate on an annulus — {lw.name}")
+        t.add_column("key")
+        t.add_column("value")
+        for k in ("status", "levels", "m", "G", "solve_time_s", "verified", "method"):
+            t.add_row(k, _fmt(out[k]))
+        console.print(t)
+        console.print(f"V = {out['V']}")
+        console.print(out["message"])
+        if not out["verified"]:
+            console.print(f"[red]not verified[/]: {out['verification']['message']}")
+    if not out["verified"]:
+        raise typer.Exit(code=1)
+
+
+class _Null:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *a: object) -> None:
+        return None
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``certify`` (and ``certify semiglobal`` when its module exists) to the main app."""
+    name = "designkit.cli.certify_semiglobal"
+    if importlib.util.find_spec(name) is not None:
+        importlib.import_module(name).register(certify_app)
+    app.add_typer(certify_app, name="certify")
