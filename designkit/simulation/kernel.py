@@ -12,7 +12,8 @@ Design (measured on the 2-core AVX-512 class machine of ``notes/simulation-ancho
   whose trajectory finished is refilled with the next trajectory of its chunk, so one slow
   trajectory does not idle the block; chunks are pulled by worker threads (the kernel releases the GIL;
   plain threads compile much faster than numba's ``parallel=True``).
-* The right-hand side is generated with the nonzero entries of A, B, b, C, K₀, K₁ as literals.
+* The right-hand side is generated with the nonzero entries of A, B, b, C as literals; the gain
+  K = K₀ + α K₁ is a runtime input, so one kernel serves every α and every fixed K.
 * The law's ``kernel_source`` is inlined after an AST rewrite that keeps it vectorizable:
   ``math.exp``/``math.tanh`` become :func:`_vexp`/:func:`_vtanh` below (no SVML on this CPU, and a
   libm call in a lane loop blocks vectorization) and ``x ** p[i]`` with an integral parameter
@@ -346,9 +347,14 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
 
     g = [
         "@njit(cache=True, error_model='numpy', fastmath=FM)",
-        "def _rhs(W, lp, nl):",
-        "    for l in range(nl):",
+        "def _rhs(W, lp, kp, nl):",
     ]
+    if coupled:  # gain entries K = K0 + a K1 are runtime values (one kernel for every α and K)
+        for i in range(n):
+            for kq in range(p):
+                g.append(f"    k0_{i}_{kq} = kp[{i * p + kq}]")
+                g.append(f"    k1_{i}_{kq} = kp[{n * p + i * p + kq}]")
+    g.append("    for l in range(nl):")
     for i in range(ns):
         g.append(f"        v{i} = {sS(i)}")
     g.append(f"        u = law_u(v{li0}, v{li1}, lp)")
@@ -364,17 +370,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
             diff = [f"({zh[j]} - {zn[j]})" for j in range(n)]
             g.append(f"        q{kq} = " + _expr(_lin(spec.C[kq], diff), f"- W[{ONZ + kq * LN} + l]"))
         for i in range(n):
-            kt = []
-            for kq in range(p):
-                k0, k1 = float(spec.K0[i, kq]), float(spec.K1[i, kq])
-                if k0 == 0.0 and k1 == 0.0:
-                    continue
-                coef = []
-                if k0 != 0.0:
-                    coef.append(repr(k0))
-                if k1 != 0.0:
-                    coef.append("a" if k1 == 1.0 else f"{k1!r} * a")
-                kt.append(f"- ({' + '.join(coef)}) * q{kq}")
+            kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * a) * q{kq}" for kq in range(p)]
             g.append(
                 f"        W[{OKT + (n + i) * LN} + l] = "
                 + _expr(_lin(spec.A[i], zh), bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt))
@@ -417,7 +413,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
                 "                for l in range(nl):",
                 f"                    W[{OS6} + o + l] = W[{OS} + o + l]",
             ]
-        sl.append("            _rhs(W, lp, nl)")
+        sl.append("            _rhs(W, lp, kp, nl)")
         if s < 6:
             sl += [
                 "            for i in range(NS):",
@@ -642,11 +638,11 @@ def _dense(W, l, t_eval, o_samples):
 
 
 @njit(cache=True, error_model='numpy', fastmath=FM)
-def _refresh(W, lp, nl):
+def _refresh(W, lp, kp, nl):
     for i in range(NS):
         for l in range(nl):
             W[OS + i * LANES + l] = W[OY + i * LANES + l]
-    _rhs(W, lp, nl)
+    _rhs(W, lp, kp, nl)
     for i in range(NS):
         for l in range(nl):
             r = W[R_REFRESH + l] > 0.0
@@ -656,7 +652,8 @@ def _refresh(W, lp, nl):
 
 
 @njit(nogil=True, cache=True, error_model='numpy', fastmath=FM)
-def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_f, o_y, o_samples):
+def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samples,
+              o_f, o_y, o_samples):
     tf = cf[0]
     rtol = cf[1]
     atol = cf[2]
@@ -687,7 +684,7 @@ def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples,
     for l in range(nl):
         if W[R_ACT + l] > 0.0:
             nact += 1
-    _refresh(W, lp, nl)
+    _refresh(W, lp, kp, nl)
     while nact > 0:
 {stage_code}
 {ctrl_code}
@@ -741,7 +738,7 @@ def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples,
                             anyref = True
                             break
             if anyref:
-                _refresh(W, lp, nl)
+                _refresh(W, lp, kp, nl)
 """
 
 
@@ -867,6 +864,7 @@ def integrate_compiled(
         np.ascontiguousarray(opts.bias, dtype=float),
         int(opts.seed) & 0x7FFFFFFFFFFFFFFF,
         lp,
+        np.concatenate([spec.K0.reshape(-1), spec.K1.reshape(-1)]).astype(float),
         mp,
         t_eval,
         do_s,
