@@ -32,7 +32,6 @@ def test_tiny_synthesis_lowers_the_cost_and_keeps_a_certified_bounded_law():
     assert law.kind == "structured" and law.smoothness == 2
     assert law.certificate["ok"], law.certificate["message"]
     assert law.check().ok
-    # the NLP's RK4 state at the end of the horizon is what an accurate integrator gives too
     assert res.training["n_train"] == 3 and len(res.training["history"]) >= 1
 
 
