@@ -60,6 +60,9 @@ def run(u_max: float, skip_paper: bool, engine: str, n_opt: int) -> dict[str, fl
         ratio_all = ev.median_time / med_opt if math.isfinite(med_opt) else math.nan
         print(f"{law.name:<54} {ev.fraction_reached:8.3f} {fmt(ev.median_time):>9} {fmt(ev.max_time):>9} "
               f"{ratio:9.3f} {ratio_all:8.3f} {ev.engine:>19} {ev.wall_time_s:6.1f}s")
+        if ev.fraction_reached < 1:
+            print(f"{'':<4}not all reached: median distance to the target at the end "
+                  f"{ev.median_final_distance_r:.4f} r (neighbourhood 0.05 r)")
         out[f"{key}_fraction"] = ev.fraction_reached
         out[f"{key}_median"] = ev.median_time
         out[f"{key}_ratio_opt"] = ratio

@@ -41,6 +41,12 @@ class LawEvaluation:
     engine: str
     wall_time_s: float
     times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    final_distance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def median_final_distance_r(self) -> float:
+        """Median of ‖(x̃, ỹ) − (0, −r)‖/r at the end of each run (the event time or the horizon)."""
+        return float(np.median(self.final_distance)) if self.final_distance.size else math.nan
 
     def to_dict(self) -> dict[str, Any]:
         def num(v: float) -> float | None:
@@ -49,6 +55,7 @@ class LawEvaluation:
         return {"law": self.law_name, "n": self.n, "fraction_reached": self.fraction_reached,
                 "median_time": num(self.median_time), "max_time": num(self.max_time),
                 "horizon": self.horizon, "tol_r": self.tol, "engine": self.engine,
+                "median_final_distance_r": num(self.median_final_distance_r),
                 "wall_time_s": self.wall_time_s}
 
 
@@ -61,7 +68,7 @@ def evaluation_states(problem: Problem, n: int = 200, seed: int = 0, half_width:
 
 
 def _scipy_times(problem: Problem, law: FeedbackLaw, states: np.ndarray, horizon: float,
-                 tol_abs: float) -> np.ndarray:
+                 tol_abs: float) -> tuple[np.ndarray, np.ndarray]:
     from scipy.integrate import solve_ivp
 
     fs = feedback_subsystem(problem)
@@ -78,14 +85,17 @@ def _scipy_times(problem: Problem, law: FeedbackLaw, states: np.ndarray, horizon
     reached.terminal = True  # type: ignore[attr-defined]
     reached.direction = -1  # type: ignore[attr-defined]
     out = np.full(states.shape[0], np.nan)
+    final = np.empty((states.shape[0], 2))
     for i, s0 in enumerate(states):
+        final[i] = s0
         if reached(0.0, s0) < 0:
             out[i] = 0.0
             continue
         sol = solve_ivp(rhs, (0.0, horizon), s0, method="LSODA", events=reached, rtol=1e-8, atol=1e-10)
+        final[i] = sol.y[:, -1]
         if sol.t_events[0].size:
             out[i] = float(sol.t_events[0][0])
-    return out
+    return out, final
 
 
 def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, horizon: float = 3000.0,
@@ -121,10 +131,12 @@ def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, hori
             res = simulate_feedback_batch(problem, law, X, t_final=horizon, target_tol=tol_abs,
                                           engine=simulator_engine)
             times = np.asarray(res.time_to_target, dtype=float)
+            final = np.asarray(res.final_z, dtype=float)[:, list(problem.feedback_indices)]
             used = f"simulator/{res.engine}"
     if times is None:
-        times = _scipy_times(problem, law, X, horizon, tol_abs)
+        times, final = _scipy_times(problem, law, X, horizon, tol_abs)
         used = "scipy/LSODA"
+    final_distance = np.hypot(*(final - problem.feedback_target).T) / problem.r
     ok = np.isfinite(times)
     return LawEvaluation(
         law_name=law.name, n=int(X.shape[0]), fraction_reached=float(np.mean(ok)),
@@ -132,7 +144,7 @@ def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, hori
             float(np.median(np.where(ok, times, np.inf))) if ok.any() else math.inf),
         max_time=float(np.max(times)) if ok.all() else math.inf,
         horizon=float(horizon), tol=float(tol), engine=used, wall_time_s=time.perf_counter() - t0,
-        times=times)
+        times=times, final_distance=final_distance)
 
 
 def time_optimal_times(problem: Problem, states: Any, **kw: Any) -> tuple[np.ndarray, list[str]]:
