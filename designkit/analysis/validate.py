@@ -87,7 +87,18 @@ def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
 
 
 def _V_numpy(cert: CellLyapunovCertificate) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    return sp.lambdify([XT, YT], cert.V, "numpy")
+    """V as a numpy function; V(target) = 0 where the formula is 0/0 (harmonic W)."""
+    f = sp.lambdify([XT, YT], cert.V, "numpy")
+    t1, t2 = (float(v) for v in cert.problem.feedback_target)
+
+    def V(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, float)
+        y = np.asarray(y, float)
+        with np.errstate(all="ignore"):
+            v = np.broadcast_to(np.asarray(f(x, y), float), np.broadcast(x, y).shape)
+        return np.where(np.isnan(v) & (x == t1) & (y == t2), 0.0, v)
+
+    return V
 
 
 def sample_B(problem: Problem, cert: CellLyapunovCertificate, psi: float, n: int, seed: int = 0
@@ -386,8 +397,11 @@ def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bo
                                                             fl[0], data["t_final"])
         base = a_emp if a_emp else sg.alpha_0
         alphas = sorted({base / 8, base / 2, base, sg.alpha_0})
-        bs = basin_slice(problem, law, cert, alphas, psi=sg.psi, n_grid=21)
+        bs = basin_slice(problem, law, cert, alphas, psi=sg.psi, n_grid=31)
         figures["semiglobal_basin"] = _basin_figure(bs, cert)
         data["basin"] = {"alphas": alphas,
-                         "fraction_ok": [float(np.nanmean(g == 0)) for g in bs["outcomes"]]}
+                         "fraction_ok": [float(np.sum(g == 0) / max(np.sum(np.isfinite(g)), 1))
+                                         for g in bs["outcomes"]],
+                         "points": int(np.sum(np.isfinite(bs["outcomes"][0]))),
+                         "t_final": bs["t_final"]}
     return {"data": data, "figures": figures}

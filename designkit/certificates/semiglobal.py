@@ -437,7 +437,7 @@ def semiglobal_certificate(
 
 
 def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
-                psi: float = 1.0, level: float | None = None, samples: int | None = None,
+                psi: float = 5.0, level: float | None = None, samples: int | None = None,
                 seed: int = 0) -> Any:
     """The "semiglobal" report section: α₀ with every ingredient, validation, threshold, figures.
 
