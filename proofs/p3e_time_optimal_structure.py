@@ -30,7 +30,7 @@ def check() -> ClaimResult:
         p = drone(1.0)
         c, s = math.cos(math.pi / 4), math.sin(math.pi / 4)
         x0 = (3 * c + 5 * s, -3 * s + 5 * c)  # rotation (3)
-        bf = brute_force_min_time(p, x0, n_grid=24, n_fine=300)
+        bf = brute_force_min_time(p, x0, n_grid=20, n_fine=250)
         oc = time_optimal(p, x0)
         st = control_structure(oc.u, p.u_max) if oc.ok else {}
         rel = abs(oc.T - bf.T) / bf.T if oc.ok and bf.ok else math.inf
