@@ -238,6 +238,35 @@ class _Cache:
         tmp.replace(p)
 
 
+def _claims_job() -> list[dict[str, Any]]:
+    """Run the paper's claims (in the worker process) and return them as plain data."""
+    return [_claim_to_cache(c) for c in run_paper_claims()]
+
+
+def _start_claims_worker() -> tuple[Any, Any] | None:
+    """Start ``_claims_job`` in a forked process; None where that is unavailable or unwanted.
+
+    ``DESIGNKIT_REPORT_JOBS=1`` (or a single usable core) keeps everything in this process.
+    """
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    if os.environ.get("DESIGNKIT_REPORT_JOBS", "").strip() == "1":
+        return None
+    try:
+        ncpu = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - non-Linux
+        ncpu = os.cpu_count() or 1
+    if ncpu < 2 or "fork" not in mp.get_all_start_methods():
+        return None
+    try:
+        ex = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+        return ex, ex.submit(_claims_job)
+    except Exception:  # pragma: no cover - no process could be started
+        return None
+
+
 def _section_json(s: RenderedSection) -> dict[str, Any]:
     return {
         "title": s.title,
@@ -291,6 +320,9 @@ def build_report(
     if cache is not None:
         context["cache_dir"] = Path(cache)
 
+    t_claims0 = time.perf_counter()
+    claims_worker = None if store.get(CLAIMS_KEY) is not None else _start_claims_worker()
+
     sections: list[RenderedSection] = []
     for stage in STAGES:
         hooks.start(stage.key, stage.title)
@@ -309,16 +341,28 @@ def build_report(
         timings[stage.key] = rs.duration_s
         hooks.done(stage.key, rs.status + (" (cached)" if rs.cached else ""), rs.duration_s)
 
-    # the paper's claims (proofs/)
+    # the paper's claims (proofs/): sympy-bound, so they run beside the stages in a forked
+    # worker process when there is a second core (the stages keep the simulation engine here)
     hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
     t0 = time.perf_counter()
     hit = store.get(CLAIMS_KEY)
     if hit is not None:
         paper = [_claim_from_cache(c) for c in hit["claims"]]
     else:
-        paper = run_paper_claims(on_start=hooks.claim)
+        paper = None
+        if claims_worker is not None:
+            try:
+                paper = [_claim_from_cache(c) for c in claims_worker[1].result()]
+            except Exception as exc:  # a crashed worker: run them here instead
+                hooks.done(CLAIMS_KEY, f"worker failed ({type(exc).__name__}); rerunning", 0.0)
+                hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
+            finally:
+                claims_worker[0].shutdown(wait=True)
+        if paper is None:
+            paper = run_paper_claims(on_start=hooks.claim)
         store.put(CLAIMS_KEY, {"claims": [_claim_to_cache(c) for c in paper]})
-    timings[CLAIMS_KEY] = time.perf_counter() - t0
+    timings[CLAIMS_KEY] = time.perf_counter() - (t_claims0 if claims_worker is not None else t0)
+    timings["claims_in_worker_process"] = 1.0 if claims_worker is not None else 0.0
     n_fail = sum(c.status != "PASS" for c in paper)
     hooks.done(CLAIMS_KEY, "ok" if n_fail == 0 else f"{n_fail} not passed", timings[CLAIMS_KEY])
 
