@@ -684,7 +684,6 @@ def _certificate_at(problem: Problem, law: FeedbackLaw, sdp: _AnnulusSDP, pf: Pi
                     degree: int, rin: float, rho_out: float, m_opt: float, backoff: float, eps_v: float,
                     solves: list[dict[str, Any]], t0: float) -> SOSLyapunovCertificate:
     """Back off m to ``backoff``·m_opt, take the interior point, compute the levels, build the object."""
-    sf = float(pf.scale)
     rec_b = sdp.backoff(backoff * m_opt)
     sb = rec_b.to_dict()
     sb.update(rho_out=rho_out, backoff=backoff)
@@ -692,16 +691,31 @@ def _certificate_at(problem: Problem, law: FeedbackLaw, sdp: _AnnulusSDP, pf: Pi
     if rec_b.status not in ("optimal", "optimal_inaccurate"):
         return _fail(law, "solver_error", f"back-off solve failed: {rec_b.status} {rec_b.message}", t0,
                      solves=solves, degree=degree)
-    grams = sdp.grams()
-    scal = sdp.scalars()
+    return assemble_certificate(law, pf, sdp.basis_V, sdp.P.bases, sdp.plan, sdp.grams(), sdp.scalars(),
+                                degree, rin, rho_out, backoff * m_opt, backoff, eps_v, solves, t0)
+
+
+def assemble_certificate(law: FeedbackLaw, pf: PiecewisePolyField, basis_V: list[Mono],
+                         bases: dict[str, list[Mono]], plan: dict[str, Any], grams: dict[str, np.ndarray],
+                         scal: dict[str, float], degree: int, rin: float, rho_out: float, m_target: float,
+                         backoff: float, eps_v: float, solves: list[dict[str, Any]],
+                         t0: float) -> SOSLyapunovCertificate:
+    """Build the certificate from numerical Gram matrices of the annulus program (any solver).
+
+    ``grams`` maps the block names of :class:`_AnnulusSDP` to their values on the bases
+    ``bases``; the levels are computed here (two small cvxpy programs) and everything is
+    rounded for the exact verification.  Used by :func:`sos_lyapunov` and by the benchmark to
+    re-verify the peers' solutions with the same verifier.
+    """
+    sf = float(pf.scale)
     QV = _round_gram(grams["Q_V"])
-    m_exact = _dyadic(min(scal.get("m", backoff * m_opt), backoff * m_opt) * (1 - 1e-9))
+    m_exact = _dyadic(min(scal.get("m", m_target), m_target) * (1 - 1e-9))
     ev = _dyadic(eps_v)
-    V = qpoly_add(qpoly_gram(sdp.basis_V, QV), {(2, 0): ev, (0, 2): ev})
+    V = qpoly_add(qpoly_gram(basis_V, QV), {(2, 0): ev, (0, 2): ev})
     rin_q = to_qq(rin / sf, max_den=10**9)
     rout_q = to_qq(rho_out / sf, max_den=10**9)
-    cplus, lev_o, rec_o = _level_sdp(sdp.basis_V, V, qq_to_float(rout_q), outer=True)
-    cminus, lev_i, rec_i = _level_sdp(sdp.basis_V, V, qq_to_float(rin_q), outer=False)
+    cplus, lev_o, rec_o = _level_sdp(basis_V, V, qq_to_float(rout_q), outer=True)
+    cminus, lev_i, rec_i = _level_sdp(basis_V, V, qq_to_float(rin_q), outer=False)
     for nm, rr in (("level_out", rec_o), ("level_in", rec_i)):
         dd = rr.to_dict()
         dd["program"] = nm
@@ -712,7 +726,7 @@ def _certificate_at(problem: Problem, law: FeedbackLaw, sdp: _AnnulusSDP, pf: Pi
     cplus_q, cminus_q = _dyadic(cplus), _dyadic(cminus)
     c_out_q, c_in_q = _dyadic(cplus * 0.999), _dyadic(cminus * 1.001 + 1e-12)
     deltas = {}
-    for j, entry in enumerate(sdp.plan["regions"]):
+    for j, entry in enumerate(plan["regions"]):
         if entry["den"] is not None:
             deltas[j] = _dyadic(scal[entry["den"]["delta"]] * (1 - 1e-6))
     xt, yt = sp.symbols("xt yt", real=True)
@@ -723,9 +737,9 @@ def _certificate_at(problem: Problem, law: FeedbackLaw, sdp: _AnnulusSDP, pf: Pi
     G = 1.0 / sf * (1 + 1e-12)
     mf = qq_to_float(m_exact)
     data = {
-        "field": pf, "V_gram": (sdp.basis_V, QV), "eps_v": ev, "m_exact": m_exact,
+        "field": pf, "V_gram": (basis_V, QV), "eps_v": ev, "m_exact": m_exact,
         "rho_in": rin, "rho_out": rho_out, "rho_in_q": rin_q, "rho_out_q": rout_q, "scale": str(S),
-        "grams": {n: (sdp.P.bases[n], grams[n]) for n in grams}, "plan": sdp.plan, "deltas": deltas,
+        "grams": {n: (bases[n], grams[n]) for n in grams}, "plan": plan, "deltas": deltas,
         "G_exact": QQ(1), "c_out_exact": c_out_q, "c_in_exact": c_in_q, "c_out_plus_exact": cplus_q,
         "c_in_minus_exact": cminus_q, "level_grams": {"outer": lev_o, "inner": lev_i},
         "degree": degree, "solves": solves, "backoff": backoff,
