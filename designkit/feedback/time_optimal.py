@@ -177,7 +177,7 @@ def brute_force_min_time(problem: Problem, x0: Any, max_switches: int = 3, n_gri
     cands.sort(key=lambda c: c[0])
     best: tuple[float, tuple[float, ...], tuple[float, ...]] | None = None
     target = np.array([0.0, -r])
-    for _tot, seq, durs in cands[: 4 * n_polish]:
+    for _tot, seq, durs in cands[: 2 * n_polish]:
         res = minimize(lambda d: float(np.sum(d)), np.array(durs), method="SLSQP",
                        bounds=[(0.0, None)] * len(durs),
                        constraints=[{"type": "eq",
