@@ -244,3 +244,26 @@ def test_structured_enclosure_on_the_right_half_plane_and_on_huge_boxes():
     with np.errstate(all="raise"):
         lo, hi = law.interval(np.array([-1e200]), np.array([1e200]), np.array([-1e200]), np.array([1e200]))
     assert lo[0] == -2.0 and hi[0] == 2.0
+
+
+def test_centred_structured_law_is_the_translate_of_the_drone_one():
+    base = structured_law(2.0, THETA_START)
+    moved = structured_law(2.0, THETA_START, center=(0.7, 1.1))
+    assert moved.target == (0.7, 1.1) and moved.check().ok
+    rng = np.random.default_rng(8)
+    a, b = rng.uniform(-4, 4, (2, 200))
+    # x̄ = x̃ − x̃*, ȳ = ỹ − ỹ*: u_moved(x̃* + x̄, ỹ* + ȳ) = u_base(x̄, −r + ȳ)
+    np.testing.assert_allclose(moved(0.7 + a, 1.1 + b), base(a, -0.5 + b), rtol=1e-12, atol=1e-13)
+    xt, yt = sp.symbols("xt yt", real=True)
+    f = sp.lambdify((xt, yt), moved.sympy(xt, yt), "mpmath")
+    ns: dict = {}
+    exec(moved.kernel_source, {"math": math}, ns)  # noqa: S102
+    for x, y in zip(0.7 + a[:20], 1.1 + b[:20], strict=True):
+        assert abs(float(f(x, y)) - float(moved(x, y))) < 1e-12
+        assert abs(ns["law_u"](x, y, np.array(moved.kernel_params)) - float(moved(x, y))) < 1e-13
+    lo, hi = moved.interval(0.7 + a - 0.1, 0.7 + a + 0.1, 1.1 + b - 0.1, 1.1 + b + 0.1)
+    assert np.all(lo <= moved(0.7 + a, 1.1 + b)) and np.all(moved(0.7 + a, 1.1 + b) <= hi)
+    back = law_from_dict(json.loads(json.dumps(moved.to_dict())))
+    assert back.target == (0.7, 1.1)
+    with pytest.raises(ValueError, match="center"):
+        structured_law(1.0, center=(0.0, math.inf))

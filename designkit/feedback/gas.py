@@ -109,7 +109,8 @@ def left_half_plane_witness(law: FeedbackLaw) -> tuple[sp.Expr, sp.Expr] | None:
     if piece is None:
         return None
     r = sp.Rational(law.r)
-    subs = {XT: -P_POS, YT: YB - r}
+    tx, ty = (sp.Rational(v) for v in law.target)
+    subs = {XT: tx - P_POS, YT: YB + ty}
     own = sp.Rational(law.u_max) - piece.subs(subs)
     prm = law.params
     U = sp.Rational(law.u_max)

@@ -1,6 +1,7 @@
 """The structure-preserving rational family of C² laws that ``synthesize`` optimizes.
 
-In the normalized coordinates X = x̄/r, Y = ȳ/r (x̄ = x̃, ȳ = ỹ + r, r = 1/u_max) and with
+In the normalized coordinates X = x̄/r, Y = ȳ/r (x̄ = x̃ − x̃*, ȳ = ỹ − ỹ*, for the drone's target
+(x̃*, ỹ*) = (0, −r), r = 1/u_max) and with
 m = max(0, −X), the law is
 
     u = u_max (1 − 2 s),   s = T / (1 + T),   T = m³ N(X, Y) / D(X, Y),
@@ -49,11 +50,11 @@ THETA_START = (1.0, 0.0, 1.0, 1.0, -6.0, 0.0, 0.0, 0.0, -1.0, 1.0)
 
 _KERNEL = '''
 def law_u(xt, yt, p):
-    # p = (u_max, r, eA0, a1, a2, a3, eB0, eB1, eB2, b3, b4, b5); structured rational C2 law
-    X = xt / p[1]
+    # p = (u_max, r, eA0, a1, a2, a3, eB0, eB1, eB2, b3, b4, b5, cx, cy); structured rational C2 law
+    X = (xt - p[12]) / p[1]
     if X >= 0.0:
         return p[0]
-    Y = (yt + p[1]) / p[1]
+    Y = (yt - p[13]) / p[1]
     m = -X
     m3 = m * m * m
     la = p[3] + p[4] * Y + p[5] * m
@@ -89,6 +90,19 @@ def structured_parts(u_max: float, theta: Any) -> dict[str, float]:
             "b3": b3, "b4": b4, "b5": b5}
 
 
+def _check_center(center: Any, r: float) -> tuple[float, float]:
+    """The target (x̃*, ỹ*) the law is centred on; (0, −r) (the drone's) by default."""
+    if center is None:
+        return 0.0, -r
+    try:
+        cx, cy = (float(v) for v in center)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"center must be two real numbers (x̃*, ỹ*); got {center!r}") from exc
+    if not (math.isfinite(cx) and math.isfinite(cy)):
+        raise ValueError(f"center must be finite; got {center!r}")
+    return cx, cy
+
+
 def _interval_sq(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact enclosure of {v² : v ∈ [lo, hi]} (before rounding)."""
     sq_lo = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(lo * lo, hi * hi))
@@ -104,17 +118,19 @@ def _interval_affine(c0: float, cy: float, cm: float, ylo, yhi, mlo, mhi):
 
 
 @register_law_kind("structured")
-def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) -> FeedbackLaw:
+def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None,
+                center: Any = None) -> FeedbackLaw:
     um = float(u_max)
     if not math.isfinite(um) or um <= 0:
         raise ValueError(f"u_max must be a positive finite number; got {u_max!r}")
     c = structured_parts(um, theta)
     th = _check_theta(theta)
     r = c["r"]
+    cx, cy = _check_center(center, r)
 
     def numpy_fn(xt: np.ndarray, yt: np.ndarray) -> np.ndarray:
-        X = np.asarray(xt, float) / r + 0.0 * np.asarray(yt, float)
-        Y = (np.asarray(yt, float) + r) / r + 0.0 * X
+        X = (np.asarray(xt, float) - cx) / r + 0.0 * np.asarray(yt, float)
+        Y = (np.asarray(yt, float) - cy) / r + 0.0 * X
         m = np.maximum(0.0, -X)
         m3 = m * m * m
         N = c["eA0"] + (c["a1"] + c["a2"] * Y + c["a3"] * m) ** 2
@@ -124,8 +140,8 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
         return um * ((D - q) / (D + q))  # the ratio lies in [−1, 1] in floating point
 
     def casadi_fn(xt: Any, yt: Any) -> Any:
-        X = xt / r + 0 * yt
-        Y = (yt + r) / r + 0 * xt
+        X = (xt - cx) / r + 0 * yt
+        Y = (yt - cy) / r + 0 * xt
         m = ca.fmax(0.0, -X)
         m3 = m * m * m
         la = c["a1"] + c["a2"] * Y + c["a3"] * m
@@ -137,14 +153,15 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
 
     def sympy_fn(xt: sp.Expr, yt: sp.Expr) -> sp.Expr:
         R = {k: sp.Rational(v) for k, v in c.items()}  # exact binary values of the floats
-        X = xt / R["r"]
-        Y = (yt + R["r"]) / R["r"]
+        CX, CY = sp.Rational(cx), sp.Rational(cy)
+        X = (xt - CX) / R["r"]
+        Y = (yt - CY) / R["r"]
         m = -X  # on the branch x̄ < 0
         N = R["eA0"] + (R["a1"] + R["a2"] * Y + R["a3"] * m) ** 2
         D = (R["eB0"] + R["eB1"] * (X**2 + Y**2)
              + m**3 * (R["eB2"] + (R["b3"] + R["b4"] * Y + R["b5"] * m) ** 2))
         q = m**3 * N
-        return sp.Piecewise((R["u_max"], xt >= 0), (R["u_max"] * (D - q) / (D + q), True))
+        return sp.Piecewise((R["u_max"], xt >= CX), (R["u_max"] * (D - q) / (D + q), True))
 
     def interval_fn(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
         # overflow on absurdly large boxes gives inf/NaN bounds, which end as the trivial ±u_max
@@ -152,8 +169,8 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
             return _enclose(xlo, xhi, ylo, yhi)
 
     def _enclose(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
-        Xlo, Xhi = xlo / r, xhi / r
-        Ylo, Yhi = (ylo + r) / r, (yhi + r) / r
+        Xlo, Xhi = (xlo - cx) / r, (xhi - cx) / r
+        Ylo, Yhi = (ylo - cy) / r, (yhi - cy) / r
         mlo, mhi = np.maximum(0.0, -Xhi), np.maximum(0.0, -Xlo)
         la_lo, la_hi = _interval_affine(c["a1"], c["a2"], c["a3"], Ylo, Yhi, mlo, mhi)
         lb_lo, lb_hi = _interval_affine(c["b3"], c["b4"], c["b5"], Ylo, Yhi, mlo, mhi)
@@ -181,11 +198,13 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
     params: dict[str, Any] = {"theta": list(th)}
     if trained_on is not None:
         params["trained_on"] = trained_on
+    if (cx, cy) != (0.0, -r):
+        params["center"] = [cx, cy]
     return FeedbackLaw(
         name="synthesized structured C² law",
         kind="structured",
         u_max=um,
-        target=(0.0, -r),
+        target=(cx, cy),
         params=params,
         smoothness=2,
         numpy_fn=numpy_fn,
@@ -193,18 +212,20 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None) 
         sympy_fn=sympy_fn,
         kernel_source=_KERNEL,
         kernel_params=(um, r, c["eA0"], c["a1"], c["a2"], c["a3"], c["eB0"], c["eB1"], c["eB2"],
-                       c["b3"], c["b4"], c["b5"]),
+                       c["b3"], c["b4"], c["b5"], cx, cy),
         interval_fn=interval_fn,
     )
 
 
-def structured_law(u_max: float, theta: Any = THETA_START, trained_on: Any = None) -> FeedbackLaw:
+def structured_law(u_max: float, theta: Any = THETA_START, trained_on: Any = None,
+                   center: Any = None) -> FeedbackLaw:
     """The structured rational C² law (module docstring) for bound ``u_max`` and parameters θ.
 
     θ is scale-free (it acts on X = x̄/r, Y = ȳ/r), so one θ serves every u_max: the law for
-    u_max is the law for u_max = 1 with (x̃, ỹ) scaled by r and u by u_max.
+    u_max is the law for u_max = 1 with (x̃, ỹ) scaled by r and u by u_max.  ``center`` is the
+    target (x̃*, ỹ*) with x̄ = x̃ − x̃*, ȳ = ỹ − ỹ* (default (0, −r), the drone's).
     """
-    return _structured(u_max, theta=theta, trained_on=trained_on)
+    return _structured(u_max, theta=theta, trained_on=trained_on, center=center)
 
 
 def structured_casadi(X: Any, Y: Any, theta: Any) -> Any:

@@ -136,9 +136,6 @@ def synthesize(
     if not math.isclose(problem.u_target, problem.u_max):
         raise ValueError(f"synthesize needs u_target = u_max (the target is travelled at full input); "
                          f"got u_target={problem.u_target}, u_max={problem.u_max}")
-    if not np.allclose(fs.target, [0.0, -fs.r], rtol=0, atol=1e-12 * max(1.0, fs.r)):
-        raise ValueError(f"the structured family is centred at (x̃, ỹ) = (0, −r) = (0, {-fs.r:g}); the "
-                         f"problem's feedback target is {tuple(fs.target)}")
     from designkit.feedback.gas import lyapunov_identity
 
     if not lyapunov_identity(problem)["ok"]:
@@ -163,7 +160,8 @@ def synthesize(
     n = xi.shape[0]
     t_start = time.perf_counter()
     tx, ty = (float(v) for v in fs.target)
-    law0 = structured_law(um, th0)
+    center = (tx, ty)
+    law0 = structured_law(um, th0, center=center)
     # -- the interval map: K RK4 steps of (9) with the running cost as a third state ----------
     xs = ca.SX.sym("x", 3)
     ts = ca.SX.sym("t0")
@@ -254,13 +252,13 @@ def synthesize(
                 theta_opt = th_dbg
                 cost = float(opti.debug.value(J))
                 # the debug point may violate continuity; re-measure J on a consistent trajectory
-                law_dbg = structured_law(um, theta_opt)
+                law_dbg = structured_law(um, theta_opt, center=center)
                 tr = _rk4_numpy(law_dbg, fs, xi, h, n_int * K)
                 cost = float(cost_fn(ca.DM(theta_opt), ca.DM(tr[::K].transpose(1, 0, 2).reshape(-1, 2).T)))
     if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
         message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
         status, theta_opt, cost = "failed", th0, cost_start
-    law = structured_law(um, theta_opt, trained_on=training)
+    law = structured_law(um, theta_opt, trained_on=training, center=center)
     cert = half_plane_gas_certificate(problem, law)
     object.__setattr__(law, "certificate", cert)
     return SynthesisResult(law=law, status=status, message=message, theta=theta_opt, theta_start=th0,
