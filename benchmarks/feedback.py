@@ -9,6 +9,7 @@ Targets: the synthesized law reaches from all 200 states with median ≤ 0.5× t
 
     python benchmarks/feedback.py                 # u_max = 1 and 2, all laws
     python benchmarks/feedback.py --u-max 1 --skip-paper --engine scipy
+    python benchmarks/feedback.py --resynthesize   # plus a fresh IPOPT synthesis per u_max
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from designkit.feedback import (
     maillot_law,
     recommended_law,
     smooth_step_law,
+    synthesize,
     time_optimal_times,
 )
 from designkit.problems import drone
@@ -34,7 +36,8 @@ def fmt(v: float) -> str:
     return "   inf" if not math.isfinite(v) else f"{v:8.3f}"
 
 
-def run(u_max: float, skip_paper: bool, engine: str, n_opt: int) -> dict[str, float]:
+def run(u_max: float, skip_paper: bool, engine: str, n_opt: int,
+        resynthesize: bool = False) -> dict[str, float]:
     p = drone(u_max)
     X = evaluation_states(p, n=200, seed=0)
     print(f"\n=== u_max = {u_max:g} (r = {p.r:g}); 200 states in [−10r, 10r]², seed 0, horizon 3000, "
@@ -48,6 +51,12 @@ def run(u_max: float, skip_paper: bool, engine: str, n_opt: int) -> dict[str, fl
     laws = [("baseline", smooth_step_law(p, k=3, w=0.3)), ("synthesized", recommended_law(p))]
     if not skip_paper:
         laws.insert(0, ("paper", maillot_law(p)))
+    if resynthesize:
+        t1 = time.perf_counter()
+        res = synthesize(p)
+        print(f"fresh synthesis at u_max = {u_max:g}: {res.status}, J {res.cost_start:.5g} → {res.cost:.5g}, "
+              f"{res.iterations} iterations [{time.perf_counter() - t1:.1f} s]")
+        laws.append(("fresh", res.law))
     print(f"{'law':<54} {'reached':>8} {'median':>9} {'max':>9} {'med50/opt':>9} {'med/opt':>8} "
           f"{'engine':>19} {'wall':>7}")
     out: dict[str, float] = {"T_opt_median": med_opt}
@@ -86,9 +95,11 @@ def main() -> None:
     ap.add_argument("--skip-paper", action="store_true", help="skip the (very slow to converge) paper's law")
     ap.add_argument("--engine", default="auto", choices=["auto", "simulator", "scipy"])
     ap.add_argument("--n-opt", type=int, default=50, help="states solved time-optimally")
+    ap.add_argument("--resynthesize", action="store_true",
+                    help="also run designkit.feedback.synthesize afresh and evaluate that law")
     a = ap.parse_args()
     for um in a.u_max:
-        run(um, a.skip_paper, a.engine, a.n_opt)
+        run(um, a.skip_paper, a.engine, a.n_opt, a.resynthesize)
 
 
 if __name__ == "__main__":
