@@ -29,7 +29,7 @@ def _body() -> tuple[bool, dict[str, Any], float | None]:
 
     p = drone(1.0)
     law = maillot_law(p)
-    cert = certify_strict_lyapunov(p, law, level=9.0, psi=1.0, quick=True)
+    cert = certify_strict_lyapunov(p, law, level=9.0, psi=1.0, quick=True, family="beta")
     mu, beta = sp.Rational(cert.data["mu"]), sp.Rational(cert.data["beta"])
     u = sp.Symbol("u", real=True)
     ff = feedback_field(p)

@@ -383,11 +383,12 @@ def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bo
                        samples: int | None = None, seed: int = 0) -> dict[str, Any]:
     """Validation data and figures for the report (used by semiglobal.report_data)."""
     cert = sg.lyapunov
-    n = samples if samples is not None else (16 if quick else 1000)
-    # quick: the numpy path (no kernel compilation, a few seconds); full: the compiled kernel
+    n = samples if samples is not None else (6 if quick else 1000)
+    # quick: the numpy path (no kernel compilation), 6 samples on [0, 30 r]; full: the compiled
+    # kernel, 1000 samples on the default horizon, threshold bisection on 200 of them
     data = validate(problem, law, alpha=sg.alpha_0, psi=sg.psi, cert=cert, samples=n, seed=seed,
                     find_threshold_flag=not quick, threshold_samples=200,
-                    engine="numpy" if quick else "auto", t_final=100.0 * problem.r if quick else None)
+                    engine="numpy" if quick else "auto", t_final=30.0 * problem.r if quick else None)
     figures: dict[str, Any] = {}
     if not quick:
         a_emp = data.get("alpha_empirical")

@@ -519,16 +519,25 @@ class CellLyapunovCertificate(LyapunovCertificate):
         except Exception as exc:  # a verification that cannot run is a failed verification
             return Verdict(False, None, method, f"verification error: {type(exc).__name__}: {exc}")
 
-    def to_dict(self) -> dict[str, Any]:
-        d = super().to_dict()
-        d.update({
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready description without running ``verify()``."""
+        return {
+            "V": str(self.V), "levels": list(self.levels), "m": self.m, "G": self.G,
+            "status": self.status, "message": self.message, "method": self.method,
+            "solve_time_s": self.solve_time_s, "law": self.law_name,
             "m_sampled": self.m_sampled, "G_sampled": self.G_sampled, "grad_sup": self.grad_sup,
             "n_leaves": int(len(self.leaves)) if self.leaves is not None else 0,
             "n_annulus_leaves": int(np.sum(self.classes == CLASS_ANNULUS)) if self.classes is not None else 0,
-            "grid": {k: v for k, v in self.grid.items()},
+            "grid": dict(self.grid),
             "witness": list(self.witness) if self.witness is not None else None,
             "data": self.data,
-        })
+        }
+
+    def to_dict(self, verdict: Verdict | None = None) -> dict[str, Any]:
+        """:meth:`summary` plus the verification (run now unless ``verdict`` is given)."""
+        v = self.verify() if verdict is None else verdict
+        d = self.summary()
+        d.update({"verified": v.verified, "verification": v.to_dict()})
         return d
 
 

@@ -290,7 +290,15 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
     """
     from mpmath import iv
 
+    cache: dict[sp.Expr, Any] = {}
+
     def const(v: sp.Expr) -> Any:
+        if v in cache:
+            return cache[v]
+        cache[v] = out = _const(v)
+        return out
+
+    def _const(v: sp.Expr) -> Any:
         if isinstance(v, (sp.Integer, sp.Rational)):
             return iv.mpf(int(v.p)) / int(v.q)
         if isinstance(v, sp.Float):

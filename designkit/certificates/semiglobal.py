@@ -256,7 +256,7 @@ class SemiGlobalCertificate:
             "k1": self.k1, "c1": self.c1, "V": str(self.lyapunov.V), "law": self.law.name,
             "status": self.status, "message": self.message, "guarantee": self.guarantee,
             "ingredients": self.ingredients, "checks": self.checks,
-            "lyapunov": {k: val for k, val in self.lyapunov.to_dict().items() if k != "grid"},
+            "lyapunov": {k: val for k, val in self.lyapunov.summary().items() if k != "grid"},
             "verified": v.verified, "verification": v.to_dict(), "solve_time_s": self.solve_time_s,
         }
 
@@ -375,6 +375,8 @@ def semiglobal_certificate(
         raise ValueError(f"certificate must be a LyapunovCertificate; got {type(certificate).__name__}")
     checks: dict[str, Any] = {"error_structure": es}
     try:
+        if quick:
+            raise RuntimeError("skipped in quick mode")
         from designkit.certificates.local import local_stability
 
         loc = local_stability(problem, law, alpha=1.0)
