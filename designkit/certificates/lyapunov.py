@@ -223,7 +223,7 @@ class _AnnulusSDP:
     """The decrease program of the module docstring with ρ_out² a cvxpy parameter (DPP)."""
 
     def __init__(self, pf: PiecewisePolyField, degree: int, rho_in: float, eps_v: float,
-                 delta_min: float = 1e-9) -> None:
+                 delta_min: float = 1e-9, annulus: str = "product") -> None:
         import cvxpy as cp
 
         self.pf, self.degree, self.rho_in, self.eps_v = pf, degree, rho_in, eps_v
@@ -236,6 +236,7 @@ class _AnnulusSDP:
         dmax = max(max(self.deg_ids), 2 * degree) + 2
         P = SOSProgram(2, dmax)
         self.P = P
+        self._taus: list[str] = []
         self.rho2 = cp.Parameter(nonneg=True, name="rho_out2")
         rho2 = _rho2()
         self.basis_V = monomials(2, 1, degree // 2)
@@ -247,12 +248,20 @@ class _AnnulusSDP:
             Df = (_f(reg.Df[0]), _f(reg.Df[1]))
             LfV = V.diff(0).mul(Df[0]) + V.diff(1).mul(Df[1])
             lhs = -LfV - self.m.mul(_f(reg.D))
-            rhs = P.gram(f"s{j}_0", _half_basis(deg_id))
-            b1 = _half_basis(deg_id - 2)
-            s1 = P.gram(f"s{j}_in", b1)
-            rhs = rhs + s1.mul(rho2) - s1.mul({_ONE: rho_in**2})
-            s2 = P.gram(f"s{j}_out", b1)
-            rhs = rhs + s2.scale(1.0, param=self.rho2) - s2.mul(rho2)
+            rhs = self._free(f"s{j}_0", _half_basis(deg_id))
+            if annulus == "product":
+                # one multiplier of (ρ² − ρ_in²)(ρ_out² − ρ²) ≥ 0 on the annulus (smaller SDP)
+                sa = P.gram(f"s{j}_ann", _half_basis(deg_id - 4))
+                inner = sa.mul(rho2) - sa.mul({_ONE: rho_in**2})
+                rhs = rhs + inner.scale(1.0, param=self.rho2) - inner.mul(rho2)
+                ring_names = {"s_ann": f"s{j}_ann"}
+            else:
+                b1 = _half_basis(deg_id - 2)
+                s1 = P.gram(f"s{j}_in", b1)
+                rhs = rhs + s1.mul(rho2) - s1.mul({_ONE: rho_in**2})
+                s2 = P.gram(f"s{j}_out", b1)
+                rhs = rhs + s2.scale(1.0, param=self.rho2) - s2.mul(rho2)
+                ring_names = {"s_in": f"s{j}_in", "s_out": f"s{j}_out"}
             names = []
             for l_, g in enumerate(reg.ineqs):
                 dg = max(sum(m) for m in g)
@@ -260,8 +269,7 @@ class _AnnulusSDP:
                 rhs = rhs + sg.mul(_f(g))
                 names.append(f"s{j}_g{l_}")
             P.identity(f"decrease_{j}", lhs - rhs)
-            entry = {"lhs": f"decrease_{j}", "s0": f"s{j}_0", "s_in": f"s{j}_in", "s_out": f"s{j}_out",
-                     "s_g": names, "den": None}
+            entry = {"lhs": f"decrease_{j}", "s0": f"s{j}_0", **ring_names, "s_g": names, "den": None}
             # denominator positivity on the region ∩ disk
             if any(sum(m) > 0 for m in reg.D):
                 dD = max(sum(m) for m in reg.D)
@@ -269,7 +277,7 @@ class _AnnulusSDP:
                 dlt = P.scalar(f"delta{j}")
                 d0 = qq_to_float(reg.D.get(_ONE, QQ(0)))
                 P.constraints.append(P.blocks[f"delta{j}"] >= (1e-3 * d0 if d0 > 0 else delta_min))
-                rhs_d = P.gram(f"t{j}_0", _half_basis(dD))
+                rhs_d = self._free(f"t{j}_0", _half_basis(dD))
                 t1 = P.gram(f"t{j}_out", _half_basis(dD - 2))
                 rhs_d = rhs_d + t1.scale(1.0, param=self.rho2) - t1.mul(rho2)
                 tn = []
@@ -284,7 +292,7 @@ class _AnnulusSDP:
         # |∂V/∂x̃| ≤ 1 on the disk
         dgx = degree - 1 + (degree - 1) % 2
         for sgn, tag in ((1.0, "p"), (-1.0, "m")):
-            p0 = P.gram(f"pi{tag}_0", _half_basis(dgx))
+            p0 = self._free(f"pi{tag}_0", _half_basis(dgx))
             p1 = P.gram(f"pi{tag}_out", _half_basis(dgx - 2))
             rhs = p0 + p1.scale(1.0, param=self.rho2) - p1.mul(rho2)
             P.identity(f"grad_{tag}", P.const({_ONE: 1.0}) - V.diff(0).scale(sgn) - rhs)
@@ -293,9 +301,9 @@ class _AnnulusSDP:
         P.build(cp.Maximize(self.m_var))
         # back-off version: m ≥ m_fix, and the free SOS terms pushed into the interior,
         # Q ⪰ τ I with τ ≤ 1 maximized (the exact projection of the verification needs room)
+        # (each free Gram is Q' + τ_b I with Q' ⪰ 0, τ_b ≥ 0: no extra cones, min τ_b maximized)
         self.tau = cp.Variable(name="tau")
-        free = [n for n in P.bases if n.endswith("_0")]
-        extra = [P.blocks[n] >> self.tau * np.eye(len(P.bases[n])) for n in free]
+        extra = [P.blocks[n] >= self.tau for n in self._taus]
         self.feas = cp.Problem(cp.Maximize(self.tau), P.constraints + [c for _, c in P._eq]
                                + [self.m_var >= self.m_fix, self.tau <= 1] + extra)
 
@@ -314,12 +322,31 @@ class _AnnulusSDP:
         finally:
             P._problem = saved
 
+    def _free(self, name: str, basis: list[Mono]) -> Any:
+        """The free SOS term of an identity: m'(Q' + τ_b I)m with Q' ⪰ 0 and a scalar τ_b ≥ 0."""
+        P = self.P
+        g = P.gram(name, basis)
+        tname = f"tau_{name}"
+        sq: dict[Mono, float] = {}
+        for b in basis:
+            mm = (2 * b[0], 2 * b[1])
+            sq[mm] = sq.get(mm, 0.0) + 1.0
+        t = P.scalar(tname, sq)
+        P.constraints.append(P.blocks[tname] >= 0)
+        self._taus.append(tname)
+        return g + t
+
     def grams(self) -> dict[str, np.ndarray]:
-        return {n: np.array(self.P.blocks[n].value) for n in self.P.bases}
+        """Numerical Gram matrices by block name (free terms as Q' + τ_b I)."""
+        out = {n: np.array(self.P.blocks[n].value) for n in self.P.bases}
+        for tname in self._taus:
+            n = tname[len("tau_"):]
+            out[n] = out[n] + float(self.P.blocks[tname].value) * np.eye(out[n].shape[0])
+        return out
 
     def scalars(self) -> dict[str, float]:
         return {n: float(v.value) for n, v in self.P.blocks.items()
-                if n not in self.P.bases and v.value is not None}
+                if n not in self.P.bases and v.value is not None and v.ndim == 0}
 
 
 def _level_sdp(V_basis: list[Mono], V: QPoly, rho: float, outer: bool) -> tuple[float | None, dict[str, Any],
@@ -473,11 +500,16 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
         for j, (reg, entry) in enumerate(zip(pf.regions, d["plan"]["regions"], strict=True)):
             LfV = qpoly_add(qpoly_mul(Vx, reg.Df[0]), qpoly_mul(Vy, reg.Df[1]))
             slack = qpoly_add(qpoly_scale(LfV, QQ(-1)), qpoly_scale(reg.D, -m))
-            s_in, p1 = sos_part(entry["s_in"])
-            s_out, p2 = sos_part(entry["s_out"])
-            slack = qpoly_add(slack, qpoly_scale(qpoly_mul(s_in, ring_in), QQ(-1)),
-                              qpoly_scale(qpoly_mul(s_out, ring_out), QQ(-1)))
-            pivs = [p1, p2]
+            if "s_ann" in entry:
+                s_ann, p1 = sos_part(entry["s_ann"])
+                slack = qpoly_add(slack, qpoly_scale(qpoly_mul(s_ann, qpoly_mul(ring_in, ring_out)), QQ(-1)))
+                pivs = [p1]
+            else:
+                s_in, p1 = sos_part(entry["s_in"])
+                s_out, p2 = sos_part(entry["s_out"])
+                slack = qpoly_add(slack, qpoly_scale(qpoly_mul(s_in, ring_in), QQ(-1)),
+                                  qpoly_scale(qpoly_mul(s_out, ring_out), QQ(-1)))
+                pivs = [p1, p2]
             for name, g in zip(entry["s_g"], reg.ineqs, strict=True):
                 sg, pg = sos_part(name)
                 slack = qpoly_add(slack, qpoly_scale(qpoly_mul(sg, g), QQ(-1)))
