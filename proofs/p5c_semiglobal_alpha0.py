@@ -28,7 +28,7 @@ def _body() -> tuple[bool, dict[str, Any], float | None]:
     from designkit.problems import drone
 
     p = drone(1.0)
-    sg = semiglobal_certificate(p, maillot_law(p), psi=1.0, level=9.0, quick=True)
+    sg = semiglobal_certificate(p, maillot_law(p), psi=1.0, level=9.0, quick=True, family="beta")
     v = sg.verify()
     es = sg.checks["error_structure"]
     ok = bool(sg.status == "ok" and v.verified and es["identity_10"]

@@ -337,13 +337,16 @@ def semiglobal_certificate(
     outer_level: float | None = None,
     outer_ratio: float | None = None,
     quick: bool = False,
+    family: str = "auto",
 ) -> SemiGlobalCertificate:
     """Compute α₀ of Theorem 2 for B = {Π(ẑ(0)) ∈ D_k, ‖ε(0)‖ ≤ ψ} (module docstring).
 
     Either ``level`` = c (the constructed strict W is used: D_k ⊇ {x̄² + ȳ² ≤ c}, D_{k+1} from
     ``outer_level`` (W units), ``outer_ratio`` = c_out/c_in, or the ratio optimized for α₀), or a
     ``certificate`` (any LyapunovCertificate: its V and levels are re-certified by cells unless it
-    is already a cell certificate).  Bad arguments raise ValueError naming them; numerical failure
+    is already a cell certificate).  ``family`` selects the strict construction ("auto", "beta",
+    "harmonic"; see :func:`certify_strict_lyapunov`).  Bad arguments raise ValueError naming
+    them; numerical failure
     gives ``status="failed"`` with the reason.
     """
     t0 = time.perf_counter()
@@ -366,7 +369,7 @@ def semiglobal_certificate(
         if level is None:
             raise ValueError("give level (the disc x̄² + ȳ² ≤ level inside D_k) or a certificate")
         cert = certify_strict_lyapunov(problem, law, level, p, outer_level=outer_level,
-                                       outer_ratio=outer_ratio, quick=quick)
+                                       outer_ratio=outer_ratio, quick=quick, family=family)
     elif isinstance(certificate, CellLyapunovCertificate):
         cert = certificate
     elif isinstance(certificate, LyapunovCertificate):
