@@ -562,7 +562,8 @@ def simulate_batch(
     noise_sigma, bias, noise_dt, seed
         Measured output s = C z + β + w(t): constant bias β and a zero-order-hold Gaussian noise w
         with standard deviation σ, a new independent sample every ``noise_dt`` (steps stop at the
-        sample instants), reproducible from ``seed`` and independent of the batch composition.
+        sample instants), reproducible from ``seed``: trajectory k of the batch sees the noise
+        sequence of (seed, k) whatever the other rows are and whichever engine runs it.
     theta0
         Initial heading θ(0) (one or per trajectory); θ̇ = u.
     monitor : (source, params) or None

@@ -830,6 +830,62 @@ def integrate_compiled(
 ) -> dict[str, np.ndarray]:
     """Integrate the batch with the generated numba kernel; same outputs as ``integrate_numpy``."""
     mod = _module_for(spec, monitor)
+    if not getattr(mod, "_dk_ready", False):
+        _warm_up(mod, spec, monitor)
+    return _run(mod, spec, opts, Y0, alpha, monitor)
+
+
+def _tiny_options(spec: LoopSpec) -> Options:
+    return Options(
+        t_final=1e-3,
+        rtol=1e-6,
+        atol=1e-6,
+        h0=1e-3,
+        h_min=1e-15,
+        max_steps=10,
+        box=1e9,
+        target_tol=1e-30,
+        eps_tol=1e-30,
+        stop_on_target=False,
+        noise_sigma=0.0,
+        bias=np.zeros(spec.p),
+        seed=0,
+        noise_dt=1.0,
+        t_eval=None,
+    )
+
+
+def _warm_up(mod: Any, spec: LoopSpec, monitor: tuple[str, np.ndarray] | None) -> None:
+    """Compile the kernel (or load numba's cache) under an exclusive file lock, so that concurrent
+    processes (pytest-xdist workers, parallel scripts) compile each kernel once and share it."""
+    n = spec.n
+    Y0 = np.zeros((1, spec.ns))
+    Y0[0, :n] = spec.problem.z_target
+    if spec.mode == "coupled":
+        Y0[0, n : 2 * n] = spec.problem.z_target
+    lock_path = Path(mod.__file__).with_suffix(".lock")
+    try:
+        import fcntl
+
+        with open(lock_path, "a+") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                _run(mod, spec, _tiny_options(spec), Y0, np.ones(1), monitor)
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+    except (ImportError, OSError):  # pragma: no cover - no flock: compile without the lock
+        _run(mod, spec, _tiny_options(spec), Y0, np.ones(1), monitor)
+    mod._dk_ready = True
+
+
+def _run(
+    mod: Any,
+    spec: LoopSpec,
+    opts: Options,
+    Y0: np.ndarray,
+    alpha: np.ndarray,
+    monitor: tuple[str, np.ndarray] | None,
+) -> dict[str, np.ndarray]:
     N, ns = Y0.shape
     cf = np.array(
         [
@@ -890,29 +946,12 @@ def integrate_compiled(
 
 
 def compile_kernel(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None = None) -> float:
-    """Compile (or load from the on-disk cache) the kernel of ``spec``; returns the seconds it took."""
+    """Compile (or load from the on-disk cache) the kernel of ``spec``; returns the seconds it took.
+
+    After the first call in a process the kernel is in memory and this returns ≈ 0.
+    """
     t0 = time.perf_counter()
-    n = spec.n
-    Y0 = np.zeros((1, spec.ns))
-    Y0[0, :n] = spec.problem.z_target
-    if spec.mode == "coupled":
-        Y0[0, n : 2 * n] = spec.problem.z_target
-    opts = Options(
-        t_final=1e-3,
-        rtol=1e-6,
-        atol=1e-6,
-        h0=1e-3,
-        h_min=1e-15,
-        max_steps=10,
-        box=1e9,
-        target_tol=1e-30,
-        eps_tol=1e-30,
-        stop_on_target=False,
-        noise_sigma=0.0,
-        bias=np.zeros(spec.p),
-        seed=0,
-        noise_dt=1.0,
-        t_eval=None,
-    )
-    integrate_compiled(spec, opts, Y0, np.ones(1), monitor)
+    mod = _module_for(spec, monitor)
+    if not getattr(mod, "_dk_ready", False):
+        _warm_up(mod, spec, monitor)
     return time.perf_counter() - t0

@@ -59,7 +59,7 @@ def gauss_noise(seed: int, traj: Any, idx: Any, comp: Any) -> np.ndarray:
     """Standard normal sample number ``idx`` of output ``comp`` of trajectory ``traj``.
 
     Counter-based (splitmix64 hash of (seed, traj, idx, comp), Box–Muller), so the noise seen by
-    a trajectory does not depend on the batch it runs in or on the integration path.
+    trajectory number ``traj`` does not depend on the other trajectories or on the integration path.
     """
     with np.errstate(over="ignore"):
         s = np.uint64(seed & 0xFFFFFFFFFFFFFFFF)

@@ -1,0 +1,331 @@
+"""Simulator: tableau, invariants of (7), state-feedback path, events, noise, monitor, inputs, CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from scipy import stats
+from scipy.integrate import cumulative_simpson, solve_ivp
+
+from designkit.feedback import maillot_law, smooth_step_law
+from designkit.problems import drone
+from designkit.simulation import (
+    basin_statistics,
+    estimate_basin,
+    sample_initial_states,
+    simulate,
+    simulate_batch,
+    simulate_feedback_batch,
+    wilson_interval,
+    z_from_reduced,
+)
+from designkit.simulation import tableau as tb
+from designkit.simulation.numpy_path import gauss_noise
+
+
+@pytest.fixture(scope="module")
+def P():
+    return drone(1.0)
+
+
+@pytest.fixture(scope="module")
+def law(P):
+    return maillot_law(P)
+
+
+def _states(P, n, seed):
+    return sample_initial_states(P, n, half_width=10.0, sigma=3.0, seed=seed)
+
+
+# --------------------------------------------------------------------------------------------
+# tableau
+# --------------------------------------------------------------------------------------------
+
+
+def test_dopri5_order_conditions() -> None:
+    """Order conditions up to 5 for B and up to 4 for B4, row sums, FSAL, dense output at θ = 1."""
+    c, A, B, B4 = tb.C, tb.A, tb.B, tb.B4
+    assert np.allclose(A.sum(axis=1), c, atol=1e-15)
+    conds5 = [
+        (B.sum(), 1), (B @ c, Fraction(1, 2)), (B @ c**2, Fraction(1, 3)), (B @ (A @ c), Fraction(1, 6)),
+        (B @ c**3, Fraction(1, 4)), (B @ (c * (A @ c)), Fraction(1, 8)), (B @ (A @ c**2), Fraction(1, 12)),
+        (B @ (A @ (A @ c)), Fraction(1, 24)), (B @ c**4, Fraction(1, 5)), (B @ (A @ c**3), Fraction(1, 20)),
+        (B @ (A @ (A @ (A @ c))), Fraction(1, 120)), (B @ (c**2 * (A @ c)), Fraction(1, 10)),
+    ]
+    for val, exact in conds5:
+        assert abs(val - float(exact)) < 1e-14
+    for val, exact in [(B4.sum(), 1), (B4 @ c, 0.5), (B4 @ c**2, 1 / 3), (B4 @ (A @ c), 1 / 6),
+                       (B4 @ c**3, 0.25), (B4 @ (A @ (A @ c)), 1 / 24)]:
+        assert abs(val - exact) < 1e-14
+    assert abs(B4 @ c**4 - 0.2) > 1e-4  # the embedded pair really is of order 4, not 5
+    assert np.array_equal(A[6, :6], B[:6]) and B[6] == 0.0
+    assert np.allclose(tb.P.sum(axis=1), B, atol=1e-14)
+
+
+# --------------------------------------------------------------------------------------------
+# invariants of the loop
+# --------------------------------------------------------------------------------------------
+
+
+def test_identity_10_and_manifold_invariance(P, law) -> None:
+    """‖ε‖² decreases as −2α∫ε₁² (identity (10)); z stays on 𝒵 = {z₁ = z₂² + z₃²}."""
+    z0, zh0 = _states(P, 12, seed=3)
+    alpha = np.linspace(0.5, 30.0, 12)
+    # fine grid during the fast initial transient of ε₁ (rate ≈ α), coarser afterwards
+    grid = np.unique(np.concatenate([np.linspace(0.0, 0.5, 5001), np.linspace(0.5, 20.0, 3901)]))
+    res = simulate_batch(P, law, alpha, z0, zh0, 20.0, t_eval=grid, stop_on_target=False)
+    eps = res.samples_zhat - res.samples_z
+    e2 = np.sum(eps**2, axis=2)
+    # (10) integrated: ‖ε(t)‖² − ‖ε(0)‖² = −2α ∫₀ᵗ ε₁² ds  (Simpson's rule on the dense grid)
+    integral = cumulative_simpson(eps[:, :, 0] ** 2, x=grid, axis=1, initial=0.0)
+    lhs = e2 - e2[:, :1]
+    rhs = -2.0 * alpha[:, None] * integral
+    scale = e2[:, :1]
+    assert np.max(np.abs(lhs - rhs) / scale) < 1e-5  # quadrature + integration error
+    assert np.max(np.diff(np.sqrt(e2), axis=1)) <= 1e-7
+    # max_eps is the sup over the trajectory: here ‖ε(0)‖
+    assert np.allclose(res.max_eps, np.sqrt(e2[:, 0]), rtol=1e-12)
+    rel = res.samples_z[:, :, 0] - res.samples_z[:, :, 1] ** 2 - res.samples_z[:, :, 2] ** 2
+    assert np.max(np.abs(rel) / (1 + res.samples_z[:, :, 0])) < 1e-7
+
+
+def test_state_feedback_path_is_exact(P, law) -> None:
+    """ẑ(0) = z(0) ⇒ ε ≡ 0 exactly; simulate_feedback_batch integrates (9) and agrees with (7)."""
+    w = np.random.default_rng(4).uniform(-10, 10, (9, 2))
+    z0 = z_from_reduced(P, w)
+    coupled = simulate_batch(P, law, 3.0, z0, z0, 30.0, stop_on_target=False)
+    assert np.all(coupled.max_eps == 0.0)
+    assert np.array_equal(coupled.final_z, coupled.final_zhat)
+    fb = simulate_feedback_batch(P, law, w, 30.0, stop_on_target=False)
+    assert fb.mode == "feedback" and np.all(fb.max_eps == 0.0)
+    assert np.max(np.abs(fb.final_z - coupled.final_z)) <= 1e-12
+    # independent reference: (9) in (x̃, ỹ) with scipy
+    def f9(t, Y):
+        x, y = Y
+        xb = x
+        if xb >= 0:
+            u = 1.0
+        elif xb <= -2.0:
+            u = 0.1
+        else:
+            g = 1 / (xb + 2) + 1 / xb
+            u = 0.1 if g > 700 else 0.1 + 0.9 / (1 + math.exp(g))
+        return [u * y + 1, -u * x]
+
+    for k in range(3):
+        ref = solve_ivp(f9, (0, 30.0), w[k], method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+        assert np.max(np.abs(fb.final_z[k, 1:] - ref)) <= 1e-6
+
+
+# --------------------------------------------------------------------------------------------
+# events and statuses
+# --------------------------------------------------------------------------------------------
+
+
+def test_events_and_statuses(P, law) -> None:
+    z0 = z_from_reduced(P, [[1.0, 2.0]])
+    r = simulate_batch(P, law, None, z0, z0 + 1.0, 50.0, K=[-100.0, 2.0, 0.0], box=1e308)
+    assert r.status[0] == "non_finite" and 0 < r.t_end[0] < 50
+    assert np.all(np.isfinite(r.final_z))  # the last good state is returned
+    r = simulate_batch(P, law, None, z0, z0 + 1.0, 50.0, K=[-100.0, 2.0, 0.0], box=100.0)
+    assert r.status[0] == "left_box" and np.max(np.abs(r.final_zhat)) > 100.0
+    r = simulate_batch(P, law, 3.0, z0, z0 + 1.0, 50.0, max_steps=10)
+    assert r.status[0] == "max_steps" and r.n_accepted[0] == 10
+    # target neighbourhood: stop there, or continue to the horizon with the first entry time kept
+    z0s, zh0s = _states(P, 16, seed=8)
+    kw = dict(target_tol=0.3, eps_tol=0.3)
+    stop = simulate_batch(P, law, 3.0, z0s, zh0s, 100.0, stop_on_target=True, **kw)
+    run = simulate_batch(P, law, 3.0, z0s, zh0s, 100.0, stop_on_target=False, **kw)
+    conv = stop.status == "converged"
+    assert conv.sum() >= 8
+    assert np.array_equal(conv, run.status == "converged")
+    assert np.all(stop.status[~conv] == "horizon") and np.all(np.isnan(stop.time_to_target[~conv]))
+    assert np.allclose(stop.t_end[conv], stop.time_to_target[conv])
+    assert np.allclose(run.time_to_target[conv], stop.time_to_target[conv], rtol=0, atol=1e-12)
+    assert np.all(run.t_end == 100.0)
+    d = np.hypot(stop.final_zhat[conv, 1], stop.final_zhat[conv, 2] + 1.0)
+    e = np.linalg.norm(stop.final_zhat[conv] - stop.final_z[conv], axis=1)
+    assert np.all(d <= 0.3) and np.all(e <= 0.3)
+    # initial state already inside: converged at t = 0
+    zt = P.z_target[None, :]
+    r = simulate_batch(P, law, 3.0, zt, zt, 10.0)
+    assert r.status[0] == "converged" and r.time_to_target[0] == 0.0 and r.t_end[0] == 0.0
+
+
+def test_sign_changes_of_u_are_counted(P) -> None:
+    """With a law taking negative values (a = −1), u = 0 is crossed; count matches the samples."""
+    law = maillot_law(P, a=-1.0)
+    tr = simulate(P, law, 0.5, x0=(3.0, 5.0, math.pi / 4), zhat0=(-7.0, 5.0, 4.0), t_final=40.0,
+                  n_points=8001)
+    assert tr.n_sign_changes >= 1
+    assert tr.n_sign_changes == tr.u_zero_times.size
+    assert np.all(np.abs(np.interp(tr.u_zero_times, tr.t, tr.u)) < 0.05)
+
+
+# --------------------------------------------------------------------------------------------
+# noise, monitor, fallback
+# --------------------------------------------------------------------------------------------
+
+
+def test_noise_generator_is_standard_normal_and_reproducible(P, law) -> None:
+    g = gauss_noise(123, np.arange(200000) % 97, np.arange(200000) // 97, 0)
+    assert stats.kstest(g, "norm").pvalue > 1e-3
+    assert abs(g.mean()) < 0.01 and abs(g.std() - 1.0) < 0.01
+    z0, zh0 = _states(P, 6, seed=1)
+    kw = dict(noise_sigma=0.2, noise_dt=0.05, stop_on_target=False)
+    a = simulate_batch(P, law, 3.0, z0, zh0, 10.0, seed=7, **kw)
+    b = simulate_batch(P, law, 3.0, z0, zh0, 10.0, seed=7, **kw)
+    c = simulate_batch(P, law, 3.0, z0, zh0, 10.0, seed=8, **kw)
+    assert np.array_equal(a.final_zhat, b.final_zhat)
+    assert np.max(np.abs(a.final_zhat - c.final_zhat)) > 1e-4
+    # the compiled kernel draws the same noise sequence as the numpy path
+    n = simulate_batch(P, law, 3.0, z0, zh0, 10.0, seed=7, engine="numpy", **kw)
+    assert np.max(np.abs(a.final_zhat - n.final_zhat)) < 1e-6
+    # a trajectory's noise depends on (seed, its index in the batch) only, not on the other rows
+    head = simulate_batch(P, law, 3.0, z0[:3], zh0[:3], 10.0, seed=7, **kw)
+    assert np.max(np.abs(head.final_zhat - a.final_zhat[:3])) < 1e-12
+
+
+def test_monitor_is_the_max_over_the_trajectory(P, law) -> None:
+    src = "def monitor(xt, yt, p):\n    return xt * xt + (yt + p[0]) ** 2\n"
+    z0, zh0 = _states(P, 5, seed=2)
+    grid = np.linspace(0, 30.0, 30001)
+    r = simulate_batch(P, law, 3.0, z0, zh0, 30.0, monitor=(src, [1.0]), t_eval=grid, stop_on_target=False)
+    V = r.samples_zhat[:, :, 1] ** 2 + (r.samples_zhat[:, :, 2] + 1.0) ** 2
+    vmax = V.max(axis=1)
+    assert np.all(r.max_monitor >= V[:, 0])  # includes t = 0
+    assert np.allclose(r.max_monitor, vmax, rtol=1e-3)
+    assert r.max_monitor is not None and r.max_monitor.shape == (5,)
+    assert simulate_batch(P, law, 3.0, z0, zh0, 1.0).max_monitor is None
+
+
+def test_law_without_kernel_uses_numpy_view_with_notice(P) -> None:
+    law = smooth_step_law(P)
+    bare = dataclasses.replace(law, kernel_source=None)
+    z0, zh0 = _states(P, 4, seed=6)
+    with pytest.warns(UserWarning, match="numpy view"):
+        r = simulate_batch(P, bare, 3.0, z0, zh0, 15.0, stop_on_target=False)
+    assert r.engine == "numpy"
+
+    def f(t, Y):
+        z1, z2, z3, w1, w2, w3 = Y
+        tt = max(0.0, -w2 / 0.3)
+        u = 1.0 - 2.0 * tt**3 / (1.0 + tt**3)
+        q = w1 - z1
+        return [2 * z2, 1 + u * z3, -u * z2, 2 * w2 - 3.0 * q, 1 + u * w3 - 2 * q, -u * w2]
+
+    for k in range(4):
+        ref = solve_ivp(f, (0, 15.0), np.concatenate([z0[k], zh0[k]]), method="DOP853", rtol=1e-12,
+                        atol=1e-12).y[:, -1]
+        assert np.max(np.abs(np.concatenate([r.final_z[k], r.final_zhat[k]]) - ref)) <= 1e-6
+
+
+# --------------------------------------------------------------------------------------------
+# bad input
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(z0=[[1.0, 2.0, 3.0]]), "z0 is off the invariant manifold"),
+        (dict(z0=[[np.nan, 0.0, 0.0]]), "z0 has non-finite"),
+        (dict(zhat0=[[np.inf, 0.0, 0.0]]), "zhat0 has non-finite"),
+        (dict(t_final=0.0), "t_final"),
+        (dict(t_final=-1.0), "t_final"),
+        (dict(alpha=0.0), "alpha"),
+        (dict(alpha=[1.0, 2.0]), "alpha"),
+        (dict(zhat0=np.zeros((2, 3))), "same number of rows"),
+        (dict(z0=np.zeros((1, 2))), "z0 must have shape"),
+        (dict(rtol=-1.0), "rtol"),
+        (dict(monitor=("def f(x): return 0", [])), "monitor"),
+        (dict(K=[1.0, 2.0]), "K must have shape"),
+        (dict(t_eval=[0.0, 5.0, 200.0]), "t_eval"),
+        (dict(noise_sigma=-0.1), "noise_sigma"),
+    ],
+)
+def test_bad_input_names_the_argument(P, law, kwargs, match) -> None:
+    base = dict(alpha=3.0, z0=P.z_target[None, :], zhat0=P.z_target[None, :], t_final=10.0)
+    base.update(kwargs)
+    a = base.pop("alpha")
+    with pytest.raises(ValueError, match=match):
+        simulate_batch(P, law, a, **base)
+
+
+def test_simulate_input_checks(P, law) -> None:
+    with pytest.raises(ValueError, match="exactly one of x0"):
+        simulate(P, law, 3.0, x0=(1, 2, 3), z0=(1, 0, 1), zhat0=(0, 0, 0), t_final=1)
+    with pytest.raises(ValueError, match="x0"):
+        simulate(P, law, 3.0, x0=(1, np.nan, 3), zhat0=(0, 0, 0), t_final=1)
+    with pytest.raises(ValueError, match="u_max"):
+        simulate(P, maillot_law(2.0), 3.0, x0=(1, 2, 3), zhat0=(0, 0, 0), t_final=1)
+
+
+# --------------------------------------------------------------------------------------------
+# basin helper, CLI, report
+# --------------------------------------------------------------------------------------------
+
+
+def test_wilson_interval_known_values() -> None:
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and abs(hi - 0.27753) < 1e-4
+    lo, hi = wilson_interval(50, 100)
+    assert abs(lo - 0.40383) < 1e-4 and abs(hi - 0.59617) < 1e-4
+
+
+def test_basin_statistics(P, law) -> None:
+    st, res = estimate_basin(P, law, 30.0, n=64, t_final=100.0, seed=3, target_tol=0.3, eps_tol=0.3)
+    conv = res.status == "converged"
+    assert st.n == 64 and st.n_converged == int(conv.sum())
+    assert st.fraction == conv.mean()
+    assert st.ci95[0] <= st.fraction <= st.ci95[1]
+    if conv.any():
+        t = res.time_to_target[conv]
+        assert st.time_to_target["median"] == pytest.approx(np.median(t))
+        assert st.time_to_target["max"] == pytest.approx(t.max())
+    assert basin_statistics(res).to_dict() == st.to_dict()
+    assert sum(st.counts.values()) == 64
+
+
+def test_cli_simulate_json(P, law, tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    runner = CliRunner()
+    png = tmp_path / "fig.png"
+    out = runner.invoke(app, ["simulate", "--alpha", "30", "--x0", "3", "5", str(math.pi / 4), "--zhat0",
+                              "-7 5 4", "--t-final", "20", "--law", "maillot", "--json", "--plot", str(png)])
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.stdout)
+    for key in ("status", "t_final", "final_z", "final_zhat", "max_eps", "time_to_target"):
+        assert key in data
+    tr = simulate(P, law, 30.0, x0=(3, 5, math.pi / 4), zhat0=(-7, 5, 4), t_final=20.0)
+    assert np.allclose(data["final_z"], tr.final_z, atol=1e-12)
+    assert data["time_to_target"] is None and data["status"] == "horizon"
+    assert png.stat().st_size > 1000
+    bad = runner.invoke(app, ["simulate", "--alpha", "-1", "--law", "maillot"])
+    assert bad.exit_code == 2 and "alpha" in bad.output
+    bad = runner.invoke(app, ["simulate", "--alpha", "1", "--law", "nonsense"])
+    assert bad.exit_code == 2 and "--law" in bad.output
+
+
+def test_report_section(P, law) -> None:
+    from designkit.simulation import report_data
+
+    sec = report_data(P, law, alpha=30.0, quick=True)
+    assert sec.key == "simulations" and sec.status == "ok", sec.message
+    assert "figure2" in sec.figures
+    f2 = sec.data["figure2"]
+    assert [d["alpha"] for d in f2] == [30.0, 0.5]
+    for d in f2:
+        for key in ("status", "final_z", "final_zhat", "time_to_target", "max_eps", "n_u_sign_changes"):
+            assert key in d
+    json.dumps(sec.data)
+    assert sec.claims and sec.claims[0].passed
+    assert 0.0 <= sec.data["basin"]["fraction"] <= 1.0
