@@ -184,7 +184,7 @@ def run_drake(pf: Any, ref: _AnnulusSDP, rin: float, rout: float, eps_v: float,
         out["verified"] = False
         return out
     taus = scal2.pop("_taus")
-    G = {n: np.array(res2.GetSolution(Q), dtype=float) for n, Q in grams2.items()}
+    G = {n: np.array(res2.GetSolution(Q), dtype=float).reshape(Q.shape) for n, Q in grams2.items()}
     for n, tb in taus.items():
         G[n] = G[n] + float(res2.GetSolution(tb)) * np.eye(G[n].shape[0])
     sc = {n: float(res2.GetSolution(v)) for n, v in scal2.items()}
