@@ -186,3 +186,28 @@ def test_cli_certify_semiglobal_json_keys_and_bad_input():
     assert d["verified"] is True
     r = CliRunner().invoke(app, ["certify", "semiglobal", "--psi", "-1", "--level", "9", "--json"])
     assert r.exit_code == 2
+
+
+def test_cli_validate_json_keys_numpy_engine():
+    import json
+
+    import typer
+
+    from designkit.cli import validate as vcli
+
+    app = typer.Typer()
+    vcli.register(app)
+
+    @app.callback()
+    def _cb() -> None:
+        pass
+
+    r = CliRunner().invoke(app, ["validate", "--psi", "1", "--level", "9", "--samples", "4",
+                                 "--law", "paper", "--engine", "numpy", "--t-final", "20", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    for k in ("alpha", "samples", "stayed_bounded", "converged", "failures"):
+        assert k in d
+    assert d["samples"] == 4 and d["stayed_bounded"] == 4  # α = α₀: the certificate's claim
+    r = CliRunner().invoke(app, ["validate", "--psi", "1", "--level", "9", "--samples", "0", "--json"])
+    assert r.exit_code == 2

@@ -27,6 +27,10 @@ pair (C, A + u_max B − KC) is observable — checked here — so ε → 0 ther
 asymptotic stability, :mod:`designkit.certificates.local`), with GAS of (9) for the law as
 hypothesis (the law's own structural certificate).  The neighbourhood of the target is never
 part of the annulus: it is handled by 3.1–3.2, not by α₀.
+
+Note on Section 3.2 of the paper: it writes that Ω contains a trajectory with ẑ ≡ (0, r) and
+uses observability at u = −u_max; for the counter-clockwise target (0, −r) the input there is
+u_max, so the observability needed is at +u_max (both signs are checked here).
 """
 
 from __future__ import annotations

@@ -23,6 +23,7 @@ def validate_cmd(
     t_final: float = typer.Option(None, "--t-final", help="Horizon (default 200 r)."),
     target_tol: float = typer.Option(None, "--target-tol", help="Neighbourhood radius (default 0.25 r)."),
     law: str = typer.Option(None, "--law", help="recommended (default), paper, baseline, kind or .json."),
+    engine: str = typer.Option("auto", "--engine", help="Simulator engine: auto (compiled) or numpy."),
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
@@ -32,6 +33,8 @@ def validate_cmd(
     from designkit.report.inputs import resolve_law, resolve_problem
 
     with user_errors():
+        if engine not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"--engine must be auto, compiled or numpy; got {engine!r}")
         if samples < 1:
             raise ValueError(f"--samples must be a positive integer; got {samples}")
         if alpha is not None and not alpha > 0:
@@ -50,7 +53,7 @@ def validate_cmd(
             a = sg.alpha_0 if alpha is None else alpha
             out = validate(prob, lw, alpha=a, psi=psi, cert=sg.lyapunov, samples=samples, seed=seed,
                            t_final=t_final, target_tol=target_tol, find_threshold_flag=find_threshold,
-                           threshold_samples=threshold_samples, progress=progress)
+                           threshold_samples=threshold_samples, progress=progress, engine=engine)
     out["alpha_0"] = sg.alpha_0
     if find_threshold and out.get("alpha_empirical"):
         out["ratio_alpha0_over_empirical"] = sg.alpha_0 / out["alpha_empirical"]
