@@ -692,7 +692,9 @@ def certify_lyapunov_cells(
         The problem (its feedback system (9) is derived from (5)) and a law with ``interval``.
     V
         sympy expression in ``xt``, ``yt``; default the strict candidate W of the module
-        docstring with ``mu``, ``beta`` (default μ = 0.2/√c_out, β = 0.5).
+        docstring with ``mu``, ``beta`` (default μ = 0.2/√c_out, β = 0.5).  With V, levels, mu
+        and beta all omitted: :func:`certify_strict_lyapunov` for the disc x̄² + ȳ² ≤ 25 r²
+        and ψ = 1 (W and its levels optimized for α₀).
     levels
         (c_in, c_out) with 0 < c_in < c_out; default (25 r², 50 r²).
     sandwich
@@ -718,6 +720,10 @@ def certify_lyapunov_cells(
     if law.interval_fn is None:
         raise ValueError(f"law {law.name!r} has no interval enclosure (law.interval); cells need one")
     r = problem.r
+    if V is None and levels is None and mu is None and beta is None and sandwich is None:
+        # nothing chosen: the optimized strict construction for the disc x̄² + ȳ² ≤ 25 r², ψ = 1
+        return certify_strict_lyapunov(problem, law, 25 * r * r, 1.0, **(
+            {} if box_half_width is None else {"box_half_width": box_half_width}))
     if levels is None:
         levels = (25 * r * r, 50 * r * r)
     try:
