@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -37,8 +38,11 @@ def run(kind: str, warm: bool) -> dict[str, object]:
     if kind == "quick":
         cmd.append("--quick")
     t0 = time.perf_counter()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     timings = {}
     tpath = out / "timings.json"
     if tpath.is_file():
@@ -47,8 +51,8 @@ def run(kind: str, warm: bool) -> dict[str, object]:
     cpath = out / "certificate.json"
     if cpath.is_file():
         verified = json.loads(cpath.read_text()).get("verified")
-    return {"kind": kind, "wall_s": wall, "rc": proc.returncode, "timings": timings, "out": str(out),
-            "verified": verified, "stderr": proc.stderr[-2000:]}
+    return {"kind": kind, "wall_s": wall, "cpu_s": cpu, "rc": proc.returncode, "timings": timings,
+            "out": str(out), "verified": verified, "stderr": proc.stderr[-2000:]}
 
 
 def main() -> int:
@@ -58,15 +62,16 @@ def main() -> int:
     args = ap.parse_args()
     kinds = [args.only] if args.only else ["quick", "full"]
     start = "warm compile caches" if args.warm else "cold (new process, empty kernel and numba caches)"
-    print(f"cores: {os.cpu_count()}  start: {start}")
+    print(f"cores: {os.cpu_count()}  load average: {os.getloadavg()[0]:.1f}  start: {start}")
     results = [run(k, args.warm) for k in kinds]
     ok_all = True
     for r in results:
         target = TARGETS[str(r["kind"])]
         ok = r["rc"] in (0, 1) and float(r["wall_s"]) < target  # type: ignore[arg-type]
         ok_all &= ok
-        print(f"\n{r['kind']:>5}: {r['wall_s']:.1f} s (target < {target:.0f} s: {'met' if ok else 'MISSED'})"
-              f"  exit {r['rc']}  verified={r['verified']}  -> {r['out']}/report.html")
+        print(f"\n{r['kind']:>5}: {r['wall_s']:.1f} s wall, {r['cpu_s']:.1f} s CPU (target < {target:.0f} s "
+              f"wall: {'met' if ok else 'MISSED'})  exit {r['rc']}  verified={r['verified']}"
+              f"  -> {r['out']}/report.html")
         for k, v in sorted(r["timings"].items(), key=lambda kv: -kv[1]):  # type: ignore[union-attr]
             print(f"        {k:<16} {v:8.2f} s")
         if r["rc"] not in (0, 1):

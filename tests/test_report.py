@@ -81,6 +81,7 @@ def _install_fake(monkeypatch: pytest.MonkeyPatch, behaviours: dict[str, object]
             setattr(mod, f"report_{key}", fn)
         stages.append(Stage(key, f"Title {key}", "fake_report_stages", f"report_{key}", "things", 0))
     monkeypatch.setitem(sys.modules, "fake_report_stages", mod)
+    monkeypatch.setenv("DESIGNKIT_REPORT_JOBS", "1")  # the fake claims live in this process only
     monkeypatch.setattr(build_mod, "STAGES", tuple(stages))
     monkeypatch.setattr(build_mod, "run_paper_claims", lambda on_start=None: list(paper))
 

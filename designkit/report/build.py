@@ -244,8 +244,11 @@ def _claims_job() -> list[dict[str, Any]]:
 
 
 def _start_claims_worker() -> tuple[Any, Any] | None:
-    """Start ``_claims_job`` in a forked process; None where that is unavailable or unwanted.
+    """Start ``_claims_job`` in a fresh (spawned) process; None where unavailable or unwanted.
 
+    A spawned interpreter, not a fork: a forked child inherits this process's BLAS thread state,
+    which made last-digit differences in optimizer-based claims between identical runs; a fresh
+    interpreter computes exactly what a serial run in a new process computes.
     ``DESIGNKIT_REPORT_JOBS=1`` (or a single usable core) keeps everything in this process.
     """
     import multiprocessing as mp
@@ -258,10 +261,10 @@ def _start_claims_worker() -> tuple[Any, Any] | None:
         ncpu = len(os.sched_getaffinity(0))
     except AttributeError:  # pragma: no cover - non-Linux
         ncpu = os.cpu_count() or 1
-    if ncpu < 2 or "fork" not in mp.get_all_start_methods():
+    if ncpu < 2:
         return None
     try:
-        ex = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork"))
+        ex = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
         return ex, ex.submit(_claims_job)
     except Exception:  # pragma: no cover - no process could be started
         return None
@@ -341,7 +344,7 @@ def build_report(
         timings[stage.key] = rs.duration_s
         hooks.done(stage.key, rs.status + (" (cached)" if rs.cached else ""), rs.duration_s)
 
-    # the paper's claims (proofs/): sympy-bound, so they run beside the stages in a forked
+    # the paper's claims (proofs/): mostly sympy-bound, so they run beside the stages in a
     # worker process when there is a second core (the stages keep the simulation engine here)
     hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
     t0 = time.perf_counter()
