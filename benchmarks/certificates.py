@@ -11,8 +11,9 @@ For each degree d ∈ {2, 4, 6} and a law (default: designkit's recommended law;
    Drake + CSDP, SumOfSquares (picos) + cvxopt.  Every tool's Gram matrices are then re-verified
    by the same exact verifier (levels by designkit's small cvxpy programs, timed separately).
 
-Peers that are not installed are reported as "not installed" (pip install drake SumOfSquares
-cvxopt; the ``bench`` extra).  Run:  python benchmarks/certificates.py [--law smooth_step]
+One untimed warm-up run (degree 2) precedes the table.  Peers that are not installed are
+reported as "not installed" (pip install drake SumOfSquares cvxopt; the ``bench`` extra).
+Run:  python benchmarks/certificates.py [--law smooth_step]
 [--degrees 2 4 6] [--no-sumofsquares]
 """
 
@@ -312,6 +313,8 @@ def main() -> None:
     print(f"law: {law_note}; drone u_max = 1; annulus ρ ∈ [r/4, ρ_out], ρ_max = 4r")
     print(f"peers: Drake {'installed' if have_drake else 'not installed'}; SumOfSquares+cvxopt "
           f"{'installed' if have_sos else 'not installed'}")
+    # warm-up (untimed): imports, cvxpy's first canonicalization, sympy caches
+    sos_lyapunov(p, law, degree=2)
     rows = []
     for d in args.degrees:
         t0 = time.perf_counter()
