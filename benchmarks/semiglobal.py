@@ -22,6 +22,8 @@ def main() -> None:
     ap.add_argument("--level", type=float, default=25.0)
     ap.add_argument("--samples", type=int, default=10_000)
     ap.add_argument("--u-max", type=float, default=1.0)
+    ap.add_argument("--full-verify", action="store_true",
+                    help="also re-check every cell with mpmath.iv (slower; not in the 60 s budget)")
     args = ap.parse_args()
 
     from designkit.analysis.validate import sample_B, validate
@@ -45,6 +47,12 @@ def main() -> None:
           f"cells = {len(sg.lyapunov.leaves)}")
     print(f"  time: certify {t_cert:.2f} s, verify {t_ver:.2f} s "
           f"(verified={v.verified}, margin {v.margin:.3g})")
+
+    if args.full_verify:
+        t0 = time.perf_counter()
+        vf = sg.lyapunov.verify(full=True)
+        print(f"  full mpmath.iv re-check of all {len(sg.lyapunov.leaves)} cells: verified={vf.verified} "
+              f"({time.perf_counter() - t0:.2f} s, outside the budget)")
 
     # warm-up: compile the kernel for this law + monitor (cached on disk across runs)
     t0 = time.perf_counter()
