@@ -142,3 +142,14 @@ def test_problem_with_other_target_input_is_not_drone_like():
     prob = _drone_with_target_input(0.5)
     assert isinstance(prob.system, StateAffineSystem)
     np.testing.assert_allclose(prob.system.vector_field(prob.z_target, 0.5), 0.0, atol=1e-15)
+
+
+def test_synthesis_is_scale_invariant():
+    # (9) is invariant under (x̃, ỹ, t, u) ↦ (x̃/r, ỹ/r, t/r, u r) and the NLP is posed in those
+    # normalized units, so u_max = 1 and u_max = 4 give the same θ and the same cost
+    kw = dict(n_train=3, horizon=6.0, step=0.1, steps_per_interval=5, max_iter=4)
+    a = synthesize(drone(1.0), **kw)
+    b = synthesize(drone(4.0), **kw)
+    assert a.status == b.status
+    np.testing.assert_allclose(a.theta, b.theta, rtol=1e-6, atol=1e-8)
+    assert math.isclose(a.cost_start, b.cost_start, rel_tol=1e-9)

@@ -189,14 +189,18 @@ def synthesize(
     # -- NLP variables: θ and the node states of every trajectory ------------------------------
     opti = ca.Opti()
     theta = opti.variable(THETA_DIM)
-    S = opti.variable(2, n * (n_int + 1))
+    # node states in normalized coordinates W = (z_F − z_F*)/r, so that the NLP (variables,
+    # constraints, tolerances) is the same for every u_max of a scale-invariant problem
+    W = opti.variable(2, n * (n_int + 1))
+    tgt = ca.DM([tx, ty])
+    S = ca.repmat(tgt, 1, n * (n_int + 1)) + r * W
     idx_start = np.array([i * (n_int + 1) + j for i in range(n) for j in range(n_int)])
     idx_next = idx_start + 1
     t0s = np.tile(np.arange(n_int) * K * h, n)
     starts = S[:, idx_start.tolist()]
     out = mapped(ca.vertcat(starts, ca.DM.zeros(1, n_nodes)), ca.DM(t0s).T, ca.repmat(theta, 1, n_nodes))
-    opti.subject_to(out[:2, :] == S[:, idx_next.tolist()])
-    opti.subject_to(S[:, (np.arange(n) * (n_int + 1)).tolist()] == ca.DM(xi.T))
+    opti.subject_to((out[:2, :] - ca.repmat(tgt, 1, n_nodes)) / r == W[:, idx_next.tolist()])
+    opti.subject_to(W[:, (np.arange(n) * (n_int + 1)).tolist()] == ca.DM(((xi - [tx, ty]) / r).T))
     J = ca.sum2(out[2, :]) / n
     opti.minimize(J)
     for i, nm in enumerate(THETA_NAMES):
@@ -205,10 +209,11 @@ def synthesize(
     # warm start: the trajectories of the starting law under the same RK4
     traj = _rk4_numpy(law0, fs, xi, h, n_int * K)
     S0 = traj[:: K].transpose(1, 0, 2).reshape(-1, 2)
-    opti.set_initial(S, S0.T)
+    W0 = (S0 - [tx, ty]) / r
+    opti.set_initial(W, W0.T)
     opti.set_initial(theta, ca.DM(th0))
-    cost_fn = ca.Function("J", [theta, S], [J])
-    cost_start = float(cost_fn(ca.DM(th0), ca.DM(S0.T)))
+    cost_fn = ca.Function("J", [theta, W], [J])
+    cost_start = float(cost_fn(ca.DM(th0), ca.DM(W0.T)))
     history: list[float] = []
 
     def callback(k: int) -> None:
@@ -254,7 +259,8 @@ def synthesize(
                 # the debug point may violate continuity; re-measure J on a consistent trajectory
                 law_dbg = structured_law(um, theta_opt, center=center)
                 tr = _rk4_numpy(law_dbg, fs, xi, h, n_int * K)
-                cost = float(cost_fn(ca.DM(theta_opt), ca.DM(tr[::K].transpose(1, 0, 2).reshape(-1, 2).T)))
+                Wt = (tr[::K].transpose(1, 0, 2).reshape(-1, 2) - [tx, ty]) / r
+                cost = float(cost_fn(ca.DM(theta_opt), ca.DM(Wt.T)))
     if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
         message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
         status, theta_opt, cost = "failed", th0, cost_start
