@@ -47,7 +47,9 @@ def problem_formulas(problem: Problem) -> list[Formula]:
         out.append(("Original model (1) and its output", _model_block(problem.original, "(1)")
                     + equation(sp.Symbol("h"), problem.original.output)))
     if problem.reduced is not None:
-        out.append(("Moving-frame model (4), obtained from (1) by the rotation (3)",
+        label = ("Moving-frame model (4), obtained from (1) by the rotation (3)"
+                 if problem.original is not None else "Reduced model and the output that is embedded")
+        out.append((label,
                     _model_block(problem.reduced, "(4)")
                     + equation(sp.Symbol("h"), problem.reduced.output)))
     if problem.coordinates is not None:

@@ -94,9 +94,12 @@ def resolve_law(spec: str | None, problem: Problem) -> tuple[Any, str]:
         try:
             law = law_from_dict({"kind": kind, "u_max": u_max, "params": {}})
         except ValueError as exc:
-            raise ValueError(f"unknown law {s!r}: use 'recommended', "
-                             f"{', '.join(sorted(LAW_ALIASES))}, a registered kind or a .json file "
-                             f"({exc})") from None
+            msg = str(exc)
+            if "unknown law kind" in msg:
+                raise ValueError(f"unknown law {s!r}: use 'recommended', "
+                                 f"{', '.join(sorted(LAW_ALIASES))}, a registered kind or a .json "
+                                 f"file ({msg})") from None
+            raise ValueError(f"--law {s}: {msg}") from None
         src = f"--law {s} (kind {kind!r}, default parameters)"
     if not math.isclose(law.u_max, u_max, rel_tol=1e-12):
         raise ValueError(f"the law has u_max = {law.u_max:g} but the problem has u_max = {u_max:g}")
@@ -140,6 +143,14 @@ def decay_rate_maximizer(problem: Problem, lo: float = 1e-3, hi: float = 100.0) 
     res = minimize_scalar(absc, bounds=(a_lo, a_hi), method="bounded", options={"xatol": 1e-10})
     best = float(f"{math.exp(res.x):.6g}")
     return best, -absc(math.log(best))
+
+
+def _decay_rate(problem: Problem, alpha: float) -> float:
+    """−max Re λ(A + u* B − K(α) C) for the paper's gain family."""
+    from designkit.observers import observer_error_matrix, paper_gain
+
+    M = observer_error_matrix(problem.system, paper_gain(problem.system, alpha), problem.u_target)
+    return -float(np.max(np.linalg.eigvals(M).real))
 
 
 _RECOMMENDERS = (
@@ -193,10 +204,12 @@ def resolve_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
             continue
         if math.isfinite(value) and value > 0:
             v = float(f"{value:.6g}")
-            return AlphaChoice(v, f"{module}.{name}",
-                               f"α = {v:g}: the observer section's recommendation, the maximizer "
-                               f"of the decay rate of the observer error ε̇ = (A + uB − KC)ε at "
-                               f"u = u* = {problem.u_target:g}.")
+            reason = (f"α = {v:g}: the observer section's recommendation, the maximizer of the decay "
+                      f"rate of the observer error ε̇ = (A + uB − KC)ε at u = u* = {problem.u_target:g}.")
+            if _decay_rate(problem, 1.1 * v) > _decay_rate(problem, v) * (1 + 1e-9):
+                reason += (" Caution: the decay rate still grows beyond this α, so it is the end of the "
+                           "search interval, not an interior maximizer.")
+            return AlphaChoice(v, f"{module}.{name}", reason)
         problems.append(f"{module}.{name} returned {value!r}")
     best, rate = decay_rate_maximizer(problem)
     why = ("; ".join(problems) if problems else "the observer section exposes no recommendation")
