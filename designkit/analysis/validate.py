@@ -358,8 +358,9 @@ def _failure_figure(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertif
 
     z0 = np.array([state["z0"]])
     zh0 = np.array([state["zhat0"]])
-    te = np.linspace(0, t_final, 2000)
-    res = simulate_batch(problem, law, alpha, z0, zh0, t_final, t_eval=te, stop_on_target=False)
+    t_plot = min(t_final, 80.0 * problem.r)  # the exit from D_{k+1}, if any, happens early
+    te = np.linspace(0, t_plot, 4000)
+    res = simulate_batch(problem, law, alpha, z0, zh0, t_plot, t_eval=te, stop_on_target=False)
     zh = res.samples_zhat[0]
     zz = res.samples_z[0]
     Vf = _V_numpy(cert)
@@ -372,7 +373,11 @@ def _failure_figure(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertif
     ax.plot(zh[:, 1], zh[:, 2], "-", lw=0.8, label="observer Π(ẑ)")
     ax.plot(zz[:, 1], zz[:, 2], "--", lw=0.8, label="state (x̃, ỹ)")
     ax.plot(*problem.feedback_target, "k*", ms=8)
-    ax.set_title(f"a failure below threshold: α = {alpha:.3g}", fontsize=9)
+    out = np.flatnonzero(Vf(zh[:, 1], zh[:, 2]) > cert.levels[1])
+    if out.size:
+        k = int(out[0])
+        ax.plot(zh[k, 1], zh[k, 2], "rx", ms=8, label=f"leaves D_{{k+1}} at t = {te[k]:.3g}")
+    ax.set_title(f"a failure below threshold: α = {alpha:.3g} (t ≤ {t_plot:.3g})", fontsize=9)
     ax.legend(fontsize=7)
     ax.set_aspect("equal")
     fig.tight_layout()
