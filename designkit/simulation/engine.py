@@ -28,6 +28,7 @@ from __future__ import annotations
 import ast
 import math
 import warnings
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -262,11 +263,22 @@ def _states(value: Any, name: str, n: int) -> np.ndarray:
     return arr
 
 
+_DERIVED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _derived(problem: Problem, what: str, make: Any) -> Any:
+    """Memo of sympy-derived helpers per Problem (lambdified relations, planar frame)."""
+    d = _DERIVED.setdefault(problem, {})
+    if what not in d:
+        d[what] = make()
+    return d[what]
+
+
 def _check_manifold(problem: Problem, z0: np.ndarray, name: str = "z0") -> None:
     rel = problem.system.relations
     if not rel:
         return
-    f = sp.lambdify(problem.system.symbols, list(rel), "numpy")
+    f = _derived(problem, "relations", lambda: sp.lambdify(problem.system.symbols, list(rel), "numpy"))
     vals = f(*z0.T)
     res = np.stack([np.broadcast_to(np.asarray(v, float), (z0.shape[0],)) for v in vals], axis=1)
     scale = 1.0 + np.max(z0 * z0, axis=1)
@@ -283,6 +295,10 @@ def _check_manifold(problem: Problem, z0: np.ndarray, name: str = "z0") -> None:
 def planar_frame(problem: Problem) -> tuple[int, int] | None:
     """Indices (i, j) of the moving-frame coordinates (x̃, ỹ) inside z, when the problem comes from a
     planar model (x, y, θ) with θ̇ = u reduced by the rotation (3); None otherwise."""
+    return _derived(problem, "planar_frame", lambda: _planar_frame(problem))
+
+
+def _planar_frame(problem: Problem) -> tuple[int, int] | None:
     orig, red, coords = problem.original, problem.reduced, problem.coordinates
     if orig is None or red is None or coords is None:
         return None
@@ -305,7 +321,9 @@ def z_from_reduced(problem: Problem, w: Any) -> np.ndarray:
         raise ValueError(f"problem {problem.name!r} has no embedding z(reduced state) to build z0 from")
     m = len(problem.reduced.states)
     W = _states(w, "xt_yt0", m)
-    f = sp.lambdify(problem.reduced.states, list(problem.coordinates), "numpy")
+    f = _derived(
+        problem, "embedding", lambda: sp.lambdify(problem.reduced.states, list(problem.coordinates), "numpy")
+    )
     cols = f(*W.T)
     return np.stack([np.broadcast_to(np.asarray(c, float), (W.shape[0],)) for c in cols], axis=1)
 

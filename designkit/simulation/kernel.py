@@ -84,7 +84,8 @@ _ROWS = [
 # columns of the per-trajectory float output table
 _OUT = ["T_END", "STATUS", "TTT", "MAXEPS", "MAXMON", "NACC", "NREJ", "NSTIFF", "NSIGN"]
 
-_LOADED: dict[str, Any] = {}
+_LOADED: dict[str, Any] = {}  # in-process memo of imported kernel modules (by source hash)
+_BY_STRUCTURE: dict[tuple, Any] = {}
 
 
 def cache_dir() -> Path:
@@ -769,7 +770,25 @@ def _load_module(source: str) -> Any:
 
 
 def _module_for(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None) -> Any:
-    return _load_module(kernel_source_for(spec, None if monitor is None else monitor[0]))
+    msrc = None if monitor is None else monitor[0]
+    key = (
+        spec.mode,
+        spec.fi,
+        spec.n,
+        spec.p,
+        spec.A.tobytes(),
+        spec.B.tobytes(),
+        spec.b.tobytes(),
+        spec.C.tobytes(),
+        spec.law.kernel_source,
+        spec.law.kernel_params,
+        msrc,
+    )
+    mod = _BY_STRUCTURE.get(key)
+    if mod is None:  # generating the source costs ~ms: remember it per loop structure
+        mod = _load_module(kernel_source_for(spec, msrc))
+        _BY_STRUCTURE[key] = mod
+    return mod
 
 
 def n_threads() -> int:
