@@ -148,8 +148,12 @@ def maillot_law(problem: Problem | float, a: float = 0.1, eps: float = 2.0) -> F
         u = a + (u_max − a) / (1 + exp(1/(x̄ + ε) + 1/x̄)),
 
     with x̄ = x̃, a ∈ [−u_max, u_max), ε > 0.  GAS at (0, −r) by V = x̄² + ȳ², V̇ = 2x̄(1 − r u)
-    and LaSalle (module docstring).  The law is infinitely flat at x̄ = 0, so trajectories
-    approach the target very slowly (the linearization at the target has eigenvalues ±i u_max).
+    and LaSalle (module docstring).  The law is infinitely flat at x̄ = 0 (u_max − u vanishes to
+    all orders there), so V̇ = 2x̄(1 − r u) is tiny near the target and trajectories approach it
+    very slowly (the linearization at the target has eigenvalues ±i u_max): in
+    ``benchmarks/feedback.py`` none of the 200 evaluation states enters the 0.05 r neighbourhood
+    within t = 3000 (median final distance 0.093 r for u_max = 1, 0.18 r for u_max = 2 — ε is
+    absolute, so the band is relatively wider for larger u_max).
     """
     return _maillot(_problem_u_max(problem), a=a, eps=eps)
 

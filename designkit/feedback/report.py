@@ -25,7 +25,9 @@ _FORMULAS = {
 _HONEST_NOTES = {
     "maillot": ("The paper's law is C^∞ but infinitely flat at x̄ = 0: u_max − u vanishes to all orders "
                 "there, so V̇ = 2x̄(1 − r u) is tiny near the target and simulations converge very "
-                "slowly to it."),
+                "slowly to it: in benchmarks/feedback.py none of 200 states (uniform in [−10r, 10r]²) "
+                "enters ‖(x̃, ỹ) − (0, −r)‖ < 0.05 r within t = 3000 (median final distance 0.093 r at "
+                "u_max = 1)."),
     "smooth_step": ("u_max − u = O(|x̄|^k) at x̄ = 0, so V decreases like ρ^{k+1} near the target: "
                     "convergence there is algebraic and slow."),
     "structured": ("As for every smooth law, ∇u = 0 at the target and the linearization of (9) there "
