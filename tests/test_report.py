@@ -101,6 +101,8 @@ def test_all_required_pass_is_verified(tmp_path: Path, monkeypatch: pytest.Monke
     beh["simulations"] = _ok("simulations", [_claim("sim_converges", "FAIL", -0.5)],
                              figures={"trajectory": _figure()})
     _install_fake(monkeypatch, beh, [_claim("paper_a"), _claim("paper_b", margin=math.inf)])
+    (tmp_path / "r" / "figures").mkdir(parents=True)
+    (tmp_path / "r" / "figures" / "old__gone.svg").write_text("<svg/>")  # from an earlier report
     res = build_mod.build_report(alpha=2.0, out=tmp_path / "r", quick=True)
     # a FAIL in a section that does not gate the verdict (simulations) leaves it verified
     assert res.verified and res.exit_code == 0

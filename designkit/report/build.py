@@ -284,6 +284,29 @@ def _section_json(s: RenderedSection) -> dict[str, Any]:
     }
 
 
+def _run_stages(context: dict[str, Any], store: _Cache, hooks: ProgressHooks,
+                timings: dict[str, float]) -> list[RenderedSection]:
+    """Run (or take from the cache) every stage of :data:`STAGES`, in order."""
+    sections: list[RenderedSection] = []
+    for stage in STAGES:
+        hooks.start(stage.key, stage.title)
+        hit = store.get(stage.key)
+        if hit is not None:
+            rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
+        else:
+            run = run_stage(stage, context)
+            rs = render_section(stage, run.section, run.duration_s)
+            if run.traceback:
+                rs.notes.append("traceback (last lines): "
+                                + " | ".join(run.traceback.strip().splitlines()[-3:]))
+            if rs.status == "ok":
+                store.put(stage.key, rs.to_cache())
+        sections.append(rs)
+        timings[stage.key] = rs.duration_s
+        hooks.done(stage.key, rs.status + (" (cached)" if rs.cached else ""), rs.duration_s)
+    return sections
+
+
 def build_report(
     problem: str = "drone",
     law: str | None = None,
@@ -326,23 +349,12 @@ def build_report(
     t_claims0 = time.perf_counter()
     claims_worker = None if store.get(CLAIMS_KEY) is not None else _start_claims_worker()
 
-    sections: list[RenderedSection] = []
-    for stage in STAGES:
-        hooks.start(stage.key, stage.title)
-        hit = store.get(stage.key)
-        if hit is not None:
-            rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
-        else:
-            run = run_stage(stage, context)
-            rs = render_section(stage, run.section, run.duration_s)
-            if run.traceback:
-                rs.notes.append("traceback (last lines): "
-                                + " | ".join(run.traceback.strip().splitlines()[-3:]))
-            if rs.status == "ok":
-                store.put(stage.key, rs.to_cache())
-        sections.append(rs)
-        timings[stage.key] = rs.duration_s
-        hooks.done(stage.key, rs.status + (" (cached)" if rs.cached else ""), rs.duration_s)
+    try:
+        sections = _run_stages(context, store, hooks, timings)
+    except BaseException:  # interrupted: do not leave the claims worker behind
+        if claims_worker is not None:
+            claims_worker[0].shutdown(wait=False, cancel_futures=True)
+        raise
 
     # the paper's claims (proofs/): mostly sympy-bound, so they run beside the stages in a
     # worker process when there is a second core (the stages keep the simulation engine here)
@@ -415,6 +427,8 @@ def build_report(
     out_dir.mkdir(parents=True, exist_ok=True)
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
+    for old in list(fig_dir.glob("*__*.svg")) + list(fig_dir.glob("*__*.png")):
+        old.unlink()  # figures of an earlier report in the same directory
     for s in sections:
         for f in s.figures:
             stem = file_stem(s.key, f.name)
