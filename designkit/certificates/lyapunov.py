@@ -615,7 +615,8 @@ def _fail(law: FeedbackLaw, status: str, msg: str, t0: float, **data: Any) -> SO
 def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in: float | None = None,
                  rho_max: float | None = None, rho_min: float | None = None, bisection_steps: int = 6,
                  eps_v: float | None = None, backoffs: tuple[float, ...] = (0.9, 0.5, 0.25),
-                 warm_start: bool = True, m_tol: float = 1e-7) -> SOSLyapunovCertificate:
+                 warm_start: bool = True, m_tol: float = 1e-7, shrink_steps: int = 2,
+                 shrink: float = 0.7) -> SOSLyapunovCertificate:
     """Strict SOS Lyapunov certificate on an annulus for a piecewise-rational law (module doc).
 
     ``degree`` ∈ {2, 4, 6, 8}: V has that degree (V ≥ ε_V ρ² by an SOS Gram).  ρ_in defaults to
@@ -623,7 +624,9 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
     — for degree ≥ 6 the bracket starts at the degree-4 radius (warm start).  ε_V defaults to
     0.01/max(1, ρ_max).  The optimal m is backed off (factors
     ``backoffs``) until the exact verification passes; an optimal m ≤ ``m_tol`` counts as
-    infeasible (solver noise: degree 2 is provably infeasible, m* = 0).  Never raises: infeasible programs,
+    infeasible (solver noise: degree 2 is provably infeasible, m* = 0).  When no back-off verifies,
+    ρ_out is reduced (ρ_in + ``shrink``·(ρ_out − ρ_in), ``shrink_steps`` times) and the certificate
+    rebuilt — large radii make the Gram terms ill-conditioned.  Never raises: infeasible programs,
     solver failures and failed verifications are statuses.
     """
     t0 = time.perf_counter()
@@ -690,22 +693,41 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
             else:
                 hi = mid
     rho_out, m_opt = best
-    sdp.rho2.value = (rho_out / sf) ** 2
     last: SOSLyapunovCertificate | None = None
-    for bo in backoffs:
-        cert = _certificate_at(problem, law, sdp, pf, degree, rin, rho_out, m_opt, bo, eps_v, solves, t0)
-        cert.data.update(setup_s=setup_s, warm_start=warm,
-                         bisection={"rho_min": rmin, "rho_max": rmax, "steps": bisection_steps})
-        if cert.status in ("solver_error", "failed"):
+    shrink_log: list[float] = []
+    for attempt_no in range(1 + shrink_steps):
+        if attempt_no > 0:
+            # the certificate at this radius did not verify exactly (ill-conditioned Gram terms at
+            # large radii): retry at a smaller outer radius
+            rho_try = rin + shrink * (rho_out - rin)
+            if rho_try <= rmin * (1 - 1e-9) and rho_try < rho_out:
+                rho_try = rmin
+            if rho_try >= rho_out:
+                break
+            ok, rec = attempt(rho_try)
+            if not ok:
+                break
+            rho_out, m_opt = rho_try, rec.objective
+            shrink_log.append(rho_out)
+        sdp.rho2.value = (rho_out / sf) ** 2
+        for bo in backoffs:
+            cert = _certificate_at(problem, law, sdp, pf, degree, rin, rho_out, m_opt, bo, eps_v, solves, t0)
+            cert.data.update(setup_s=setup_s, warm_start=warm, shrunk_to=shrink_log,
+                             bisection={"rho_min": rmin, "rho_max": rmax, "steps": bisection_steps})
+            if cert.status in ("solver_error", "failed"):
+                last = cert
+                continue
+            v = cert.verify()
+            cert.data["verdict"] = v
+            if v.verified:
+                object.__setattr__(cert, "solve_time_s", time.perf_counter() - t0)
+                if shrink_log:
+                    object.__setattr__(cert, "message", cert.message + " (outer radius reduced until the "
+                                       "exact verification passed)")
+                return cert
             last = cert
-            continue
-        v = cert.verify()
-        cert.data["verdict"] = v
-        if v.verified:
-            object.__setattr__(cert, "solve_time_s", time.perf_counter() - t0)
-            return cert
-        last = cert
-        object.__setattr__(cert, "message", cert.message + f" — not verified at back-off {bo}: {v.message}")
+            object.__setattr__(cert, "message",
+                               cert.message + f" — not verified at back-off {bo}: {v.message}")
     assert last is not None
     object.__setattr__(last, "status", "not_verified" if last.status.startswith("optimal") else last.status)
     object.__setattr__(last, "solve_time_s", time.perf_counter() - t0)
