@@ -37,6 +37,14 @@ from designkit.certificates.lyapunov import (
 from designkit.problems import drone
 
 
+def _installed(name: str) -> bool:
+    """True when ``name`` can be imported (a broken or hidden install counts as missing)."""
+    try:
+        return importlib.util.find_spec(name) is not None
+    except (ImportError, ValueError):
+        return False
+
+
 def _status_ok(s: str) -> bool:
     return s in ("optimal", "optimal_inaccurate", "SolutionFound", "SolutionResult.kSolutionFound")
 
@@ -308,8 +316,8 @@ def main() -> None:
             from designkit.feedback import smooth_step_law
 
             law, law_note = smooth_step_law(p), f"smooth_step_law (recommended not available: {exc})"
-    have_drake = importlib.util.find_spec("pydrake") is not None
-    have_sos = importlib.util.find_spec("SumOfSquares") is not None and importlib.util.find_spec("cvxopt")
+    have_drake = _installed("pydrake")
+    have_sos = _installed("SumOfSquares") and _installed("cvxopt") and _installed("picos")
     print(f"law: {law_note}; drone u_max = 1; annulus ρ ∈ [r/4, ρ_out], ρ_max = 4r")
     print(f"peers: Drake {'installed' if have_drake else 'not installed'}; SumOfSquares+cvxopt "
           f"{'installed' if have_sos else 'not installed'}")

@@ -505,6 +505,7 @@ class SOSProgram:
         import warnings
 
         last = SolveRecord("none", "solver_error", 0.0, 0.0, None, None, None, False, "not solved")
+        first_inaccurate: str | None = None
         for k, solver in enumerate(solvers):
             t0 = _time.perf_counter()
             try:
@@ -525,6 +526,15 @@ class SOSProgram:
                                fallback=k > 0, message=msg)
             if status == "optimal":
                 return last
+            if status == "optimal_inaccurate" and first_inaccurate is None:
+                first_inaccurate = solver
+        if first_inaccurate is not None and first_inaccurate != last.solver:
+            # the fallback did no better: restore the earlier inaccurate point (deterministic re-solve)
+            keep = self.solve((first_inaccurate,))
+            keep.message = (f"fallback {last.solver} ended {last.status}; kept {first_inaccurate}'s "
+                            "inaccurate solution")
+            keep.fallback = True
+            return keep
         return last
 
     def _residuals(self) -> tuple[float | None, float | None]:
