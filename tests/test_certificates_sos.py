@@ -143,3 +143,38 @@ def test_cli_keys():
     assert d["verified"] is True
     r = run.invoke(app, ["certify", "local", "--law", "smooth_step", "--json"])
     assert r.exit_code == 0 and json.loads(r.output)["zhat_eigenvalues"] == ["-I", "I"]
+
+
+def _tiny_program():
+    import cvxpy as cp
+
+    from designkit.certificates.sos import SOSProgram
+
+    P = SOSProgram(2, 4)
+    s = P.gram("s", monomials(2, 0, 1))
+    c = P.scalar("c")
+    P.identity("id", P.const({(2, 0): 1.0, (0, 2): 1.0, (0, 0): 1.0}) - c - s)  # x² + y² + 1 − c = SOS
+    P.build(cp.Maximize(P.blocks["c"]))
+    return P
+
+
+def test_solver_fallback_is_recorded(monkeypatch):
+    import cvxpy as cp
+
+    real = cp.Problem.solve
+
+    def clarabel_breaks(self, *a, **kw):
+        if kw.get("solver") == "CLARABEL":
+            raise cp.error.SolverError("simulated Clarabel failure")
+        return real(self, *a, **kw)
+
+    monkeypatch.setattr(cp.Problem, "solve", clarabel_breaks)
+    rec = _tiny_program().solve()
+    assert rec.solver == "SCS" and rec.fallback and rec.objective == pytest.approx(1.0, abs=1e-4)
+
+    def all_break(self, *a, **kw):
+        raise cp.error.SolverError("simulated failure")
+
+    monkeypatch.setattr(cp.Problem, "solve", all_break)
+    rec = _tiny_program().solve()
+    assert rec.status == "solver_error" and "simulated" in rec.message
