@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
 import time
 from typing import Any
 
@@ -324,16 +325,21 @@ def main() -> None:
     # warm-up (untimed): imports, cvxpy's first canonicalization, sympy caches
     sos_lyapunov(p, law, degree=2)
     rows = []
+    cpu: dict[tuple[int, str], float] = {}
+    print(f"load average at start: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores "
+          "(wall times scale with the load; cpu= is this process's CPU time)")
     for d in args.degrees:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cert = sos_lyapunov(p, law, degree=d)
         v = cert.data.get("verdict") or cert.verify()
         t_total = time.perf_counter() - t0
+        cpu[(d, "e2e")] = time.process_time() - c0
         fails = sum(1 for s in cert.data.get("solves", []) if s["status"] not in ("optimal",))
         fallbacks = sum(1 for s in cert.data.get("solves", []) if s.get("fallback"))
         rows.append((d, "designkit end-to-end (search+backoff+levels+verify)", cert.status, t_total,
                      None, None, v.verified, cert.m, f"ρ_out={cert.data.get('rho_out', float('nan')):.3g} "
-                     f"solves={len(cert.data.get('solves', []))} non-optimal={fails} fallbacks={fallbacks}"))
+                     f"solves={len(cert.data.get('solves', []))} non-optimal={fails} fallbacks={fallbacks} "
+                     f"cpu={cpu[(d, 'e2e')]:.2f}s"))
         rin = float(cert.data.get("rho_in", 0.25))
         rout = float(cert.data.get("rho_out", 4.0))
         eps_v = 0.01 / max(1.0, 4.0)
@@ -354,6 +360,7 @@ def main() -> None:
         elif not have_sos:
             rows.append((d, "SumOfSquares", "not installed", None, None, None, None, None, ""))
         for name, fn, a in tools:
+            c0 = time.process_time()
             try:
                 r = fn(a)
             except Exception as exc:  # noqa: BLE001 - a crashing peer is a row
@@ -363,9 +370,10 @@ def main() -> None:
                 ver, t_ver, _margin, msg = verify_grams(law, pf, d, rin, rout, eps_v, r["grams"])
                 note = msg
             total = sum(r.get(k, 0.0) or 0.0 for k in ("setup_s", "solve_s")) + t_ver
+            cpu[(d, name)] = time.process_time() - c0
             st = r.get("status", "?") + (f"/{r['status_backoff']}" if "status_backoff" in r else "")
             rows.append((d, name, st, total, r.get("setup_s"), r.get("solve_s"), ver, r.get("m_opt"),
-                         f"levels+verify {t_ver:.2f}s {note}".strip()))
+                         f"cpu={cpu[(d, name)]:.2f}s levels+verify {t_ver:.2f}s {note}".strip()))
     hdr = f"{'deg':>3}  {'tool':<52} {'status':<32} {'total s':>8} {'setup s':>8} {'solve s':>8} " \
           f"{'verified':>8} {'m':>10}  notes"
     print(hdr)
@@ -384,8 +392,11 @@ def main() -> None:
         fixed = by.get((d, "designkit cvxpy+Clarabel (fixed ρ)"))
         dk = by.get((d, "Drake + Clarabel (fixed ρ)"))
         if dk and fixed and ours:
-            print(f"degree {d}: designkit end-to-end {ours:.2f} s (target < 2 s); same fixed program: "
-                  f"designkit {fixed:.2f} s vs Drake+Clarabel {dk:.2f} s → ratio {fixed / dk:.2f}")
+            cf, cd = cpu[(d, "designkit cvxpy+Clarabel (fixed ρ)")], cpu[(d, "Drake + Clarabel (fixed ρ)")]
+            print(f"degree {d}: designkit end-to-end {ours:.2f} s wall / {cpu[(d, 'e2e')]:.2f} s cpu "
+                  f"(target < 2 s); same fixed program: designkit {fixed:.2f} s vs Drake+Clarabel {dk:.2f} s "
+                  f"→ ratio {fixed / dk:.2f} (cpu {cf:.2f} vs {cd:.2f} → {cf / cd:.2f})")
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
     print("SumOfSquares builds its own Gram bases (full bases for the multipliers), so its solution is "
           "not fed to designkit's exact verifier; its status and m are shown.")
 
