@@ -33,6 +33,9 @@ def test_tiny_synthesis_lowers_the_cost_and_keeps_a_certified_bounded_law():
     assert law.certificate["ok"], law.certificate["message"]
     assert law.check().ok
     assert res.training["n_train"] == 3 and len(res.training["history"]) >= 1
+    # the NLP's RK4 (h = 0.1 r) agrees with RK4 at h/4 on the training set: the optimized cost is
+    # a cost of the continuous-time loop (9), not of a discretization artefact
+    assert res.training["rk4_max_end_deviation_r"] < 1e-3
 
 
 def test_zero_iterations_is_reported_not_silent():

@@ -267,7 +267,15 @@ def synthesize(
     law = structured_law(um, theta_opt, trained_on=training, center=center)
     cert = half_plane_gas_certificate(problem, law)
     object.__setattr__(law, "certificate", cert)
+    # discretization check: the NLP's RK4 step h against h/4 on the training set (end states)
+    coarse = _rk4_numpy(law, fs, xi, h, n_int * K)[-1]
+    fine = _rk4_numpy(law, fs, xi, h / 4, 4 * n_int * K)[-1]
+    rk4_dev = float(np.max(np.hypot(*(coarse - fine).T)) / r)
+    if rk4_dev > 0.05:
+        message += (f"; warning: the NLP's RK4 step is too coarse for this law (end states move by "
+                    f"{rk4_dev:.3g} r with h/4)")
     return SynthesisResult(law=law, status=status, message=message, theta=theta_opt, theta_start=th0,
                            cost_start=cost_start, cost=cost, iterations=iters,
                            solve_time_s=time.perf_counter() - t_start,
-                           training=training | {"history": history})
+                           training=training | {"history": history,
+                                                "rk4_max_end_deviation_r": rk4_dev})
