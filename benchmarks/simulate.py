@@ -162,8 +162,21 @@ def main() -> None:
         print(f"  designkit: {t_dk:.2f} s for N = {args.n} → {thr_dk:.3g} traj-s/s; max err {err_dk:.2e}; "
               f"{steps:.0f} steps/traj; statuses {res.counts()}; stiff-flagged steps/traj "
               f"{np.mean(res.n_stiff):.1f}")
-        # scipy RK45 loop tuned to the same accuracy
+        # designkit tuned the same way as the peers (loosest ladder tolerance passing on the subset)
         zr, zhr = z0[ref_idx], zh0[ref_idx]
+
+        def run_d(tol, a=a, zr=zr, zhr=zhr):
+            t0 = time.perf_counter()
+            r = simulate_batch(P, law, a, zr, zhr, T, stop_on_target=False, rtol=tol, atol=tol)
+            return np.hstack([r.final_z, r.final_zhat]), time.perf_counter() - t0
+
+        tol_d, err_d, _ = tune(run_d, ref, "designkit")
+        t0 = time.perf_counter()
+        simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, rtol=tol_d, atol=tol_d)
+        thr_dt = args.n * T / (time.perf_counter() - t0)
+        print(f"  designkit tuned like the peers: rtol = atol = {tol_d:g}, max err {err_d:.2e}, "
+              f"{thr_dt:.3g} traj-s/s")
+        # scipy RK45 loop tuned to the same accuracy
         def run_s(tol, a=a, zr=zr, zhr=zhr):
             return scipy_loop(f, zr, zhr, a, "RK45", tol)
 
@@ -181,19 +194,22 @@ def main() -> None:
         thr_c = mc * T / dt_c
         print(f"  CasADi cvodes + map: rtol = atol = {tol_c:g}, max err {err_c:.2e}, {thr_c:.3g} traj-s/s "
               f"(measured on {mc})")
-        rows.append((a, thr_dk, err_dk, thr_s, tol_s, err_s, thr_c, tol_c, err_c))
+        rows.append((a, thr_dk, err_dk, thr_s, tol_s, thr_c, tol_c, thr_dt, tol_d))
 
-    print("\n| α | designkit traj-s/s | max err | scipy RK45 traj-s/s (tol) | × scipy "
-          "| CasADi cvodes traj-s/s (tol) | × CasADi | ≥1000× scipy | ≥30× CasADi | ≤1e-6 |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("\n| α | designkit traj-s/s (default tol) | max err | scipy RK45 traj-s/s (tol) | × scipy "
+          "| CasADi cvodes traj-s/s (tol) | × CasADi | ≥1000× scipy | ≥30× CasADi | ≤1e-6 "
+          "| designkit tuned like peers (tol): × scipy, × CasADi |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     ok_all = True
-    for a, thr_dk, err_dk, thr_s, tol_s, _err_s, thr_c, tol_c, _err_c in rows:
+    for a, thr_dk, err_dk, thr_s, tol_s, thr_c, tol_c, thr_dt, tol_d in rows:
         rs, rc = thr_dk / thr_s, thr_dk / thr_c
         p1, p2, p3 = rs >= 1000, rc >= 30, err_dk <= 1e-6
         ok_all &= p1 and p2 and p3
         verdict = " | ".join("PASS" if ok else "FAIL" for ok in (p1, p2, p3))
         print(f"| {a:g} | {thr_dk:.3g} | {err_dk:.1e} | {thr_s:.3g} ({tol_s:g}) | {rs:,.0f} "
-              f"| {thr_c:.3g} ({tol_c:g}) | {rc:.1f} | {verdict} |")
+              f"| {thr_c:.3g} ({tol_c:g}) | {rc:.1f} | {verdict} "
+              f"| ({tol_d:g}) {thr_dt / thr_s:,.0f}×, {thr_dt / thr_c:.1f}× |")
+    print("targets are judged on the default-tolerance row (the engine as shipped).")
     single_ok = all(tb < 2e-3 for tb, _ in singles.values())
     print(f"single trajectory < 2 ms: {'PASS' if single_ok else 'FAIL'} "
           f"({', '.join(f'α={a:g}: {tb * 1e3:.2f} ms' for a, (tb, _) in singles.items())})")

@@ -379,22 +379,22 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
     g.append(f"        W[{OKT + (ns - 1) * LN} + l] = u")
     L.append("\n".join(g) + "\n")
 
-    # ---- per-lane metrics of the state in rows starting at `off` (scalar helper)
-    m = [
-        "@njit(inline='always', cache=True, error_model='numpy', fastmath=FM)",
-        "def _metrics(W, off, l, tgx, tgy):",
-    ]
-    if coupled:
-        m.append(
-            "    e2 = "
-            + " + ".join(f"(W[off + {(n + i) * LN} + l] - W[off + {i * LN} + l]) ** 2" for i in range(n))
-        )
-    else:
-        m.append("    e2 = 0.0")
-    m.append(f"    d2 = (W[off + {li0 * LN} + l] - tgx) ** 2 + (W[off + {li1 * LN} + l] - tgy) ** 2")
-    m.append("    am = " + _nested_max([f"abs(W[off + {i * LN} + l])" for i in range(nc)]))
-    m.append("    return math.sqrt(e2), math.sqrt(d2), am")
-    L.append("\n".join(m) + "\n")
+    # ---- per-lane metrics (‖ε‖, distance to the target, max |z|, |ẑ|) of the state in rows `off`;
+    # emitted inline as plain products (an inlined helper returning a tuple, or ``** 2``, kept LLVM
+    # from vectorizing the control loop)
+    def metric_lines(off: int, ind: str) -> list[str]:
+        out = []
+        if coupled:
+            for i in range(n):
+                out.append(f"{ind}de{i} = W[{off + (n + i) * LN} + l] - W[{off + i * LN} + l]")
+            out.append(f"{ind}epsn = math.sqrt(" + " + ".join(f"de{i} * de{i}" for i in range(n)) + ")")
+        else:
+            out.append(f"{ind}epsn = 0.0")
+        out.append(f"{ind}dx0 = W[{off + li0 * LN} + l] - tgx")
+        out.append(f"{ind}dx1 = W[{off + li1 * LN} + l] - tgy")
+        out.append(f"{ind}dist = math.sqrt(dx0 * dx0 + dx1 * dx1)")
+        out.append(f"{ind}am = " + _nested_max([f"abs(W[{off + i * LN} + l])" for i in range(nc)]))
+        return out
 
     # ---- stages 2..7: loops over states i (runtime) and lanes l (vectorized; rows at constant
     # distances, so no runtime alias checks) keep the generated code — and numba's typing time — small
@@ -468,7 +468,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
         "                tbl = W[R_TB + l]",
         "                tnl = tl + hl",
         "                tnl = tbl if tnl >= tbl - 1e-12 * max(1.0, abs(tbl)) else tnl",
-        "                epsn, dist, am = _metrics(W, OS, l, tgx, tgy)",
+        *metric_lines(OS, "                "),
         (
             f"                mon = monitor({sS(li0)}, {sS(li1)}, mp)"
             if has_mon
@@ -532,6 +532,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
             stage_code=stage_code,
             ctrl_code=ctrl_code,
             copy_code=copy_code,
+            load_metrics="\n".join(metric_lines(OY, "    ")),
             yl0=f"W[{OY + li0 * LN} + l]",
             yl1=f"W[{OY + li1 * LN} + l]",
             fob=FACOLD_MIN**BETA,
@@ -594,7 +595,9 @@ def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samp
         W[R_H + l] = W[R_TB + l]
     u0 = law_u({yl0}, {yl1}, lp)
     W[R_SLAST + l] = 1.0 if u0 > 0.0 else (-1.0 if u0 < 0.0 else 0.0)
-    epsn, dist, am = _metrics(W, OY, l, cf[7], cf[8])
+    tgx = cf[7]
+    tgy = cf[8]
+{load_metrics}
     W[R_MAXEPS + l] = epsn
     W[R_MAXMON + l] = {mon_call}
     inside = dist <= cf[9] and epsn <= cf[10]
