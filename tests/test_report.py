@@ -431,3 +431,23 @@ def test_quick_report_is_deterministic(reports: tuple[Path, Path, dict]) -> None
     assert strip.sub("", ta) == strip.sub("", tb)
     for f in sorted((a / "figures").glob("*.svg")):
         assert f.read_text() == (b / "figures" / f.name).read_text(), f.name
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_cli_json_and_exit_status(fail: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    beh = _all_ok()
+    if fail:
+        beh["observer"] = _ok("observer", [_claim("observer_rate", "FAIL", -0.1)])
+    _install_fake(monkeypatch, beh, [_claim("paper_a")])
+    res = CliRunner().invoke(app, ["report", "--quick", "--alpha", "2", "--out", str(tmp_path / "r"),
+                                   "--json"])
+    assert res.exit_code == (1 if fail else 0), res.output
+    data = json.loads(res.stdout)
+    assert data["verified"] is (not fail)
+    assert data["sections"] == {k: "ok" for k in REQUIRED_SECTIONS}
+    ids = {c["id"]: c["status"] for c in data["claims"]}
+    assert ids["paper_a"] == "PASS"
+    if fail:
+        assert ids["observer_rate"] == "FAIL"
+        assert "required claim observer_rate: FAIL" in data["not_verified_because"]
+    assert Path(data["report"]).is_file() and Path(data["certificate"]).is_file()

@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console
+from designkit.cli.common import PROBLEM_HELP, console, print_json
 
 STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow",
                 "ok": "green", "failed": "bold red", "not built": "yellow"}
@@ -28,6 +28,8 @@ def report(
     quick: Annotated[bool, typer.Option("--quick", help="Smaller grids and samples in every stage.")] = False,
     cache: Annotated[Path | None, typer.Option(
         "--cache", help="Cache stage results in this directory across runs.")] = None,
+    json_out: Annotated[bool, typer.Option(
+        "--json", help="Print verdict, paths, sections and claims as JSON (no progress display).")] = False,
 ) -> None:
     """Run every stage and write DIR/report.html, DIR/certificate.json and DIR/figures/.
 
@@ -39,7 +41,7 @@ def report(
     t_start = time.perf_counter()
     progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
                         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-                        console=console, transient=False)
+                        console=console, transient=False, disable=json_out)
     tasks: dict[str, int] = {}
 
     def start(key: str, title: str) -> None:
@@ -62,6 +64,20 @@ def report(
     except (ValueError, FileNotFoundError) as exc:
         typer.echo(f"error: {' '.join(str(exc).split())}", err=True)
         raise typer.Exit(code=2) from None
+
+    if json_out:
+        print_json({
+            "verified": res.verified,
+            "exit_code": res.exit_code,
+            "report": str(res.html_path),
+            "certificate": str(res.json_path),
+            "alpha": res.alpha.to_dict(),
+            "sections": {s.key: s.status for s in res.sections},
+            "claims": [{k: mc.to_dict()[k] for k in ("id", "status", "margin", "required", "sources")}
+                       for mc in res.claims],
+            "not_verified_because": res.certificate["not_verified_because"],
+        })
+        raise typer.Exit(code=res.exit_code)
 
     table = Table(title="Claims")
     for col in ("id", "status", "margin", "required", "checked by"):
