@@ -146,7 +146,7 @@ def integrate_numpy(
     nsign = np.zeros(N, dtype=np.int64)
     u0 = k1[:, -1]
     slast = np.sign(u0)
-    eps0, dist0, _, mon0 = _metrics(spec, Y, monitor, mparams)
+    eps0, dist0, amax0, mon0 = _metrics(spec, Y, monitor, mparams)
     maxeps = eps0.copy()
     maxmon = mon0.copy() if mon0 is not None else np.full(N, np.nan)
     reached = (dist0 <= opts.target_tol) & (eps0 <= opts.eps_tol)
@@ -164,6 +164,7 @@ def integrate_numpy(
             nextj[m] += 1
     if opts.stop_on_target:
         status[reached] = 2
+    status[amax0 > opts.box] = 3  # already outside the box at t = 0 (as the compiled kernel)
     hmin = opts.h_min
     while True:
         idx = np.nonzero(status == 0)[0]
