@@ -325,6 +325,8 @@ def test_default_alpha_maximizes_the_decay_rate() -> None:
     (["--law", "BADJSON"], "not valid JSON"),
     (["--law", "NOTALAW"], "lacks the key"),
     (["--out", "AFILE"], "not a directory"),
+    (["--out", "AFILE/sub"], "not a writable directory"),
+    (["--cache", "AFILE"], "not a directory"),
 ])
 def test_bad_input_exits_2(args: list[str], words: str, tmp_path: Path) -> None:
     bad_json = tmp_path / "bad.json"
@@ -334,7 +336,7 @@ def test_bad_input_exits_2(args: list[str], words: str, tmp_path: Path) -> None:
     a_file = tmp_path / "afile"
     a_file.write_text("x")
     subst = {"BADJSON": str(bad_json), "NOTALAW": str(not_law), "AFILE": str(a_file)}
-    args = [subst.get(a, a) for a in args]
+    args = [subst.get(a, a).replace("AFILE", str(a_file)) for a in args]
     if "--out" not in args:
         args += ["--out", str(tmp_path / "out")]
     res = CliRunner().invoke(app, ["report", "--quick", *args])

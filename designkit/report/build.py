@@ -329,12 +329,22 @@ def build_report(
         raise ValueError(f"--out {out_dir} exists and is not a directory")
     if cache is not None and Path(cache).exists() and not Path(cache).is_dir():
         raise ValueError(f"--cache {cache} exists and is not a directory")
-
     hooks.start("inputs", "Resolving problem, law and α")
     t0 = time.perf_counter()
     prob = resolve_problem(problem)
     the_law, law_source = resolve_law(law, prob)
     alpha_choice = resolve_alpha(prob, alpha)
+    for name, d in (("--out", out_dir), ("--cache", None if cache is None else Path(cache))):
+        if d is None:
+            continue
+        try:  # fail before minutes of computing, not after
+            d.mkdir(parents=True, exist_ok=True)
+            probe = d / ".designkit-write-probe"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            raise ValueError(f"{name} {d} is not a writable directory: {exc.strerror or exc}") from None
+
     timings: dict[str, float] = {"inputs": time.perf_counter() - t0}
     hooks.done("inputs", "ok", timings["inputs"])
 
