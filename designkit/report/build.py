@@ -358,6 +358,8 @@ def build_report(
 
     t_claims0 = time.perf_counter()
     claims_worker = None if store.get(CLAIMS_KEY) is not None else _start_claims_worker()
+    if claims_worker is not None:
+        hooks.start(CLAIMS_KEY, "The paper's claims (proofs/), in a worker process")
 
     try:
         sections = _run_stages(context, store, hooks, timings)
@@ -368,7 +370,8 @@ def build_report(
 
     # the paper's claims (proofs/): mostly sympy-bound, so they run beside the stages in a
     # worker process when there is a second core (the stages keep the simulation engine here)
-    hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
+    if claims_worker is None:
+        hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
     t0 = time.perf_counter()
     hit = store.get(CLAIMS_KEY)
     if hit is not None:
