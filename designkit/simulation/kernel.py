@@ -346,38 +346,54 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
     def bu(row: np.ndarray, names: list[str]) -> str:
         return _lin(row, names).replace("+ ", "+ u * ").replace("- ", "- u * ")
 
-    g = [
-        "@njit(cache=True, error_model='numpy', fastmath=FM)",
-        "def _rhs(W, lp, kp, nl):",
-    ]
-    if coupled:  # gain entries K = K0 + a K1 are runtime values (one kernel for every α and K)
+    def rhs_function(name: str, loads: list[str], out_off: int, extra: list[tuple[int, int]]) -> str:
+        """Source of a lane loop: v_i = loads[i], then the vector field of v into the rows at
+        ``out_off``; ``extra`` = [(row offset, number of states)] also receive v."""
+        g = ["@njit(cache=True, error_model='numpy', fastmath=FM)", f"def {name}(W, lp, kp, nl):"]
+        if coupled:  # gain entries K = K0 + a K1 are runtime values (one kernel for every α and K)
+            for i in range(n):
+                for kq in range(p):
+                    g.append(f"    k0_{i}_{kq} = kp[{i * p + kq}]")
+                    g.append(f"    k1_{i}_{kq} = kp[{n * p + i * p + kq}]")
+        g.append("    for l in range(nl):")
+        g.append("        hl = W[R_H + l]")
+        for i in range(ns):
+            g.append(f"        v{i} = {loads[i]}")
+        for off, cnt in extra:
+            for i in range(cnt):
+                g.append(f"        W[{off + i * LN} + l] = v{i}")
+        g.append(f"        u = law_u(v{li0}, v{li1}, lp)")
         for i in range(n):
-            for kq in range(p):
-                g.append(f"    k0_{i}_{kq} = kp[{i * p + kq}]")
-                g.append(f"    k1_{i}_{kq} = kp[{n * p + i * p + kq}]")
-    g.append("    for l in range(nl):")
-    for i in range(ns):
-        g.append(f"        v{i} = {sS(i)}")
-    g.append(f"        u = law_u(v{li0}, v{li1}, lp)")
-    for i in range(n):
-        g.append(
-            f"        W[{OKT + i * LN} + l] = "
-            + _expr(_lin(spec.A[i], zn), bu(spec.B[i], zn), _lin([spec.b[i]], ["1.0"]))
-        )
-    if coupled:
-        zh = v[n : 2 * n]
-        g.append("        a = W[R_AL + l]")
-        for kq in range(p):
-            diff = [f"({zh[j]} - {zn[j]})" for j in range(n)]
-            g.append(f"        q{kq} = " + _expr(_lin(spec.C[kq], diff), f"- W[{ONZ + kq * LN} + l]"))
-        for i in range(n):
-            kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * a) * q{kq}" for kq in range(p)]
             g.append(
-                f"        W[{OKT + (n + i) * LN} + l] = "
-                + _expr(_lin(spec.A[i], zh), bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt))
+                f"        W[{out_off + i * LN} + l] = "
+                + _expr(_lin(spec.A[i], zn), bu(spec.B[i], zn), _lin([spec.b[i]], ["1.0"]))
             )
-    g.append(f"        W[{OKT + (ns - 1) * LN} + l] = u")
-    L.append("\n".join(g) + "\n")
+        if coupled:
+            zh = v[n : 2 * n]
+            g.append("        a = W[R_AL + l]")
+            for kq in range(p):
+                diff = [f"({zh[j]} - {zn[j]})" for j in range(n)]
+                g.append(f"        q{kq} = " + _expr(_lin(spec.C[kq], diff), f"- W[{ONZ + kq * LN} + l]"))
+            for i in range(n):
+                kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * a) * q{kq}" for kq in range(p)]
+                g.append(
+                    f"        W[{out_off + (n + i) * LN} + l] = "
+                    + _expr(_lin(spec.A[i], zh), bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt))
+                )
+        g.append(f"        W[{out_off + (ns - 1) * LN} + l] = u")
+        return "\n".join(g) + "\n"
+
+    # f at the rows S into the rows KT (refresh of k1 after a refill or a new noise sample)
+    L.append(rhs_function("_rhs", [sS(i) for i in range(ns)], OKT, []))
+    # stages 2..7, each fused with its stage sum v = y + h Σ_j a_sj k_j and writing k_s directly;
+    # only y₆ (stiffness estimate, controlled states) and y₇ = y_new (error, acceptance) are stored
+    for st_i in range(1, 7):
+        loads = []
+        for i in range(ns):
+            terms = " + ".join(f"{tb.A[st_i, j]!r} * {k(j, i)}" for j in range(st_i) if tb.A[st_i, j] != 0.0)
+            loads.append(f"{y(i)} + hl * ({terms})")
+        extra = [(OS6, nc)] if st_i == 5 else ([(OS, ns)] if st_i == 6 else [])
+        L.append(rhs_function(f"_stage{st_i + 1}", loads, OK[st_i], extra))
 
     # ---- per-lane metrics (‖ε‖, distance to the target, max |z|, |ẑ|) of the state in rows `off`;
     # emitted inline as plain products (an inlined helper returning a tuple, or ``** 2``, kept LLVM
@@ -396,33 +412,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
         out.append(f"{ind}am = " + _nested_max([f"abs(W[{off + i * LN} + l])" for i in range(nc)]))
         return out
 
-    # ---- stages 2..7: loops over states i (runtime) and lanes l (vectorized; rows at constant
-    # distances, so no runtime alias checks) keep the generated code — and numba's typing time — small
-    sl = []
-    for s in range(1, 7):
-        terms = " + ".join(f"{tb.A[s, j]!r} * W[{OK[j]} + o + l]" for j in range(s) if tb.A[s, j] != 0.0)
-        sl += [
-            "            for i in range(NS):",
-            "                o = i * LANES",
-            "                for l in range(nl):",
-            f"                    W[{OS} + o + l] = W[{OY} + o + l] + W[R_H + l] * ({terms})",
-        ]
-        if s == 5:
-            sl += [
-                "            for i in range(NS):",
-                "                o = i * LANES",
-                "                for l in range(nl):",
-                f"                    W[{OS6} + o + l] = W[{OS} + o + l]",
-            ]
-        sl.append("            _rhs(W, lp, kp, nl)")
-        if s < 6:
-            sl += [
-                "            for i in range(NS):",
-                "                o = i * LANES",
-                "                for l in range(nl):",
-                f"                    W[{OK[s]} + o + l] = W[{OKT} + o + l]",
-            ]
-    stage_code = "\n".join(sl)
+    # ---- stages 2..7: the fused functions above
+    stage_code = "\n".join(f"            _stage{st_i}(W, lp, kp, nl)" for st_i in range(2, 8))
 
     # ---- error norm and stiffness estimate, accumulated over the controlled states
     eterm = " + ".join(f"{tb.E[j]!r} * W[{OK[j]} + o + l]" for j in range(7) if tb.E[j] != 0.0)
