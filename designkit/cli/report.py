@@ -34,7 +34,8 @@ def report(
     """Run every stage and write DIR/report.html, DIR/certificate.json and DIR/figures/.
 
     Exit status 0 when every required claim verified, 1 when some claim failed or could not be
-    verified, 2 on bad input.
+    verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
+    beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
     """
     from designkit.report import ProgressHooks, build_report
 
@@ -59,7 +60,7 @@ def report(
     try:
         with progress:
             res = build_report(problem=problem, law=None if law == "recommended" else law,
-                               alpha=alpha, out=out, quick=quick, cache=cache,
+                               alpha=alpha, out=out, quick=quick, cache=cache, jobs=None,
                                hooks=ProgressHooks(start=start, done=done, claim=claim))
     except (ValueError, FileNotFoundError) as exc:
         typer.echo(f"error: {' '.join(str(exc).split())}", err=True)

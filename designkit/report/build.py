@@ -316,8 +316,14 @@ def build_report(
     cache: str | Path | None = None,
     hooks: ProgressHooks | None = None,
     generated_at: str | None = None,
+    jobs: int | None = 1,
 ) -> ReportResult:
     """Run the pipeline on ``problem`` with ``law`` and ``alpha`` and write the report to ``out``.
+
+    ``jobs``: 1 runs everything in this process; 2 (or None: as many as there are usable cores,
+    at most 2) runs the paper's claims in a spawned worker process beside the stages.  A spawned
+    worker re-imports the ``__main__`` module, so a script calling ``build_report(jobs=2)`` must
+    guard it with ``if __name__ == "__main__":`` (the ``designkit`` command does).
 
     Raises ``ValueError`` (one-line message) on bad input: unknown problem or missing file, bad
     law name or file, α ≤ 0, an output path that is not a directory.
@@ -357,7 +363,8 @@ def build_report(
         context["cache_dir"] = Path(cache)
 
     t_claims0 = time.perf_counter()
-    claims_worker = None if store.get(CLAIMS_KEY) is not None else _start_claims_worker()
+    claims_worker = (None if jobs == 1 or store.get(CLAIMS_KEY) is not None
+                     else _start_claims_worker())
     if claims_worker is not None:
         hooks.start(CLAIMS_KEY, "The paper's claims (proofs/), in a worker process")
 
