@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit.report.mathml import dotted, equation, math_block, matrix_equations, system_block, to_mathml
+from designkit.report.mathml import dot, equation, math_block, matrix_equations, system_block, to_mathml
 from designkit.systems import Problem
 
 __all__ = ["Formula", "definitions", "z_target_note", "lyapunov_formula"]
@@ -33,7 +33,7 @@ def _rational_matrix(a: np.ndarray) -> sp.Matrix:
 
 
 def _model_block(model: Any, tag: str) -> str:
-    lhs = [dotted(s.name) for s in model.states]
+    lhs = [dot(s.name) for s in model.states]
     rhs = list(model.vector_field)
     return system_block(lhs, rhs, tag=tag)
 
@@ -55,13 +55,13 @@ def problem_formulas(problem: Problem) -> list[Formula]:
     if problem.coordinates is not None:
         zs = sp.Matrix(list(s.symbols))
         out.append(("Embedding coordinates z(x̃, ỹ)", equation(zs, sp.Matrix(problem.coordinates))))
-    z, zdot = sp.MatrixSymbol("z", s.n, 1), sp.Symbol("z\u0307")
+    z, zdot = sp.MatrixSymbol("z", s.n, 1), dot("z")
     A, B = sp.MatrixSymbol("A", s.n, s.n), sp.MatrixSymbol("B", s.n, s.n)
     b = sp.MatrixSymbol("b", s.n, 1)
     C = sp.MatrixSymbol("C", s.p, s.n)
     rhs5 = (to_mathml(A * z) + "<mo>+</mo>" + to_mathml(u * B * z) + "<mo>+</mo>" + to_mathml(b))
     out.append(("State-affine system (5)",
-                math_block(to_mathml(zdot), "<mo>=</mo>", rhs5, "<mo>,</mo><mspace width='1em'/>",
+                math_block(zdot, "<mo>=</mo>", rhs5, "<mo>,</mo><mspace width='1em'/>",
                            to_mathml(sp.Symbol("s")), "<mo>=</mo>", to_mathml(C * z),
                            "<mo>,</mo><mspace width='1em'/>",
                            to_mathml(u), "<mo>&#x2208;</mo>",
@@ -99,19 +99,19 @@ def observer_formulas(problem: Problem, alpha: float) -> list[Formula]:
     C = sp.MatrixSymbol("C", s.p, s.n)
     Km = sp.MatrixSymbol("K", s.n, s.p)
     u = sp.Symbol("u")
-    zhdot = sp.Symbol("z\u0302\u0307")
+    zhdot = dot("zhat")
     plus, minus = "<mo>+</mo>", "<mo>&#x2212;</mo>"
     rhs6 = (to_mathml(A * zh) + plus + to_mathml(u * B * zh) + plus + to_mathml(b) + minus
             + to_mathml(Km) + "<mrow><mo>(</mo>" + to_mathml(C * zh) + minus + to_mathml(sp.Symbol("s"))
             + "<mo>)</mo></mrow>")
     out: list[Formula] = [
-        ("Observer (6)", math_block(to_mathml(zhdot), "<mo>=</mo>", rhs6,
+        ("Observer (6)", math_block(zhdot, "<mo>=</mo>", rhs6,
                                     '<mspace width="2em"/><mtext>(6)</mtext>')),
         ("Gain K = (αI + A′)C′, computed from A and C", equation(sp.Symbol("K"), K)),
         (f"at the α used (α = {alpha:g})", equation(sp.Symbol("K"), K.subs(a, _num(alpha)))),
     ]
     uzh = sp.Function("u")(sp.Symbol("zhat"))
-    lhs7 = [zhdot, sp.Symbol("z\u0307")]
+    lhs7 = [zhdot, dot("z")]
     rhs7 = [to_mathml(A * zh) + plus + to_mathml(uzh) + to_mathml(B * zh) + plus + to_mathml(b) + minus
             + to_mathml(Km * C) + "<mrow><mo>(</mo>" + to_mathml(zh) + minus + to_mathml(z)
             + "<mo>)</mo></mrow>",
@@ -121,7 +121,7 @@ def observer_formulas(problem: Problem, alpha: float) -> list[Formula]:
     rhs8 = ("<mrow><mo>(</mo>" + to_mathml(A) + plus + to_mathml(uzh) + to_mathml(B) + minus
             + to_mathml(Km * C) + "<mo>)</mo></mrow>" + to_mathml(eps))
     out.append(("Error dynamics, ε = ẑ − z (first line of (8))",
-                math_block(to_mathml(sp.Symbol("\u03b5\u0307")), "<mo>=</mo>", rhs8)))
+                math_block(dot("eps"), "<mo>=</mo>", rhs8)))
     return out
 
 

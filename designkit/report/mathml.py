@@ -10,6 +10,7 @@ the paper's symbols (``xt``, ``yt``, ``zhat2``, ``eps1``, ``alpha``…) print in
 
 from __future__ import annotations
 
+import html
 import re
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -18,7 +19,7 @@ import sympy as sp
 from sympy.printing.mathml import MathMLPresentationPrinter
 
 __all__ = [
-    "MATHML_NS", "display_symbol", "dotted", "equation", "math_block", "matrix_equations", "system_block",
+    "MATHML_NS", "display_symbol", "dot", "equation", "math_block", "matrix_equations", "system_block",
     "to_mathml",
 ]
 
@@ -160,9 +161,14 @@ def matrix_equations(named: Iterable[tuple[str, Any]]) -> str:
     return math_block(*parts)
 
 
-def dotted(name: str) -> sp.Symbol:
-    """A symbol printed with a dot above (time derivative): ``dotted('x')`` → ẋ."""
+def dot(name: str) -> str:
+    """MathML of a time derivative: the paper's symbol for ``name`` with a dot accent above.
+
+    ``dot("zhat")`` → ż̂ as ``<mover accent="true">`` (a combining dot would collide with the
+    hat); trailing digits become a subscript (``dot("z1")`` → ż₁).
+    """
     m = re.fullmatch(r"(.+?)_?(\d+)", name)
     base, sub = (m.group(1), m.group(2)) if m else (name, "")
-    shown = display_symbol(base) + "\u0307"
-    return sp.Symbol(f"{shown}_{sub}" if sub else shown)
+    shown = html.escape(display_symbol(base))
+    core = f'<mover accent="true"><mi>{shown}</mi><mo>&#x2D9;</mo></mover>'
+    return f"<msub>{core}<mn>{sub}</mn></msub>" if sub else core
