@@ -20,6 +20,15 @@ Design (measured on the 2-core AVX-512 class machine of ``notes/simulation-ancho
   becomes repeated multiplication.  Anything else (``math.sin``, …) still compiles, scalar.
 * The step-size controller uses exponents 11/64 and 5/128 so that err^{11/64} is a product of
   nested square roots (vectorizable); see :mod:`designkit.simulation.numpy_path`.
+* All per-block data sit in one flat array ``W`` in rows of ``LANES`` doubles at compile-time
+  offsets; each stage is one generated lane loop (stage sum fused with the vector field, k_s
+  written in place); law parameters ``p[i]`` are read once before the loop (inside a branch they
+  became masked gathers); the per-lane metrics are inlined as plain products (a tuple-returning
+  helper and ``** 2`` kept LLVM from vectorizing the step-control loop).  Measured ≈ 52 ns CPU per
+  lane-step (one DOPRI5 step of one trajectory, six right-hand sides) per thread.
+* Stiffness (the transition band of smooth laws, the observer mode ≈ −α): the PI controller keeps
+  h at the stability boundary without oscillating; h|λ| is estimated on each accepted step
+  (Hairer's test) and the count of stiff steps is reported per trajectory (``n_stiff``).
 
 _vexp(x) = P₁₆(x/2¹⁰)^{2¹⁰} with P₁₆ the degree-16 Taylor polynomial (truncation < 5e−18 relative
 for |x| ≤ 709), relative error ≲ 1e−13 after the squarings; _vtanh(x) = (e − 1)/(e + 1) with
