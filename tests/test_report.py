@@ -17,6 +17,7 @@ import re
 import subprocess
 import sys
 import types
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import matplotlib
@@ -413,7 +414,9 @@ def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) ->
     for key in TOP_KEYS[:9]:
         assert cert[key]["status"] in ("ok", "failed", "not built")
         for fig in cert[key]["figures"]:
-            assert (a / fig).is_file() and (a / fig).with_suffix(".png").is_file()
+            root = ET.parse(a / fig).getroot()  # well-formed SVG
+            assert root.tag == "{http://www.w3.org/2000/svg}svg"
+            assert (a / fig).with_suffix(".png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     html = (a / "report.html").read_text()
     assert "<script" not in html and "http://" not in html.replace("http://www.w3.org/", "")
     assert "https://" not in html
