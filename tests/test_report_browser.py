@@ -13,7 +13,11 @@ import shutil
 from pathlib import Path
 
 import pytest
-from test_report import quick_reports
+
+try:  # tests/ is a plain directory (rootdir-relative imports) ...
+    from test_report import quick_reports
+except ImportError:  # pragma: no cover - ... or a package
+    from tests.test_report import quick_reports
 
 pytestmark = pytest.mark.browser
 
