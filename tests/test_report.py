@@ -372,10 +372,14 @@ def _run_cli(out: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
 
 
-def quick_reports(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> tuple[Path, Path, dict]:
-    """Two ``designkit report --quick`` runs (A and B), built once per test session."""
+def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict]:
+    """Two ``designkit report --quick`` runs (A and B), built once per test session.
+
+    Under pytest-xdist the workers share the session's base temp directory and a lock, so only
+    one of them builds.
+    """
     base = tmp_path_factory.getbasetemp()
-    root = (base if worker_id == "master" else base.parent) / "designkit-quick-report"
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "designkit-quick-report"
     root.mkdir(exist_ok=True)
     with open(root / "lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
@@ -392,8 +396,8 @@ def quick_reports(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> t
 
 
 @pytest.fixture(scope="module")
-def reports(tmp_path_factory: pytest.TempPathFactory, worker_id: str) -> tuple[Path, Path, dict]:
-    return quick_reports(tmp_path_factory, worker_id)
+def reports(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dict]:
+    return quick_reports(tmp_path_factory)
 
 
 def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) -> None:

@@ -58,9 +58,8 @@ def browser_page():  # noqa: ANN201
             shutil.rmtree(profile, ignore_errors=True)
 
 
-def test_report_renders_in_chromium(browser_page, tmp_path_factory: pytest.TempPathFactory,  # noqa: ANN001
-                                    worker_id: str) -> None:
-    a, _, info = quick_reports(tmp_path_factory, worker_id)
+def test_report_renders_in_chromium(browser_page, tmp_path_factory: pytest.TempPathFactory) -> None:  # noqa: ANN001
+    a, _, info = quick_reports(tmp_path_factory)
     html = a / "report.html"
     assert html.is_file(), info["A"]
     cert = json.loads((a / "certificate.json").read_text())
