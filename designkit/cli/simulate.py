@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -12,44 +11,15 @@ from rich.table import Table
 
 from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, user_errors
 
-LAW_HELP = "maillot (the paper's law), smooth_step, recommended (default) or a law .json file."
+LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
+            "path of a law .json file.")
 
 
 def resolve_law(spec: str | None, problem: Any) -> Any:
-    """The law named by ``--law``: maillot | smooth_step | recommended | path of a .json law."""
-    from designkit.feedback import maillot_law, smooth_step_law
+    """The law named by ``--law`` (see :func:`designkit.report.inputs.resolve_law`)."""
+    from designkit.report.inputs import resolve_law as resolve
 
-    s = "recommended" if spec is None else str(spec)
-    if s == "maillot":
-        return maillot_law(problem)
-    if s == "smooth_step":
-        return smooth_step_law(problem)
-    if s == "recommended":
-        try:
-            from designkit.feedback import recommended_law
-        except ImportError:
-            return maillot_law(problem)
-        return recommended_law(problem)
-    path = Path(s)
-    if path.suffix == ".json":
-        from designkit.feedback import FeedbackLaw
-
-        if not path.is_file():
-            raise FileNotFoundError(f"law file {s!r} does not exist")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"law file {s!r} is not valid JSON: {exc}") from exc
-        return FeedbackLaw.from_dict(data)
-    raise ValueError(f"unknown --law {s!r}: use maillot, smooth_step, recommended or a .json file")
-
-
-def _floats(text: str, name: str) -> list[float]:
-    try:
-        vals = [float(v) for v in text.replace(",", " ").split()]
-    except ValueError as exc:
-        raise ValueError(f"{name} must be numbers separated by commas or spaces; got {text!r}") from exc
-    return vals
+    return resolve(spec, problem)[0]
 
 
 def simulate_cmd(
@@ -57,8 +27,12 @@ def simulate_cmd(
     x0: tuple[float, float, float] = typer.Option(
         (3.0, 5.0, math.pi / 4), "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's)."
     ),
-    z0: str = typer.Option(None, "--z0", help="Initial z instead of --x0 (comma-separated, on 𝒵)."),
-    zhat0: str = typer.Option("-7 5 4", "--zhat0", help="Initial observer state ẑ(0) (default -7 5 4)."),
+    z0: tuple[float, float, float] = typer.Option(
+        None, "--z0", help="Initial z = (z₁, z₂, z₃) on 𝒵 instead of --x0."
+    ),
+    zhat0: tuple[float, float, float] = typer.Option(
+        (-7.0, 5.0, 4.0), "--zhat0", help="Initial observer state ẑ(0) (default: Figure 2's -7 5 4)."
+    ),
     t_final: float = typer.Option(60.0, "--t-final", help="Horizon T."),
     law: str = typer.Option(None, "--law", help=LAW_HELP),
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
@@ -78,8 +52,11 @@ def simulate_cmd(
         if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
             raise ValueError(f"--plot must end in .png, .svg or .pdf; got {plot!r}")
         prob = load_problem(problem)
-        lw = resolve_law(law, prob)
-        zh = _floats(zhat0, "--zhat0")
+        try:
+            lw = resolve_law(law, prob)
+        except ValueError as exc:
+            raise ValueError(f"--law: {exc}") from None
+        zh = [float(v) for v in zhat0]
         kw: dict[str, Any] = dict(
             zhat0=zh,
             t_final=t_final,
@@ -92,7 +69,7 @@ def simulate_cmd(
         msg = "simulating (the first run compiles the kernel; it is cached)"
         with console.status(msg, spinner="dots"):
             if z0 is not None:
-                tr = simulate(prob, lw, alpha, z0=_floats(z0, "--z0"), **kw)
+                tr = simulate(prob, lw, alpha, z0=[float(v) for v in z0], **kw)
             else:
                 tr = simulate(prob, lw, alpha, x0=x0, **kw)
     out = tr.to_dict()
