@@ -91,6 +91,14 @@ def find_key(data: Any, key: str, depth: int = 3) -> Any:
     return None
 
 
+def _evidence_text(evidence: Any) -> str:
+    """A claim's evidence as indented JSON for the page (timings dropped, floats rounded)."""
+    from designkit.report.jsonout import canonical
+
+    text = json.dumps(canonical(evidence), indent=1, sort_keys=True, ensure_ascii=False)
+    return text if len(text) <= 8000 else text[:8000] + "\n… (truncated; full evidence in certificate.json)"
+
+
 def _env() -> Any:
     import jinja2
 
@@ -105,6 +113,7 @@ def _env() -> Any:
     env.filters["data_html"] = data_html
     env.filters["status_class"] = lambda s: STATUS_CLASS.get(str(s).split(" (")[0], "nv")
     env.filters["secs"] = lambda s: f"{float(s):.2f} s"
+    env.filters["tojson_pretty"] = _evidence_text
     return env
 
 
