@@ -300,7 +300,8 @@ def test_cli_simulate_json(P, law, tmp_path) -> None:
     runner = CliRunner()
     png = tmp_path / "fig.png"
     out = runner.invoke(app, ["simulate", "--alpha", "30", "--x0", "3", "5", str(math.pi / 4), "--zhat0",
-                              "-7", "5", "4", "--t-final", "20", "--law", "maillot", "--json", "--plot", str(png)])
+                              "-7", "5", "4", "--t-final", "20", "--law", "maillot", "--json",
+                              "--plot", str(png)])
     assert out.exit_code == 0, out.output
     data = json.loads(out.stdout)
     for key in ("status", "t_final", "final_z", "final_zhat", "max_eps", "time_to_target"):

@@ -14,9 +14,13 @@ pass ``x0 = (x, y, θ)`` to :func:`simulate`.  The observer ẑ(0) is arbitrary 
 Events (checked at every accepted step, and at t = 0):
 
 * ``converged`` — (ẑ_i, ẑ_j) within ``target_tol`` of ``problem.feedback_target`` (Euclidean)
-  *and* ‖ε‖ = ‖ẑ − z‖ ≤ ``eps_tol``; ``time_to_target`` is the first accepted step time where
-  this holds (resolution: one step).  With ``stop_on_target=True`` (default) the trajectory stops
-  there; otherwise it runs on to ``t_final`` and keeps the status ``converged``.
+  *and* ‖ε‖ = ‖ẑ − z‖ ≤ ``eps_tol``.  ``time_to_target`` is the crossing time: on the first
+  accepted step that ends inside, the root of g = max(dist − target_tol, ‖ε‖ − eps_tol) in the
+  step is found on DOPRI5's 4th-order continuous extension (bracketing at θ = i/8, then Illinois
+  regula falsi to |Δθ| ≤ 1e-13), so it is as accurate as the solution itself.  With
+  ``stop_on_target=True`` (default) the trajectory stops there (``t_end`` = ``time_to_target``
+  and the final state is the dense-output state at the crossing); otherwise it runs on to
+  ``t_final`` and keeps the status ``converged``.
 * ``horizon`` — reached ``t_final`` without entering the neighbourhood.
 * ``left_box`` — some |z_k| or |ẑ_k| exceeded ``box``.
 * ``non_finite`` — the vector field produced NaN/inf.
@@ -78,7 +82,8 @@ class BatchResult:
         One of ``"converged"``, ``"horizon"``, ``"left_box"``, ``"non_finite"``, ``"max_steps"``,
         ``"step_too_small"``.
     time_to_target : (N,)
-        First time in the target neighbourhood, NaN where never reached.
+        First time in the target neighbourhood (located inside the step on the dense output),
+        NaN where never reached.
     max_eps : (N,)
         max over t = 0 and all accepted steps of ‖ε‖ = ‖ẑ − z‖ (0 in feedback mode).
     max_monitor : (N,) or None

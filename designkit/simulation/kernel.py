@@ -339,6 +339,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
         L.append(f"O_{r} = {i}")
     L.append(f"LANES = {LN}\nNS = {ns}\nNP = {p}\nNW = {NW}\nOY = {OY}\nOS = {OS}\nOKT = {OKT}\nONZ = {ONZ}")
     L.append(f"OK1 = {OK[0]}\nOK7 = {OK[6]}")
+    L.append(f"NN = {n}\nCOUPLED = {coupled!r}\nLI0 = {li0}\nLI1 = {li1}")
     L.append(f"PT = np.array({tb.P.tolist()!r})")
     L.append(f"OKS = np.array({OK!r}, dtype=np.int64)")
     L.append(_HELPERS.replace("@njit(", "@njit(error_model='numpy', "))
@@ -507,6 +508,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None) -> str:
         "                fl += 32.0 if (okl and nacc1 >= max_steps) else 0.0",
         "                fl += 64.0 if (okl and tnl >= tbl) else 0.0",
         "                fl += 128.0 if (okl and W[R_TNEXT + l] <= tnl) else 0.0",
+        "                fl += 256.0 if (okl and inside and ttt != ttt) else 0.0",
         "                W[R_FLAG + l] = fl",
     ]
     ctrl_code = "\n".join(c)
@@ -641,6 +643,81 @@ def _dense(W, l, t_eval, o_samples):
     W[R_TNEXT + l] = t_eval[j] if j < M else math.inf
 
 
+@njit(cache=True, error_model='numpy')
+def _gevent(W, l, th, tgx, tgy, tgt_tol, eps_tol, yb):
+    # event function at t_old + th*h on the dense output (state into yb):
+    # max(|(zh_i, zh_j) - target| - tol_z, |eps| - tol_eps), inside where <= 0
+    hold = W[R_HOLD + l]
+    for i in range(NS):
+        acc = 0.0
+        for jj in range(7):
+            bj = th * (PT[jj, 0] + th * (PT[jj, 1] + th * (PT[jj, 2] + th * PT[jj, 3])))
+            acc += bj * W[OKS[jj] + i * LANES + l]
+        yb[i] = W[OY + i * LANES + l] + hold * acc
+    e2 = 0.0
+    if COUPLED:
+        for i in range(NN):
+            d = yb[NN + i] - yb[i]
+            e2 += d * d
+    d0 = yb[LI0] - tgx
+    d1 = yb[LI1] - tgy
+    return max(math.sqrt(d0 * d0 + d1 * d1) - tgt_tol, math.sqrt(e2) - eps_tol)
+
+
+@njit(cache=True, error_model='numpy')
+def _locate(W, l, tgx, tgy, tgt_tol, eps_tol, stop):
+    # entry time into the target neighbourhood inside the accepted step [t_old, t_old + h]
+    # (rows OY, OK1..OK7 still hold y0 and the stages): g > 0 at th = 0, g <= 0 at th = 1; the
+    # first sign change among th = i/8 is bracketed and refined by Illinois regula falsi to
+    # |d th| <= 1e-13; the returned th is on the inside (g <= 0).  With stop, the new state and
+    # time become the dense-output state at the event.
+    yb = np.empty(NS)
+    a = 0.0
+    ga = 1.0
+    b = 1.0
+    gb = -1.0
+    for i in range(1, 9):
+        th = i / 8.0
+        gi = _gevent(W, l, th, tgx, tgy, tgt_tol, eps_tol, yb)
+        if gi <= 0.0:
+            b = th
+            gb = gi
+            break
+        a = th
+        ga = gi
+    if a == 0.0:
+        ga = _gevent(W, l, 0.0, tgx, tgy, tgt_tol, eps_tol, yb)
+    ga = max(ga, 1e-300)
+    side = 0
+    for _ in range(60):
+        if b - a <= 1e-13:
+            break
+        c = b - gb * (b - a) / (gb - ga)
+        if not (a < c < b):
+            c = 0.5 * (a + b)
+        gc = _gevent(W, l, c, tgx, tgy, tgt_tol, eps_tol, yb)
+        if gc <= 0.0:
+            b = c
+            gb = gc
+            if side == -1:
+                ga *= 0.5
+            side = -1
+            if gc == 0.0:
+                break
+        else:
+            a = c
+            ga = gc
+            if side == 1:
+                gb *= 0.5
+            side = 1
+    W[R_TTT + l] = W[R_TOLD + l] + b * W[R_HOLD + l]
+    if stop:
+        _gevent(W, l, b, tgx, tgy, tgt_tol, eps_tol, yb)
+        for i in range(NS):
+            W[OS + i * LANES + l] = yb[i]
+        W[R_T + l] = W[R_TTT + l]
+
+
 @njit(cache=True, error_model='numpy', fastmath=FM)
 def _refresh(W, lp, kp, nl):
     for i in range(NS):
@@ -696,6 +773,10 @@ def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samp
         for l in range(nl):
             if W[R_FLAG + l] != 0.0:
                 anyflag = True
+        if anyflag:
+            for l in range(nl):
+                if int(W[R_FLAG + l]) & 256:
+                    _locate(W, l, tgx, tgy, tgt_tol, eps_tol, stop and not (int(W[R_FLAG + l]) & 4))
         if anyflag and do_samples:
             for l in range(nl):
                 if W[R_OK + l] > 0.0 and W[R_TNEXT + l] <= W[R_T + l]:
@@ -705,7 +786,7 @@ def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samp
             anyref = False
             for l in range(nl):
                 fl = int(W[R_FLAG + l])
-                if fl == 0 or fl == 128:
+                if (fl & ~(128 | 256)) == 0:
                     continue
                 code = 0.0
                 if fl & 1:

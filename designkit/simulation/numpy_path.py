@@ -108,6 +108,71 @@ def _metrics(spec: LoopSpec, Y: np.ndarray, monitor: Callable | None, mparams: n
     return eps, dist, amax, mon
 
 
+def _dense_states(y: np.ndarray, ks: list[np.ndarray], h: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """DOPRI5's 4th-order continuous extension y(t₀ + θh) = y₀ + h Σ_j b_j(θ) k_j (rows: trajectories)."""
+    pw = np.stack([th, th**2, th**3, th**4])  # (4, m)
+    bj = tb.P @ pw  # (7, m)
+    acc = sum(bj[j][:, None] * ks[j] for j in range(7))
+    return y + h[:, None] * acc
+
+
+def _event_g(spec: LoopSpec, opts: Options, Y: np.ndarray) -> np.ndarray:
+    """Event function max(‖(ẑ_i, ẑ_j) − target‖ − target_tol, ‖ε‖ − eps_tol): inside where ≤ 0."""
+    eps, dist, _, _ = _metrics(spec, Y, None, np.zeros(1))
+    return np.maximum(dist - opts.target_tol, eps - opts.eps_tol)
+
+
+def locate_entry(
+    spec: LoopSpec, opts: Options, y: np.ndarray, ks: list[np.ndarray], h: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Entry into the target neighbourhood inside accepted steps that start outside and end inside.
+
+    For each row (one step: start state y, stages ks, step h) returns θ* ∈ (0, 1] and the state
+    at t₀ + θ*h on the continuous extension.  The event function g of :func:`_event_g` is
+    sampled at θ = i/8 to bracket its first sign change, then Illinois regula falsi refines the
+    bracket to |Δθ| ≤ 1e-13; θ* is the inside end (g ≤ 0).  The same algorithm as the compiled
+    kernel's ``_locate``; the crossing time is accurate to the dense output (order 4 locally,
+    so to the integration tolerance).
+    """
+    m = y.shape[0]
+    a = np.zeros(m)
+    b = np.ones(m)
+    found = np.zeros(m, dtype=bool)
+    ga = _event_g(spec, opts, y)
+    gb = -np.ones(m)
+    for i in range(1, 9):
+        th = np.full(m, i / 8.0)
+        gi = _event_g(spec, opts, _dense_states(y, ks, h, th))
+        hit = ~found & (gi <= 0.0)
+        b[hit], gb[hit] = th[hit], gi[hit]
+        miss = ~found & ~hit
+        a[miss], ga[miss] = th[miss], gi[miss]
+        found |= hit
+        if found.all():
+            break
+    ga = np.maximum(ga, 1e-300)
+    side = np.zeros(m, dtype=np.int64)
+    live = (b - a) > 1e-13
+    for _ in range(60):
+        if not live.any():
+            break
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = b - gb * (b - a) / (gb - ga)
+        c = np.where((a < c) & (c < b), c, 0.5 * (a + b))
+        gc = _event_g(spec, opts, _dense_states(y, ks, h, c))
+        ins = live & (gc <= 0.0)
+        out = live & ~ins
+        b = np.where(ins, c, b)
+        gb = np.where(ins, gc, gb)
+        ga = np.where(ins & (side == -1), 0.5 * ga, ga)
+        a = np.where(out, c, a)
+        ga = np.where(out, gc, ga)
+        gb = np.where(out & (side == 1), 0.5 * gb, gb)
+        side = np.where(ins, -1, np.where(out, 1, side))
+        live = live & ((b - a) > 1e-13) & ~(ins & (gc == 0.0))
+    return b, _dense_states(y, ks, h, b)
+
+
 def integrate_numpy(
     spec: LoopSpec,
     opts: Options,
@@ -203,7 +268,8 @@ def integrate_numpy(
             hacc = hh / fac
             hacc = np.where(lastrej[idx], np.minimum(hacc, hh), hacc)
             hrej = hh / np.minimum(FACC1, fac11 / SAFE)
-        tn = t[idx] + hh
+        t_old = t[idx]
+        tn = t_old + hh
         tbi = tbd[idx]
         snap = tn >= tbi - 1e-12 * np.maximum(1.0, np.abs(tbi))
         tn = np.where(snap, tbi, tn)
@@ -246,7 +312,21 @@ def integrate_numpy(
             slast[a_idx] = np.where(sn != 0, sn, slast[a_idx])
             inside = (dist <= opts.target_tol) & (eps <= opts.eps_tol)
             newly = inside & np.isnan(ttt[a_idx])
-            ttt[a_idx[newly]] = t[a_idx[newly]]
+            if newly.any():
+                # the step started outside: locate the entry on the dense output
+                q = np.nonzero(ok)[0][newly]
+                g = a_idx[newly]
+                th, ystar = locate_entry(spec, opts, y[q], [kk[q] for kk in ks], hh[q])
+                tstar = t_old[q] + th * hh[q]
+                ttt[g] = tstar
+                if opts.stop_on_target:
+                    sel = amax[newly] <= opts.box
+                    gs = g[sel]
+                    Y[gs] = ystar[sel]
+                    t[gs] = tstar[sel]
+                    if samples is not None:
+                        for r, tq in zip(gs, tstar[sel], strict=True):
+                            samples[r, t_eval > tq] = np.nan
             st = np.zeros(a_idx.size, dtype=np.int64)
             at_end = t[a_idx] >= tf
             st = np.where(at_end, np.where(np.isnan(ttt[a_idx]), 1, 2), st)
