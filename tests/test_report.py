@@ -385,11 +385,12 @@ def quick_reports(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path,
         fcntl.flock(lock, fcntl.LOCK_EX)
         done = root / "done.json"
         if not done.exists():
-            rcs = {}
+            rcs: dict = {"source_before": build_mod.source_hash()}
             for name in ("A", "B"):
                 proc = _run_cli(root / name)
                 rcs[name] = {"rc": proc.returncode, "stdout": proc.stdout[-4000:],
                              "stderr": proc.stderr[-4000:]}
+            rcs["source_after"] = build_mod.source_hash()
             done.write_text(json.dumps(rcs))
         info = json.loads(done.read_text())
     return root / "A", root / "B", info
@@ -432,7 +433,9 @@ def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) ->
 
 
 def test_quick_report_is_deterministic(reports: tuple[Path, Path, dict]) -> None:
-    a, b, _ = reports
+    a, b, info = reports
+    if info["source_before"] != info["source_after"]:  # the same inputs include the same code
+        pytest.skip("designkit/proofs sources were edited while the two reports ran")
     ta = (a / "certificate.json").read_text()
     tb = (b / "certificate.json").read_text()
     strip = re.compile(r'^  "generated_at": "[^"]*",?\n', re.M)
