@@ -20,6 +20,13 @@ single trajectory < 2 ms.  Ratios are side by side in one run; on a shared machi
 figures move with the load (printed), ratios much less.
 
     python benchmarks/simulate.py [--n 10000] [--ref 12] [--casadi-n 200] [--alphas 0.5,3,30]
+
+Accuracy study (how the default tolerance is chosen; no timing): the paper's state and M random
+states per α (the issue's distribution, its own seed) against DOP853 at 1e-12, for a ladder of
+designkit tolerances, with the worst and second-worst error and the steps per trajectory:
+
+    python benchmarks/simulate.py --study 60 [--study-tols 1e-8,5e-9,3e-9,2e-9,1e-9]
+        [--study-ref-cache /tmp/dkref]
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from scipy.integrate import solve_ivp
 
 from designkit.feedback import maillot_law
 from designkit.problems import drone
-from designkit.simulation import sample_initial_states, simulate, simulate_batch
+from designkit.simulation import DEFAULT_RTOL, sample_initial_states, simulate, simulate_batch
 from designkit.simulation.kernel import cache_dir, compile_kernel, n_threads
 from designkit.simulation.spec import build_spec
 
@@ -103,6 +110,45 @@ def tune(run, ref, label):
     return last
 
 
+STUDY_TOLS = (1e-8, 5e-9, 3e-9, 2e-9, 1e-9)
+
+
+def paper_state() -> tuple[np.ndarray, np.ndarray]:
+    """The paper's initial state (3, 5, π/4) in the moving frame, ẑ(0) = (−7, 5, 4)."""
+    c, s = math.cos(math.pi / 4), math.sin(math.pi / 4)
+    xt, yt = c * 3 + s * 5, -s * 3 + c * 5
+    return np.array([[xt * xt + yt * yt, xt, yt]]), np.array([[-7.0, 5.0, 4.0]])
+
+
+def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache: str | None) -> None:
+    """Max abs final-state error (z, ẑ) at T = 100 vs DOP853 1e-12 on the paper's state and
+    ``n_states`` random ones per α (the issue's distribution), for a ladder of designkit tolerances;
+    the default tolerance must pass with a margin on this set, not only on the test's 8 states."""
+    zp, zhp = paper_state()
+    print(f"\naccuracy study: paper state + {n_states} random states per α (seed {seed}), T = 100, "
+          "max abs final-state error of (z, ẑ) vs DOP853 rtol = atol = 1e-12")
+    print("| α | rtol = atol | max err | 2nd worst | median | worst row | steps/traj (acc + rej) |")
+    print("|---|---|---|---|---|---|---|")
+    for a in alphas:
+        zr, zhr = sample_initial_states(P, n_states, seed=seed + int(round(10 * a)))
+        z0, zh0 = np.vstack([zp, zr]), np.vstack([zhp, zhr])
+        cache = None if ref_cache is None else f"{ref_cache}-a{a:g}-n{n_states}-s{seed}.npy"
+        if cache is not None and os.path.exists(cache):
+            ref = np.load(cache)
+        else:
+            ref = np.array([solve_ivp(f, (0, T), np.concatenate([z0[k], zh0[k], [0.0]]), method="DOP853",
+                                      rtol=1e-12, atol=1e-12, args=(a,)).y[:6, -1] for k in range(len(z0))])
+            if cache is not None:
+                np.save(cache, ref)
+        for tol in tols:
+            r = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, rtol=tol, atol=tol)
+            err = np.max(np.abs(np.hstack([r.final_z, r.final_zhat]) - ref), axis=1)
+            srt = np.sort(err)[::-1]
+            mark = " (default)" if tol == DEFAULT_RTOL else ""
+            print(f"| {a:g} | {tol:g}{mark} | {srt[0]:.2e} | {srt[1]:.2e} | {np.median(err):.1e} "
+                  f"| {int(err.argmax())} | {np.mean(r.n_accepted + r.n_rejected):.0f} |", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="designkit simulator benchmark (issue 4)")
     ap.add_argument("--n", type=int, default=10000)
@@ -110,6 +156,10 @@ def main() -> None:
     ap.add_argument("--casadi-n", type=int, default=200, help="trajectories for the CasADi timing")
     ap.add_argument("--alphas", default="0.5,3,30")
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--study", type=int, default=0, metavar="M",
+                    help="run only the accuracy study on the paper's state + M random states per α")
+    ap.add_argument("--study-tols", default=",".join(f"{t:g}" for t in STUDY_TOLS))
+    ap.add_argument("--study-ref-cache", default=None, help="path prefix to cache the DOP853 references")
     args = ap.parse_args()
     alphas = [float(a) for a in args.alphas.split(",")]
     P = drone(1.0)
@@ -117,6 +167,10 @@ def main() -> None:
     f = make_rhs(law)
     print(f"machine: {os.cpu_count()} CPUs, designkit threads {n_threads()}, load average "
           f"{os.getloadavg()[0]:.2f} (shared with other jobs: absolute figures are noisy, ratios less)")
+    if args.study:
+        tols = [float(t) for t in args.study_tols.split(",")]
+        accuracy_study(P, law, f, alphas, args.study, args.seed + 1, tols, args.study_ref_cache)
+        return
 
     # -- compile / cache
     spec = build_spec(P, law, "coupled", None)
