@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from contextlib import nullcontext
 from typing import Any
 
 import typer
@@ -158,7 +159,7 @@ def lyapunov(
         if degree not in (2, 4, 6, 8):
             raise ValueError(f"--degree must be 2, 4, 6 or 8; got {degree}")
         kw = {k: v for k, v in (("rho_in", rho_in), ("rho_max", rho_max)) if v is not None}
-        with console.status("certifying", spinner="dots") if not json_out else _Null():
+        with console.status("certifying", spinner="dots") if not json_out else nullcontext():
             cert = certify_lyapunov(prob, lw, degree=degree, **kw)
         out = lyapunov_summary(cert)
     out["law_source"] = src
@@ -178,13 +179,6 @@ def lyapunov(
     if not out["verified"]:
         raise typer.Exit(code=1)
 
-
-class _Null:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *a: object) -> None:
-        return None
 
 
 def register(app: typer.Typer) -> None:

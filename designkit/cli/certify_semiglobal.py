@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
+
 import typer
 from rich.table import Table
 
@@ -29,7 +31,7 @@ def semiglobal(
         prob = resolve_problem(problem)
         lw, src = resolve_law(law, prob)
         with console.status("certifying the strict Lyapunov function by interval cells",
-                            spinner="dots") if not json_out else _null():
+                            spinner="dots") if not json_out else nullcontext():
             sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
                                         outer_ratio=outer_ratio, quick=quick)
             v = sg.verify()
@@ -56,13 +58,6 @@ def semiglobal(
     if sg.status != "ok" or not v.verified:
         raise typer.Exit(code=1)
 
-
-class _null:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *a: object) -> None:
-        return None
 
 
 def register(certify_app: typer.Typer) -> None:
