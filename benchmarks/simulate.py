@@ -25,7 +25,7 @@ Accuracy study (how the default tolerance is chosen; no timing): the paper's sta
 states per α (the issue's distribution, its own seed) against DOP853 at 1e-12, for a ladder of
 designkit tolerances, with the worst and second-worst error and the steps per trajectory:
 
-    python benchmarks/simulate.py --study 60 [--study-tols 1e-8,5e-9,3e-9,2e-9,1e-9]
+    python benchmarks/simulate.py --study 60 [--study-tols 3e-8,2e-8,1.5e-8,1e-8,5e-9]
         [--study-ref-cache /tmp/dkref]
 """
 
@@ -41,7 +41,7 @@ from scipy.integrate import solve_ivp
 
 from designkit.feedback import maillot_law
 from designkit.problems import drone
-from designkit.simulation import DEFAULT_RTOL, sample_initial_states, simulate, simulate_batch
+from designkit.simulation import DEFAULT_ATOL, DEFAULT_RTOL, sample_initial_states, simulate, simulate_batch
 from designkit.simulation.kernel import cache_dir, compile_kernel, n_threads
 from designkit.simulation.spec import build_spec
 
@@ -110,7 +110,7 @@ def tune(run, ref, label):
     return last
 
 
-STUDY_TOLS = (1e-8, 5e-9, 3e-9, 2e-9, 1e-9)
+STUDY_TOLS = (3e-8, 2e-8, 1.5e-8, 1e-8, 5e-9)  # atol ladder at the default rtol
 
 
 def paper_state() -> tuple[np.ndarray, np.ndarray]:
@@ -122,12 +122,14 @@ def paper_state() -> tuple[np.ndarray, np.ndarray]:
 
 def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache: str | None) -> None:
     """Max abs final-state error (z, ẑ) at T = 100 vs DOP853 1e-12 on the paper's state and
-    ``n_states`` random ones per α (the issue's distribution), for a ladder of designkit tolerances;
-    the default tolerance must pass with a margin on this set, not only on the test's 8 states."""
+    ``n_states`` random ones per α (the issue's distribution), for a ladder of designkit absolute
+    tolerances at the default rtol; the default must pass with a margin on this set, not only on
+    the test's 8 states."""
     zp, zhp = paper_state()
     print(f"\naccuracy study: paper state + {n_states} random states per α (seed {seed}), T = 100, "
           "max abs final-state error of (z, ẑ) vs DOP853 rtol = atol = 1e-12")
-    print("| α | rtol = atol | max err | 2nd worst | median | worst row | steps/traj (acc + rej) |")
+    print(f"| α | atol (rtol = {DEFAULT_RTOL:g}) | max err | 2nd worst | median | worst row "
+          "| steps/traj (acc + rej) |")
     print("|---|---|---|---|---|---|---|")
     for a in alphas:
         zr, zhr = sample_initial_states(P, n_states, seed=seed + int(round(10 * a)))
@@ -141,10 +143,10 @@ def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache:
             if cache is not None:
                 np.save(cache, ref)
         for tol in tols:
-            r = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, rtol=tol, atol=tol)
+            r = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, atol=tol)
             err = np.max(np.abs(np.hstack([r.final_z, r.final_zhat]) - ref), axis=1)
             srt = np.sort(err)[::-1]
-            mark = " (default)" if tol == DEFAULT_RTOL else ""
+            mark = " (default)" if tol == DEFAULT_ATOL else ""
             print(f"| {a:g} | {tol:g}{mark} | {srt[0]:.2e} | {srt[1]:.2e} | {np.median(err):.1e} "
                   f"| {int(err.argmax())} | {np.mean(r.n_accepted + r.n_rejected):.0f} |", flush=True)
 

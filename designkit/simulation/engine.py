@@ -57,9 +57,15 @@ __all__ = [
 ]
 
 #: default tolerances: ≤ 1e-6 final-state error at T = 100 against DOP853 at 1e-12 (tests,
-#: benchmarks/simulate.py); see the module docstring of numpy_path for the controller.
-DEFAULT_RTOL = 2e-9
-DEFAULT_ATOL = 2e-9
+#: benchmarks/simulate.py); see the module docstring of numpy_path for the controller.  The
+#: accuracy contract is absolute, so the control is absolute too: a relative part rtol·|y| lets
+#: the large early |z₁| = x̃² + ỹ² (up to ≈ 200) take steps whose absolute local error is then
+#: carried to the end.  Chosen by ``benchmarks/simulate.py --study``: on the paper's state and
+#: 200 random states per α ∈ {0.5, 3, 30} the worst final-state error is ≈ 28·atol for every α
+#: (2.8e-7 at atol = 1e-8, a 3.6× margin, the previous rtol = atol = 2e-9 had 3.1×) with
+#: 7–19 % fewer steps; the tiny rtol only keeps the request above round-off for huge states.
+DEFAULT_RTOL = 1e-12
+DEFAULT_ATOL = 1e-8
 
 
 # ---------------------------------------------------------------------------------------------
