@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 
 from designkit.feedback import maillot_law, smooth_step_law
 from designkit.problems import drone
-from designkit.simulation import sample_initial_states, simulate_batch
+from designkit.simulation import sample_initial_states, simulate_batch, simulate_feedback_batch
 
 
 def u_paper(xb: float) -> float:
@@ -108,3 +108,31 @@ def test_default_tolerances_locate_within_integration_accuracy(engine: str) -> N
     hit = np.isfinite(t_ref)
     assert hit.sum() >= 2
     assert np.max(np.abs(res.time_to_target[hit] - t_ref[hit])) <= 1e-5
+
+
+def test_engines_agree_on_located_events_with_samples_and_feedback_mode() -> None:
+    """Both engines locate the same crossing; samples stop at it; loop (9) stops on the boundary."""
+    P = drone(1.0)
+    law = maillot_law(P)
+    z0, zh0 = sample_initial_states(P, 6, half_width=6.0, sigma=2.0, seed=41)
+    grid = np.linspace(0.0, 60.0, 121)
+    kw = dict(target_tol=TOL_Z, t_eval=grid)
+    rc, rn = (simulate_batch(P, law, 3.0, z0, zh0, 60.0, eps_tol=TOL_EPS, engine=e, **kw)
+              for e in ("compiled", "numpy"))
+    hit = np.isfinite(rc.time_to_target)
+    assert hit.sum() >= 3
+    assert np.max(np.abs(rc.time_to_target[hit] - rn.time_to_target[hit])) <= 1e-10
+    assert np.max(np.abs(rc.final_zhat - rn.final_zhat)) <= 1e-9
+    assert np.array_equal(np.isnan(rc.samples_z), np.isnan(rn.samples_z))
+    for k in np.nonzero(hit)[0]:
+        last = np.nonzero(np.isfinite(rc.samples_z[k, :, 0]))[0].max()
+        assert grid[last] <= rc.time_to_target[k]
+        assert last + 1 == grid.size or grid[last + 1] > rc.time_to_target[k]
+    # the state-feedback loop (9): ε ≡ 0, the event is the distance alone, reached on the boundary
+    fc, fn = (simulate_feedback_batch(P, law, z0=z0, t_final=60.0, engine=e, **kw)
+              for e in ("compiled", "numpy"))
+    fh = np.isfinite(fc.time_to_target)
+    assert fh.sum() >= 3 and np.array_equal(fh, np.isfinite(fn.time_to_target))
+    assert np.max(np.abs(fc.time_to_target[fh] - fn.time_to_target[fh])) <= 1e-10
+    d = np.hypot(fc.final_z[fh, 1], fc.final_z[fh, 2] + 1.0)
+    assert np.all(d <= TOL_Z) and np.all(d >= TOL_Z - 1e-9)
