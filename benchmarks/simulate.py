@@ -19,7 +19,11 @@ Targets (issue 4): ≥ 1,000× the scipy loop and ≥ 30× CasADi for every α, 
 single trajectory < 2 ms.  Ratios are side by side in one run; on a shared machine absolute
 figures move with the load (printed), ratios much less.
 
-    python benchmarks/simulate.py [--n 10000] [--ref 12] [--casadi-n 200] [--alphas 0.5,3,30]
+    python benchmarks/simulate.py [--n 10000] [--ref 12] [--casadi-n 200] [--alphas 0.5,3,30] [--repeat 3]
+
+Every timing (designkit's batch, the tuned scipy loop, the tuned CasADi map) is the best of
+``--repeat`` runs, the same number for all three, so that a burst of load from other jobs on a
+shared machine does not decide a ratio.
 
 Accuracy study (how the default tolerance is chosen; no timing): the paper's state and M random
 states per α (the issue's distribution, its own seed) against DOP853 at 1e-12, for a ladder of
@@ -158,6 +162,8 @@ def main() -> None:
     ap.add_argument("--casadi-n", type=int, default=200, help="trajectories for the CasADi timing")
     ap.add_argument("--alphas", default="0.5,3,30")
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="best of R timings for designkit, scipy and CasADi alike (load on a shared machine)")
     ap.add_argument("--study", type=int, default=0, metavar="M",
                     help="run only the accuracy study on the paper's state + M random states per α")
     ap.add_argument("--study-tols", default=",".join(f"{t:g}" for t in STUDY_TOLS))
@@ -209,9 +215,11 @@ def main() -> None:
                                   rtol=1e-12, atol=1e-12, args=(a,)).y[:6, -1] for k in ref_idx])
         print(f"  reference DOP853 1e-12 on {args.ref} states: {time.perf_counter() - t0:.1f} s")
         # designkit: full batch, then accuracy on the reference subset (same engine and options)
-        t0 = time.perf_counter()
-        res = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False)
-        t_dk = time.perf_counter() - t0
+        t_dk = math.inf
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False)
+            t_dk = min(t_dk, time.perf_counter() - t0)
         thr_dk = args.n * T / t_dk
         err_dk = float(np.max(np.abs(np.hstack([res.final_z, res.final_zhat])[ref_idx] - ref)))
         steps = float(np.mean(res.n_accepted + res.n_rejected))
@@ -240,13 +248,15 @@ def main() -> None:
             return casadi_map(law, zr, zhr, a, tol)
 
         tol_s, err_s, dt_s = tune(run_s, ref, "scipy RK45")
+        for _ in range(args.repeat - 1):  # best of R, like designkit's timing
+            dt_s = min(dt_s, run_s(tol_s)[1])
         thr_s = args.ref * T / dt_s
         print(f"  scipy RK45 loop: rtol = atol = {tol_s:g}, max err {err_s:.2e}, {thr_s:.3g} traj-s/s "
               f"(measured on {args.ref}, extrapolated)")
         # CasADi cvodes + map, tuned on the subset, timed on casadi-n trajectories
         tol_c, err_c, _ = tune(run_c, ref, "CasADi")
         mc = args.casadi_n
-        _, dt_c = casadi_map(law, z0[:mc], zh0[:mc], a, tol_c)
+        dt_c = min(casadi_map(law, z0[:mc], zh0[:mc], a, tol_c)[1] for _ in range(args.repeat))
         thr_c = mc * T / dt_c
         print(f"  CasADi cvodes + map: rtol = atol = {tol_c:g}, max err {err_c:.2e}, {thr_c:.3g} traj-s/s "
               f"(measured on {mc})")
