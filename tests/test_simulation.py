@@ -122,6 +122,20 @@ def test_state_feedback_path_is_exact(P, law) -> None:
         assert np.max(np.abs(fb.final_z[k, 1:] - ref)) <= 1e-6
 
 
+def test_vectorizable_exp_and_tanh_against_libm(P, law) -> None:
+    """The kernel's _vexp/_vtanh (Taylor polynomial + squarings, no libm) against math.exp/tanh."""
+    from designkit.simulation.kernel import _module_for
+    from designkit.simulation.spec import build_spec
+
+    mod = _module_for(build_spec(P, law, "coupled", None), None)
+    xs = np.concatenate([np.linspace(-708.0, 709.0, 4001), np.linspace(-1.0, 1.0, 401)])
+    rel = max(abs(mod._vexp(x) / math.exp(x) - 1.0) for x in xs)
+    assert rel <= 1e-12, rel
+    xt = np.concatenate([np.linspace(-30.0, 30.0, 4001), np.linspace(-1e-3, 1e-3, 101)])
+    ab = max(abs(mod._vtanh(x) - math.tanh(x)) for x in xt)
+    assert ab <= 2e-14, ab
+
+
 # --------------------------------------------------------------------------------------------
 # events and statuses
 # --------------------------------------------------------------------------------------------

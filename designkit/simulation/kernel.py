@@ -26,13 +26,19 @@ Design (measured on the 2-core AVX-512 class machine of ``notes/simulation-ancho
   became masked gathers); the per-lane metrics are inlined as plain products (a tuple-returning
   helper and ``** 2`` kept LLVM from vectorizing the step-control loop).  Measured ≈ 52 ns CPU per
   lane-step (one DOPRI5 step of one trajectory, six right-hand sides) per thread.
+* The law's tanh is ≈ a quarter of that (≈ 38 ns per lane-step with a rational stand-in) and
+  latency-bound: Estrin's scheme for P₁₆ (depth 5 instead of Horner's 16) measured ≈ 52 → 49 ns
+  but +1.2 s of numba compile per kernel, so it is not used (cold test budget).  Dividing less
+  (1/a + 1/b as one quotient) measured no gain, nor did 16 or 64 lanes.  Two threads scale
+  1.6–1.8×, as a pure-compute numba loop on this 2-vCPU machine does.
 * Stiffness (the transition band of smooth laws, the observer mode ≈ −α): the PI controller keeps
   h at the stability boundary without oscillating; h|λ| is estimated on each accepted step
   (Hairer's test) and the count of stiff steps is reported per trajectory (``n_stiff``).
 
 _vexp(x) = P₁₆(x/2¹⁰)^{2¹⁰} with P₁₆ the degree-16 Taylor polynomial (truncation < 5e−18 relative
-for |x| ≤ 709), relative error ≲ 1e−13 after the squarings; _vtanh(x) = (e − 1)/(e + 1) with
-e = P₁₆(2x/2⁶)^{2⁶} and x clipped to [−20, 20] (|tanh(20) − 1| < 1e−17); absolute error ≲ 1e−14.
+for |x| ≤ 709), relative error ≲ 3e−13 after the squarings (rounding doubles at each squaring);
+_vtanh(x) = (e − 1)/(e + 1) with e = P₁₆(2x/2⁶)^{2⁶} and x clipped to [−20, 20]
+(|tanh(20) − 1| < 1e−17); absolute error ≲ 1e−14 (tests).
 """
 
 from __future__ import annotations
