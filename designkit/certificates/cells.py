@@ -105,28 +105,18 @@ def feedback_field(problem: Problem) -> FeedbackField:
     The rows idx of Az + uBz + b must not involve the other coordinates (for the drone rows 2–3
     of (5) only involve z₂, z₃, which gives (9)); otherwise ValueError naming ``problem``.
     """
-    if not isinstance(problem, Problem):
-        raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
-    idx = list(problem.feedback_indices)
-    if len(idx) != 2:
-        raise ValueError(f"problem {problem.name!r}: the cell certificates need 2 feedback coordinates; "
-                         f"got {len(idx)}")
+    from designkit.feedback.subsystem import feedback_subsystem
+
+    fs = feedback_subsystem(problem)  # ValueError unless the feedback coordinates close up as (9)
     sysm = problem.system
-    others = [j for j in range(sysm.n) if j not in idx]
-    for name, M in (("A", sysm.A), ("B", sysm.B)):
-        if others and np.any(M[np.ix_(idx, others)] != 0):
-            raise ValueError(f"problem {problem.name!r}: rows {idx} of {name} involve coordinates "
-                             f"{others}; the feedback coordinates do not form a closed system like (9)")
     if sysm.p != 1:
         raise ValueError(f"problem {problem.name!r}: a single output is needed (p = {sysm.p})")
-    w = sp.Matrix([XT, YT])
-    A = sp.Matrix(sysm.A[np.ix_(idx, idx)]).applyfunc(sp.nsimplify)
-    B = sp.Matrix(sysm.B[np.ix_(idx, idx)]).applyfunc(sp.nsimplify)
-    b = sp.Matrix(sysm.b[idx]).applyfunc(sp.nsimplify)
-    f0 = A * w + b
-    f1 = B * w
-    K1 = (np.eye(sysm.n) + sysm.A.T) @ sysm.C.T  # α = 1
-    K2 = (2 * np.eye(sysm.n) + sysm.A.T) @ sysm.C.T  # α = 2
+    idx = list(problem.feedback_indices)
+    f0 = fs.sympy_field(XT, YT, 0)
+    f1 = fs.sympy_field(XT, YT, 1) - f0
+    from designkit.observers import paper_gain
+
+    K1, K2 = paper_gain(sysm, 1.0), paper_gain(sysm, 2.0)
     inj1, inj2 = K1[idx, 0], K2[idx, 0]
     if not np.allclose(inj1, inj2, atol=0, rtol=0):
         raise ValueError(f"problem {problem.name!r}: the injection into the feedback coordinates "
