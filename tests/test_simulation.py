@@ -67,6 +67,74 @@ def test_dopri5_order_conditions() -> None:
     assert np.allclose(tb.P.sum(axis=1), B, atol=1e-14)
 
 
+def test_dop853_tableau_order_conditions_and_scipy(monkeypatch: pytest.MonkeyPatch) -> None:
+    """DOP853: the coefficients are dop853.f's (as scipy ships them), the 8th-order weights satisfy
+    the order conditions of the bushy, tall and root-with-one-subtree trees up to order 8, the
+    error weights E5/E3 annihilate c^{q−1} exactly up to q = 5 / 3 (embedded orders), FSAL, and
+    the dense output returns y_new at θ = 1."""
+    from math import factorial
+
+    from scipy.integrate._ivp import dop853_coefficients as ref
+
+    assert np.array_equal(tb.DOP853_A, ref.A) and np.array_equal(tb.DOP853_C, ref.C)
+    assert np.array_equal(tb.DOP853_E5, ref.E5) and np.array_equal(tb.DOP853_E3, ref.E3)
+    assert np.array_equal(tb.DOP853_D, ref.D) and np.array_equal(tb.DOP853_B, ref.B)
+    A, c, b = tb.DOP853_A[:12, :12], tb.DOP853_C[:12], tb.DOP853_B
+    assert np.allclose(tb.DOP853_A.sum(axis=1), tb.DOP853_C, atol=1e-13)
+    for q in range(1, 9):  # bushy trees: Σ b c^{q−1} = 1/q
+        assert abs(b @ c ** (q - 1) - 1.0 / q) < 1e-13
+    v = c.copy()
+    for m in range(2, 9):  # tall trees: b A^{m−2} c = 1/m!
+        assert abs(b @ v - 1.0 / factorial(m)) < 1e-13
+        v = A @ v
+    for k in range(0, 6):  # root with k leaves and one child with j leaves: 1/((k+j+2)(j+1))
+        for j in range(0, 7 - k):
+            assert abs(b @ (c**k * (A @ c**j)) - 1.0 / ((k + j + 2) * (j + 1))) < 1e-12
+    c13 = tb.DOP853_C[:13]
+    for q in range(1, 9):
+        e5, e3 = tb.DOP853_E5 @ c13 ** (q - 1), tb.DOP853_E3 @ c13 ** (q - 1)
+        assert (abs(e5) < 1e-15) == (q <= 5), (q, e5)
+        assert (abs(e3) < 1e-15) == (q <= 3), (q, e3)
+    assert np.array_equal(tb.DOP853.A[12, :12], b) and tb.DOP853.C[11] == tb.DOP853.C[12] == 1.0
+    # continuous extension at θ = 1 on y' = λy, one step
+    from designkit.simulation.numpy_path import dense_coefficients, dense_states
+
+    lam, h, y0 = -0.7, 0.4, np.array([[1.3]])
+    ks = [lam * y0]
+    for st in range(1, 13):
+        ks.append(lam * (y0 + h * sum(tb.DOP853.A[st, j] * ks[j] for j in range(st))))
+    ynew = y0 + h * sum(b[j] * ks[j] for j in range(12))
+    assert abs(ynew[0, 0] - 1.3 * math.exp(lam * h)) < 1e-12  # order 8 on one step
+    import designkit.simulation.numpy_path as npth
+
+    # the three extra stages evaluate the loop's field: here y' = λy stands in for it
+    monkeypatch.setattr(npth, "_rhs", lambda spec, Y, al, nz: lam * Y)
+    F = dense_coefficients(None, tb.DOP853, y0, ynew, ks, np.array([h]), np.zeros(1), np.zeros((1, 1)))
+    for th in (0.0, 0.3, 0.75, 1.0):
+        yt = dense_states(tb.DOP853, y0, F, np.array([th]))[0, 0]
+        assert abs(yt - 1.3 * math.exp(lam * h * th)) < 1e-10, th  # order 7 inside the step
+    assert dense_states(tb.DOP853, y0, F, np.array([1.0]))[0, 0] == pytest.approx(ynew[0, 0], abs=1e-15)
+
+
+def test_auto_method_rule(P, law) -> None:
+    """"auto" is DOP853 where the observer error is not stiff for it, DOPRI5 where it is (α = 30)
+    and whenever a monitor is sampled; an unknown method is an error naming the argument."""
+    z0, zh0 = _states(P, 2, seed=1)
+    for alpha, want in ((0.5, "dop853"), (3.0, "dop853"), (20.0, "dop853"), (30.0, "dopri5")):
+        r = simulate_batch(P, law, alpha, z0, zh0, 1.0, stop_on_target=False)
+        assert r.options["method"] == want, alpha
+    r = simulate_batch(P, law, [0.5, 30.0], z0, zh0, 1.0, stop_on_target=False)
+    assert r.options["method"] == "dopri5"  # the stiffest trajectory of the batch decides
+    src = "def monitor(xt, yt, p):\n    return xt * xt\n"
+    r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, monitor=(src, []), stop_on_target=False)
+    assert r.options["method"] == "dopri5"
+    r = simulate_batch(P, law, 30.0, z0, zh0, 1.0, method="dop853", stop_on_target=False)
+    assert r.options["method"] == "dop853"
+    assert simulate_feedback_batch(P, law, z0=z0, t_final=1.0).options["method"] == "dop853"
+    with pytest.raises(ValueError, match="method"):
+        simulate_batch(P, law, 3.0, z0, zh0, 1.0, method="rk4")
+
+
 # --------------------------------------------------------------------------------------------
 # invariants of the loop
 # --------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ final-state error ≤ 1e-6.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -62,24 +63,35 @@ def random_states(seed: int, n: int) -> tuple[np.ndarray, np.ndarray]:
     return z0, z0 + rng.normal(0.0, 3.0, z0.shape)
 
 
-@pytest.mark.parametrize("alpha,seed", [(0.5, 11), (3.0, 12), (30.0, 13)])
-def test_final_state_matches_dop853(alpha: float, seed: int) -> None:
-    P = drone(1.0)
-    law = maillot_law(P)
+@functools.cache
+def final_references(alpha: float, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The paper's state and 7 random ones, and their DOP853 (1e-12) states at T = 100."""
     zr, zhr = random_states(seed, 7)
     z0 = np.vstack([paper_z0(), zr])
     zh0 = np.vstack([[-7.0, 5.0, 4.0], zhr])
-    res = simulate_batch(P, law, alpha, z0, zh0, 100.0, stop_on_target=False)
-    assert res.engine == "compiled"
-    assert np.all(res.t_end == 100.0)
     ref = np.array([reference(z0[k], zh0[k], alpha, 100.0).y[:, -1] for k in range(len(z0))])
+    return z0, zh0, ref
+
+
+# every α with both pairs at the default tolerances: "auto" takes DOP853 for α = 0.5 and 3 and
+# DOPRI5 for α = 30 (test_simulation.py), and either must meet the contract wherever it is asked for
+@pytest.mark.parametrize("method", ["dop853", "dopri5"])
+@pytest.mark.parametrize("alpha,seed", [(0.5, 11), (3.0, 12), (30.0, 13)])
+def test_final_state_matches_dop853(alpha: float, seed: int, method: str) -> None:
+    P = drone(1.0)
+    law = maillot_law(P)
+    z0, zh0, ref = final_references(alpha, seed)
+    res = simulate_batch(P, law, alpha, z0, zh0, 100.0, stop_on_target=False, method=method)
+    assert res.engine == "compiled" and res.options["method"] == method
+    assert np.all(res.t_end == 100.0)
     got = np.hstack([res.final_z, res.final_zhat, res.final_theta[:, None]])
     err = np.max(np.abs(got[:, :6] - ref[:, :6]), axis=1)
     assert err.max() <= 1e-6, f"worst final-state error {err.max():.3g} at row {err.argmax()}"
     # θ = ∫u dt is integrated alongside (not error-controlled): it must be as accurate for x, y
     assert np.max(np.abs(got[:, 6] - ref[:, 6])) <= 1e-5
     # the numpy path (laws without kernels) meets the same contract on a subset
-    resn = simulate_batch(P, law, alpha, z0[:3], zh0[:3], 100.0, stop_on_target=False, engine="numpy")
+    resn = simulate_batch(P, law, alpha, z0[:3], zh0[:3], 100.0, stop_on_target=False, engine="numpy",
+                          method=method)
     errn = np.max(np.abs(np.hstack([resn.final_z, resn.final_zhat]) - ref[:3, :6]))
     assert errn <= 1e-6
 

@@ -110,19 +110,30 @@ def test_default_tolerances_locate_within_integration_accuracy(engine: str) -> N
     assert np.max(np.abs(res.time_to_target[hit] - t_ref[hit])) <= 1e-5
 
 
-def test_engines_agree_on_located_events_with_samples_and_feedback_mode() -> None:
+# DOPRI5: the two engines run the same arithmetic up to FMA contraction and take the same steps,
+# so they agree to round-off.  DOP853: its error estimate is O(h⁸) and, where the step grows
+# out of a small one (the start, h0 = 1e-3), passes through the level of the rounding of the
+# stages (≈ 1e-15 absolute against atol = 1e-8), so the engines' steps part at ≈ 1e-6 relative;
+# both stay within the integration accuracy (≤ 1e-5 on crossing times, as against the reference).
+AGREE = {"dopri5": (1e-10, 1e-9), "dop853": (1e-5, 1e-5)}
+
+
+@pytest.mark.parametrize("method", ["dopri5", "dop853"])
+def test_engines_agree_on_located_events_with_samples_and_feedback_mode(method: str) -> None:
     """Both engines locate the same crossing; samples stop at it; loop (9) stops on the boundary."""
     P = drone(1.0)
     law = maillot_law(P)
     z0, zh0 = sample_initial_states(P, 6, half_width=6.0, sigma=2.0, seed=41)
     grid = np.linspace(0.0, 60.0, 121)
-    kw = dict(target_tol=TOL_Z, t_eval=grid)
+    kw = dict(target_tol=TOL_Z, t_eval=grid, method=method)
+    tol_t, tol_y = AGREE[method]
     rc, rn = (simulate_batch(P, law, 3.0, z0, zh0, 60.0, eps_tol=TOL_EPS, engine=e, **kw)
               for e in ("compiled", "numpy"))
+    assert rc.options["method"] == rn.options["method"] == method
     hit = np.isfinite(rc.time_to_target)
     assert hit.sum() >= 3
-    assert np.max(np.abs(rc.time_to_target[hit] - rn.time_to_target[hit])) <= 1e-10
-    assert np.max(np.abs(rc.final_zhat - rn.final_zhat)) <= 1e-9
+    assert np.max(np.abs(rc.time_to_target[hit] - rn.time_to_target[hit])) <= tol_t
+    assert np.max(np.abs(rc.final_zhat - rn.final_zhat)) <= tol_y
     assert np.array_equal(np.isnan(rc.samples_z), np.isnan(rn.samples_z))
     for k in np.nonzero(hit)[0]:
         last = np.nonzero(np.isfinite(rc.samples_z[k, :, 0]))[0].max()
@@ -133,6 +144,6 @@ def test_engines_agree_on_located_events_with_samples_and_feedback_mode() -> Non
               for e in ("compiled", "numpy"))
     fh = np.isfinite(fc.time_to_target)
     assert fh.sum() >= 3 and np.array_equal(fh, np.isfinite(fn.time_to_target))
-    assert np.max(np.abs(fc.time_to_target[fh] - fn.time_to_target[fh])) <= 1e-10
+    assert np.max(np.abs(fc.time_to_target[fh] - fn.time_to_target[fh])) <= tol_t
     d = np.hypot(fc.final_z[fh, 1], fc.final_z[fh, 2] + 1.0)
-    assert np.all(d <= TOL_Z) and np.all(d >= TOL_Z - 1e-9)
+    assert np.all(d <= TOL_Z + 1e-15) and np.all(d >= TOL_Z - 1e-9)  # 1e-15: hypot vs the kernel's sqrt

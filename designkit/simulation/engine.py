@@ -1,7 +1,8 @@
 """Public simulation API: :func:`simulate`, :func:`simulate_batch`, :func:`simulate_feedback_batch`.
 
-All three integrate a closed loop of :mod:`designkit.simulation.spec` with the Dormand–Prince 5(4)
-pair, one step size per trajectory (a hard trajectory does not slow the others down), through
+All three integrate a closed loop of :mod:`designkit.simulation.spec` with an embedded Dormand–Prince
+pair — DOP853 (order 8) or DOPRI5 (order 5), see :func:`choose_method` — one step size per
+trajectory (a hard trajectory does not slow the others down), through
 the compiled kernel of :mod:`designkit.simulation.kernel` when the law has a ``kernel_source``
 and through the law's numpy view otherwise (with a one-line warning).
 
@@ -16,7 +17,7 @@ Events (checked at every accepted step, and at t = 0):
 * ``converged`` — (ẑ_i, ẑ_j) within ``target_tol`` of ``problem.feedback_target`` (Euclidean)
   *and* ‖ε‖ = ‖ẑ − z‖ ≤ ``eps_tol``.  ``time_to_target`` is the crossing time: on the first
   accepted step that ends inside, the root of g = max(dist − target_tol, ‖ε‖ − eps_tol) in the
-  step is found on DOPRI5's 4th-order continuous extension (bracketing at θ = i/8, then Illinois
+  step is found on the method's continuous extension (order 7 / 4; bracketing at θ = i/8, then Illinois
   regula falsi to |Δθ| ≤ 1e-13), so it is as accurate as the solution itself.  With
   ``stop_on_target=True`` (default) the trajectory stops there (``t_end`` = ``time_to_target``
   and the final state is the dense-output state at the crossing); otherwise it runs on to
@@ -54,6 +55,8 @@ __all__ = [
     "planar_frame",
     "DEFAULT_RTOL",
     "DEFAULT_ATOL",
+    "AUTO_STIFF_RADIUS",
+    "choose_method",
 ]
 
 #: default tolerances: ≤ 1e-6 final-state error at T = 100 against DOP853 at 1e-12 (tests,
@@ -66,6 +69,15 @@ __all__ = [
 #: 7–19 % fewer steps; the tiny rtol only keeps the request above round-off for huge states.
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL = 1e-8
+
+#: ``method="auto"`` integrates with DOP853 unless the frozen observer-error dynamics of (7) has a
+#: spectral radius above this (1/time), and then with DOPRI5.  Why: DOP853 takes 3.4× fewer steps
+#: than DOPRI5 where accuracy bounds the step, but costs ≈ 1.9× per step; where the fast error mode
+#: λ ≈ −α bounds it instead (stability boundaries ≈ −6.1 and −3.3 for 12 and 6 stages), DOP853
+#: rejects steps at its boundary and loses.  Measured on the drone, paper's law, N = 10⁴, T = 100
+#: (``benchmarks/simulate.py --method-sweep``): DOP853 is faster up to α = 20 (radius 19.8,
+#: 1.2×) and DOPRI5 from α = 30 (radius 29.9, 1.6×).
+AUTO_STIFF_RADIUS = 24.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -356,6 +368,33 @@ def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
     return a
 
 
+def choose_method(spec: LoopSpec, alpha: np.ndarray, method: str = "auto", monitor: bool = False) -> str:
+    """The integration method of a run: ``"dop853"``, ``"dopri5"``, or for ``"auto"`` the rule of
+    :data:`AUTO_STIFF_RADIUS`; with a ``monitor`` "auto" is DOPRI5, since the monitor is
+    evaluated at the accepted steps and DOPRI5's ≈ 3× denser steps resolve its maximum ≈ 10×
+    better (the error of a maximum over a grid is O(h²)).
+
+    The radius is max over u ∈ {u_min, 0, u_max} ∩ [u_min, u_max] of the spectral radius of the
+    error matrix A + uB − KC of (7) (K = K₀ + α K₁ for the largest α of the batch; a fixed K as
+    given); for the state-feedback loop (9), of A + uB.
+    """
+    if method not in ("auto", "dop853", "dopri5"):
+        raise ValueError(f"method must be 'auto', 'dop853' or 'dopri5'; got {method!r}")
+    if method != "auto":
+        return method
+    if monitor:
+        return "dopri5"
+    sysm = spec.problem.system
+    us = [sysm.u_min, sysm.u_max] + ([0.0] if sysm.u_min < 0.0 < sysm.u_max else [])
+    if spec.mode == "coupled":
+        amax = float(np.max(alpha)) if alpha.size else 0.0
+        KC = (spec.K0 + amax * spec.K1) @ spec.C
+    else:
+        KC = np.zeros_like(spec.A)
+    rho = max(float(np.max(np.abs(np.linalg.eigvals(spec.A + u * spec.B - KC)))) for u in us)
+    return "dop853" if rho <= AUTO_STIFF_RADIUS else "dopri5"
+
+
 def _options(
     problem: Problem,
     t_final: Any,
@@ -372,6 +411,7 @@ def _options(
     seed: Any,
     noise_dt: Any,
     t_eval: Any,
+    method: str = "dopri5",
 ) -> Options:
     tf = _pos(t_final, "t_final")
     p = problem.system.p
@@ -413,6 +453,7 @@ def _options(
         seed=sd,
         noise_dt=_pos(noise_dt, "noise_dt"),
         t_eval=te,
+        method=method,
     )
 
 
@@ -534,6 +575,7 @@ def _batch_result(
             "noise_sigma": opts.noise_sigma,
             "bias": opts.bias.tolist(),
             "stop_on_target": opts.stop_on_target,
+            "method": opts.method,
         },
     )
 
@@ -568,6 +610,7 @@ def simulate_batch(
     theta0: Any = 0.0,
     monitor: tuple[str, Sequence[float]] | None = None,
     engine: str = "auto",
+    method: str = "auto",
 ) -> BatchResult:
     """Integrate N copies of the coupled loop (7) from (z(0), ẑ(0)) = (z0[k], zhat0[k]).
 
@@ -583,7 +626,7 @@ def simulate_batch(
     t_final : float
         Horizon T > 0.
     rtol, atol
-        DOPRI5 tolerances on (z, ẑ); the defaults give ≤ 1e-6 final-state error at T = 100.
+        Tolerances on (z, ẑ) (both methods); the defaults give ≤ 1e-6 final-state error at T = 100.
     t_eval : (m,) or None
         Optional sample grid (dense output) → ``samples_z``, ``samples_zhat``, ``samples_theta``.
     target_tol, eps_tol, stop_on_target, box, max_steps, h0
@@ -601,6 +644,8 @@ def simulate_batch(
         accepted step, and ``max_monitor`` holds its maximum (e.g. to check that the estimate
         stays in a sublevel set of a Lyapunov function of (9)).
     engine : "auto" | "compiled" | "numpy"
+    method : "auto" | "dop853" | "dopri5"
+        The Runge–Kutta pair; "auto" by :func:`choose_method` (recorded in ``options["method"]``).
 
     Returns
     -------
@@ -617,6 +662,7 @@ def simulate_batch(
     _check_manifold(problem, Z0)
     N = Z0.shape[0]
     a = _alpha_vec(alpha, N, K)
+    alpha_run = np.where(np.isnan(a), 0.0, a)
     opts = _options(
         problem,
         t_final,
@@ -633,13 +679,13 @@ def simulate_batch(
         seed,
         noise_dt,
         t_eval,
+        choose_method(spec, alpha_run, method, monitor is not None),
     )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
         raise ValueError("theta0 must be finite")
     mon = _parse_monitor(monitor)
     Y0 = np.concatenate([Z0, ZH0, th0[:, None]], axis=1)
-    alpha_run = np.where(np.isnan(a), 0.0, a)
     raw, eng = _integrate(spec, opts, Y0, alpha_run, mon, engine)
     return _batch_result(spec, opts, raw, a, eng, mon is not None)
 
@@ -662,6 +708,7 @@ def simulate_feedback_batch(
     theta0: Any = 0.0,
     monitor: tuple[str, Sequence[float]] | None = None,
     engine: str = "auto",
+    method: str = "auto",
 ) -> BatchResult:
     """Integrate the state-feedback loop (9) (u evaluated at the true state) for N initial states.
 
@@ -696,6 +743,7 @@ def simulate_feedback_batch(
         0,
         1.0,
         t_eval,
+        choose_method(spec, np.zeros(0), method, monitor is not None),
     )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):

@@ -1,4 +1,5 @@
-"""Reference integrator in numpy: DOPRI5 with per-trajectory step control, vectorized over the batch.
+"""Reference integrator in numpy: DOP853 / DOPRI5 with per-trajectory step control, vectorized over
+the batch.
 
 This is the path for laws without a compiled kernel (``law.kernel_source is None``): the law is
 evaluated through its numpy view.  It implements exactly the algorithm of the compiled kernel
@@ -6,7 +7,8 @@ evaluated through its numpy view.  It implements exactly the algorithm of the co
 noise sequence — so that the two paths check each other; the independent accuracy checks are
 against scipy's DOP853 (tests).
 
-Step-size control (Hairer–Nørsett–Wanner II.4, the PI controller of DOPRI5): with
+Step-size control (Hairer–Nørsett–Wanner II.4, the PI controller of dopri5.f / dop853.f; the
+constants of each pair are in :class:`~designkit.simulation.tableau.RungeKuttaPair`).  DOPRI5: with
 err = ‖(y₅ − y₄)/(atol + rtol·max(|y₀|, |y₁|))‖_RMS over z and ẑ,
 
     fac = clip(err^{11/64} / err_prev^{5/128} / 0.9, 1/10, 5),   h_new = h / fac,
@@ -18,6 +20,11 @@ in DOPRI5: h·|λ| is estimated by h‖k₇ − k₆‖/‖y₇ − y₆‖ on e
 counted as stiff when it exceeds 3.25 (the boundary of the stability region of DOPRI5 on the
 negative real axis is at ≈ −3.3).  The PI controller keeps the step at that boundary stable
 (no divergence, no step-size oscillation blow-up); the count is reported as ``n_stiff``.
+
+DOP853: err = h‖e₅‖²/√(nc(‖e₅‖² + 0.01‖e₃‖²)) from its 5th- and 3rd-order estimates (dop853.f),
+fac = clip(err^{15/128} / err_prev^{5/128} / 0.9, 1/6, 3) (β = 0.04 as for DOPRI5, 1/8 − 0.2β
+≈ 15/128), the stiffness test on its last two stages (c = 1) against 6.1, and the 7th-order dense
+output with three extra stages on the steps that need it.
 """
 
 from __future__ import annotations
@@ -32,13 +39,14 @@ from designkit.simulation.spec import LoopSpec, Options
 
 __all__ = ["integrate_numpy", "gauss_noise", "EXPO1", "BETA", "SAFE", "FACC1", "FACC2", "STIFF_HLAMBDA"]
 
-EXPO1 = 11.0 / 64.0
-BETA = 5.0 / 128.0
 SAFE = 0.9
-FACC1 = 5.0  # 1/fac1, fac1 = 0.2: the step shrinks at most by 5
-FACC2 = 0.1  # 1/fac2, fac2 = 10: the step grows at most by 10
 FACOLD_MIN = 1e-4
-STIFF_HLAMBDA = 3.25
+# DOPRI5's controller constants (the methods carry their own: ``tableau.RungeKuttaPair``)
+EXPO1 = tb.DOPRI5.expo
+BETA = tb.DOPRI5.beta
+FACC1 = tb.DOPRI5.shrink  # 1/fac1, fac1 = 0.2: the step shrinks at most by 5
+FACC2 = 1.0 / tb.DOPRI5.grow  # 1/fac2, fac2 = 10: the step grows at most by 10
+STIFF_HLAMBDA = tb.DOPRI5.stiff_boundary
 
 _M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
 _G1 = np.uint64(0x9E3779B97F4A7C15)
@@ -108,12 +116,47 @@ def _metrics(spec: LoopSpec, Y: np.ndarray, monitor: Callable | None, mparams: n
     return eps, dist, amax, mon
 
 
-def _dense_states(y: np.ndarray, ks: list[np.ndarray], h: np.ndarray, th: np.ndarray) -> np.ndarray:
-    """DOPRI5's 4th-order continuous extension y(t₀ + θh) = y₀ + h Σ_j b_j(θ) k_j (rows: trajectories)."""
-    pw = np.stack([th, th**2, th**3, th**4])  # (4, m)
-    bj = tb.P @ pw  # (7, m)
-    acc = sum(bj[j][:, None] * ks[j] for j in range(7))
-    return y + h[:, None] * acc
+def dense_coefficients(
+    spec: LoopSpec,
+    method: tb.RungeKuttaPair,
+    y: np.ndarray,
+    ynew: np.ndarray,
+    ks: list[np.ndarray],
+    h: np.ndarray,
+    alpha: np.ndarray,
+    nz: np.ndarray,
+) -> np.ndarray:
+    """Coefficients F (R, m, ns) of the continuous extension of accepted steps (rows: steps).
+
+    DOPRI5: Shampine's 4th-order extension, F_r = h Σ_j P_{j,r} k_j, y(θ) = y₀ + Σ_r F_r θ^{r+1}.
+    DOP853: the 7th-order extension of dop853.f; three more stages k₁₄..k₁₆ are evaluated here
+    (only for steps that need it), F₀ = Δy, F₁ = h k₁ − Δy, F₂ = 2Δy − h(k₁₃ + k₁), F₃..₆ = h D k.
+    """
+    if method.name == "dopri5":
+        return np.stack([h[:, None] * sum(tb.P[j, r] * ks[j] for j in range(7)) for r in range(4)])
+    K = list(ks)
+    for s in range(13, 16):
+        acc = sum(tb.DOP853_A[s, j] * K[j] for j in range(s) if tb.DOP853_A[s, j] != 0.0)
+        K.append(_rhs(spec, y + h[:, None] * acc, alpha, nz))
+    dy = ynew - y
+    F = [dy, h[:, None] * K[0] - dy, 2.0 * dy - h[:, None] * (K[12] + K[0])]
+    for r in range(4):
+        F.append(h[:, None] * sum(tb.DOP853_D[r, j] * K[j] for j in range(16) if tb.DOP853_D[r, j] != 0.0))
+    return np.stack(F)
+
+
+def dense_states(method: tb.RungeKuttaPair, y: np.ndarray, F: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """The continuous extension at t₀ + θh (θ per row) from :func:`dense_coefficients`."""
+    x = th[:, None]
+    if method.name == "dopri5":
+        acc = F[3]
+        for r in (2, 1, 0):
+            acc = F[r] + x * acc
+        return y + x * acc
+    acc = np.zeros_like(y)
+    for i, f in enumerate(F[::-1]):
+        acc = (acc + f) * (x if i % 2 == 0 else 1.0 - x)
+    return y + acc
 
 
 def _event_g(spec: LoopSpec, opts: Options, Y: np.ndarray) -> np.ndarray:
@@ -123,16 +166,16 @@ def _event_g(spec: LoopSpec, opts: Options, Y: np.ndarray) -> np.ndarray:
 
 
 def locate_entry(
-    spec: LoopSpec, opts: Options, y: np.ndarray, ks: list[np.ndarray], h: np.ndarray
+    spec: LoopSpec, opts: Options, method: tb.RungeKuttaPair, y: np.ndarray, F: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Entry into the target neighbourhood inside accepted steps that start outside and end inside.
 
-    For each row (one step: start state y, stages ks, step h) returns θ* ∈ (0, 1] and the state
+    For each row (one step: start state y, dense coefficients F) returns θ* ∈ (0, 1] and the state
     at t₀ + θ*h on the continuous extension.  The event function g of :func:`_event_g` is
     sampled at θ = i/8 to bracket its first sign change, then Illinois regula falsi refines the
     bracket to |Δθ| ≤ 1e-13; θ* is the inside end (g ≤ 0).  The same algorithm as the compiled
-    kernel's ``_locate``; the crossing time is accurate to the dense output (order 4 locally,
-    so to the integration tolerance).
+    kernel's ``_locate``; the crossing time is accurate to the dense output (order 4 for DOPRI5,
+    7 for DOP853, so to the integration tolerance).
     """
     m = y.shape[0]
     a = np.zeros(m)
@@ -142,7 +185,7 @@ def locate_entry(
     gb = -np.ones(m)
     for i in range(1, 9):
         th = np.full(m, i / 8.0)
-        gi = _event_g(spec, opts, _dense_states(y, ks, h, th))
+        gi = _event_g(spec, opts, dense_states(method, y, F, th))
         hit = ~found & (gi <= 0.0)
         b[hit], gb[hit] = th[hit], gi[hit]
         miss = ~found & ~hit
@@ -159,7 +202,7 @@ def locate_entry(
         with np.errstate(invalid="ignore", divide="ignore"):
             c = b - gb * (b - a) / (gb - ga)
         c = np.where((a < c) & (c < b), c, 0.5 * (a + b))
-        gc = _event_g(spec, opts, _dense_states(y, ks, h, c))
+        gc = _event_g(spec, opts, dense_states(method, y, F, c))
         ins = live & (gc <= 0.0)
         out = live & ~ins
         b = np.where(ins, c, b)
@@ -170,7 +213,27 @@ def locate_entry(
         gb = np.where(out & (side == 1), 0.5 * gb, gb)
         side = np.where(ins, -1, np.where(out, 1, side))
         live = live & ((b - a) > 1e-13) & ~(ins & (gc == 0.0))
-    return b, _dense_states(y, ks, h, b)
+    return b, dense_states(method, y, F, b)
+
+
+def _error_norm(
+    M: tb.RungeKuttaPair, ks: list[np.ndarray], h: np.ndarray, sk: np.ndarray, nc: int
+) -> np.ndarray:
+    """Scaled local error of the step (rows: trajectories), over the nc controlled states.
+
+    DOPRI5: err = ‖h Σ E_j k_j / sk‖_RMS.  DOP853 (dop853.f): with e₅ = Σ E5_j k_j / sk and
+    e₃ = Σ E3_j k_j / sk, err = h‖e₅‖² / √(nc (‖e₅‖² + 0.01‖e₃‖²)), the 5th-order estimate
+    corrected by the 3rd-order one so that it behaves like an O(h⁸) error.
+    """
+    if M.E is not None:
+        e = sum(M.E[j] * ks[j][:, :nc] for j in range(M.s + 1) if M.E[j] != 0.0)
+        return np.sqrt(np.mean((h[:, None] * e / sk) ** 2, axis=1))
+    e5 = sum(M.E5[j] * ks[j][:, :nc] for j in range(M.s + 1) if M.E5[j] != 0.0) / sk
+    e3 = sum(M.E3[j] * ks[j][:, :nc] for j in range(M.s + 1) if M.E3[j] != 0.0) / sk
+    a5 = np.sum(e5 * e5, axis=1)
+    a3 = np.sum(e3 * e3, axis=1)
+    den = a5 + 0.01 * a3
+    return h * a5 / np.sqrt(nc * np.where(den > 0.0, den, 1.0))
 
 
 def integrate_numpy(
@@ -183,6 +246,8 @@ def integrate_numpy(
 ) -> dict[str, np.ndarray]:
     """Integrate the batch Y0 (N, ns); returns the raw result arrays (see ``engine.BatchResult``)."""
     N, ns = Y0.shape
+    M = tb.METHODS[opts.method]
+    S = M.s
     p = spec.p
     nc = spec.n_controlled
     tf = opts.t_final
@@ -203,7 +268,7 @@ def integrate_numpy(
         nz = np.broadcast_to(opts.bias, (N, p)).copy()
         tbd = np.full(N, tf)
     k1 = _rhs(spec, Y, alpha, nz)
-    facold_b = np.full(N, FACOLD_MIN**BETA)
+    facold_b = np.full(N, FACOLD_MIN**M.beta)
     lastrej = np.zeros(N, dtype=bool)
     nacc = np.zeros(N, dtype=np.int64)
     nrej = np.zeros(N, dtype=np.int64)
@@ -241,61 +306,63 @@ def integrate_numpy(
         nzi = nz[idx]
         ks = [k1[idx]]
         ys = y
-        y6 = y
-        for s in range(1, 7):
+        ystf = y
+        for s in range(1, S + 1):
             acc = np.zeros_like(y)
             for j in range(s):
-                if tb.A[s, j] != 0.0:
-                    acc += tb.A[s, j] * ks[j]
+                if M.A[s, j] != 0.0:
+                    acc += M.A[s, j] * ks[j]
             ys = y + hh[:, None] * acc
-            if s == 5:
-                y6 = ys
+            if s == S - 1:
+                ystf = ys  # the stage with c = 1 (stiffness estimate)
             ks.append(_rhs(spec, ys, al, nzi))
         ynew = ys
-        e = np.zeros_like(y)
-        for j in range(7):
-            if tb.E[j] != 0.0:
-                e += tb.E[j] * ks[j]
-        e = hh[:, None] * e
         sk = opts.atol + opts.rtol * np.maximum(np.abs(y[:, :nc]), np.abs(ynew[:, :nc]))
         with np.errstate(invalid="ignore", over="ignore"):
-            err = np.sqrt(np.mean((e[:, :nc] / sk) ** 2, axis=1))
+            err = _error_norm(M, ks, hh, sk, nc)
         bad = ~np.isfinite(err)
         ok = (err <= 1.0) & ~bad
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            fac11 = err**EXPO1
-            fac = np.clip(fac11 / facold_b[idx] / SAFE, FACC2, FACC1)
+            fac11 = err**M.expo
+            fac = np.clip(fac11 / facold_b[idx] / SAFE, 1.0 / M.grow, M.shrink)
             hacc = hh / fac
             hacc = np.where(lastrej[idx], np.minimum(hacc, hh), hacc)
-            hrej = hh / np.minimum(FACC1, fac11 / SAFE)
+            hrej = hh / np.minimum(M.shrink, fac11 / SAFE)
         t_old = t[idx]
         tn = t_old + hh
         tbi = tbd[idx]
         snap = tn >= tbi - 1e-12 * np.maximum(1.0, np.abs(tbi))
         tn = np.where(snap, tbi, tn)
         # dense output before the state is overwritten
+        Fd = None
+        qd = np.zeros(0, dtype=np.int64)
         if t_eval is not None:
-            for q in np.nonzero(ok)[0]:
-                g = idx[q]
-                while nextj[g] < t_eval.size and t_eval[nextj[g]] <= tn[q]:
-                    th = (t_eval[nextj[g]] - t[g]) / hh[q]
-                    bvec = tb.P @ np.array([th, th**2, th**3, th**4])
-                    samples[g, nextj[g]] = y[q] + hh[q] * sum(bvec[j] * ks[j][q] for j in range(7))
-                    nextj[g] += 1
-        # stiffness estimate h|λ| ≈ h‖k7 − k6‖/‖y7 − y6‖
+            qd = np.nonzero(ok & (nextj[idx] < t_eval.size))[0]
+            qd = qd[t_eval[np.minimum(nextj[idx[qd]], t_eval.size - 1)] <= tn[qd]]
+            if qd.size:
+                ksd = [kk[qd] for kk in ks]
+                Fd = dense_coefficients(spec, M, y[qd], ynew[qd], ksd, hh[qd], al[qd], nzi[qd])
+                for r, q in enumerate(qd):
+                    g = idx[q]
+                    while nextj[g] < t_eval.size and t_eval[nextj[g]] <= tn[q]:
+                        th = np.array([(t_eval[nextj[g]] - t[g]) / hh[q]])
+                        samples[g, nextj[g]] = dense_states(M, y[q : q + 1], Fd[:, r : r + 1], th)[0]
+                        nextj[g] += 1
+        # stiffness estimate h|λ| ≈ h‖k_{s+1} − k_s‖/‖y_new − y_s‖ (the last two stages have c = 1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            stnum = np.sum((ks[6][:, :nc] - ks[5][:, :nc]) ** 2, axis=1)
-            stden = np.sum((ynew[:, :nc] - y6[:, :nc]) ** 2, axis=1)
-            stiff = ok & (stden > 0) & (hh * np.sqrt(stnum / np.where(stden > 0, stden, 1.0)) > STIFF_HLAMBDA)
+            stnum = np.sum((ks[S][:, :nc] - ks[S - 1][:, :nc]) ** 2, axis=1)
+            stden = np.sum((ynew[:, :nc] - ystf[:, :nc]) ** 2, axis=1)
+            hlam = hh * np.sqrt(stnum / np.where(stden > 0, stden, 1.0))
+            stiff = ok & (stden > 0) & (hlam > M.stiff_boundary)
         nstiff[idx] += stiff
         # accept
         a_idx = idx[ok]
         Y[a_idx] = ynew[ok]
-        k1[a_idx] = ks[6][ok]
+        k1[a_idx] = ks[S][ok]
         t[a_idx] = tn[ok]
         nacc[a_idx] += 1
         nrej[idx[~ok & ~bad]] += 1
-        facold_b[a_idx] = np.maximum(err[ok] ** BETA, FACOLD_MIN**BETA)
+        facold_b[a_idx] = np.maximum(err[ok] ** M.beta, FACOLD_MIN**M.beta)
         lastrej[idx] = ~ok
         hn = np.where(ok, hacc, hrej)
         h[idx] = hn
@@ -316,7 +383,8 @@ def integrate_numpy(
                 # the step started outside: locate the entry on the dense output
                 q = np.nonzero(ok)[0][newly]
                 g = a_idx[newly]
-                th, ystar = locate_entry(spec, opts, y[q], [kk[q] for kk in ks], hh[q])
+                Fq = dense_coefficients(spec, M, y[q], ynew[q], [kk[q] for kk in ks], hh[q], al[q], nzi[q])
+                th, ystar = locate_entry(spec, opts, M, y[q], Fq)
                 tstar = t_old[q] + th * hh[q]
                 ttt[g] = tstar
                 if opts.stop_on_target:

@@ -103,6 +103,7 @@ class Options:
     seed: int
     noise_dt: float
     t_eval: np.ndarray | None
+    method: str = "dopri5"
 
     @property
     def noisy(self) -> bool:
