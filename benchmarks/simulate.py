@@ -31,6 +31,11 @@ designkit tolerances, with the worst and second-worst error and the steps per tr
 
     python benchmarks/simulate.py --study 60 [--study-tols 3e-8,2e-8,1.5e-8,1e-8,5e-9]
         [--study-ref-cache /tmp/dkref]
+
+Method sweep (how ``method="auto"`` chooses between DOP853 and DOPRI5): throughput of both on N
+states over a ladder of α, with the frozen observer-error radius and auto's pick:
+
+    python benchmarks/simulate.py --method-sweep 0.5,1,2,3,6,10,15,20,25,30,50
 """
 
 from __future__ import annotations
@@ -124,7 +129,8 @@ def paper_state() -> tuple[np.ndarray, np.ndarray]:
     return np.array([[xt * xt + yt * yt, xt, yt]]), np.array([[-7.0, 5.0, 4.0]])
 
 
-def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache: str | None) -> None:
+def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache: str | None,
+                   methods=("dop853", "dopri5")) -> None:
     """Max abs final-state error (z, ẑ) at T = 100 vs DOP853 1e-12 on the paper's state and
     ``n_states`` random ones per α (the issue's distribution), for a ladder of designkit absolute
     tolerances at the default rtol; the default must pass with a margin on this set, not only on
@@ -132,9 +138,9 @@ def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache:
     zp, zhp = paper_state()
     print(f"\naccuracy study: paper state + {n_states} random states per α (seed {seed}), T = 100, "
           "max abs final-state error of (z, ẑ) vs DOP853 rtol = atol = 1e-12")
-    print(f"| α | atol (rtol = {DEFAULT_RTOL:g}) | max err | 2nd worst | median | worst row "
+    print(f"| α | method | atol (rtol = {DEFAULT_RTOL:g}) | max err | 2nd worst | median | worst row "
           "| steps/traj (acc + rej) |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for a in alphas:
         zr, zhr = sample_initial_states(P, n_states, seed=seed + int(round(10 * a)))
         z0, zh0 = np.vstack([zp, zr]), np.vstack([zhp, zhr])
@@ -146,13 +152,49 @@ def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache:
                                       rtol=1e-12, atol=1e-12, args=(a,)).y[:6, -1] for k in range(len(z0))])
             if cache is not None:
                 np.save(cache, ref)
-        for tol in tols:
-            r = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, atol=tol)
-            err = np.max(np.abs(np.hstack([r.final_z, r.final_zhat]) - ref), axis=1)
-            srt = np.sort(err)[::-1]
-            mark = " (default)" if tol == DEFAULT_ATOL else ""
-            print(f"| {a:g} | {tol:g}{mark} | {srt[0]:.2e} | {srt[1]:.2e} | {np.median(err):.1e} "
-                  f"| {int(err.argmax())} | {np.mean(r.n_accepted + r.n_rejected):.0f} |", flush=True)
+        auto = simulate_batch(P, law, a, z0[:1], zh0[:1], 1.0, stop_on_target=False).options["method"]
+        for m in methods:
+            for tol in tols:
+                r = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, atol=tol, method=m)
+                err = np.max(np.abs(np.hstack([r.final_z, r.final_zhat]) - ref), axis=1)
+                srt = np.sort(err)[::-1]
+                mark = " (default)" if tol == DEFAULT_ATOL[m] else ""
+                mm = f"{m} (auto)" if m == auto else m
+                print(f"| {a:g} | {mm} | {tol:g}{mark} | {srt[0]:.2e} | {srt[1]:.2e} | {np.median(err):.1e} "
+                      f"| {int(err.argmax())} | {np.mean(r.n_accepted + r.n_rejected):.0f} |", flush=True)
+
+
+def method_sweep(P, law, alphas, n: int, seed: int, repeat: int) -> None:
+    """Throughput of DOP853 and DOPRI5 (each at the default tolerances) over α on N states, and
+    the method ``method="auto"`` picks: how ``AUTO_STIFF_RADIUS`` is chosen."""
+    from designkit.simulation.engine import AUTO_STIFF_RADIUS, choose_method
+
+    z0, zh0 = sample_initial_states(P, n, seed=seed)
+    spec = build_spec(P, law, "coupled", None)
+    print(f"\nmethod sweep: N = {n}, T = 100, best of {repeat}; auto = DOP853 iff the frozen error "
+          f"radius ≤ {AUTO_STIFF_RADIUS:g}")
+    print("| α | error radius | DOP853 traj-s/s (steps, stiff) | DOPRI5 traj-s/s (steps, stiff) "
+          "| DOP853 ÷ DOPRI5 | auto | auto is the faster |")
+    print("|---|---|---|---|---|---|---|")
+    for a in alphas:
+        K = spec.K0 + a * spec.K1
+        us = (P.system.u_min, 0.0, P.system.u_max)
+        rho = max(float(np.max(np.abs(np.linalg.eigvals(spec.A + u * spec.B - K @ spec.C)))) for u in us)
+        out = {}
+        for m in ("dop853", "dopri5"):
+            simulate_batch(P, law, a, z0[:64], zh0[:64], T, stop_on_target=False, method=m)
+            best = math.inf
+            for _ in range(repeat):
+                t0 = time.perf_counter()
+                r = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, method=m)
+                best = min(best, time.perf_counter() - t0)
+            out[m] = (n * T / best, np.mean(r.n_accepted + r.n_rejected), np.mean(r.n_stiff))
+        auto = choose_method(spec, np.array([a]))
+        q = out["dop853"][0] / out["dopri5"][0]
+        faster = "dop853" if q >= 1 else "dopri5"
+        cells = " | ".join(f"{v[0]:.3g} ({v[1]:.0f}, {v[2]:.0f})" for v in out.values())
+        print(f"| {a:g} | {rho:.1f} | {cells} | {q:.2f} | {auto} | {'yes' if auto == faster else 'NO'} |",
+              flush=True)
 
 
 def main() -> None:
@@ -168,6 +210,8 @@ def main() -> None:
                     help="run only the accuracy study on the paper's state + M random states per α")
     ap.add_argument("--study-tols", default=",".join(f"{t:g}" for t in STUDY_TOLS))
     ap.add_argument("--study-ref-cache", default=None, help="path prefix to cache the DOP853 references")
+    ap.add_argument("--method-sweep", default=None, metavar="ALPHAS",
+                    help="only compare DOP853 and DOPRI5 throughput over these α (comma-separated)")
     args = ap.parse_args()
     alphas = [float(a) for a in args.alphas.split(",")]
     P = drone(1.0)
@@ -175,6 +219,9 @@ def main() -> None:
     f = make_rhs(law)
     print(f"machine: {os.cpu_count()} CPUs, designkit threads {n_threads()}, load average "
           f"{os.getloadavg()[0]:.2f} (shared with other jobs: absolute figures are noisy, ratios less)")
+    if args.method_sweep:
+        method_sweep(P, law, [float(a) for a in args.method_sweep.split(",")], args.n, args.seed, args.repeat)
+        return
     if args.study:
         tols = [float(t) for t in args.study_tols.split(",")]
         accuracy_study(P, law, f, alphas, args.study, args.seed + 1, tols, args.study_ref_cache)

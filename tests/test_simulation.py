@@ -118,7 +118,7 @@ def test_dop853_tableau_order_conditions_and_scipy(monkeypatch: pytest.MonkeyPat
 
 def test_auto_method_rule(P, law) -> None:
     """"auto" is DOP853 where the observer error is not stiff for it, DOPRI5 where it is (α = 30)
-    and whenever a monitor is sampled; an unknown method is an error naming the argument."""
+    and whenever samples or a monitor look between the steps; an unknown method is an error."""
     z0, zh0 = _states(P, 2, seed=1)
     for alpha, want in ((0.5, "dop853"), (3.0, "dop853"), (20.0, "dop853"), (30.0, "dopri5")):
         r = simulate_batch(P, law, alpha, z0, zh0, 1.0, stop_on_target=False)
@@ -127,6 +127,8 @@ def test_auto_method_rule(P, law) -> None:
     assert r.options["method"] == "dopri5"  # the stiffest trajectory of the batch decides
     src = "def monitor(xt, yt, p):\n    return xt * xt\n"
     r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, monitor=(src, []), stop_on_target=False)
+    assert r.options["method"] == "dopri5"
+    r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, t_eval=[0.0, 0.5, 1.0], stop_on_target=False)
     assert r.options["method"] == "dopri5"
     r = simulate_batch(P, law, 30.0, z0, zh0, 1.0, method="dop853", stop_on_target=False)
     assert r.options["method"] == "dop853"

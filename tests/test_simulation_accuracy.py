@@ -104,8 +104,16 @@ def test_dense_output_and_original_frame_against_model_1() -> None:
     grid = np.linspace(0.0, T, 41)
     tr = simulate(P, law, 3.0, x0=(3.0, 5.0, math.pi / 4), zhat0=(-7.0, 5.0, 4.0), t_final=T, t_eval=grid)
     ref = reference(paper_z0(), np.array([-7.0, 5.0, 4.0]), 3.0, T, t_eval=grid)
+    assert tr.method == "dopri5"  # "auto" with samples (engine.choose_method)
     assert np.max(np.abs(tr.z - ref.y[:3].T)) <= 1e-6
     assert np.max(np.abs(tr.zhat - ref.y[3:6].T)) <= 1e-6
+    # DOP853's 7th-order extension on its ≈ 3× longer steps: within 1e-5 (scipy's own DOP853 dense
+    # output is off by 2e-6 on this trajectory at the same tolerance), its step points far better
+    t8 = simulate(P, law, 3.0, x0=(3.0, 5.0, math.pi / 4), zhat0=(-7.0, 5.0, 4.0), t_final=T, t_eval=grid,
+                  method="dop853")
+    assert t8.method == "dop853" and t8.n_accepted < tr.n_accepted / 2
+    assert np.max(np.abs(np.hstack([t8.z, t8.zhat]) - ref.y[:6].T)) <= 1e-5
+    assert np.max(np.abs(np.hstack([t8.z, t8.zhat])[-1] - ref.y[:6, -1])) <= 1e-7  # t = T is a step end
 
     # model (1) in the original frame with the observer fed by ρ² = x² + y²
     def f1(t, Y):

@@ -42,6 +42,9 @@ def simulate_cmd(
     bias: float = typer.Option(0.0, "--bias", help="Constant bias on the measured ρ²."),
     seed: int = typer.Option(0, "--seed", help="Noise seed."),
     plot: str = typer.Option(None, "--plot", help="Write the figure (both frames) to a PNG/SVG/PDF file."),
+    method: str = typer.Option(
+        "auto", "--method", help="Runge–Kutta pair: auto (DOP853 unless stiff), dop853 or dopri5."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃)."""
@@ -65,6 +68,7 @@ def simulate_cmd(
             noise_sigma=noise_sigma,
             bias=bias,
             seed=seed,
+            method=method,
         )
         msg = "simulating (the first run compiles the kernel; it is cached)"
         with console.status(msg, spinner="dots"):
@@ -96,7 +100,7 @@ def simulate_cmd(
     ttt = out["time_to_target"]
     t.add_row("time to target", "not reached" if ttt is None else f"{ttt:.6g}")
     t.add_row("sign changes of u", str(out["n_sign_changes"]))
-    t.add_row("accepted steps", str(out["n_accepted"]))
+    t.add_row("accepted steps", f"{out['n_accepted']} ({tr.method})")
     if tr.x is not None:
         t.add_row("final (x, y, θ)", fmt([tr.x[-1], tr.y[-1], tr.theta[-1]]))
     console.print(t)

@@ -60,23 +60,25 @@ __all__ = [
 ]
 
 #: default tolerances: ≤ 1e-6 final-state error at T = 100 against DOP853 at 1e-12 (tests,
-#: benchmarks/simulate.py); see the module docstring of numpy_path for the controller.  The
+#: benchmarks/simulate.py); see the module docstring of numpy_path for the controllers.  The
 #: accuracy contract is absolute, so the control is absolute too: a relative part rtol·|y| lets
 #: the large early |z₁| = x̃² + ỹ² (up to ≈ 200) take steps whose absolute local error is then
-#: carried to the end.  Chosen by ``benchmarks/simulate.py --study``: on the paper's state and
-#: 200 random states per α ∈ {0.5, 3, 30} the worst final-state error is ≈ 28·atol for every α
-#: (2.8e-7 at atol = 1e-8, a 3.6× margin, the previous rtol = atol = 2e-9 had 3.1×) with
-#: 7–19 % fewer steps; the tiny rtol only keeps the request above round-off for huge states.
+#: carried to the end; the tiny rtol only keeps the request above round-off for huge states.
+#: The absolute tolerance is per method, chosen by ``benchmarks/simulate.py --study 200 --seed 777``
+#: (the paper's state and 200 random states per α ∈ {0.5, 3, 30}): DOPRI5 at 1e-8 has worst
+#: final-state errors 2.8e-7 / 2.8e-7 / 2.8e-7 (3.6× margin); DOP853 at 1e-8 had 4.6e-7 / 4.9e-7 /
+#: 2.8e-7 (2×), at 5e-9 it has 2.0e-7 / 2.0e-7 / 2.2e-7 (4.5× margin) for 8 % more steps.
 DEFAULT_RTOL = 1e-12
-DEFAULT_ATOL = 1e-8
+DEFAULT_ATOL: dict[str, float] = {"dop853": 5e-9, "dopri5": 1e-8}
 
 #: ``method="auto"`` integrates with DOP853 unless the frozen observer-error dynamics of (7) has a
 #: spectral radius above this (1/time), and then with DOPRI5.  Why: DOP853 takes 3.4× fewer steps
 #: than DOPRI5 where accuracy bounds the step, but costs ≈ 1.9× per step; where the fast error mode
 #: λ ≈ −α bounds it instead (stability boundaries ≈ −6.1 and −3.3 for 12 and 6 stages), DOP853
 #: rejects steps at its boundary and loses.  Measured on the drone, paper's law, N = 10⁴, T = 100
-#: (``benchmarks/simulate.py --method-sweep``): DOP853 is faster up to α = 20 (radius 19.8,
-#: 1.2×) and DOPRI5 from α = 30 (radius 29.9, 1.6×).
+#: (``benchmarks/simulate.py --method-sweep 0.5,1,2,3,6,10,15,20,25,30,50``): DOP853 is
+#: 1.3–1.9× faster for α ≤ 15 (radius ≤ 14.7), even at α = 20 (19.8; 1.02×) and α = 25 (24.8;
+#: 0.98×), and DOPRI5 is faster from α = 30 (29.9; 1.2×) on.
 AUTO_STIFF_RADIUS = 24.0
 
 
@@ -213,6 +215,7 @@ class Trajectory:
     xhat: np.ndarray | None = None
     yhat: np.ndarray | None = None
     engine: str = "compiled"
+    method: str = "dop853"
 
     @property
     def eps(self) -> np.ndarray:
@@ -247,6 +250,7 @@ class Trajectory:
             "max_eps": float(self.max_eps),
             "time_to_target": self.time_to_target,
             "n_sign_changes": int(self.n_sign_changes),
+            "method": self.method,
             "n_accepted": int(self.n_accepted),
             "alpha": self.alpha,
         }
@@ -368,11 +372,18 @@ def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
     return a
 
 
-def choose_method(spec: LoopSpec, alpha: np.ndarray, method: str = "auto", monitor: bool = False) -> str:
+def choose_method(
+    spec: LoopSpec, alpha: np.ndarray, method: str = "auto", monitor: bool = False, samples: bool = False
+) -> str:
     """The integration method of a run: ``"dop853"``, ``"dopri5"``, or for ``"auto"`` the rule of
-    :data:`AUTO_STIFF_RADIUS`; with a ``monitor`` "auto" is DOPRI5, since the monitor is
-    evaluated at the accepted steps and DOPRI5's ≈ 3× denser steps resolve its maximum ≈ 10×
-    better (the error of a maximum over a grid is O(h²)).
+    :data:`AUTO_STIFF_RADIUS` — except that runs which look *between* the steps take DOPRI5:
+
+    * with ``samples`` (a ``t_eval`` grid): DOP853's 7th-order continuous extension is not error
+      controlled, and on its long steps through the law's transition band it is off by ≈ 2e-6
+      at atol = 5e-9 (scipy's DOP853 dense output by the same, 2.0e-6; the step points 6e-10),
+      where DOPRI5's samples are within 2.4e-8 (paper's state, α = 3, T = 20);
+    * with a ``monitor``: it is evaluated at the accepted steps, and DOPRI5's ≈ 3× denser steps
+      resolve its maximum ≈ 10× better (the error of a maximum over a grid is O(h²)).
 
     The radius is max over u ∈ {u_min, 0, u_max} ∩ [u_min, u_max] of the spectral radius of the
     error matrix A + uB − KC of (7) (K = K₀ + α K₁ for the largest α of the batch; a fixed K as
@@ -382,7 +393,7 @@ def choose_method(spec: LoopSpec, alpha: np.ndarray, method: str = "auto", monit
         raise ValueError(f"method must be 'auto', 'dop853' or 'dopri5'; got {method!r}")
     if method != "auto":
         return method
-    if monitor:
+    if monitor or samples:
         return "dopri5"
     sysm = spec.problem.system
     us = [sysm.u_min, sysm.u_max] + ([0.0] if sysm.u_min < 0.0 < sysm.u_max else [])
@@ -440,7 +451,7 @@ def _options(
     return Options(
         t_final=tf,
         rtol=_pos(rtol, "rtol"),
-        atol=_pos(atol, "atol"),
+        atol=_pos(DEFAULT_ATOL[method] if atol is None else atol, "atol"),
         h0=_pos(h0, "h0"),
         h_min=1e-12 * max(1.0, tf),
         max_steps=ms,
@@ -595,7 +606,7 @@ def simulate_batch(
     *,
     K: Any = None,
     rtol: float = DEFAULT_RTOL,
-    atol: float = DEFAULT_ATOL,
+    atol: float | None = None,
     t_eval: Any = None,
     target_tol: float = 0.05,
     eps_tol: float = 0.05,
@@ -626,7 +637,8 @@ def simulate_batch(
     t_final : float
         Horizon T > 0.
     rtol, atol
-        Tolerances on (z, ẑ) (both methods); the defaults give ≤ 1e-6 final-state error at T = 100.
+        Tolerances on (z, ẑ); ``atol=None`` is the method's default (:data:`DEFAULT_ATOL`).  The
+        defaults give ≤ 1e-6 final-state error at T = 100 with either method.
     t_eval : (m,) or None
         Optional sample grid (dense output) → ``samples_z``, ``samples_zhat``, ``samples_theta``.
     target_tol, eps_tol, stop_on_target, box, max_steps, h0
@@ -679,7 +691,7 @@ def simulate_batch(
         seed,
         noise_dt,
         t_eval,
-        choose_method(spec, alpha_run, method, monitor is not None),
+        choose_method(spec, alpha_run, method, monitor is not None, t_eval is not None),
     )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
@@ -698,7 +710,7 @@ def simulate_feedback_batch(
     *,
     z0: Any = None,
     rtol: float = DEFAULT_RTOL,
-    atol: float = DEFAULT_ATOL,
+    atol: float | None = None,
     t_eval: Any = None,
     target_tol: float = 0.05,
     stop_on_target: bool = True,
@@ -743,7 +755,7 @@ def simulate_feedback_batch(
         0,
         1.0,
         t_eval,
-        choose_method(spec, np.zeros(0), method, monitor is not None),
+        choose_method(spec, np.zeros(0), method, monitor is not None, t_eval is not None),
     )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
@@ -859,4 +871,5 @@ def simulate(
         xhat=xh,
         yhat=yh,
         engine=res.engine,
+        method=str(res.options["method"]),
     )
