@@ -270,7 +270,8 @@ def main() -> None:
         thr_dk = args.n * T / t_dk
         err_dk = float(np.max(np.abs(np.hstack([res.final_z, res.final_zhat])[ref_idx] - ref)))
         steps = float(np.mean(res.n_accepted + res.n_rejected))
-        print(f"  designkit: {t_dk:.2f} s for N = {args.n} → {thr_dk:.3g} traj-s/s; max err {err_dk:.2e}; "
+        print(f"  designkit ({res.options['method']}, atol {res.options['atol']:g}): {t_dk:.2f} s for "
+              f"N = {args.n} → {thr_dk:.3g} traj-s/s; max err {err_dk:.2e}; "
               f"{steps:.0f} steps/traj; statuses {res.counts()}; stiff-flagged steps/traj "
               f"{np.mean(res.n_stiff):.1f}")
         # designkit tuned the same way as the peers (loosest ladder tolerance passing on the subset)
