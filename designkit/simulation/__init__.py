@@ -1,5 +1,6 @@
 """The shared simulator: the coupled closed loop (7) (plant (5), observer (6), feedback u(ẑ)),
-batched, with per-trajectory DOPRI5 step control, events, noise, and a compiled fast path.
+batched, with per-trajectory step control (DOP853, or DOPRI5 where the observer error is stiff or
+samples are asked for: :func:`choose_method`), events, noise, and a compiled fast path.
 
 Public API: :func:`simulate` (one trajectory, both frames), :func:`simulate_batch` (N trajectories
 of (7)), :func:`simulate_feedback_batch` (the state-feedback loop (9), ε ≡ 0 exactly),
@@ -15,10 +16,12 @@ from designkit.simulation.basin import (
     wilson_interval,
 )
 from designkit.simulation.engine import (
+    AUTO_STIFF_RADIUS,
     DEFAULT_ATOL,
     DEFAULT_RTOL,
     BatchResult,
     Trajectory,
+    choose_method,
     planar_frame,
     simulate,
     simulate_batch,
@@ -36,8 +39,10 @@ __all__ = [
     "sample_initial_states",
     "BasinStats",
     "wilson_interval",
+    "AUTO_STIFF_RADIUS",
     "DEFAULT_ATOL",
     "DEFAULT_RTOL",
+    "choose_method",
     "STATUS_NAMES",
     "BatchResult",
     "Trajectory",
