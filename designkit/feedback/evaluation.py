@@ -99,13 +99,15 @@ def _scipy_times(problem: Problem, law: FeedbackLaw, states: np.ndarray, horizon
 
 
 def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, horizon: float = 3000.0,
-                 tol: float = 0.05, engine: str = "auto", simulator_engine: str = "auto") -> LawEvaluation:
+                 tol: float = 0.05, engine: str = "auto", simulator_engine: str = "auto",
+                 method: str = "auto") -> LawEvaluation:
     """Fraction reaching ‖(x̃, ỹ) − (0, −r)‖ < tol·r within ``horizon``, median and max time.
 
     ``states`` defaults to :func:`evaluation_states` (200, seed 0).  ``engine``: "auto" (the
     shared simulator, scipy when it is not installed), "simulator" or "scipy";
     ``simulator_engine`` is passed to the simulator ("auto"/"compiled": numba kernel of the law,
-    compiled once per law; "numpy": no compilation, slower per step).
+    compiled once per law; "numpy": no compilation, slower per step), and ``method`` (the
+    Runge–Kutta pair, :func:`designkit.simulation.choose_method`) too.
     """
     if engine not in ("auto", "simulator", "scipy"):
         raise ValueError(f"engine must be 'auto', 'simulator' or 'scipy'; got {engine!r}")
@@ -129,7 +131,7 @@ def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, hori
             used = "scipy"
         else:
             res = simulate_feedback_batch(problem, law, X, t_final=horizon, target_tol=tol_abs,
-                                          engine=simulator_engine)
+                                          engine=simulator_engine, method=method)
             times = np.asarray(res.time_to_target, dtype=float)
             final = np.asarray(res.final_z, dtype=float)[:, list(problem.feedback_indices)]
             used = f"simulator/{res.engine}"

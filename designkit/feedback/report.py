@@ -122,8 +122,11 @@ def report_data(problem: Problem, law: FeedbackLaw | None = None, *, alpha: floa
             if list(shipped["params"]["theta"]) == list(law.params["theta"]):
                 data["synthesis"] = shipped.get("synthesis")
         n, hor = (20, 200.0) if quick else (200, 3000.0)
+        # DOPRI5: the report's batches are small (DOPRI5 runs this one in < 0.5 s) and the
+        # figures' sampled runs compile DOPRI5 kernels anyway, so a cold report compiles one kernel
+        # per loop, not two (DOP853's ≈ 15–20 s more: cold report 98.6 s with it, ≈ 51 s without)
         ev = evaluate_law(problem, law, evaluation_states(problem, n=n), horizon=hor,
-                          simulator_engine="numpy" if quick else "auto")
+                          simulator_engine="numpy" if quick else "auto", method="dopri5")
         data["evaluation"] = ev.to_dict() | {"states": f"{n} uniform in [−10r, 10r]², seed 0"}
         figs = {"feedback_law": _figure(problem, law, quick)}
         status = "ok" if chk.ok and cert.get("ok") else "failed"

@@ -197,8 +197,11 @@ def report_data(
         from designkit.simulation.basin import estimate_basin
 
         nb = 256 if quick else 2048
+        # DOPRI5 like the figure above (one compiled kernel per loop on a cold start; see
+        # designkit.feedback.report)
         stats, _ = estimate_basin(
-            problem, law, float(alpha), n=nb, t_final=100.0, seed=0, target_tol=0.25, eps_tol=0.25
+            problem, law, float(alpha), n=nb, t_final=100.0, seed=0, target_tol=0.25, eps_tol=0.25,
+            method="dopri5",
         )
         bd = stats.to_dict()
         bd.pop("alpha", None)
