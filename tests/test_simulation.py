@@ -398,6 +398,16 @@ def test_cli_simulate_json(P, law, tmp_path) -> None:
     assert bad.exit_code == 2 and "alpha" in bad.output
     bad = runner.invoke(app, ["simulate", "--alpha", "1", "--law", "nonsense"])
     assert bad.exit_code == 2 and "--law" in bad.output
+    # --method: the pair is chosen, recorded, and the two agree within the integration accuracy
+    m8 = runner.invoke(app, ["simulate", "--alpha", "30", "--x0", "3", "5", str(math.pi / 4), "--zhat0",
+                             "-7", "5", "4", "--t-final", "20", "--law", "maillot", "--json",
+                             "--method", "dop853"])
+    d8 = json.loads(m8.stdout)
+    assert data["method"] == "dopri5" and d8["method"] == "dop853"  # auto with samples: DOPRI5
+    assert d8["n_accepted"] < data["n_accepted"]
+    assert np.allclose(d8["final_z"], data["final_z"], atol=1e-6)
+    bad = runner.invoke(app, ["simulate", "--alpha", "1", "--method", "rk4"])
+    assert bad.exit_code == 2 and "method" in bad.output
 
 
 def test_report_section(P, law) -> None:
