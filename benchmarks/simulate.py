@@ -22,8 +22,8 @@ figures move with the load (printed), ratios much less.
     python benchmarks/simulate.py [--n 10000] [--ref 12] [--casadi-n 200] [--alphas 0.5,3,30] [--repeat 3]
 
 Every timing (designkit's batch, the tuned scipy loop, the tuned CasADi map) is the best of
-``--repeat`` runs, the same number for all three, so that a burst of load from other jobs on a
-shared machine does not decide a ratio.
+``--repeat`` runs, the same number for all three, taken interleaved after the tolerances are
+tuned, so that a burst of load from other jobs on a shared machine does not decide a ratio.
 
 Accuracy study (how the default tolerance is chosen; no timing): the paper's state and M random
 states per α (the issue's distribution, its own seed) against DOP853 at 1e-12, for a ladder of
@@ -262,19 +262,6 @@ def main() -> None:
                                   rtol=1e-12, atol=1e-12, args=(a,)).y[:6, -1] for k in ref_idx])
         print(f"  reference DOP853 1e-12 on {args.ref} states: {time.perf_counter() - t0:.1f} s")
         # designkit: full batch, then accuracy on the reference subset (same engine and options)
-        t_dk = math.inf
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            res = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False)
-            t_dk = min(t_dk, time.perf_counter() - t0)
-        thr_dk = args.n * T / t_dk
-        err_dk = float(np.max(np.abs(np.hstack([res.final_z, res.final_zhat])[ref_idx] - ref)))
-        steps = float(np.mean(res.n_accepted + res.n_rejected))
-        print(f"  designkit ({res.options['method']}, atol {res.options['atol']:g}): {t_dk:.2f} s for "
-              f"N = {args.n} → {thr_dk:.3g} traj-s/s; max err {err_dk:.2e}; "
-              f"{steps:.0f} steps/traj; statuses {res.counts()}; stiff-flagged steps/traj "
-              f"{np.mean(res.n_stiff):.1f}")
-        # designkit tuned the same way as the peers (loosest ladder tolerance passing on the subset)
         zr, zhr = z0[ref_idx], zh0[ref_idx]
 
         def run_d(tol, a=a, zr=zr, zhr=zhr):
@@ -282,30 +269,42 @@ def main() -> None:
             r = simulate_batch(P, law, a, zr, zhr, T, stop_on_target=False, rtol=tol, atol=tol)
             return np.hstack([r.final_z, r.final_zhat]), time.perf_counter() - t0
 
-        tol_d, err_d, _ = tune(run_d, ref, "designkit")
-        t0 = time.perf_counter()
-        simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, rtol=tol_d, atol=tol_d)
-        thr_dt = args.n * T / (time.perf_counter() - t0)
-        print(f"  designkit tuned like the peers: rtol = atol = {tol_d:g}, max err {err_d:.2e}, "
-              f"{thr_dt:.3g} traj-s/s")
-        # scipy RK45 loop tuned to the same accuracy
         def run_s(tol, a=a, zr=zr, zhr=zhr):
             return scipy_loop(f, zr, zhr, a, "RK45", tol)
 
         def run_c(tol, a=a, zr=zr, zhr=zhr):
             return casadi_map(law, zr, zhr, a, tol)
 
+        # tolerances first: designkit tuned like the peers, scipy RK45, CasADi (loosest ladder
+        # tolerance passing ≤ 1e-6 on the subset)
+        tol_d, err_d, _ = tune(run_d, ref, "designkit")
         tol_s, err_s, dt_s = tune(run_s, ref, "scipy RK45")
-        for _ in range(args.repeat - 1):  # best of R, like designkit's timing
-            dt_s = min(dt_s, run_s(tol_s)[1])
-        thr_s = args.ref * T / dt_s
-        print(f"  scipy RK45 loop: rtol = atol = {tol_s:g}, max err {err_s:.2e}, {thr_s:.3g} traj-s/s "
-              f"(measured on {args.ref}, extrapolated)")
-        # CasADi cvodes + map, tuned on the subset, timed on casadi-n trajectories
         tol_c, err_c, _ = tune(run_c, ref, "CasADi")
         mc = args.casadi_n
-        dt_c = min(casadi_map(law, z0[:mc], zh0[:mc], a, tol_c)[1] for _ in range(args.repeat))
-        thr_c = mc * T / dt_c
+        # then the timings, interleaved (designkit as shipped, designkit tuned, scipy, CasADi, and
+        # again, R times) so that every engine sees the same spells of load; best of R for each
+        t_dk = t_dt = dt_c = math.inf
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            res = simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False)
+            t_dk = min(t_dk, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            simulate_batch(P, law, a, z0, zh0, T, stop_on_target=False, rtol=tol_d, atol=tol_d)
+            t_dt = min(t_dt, time.perf_counter() - t0)
+            dt_s = min(dt_s, run_s(tol_s)[1])
+            dt_c = min(dt_c, casadi_map(law, z0[:mc], zh0[:mc], a, tol_c)[1])
+        thr_dk, thr_dt = args.n * T / t_dk, args.n * T / t_dt
+        thr_s, thr_c = args.ref * T / dt_s, mc * T / dt_c
+        err_dk = float(np.max(np.abs(np.hstack([res.final_z, res.final_zhat])[ref_idx] - ref)))
+        steps = float(np.mean(res.n_accepted + res.n_rejected))
+        print(f"  designkit ({res.options['method']}, atol {res.options['atol']:g}): {t_dk:.2f} s for "
+              f"N = {args.n} → {thr_dk:.3g} traj-s/s; max err {err_dk:.2e}; "
+              f"{steps:.0f} steps/traj; statuses {res.counts()}; stiff-flagged steps/traj "
+              f"{np.mean(res.n_stiff):.1f}")
+        print(f"  designkit tuned like the peers: rtol = atol = {tol_d:g}, max err {err_d:.2e}, "
+              f"{thr_dt:.3g} traj-s/s")
+        print(f"  scipy RK45 loop: rtol = atol = {tol_s:g}, max err {err_s:.2e}, {thr_s:.3g} traj-s/s "
+              f"(measured on {args.ref}, extrapolated)")
         print(f"  CasADi cvodes + map: rtol = atol = {tol_c:g}, max err {err_c:.2e}, {thr_c:.3g} traj-s/s "
               f"(measured on {mc})")
         rows.append((a, thr_dk, err_dk, thr_s, tol_s, thr_c, tol_c, thr_dt, tol_d))
