@@ -116,6 +116,25 @@ def test_dop853_tableau_order_conditions_and_scipy(monkeypatch: pytest.MonkeyPat
     assert dense_states(tb.DOP853, y0, F, np.array([1.0]))[0, 0] == pytest.approx(ynew[0, 0], abs=1e-15)
 
 
+def test_initial_step_is_hairers_on_a_linear_field(monkeypatch: pytest.MonkeyPatch) -> None:
+    """h0 of HNW I, II.4 on y' = λy, y₀ = 2, λ = −3, atol = 1e-6 (rtol 0), worked by hand:
+    d₀ = 2e6, d₁ = 6e6, h₀ = 0.01 d₀/d₁ = 1/300, d₂ = λ²|y₀|/sk = 1.8e7,
+    h = min(100 h₀, (0.01/1.8e7)^{1/q}) with q = 5 (DOPRI5) or 8 (DOP853)."""
+    import types
+
+    import designkit.simulation.numpy_path as npth
+    from designkit.simulation.spec import Options
+
+    monkeypatch.setattr(npth, "_rhs", lambda spec, Y, al, nz: -3.0 * Y)
+    spec = types.SimpleNamespace(n_controlled=1, p=1)
+    for method, q in (("dopri5", 5), ("dop853", 8)):
+        opts = Options(t_final=100.0, rtol=0.0, atol=1e-6, h0=None, h_min=1e-12, max_steps=10, box=1e9,
+                       target_tol=1.0, eps_tol=1.0, stop_on_target=False, noise_sigma=0.0, bias=np.zeros(1),
+                       seed=0, noise_dt=1.0, t_eval=None, method=method)
+        h = npth.initial_steps(spec, opts, np.array([[2.0]]), np.ones(1))
+        assert h[0] == pytest.approx(min(100.0 / 300.0, (0.01 / 1.8e7) ** (1.0 / q)), rel=1e-12)
+
+
 def test_auto_method_rule(P, law) -> None:
     """"auto" is DOP853 where the observer error is not stiff for it, DOPRI5 where it is (α = 30)
     and whenever samples or a monitor look between the steps; an unknown method is an error."""
@@ -234,7 +253,7 @@ def test_events_and_statuses(P, law) -> None:
     assert np.all(run.t_end == 100.0)
     d = np.hypot(stop.final_zhat[conv, 1], stop.final_zhat[conv, 2] + 1.0)
     e = np.linalg.norm(stop.final_zhat[conv] - stop.final_z[conv], axis=1)
-    assert np.all(d <= 0.3) and np.all(e <= 0.3)
+    assert np.all(d <= 0.3 + 1e-15) and np.all(e <= 0.3 + 1e-15)  # the event lands on the boundary
     # initial state already inside: converged at t = 0
     zt = P.z_target[None, :]
     r = simulate_batch(P, law, 3.0, zt, zt, 10.0)

@@ -112,9 +112,10 @@ def test_default_tolerances_locate_within_integration_accuracy(engine: str) -> N
 
 # DOPRI5: the two engines run the same arithmetic up to FMA contraction and take the same steps,
 # so they agree to round-off.  DOP853: its error estimate is O(h⁸) and, where the step grows
-# out of a small one (the start, h0 = 1e-3), passes through the level of the rounding of the
-# stages (≈ 1e-15 absolute against atol = 1e-8), so the engines' steps part at ≈ 1e-6 relative;
-# both stay within the integration accuracy (≤ 1e-5 on crossing times, as against the reference).
+# back out of a small one (growth-limited steps after a sharp turn of the law), passes through the
+# level of the rounding of the stages (≈ 1e-15 absolute against atol = 5e-9), so FMA contraction
+# can part the engines' steps; both stay within the integration accuracy (≤ 1e-5 on crossing
+# times, as against the reference; measured 1.2e-8 here, 1.2e-7 on final states at T = 100).
 AGREE = {"dopri5": (1e-10, 1e-9), "dop853": (1e-5, 1e-5)}
 
 

@@ -31,6 +31,7 @@ Events (checked at every accepted step, and at t = 0):
 from __future__ import annotations
 
 import ast
+import dataclasses
 import math
 import warnings
 import weakref
@@ -65,9 +66,9 @@ __all__ = [
 #: the large early |z₁| = x̃² + ỹ² (up to ≈ 200) take steps whose absolute local error is then
 #: carried to the end; the tiny rtol only keeps the request above round-off for huge states.
 #: The absolute tolerance is per method, chosen by ``benchmarks/simulate.py --study 200 --seed 777``
-#: (the paper's state and 200 random states per α ∈ {0.5, 3, 30}): DOPRI5 at 1e-8 has worst
-#: final-state errors 2.8e-7 / 2.8e-7 / 2.8e-7 (3.6× margin); DOP853 at 1e-8 had 4.6e-7 / 4.9e-7 /
-#: 2.8e-7 (2×), at 5e-9 it has 2.0e-7 / 2.0e-7 / 2.2e-7 (4.5× margin) for 8 % more steps.
+#: (the paper's state and 200 random states per α ∈ {0.5, 3, 30}, Hairer's starting step): DOPRI5
+#: at 1e-8 has worst final-state errors 2.8e-7 / 2.9e-7 / 2.8e-7 (3.5× margin); DOP853 at 1e-8 has
+#: 4.9e-7 / 4.9e-7 / 3.5e-7 (2×), at 5e-9 1.7e-7 / 1.8e-7 / 1.6e-7 (5.7× margin) for 8 % more steps.
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL: dict[str, float] = {"dop853": 5e-9, "dopri5": 1e-8}
 
@@ -452,7 +453,7 @@ def _options(
         t_final=tf,
         rtol=_pos(rtol, "rtol"),
         atol=_pos(DEFAULT_ATOL[method] if atol is None else atol, "atol"),
-        h0=_pos(h0, "h0"),
+        h0=None if h0 is None else _pos(h0, "h0"),
         h_min=1e-12 * max(1.0, tf),
         max_steps=ms,
         box=_pos(box, "box"),
@@ -511,6 +512,10 @@ def _integrate(
 ) -> tuple[dict[str, np.ndarray], str]:
     if engine not in ("auto", "compiled", "numpy"):
         raise ValueError(f"engine must be 'auto', 'compiled' or 'numpy'; got {engine!r}")
+    if opts.h0 is None:  # both engines start from the same per-trajectory steps
+        from designkit.simulation.numpy_path import initial_steps
+
+        opts = dataclasses.replace(opts, h0=initial_steps(spec, opts, Y0, alpha))
     use_compiled = engine != "numpy" and spec.law.kernel_source is not None
     if engine == "compiled" and spec.law.kernel_source is None:
         raise ValueError(f"engine='compiled' needs a law with kernel_source; {spec.law.name!r} has none")
@@ -613,7 +618,7 @@ def simulate_batch(
     stop_on_target: bool = True,
     box: float = 1e4,
     max_steps: int = 1_000_000,
-    h0: float = 1e-3,
+    h0: float | None = None,
     noise_sigma: float = 0.0,
     bias: Any = 0.0,
     noise_dt: float = 0.01,
@@ -641,8 +646,11 @@ def simulate_batch(
         defaults give ≤ 1e-6 final-state error at T = 100 with either method.
     t_eval : (m,) or None
         Optional sample grid (dense output) → ``samples_z``, ``samples_zhat``, ``samples_theta``.
-    target_tol, eps_tol, stop_on_target, box, max_steps, h0
+    target_tol, eps_tol, stop_on_target, box, max_steps
         Events and controller limits (module docstring).
+    h0
+        Starting step; None (default): per trajectory by Hairer's algorithm
+        (:func:`designkit.simulation.numpy_path.initial_steps`), as scipy and dopri5.f do.
     noise_sigma, bias, noise_dt, seed
         Measured output s = C z + β + w(t): constant bias β and a zero-order-hold Gaussian noise w
         with standard deviation σ, a new independent sample every ``noise_dt`` (steps stop at the
@@ -716,7 +724,7 @@ def simulate_feedback_batch(
     stop_on_target: bool = True,
     box: float = 1e4,
     max_steps: int = 1_000_000,
-    h0: float = 1e-3,
+    h0: float | None = None,
     theta0: Any = 0.0,
     monitor: tuple[str, Sequence[float]] | None = None,
     engine: str = "auto",

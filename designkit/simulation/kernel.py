@@ -711,7 +711,7 @@ def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samp
     for i in range(NS):
         W[OY + i * LANES + l] = Y0[k, i]
     W[R_T + l] = 0.0
-    W[R_H + l] = min(cf[3], tf)
+    W[R_H + l] = min(Y0[k, NS], tf)  # the column after the state: this trajectory's h0
     W[R_AL + l] = alpha[k]
     W[R_ACT + l] = 1.0
     W[R_FOB + l] = {fob!r}
@@ -1124,7 +1124,7 @@ def _run(
             opts.t_final,
             opts.rtol,
             opts.atol,
-            opts.h0,
+            math.nan,  # h0 is per trajectory (the last column of Y0)
             opts.h_min,
             float(opts.max_steps),
             opts.box,
@@ -1145,8 +1145,10 @@ def _run(
     o_f = np.full((N, len(_OUT)), np.nan)
     o_y = np.full((N, ns), np.nan)
     o_s = np.full((N, t_eval.size, ns), np.nan) if do_s else np.zeros((1, 1, ns))
+    # the starting step rides along as one more column of Y0 (one per trajectory)
+    h0 = np.broadcast_to(np.asarray(opts.h0, dtype=float), (N,))
     args = (
-        np.ascontiguousarray(Y0, dtype=float),
+        np.ascontiguousarray(np.concatenate([Y0, h0[:, None]], axis=1), dtype=float),
         np.ascontiguousarray(alpha, dtype=float),
         cf,
         np.ascontiguousarray(opts.bias, dtype=float),

@@ -216,6 +216,40 @@ def locate_entry(
     return b, dense_states(method, y, F, b)
 
 
+def initial_steps(spec: LoopSpec, opts: Options, Y0: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The starting step of every trajectory by Hairer's algorithm (HNW I, II.4; ``hinit`` of
+    dopri5.f / dop853.f, scipy's ``select_initial_step``), on the nc controlled states.
+
+    With sk = atol + rtol|y₀|, d₀ = ‖y₀/sk‖, d₁ = ‖f₀/sk‖ (RMS norms): h₀ = 0.01 d₀/d₁ (1e-6 if
+    either is < 1e-5); one explicit Euler step gives d₂ = ‖(f(y₀ + h₀f₀) − f₀)/sk‖/h₀, and
+    h = min(100 h₀, (0.01/max(d₁, d₂))^{1/q}, t_final) with q the order of the pair (5 or 8), so
+    that the first step's error is about the tolerance instead of far below it.
+    """
+    M = tb.METHODS[opts.method]
+    N = Y0.shape[0]
+    nc = spec.n_controlled
+    p = spec.p
+    if opts.noisy:
+        ar = np.arange(N)
+        w = np.stack([gauss_noise(opts.seed, ar, 0, c) for c in range(p)], axis=1)
+        nz = opts.bias[None, :] + opts.noise_sigma * w
+    else:
+        nz = np.broadcast_to(opts.bias, (N, p))
+    with np.errstate(all="ignore"):
+        f0 = _rhs(spec, Y0, alpha, nz)
+        sk = opts.atol + opts.rtol * np.abs(Y0[:, :nc])
+        d0 = np.sqrt(np.mean((Y0[:, :nc] / sk) ** 2, axis=1))
+        d1 = np.sqrt(np.mean((f0[:, :nc] / sk) ** 2, axis=1))
+        h0 = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / d1)
+        f1 = _rhs(spec, Y0 + h0[:, None] * f0, alpha, nz)
+        d2 = np.sqrt(np.mean(((f1[:, :nc] - f0[:, :nc]) / sk) ** 2, axis=1)) / h0
+        m = np.maximum(d1, d2)
+        h1 = np.where(m <= 1e-15, np.maximum(1e-6, 1e-3 * h0), (0.01 / m) ** (1.0 / M.order))
+        h = np.minimum(np.minimum(100.0 * h0, h1), opts.t_final)
+    # a non-finite field at t = 0 is reported by the integrator itself (status non_finite)
+    return np.where(np.isfinite(h) & (h > 0.0), h, min(1e-3, opts.t_final))
+
+
 def _error_norm(
     M: tb.RungeKuttaPair, ks: list[np.ndarray], h: np.ndarray, sk: np.ndarray, nc: int
 ) -> np.ndarray:
@@ -255,7 +289,7 @@ def integrate_numpy(
     i0, i1 = spec.law_indices
     Y = Y0.astype(float).copy()
     t = np.zeros(N)
-    h = np.full(N, min(opts.h0, tf))
+    h = np.minimum(np.broadcast_to(np.asarray(opts.h0, dtype=float), (N,)), tf).copy()
     status = np.zeros(N, dtype=np.int64)
     nidx = np.zeros(N, dtype=np.int64)
     ar = np.arange(N)
