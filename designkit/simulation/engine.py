@@ -31,7 +31,6 @@ Events (checked at every accepted step, and at t = 0):
 from __future__ import annotations
 
 import ast
-import dataclasses
 import math
 import warnings
 import weakref
@@ -512,10 +511,6 @@ def _integrate(
 ) -> tuple[dict[str, np.ndarray], str]:
     if engine not in ("auto", "compiled", "numpy"):
         raise ValueError(f"engine must be 'auto', 'compiled' or 'numpy'; got {engine!r}")
-    if opts.h0 is None:  # both engines start from the same per-trajectory steps
-        from designkit.simulation.numpy_path import initial_steps
-
-        opts = dataclasses.replace(opts, h0=initial_steps(spec, opts, Y0, alpha))
     use_compiled = engine != "numpy" and spec.law.kernel_source is not None
     if engine == "compiled" and spec.law.kernel_source is None:
         raise ValueError(f"engine='compiled' needs a law with kernel_source; {spec.law.name!r} has none")

@@ -443,6 +443,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
         L.append(rhs_function(f"_stage{st_i + 1}", loads, OK[st_i], extra))
     L.append(scalar_rhs_function())
     L.append(_DENSE[M.name])
+    L.append(_HINIT.replace("ORD_", repr(float(M.order))).replace("NC_", str(nc)))
 
     # ---- per-lane metrics (‖ε‖, distance to the target, max |z|, |ẑ|) of the state in rows `off`;
     # emitted inline as plain products (an inlined helper returning a tuple, or ``** 2``, kept LLVM
@@ -605,6 +606,43 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     return "\n".join(L) + "\n"
 
 
+# Hairer's starting step (HNW I, II.4; numpy_path.initial_steps is the same algorithm), for lane l
+# once its state, α and noise are loaded: two scalar evaluations of the field
+_HINIT = """
+@njit(cache=True, error_model='numpy')
+def _hinit(W, l, lp, kp, rtol, atol, tf):
+    y0 = np.empty(NS)
+    f0 = np.empty(NS)
+    f1 = np.empty(NS)
+    for i in range(NS):
+        y0[i] = W[OY + i * LANES + l]
+    _rhs1(W, l, y0, f0, lp, kp)
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(NC_):
+        sk = atol + rtol * abs(y0[i])
+        d0 += (y0[i] / sk) * (y0[i] / sk)
+        d1 += (f0[i] / sk) * (f0[i] / sk)
+    d0 = math.sqrt(d0 / NC_)
+    d1 = math.sqrt(d1 / NC_)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    for i in range(NS):
+        f1[i] = y0[i] + h0 * f0[i]
+    y1 = f1.copy()
+    _rhs1(W, l, y1, f1, lp, kp)
+    d2 = 0.0
+    for i in range(NC_):
+        sk = atol + rtol * abs(y0[i])
+        d2 += ((f1[i] - f0[i]) / sk) * ((f1[i] - f0[i]) / sk)
+    d2 = math.sqrt(d2 / NC_) / h0
+    m = max(d1, d2)
+    h1 = max(1e-6, 1e-3 * h0) if m <= 1e-15 else (0.01 / m) ** (1.0 / ORD_)
+    h = min(min(100.0 * h0, h1), tf)
+    if not (h > 0.0 and h < math.inf):
+        h = min(1e-3, tf)
+    return h
+"""
+
 _DENSE = {
     # Shampine's 4th-order extension of DOPRI5 in the power basis:
     # y(θ) = y₀ + Σ_r F_r θ^{r+1},  F_r = h Σ_j P_{j,r} k_j
@@ -704,14 +742,13 @@ def _finish(l, code, W, o_f, o_y):
 
 
 @njit(cache=True, error_model='numpy')
-def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samples, o_f, o_y):
+def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samples, o_samples, o_f, o_y):
     tf = cf[0]
     sigma = cf[12]
     noise_dt = cf[13]
     for i in range(NS):
         W[OY + i * LANES + l] = Y0[k, i]
     W[R_T + l] = 0.0
-    W[R_H + l] = min(Y0[k, NS], tf)  # the column after the state: this trajectory's h0
     W[R_AL + l] = alpha[k]
     W[R_ACT + l] = 1.0
     W[R_FOB + l] = {fob!r}
@@ -725,6 +762,8 @@ def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samp
     for c in range(NP):
         W[ONZ + c * LANES + l] = bias[c] + (sigma * _gauss(seed, k, 0, c) if sigma > 0.0 else 0.0)
     W[R_TB + l] = min(tf, noise_dt) if sigma > 0.0 else tf
+    # the starting step: the user's h0, or Hairer's algorithm (cf[3] = 0; needs α and the noise)
+    W[R_H + l] = min(cf[3], tf) if cf[3] > 0.0 else _hinit(W, l, lp, kp, cf[1], cf[2], tf)
     if W[R_TB + l] < W[R_H + l]:
         W[R_H + l] = W[R_TB + l]
     u0 = law_u({yl0}, {yl1}, lp)
@@ -886,7 +925,8 @@ def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samp
         while nxt < end:
             kk = nxt
             nxt += 1
-            if _load(l, kk, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples, o_samples, o_f, o_y):
+            if _load(l, kk, W, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samples,
+                     o_samples, o_f, o_y):
                 break
     nact = 0
     for l in range(nl):
@@ -944,7 +984,7 @@ def run_chunk(start, end, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samp
                     while nxt < end:
                         kk = nxt
                         nxt += 1
-                        if _load(l, kk, W, Y0, alpha, cf, bias, seed, lp, mp, t_eval, do_samples,
+                        if _load(l, kk, W, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samples,
                                  o_samples, o_f, o_y):
                             nact += 1
                             anyref = True
@@ -1124,7 +1164,7 @@ def _run(
             opts.t_final,
             opts.rtol,
             opts.atol,
-            math.nan,  # h0 is per trajectory (the last column of Y0)
+            0.0 if opts.h0 is None else float(opts.h0),  # 0: Hairer's starting step (_hinit)
             opts.h_min,
             float(opts.max_steps),
             opts.box,
@@ -1145,10 +1185,8 @@ def _run(
     o_f = np.full((N, len(_OUT)), np.nan)
     o_y = np.full((N, ns), np.nan)
     o_s = np.full((N, t_eval.size, ns), np.nan) if do_s else np.zeros((1, 1, ns))
-    # the starting step rides along as one more column of Y0 (one per trajectory)
-    h0 = np.broadcast_to(np.asarray(opts.h0, dtype=float), (N,))
     args = (
-        np.ascontiguousarray(np.concatenate([Y0, h0[:, None]], axis=1), dtype=float),
+        np.ascontiguousarray(Y0, dtype=float),
         np.ascontiguousarray(alpha, dtype=float),
         cf,
         np.ascontiguousarray(opts.bias, dtype=float),

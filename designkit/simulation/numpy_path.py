@@ -289,7 +289,8 @@ def integrate_numpy(
     i0, i1 = spec.law_indices
     Y = Y0.astype(float).copy()
     t = np.zeros(N)
-    h = np.minimum(np.broadcast_to(np.asarray(opts.h0, dtype=float), (N,)), tf).copy()
+    h0 = initial_steps(spec, opts, Y0, alpha) if opts.h0 is None else np.full(N, float(opts.h0))
+    h = np.minimum(h0, tf)
     status = np.zeros(N, dtype=np.int64)
     nidx = np.zeros(N, dtype=np.int64)
     ar = np.arange(N)

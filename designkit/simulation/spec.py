@@ -91,7 +91,7 @@ class Options:
     t_final: float
     rtol: float
     atol: float
-    h0: float | np.ndarray  # one value, or one per trajectory (N,)
+    h0: float | None  # None: Hairer's starting step per trajectory
     h_min: float
     max_steps: int
     box: float
