@@ -67,7 +67,7 @@ __all__ = [
 #: The absolute tolerance is per method, chosen by ``benchmarks/simulate.py --study 200 --seed 777``
 #: (the paper's state and 200 random states per α ∈ {0.5, 3, 30}, Hairer's starting step): DOPRI5
 #: at 1e-8 has worst final-state errors 2.8e-7 / 2.9e-7 / 2.8e-7 (3.5× margin); DOP853 at 1e-8 has
-#: 4.9e-7 / 4.9e-7 / 3.5e-7 (2×), at 5e-9 1.7e-7 / 1.8e-7 / 1.6e-7 (5.7× margin) for 8 % more steps.
+#: 4.9e-7 / 4.9e-7 / 3.5e-7 (2×), at 5e-9 1.7e-7 / 1.8e-7 / 1.3e-7 (5.5× margin) for 8 % more steps.
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL: dict[str, float] = {"dop853": 5e-9, "dopri5": 1e-8}
 
