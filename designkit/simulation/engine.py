@@ -185,7 +185,7 @@ class BatchResult:
 
 @dataclass(frozen=True, eq=False)
 class Trajectory:
-    """One trajectory of the loop (7) sampled on a time grid (dense output of DOPRI5).
+    """One trajectory of the loop (7) sampled on a time grid (dense output; DOPRI5 under method="auto").
 
     ``t`` (m,), ``z``/``zhat``/``eps`` (m, n), ``u`` (m,) = u(ẑ_i, ẑ_j) at the samples, ``theta``
     (m,) the integral of u (the drone heading), ``s`` (m, p) the output C z (ρ² for the drone),
