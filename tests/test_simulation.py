@@ -131,7 +131,7 @@ def test_initial_step_is_hairers_on_a_linear_field(monkeypatch: pytest.MonkeyPat
         opts = Options(t_final=100.0, rtol=0.0, atol=1e-6, h0=None, h_min=1e-12, max_steps=10, box=1e9,
                        target_tol=1.0, eps_tol=1.0, stop_on_target=False, noise_sigma=0.0, bias=np.zeros(1),
                        seed=0, noise_dt=1.0, t_eval=None, method=method)
-        h = npth.initial_steps(spec, opts, np.array([[2.0]]), np.ones(1))
+        h = npth.initial_steps(spec, opts, np.array([[2.0]]), np.ones(1), np.zeros((1, 1)))
         assert h[0] == pytest.approx(min(100.0 / 300.0, (0.01 / 1.8e7) ** (1.0 / q)), rel=1e-12)
 
 

@@ -216,27 +216,28 @@ def locate_entry(
     return b, dense_states(method, y, F, b)
 
 
-def initial_steps(spec: LoopSpec, opts: Options, Y0: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+def initial_steps(
+    spec: LoopSpec,
+    opts: Options,
+    Y0: np.ndarray,
+    alpha: np.ndarray,
+    nz: np.ndarray,
+    f0: np.ndarray | None = None,
+) -> np.ndarray:
     """The starting step of every trajectory by Hairer's algorithm (HNW I, II.4; ``hinit`` of
     dopri5.f / dop853.f, scipy's ``select_initial_step``), on the nc controlled states.
 
     With sk = atol + rtol|y₀|, d₀ = ‖y₀/sk‖, d₁ = ‖f₀/sk‖ (RMS norms): h₀ = 0.01 d₀/d₁ (1e-6 if
     either is < 1e-5); one explicit Euler step gives d₂ = ‖(f(y₀ + h₀f₀) − f₀)/sk‖/h₀, and
     h = min(100 h₀, (0.01/max(d₁, d₂))^{1/q}, t_final) with q the order of the pair (5 or 8), so
-    that the first step's error is about the tolerance instead of far below it.
+    that the first step's error is about the tolerance instead of far below it.  ``nz`` (N, p):
+    the measurement's bias and noise at t = 0; ``f0``: the field at Y0 if the caller has it.
     """
     M = tb.METHODS[opts.method]
-    N = Y0.shape[0]
     nc = spec.n_controlled
-    p = spec.p
-    if opts.noisy:
-        ar = np.arange(N)
-        w = np.stack([gauss_noise(opts.seed, ar, 0, c) for c in range(p)], axis=1)
-        nz = opts.bias[None, :] + opts.noise_sigma * w
-    else:
-        nz = np.broadcast_to(opts.bias, (N, p))
     with np.errstate(all="ignore"):
-        f0 = _rhs(spec, Y0, alpha, nz)
+        if f0 is None:
+            f0 = _rhs(spec, Y0, alpha, nz)
         sk = opts.atol + opts.rtol * np.abs(Y0[:, :nc])
         d0 = np.sqrt(np.mean((Y0[:, :nc] / sk) ** 2, axis=1))
         d1 = np.sqrt(np.mean((f0[:, :nc] / sk) ** 2, axis=1))
@@ -289,8 +290,6 @@ def integrate_numpy(
     i0, i1 = spec.law_indices
     Y = Y0.astype(float).copy()
     t = np.zeros(N)
-    h0 = initial_steps(spec, opts, Y0, alpha) if opts.h0 is None else np.full(N, float(opts.h0))
-    h = np.minimum(h0, tf)
     status = np.zeros(N, dtype=np.int64)
     nidx = np.zeros(N, dtype=np.int64)
     ar = np.arange(N)
@@ -303,6 +302,8 @@ def integrate_numpy(
         nz = np.broadcast_to(opts.bias, (N, p)).copy()
         tbd = np.full(N, tf)
     k1 = _rhs(spec, Y, alpha, nz)
+    h0 = initial_steps(spec, opts, Y, alpha, nz, k1) if opts.h0 is None else np.full(N, float(opts.h0))
+    h = np.minimum(h0, tf)
     facold_b = np.full(N, FACOLD_MIN**M.beta)
     lastrej = np.zeros(N, dtype=bool)
     nacc = np.zeros(N, dtype=np.int64)
