@@ -358,9 +358,11 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     L.append(f"LANES = {LN}\nNS = {ns}\nNP = {p}\nNW = {NW}\nOY = {OY}\nOS = {OS}\nOKT = {OKT}\nONZ = {ONZ}")
     L.append(f"OK1 = {OK[0]}\nNSTG = {S + 1}")
     L.append(f"NN = {n}\nCOUPLED = {coupled!r}\nLI0 = {li0}\nLI1 = {li1}")
-    L.append(f"PT = np.array({tb.P.tolist()!r})")
-    L.append(f"AX = np.array({tb.DOP853_A.tolist()!r})")
-    L.append(f"DX = np.array({tb.DOP853_D.tolist()!r})")
+    if M.name == "dopri5":  # the dense output's coefficients (see _DENSE)
+        L.append(f"PT = np.array({tb.P.tolist()!r})")
+    else:
+        L.append(f"AX = np.array({tb.DOP853_A.tolist()!r})")
+        L.append(f"DX = np.array({tb.DOP853_D.tolist()!r})")
     L.append(f"OKS = np.array({OK!r}, dtype=np.int64)")
     L.append(_HELPERS.replace("@njit(", "@njit(error_model='numpy', "))
     for kk in sorted(powers):
