@@ -167,7 +167,7 @@ def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache:
 def method_sweep(P, law, alphas, n: int, seed: int, repeat: int) -> None:
     """Throughput of DOP853 and DOPRI5 (each at the default tolerances) over α on N states, and
     the method ``method="auto"`` picks: how ``AUTO_STIFF_RADIUS`` is chosen."""
-    from designkit.simulation.engine import AUTO_STIFF_RADIUS, choose_method
+    from designkit.simulation.engine import AUTO_STIFF_RADIUS, choose_method, error_radius
 
     z0, zh0 = sample_initial_states(P, n, seed=seed)
     spec = build_spec(P, law, "coupled", None)
@@ -177,9 +177,7 @@ def method_sweep(P, law, alphas, n: int, seed: int, repeat: int) -> None:
           "| DOP853 ÷ DOPRI5 | auto | auto is the faster |")
     print("|---|---|---|---|---|---|---|")
     for a in alphas:
-        K = spec.K0 + a * spec.K1
-        us = (P.system.u_min, 0.0, P.system.u_max)
-        rho = max(float(np.max(np.abs(np.linalg.eigvals(spec.A + u * spec.B - K @ spec.C)))) for u in us)
+        rho = error_radius(spec, np.array([a]))
         out = {}
         for m in ("dop853", "dopri5"):
             simulate_batch(P, law, a, z0[:64], zh0[:64], T, stop_on_target=False, method=m)

@@ -372,6 +372,21 @@ def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
     return a
 
 
+def error_radius(spec: LoopSpec, alpha: np.ndarray) -> float:
+    """Max over u ∈ {u_min, 0, u_max} ∩ [u_min, u_max] of the spectral radius of the frozen error
+    matrix A + uB − KC of (7) (K = K₀ + α K₁ for the largest α given; a fixed K as given); for the
+    state-feedback loop (9), of A + uB.  The quantity :func:`choose_method` compares with
+    :data:`AUTO_STIFF_RADIUS`."""
+    sysm = spec.problem.system
+    us = [sysm.u_min, sysm.u_max] + ([0.0] if sysm.u_min < 0.0 < sysm.u_max else [])
+    if spec.mode == "coupled":
+        amax = float(np.max(alpha)) if alpha.size else 0.0
+        KC = (spec.K0 + amax * spec.K1) @ spec.C
+    else:
+        KC = np.zeros_like(spec.A)
+    return max(float(np.max(np.abs(np.linalg.eigvals(spec.A + u * spec.B - KC)))) for u in us)
+
+
 def choose_method(
     spec: LoopSpec, alpha: np.ndarray, method: str = "auto", monitor: bool = False, samples: bool = False
 ) -> str:
@@ -385,9 +400,7 @@ def choose_method(
     * with a ``monitor``: it is evaluated at the accepted steps, and DOPRI5's ≈ 3× denser steps
       resolve its maximum ≈ 10× better (the error of a maximum over a grid is O(h²)).
 
-    The radius is max over u ∈ {u_min, 0, u_max} ∩ [u_min, u_max] of the spectral radius of the
-    error matrix A + uB − KC of (7) (K = K₀ + α K₁ for the largest α of the batch; a fixed K as
-    given); for the state-feedback loop (9), of A + uB.
+    The radius is :func:`error_radius` (the largest α of the batch decides).
     """
     if method not in ("auto", "dop853", "dopri5"):
         raise ValueError(f"method must be 'auto', 'dop853' or 'dopri5'; got {method!r}")
@@ -395,15 +408,7 @@ def choose_method(
         return method
     if monitor or samples:
         return "dopri5"
-    sysm = spec.problem.system
-    us = [sysm.u_min, sysm.u_max] + ([0.0] if sysm.u_min < 0.0 < sysm.u_max else [])
-    if spec.mode == "coupled":
-        amax = float(np.max(alpha)) if alpha.size else 0.0
-        KC = (spec.K0 + amax * spec.K1) @ spec.C
-    else:
-        KC = np.zeros_like(spec.A)
-    rho = max(float(np.max(np.abs(np.linalg.eigvals(spec.A + u * spec.B - KC)))) for u in us)
-    return "dop853" if rho <= AUTO_STIFF_RADIUS else "dopri5"
+    return "dop853" if error_radius(spec, alpha) <= AUTO_STIFF_RADIUS else "dopri5"
 
 
 def _options(
