@@ -356,7 +356,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     for i, r in enumerate(_OUT):
         L.append(f"O_{r} = {i}")
     L.append(f"LANES = {LN}\nNS = {ns}\nNP = {p}\nNW = {NW}\nOY = {OY}\nOS = {OS}\nOKT = {OKT}\nONZ = {ONZ}")
-    L.append(f"OK1 = {OK[0]}\nNSTG = {S + 1}")
+    L.append(f"OK1 = {OK[0]}")
     L.append(f"NN = {n}\nCOUPLED = {coupled!r}\nLI0 = {li0}\nLI1 = {li1}")
     if M.name == "dopri5":  # the dense output's coefficients (see _DENSE)
         L.append(f"PT = np.array({tb.P.tolist()!r})")

@@ -37,16 +37,11 @@ import numpy as np
 from designkit.simulation import tableau as tb
 from designkit.simulation.spec import LoopSpec, Options
 
-__all__ = ["integrate_numpy", "gauss_noise", "EXPO1", "BETA", "SAFE", "FACC1", "FACC2", "STIFF_HLAMBDA"]
+__all__ = ["integrate_numpy", "initial_steps", "dense_coefficients", "dense_states", "gauss_noise", "SAFE"]
 
 SAFE = 0.9
 FACOLD_MIN = 1e-4
-# DOPRI5's controller constants (the methods carry their own: ``tableau.RungeKuttaPair``)
-EXPO1 = tb.DOPRI5.expo
-BETA = tb.DOPRI5.beta
-FACC1 = tb.DOPRI5.shrink  # 1/fac1, fac1 = 0.2: the step shrinks at most by 5
-FACC2 = 1.0 / tb.DOPRI5.grow  # 1/fac2, fac2 = 10: the step grows at most by 10
-STIFF_HLAMBDA = tb.DOPRI5.stiff_boundary
+# the other controller constants belong to each pair: ``tableau.RungeKuttaPair``
 
 _M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
 _G1 = np.uint64(0x9E3779B97F4A7C15)
