@@ -1,5 +1,13 @@
-"""Constant-gain (Luenberger-type) observers (6) for state-affine systems."""
+"""Observers of state-affine systems as objects, and the coupled closed loop (7)."""
 
+from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, Observer, validate_alpha
 from designkit.observers.gains import observer_error_matrix, paper_gain
 
-__all__ = ["paper_gain", "observer_error_matrix"]
+__all__ = [
+    "Observer",
+    "ConstantGainObserver",
+    "ClosedLoop",
+    "validate_alpha",
+    "paper_gain",
+    "observer_error_matrix",
+]

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from designkit.observers.constant_gain import ConstantGainObserver
 from designkit.systems import StateAffineSystem
 
 __all__ = ["paper_gain", "observer_error_matrix"]
@@ -19,10 +18,7 @@ def paper_gain(system: StateAffineSystem, alpha: float) -> np.ndarray:
     drone) the symmetric part of A + uB − KC is −α C'C whenever B is skew-symmetric, which is
     identity (10).
     """
-    a = float(alpha)
-    if not math.isfinite(a) or a <= 0:
-        raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
-    return (a * np.eye(system.n) + system.A.T) @ system.C.T
+    return np.array(ConstantGainObserver.paper(system).at(alpha))
 
 
 def observer_error_matrix(system: StateAffineSystem, K: np.ndarray, u: float) -> np.ndarray:
