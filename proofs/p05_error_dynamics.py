@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from designkit.claims import ClaimResult, timed_check
-from designkit.symbolic import identities
+from designkit.problems import drone_identities as identities
 
 CLAIM_ID = "error_dynamics_8"
 STATEMENT = "In the coordinates (ε, ẑ₂, ẑ₃) of ℝ³ × 𝒵, the coupled system (7) is (8)."

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from designkit.claims import ClaimResult, timed_check
-from designkit.symbolic import identities
+from designkit.problems import drone_identities as identities
 
 CLAIM_ID = "kc_identity"
 STATEMENT = "With K' = (α, 2, 0): KC = A' + α e₁₁."

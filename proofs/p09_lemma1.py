@@ -6,9 +6,13 @@ import math
 from typing import Any
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from designkit.claims import ClaimResult, timed_check
-from designkit.symbolic import identities
+from designkit.feedback import maillot_law, smooth_step_law
+from designkit.observers.constant_gain import ConstantGainObserver
+from designkit.problems import drone
+from designkit.problems import drone_identities as identities
 
 CLAIM_ID = "lemma1_bound"
 STATEMENT = (
@@ -29,12 +33,8 @@ TOLERANCE = 1e-8
 def _closed_loop_8(law: Any, alpha: float, u_max: float) -> Any:
     """Right-hand side of (8) in w = (ε₁, ε₂, ε₃, ẑ₂, ẑ₃), with A, B, b, C of the drone and
     K' = (α, 2, 0): ε̇ = (A + uB − KC)ε, d/dt ẑ₂ = ẑ₃u + 1 − 2ε₁, d/dt ẑ₃ = −ẑ₂u, u = u(ẑ₂, ẑ₃)."""
-    from designkit.observers.gains import observer_error_matrix, paper_gain
-    from designkit.problems import drone
-
     system = drone(u_max).system
-    K = paper_gain(system, alpha)
-    M0 = observer_error_matrix(system, K, 0.0)
+    M0 = ConstantGainObserver.paper(system).error_matrix(0.0, alpha)
     Bm = system.B
 
     def rhs(_t: float, w: np.ndarray) -> np.ndarray:
@@ -49,8 +49,6 @@ def _closed_loop_8(law: Any, alpha: float, u_max: float) -> Any:
 def spot_check(alpha: float, law: Any, eps0: np.ndarray, zh0: np.ndarray, t_final: float = 12.0,
                u_max: float = 1.0) -> dict[str, float]:
     """Integrate (8) and return the worst violations of the Lemma-1 bound and of ‖ε‖ ≤ ‖ε(0)‖."""
-    from scipy.integrate import solve_ivp
-
     w0 = np.concatenate([eps0, zh0])
     t = np.linspace(0.0, t_final, 2001)
     sol = solve_ivp(_closed_loop_8(law, alpha, u_max), (0.0, t_final), w0, method="DOP853",
@@ -72,8 +70,6 @@ def check() -> ClaimResult:
     """Symbolic proof, then the bound on simulated trajectories of (8)."""
 
     def body() -> tuple[bool, dict, float | None]:
-        from designkit.feedback import maillot_law, smooth_step_law
-
         sym = identities.lemma1_bound()
         # Figure 2's initial condition: (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)
         x, y, th = 3.0, 5.0, math.pi / 4

@@ -7,6 +7,7 @@ from typing import Any
 import sympy as sp
 
 from designkit.claims import ClaimResult, timed_check
+from designkit.problems import drone
 
 CLAIM_ID = "singular_inputs_exactly_zero"
 STATEMENT = (
@@ -23,8 +24,8 @@ SECTION = "2.1"
 
 
 def _body() -> tuple[bool, dict[str, Any], float | None]:
+    # lazy: designkit.observability imports python-control (~5 s), kept off the claim listing
     from designkit.observability.singular import U, singular_inputs, symbolic_observability_matrix
-    from designkit.problems import drone
 
     system = drone(1.0).system
     res = singular_inputs(system)

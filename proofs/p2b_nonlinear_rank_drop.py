@@ -8,6 +8,7 @@ import numpy as np
 import sympy as sp
 
 from designkit.claims import ClaimResult, timed_check
+from designkit.problems import drone
 
 CLAIM_ID = "nonlinear_rank_drops_at_u0"
 STATEMENT = (
@@ -25,8 +26,8 @@ SECTION = "2.1"
 
 
 def _body() -> tuple[bool, dict[str, Any], float | None]:
+    # lazy: designkit.observability imports python-control (~5 s), kept off the claim listing
     from designkit.observability.nonlinear import nonlinear_rank
-    from designkit.problems import drone
 
     prob = drone(1.0)
     red = nonlinear_rank(prob.reduced)

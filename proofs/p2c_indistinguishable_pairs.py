@@ -9,6 +9,7 @@ import numpy as np
 import sympy as sp
 
 from designkit.claims import ClaimResult, timed_check
+from designkit.problems import drone
 
 CLAIM_ID = "figure1_indistinguishable_pairs"
 STATEMENT = (
@@ -27,8 +28,8 @@ SECTION = "2.1, Figure 1"
 
 
 def _body() -> tuple[bool, dict[str, Any], float | None]:
+    # lazy: designkit.observability imports python-control (~5 s), kept off the claim listing
     from designkit.observability.pairs import figure1_pairs, frame_reflection_map, simulate_pair
-    from designkit.problems import drone
 
     prob = drone(1.0)
     pairs = figure1_pairs(prob.original, prob.reduced, n_samples=201)

@@ -11,7 +11,7 @@ from designkit.observability import (
     pair_observability,
     rank_scan,
 )
-from designkit.observers import paper_gain
+from designkit.observers.constant_gain import ConstantGainObserver
 from designkit.problems import drone
 
 # the paper's matrices of (5), typed from Section 2.1 (independent of the derivation in designkit)
@@ -41,11 +41,11 @@ def test_rank_scan_dips_only_at_zero():
 def test_error_pair_is_the_papers_matrix_and_is_observable(alpha, sign):
     system = drone(1.0).system
     u = sign * system.u_max
-    (res,) = error_pair_observability(system, alpha, [u])
+    (res,) = error_pair_observability(ConstantGainObserver.paper(system), alpha, [u])
     e11 = np.zeros((3, 3))
     e11[0, 0] = 1.0
     M_paper = A_PAPER - A_PAPER.T + u * B_PAPER - alpha * e11  # Section 3.1
-    M = system.A + u * system.B - paper_gain(system, alpha) @ system.C
+    M = system.A + u * system.B - ConstantGainObserver.paper(system).at(alpha) @ system.C
     np.testing.assert_allclose(M, M_paper, atol=1e-15)
     assert res.pair.observable
     # char. polynomial of M_paper by hand: λ³ + αλ² + (4 + u²)λ + αu²  (Routh–Hurwitz stable)
@@ -96,7 +96,9 @@ def test_frozen_input_outside_bounds_is_an_error_unless_asked():
     with pytest.raises(ValueError, match="u_grid"):
         rank_scan(system, 1)
     with pytest.raises(ValueError, match="alpha"):
-        error_pair_observability(system, -1.0)
+        error_pair_observability(ConstantGainObserver.paper(system), -1.0)
+    with pytest.raises(ValueError, match="observer must be an observer"):
+        error_pair_observability(system, 1.0)  # a bare system is not an observer
 
 
 def test_multi_output_rank():

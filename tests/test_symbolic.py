@@ -1,4 +1,8 @@
-"""The paper's identities (designkit.symbolic.identities) against independent computations.
+"""The paper's identities against independent computations.
+
+The general machinery is :mod:`designkit.symbolic.identities` (``gen``, any system or model);
+the drone's catalogue of the paper's claims is :mod:`designkit.problems.drone_identities`
+(``ids``).
 
 Each identity is re-derived by another route: numeric evaluation at random points, finite
 differences, numerical integration, or a direct hand-derivation of the same mathematics.  The
@@ -15,9 +19,11 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from designkit.problems import drone
+from designkit.observers.constant_gain import ConstantGainObserver
+from designkit.problems import drone, load_problem
+from designkit.problems import drone_identities as ids
 from designkit.problems.drone import drone_derivation, drone_original_model
-from designkit.symbolic import identities as ids
+from designkit.symbolic import identities as gen
 from designkit.symbolic import moving_frame_reduction
 from designkit.systems import StateAffineSystem, SymbolicModel
 
@@ -86,7 +92,7 @@ def test_identity_10_fails_when_it_should():
     """A non-skew B breaks (10): the identity reports holds=False with a nonzero residual."""
     sysm = StateAffineSystem(A=A_PAPER, B=[[0, 0, 0], [0, 0, 1], [0, 1, 0]], b=b_PAPER, C=C_PAPER,
                              u_min=-1, u_max=1)
-    r = ids.lyapunov_identity(sysm)
+    r = gen.lyapunov_identity(sysm)
     assert not r.holds
     e2, e3 = sp.symbols("epsilon2 epsilon3", real=True)
     u = sp.Symbol("u", real=True)
@@ -94,10 +100,9 @@ def test_identity_10_fails_when_it_should():
 
 
 def test_kc_identity_against_numpy_gain():
-    from designkit.observers import paper_gain
-
+    observer = ConstantGainObserver.paper(drone(1.0).system)
     for a in (0.1, 1.0, 30.0):
-        K = paper_gain(drone(1.0).system, a)
+        K = observer.at(a)
         np.testing.assert_allclose(K.reshape(-1), [a, 2.0, 0.0])
         e11 = np.zeros((3, 3))
         e11[0, 0] = 1
@@ -248,7 +253,7 @@ def test_embedding_equivalence_T_is_a_sign_change():
 def test_manifold_invariance_detects_a_non_invariant_relation():
     sysm = StateAffineSystem(A=A_PAPER, B=B_PAPER, b=b_PAPER, C=C_PAPER, u_min=-1, u_max=1,
                              relations=[sp.Symbol("z1", real=True) - sp.Symbol("z2", real=True) ** 2])
-    assert not ids.manifold_invariance(sysm).holds
+    assert not gen.manifold_invariance(sysm).holds
     assert ids.manifold_invariance(drone(2.0)).holds
 
 
@@ -263,7 +268,80 @@ def test_identity_to_dict_is_json_ready():
 
 def test_exact_system_rejects_bad_source():
     with pytest.raises(ValueError, match="source must be"):
-        ids.exact_system("drone")  # type: ignore[arg-type]
+        gen.exact_system("drone")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="source must be"):  # no implicit drone any more
+        gen.exact_system(None)  # type: ignore[arg-type]
+
+
+def _random_system(seed: int) -> StateAffineSystem:
+    rng = np.random.default_rng(seed)
+    n, p = 4, 2
+    return StateAffineSystem(A=rng.integers(-3, 4, (n, n)), B=rng.integers(-3, 4, (n, n)),
+                             b=rng.integers(-3, 4, n), C=rng.integers(-3, 4, (p, n)), u_min=-1, u_max=1)
+
+
+@pytest.mark.parametrize("which", ["drone", "example", "random0", "random1"])
+def test_exact_gain_family_equals_the_numeric_observer(which):
+    """gen.gain_family (sympy, exact) and ConstantGainObserver.paper (numpy) are the same K₀, K₁.
+
+    Two independent implementations of K(α) = (αI + A')C': exact rationals against floats, at
+    α symbolic and at several numeric α; for the drone also against the paper's K' = (α, 2, 0).
+    """
+    system = {"drone": lambda: drone(1.0).system,
+              "example": lambda: load_problem(EXAMPLE_TOML).system,
+              "random0": lambda: _random_system(0), "random1": lambda: _random_system(1)}[which]()
+    K0, K1 = gen.gain_family(system)
+    obs = ConstantGainObserver.paper(system)
+    assert K0.shape == obs.K0.shape and K1.shape == obs.K1.shape
+    np.testing.assert_allclose(np.array(K0, dtype=float), obs.K0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.array(K1, dtype=float), obs.K1, rtol=0, atol=1e-12)
+    for a in (0.5, 3.0, 17.25):
+        K = gen.observer_gain(system, sp.nsimplify(a))
+        np.testing.assert_allclose(np.array(K, dtype=float), obs.at(a), rtol=0, atol=1e-12)
+    if which == "drone":
+        assert sp.simplify(gen.observer_gain(system) - ids.paper_printed_gain()) == sp.zeros(3, 1)
+
+
+def _designkit_imports(path: Path) -> set[str]:
+    import ast
+
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("designkit"):
+            out.add(node.module)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names if a.name.startswith("designkit"))
+    return out
+
+
+BASE = ("designkit.systems", "designkit.claims", "designkit.sections", "designkit.expressions")
+
+
+@pytest.mark.parametrize("subpackage, allowed, skip", [
+    # report.py and loop.py are stage hand-offs that move up (to designkit/report/sections/ and
+    # designkit/analysis/); they are not part of these layers
+    ("symbolic", ("designkit.symbolic",), {"report.py"}),
+    ("problems", ("designkit.problems", "designkit.symbolic"), set()),
+    ("observability", ("designkit.observability", "designkit.problems", "designkit.symbolic"),
+     {"report.py", "loop.py"}),
+])
+def test_lower_layers_import_only_downwards(subpackage, allowed, skip):
+    """symbolic ← problems ← observability: each imports only itself, lower layers and the base.
+
+    Module-level and function-local imports alike (read from the source with ``ast``); in
+    particular symbolic/ imports nothing from problems/ (the drone's identities live in
+    problems/drone_identities.py), and observability/ nothing from observers/ or simulation/.
+    """
+    root = Path(__file__).resolve().parents[1] / "designkit" / subpackage
+    bad = {}
+    for f in sorted(root.glob("*.py")):
+        if f.name in skip:
+            continue
+        up = {m for m in _designkit_imports(f)
+              if not any(m == a or m.startswith(a + ".") for a in (*allowed, *BASE))}
+        if up:
+            bad[f.name] = sorted(up)
+    assert bad == {}
 
 
 def test_drone_is_cached_and_independent_between_calls():

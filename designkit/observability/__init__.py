@@ -8,11 +8,15 @@
   :func:`figure1_pairs`;
 * Gramians along a trajectory: :func:`observability_gramian`, :func:`sliding_gramian`, with the
   closed-loop input :func:`closed_loop_input`;
-* the error pair of Section 3.1: :func:`error_pair_observability`;
+* the error pair of Section 3.1: :func:`error_pair_observability` (of an observer object);
 * the report section: :func:`report_data`.
 """
 
-from designkit.observability.error_pair import ErrorPairObservability, error_pair_observability
+from designkit.observability.error_pair import (
+    ErrorMatrixFamily,
+    ErrorPairObservability,
+    error_pair_observability,
+)
 from designkit.observability.frozen import (
     PairObservability,
     RankScan,
@@ -43,6 +47,7 @@ from designkit.observability.singular import SingularInputs, singular_inputs
 
 __all__ = [
     "ClosedLoopInput",
+    "ErrorMatrixFamily",
     "ErrorPairObservability",
     "IndistinguishablePair",
     "InputSignal",

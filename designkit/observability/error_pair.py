@@ -1,41 +1,67 @@
 """Observability of the error pair of the proof, (C, A − A' + uB − α e₁₁), Section 3.1.
 
-With the paper's gain K = (αI + A')C' (:func:`designkit.observers.paper_gain`) the error
-dynamics of (8) at a frozen input are ε̇ = (A + uB − KC) ε; for the drone KC = A' + α e₁₁, so
-the matrix is A − A' + uB − α e₁₁.  LaSalle's argument after (10) needs this pair to be
-observable at u = u_max (local stability) and at u = −u_max (Section 3.2).
+The error ε = ẑ − z of an observer (6) with gain K obeys, at a frozen input, ε̇ = (A + uB − KC) ε
+(8).  With the paper's gain family K(α) = (αI + A')C' (``ConstantGainObserver.paper(system)``)
+and the drone, KC = A' + α e₁₁, so the matrix is A − A' + uB − α e₁₁.  LaSalle's argument after
+(10) needs this pair to be observable at u = u_max (local stability) and at u = −u_max
+(Section 3.2).
 
 Output injection does not change observability — the rows of obsv(A + uB − KC, C) span the same
 space as those of obsv(A + uB, C) — so the error pair is observable at u exactly when the frozen
 pair (C, A + uB) is; the numbers below are computed from the error matrix itself, with the
 eigenvalues of A + uB − KC (all with negative real part when the pair is observable and (10)
 holds).
+
+The observer is passed in as an object (anything with ``system`` and ``error_matrix(u, α)``,
+e.g. :class:`designkit.observers.ConstantGainObserver`): this module sits below the observers
+in the pipeline and never rebuilds a gain from α itself.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from designkit.observability.frozen import PairObservability, pair_observability
-from designkit.observers.gains import observer_error_matrix, paper_gain
 from designkit.systems import StateAffineSystem
 
-__all__ = ["ErrorPairObservability", "error_pair_observability"]
+__all__ = ["ErrorPairObservability", "ErrorMatrixFamily", "error_pair_observability"]
+
+
+@runtime_checkable
+class ErrorMatrixFamily(Protocol):
+    """What the error-pair analysis needs of an observer of (5): its system and M(u, α) of (8).
+
+    Attributes
+    ----------
+    system : StateAffineSystem
+        The system (5) observed.
+    """
+
+    system: StateAffineSystem
+
+    def error_matrix(self, u: float, alpha: float) -> np.ndarray:
+        """M(u, α) = A + uB − K(α)C, the matrix of ε̇ = M ε (8)."""
+        ...
 
 
 @dataclass(frozen=True)
 class ErrorPairObservability:
     """Observability of (C, A + uB − KC) at one input.
 
-    Attributes
+    Parameters
     ----------
-    u, alpha : float
-    pair : PairObservability of obsv(A + uB − KC, C)
-    eigenvalues : (n,) complex, of A + uB − KC
+    u : float
+        The frozen input value.
+    alpha : float
+        The observer's tuning parameter α.
+    pair : PairObservability
+        Rank and singular values of obsv(A + uB − KC, C).
+    eigenvalues : (n,) complex ndarray
+        The eigenvalues of A + uB − KC.
     """
 
     u: float
@@ -49,6 +75,14 @@ class ErrorPairObservability:
         return float(np.max(self.eigenvalues.real))
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form.
+
+        Returns
+        -------
+        dict
+            Keys ``u``, ``alpha``, ``rank``, ``observable``, ``sigma_min``,
+            ``max_real_eigenvalue`` and ``eigenvalues`` (pairs [Re, Im]).
+        """
         return {
             "u": self.u,
             "alpha": self.alpha,
@@ -61,17 +95,40 @@ class ErrorPairObservability:
 
 
 def error_pair_observability(
-    system: StateAffineSystem, alpha: float, u_values: Sequence[float] | None = None
+    observer: ErrorMatrixFamily, alpha: float, u_values: Sequence[float] | None = None
 ) -> list[ErrorPairObservability]:
-    """Rank, σ_min and eigenvalues for (C, A + uB − KC), K = (αI + A')C', at each u (default ±u_max)."""
-    if not isinstance(system, StateAffineSystem):
-        raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
-    K = paper_gain(system, alpha)
+    """Rank, σ_min and eigenvalues of the error pair (C, A + uB − K(α)C) of (8) at each input u.
+
+    Parameters
+    ----------
+    observer : ErrorMatrixFamily
+        The observer (6), e.g. ``ConstantGainObserver.paper(system)`` for K(α) = (αI + A')C';
+        it supplies ``system`` and M(u, α) = ``error_matrix(u, alpha)``.
+    alpha : float
+        The tuning parameter α > 0 (validated by the observer).
+    u_values : sequence of float, optional
+        The frozen inputs, each within [u_min, u_max]; default (u_min, u_max) = ±u_max.
+
+    Returns
+    -------
+    list of ErrorPairObservability
+        One entry per input, in the order given.
+
+    Raises
+    ------
+    ValueError
+        If ``observer`` is not an observer object (a bare system included), if ``alpha`` is not a
+        positive finite number, or if an input is outside the bounds.
+    """
+    if not isinstance(observer, ErrorMatrixFamily) or not isinstance(observer.system, StateAffineSystem):
+        raise ValueError("observer must be an observer of (5) with .system and .error_matrix(u, alpha) "
+                         f"(e.g. ConstantGainObserver.paper(system)); got {type(observer).__name__}")
+    system = observer.system
     us = (system.u_min, system.u_max) if u_values is None else tuple(u_values)
     out = []
     for u in us:
         uf = system.check_input(u, "u")
-        M = observer_error_matrix(system, K, uf)
+        M = np.asarray(observer.error_matrix(uf, alpha), dtype=float)
         out.append(ErrorPairObservability(
             u=uf, alpha=float(alpha), pair=pair_observability(M, system.C, u=uf),
             eigenvalues=np.linalg.eigvals(M),

@@ -3,15 +3,33 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from designkit.observability.gramian import SlidingGramian
-from designkit.observability.loop import ClosedLoopInput
 from designkit.observability.pairs import IndistinguishablePair
 
-__all__ = ["figure1", "gramian_figure"]
+__all__ = ["InputTrace", "figure1", "gramian_figure"]
+
+
+class InputTrace(Protocol):
+    """An input u(t) sampled along a trajectory, e.g. the closed loop (7) of the analysis stage.
+
+    Attributes
+    ----------
+    t : (m,) ndarray
+        Sample times.
+    u : (m,) ndarray
+        The input at the sample times.
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+
+    def zero_crossings(self) -> np.ndarray:
+        """Times where u(t) changes sign (the observability singularity u = 0)."""
+        ...
 
 
 def _new_figure(ncols: int, width: float, height: float) -> tuple[Any, Any]:
@@ -28,6 +46,17 @@ def figure1(pairs: Sequence[IndistinguishablePair]) -> Any:
     Left: the reflection pair of (1) under u ≡ 0 (plain and dashed), mirror images across the
     line through the target along the heading.  Middle: the rotation pair under a turning input.
     Right: |ρ²ᵃ(t) − ρ²ᵇ(t)| on a log scale for every pair (round-off level).
+
+    Parameters
+    ----------
+    pairs : sequence of IndistinguishablePair
+        The simulated pairs, e.g. :func:`~designkit.observability.figure1_pairs`; a pair is
+        drawn in the left/middle panel when its name is the reflection/rotation pair's.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The three-panel figure.
     """
     by_name = {p.name: p for p in pairs}
     fig, (ax0, ax1, ax2) = _new_figure(3, 13.0, 4.2)
@@ -69,8 +98,24 @@ def figure1(pairs: Sequence[IndistinguishablePair]) -> Any:
     return fig
 
 
-def gramian_figure(loop: ClosedLoopInput, sliding: SlidingGramian, alpha: float) -> Any:
-    """u(t) along the closed loop (7) and λ_min of the sliding-window Gramian W(t − T/2, t + T/2)."""
+def gramian_figure(loop: InputTrace, sliding: SlidingGramian, alpha: float) -> Any:
+    """u(t) along the closed loop (7) and λ_min of the sliding-window Gramian W(t − T/2, t + T/2).
+
+    Parameters
+    ----------
+    loop : InputTrace
+        The input along the closed loop (``t``, ``u`` and ``zero_crossings()``), e.g. the
+        ``ClosedLoopInput`` of the loop simulation.
+    sliding : SlidingGramian
+        λ_min of the Gramian on sliding windows along the same input.
+    alpha : float
+        The observer's α of the loop (shown in the title).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels: u(t) and λ_min W, with the zero crossings of u marked.
+    """
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(9.0, 5.5), layout="constrained")

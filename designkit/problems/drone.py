@@ -5,11 +5,12 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Any
 
 import numpy as np
 import sympy as sp
 
+from designkit.symbolic.embedding import Embedding, embed
+from designkit.symbolic.moving_frame import moving_frame_reduction
 from designkit.systems import Problem, StateAffineSystem, SymbolicModel
 
 __all__ = ["drone", "drone_original_model", "drone_derivation"]
@@ -28,9 +29,7 @@ def drone_original_model() -> SymbolicModel:
 
 
 @functools.lru_cache(maxsize=1)
-def _cached_drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Any]:
-    from designkit.symbolic import embed, moving_frame_reduction
-
+def _cached_drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Embedding]:
     original = drone_original_model()
     reduced = moving_frame_reduction(original)
     emb = embed(reduced.drift, reduced.control_field, reduced.output, reduced.states,
@@ -38,7 +37,7 @@ def _cached_drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Any]:
     return original, reduced, emb
 
 
-def drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Any]:
+def drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Embedding]:
     """The u_max-independent symbolic derivation (1) → (4) → (5), computed once and cached.
 
     Returns (original model (1), moving-frame model (4), :class:`~designkit.symbolic.Embedding`

@@ -50,6 +50,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.symbolic.embedding import Embedding, embed
+from designkit.symbolic.identities import exact_system, manifold_invariance
 from designkit.systems import Problem, StateAffineSystem, SymbolicModel, as_matrix
 
 __all__ = ["load_toml_problem", "problem_from_dict"]
@@ -216,8 +218,6 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
     if model is not None and coordinates is not None and embedding is None:
         _check_given_embedding(system, model, coordinates, w)
     if relations:
-        from designkit.symbolic.identities import manifold_invariance
-
         inv = manifold_invariance(system)
         bad = [(g, r) for g, r in zip(relations, inv.residual, strict=True) if sp.expand(r) != 0]
         if bad:
@@ -281,8 +281,6 @@ def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableM
         coords = sp.ImmutableMatrix([_parse(t, names, f"coordinates[{i}]", "model", w)
                                      for i, t in enumerate(_string_list(tab, "coordinates", "model", w))])
         return model, coords, None
-    from designkit.symbolic.embedding import embed
-
     try:
         emb = embed(fields["drift"], fields["control_field"], outputs, states)
     except ValueError as exc:
@@ -293,9 +291,6 @@ def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableM
 def _check_given_embedding(system: StateAffineSystem, model: SymbolicModel, coords: sp.ImmutableMatrix,
                            w: _Where) -> None:
     """∂z/∂x (f₀ + u f₁) = A z + u B z + b and h = C z, exactly, for the given z(x)."""
-    from designkit.symbolic.embedding import Embedding
-    from designkit.symbolic.identities import exact_system
-
     if coords.shape[0] != system.n:
         raise w.error("model", f"'coordinates' must have {system.n} entries (n of [system]); "
                                f"got {coords.shape[0]}")

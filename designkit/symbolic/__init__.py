@@ -1,4 +1,14 @@
-"""Symbolic derivations of the paper's forms: moving frame (4), embedding (5), identities."""
+"""Symbolic derivations for any state-affine system: moving frame (4), embedding (5), identities.
+
+* :func:`moving_frame_reduction` — (1) → (4) by the rotation (3);
+* :func:`embed` — the state-affine embedding (5) by closing the Lie derivatives of the output;
+* :mod:`designkit.symbolic.identities` — exact identities of a system (5): invariance of the
+  relations, (10), observability of the error pair, the symmetries, and the exact gain family
+  K(α) = K₀ + αK₁ (:func:`gain_family`).
+
+Nothing here knows the drone: the paper's catalogue of claims about it is
+:mod:`designkit.problems.drone_identities`.
+"""
 
 from designkit.symbolic.embedding import (
     Embedding,
@@ -8,20 +18,23 @@ from designkit.symbolic.embedding import (
     lie_derivative,
     linear_equivalence,
 )
-from designkit.symbolic.identities import Identity, all_identities
+from designkit.symbolic.identities import ExactSystem, Identity, exact_system, gain_family, observer_gain
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
 from designkit.symbolic.report import problem_report_data, report_data
 
 __all__ = [
     "Embedding",
     "EmbeddingError",
+    "ExactSystem",
     "Identity",
-    "all_identities",
     "canonical_zero",
     "embed",
+    "exact_system",
+    "gain_family",
     "lie_derivative",
     "linear_equivalence",
     "moving_frame_reduction",
+    "observer_gain",
     "problem_report_data",
     "report_data",
     "rotation_matrix",

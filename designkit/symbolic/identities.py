@@ -1,4 +1,4 @@
-"""The paper's identities, each derived by sympy and checked exactly.
+"""Exact identities of state-affine systems (5), derived by sympy: the machinery, for any system.
 
 Every function returns an :class:`Identity`: the two sides of the claimed equality, their
 canonically simplified difference (``residual``), the intermediate results that the derivation
@@ -6,12 +6,16 @@ went through (``steps``) and ``holds`` — True exactly when every residual simp
 (and, for the claims that are inequalities or non-vanishing statements, when sympy decides the
 sign from the assumptions α > 0, u_max > 0).
 
-Notation of the paper: z = (z₁, z₂, z₃) = (x̃² + ỹ², x̃, ỹ); observer ẑ; error ε = ẑ − z;
-gain K' = (α, 2, 0); e₁₁ the 3 × 3 matrix with a single 1 in position (1, 1).
+Notation of the paper: ż = A z + u B z + b, s = C z (5); observer ẑ (6); error ε = ẑ − z; the
+gain family K(α) = K₀ + α K₁ with K₀ = A'C', K₁ = C' (:func:`gain_family`, the exact twin of
+:meth:`designkit.observers.ConstantGainObserver.paper`; for the drone K' = (α, 2, 0)).
 
-The matrices A, B, b, C are never typed in: they come from :func:`designkit.symbolic.embed`
-applied to the moving-frame model (4) (itself computed from (1)), in exact rational arithmetic.
-Where a function compares with "the paper's value", that value is the statement being checked.
+This module takes a system or a model and never assumes which one: the exact matrices come from
+an :class:`~designkit.symbolic.Embedding`, a :class:`~designkit.systems.StateAffineSystem`, a
+:class:`~designkit.systems.Problem` or an :class:`ExactSystem` (:func:`exact_system`).  The
+paper's specific claims about the drone — (4), the matrices of (5), (8), KC = A' + α e₁₁, the
+target, Lemma 1 — are the catalogue :mod:`designkit.problems.drone_identities`, which calls
+these functions with the drone and compares with the paper's printed values.
 """
 
 from __future__ import annotations
@@ -27,38 +31,41 @@ from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_mat
 from designkit.systems import Problem, StateAffineSystem, SymbolicModel
 
 __all__ = [
+    "ALPHA",
+    "U",
+    "U_MAX",
+    "T",
     "Identity",
     "ExactSystem",
+    "SystemSource",
     "exact_system",
-    "drone_exact_system",
-    "paper_matrices",
-    "moving_frame_identity",
-    "embedding_identity",
-    "embedding_equivalence",
+    "gain_family",
+    "observer_gain",
+    "error_symbols",
+    "is_zero",
     "manifold_invariance",
-    "target_equilibrium",
-    "error_dynamics_identity",
-    "kc_identity",
+    "embedding_equivalence",
     "lyapunov_identity",
     "observability_identity",
     "rotational_symmetry",
     "reflection_symmetry",
-    "lemma1_bound",
-    "lemma1_alpha_tau",
-    "all_identities",
 ]
 
 ALPHA = sp.Symbol("alpha", positive=True)
+"""The observer's tuning parameter α > 0 of Section 2.2, as a sympy symbol."""
 U = sp.Symbol("u", real=True)
+"""The input value u (frozen or pointwise), as a sympy symbol."""
 U_MAX = sp.Symbol("u_max", positive=True)
+"""The input bound u_max > 0, as a sympy symbol (r = 1/u_max)."""
 T = sp.Symbol("t", nonnegative=True)
+"""Time t ≥ 0, as a sympy symbol."""
 
 
 @dataclass(frozen=True, eq=False)
 class Identity:
-    """One checked identity of the paper.
+    """One checked identity: both sides, the residual, the derivation's steps and the verdict.
 
-    Attributes
+    Parameters
     ----------
     name : str
         Stable identifier (``"identity_10"``, ``"kc_identity"``, …).
@@ -66,12 +73,15 @@ class Identity:
         Where it stands in the paper (``"(10)"``, ``"Section 3.1"``).
     statement : str
         The identity in words, in the paper's notation.
-    lhs, rhs : sympy objects
-        The two sides as derived (lhs) and as claimed (rhs).
+    lhs : sympy object
+        The side as derived.
+    rhs : sympy object
+        The side as claimed.
     residual : sympy object
         Canonical simplification of lhs − rhs (zero matrix / 0 when the identity holds).
     holds : bool
-    steps : tuple of (label, sympy object)
+        True exactly when every residual simplifies to zero (and the sign conditions are decided).
+    steps : tuple of (str, sympy object), optional
         Intermediate results of the derivation, for the report and the proofs' evidence.
     """
 
@@ -85,7 +95,14 @@ class Identity:
     steps: tuple[tuple[str, Any], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form (sympy objects as strings)."""
+        """JSON-ready form (sympy objects as strings).
+
+        Returns
+        -------
+        dict
+            Keys ``name``, ``equation``, ``statement``, ``holds``, ``lhs``, ``rhs``,
+            ``residual``, ``steps`` (a mapping label → value).
+        """
         return {
             "name": self.name,
             "equation": self.equation,
@@ -110,7 +127,19 @@ def _str(v: Any) -> Any:
     return str(v)
 
 
-def _is_zero(v: Any) -> bool:
+def is_zero(v: Any) -> bool:
+    """Whether a sympy expression, or every entry of a sympy matrix, simplifies to 0.
+
+    Parameters
+    ----------
+    v : sympy expression or sympy matrix
+        The residual to decide.
+
+    Returns
+    -------
+    bool
+        True when ``sympy.simplify`` reduces ``v`` (each entry of ``v``) to 0.
+    """
     if isinstance(v, sp.MatrixBase):
         return all(sp.simplify(e) == 0 for e in v)
     return sp.simplify(v) == 0
@@ -118,7 +147,21 @@ def _is_zero(v: Any) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class ExactSystem:
-    """The matrices of (5) in exact arithmetic, with the coordinate symbols and relations."""
+    """The matrices of (5) in exact arithmetic, with the coordinate symbols and relations.
+
+    Parameters
+    ----------
+    A, B : sympy.ImmutableMatrix
+        The (n, n) matrices of ż = A z + u B z + b (5).
+    b : sympy.ImmutableMatrix
+        The (n, 1) constant term b of (5).
+    C : sympy.ImmutableMatrix
+        The (p, n) output matrix, s = C z.
+    symbols : tuple of sympy.Symbol
+        The coordinates z₁ … zₙ.
+    relations : tuple of sympy expressions
+        The invariant relations g(z) = 0 (for the drone z₁ − z₂² − z₃²).
+    """
 
     A: sp.ImmutableMatrix
     B: sp.ImmutableMatrix
@@ -129,34 +172,42 @@ class ExactSystem:
 
     @property
     def n(self) -> int:
+        """The state dimension n of (5)."""
         return self.A.shape[0]
 
     @property
     def p(self) -> int:
+        """The number p of outputs (rows of C)."""
         return self.C.shape[0]
 
 
-SystemSource = Embedding | Problem | StateAffineSystem | ExactSystem | None
-"""Where the exact matrices of (5) come from; ``None`` is the drone."""
+SystemSource = Embedding | Problem | StateAffineSystem | ExactSystem
+"""Where the exact matrices of (5) come from (see :func:`exact_system`)."""
 
 
-def drone_exact_system() -> ExactSystem:
-    """A, B, b, C of (5) for the drone, as derived from (1) → (4) → embedding (cached)."""
-    from designkit.problems.drone import drone_derivation
-
-    _, _, emb = drone_derivation()
-    return exact_system(emb)
-
-
-def exact_system(source: SystemSource = None) -> ExactSystem:
-    """Exact matrices of (5) for ``source``; ``None`` means the drone.
+def exact_system(source: SystemSource) -> ExactSystem:
+    """Exact matrices A, B, b, C of (5) for ``source``.
 
     An :class:`~designkit.symbolic.Embedding` provides them exactly; a numeric
     :class:`~designkit.systems.StateAffineSystem` (or a :class:`~designkit.systems.Problem`)
-    is converted entry by entry to the nearest simple rational (``sympy.nsimplify``).
+    is converted entry by entry to the nearest simple rational (``sympy.nsimplify``).  The
+    drone's exact system is :func:`designkit.problems.drone_identities.drone_exact_system`.
+
+    Parameters
+    ----------
+    source : Embedding, Problem, StateAffineSystem or ExactSystem
+        Where the matrices come from (an ``ExactSystem`` is returned as is).
+
+    Returns
+    -------
+    ExactSystem
+        The exact matrices with the coordinate symbols and relations.
+
+    Raises
+    ------
+    ValueError
+        If ``source`` is none of the accepted types.
     """
-    if source is None:
-        return drone_exact_system()
     if isinstance(source, ExactSystem):
         return source
     if isinstance(source, Embedding):
@@ -173,86 +224,101 @@ def exact_system(source: SystemSource = None) -> ExactSystem:
         return ExactSystem(q(source.A), q(source.B), q(source.b.reshape(-1, 1)), q(source.C),
                            tuple(source.symbols), tuple(source.relations))
     raise ValueError(
-        "source must be an Embedding, Problem, StateAffineSystem, ExactSystem or None (the drone); "
+        "source must be an Embedding, Problem, StateAffineSystem or ExactSystem; "
         f"got {type(source).__name__}"
     )
 
 
-def paper_matrices() -> dict[str, sp.ImmutableMatrix]:
-    """The matrices of (5) exactly as printed in Section 2.1 (the values being checked)."""
-    return {
-        "A": sp.ImmutableMatrix([[0, 2, 0], [0, 0, 0], [0, 0, 0]]),
-        "B": sp.ImmutableMatrix([[0, 0, 0], [0, 0, 1], [0, -1, 0]]),
-        "b": sp.ImmutableMatrix([0, 1, 0]),
-        "C": sp.ImmutableMatrix([[1, 0, 0]]),
-    }
+def gain_family(system: SystemSource) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix]:
+    """The paper's gain family K(α) = K₀ + α K₁ in exact arithmetic: K₀ = A'C', K₁ = C'.
+
+    The exact twin of :meth:`designkit.observers.ConstantGainObserver.paper` (a test checks that
+    both give the same matrices): with it K(α)C = A'C'C + α C'C, so for the drone (C = e₁',
+    C'C = e₁₁, A'e₁₁ = A') K' = (α, 2, 0) and KC = A' + α e₁₁ (Section 3.1).
+
+    Parameters
+    ----------
+    system : Embedding, Problem, StateAffineSystem or ExactSystem
+        The system (5); converted by :func:`exact_system`.
+
+    Returns
+    -------
+    K0, K1 : sympy.ImmutableMatrix
+        The (n, p) matrices A'C' and C'.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not one of the accepted types.
+    """
+    es = exact_system(system)
+    return sp.ImmutableMatrix(es.A.T * es.C.T), sp.ImmutableMatrix(es.C.T)
 
 
-def _paper_gain(es: ExactSystem, alpha: sp.Expr = ALPHA) -> sp.Matrix:
-    """K = (α I + A') C' (designkit's general form of the paper's K' = (α, 2, 0))."""
-    return (alpha * sp.eye(es.n) + es.A.T) * es.C.T
+def observer_gain(system: SystemSource, alpha: sp.Expr = ALPHA) -> sp.Matrix:
+    """K(α) = K₀ + α K₁ = (α I + A') C' of the observer (6), exactly (see :func:`gain_family`).
+
+    Parameters
+    ----------
+    system : Embedding, Problem, StateAffineSystem or ExactSystem
+        The system (5).
+    alpha : sympy expression, optional
+        The value of α (default: the positive symbol :data:`ALPHA`).
+
+    Returns
+    -------
+    sympy.Matrix
+        The (n, p) gain K(α).
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not one of the accepted types.
+    """
+    K0, K1 = gain_family(system)
+    return sp.Matrix(K0 + alpha * K1)
 
 
-def _eps(n: int) -> sp.Matrix:
+def error_symbols(n: int) -> sp.Matrix:
+    """The error ε = ẑ − z as a column of real symbols ε₁ … εₙ (``epsilon1`` … ``epsilonn``).
+
+    Parameters
+    ----------
+    n : int
+        The dimension n of (5).
+
+    Returns
+    -------
+    sympy.Matrix
+        The (n, 1) column (ε₁, …, εₙ)'.
+    """
     return sp.Matrix(sp.symbols(f"epsilon1:{n + 1}", real=True))
 
 
 # ---------------------------------------------------------------------------------------------
-# (3) → (4): the moving frame
+# (5): the invariant manifold; (1) → (5) directly
 # ---------------------------------------------------------------------------------------------
-def moving_frame_identity(model: SymbolicModel | None = None) -> Identity:
-    """(4) from (1) by the rotation (3): d/dt x̃ = u ỹ + 1, d/dt ỹ = −u x̃, ρ² = x̃² + ỹ².
-
-    Derived twice: by :func:`moving_frame_reduction` (Jacobian of (3) times (1), then
-    substitution of (x, y) = R(θ)'(x̃, ỹ)), and along a trajectory t ↦ (x(t), y(t), θ(t)) of (1)
-    by differentiating x̃(t) = x cos θ + y sin θ, ỹ(t) = −x sin θ + y cos θ with the chain rule.
-    Both are compared with the paper's (4).
-    """
-    from designkit.problems.drone import drone_original_model
-
-    model = model or drone_original_model()
-    red = moving_frame_reduction(model)
-    xt, yt = red.states
-    u = red.input_symbol
-    paper_rhs = sp.Matrix([u * yt + 1, -u * xt])
-    derived = red.vector_field
-    res1 = sp.Matrix([sp.expand(e) for e in derived - paper_rhs])
-    res_out = sp.expand(red.output - (xt**2 + yt**2))
-
-    # second route: along trajectories, with functions of time
-    t = sp.Symbol("t", real=True)
-    xs, ys, ths = (sp.Function(str(s))(t) for s in model.states)
-    uf = sp.Function("u")(t)
-    field = model.vector_field.subs({u: uf}).subs(dict(zip(model.states, (xs, ys, ths), strict=True)),
-                                                   simultaneous=True)
-    moving = rotation_matrix(ths) * sp.Matrix([xs, ys])
-    dmoving = moving.diff(t).subs({xs.diff(t): field[0], ys.diff(t): field[1], ths.diff(t): field[2]})
-    rhs_t = paper_rhs.subs({u: uf, xt: moving[0], yt: moving[1]}, simultaneous=True)
-    res2 = sp.Matrix([sp.simplify(sp.expand_trig(e)) for e in dmoving - rhs_t])
-    holds = _is_zero(res1) and res_out == 0 and _is_zero(res2)
-    return Identity(
-        name="moving_frame_4",
-        equation="(3) → (4)",
-        statement="In the frame (3), model (1) becomes d/dt x̃ = u ỹ + 1, d/dt ỹ = −u x̃, and "
-                  "x² + y² = x̃² + ỹ²; θ disappears.",
-        lhs=sp.ImmutableMatrix(list(derived) + [red.output]),
-        rhs=sp.ImmutableMatrix(list(paper_rhs) + [xt**2 + yt**2]),
-        residual=sp.ImmutableMatrix(list(res1) + [res_out]),
-        holds=bool(holds),
-        steps=(("chain-rule residual along trajectories of (1)", sp.ImmutableMatrix(res2)),
-               ("drift f0", sp.ImmutableMatrix(red.drift)),
-               ("control field f1", sp.ImmutableMatrix(red.control_field))),
-    )
-
-
-# ---------------------------------------------------------------------------------------------
-# (5): embedding and its invariant manifold
-# ---------------------------------------------------------------------------------------------
-def manifold_invariance(system: SystemSource = None) -> Identity:
+def manifold_invariance(system: SystemSource) -> Identity:
     """Each relation g(z) = 0 (for the drone 𝒵 = {z₁ = z₂² + z₃²}) is invariant under (5).
 
     For every input value u: ∇g · (A z + u B z + b) reduces to 0 modulo the ideal generated by
     the relations (a Gröbner-basis normal form), so the vector field is tangent to their zero set.
+
+    Parameters
+    ----------
+    system : Embedding, Problem, StateAffineSystem or ExactSystem
+        The system (5) with its relations (see :func:`exact_system`).
+
+    Returns
+    -------
+    Identity
+        ``residual`` lists the reduced derivative of each relation (all 0 when it holds); a
+        system without relations holds trivially.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is none of the accepted types.
     """
     es = exact_system(system)
     z = sp.Matrix(es.symbols)
@@ -285,58 +351,30 @@ def manifold_invariance(system: SystemSource = None) -> Identity:
     )
 
 
-def embedding_identity(reduced: SymbolicModel | None = None) -> Identity:
-    """The embedding (5) of (4) with h = x̃² + ỹ²: z = (x̃² + ỹ², x̃, ỹ) and the paper's A, B, b, C.
+def embedding_equivalence(original: SymbolicModel) -> Identity:
+    """Embedding a planar model (1) directly gives a system equivalent to that of its frame (4).
 
-    Derived by :func:`embed` (closure of Lie derivatives); checked: (i) the matrices equal the
-    paper's, exactly; (ii) the embedding identity ∂z/∂x (f₀ + u f₁) = A z + u B z + b and
-    h = C z as polynomials; (iii) the relations are {z₁ − z₂² − z₃²}; (iv) invariance of 𝒵.
+    Reduces ``original`` to its moving frame (3) → (4), embeds both, finds the constant
+    invertible T with z⁽¹⁾(x, y, θ) = T z⁽⁴⁾(R(θ)(x, y)) and checks A⁽¹⁾ = T A T⁻¹,
+    B⁽¹⁾ = T B T⁻¹, b⁽¹⁾ = T b, C⁽¹⁾ = C T⁻¹ — so (1) and (4) have the same state-affine
+    embedding (5) up to a linear change of coordinates.
+
+    Parameters
+    ----------
+    original : SymbolicModel
+        A planar model ẋ = f₀ + u f₁ with states (x, y, θ), invariant under rotations.
+
+    Returns
+    -------
+    Identity
+        ``residual`` maps "A", "B", "b", "C" to the residual matrices; ``holds`` is False with
+        residual ``"no T"`` when no linear change of coordinates exists.
+
+    Raises
+    ------
+    ValueError
+        If the model is not invariant under rotation or has no finite embedding.
     """
-    from designkit.problems.drone import drone_derivation
-
-    if reduced is None:
-        _, reduced, emb = drone_derivation()
-    else:
-        emb = embed(reduced.drift, reduced.control_field, reduced.output, reduced.states)
-    xt, yt = reduced.states[:2]
-    pm = paper_matrices()
-    derived = {"A": emb.A_exact, "B": emb.B_exact, "b": emb.b_exact, "C": emb.C_exact}
-    shapes_ok = all(derived[k].shape == pm[k].shape for k in pm)
-    mat_res = {k: (sp.ImmutableMatrix(derived[k] - pm[k]) if shapes_ok else "shape mismatch") for k in pm}
-    r_f, r_h = emb.identity_residuals()
-    z1, z2, z3 = emb.system.symbols[:3] if emb.system.n >= 3 else (None, None, None)
-    rel_expected = z1 - z2**2 - z3**2 if z1 is not None else None
-    rel_ok = rel_expected is not None and [sp.expand(r) for r in emb.relations] == [sp.expand(rel_expected)]
-    coords_expected = sp.ImmutableMatrix([xt**2 + yt**2, xt, yt])
-    coords_ok = emb.coordinates.shape == coords_expected.shape and _is_zero(emb.coordinates - coords_expected)
-    inv = manifold_invariance(emb)
-    holds = (shapes_ok and all(_is_zero(v) for v in mat_res.values()) and _is_zero(r_f)
-             and _is_zero(r_h) and rel_ok and coords_ok and inv.holds)
-    return Identity(
-        name="embedding_5",
-        equation="(5)",
-        statement="Closing the Lie derivatives of h = x̃² + ỹ² along (4) gives z = (x̃² + ỹ², x̃, ỹ), "
-                  "the paper's A, B, b, C, and the invariant manifold 𝒵 = {z₁ = z₂² + z₃²}.",
-        lhs=sp.ImmutableMatrix.hstack(emb.A_exact, emb.B_exact, emb.b_exact),
-        rhs=sp.ImmutableMatrix.hstack(pm["A"], pm["B"], pm["b"]),
-        residual=mat_res,
-        holds=bool(holds),
-        steps=(("coordinates z(x)", emb.coordinates), ("C", emb.C_exact),
-               ("embedding identity residual (u⁰ and u¹ parts)", r_f), ("output residual", r_h),
-               ("relations", list(emb.relations)), ("d/dt relation, reduced", inv.residual)),
-    )
-
-
-def embedding_equivalence(original: SymbolicModel | None = None) -> Identity:
-    """Embedding (1) directly with h = x² + y² gives a system equivalent to (5).
-
-    Finds the constant invertible T with z⁽¹⁾(x, y, θ) = T z⁽⁴⁾(R(θ)(x, y)) and checks
-    A⁽¹⁾ = T A T⁻¹, B⁽¹⁾ = T B T⁻¹, b⁽¹⁾ = T b, C⁽¹⁾ = C T⁻¹ — so (1) and (4) have the same
-    state-affine embedding up to a linear change of coordinates.
-    """
-    from designkit.problems.drone import drone_original_model
-
-    original = original or drone_original_model()
     red = moving_frame_reduction(original)
     emb4 = embed(red.drift, red.control_field, red.output, red.states)
     emb1 = embed(original.drift, original.control_field, original.output, original.states)
@@ -357,7 +395,7 @@ def embedding_equivalence(original: SymbolicModel | None = None) -> Identity:
     }
     r_f, r_h = emb1.identity_residuals()
     inv = manifold_invariance(emb1)
-    holds = all(_is_zero(v) for v in res.values()) and _is_zero(r_f) and _is_zero(r_h) and inv.holds
+    holds = all(is_zero(v) for v in res.values()) and is_zero(r_f) and is_zero(r_h) and inv.holds
     return Identity(
         name="embedding_from_1",
         equation="(1) → (5)",
@@ -373,140 +411,35 @@ def embedding_equivalence(original: SymbolicModel | None = None) -> Identity:
     )
 
 
-def target_equilibrium(system: SystemSource = None) -> Identity:
-    """The equilibria of (5) on 𝒵 at u = u_max: the unique one is z* = (r², 0, −r), r = 1/u_max.
-
-    Solves A z + u_max B z + b = 0 together with the relations (u_max a positive symbol) and
-    evaluates the paper's printed z* = (r², −r, 0), which is *not* an equilibrium:
-    A z + u_max B z + b = (−2r, 1, 1) there.
-    """
-    es = exact_system(system)
-    z = sp.Matrix(es.symbols)
-    r = 1 / U_MAX
-    eqs = list(es.A * z + U_MAX * es.B * z + es.b) + list(es.relations)
-    sols = sp.solve(eqs, list(es.symbols), dict=True)
-    sols = [s for s in sols if all(sp.sympify(v).is_real is not False for v in s.values())]
-    designkit_target = sp.Matrix([r**2, 0, -r])
-    paper_target = sp.Matrix([r**2, -r, 0])
-    at_paper = sp.simplify((es.A + U_MAX * es.B) * paper_target + es.b)
-    at_designkit = sp.simplify((es.A + U_MAX * es.B) * designkit_target + es.b)
-    unique = len(sols) == 1 and all(
-        sp.simplify(sols[0].get(s, s) - designkit_target[i]) == 0 for i, s in enumerate(es.symbols)
-    )
-    paper_fails = not _is_zero(at_paper)
-    holds = unique and _is_zero(at_designkit) and paper_fails
-    return Identity(
-        name="target_equilibrium",
-        equation="Section 2.2",
-        statement="At u = u_max, (5) on 𝒵 has the single equilibrium z* = (r², 0, −r) "
-                  "(x̃ = 0, ỹ = −r); the paper's printed z* = (r², −r, 0) is not an equilibrium.",
-        lhs=[{str(k): v for k, v in s.items()} for s in sols],
-        rhs=sp.ImmutableMatrix(designkit_target),
-        residual=sp.ImmutableMatrix(at_designkit),
-        holds=bool(holds),
-        steps=(("A z + u_max B z + b at the paper's (r², −r, 0)", sp.ImmutableMatrix(at_paper)),
-               ("equilibria on the manifold", [{str(k): v for k, v in s.items()} for s in sols])),
-    )
-
-
 # ---------------------------------------------------------------------------------------------
-# Section 3: error dynamics, KC, identity (10), observability of the error pair
+# Section 3: identity (10), observability of the error pair
 # ---------------------------------------------------------------------------------------------
-def error_dynamics_identity() -> Identity:
-    """(8) from (7) on ℝ³ × 𝒵.
-
-    ℝ³ × 𝒵 is parametrized by (ẑ₁, ẑ₂, ẑ₃, z₂, z₃) with z₁ = z₂² + z₃².  The map
-    Ψ(ẑ, z₂, z₃) = (ε₁, ε₂, ε₃, ẑ₂, ẑ₃), ε = ẑ − z, has Jacobian determinant 1 and the explicit
-    inverse z₂ = ẑ₂ − ε₂, z₃ = ẑ₃ − ε₃, ẑ₁ = ε₁ + z₂² + z₃², so (ε, ẑ₂, ẑ₃) ∈ ℝ⁵ are global
-    coordinates.  The push-forward DΨ · (7) expressed in them equals the right-hand side of (8):
-    ε̇ = (A + uB − KC)ε, d/dt ẑ₂ = ẑ₃u + 1 − 2Cε, d/dt ẑ₃ = −ẑ₂u, for every value u of the
-    feedback u(ẑ₂, ẑ₃) (the identity is pointwise in u).  The z-part of (7) is consistent with 𝒵
-    (its first row equals d/dt(z₂² + z₃²)).
-    """
-    es = drone_exact_system()
-    K = sp.Matrix([ALPHA, 2, 0])  # the paper's K' = (α, 2, 0), Section 2.2
-    zh = sp.Matrix(sp.symbols("zhat1:4", real=True))
-    z2, z3 = sp.symbols("z2 z3", real=True)
-    z = sp.Matrix([z2**2 + z3**2, z2, z3])
-    zhat_dot = es.A * zh + U * es.B * zh + es.b - K * es.C * (zh - z)
-    z_dot_full = es.A * z + U * es.B * z + es.b
-    manifold_consistency = sp.expand(z_dot_full[0] - (2 * z2 * z_dot_full[1] + 2 * z3 * z_dot_full[2]))
-    F = sp.Matrix(list(zhat_dot) + [z_dot_full[1], z_dot_full[2]])
-    old = sp.Matrix(list(zh) + [z2, z3])
-    Psi = sp.Matrix([zh[0] - z[0], zh[1] - z[1], zh[2] - z[2], zh[1], zh[2]])
-    J = Psi.jacobian(old)
-    jac_det = sp.simplify(J.det())
-    e = _eps(3)
-    zh2, zh3 = sp.symbols("zhat2 zhat3", real=True)
-    inverse = {z2: zh2 - e[1], z3: zh3 - e[2]}
-    inverse[zh[0]] = e[0] + (zh2 - e[1]) ** 2 + (zh3 - e[2]) ** 2
-    inverse[zh[1]] = zh2
-    inverse[zh[2]] = zh3
-    pushed = (J * F).subs(inverse, simultaneous=True).applyfunc(sp.expand)
-    # round trip Ψ ∘ Ψ⁻¹ = id
-    roundtrip = Psi.subs(inverse, simultaneous=True).applyfunc(sp.expand) - sp.Matrix([*e, zh2, zh3])
-    M = es.A + U * es.B - K * es.C
-    paper_8 = sp.Matrix(list(M * e) + [zh3 * U + 1 - 2 * (es.C * e)[0], -zh2 * U])
-    residual = (pushed - paper_8).applyfunc(sp.expand)
-    holds = _is_zero(residual) and jac_det != 0 and manifold_consistency == 0 and _is_zero(roundtrip)
-    return Identity(
-        name="error_dynamics_8",
-        equation="(8)",
-        statement="In the coordinates (ε, ẑ₂, ẑ₃) of ℝ³ × 𝒵, system (7) is (8): ε̇ = (A + uB − KC)ε, "
-                  "d/dt ẑ₂ = ẑ₃u + 1 − 2Cε, d/dt ẑ₃ = −ẑ₂u.",
-        lhs=sp.ImmutableMatrix(pushed),
-        rhs=sp.ImmutableMatrix(paper_8),
-        residual=sp.ImmutableMatrix(residual),
-        holds=bool(holds),
-        steps=(("det DΨ", jac_det), ("A + uB − KC", sp.ImmutableMatrix(M)),
-               ("first row of ż minus d/dt(z₂² + z₃²)", manifold_consistency)),
-    )
-
-
-def kc_identity(system: SystemSource = None) -> Identity:
-    """KC = A' + α e₁₁ (Section 3.1), with the paper's K' = (α, 2, 0).
-
-    Also checks that designkit's general gain K = (α I + A')C' reproduces the paper's K.
-    """
-    es = exact_system(system)
-    n = es.n
-    e11 = sp.zeros(n, n)
-    e11[0, 0] = 1
-    K_formula = _paper_gain(es)
-    steps: list[tuple[str, Any]] = [("(α I + A')C'", sp.ImmutableMatrix(K_formula))]
-    if n == 3 and es.p == 1:
-        K_paper = sp.Matrix([ALPHA, 2, 0])
-        gain_res = sp.ImmutableMatrix((K_formula - K_paper).applyfunc(sp.expand))
-        steps.append(("(α I + A')C' − (α, 2, 0)'", gain_res))
-        gain_ok = _is_zero(gain_res)
-        K = K_paper
-    else:
-        K, gain_ok = K_formula, True
-    lhs = K * es.C
-    rhs = es.A.T + ALPHA * e11
-    residual = sp.ImmutableMatrix((lhs - rhs).applyfunc(sp.expand))
-    return Identity(
-        name="kc_identity",
-        equation="Section 3.1",
-        statement="With K' = (α, 2, 0): KC = A' + α e₁₁.",
-        lhs=sp.ImmutableMatrix(lhs),
-        rhs=sp.ImmutableMatrix(rhs),
-        residual=residual,
-        holds=bool(_is_zero(residual) and gain_ok),
-        steps=tuple(steps),
-    )
-
-
-def lyapunov_identity(system: SystemSource = None) -> Identity:
+def lyapunov_identity(system: SystemSource) -> Identity:
     """Identity (10): ½ d/dt ‖ε‖² = ε'Aε − ε'KCε = −α ε₁² along ε̇ = (A + uB − KC)ε, for every u.
 
-    With K = (α I + A')C' (= (α, 2, 0)' for the drone).  For a general output matrix the claim
-    reads −α ‖Cε‖²; it holds iff the symmetric part of A + uB − KC is −α C'C for all u.
-    The steps record ε'uBε (zero because B is skew-symmetric) and the middle expression of (10).
+    With K = K₀ + αK₁ = (α I + A')C' (:func:`observer_gain`; (α, 2, 0)' for the drone).  For a
+    general output matrix the claim reads −α ‖Cε‖²; it holds iff the symmetric part of
+    A + uB − KC is −α C'C for all u.  The steps record ε'uBε (zero because B is skew-symmetric)
+    and the middle expression of (10).
+
+    Parameters
+    ----------
+    system : Embedding, Problem, StateAffineSystem or ExactSystem
+        The system (5).
+
+    Returns
+    -------
+    Identity
+        lhs ½ d/dt ‖ε‖², rhs −α ‖Cε‖², both exact polynomials in ε, α (and u).
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is none of the accepted types.
     """
     es = exact_system(system)
-    e = _eps(es.n)
-    K = _paper_gain(es)
+    e = error_symbols(es.n)
+    K = observer_gain(es)
     M = es.A + U * es.B - K * es.C
     half_ddt = sp.expand((e.T * M * e)[0])
     middle = sp.expand((e.T * es.A * e)[0] - (e.T * K * es.C * e)[0])
@@ -527,7 +460,7 @@ def lyapunov_identity(system: SystemSource = None) -> Identity:
     )
 
 
-def observability_identity(system: SystemSource = None,
+def observability_identity(system: SystemSource,
                            u_values: Sequence[float] | None = None) -> Identity:
     """The pair (C, A − A' + uB − α e₁₁) is observable at u = ±u_max for every α > 0.
 
@@ -537,14 +470,31 @@ def observability_identity(system: SystemSource = None,
     rows) an exact polynomial; sympy decides it is nonzero at u = ±u_max for α > 0, u_max > 0
     (for the drone det O = 4u), and that it vanishes at u = 0 (the observability singularity).
 
-    ``u_values``: check these input values (exact rationals) instead of the symbolic ±u_max; then
-    ``holds`` means "nonzero at each of them" and the value at u = 0 is only recorded.
+    Parameters
+    ----------
+    system : Embedding, Problem, StateAffineSystem or ExactSystem
+        The system (5).
+    u_values : sequence of float, optional
+        Check these input values (converted to exact rationals) instead of the symbolic
+        ±u_max; then ``holds`` means "nonzero at each of them" and the value at u = 0 is only
+        recorded.
+
+    Returns
+    -------
+    Identity
+        lhs the factored determinant (a polynomial in α and u), residual its values at the
+        checked inputs.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is none of the accepted types.
     """
     es = exact_system(system)
     n = es.n
     e11 = sp.zeros(n, n)
     e11[0, 0] = 1
-    M = es.A + U * es.B - _paper_gain(es) * es.C
+    M = es.A + U * es.B - observer_gain(es) * es.C
     rows = [es.C]
     for _ in range(n - 1):
         rows.append(rows[-1] * M)
@@ -590,7 +540,7 @@ def _time_functions(names: Sequence[str]) -> tuple[sp.Symbol, list[sp.Expr], sp.
     return t, [sp.Function(nm)(t) for nm in names], sp.Function("u")(t)
 
 
-def rotational_symmetry(model: SymbolicModel | None = None, position: tuple[int, int] = (0, 1),
+def rotational_symmetry(model: SymbolicModel, position: tuple[int, int] = (0, 1),
                         heading: int = 2) -> Identity:
     """Rotated trajectories of (1) are trajectories with the same input and the same output.
 
@@ -599,10 +549,27 @@ def rotational_symmetry(model: SymbolicModel | None = None, position: tuple[int,
     (residual d/dt(X, Y, Θ) − f(X, Y, Θ, u) simplifies to 0 after substituting (1)), and
     X² + Y² = x² + y².  The orbit of a point has tangent (−y, x, 1) ≠ 0 at θ₀ = 0: a continuum of
     indistinguishable points, so (1) is not locally weakly observable.
-    """
-    from designkit.problems.drone import drone_original_model
 
-    model = model or drone_original_model()
+    Parameters
+    ----------
+    model : SymbolicModel
+        A planar model ẋ = f₀(x) + u f₁(x), y = h(x) such as (1).
+    position : tuple of two int, optional
+        Indices of the planar position (x, y) among the states.
+    heading : int, optional
+        Index of the heading θ among the states.
+
+    Returns
+    -------
+    Identity
+        lhs d/dt of the rotated state, rhs the vector field at it; ``holds`` also requires the
+        output to be invariant and the orbit tangent to be nonzero.
+
+    Raises
+    ------
+    ValueError
+        If ``position`` and ``heading`` are not three distinct state indices.
+    """
     d = len(model.states)
     idx = (*position, heading)
     if len(position) != 2 or any(not isinstance(i, int) or not 0 <= i < d for i in idx) or len(set(idx)) != 3:
@@ -629,7 +596,7 @@ def rotational_symmetry(model: SymbolicModel | None = None, position: tuple[int,
     tangent = sp.Matrix(rotated).diff(th0).subs(th0, 0).subs(
         {f: s for f, s in zip(funcs, model.states, strict=True)}, simultaneous=True)
     tangent_norm2 = sp.simplify(sum(e**2 for e in tangent))
-    holds = _is_zero(residual) and out_res == 0 and tangent_norm2.is_positive is True
+    holds = is_zero(residual) and out_res == 0 and tangent_norm2.is_positive is True
     return Identity(
         name="rotational_symmetry",
         equation="Section 2.1",
@@ -645,7 +612,7 @@ def rotational_symmetry(model: SymbolicModel | None = None, position: tuple[int,
     )
 
 
-def reflection_symmetry(reduced: SymbolicModel | None = None, reflected: int = 1) -> Identity:
+def reflection_symmetry(reduced: SymbolicModel, reflected: int = 1) -> Identity:
     """The reflection ỹ → −ỹ makes (4) unobservable at u = 0.
 
     For a trajectory (x̃(t), ỹ(t)) of (4) with input u(t), the reflected curve (x̃, −ỹ) is a
@@ -653,11 +620,24 @@ def reflection_symmetry(reduced: SymbolicModel | None = None, reflected: int = 1
     so the distinct initial states (x̃₀, ±ỹ₀), ỹ₀ ≠ 0, give the same output (x̃₀ + t)² + ỹ₀² for all
     t: not distinguishable.  With the same input u ≠ 0 the reflected curve is not a trajectory
     (residual (2uỹ, 2ux̃)), so the symmetry is an input-0 phenomenon.
-    """
-    from designkit.problems.drone import drone_derivation
 
-    if reduced is None:
-        _, reduced, _ = drone_derivation()
+    Parameters
+    ----------
+    reduced : SymbolicModel
+        A model with constant drift f₀, such as the moving-frame model (4).
+    reflected : int, optional
+        Index of the state that the reflection negates (ỹ = state 1 for (4)).
+
+    Returns
+    -------
+    Identity
+        lhs d/dt of the reflected curve, rhs the vector field there with input −u.
+
+    Raises
+    ------
+    ValueError
+        If ``reflected`` is not a state index or the drift f₀ is not constant.
+    """
     if not isinstance(reflected, int) or not 0 <= reflected < len(reduced.states):
         raise ValueError(f"reflected must be a state index in 0..{len(reduced.states) - 1}; "
                          f"got {reflected!r}")
@@ -692,8 +672,8 @@ def reflection_symmetry(reduced: SymbolicModel | None = None, reflected: int = 1
         sol[sign] = sp.expand(reduced.output.subs(dict(zip(reduced.states, traj, strict=True)),
                                                   simultaneous=True))
     out_diff_u0 = sp.expand(sol[1] - sol[-1])
-    holds = (_is_zero(res_neg) and _is_zero(res_same_at_0) and out_res == 0 and out_diff_u0 == 0
-             and not _is_zero(res_same))
+    holds = (is_zero(res_neg) and is_zero(res_same_at_0) and out_res == 0 and out_diff_u0 == 0
+             and not is_zero(res_same))
     return Identity(
         name="reflection_u0",
         equation="Section 2.1",
@@ -708,92 +688,3 @@ def reflection_symmetry(reduced: SymbolicModel | None = None, reflected: int = 1
     )
 
 
-# ---------------------------------------------------------------------------------------------
-# Lemma 1
-# ---------------------------------------------------------------------------------------------
-def lemma1_alpha_tau(psi: float, tau: float, eta: float) -> float:
-    """An explicit α_τ of Lemma 1: α_τ = max(4ψ/η, ln(2ψ/η)/τ).
-
-    For α > α_τ, ‖ε(0)‖ < ψ and t > τ the bound of Section 3.3 gives
-    |ε₁(t)| < ψ e^{−ατ} + 2ψ/α ≤ η/2 + η/2 = η.
-    """
-    import math
-
-    for nm, v in (("psi", psi), ("tau", tau), ("eta", eta)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise ValueError(f"{nm} must be a positive finite number; got {nm}={v!r}")
-    return max(4.0 * psi / eta, math.log(2.0 * psi / eta) / tau, 0.0)
-
-
-def lemma1_bound() -> Identity:
-    """The bound of Section 3.3 and Lemma 1, proven symbolically.
-
-    (i) The first row of A + uB − KC is (−α, 2, 0) for every u, so ε̇₁ = −αε₁ + 2ε₂.
-    (ii) ε₁(t) = e^{−αt}ε₁(0) + 2∫₀ᵗ e^{−α(t−s)}ε₂(s) ds solves it for an arbitrary function ε₂
-        (Leibniz rule; residual 0) with the right initial value — the unique solution.
-    (iii) ∫₀ᵗ e^{−α(t−s)} ds = (1 − e^{−αt})/α, and |ε₂(s)| ≤ ‖ε(s)‖ ≤ ‖ε(0)‖ by (10), so
-        |ε₁(t)| ≤ e^{−αt}|ε₁(0)| + 2‖ε(0)‖(1 − e^{−αt})/α.
-    (iv) Lemma 1: with α_τ = max(4ψ/η, ln(2ψ/η)/τ) both ψe^{−ατ} and 2ψ/α equal η/2 at α = α_τ
-        (from the respective terms of the max) and decrease strictly in α, so α > α_τ gives
-        |ε₁(t)| < η for all t > τ.
-    """
-    es = drone_exact_system()
-    K = _paper_gain(es)
-    M = es.A + U * es.B - K * es.C
-    row1 = sp.ImmutableMatrix(M[0, :])
-    row1_ok = _is_zero(row1 - sp.Matrix([[-ALPHA, 2, 0]]))
-
-    t, s = sp.symbols("t s", nonnegative=True)
-    e10 = sp.Symbol("epsilon1_0", real=True)
-    e2 = sp.Function("epsilon2")
-    e1 = sp.exp(-ALPHA * t) * e10 + 2 * sp.Integral(sp.exp(-ALPHA * (t - s)) * e2(s), (s, 0, t))
-    ode_res = sp.simplify(sp.diff(e1, t) - (-ALPHA * e1 + 2 * e2(t)))
-    init_res = sp.simplify(e1.subs(t, 0).doit() - e10)
-    kernel = sp.simplify(sp.integrate(sp.exp(-ALPHA * (t - s)), (s, 0, t)))
-    kernel_res = sp.simplify(kernel - (1 - sp.exp(-ALPHA * t)) / ALPHA)
-
-    psi, tau, eta = sp.symbols("psi tau eta", positive=True)
-    a1 = 4 * psi / eta
-    a2 = sp.log(2 * psi / eta) / tau
-    term_exp = psi * sp.exp(-ALPHA * tau)
-    term_lin = 2 * psi / ALPHA
-    at_a2 = sp.simplify(term_exp.subs(ALPHA, a2) - eta / 2)
-    at_a1 = sp.simplify(term_lin.subs(ALPHA, a1) - eta / 2)
-    decreasing = (sp.diff(term_exp, ALPHA).is_negative is True
-                  and sp.diff(term_lin, ALPHA).is_negative is True
-                  and sp.diff(sp.exp(-ALPHA * t), t).is_negative is True)
-    bound = sp.exp(-ALPHA * t) * sp.Abs(e10) + 2 * sp.Symbol("norm_eps0", nonnegative=True) * kernel
-    holds = (row1_ok and ode_res == 0 and init_res == 0 and kernel_res == 0 and at_a1 == 0
-             and at_a2 == 0 and decreasing)
-    return Identity(
-        name="lemma1_bound",
-        equation="Section 3.3, Lemma 1",
-        statement="|ε₁(t)| ≤ e^{−αt}|ε₁(0)| + 2‖ε(0)‖(1 − e^{−αt})/α, hence for α > α_τ = "
-                  "max(4ψ/η, ln(2ψ/η)/τ) and ‖ε(0)‖ < ψ: |ε₁(t)| < η for t > τ.",
-        lhs=e1,
-        rhs=bound,
-        residual=[ode_res, init_res, kernel_res, at_a1, at_a2],
-        holds=bool(holds),
-        steps=(("first row of A + uB − KC", row1),
-               ("ODE residual of the variation-of-constants formula", ode_res),
-               ("∫₀ᵗ e^{−α(t−s)} ds", kernel), ("ψe^{−ατ} − η/2 at α = ln(2ψ/η)/τ", at_a2),
-               ("2ψ/α − η/2 at α = 4ψ/η", at_a1), ("terms decreasing in α", decreasing)),
-    )
-
-
-def all_identities() -> list[Identity]:
-    """Every identity of this module for the drone, in the order of the paper."""
-    return [
-        moving_frame_identity(),
-        embedding_identity(),
-        embedding_equivalence(),
-        manifold_invariance(),
-        target_equilibrium(),
-        rotational_symmetry(),
-        reflection_symmetry(),
-        error_dynamics_identity(),
-        kc_identity(),
-        lyapunov_identity(),
-        observability_identity(),
-        lemma1_bound(),
-    ]
