@@ -21,7 +21,30 @@ __all__ = ["StateAffineSystem", "SymbolicModel", "Problem", "as_matrix"]
 
 
 def as_matrix(value: Any, name: str, ndim: int) -> np.ndarray:
-    """Convert ``value`` to a finite float array with ``ndim`` dimensions or raise ValueError."""
+    """Convert ``value`` to a finite, read-only float array with ``ndim`` dimensions.
+
+    A row or column (1 × k or k × 1) becomes a vector when ``ndim`` is 1; a vector becomes one
+    row when ``ndim`` is 2 (so ``C = [1, 0, 0]`` is the 1 × 3 output matrix of (5)).
+
+    Parameters
+    ----------
+    value : array_like
+        The entries.
+    name : str
+        The argument's name, used in the error message.
+    ndim : int
+        The required number of dimensions (1 or 2).
+
+    Returns
+    -------
+    ndarray
+        A read-only float array with ``ndim`` dimensions.
+
+    Raises
+    ------
+    ValueError
+        If ``value`` is not numeric, has the wrong number of dimensions, or has NaN/inf entries.
+    """
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -59,6 +82,12 @@ class StateAffineSystem:
         Names of the coordinates z₁ … zₙ used in ``relations``.
     name : str
         Human-readable name.
+
+    Raises
+    ------
+    ValueError
+        If a matrix has the wrong shape or a non-finite entry, if u_min ≥ u_max, or if a relation
+        uses a symbol that is not a coordinate.
     """
 
     A: np.ndarray
@@ -122,7 +151,25 @@ class StateAffineSystem:
 
     # -- evaluation ----------------------------------------------------------------------------
     def check_input(self, u: float, name: str = "u") -> float:
-        """Return ``u`` as float after checking it is finite and within [u_min, u_max]."""
+        """Return ``u`` as float after checking it is finite and within [u_min, u_max].
+
+        Parameters
+        ----------
+        u : float
+            The input value.
+        name : str, optional
+            The argument's name, used in the error message.
+
+        Returns
+        -------
+        float
+            ``u`` as a Python float (a relative slack of 1e-12 is allowed at the bounds).
+
+        Raises
+        ------
+        ValueError
+            If ``u`` is not finite or lies outside [u_min, u_max].
+        """
         uf = float(u)
         if not np.isfinite(uf):
             raise ValueError(f"{name} must be finite; got {u!r}")
@@ -132,11 +179,40 @@ class StateAffineSystem:
         return uf
 
     def frozen(self, u: float) -> np.ndarray:
-        """The frozen-input matrix A + u B of the linear part of (5)."""
+        """The frozen-input matrix A + u B of the linear part of (5).
+
+        Parameters
+        ----------
+        u : float
+            The frozen input value.
+
+        Returns
+        -------
+        ndarray
+            The (n, n) matrix A + u B.
+        """
         return self.A + float(u) * self.B
 
     def vector_field(self, z: np.ndarray, u: float | np.ndarray) -> np.ndarray:
-        """Evaluate ż = A z + u B z + b for z of shape (..., n) and u broadcastable to (...)."""
+        """Evaluate ż = A z + u B z + b of (5), vectorized.
+
+        Parameters
+        ----------
+        z : (..., n) array_like
+            States.
+        u : float or array_like
+            Inputs, broadcastable to ``z.shape[:-1]``.
+
+        Returns
+        -------
+        ndarray
+            ż, shape (..., n).
+
+        Raises
+        ------
+        ValueError
+            If the last dimension of ``z`` is not n.
+        """
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.n:
             raise ValueError(f"z must have last dimension {self.n}; got shape {z.shape}")
@@ -144,12 +220,34 @@ class StateAffineSystem:
         return z @ self.A.T + u * (z @ self.B.T) + self.b
 
     def output(self, z: np.ndarray) -> np.ndarray:
-        """s = C z for z of shape (..., n)."""
+        """The output s = C z of (5).
+
+        Parameters
+        ----------
+        z : (..., n) array_like
+            States.
+
+        Returns
+        -------
+        ndarray
+            s, shape (..., p).
+        """
         z = np.asarray(z, dtype=float)
         return z @ self.C.T
 
     def relation_residuals(self, z: np.ndarray) -> np.ndarray:
-        """Values of the invariant relations at z (shape (..., n)) -> (..., len(relations))."""
+        """Values g(z) of the invariant relations (for the drone z₁ − z₂² − z₃², i.e. 𝒵).
+
+        Parameters
+        ----------
+        z : (..., n) array_like
+            States.
+
+        Returns
+        -------
+        ndarray
+            Shape (..., number of relations); zero on the invariant manifold.
+        """
         z = np.asarray(z, dtype=float)
         if not self.relations:
             return np.zeros(z.shape[:-1] + (0,))
@@ -180,7 +278,31 @@ class StateAffineSystem:
 
 @dataclass(frozen=True, eq=False)
 class SymbolicModel:
-    """A single-input control-affine model ẋ = f₀(x) + u f₁(x), output h(x), in sympy."""
+    """A single-input control-affine model ẋ = f₀(x) + u f₁(x), output h(x), in sympy.
+
+    For the drone, model (1) (states (x, y, θ), f₀ = (cos θ, sin θ, 0), f₁ = (0, 0, 1),
+    h = x² + y²) and its moving-frame form (4).
+
+    Parameters
+    ----------
+    states : tuple of sympy.Symbol
+        The state x = (x₁, …, x_d).
+    drift : sympy.Matrix
+        The drift f₀(x), a column of length d.
+    control_field : sympy.Matrix
+        The control vector field f₁(x), a column of length d.
+    output : sympy expression or sympy.Matrix
+        The output h(x) (a column for several outputs).
+    input_symbol : sympy.Symbol, optional
+        The input u (default the real symbol ``u``).
+    name : str, optional
+        Human-readable name.
+
+    Raises
+    ------
+    ValueError
+        If ``drift`` or ``control_field`` is not a column of the length of ``states``.
+    """
 
     states: tuple[sp.Symbol, ...]
     drift: sp.Matrix
@@ -213,13 +335,15 @@ class SymbolicModel:
 class Problem:
     """A dynamic output stabilization problem for a state-affine system.
 
-    Attributes
+    Parameters
     ----------
     name : str
+        The problem's name (``"drone"`` for the paper's).
     system : StateAffineSystem
         The embedded system (5).
     z_target : (n,) array
-        Target equilibrium z* (for the drone (r², −r, 0)).
+        Target equilibrium z* (for the drone (r², 0, −r); the paper prints (r², −r, 0), which is
+        not an equilibrium of (5)).
     u_target : float
         Input at the target (for the drone u_max).
     feedback_indices : tuple of int
@@ -233,6 +357,12 @@ class Problem:
         The embedding z(x) in the states of ``reduced``.
     parameters : dict
         Problem parameters (for the drone u_max and r).
+
+    Raises
+    ------
+    ValueError
+        If z* has the wrong shape or is not an equilibrium of (5) at u*, if u* is outside the
+        input bounds, or if a feedback index is out of range.
     """
 
     name: str

@@ -18,7 +18,13 @@ __all__ = ["claim_modules", "run_all"]
 
 
 def claim_modules() -> list[ModuleType]:
-    """The claim modules of this package, in file-name order."""
+    """The claim modules of this package, in file-name order.
+
+    Returns
+    -------
+    list of module
+        Each module defines ``CLAIM_ID``, ``STATEMENT``, ``METHOD``, ``SECTION`` and ``check()``.
+    """
     mods = []
     for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
         if info.name.startswith("_"):
@@ -30,7 +36,19 @@ def claim_modules() -> list[ModuleType]:
 
 
 def run_all(on_result: Callable[[ClaimResult], None] | None = None) -> list[ClaimResult]:
-    """Run every claim check; ``on_result`` is called after each (for progress display)."""
+    """Run every claim check, in file-name order.
+
+    Parameters
+    ----------
+    on_result : callable, optional
+        Called with each :class:`~designkit.claims.ClaimResult` as soon as it is known (for
+        progress display).
+
+    Returns
+    -------
+    list of ClaimResult
+        One result per claim module.
+    """
     out = []
     for mod in claim_modules():
         res = mod.check()

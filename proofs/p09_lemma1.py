@@ -48,7 +48,37 @@ def _closed_loop_8(law: Any, alpha: float, u_max: float) -> Any:
 
 def spot_check(alpha: float, law: Any, eps0: np.ndarray, zh0: np.ndarray, t_final: float = 12.0,
                u_max: float = 1.0) -> dict[str, float]:
-    """Integrate (8) and return the worst violations of the Lemma-1 bound and of ‖ε‖ ≤ ‖ε(0)‖."""
+    """Integrate (8) and return the worst violations of the Lemma-1 bound and of ‖ε‖ ≤ ‖ε(0)‖.
+
+    The bound of Section 3.3 is |ε₁(t)| ≤ e^{−αt}|ε₁(0)| + 2‖ε(0)‖(1 − e^{−αt})/α and (10) gives
+    ‖ε(t)‖ ≤ ‖ε(0)‖; both slacks are measured at 2001 samples of t ∈ (0, t_final].
+
+    Parameters
+    ----------
+    alpha : float
+        The observer's α > 0 (gain K' = (α, 2, 0)).
+    law : callable
+        The feedback u(ẑ₂, ẑ₃).
+    eps0 : (3,) ndarray
+        The initial error ε(0).
+    zh0 : (2,) ndarray
+        The initial (ẑ₂, ẑ₃).
+    t_final : float, optional
+        The horizon.
+    u_max : float, optional
+        The drone's turning-rate bound.
+
+    Returns
+    -------
+    dict
+        ``min_bound_slack``, ``min_norm_slack`` (negative means a violation), ``max_abs_eps1``,
+        the sample and right-hand-side counts.
+
+    Raises
+    ------
+    RuntimeError
+        If the integration fails.
+    """
     w0 = np.concatenate([eps0, zh0])
     t = np.linspace(0.0, t_final, 2001)
     sol = solve_ivp(_closed_loop_8(law, alpha, u_max), (0.0, t_final), w0, method="DOP853",

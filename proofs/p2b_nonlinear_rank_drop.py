@@ -55,4 +55,11 @@ def _body() -> tuple[bool, dict[str, Any], float | None]:
 
 
 def check() -> ClaimResult:
+    """Run the check of this claim.
+
+    Returns
+    -------
+    ClaimResult
+        PASS/FAIL with the evidence and the margin (see ``STATEMENT`` and ``METHOD``).
+    """
     return timed_check(CLAIM_ID, STATEMENT, METHOD, SECTION, _body)

@@ -20,6 +20,13 @@ SECTION = "2.2, 3.1"
 
 
 def check() -> ClaimResult:
+    """Run the check of this claim.
+
+    Returns
+    -------
+    ClaimResult
+        PASS/FAIL with the evidence and the margin (see ``STATEMENT`` and ``METHOD``).
+    """
     def body() -> tuple[bool, dict, float | None]:
         s = drone(1.0).system
         obs = ConstantGainObserver.paper(s)  # K(α) = (αI + A')C' = (α, 2, 0)'

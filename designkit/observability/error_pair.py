@@ -44,7 +44,20 @@ class ErrorMatrixFamily(Protocol):
     system: StateAffineSystem
 
     def error_matrix(self, u: float, alpha: float) -> np.ndarray:
-        """M(u, α) = A + uB − K(α)C, the matrix of ε̇ = M ε (8)."""
+        """M(u, α) = A + uB − K(α)C, the matrix of ε̇ = M ε (8).
+
+        Parameters
+        ----------
+        u : float
+            A frozen input value.
+        alpha : float
+            The tuning parameter α > 0.
+
+        Returns
+        -------
+        ndarray
+            The (n, n) matrix M(u, α).
+        """
         ...
 
 

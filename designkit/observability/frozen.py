@@ -68,6 +68,7 @@ class PairObservability:
         return float(self.singular_values[-1])
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (keys u, rank, n, observable, sigma_min, singular_values, tol)."""
         return {
             "u": self.u,
             "rank": self.rank,
@@ -80,7 +81,29 @@ class PairObservability:
 
 
 def check_pair(M: Any, C: Any, m_name: str = "A", c_name: str = "C") -> tuple[np.ndarray, np.ndarray]:
-    """Validate a pair (C, M): M square finite (name ``m_name``), C with n columns (``c_name``)."""
+    """Validate a pair (C, M): M square and finite, C finite with n columns.
+
+    Parameters
+    ----------
+    M : (n, n) array_like
+        The state matrix (A + uB, or A + uB − KC for the error pair).
+    C : (p, n) array_like
+        The output matrix.
+    m_name : str, optional
+        The name of ``M`` in error messages.
+    c_name : str, optional
+        The name of ``C`` in error messages.
+
+    Returns
+    -------
+    M, C : ndarray
+        Read-only float arrays.
+
+    Raises
+    ------
+    ValueError
+        If M is not square, C does not have n columns, or an entry is not finite.
+    """
     M = as_matrix(M, m_name, 2)
     n = M.shape[0]
     if M.shape != (n, n):
@@ -100,13 +123,25 @@ def pair_observability(
 
     Parameters
     ----------
-    A : (n, n) array
-    C : (p, n) array
+    A : (n, n) array_like
+        The state matrix of the pair.
+    C : (p, n) array_like
+        The output matrix.
     tol : float, optional
         Singular values ≤ tol count as zero; default max(pn, n) · σ_max · ε (as numpy.linalg.
         matrix_rank).
     u : float, optional
         Recorded in the result (the frozen input the pair belongs to).
+
+    Returns
+    -------
+    PairObservability
+        Rank, singular values and the threshold used.
+
+    Raises
+    ------
+    ValueError
+        If the pair is malformed (see :func:`check_pair`) or ``tol`` is negative or not finite.
     """
     A, C = check_pair(A, C)
     n = A.shape[0]
@@ -129,8 +164,27 @@ def frozen_observability(
 ) -> PairObservability:
     """Observability of the frozen pair (C, A + uB) of (5) at the constant input u.
 
-    ``u`` must lie in [u_min, u_max] unless ``check_bounds=False`` (the algebraic question makes
-    sense for every real u, the control problem only inside the bounds).
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u : float
+        The constant input; it must lie in [u_min, u_max] unless ``check_bounds=False``.
+    tol : float, optional
+        Rank threshold (see :func:`pair_observability`).
+    check_bounds : bool, optional
+        Require u ∈ [u_min, u_max] (the algebraic question makes sense for every real u, the
+        control problem only inside the bounds).
+
+    Returns
+    -------
+    PairObservability
+        Of obsv(A + uB, C), with ``u`` recorded.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not a StateAffineSystem, or ``u`` is not finite or out of bounds.
     """
     if not isinstance(system, StateAffineSystem):
         raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
@@ -148,7 +202,29 @@ def frozen_observability(
 
 def frozen_rank(system: StateAffineSystem, u: float, *, tol: float | None = None,
                 check_bounds: bool = True) -> int:
-    """Rank of obsv(A + uB, C), the Kalman observability matrix of the frozen pair (C, A + uB)."""
+    """Rank of obsv(A + uB, C), the Kalman observability matrix of the frozen pair (C, A + uB).
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u : float
+        The constant input.
+    tol : float, optional
+        Rank threshold (see :func:`pair_observability`).
+    check_bounds : bool, optional
+        Require u ∈ [u_min, u_max].
+
+    Returns
+    -------
+    int
+        The rank (n when the frozen pair is observable).
+
+    Raises
+    ------
+    ValueError
+        As :func:`frozen_observability`.
+    """
     return frozen_observability(system, u, tol=tol, check_bounds=check_bounds).rank
 
 
@@ -170,6 +246,7 @@ class RankScan:
     singular_values: np.ndarray
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (keys u, rank, sigma_min)."""
         return {"u": self.u.tolist(), "rank": self.rank.tolist(), "sigma_min": self.sigma_min.tolist()}
 
 
@@ -180,7 +257,29 @@ def rank_scan(
     tol: float | None = None,
     check_bounds: bool = True,
 ) -> RankScan:
-    """Rank and σ_min of O(u) for u on a grid (default 201 points spanning [u_min, u_max])."""
+    """Rank and σ_min of O(u) for u on a grid (default 201 points spanning [u_min, u_max]).
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u_grid : int or iterable of float, optional
+        The number of evenly spaced inputs in [u_min, u_max] (≥ 2), or the inputs themselves.
+    tol : float, optional
+        Rank threshold (see :func:`pair_observability`).
+    check_bounds : bool, optional
+        Require every input to lie in [u_min, u_max].
+
+    Returns
+    -------
+    RankScan
+        Ranks, σ_min and all singular values along the grid.
+
+    Raises
+    ------
+    ValueError
+        If the grid has fewer than 2 points (as an int) or is empty, or an input is invalid.
+    """
     if isinstance(u_grid, (int, np.integer)):
         if int(u_grid) < 2:
             raise ValueError(f"u_grid must be ≥ 2 points or an array of inputs; got {u_grid!r}")

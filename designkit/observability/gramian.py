@@ -38,7 +38,17 @@ _C2 = 0.5 + np.sqrt(3.0) / 6.0
 
 @dataclass(frozen=True)
 class InputSignal:
-    """A scalar input u(t) on [t_start, t_end], as a vectorized callable."""
+    """A scalar input u(t) on [t_start, t_end], as a vectorized callable.
+
+    Parameters
+    ----------
+    fn : callable
+        t (ndarray) ↦ u(t) (ndarray of the same shape).
+    t_start, t_end : float
+        The interval on which the signal is defined (±inf for a constant).
+    description : str, optional
+        What the signal is, for reports.
+    """
 
     fn: Callable[[np.ndarray], np.ndarray]
     t_start: float
@@ -46,6 +56,7 @@ class InputSignal:
     description: str = ""
 
     def __call__(self, t: Any) -> np.ndarray:
+        """u(t) as a float array of the shape of ``t``."""
         return np.asarray(self.fn(np.asarray(t, dtype=float)), dtype=float)
 
 
@@ -56,7 +67,24 @@ def input_signal(
 ) -> InputSignal:
     """Make an :class:`InputSignal` from a constant, a callable u(t), or samples (t, u).
 
-    Samples are interpolated linearly and define the signal only on [t[0], t[-1]].
+    Parameters
+    ----------
+    u : float, callable, tuple (t, u) of arrays, or InputSignal
+        A constant input, a function u(t) (vectorized or scalar), or samples interpolated
+        linearly that define the signal only on [t[0], t[-1]]; an InputSignal is returned as is.
+    t_start, t_end : float, optional
+        The interval of a callable input.
+
+    Returns
+    -------
+    InputSignal
+        The vectorized signal.
+
+    Raises
+    ------
+    ValueError
+        If the samples are not two equal-length strictly increasing arrays of ≥ 2 entries, or a
+        constant is not a finite number.
     """
     if isinstance(u, InputSignal):
         return u
@@ -73,7 +101,7 @@ def input_signal(
     if callable(u):
         f = u
 
-        def fn(t: np.ndarray) -> np.ndarray:
+        def _fn(t: np.ndarray) -> np.ndarray:
             try:
                 v = np.asarray(f(t), dtype=float)
                 if v.shape == t.shape:
@@ -82,7 +110,7 @@ def input_signal(
                 pass
             return np.array([float(f(float(s))) for s in t.ravel()]).reshape(t.shape)
 
-        return InputSignal(fn, float(t_start), float(t_end), "callable u(t)")
+        return InputSignal(_fn, float(t_start), float(t_end), "callable u(t)")
     try:
         c = float(u)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
@@ -99,6 +127,20 @@ def expm_batch(X: np.ndarray, degree: int = 12, radius: float = 0.25) -> np.ndar
     polynomial is then ≤ radius^(d+1)/(d+1)! (≈ 2.4e−18 for the defaults) relative, before the s
     squarings.  scipy.linalg.expm gives the same to round-off but is ~100× slower on stacks of
     6 × 6 matrices.
+
+    Parameters
+    ----------
+    X : (..., m, m) array_like
+        The matrices.
+    degree : int, optional
+        Degree d of the Taylor polynomial.
+    radius : float, optional
+        The ∞-norm bound after scaling.
+
+    Returns
+    -------
+    ndarray
+        exp(X), shape (..., m, m).
     """
     X = np.asarray(X, dtype=float)
     norms = np.max(np.sum(np.abs(X), axis=-1), axis=-1)
@@ -175,7 +217,33 @@ def observability_gramian(
 ) -> np.ndarray:
     """W(t₀, t₀ + T) of (G) for the pair (C, A + u(t)B), by the Magnus scheme (M4).
 
-    ``steps`` (default max(50, ⌈100 T⌉)) equal steps on the window; error O(h⁴) for smooth u.
+    W(t₀, t₀ + T) = ∫ Φ(t, t₀)' C'C Φ(t, t₀) dt along ż = (A + u(t)B) z.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u : float, callable, tuple (t, u) or InputSignal
+        The input on the window (see :func:`input_signal`).
+    t0 : float
+        The window start t₀.
+    T : float
+        The window length T > 0.
+    steps : int, optional
+        Number of equal steps on the window (default max(50, ⌈100 T⌉)); error O(h⁴) for smooth u.
+    check_bounds : bool, optional
+        Require u(t) ∈ [u_min, u_max] at the quadrature nodes.
+
+    Returns
+    -------
+    ndarray
+        The symmetric (n, n) Gramian.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not a StateAffineSystem, a time is not finite (T not positive),
+        ``steps`` < 1, or the input leaves its bounds.
     """
     if not isinstance(system, StateAffineSystem):
         raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
@@ -197,14 +265,20 @@ def observability_gramian(
 class SlidingGramian:
     """Gramians W(t₀, t₀ + T) of (G) on sliding windows.
 
-    Attributes
+    Parameters
     ----------
-    t_start : (m,) window starts t₀
-    window : float, T
-    gramians : (m, n, n)
-    lambda_min, lambda_max : (m,) extreme eigenvalues of each W
-    u_abs_min : (m,) min |u| over the quadrature nodes of each window
-    step : float, integration step h
+    t_start : (m,) ndarray
+        The window starts t₀.
+    window : float
+        The window length T.
+    gramians : (m, n, n) ndarray
+        W(t₀, t₀ + T) for each window.
+    lambda_min, lambda_max : (m,) ndarray
+        The extreme eigenvalues of each W.
+    u_abs_min : (m,) ndarray
+        min |u| over the quadrature nodes of each window.
+    step : float
+        The integration step h.
     """
 
     t_start: np.ndarray
@@ -221,6 +295,7 @@ class SlidingGramian:
         return self.t_start + 0.5 * self.window
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: window, step, number of windows and the extremes of λ_min."""
         i = int(np.argmin(self.lambda_min))
         return {
             "window": self.window,
@@ -247,6 +322,35 @@ def sliding_gramian(
 
     The windows lie in [t_start, t_end]; T = ``window`` is rounded to a whole number of steps
     h ≈ ``step``.  All windows share the per-step propagators of (M4) and are advanced together.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u : float, callable, tuple (t, u) or InputSignal
+        The input (see :func:`input_signal`); samples must cover [t_start, t_end].
+    t_start, t_end : float
+        The interval covered by the windows.
+    window : float
+        The window length T > 0, at most t_end − t_start.
+    step : float, optional
+        The integration step h > 0 (adjusted so that T/h is whole).
+    stride : int, optional
+        Windows start every ``stride`` steps.
+    check_bounds : bool, optional
+        Require u(t) ∈ [u_min, u_max] at the quadrature nodes.
+
+    Returns
+    -------
+    SlidingGramian
+        The Gramians and their extreme eigenvalues, window by window.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not a StateAffineSystem, the window is longer than the interval, a
+        time or step is invalid, ``stride`` is not a positive integer, or the samples do not
+        cover the interval.
     """
     if not isinstance(system, StateAffineSystem):
         raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")

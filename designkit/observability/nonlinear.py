@@ -81,7 +81,25 @@ class NonlinearRank:
         return self.generic_rank == self.n
 
     def rank_at(self, x: Any, u: float) -> int:
-        """Numerical rank of J(x, u) at a state x (length n) and constant input u."""
+        """Numerical rank of J(x, u) at a state x and a constant input u.
+
+        Parameters
+        ----------
+        x : array_like
+            The state, n entries.
+        u : float
+            The constant input.
+
+        Returns
+        -------
+        int
+            ``numpy.linalg.matrix_rank`` of J(x, u).
+
+        Raises
+        ------
+        ValueError
+            If ``x`` does not have n entries.
+        """
         xv = np.asarray(x, dtype=float).reshape(-1)
         if xv.shape != (self.n,):
             raise ValueError(f"x must have {self.n} entries; got shape {np.shape(x)}")
@@ -102,6 +120,7 @@ class NonlinearRank:
         return f"full rank {self.n} except where {conds}"
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (exact expressions as strings) with a one-line ``summary``."""
         return {
             "states": [str(s) for s in self.states],
             "input": str(self.input_symbol),
@@ -159,6 +178,16 @@ def nonlinear_rank(model: SymbolicModel, *, max_order: int | None = None) -> Non
         derivatives can only raise the rank; for a model embedded in an n_z-dimensional
         state-affine system (5), N = n_z − 1 already gives the whole codistribution
         (Cayley–Hamilton on A + uB), which for (4) is N = 2 = n.
+
+    Returns
+    -------
+    NonlinearRank
+        The Lie derivatives, J(x, u), its generic rank and where the rank drops.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not a SymbolicModel or ``max_order`` is not a non-negative integer.
     """
     if not isinstance(model, SymbolicModel):
         raise ValueError(f"model must be a SymbolicModel; got {type(model).__name__}")

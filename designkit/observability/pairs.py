@@ -67,6 +67,7 @@ class SymmetryCheck:
     residual: tuple[sp.Expr, ...]
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
         return {
             "output_invariant": self.output_invariant,
             "symmetry_for_all_inputs": self.all_inputs,
@@ -105,6 +106,23 @@ def symmetry_inputs(model: SymbolicModel, mapping: Sequence[sp.Expr]) -> Symmetr
     The residual Dg f_u − f_u ∘ g is affine in u, = r₀(x) + u r₁(x); it vanishes identically
     for all u iff r₀ = r₁ = 0, and for the single input u* iff r₀ + u* r₁ ≡ 0, which is solved
     for u* from the coefficients.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        ẋ = f_u(x) = f₀(x) + u f₁(x) with output h(x).
+    mapping : sequence of sympy expressions
+        g(x), one component per state, in ``model.states``.
+
+    Returns
+    -------
+    SymmetryCheck
+        Whether h ∘ g = h, whether (S) holds for every u, and the inputs u* for which it holds.
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not a SymbolicModel or ``mapping`` has the wrong number of components.
     """
     if not isinstance(model, SymbolicModel):
         raise ValueError(f"model must be a SymbolicModel; got {type(model).__name__}")
@@ -168,6 +186,7 @@ class PairSimulation:
     atol: float
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
         return {
             "max_output_difference": self.max_output_difference,
             "relative_output_difference": self.relative_output_difference,
@@ -201,7 +220,36 @@ def simulate_pair(
     rtol: float = 1e-12,
     atol: float = 1e-12,
 ) -> PairSimulation:
-    """Integrate ẋ = f₀(x) + u(t) f₁(x) from x₀ᵃ and x₀ᵇ (DOP853) and compare outputs and states."""
+    """Integrate ẋ = f₀(x) + u(t) f₁(x) from x₀ᵃ and x₀ᵇ (DOP853) and compare outputs and states.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        The model (1) or (4).
+    x0_a, x0_b : sequence of float
+        The two initial states.
+    u : float or callable
+        A constant input or u(t).
+    t_final : float
+        The horizon, > 0.
+    n_samples : int, optional
+        Number of output samples on [0, t_final] (≥ 2).
+    rtol, atol : float, optional
+        Tolerances of scipy's DOP853.
+
+    Returns
+    -------
+    PairSimulation
+        Both trajectories, both outputs and the largest output difference.
+
+    Raises
+    ------
+    ValueError
+        If an initial state has the wrong length or is not finite, ``t_final`` is not a positive
+        finite number, ``n_samples`` < 2, or ``u`` is not a finite number or a callable.
+    RuntimeError
+        If the integration fails.
+    """
     if not isinstance(model, SymbolicModel):
         raise ValueError(f"model must be a SymbolicModel; got {type(model).__name__}")
     n = len(model.states)
@@ -222,13 +270,13 @@ def simulate_pair(
     rhs = sp.lambdify((*model.states, us), list(model.vector_field), "math")
     hf = sp.lambdify(model.states, model.output, "numpy")
 
-    def f(t: float, x: np.ndarray) -> list[float]:
+    def _f(t: float, x: np.ndarray) -> list[float]:
         return rhs(*x, float(u_fn(t)))
 
     ts = np.linspace(0.0, tf, int(n_samples))
     sols = []
     for x0 in (xa, xb):
-        s = solve_ivp(f, (0.0, tf), x0, method="DOP853", t_eval=ts, rtol=rtol, atol=atol)
+        s = solve_ivp(_f, (0.0, tf), x0, method="DOP853", t_eval=ts, rtol=rtol, atol=atol)
         if not s.success:
             raise RuntimeError(f"integration of the pair failed: {s.message}")
         sols.append(s.y.T)
@@ -249,7 +297,20 @@ def simulate_pair(
 
 
 def rotation_map(states: Sequence[sp.Symbol], phi: sp.Expr) -> list[sp.Expr]:
-    """(x, y, θ) ↦ (x cos φ − y sin φ, x sin φ + y cos φ, θ + φ): rotation of the plane by φ."""
+    """(x, y, θ) ↦ (x cos φ − y sin φ, x sin φ + y cos φ, θ + φ): rotation of the plane by φ.
+
+    Parameters
+    ----------
+    states : sequence of three sympy.Symbol
+        (x, y, θ) of model (1).
+    phi : sympy expression
+        The rotation angle φ.
+
+    Returns
+    -------
+    list of sympy expressions
+        The image of (x, y, θ).
+    """
     x, y, th = states
     return [x * sp.cos(phi) - y * sp.sin(phi), x * sp.sin(phi) + y * sp.cos(phi), th + phi]
 
@@ -258,13 +319,34 @@ def heading_reflection_map(states: Sequence[sp.Symbol]) -> list[sp.Expr]:
     """(x, y, θ) ↦ (mirror of (x, y) across the line through 0 along the heading θ, θ).
 
     This is ỹ ↦ −ỹ of (4) written in the coordinates of (1): R(θ)' diag(1, −1) R(θ) (x, y)'.
+
+    Parameters
+    ----------
+    states : sequence of three sympy.Symbol
+        (x, y, θ) of model (1).
+
+    Returns
+    -------
+    list of sympy expressions
+        The image of (x, y, θ).
     """
     x, y, th = states
     return [x * sp.cos(2 * th) + y * sp.sin(2 * th), x * sp.sin(2 * th) - y * sp.cos(2 * th), th]
 
 
 def frame_reflection_map(states: Sequence[sp.Symbol]) -> list[sp.Expr]:
-    """(x̃, ỹ) ↦ (x̃, −ỹ), the reflection of (4)."""
+    """(x̃, ỹ) ↦ (x̃, −ỹ), the reflection of (4).
+
+    Parameters
+    ----------
+    states : sequence of two sympy.Symbol
+        (x̃, ỹ) of model (4).
+
+    Returns
+    -------
+    list of sympy expressions
+        The image (x̃, −ỹ).
+    """
     xt, yt = states
     return [xt, -yt]
 
@@ -303,6 +385,7 @@ class IndistinguishablePair:
                 and self.simulation.min_state_distance > 1e-6)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
         return {
             "name": self.name,
             "model": self.model,
@@ -335,6 +418,33 @@ def figure1_pairs(
        flight, in model (1) (the two straight trajectories of Figure 1);
     3. ``reflection (4), u ≡ 0``: (x̃, ỹ) and (x̃, −ỹ) in the moving frame (4), if ``reduced``
        is given (with (x̃, ỹ) = R(θ)(x, y) by (3)).
+
+    Parameters
+    ----------
+    original : SymbolicModel
+        The planar model (1) in (x, y, θ).
+    reduced : SymbolicModel, optional
+        Its moving-frame model (4), for the third pair.
+    x0 : sequence of three float, optional
+        The initial state (x, y, θ) (default Figure 2's (3, 5, π/4)); not the origin.
+    phi : float, optional
+        The rotation angle φ of the first pair.
+    t_final : float, optional
+        The horizon of the simulations.
+    turning_input : callable, optional
+        u(t) for the rotation pair (default 0.8 sin t).
+    n_samples : int, optional
+        Output samples per simulation.
+
+    Returns
+    -------
+    list of IndistinguishablePair
+        Two or three pairs, each with its exact symmetry check and its simulation.
+
+    Raises
+    ------
+    ValueError
+        If ``original`` is not planar, or ``x0`` is not three finite numbers away from the origin.
     """
     if len(original.states) != 3:
         raise ValueError(f"original must be a planar model in (x, y, θ); got states {original.states}")
@@ -347,8 +457,10 @@ def figure1_pairs(
     if turning_input is None:
         input_text = "u(t) = 0.8 sin t (any input)"
 
-        def turning_input(t: float) -> float:
+        def _default_turning_input(t: float) -> float:
             return 0.8 * np.sin(t)
+
+        turning_input = _default_turning_input
     st = original.states
     out = []
     phis = sp.nsimplify(phi, [sp.pi])

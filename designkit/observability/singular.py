@@ -47,7 +47,25 @@ def _rational_matrix(M: np.ndarray) -> sp.Matrix:
 
 
 def symbolic_observability_matrix(system: StateAffineSystem, u: sp.Symbol = U) -> sp.Matrix:
-    """O(u) = [C; C(A + uB); …; C(A + uB)^{n−1}] with exact rational entries, polynomial in u."""
+    """O(u) = [C; C(A + uB); …; C(A + uB)^{n−1}] with exact rational entries, polynomial in u.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5); each float entry becomes the rational of its shortest decimal form.
+    u : sympy.Symbol, optional
+        The input symbol (default the real symbol ``u``).
+
+    Returns
+    -------
+    sympy.Matrix
+        The (pn, n) observability matrix (for the drone [[1, 0, 0], [0, 2, 0], [0, 0, 2u]]).
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not a StateAffineSystem.
+    """
     if not isinstance(system, StateAffineSystem):
         raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
     A, B, C = (_rational_matrix(M) for M in (system.A, system.B, system.C))
@@ -100,12 +118,26 @@ class SingularInputs:
         return tuple(v for v in self.values if self.u_min <= v <= self.u_max)
 
     def contains(self, u: float, tol: float = 1e-12) -> bool:
-        """Is the pair singular at u (within ``tol`` of a root, or never observable)?"""
+        """Is the pair singular at u (within ``tol`` of a root, or never observable)?
+
+        Parameters
+        ----------
+        u : float
+            The input value.
+        tol : float, optional
+            Relative distance to a root, tol · max(1, |root|), that counts as equal.
+
+        Returns
+        -------
+        bool
+            True at a singular input (always, when the pair is never observable).
+        """
         if self.never_observable:
             return True
         return any(abs(v - float(u)) <= tol * max(1.0, abs(v)) for v in self.values)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (exact roots and the gcd as strings)."""
         return {
             "values": list(self.values),
             "exact": [str(e) for e in self.exact],
@@ -144,6 +176,25 @@ def singular_inputs(system: StateAffineSystem, *, method: str = "auto",
     ``method="minors"``: gcd of the maximal minors of the symbolic observability matrix;
     ``"gram"``: real roots of det(O'O) (Cauchy–Binet, module docstring); ``"auto"``: minors when
     there are at most ``max_minors`` of them.  Roots by ``sympy.real_roots`` (exact).
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    method : {"auto", "minors", "gram"}, optional
+        How the polynomial whose real roots are the singular inputs is formed (above).
+    max_minors : int, optional
+        With ``"auto"``, the largest number of maximal minors for which ``"minors"`` is used.
+
+    Returns
+    -------
+    SingularInputs
+        The real singular inputs (for the drone exactly {0}), exact and as floats.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is not one of the three, or ``system`` is not a StateAffineSystem.
     """
     if method not in ("auto", "minors", "gram"):
         raise ValueError(f"method must be 'auto', 'minors' or 'gram'; got {method!r}")

@@ -17,7 +17,13 @@ __all__ = ["drone", "drone_original_model", "drone_derivation"]
 
 
 def drone_original_model() -> SymbolicModel:
-    """Model (1): ẋ = cos θ, ẏ = sin θ, θ̇ = u, output ρ² = x² + y²."""
+    """Model (1): ẋ = cos θ, ẏ = sin θ, θ̇ = u, output ρ² = x² + y².
+
+    Returns
+    -------
+    SymbolicModel
+        The kinematic drone (1) in the states (x, y, θ).
+    """
     x, y, th = sp.symbols("x y theta", real=True)
     return SymbolicModel(
         states=(x, y, th),
@@ -44,6 +50,15 @@ def drone_derivation() -> tuple[SymbolicModel, SymbolicModel, Embedding]:
     of (4) with h = x̃² + ỹ²).  The embedding's ``system`` carries the placeholder bounds
     u ∈ [−1, 1]; :func:`drone` rebuilds the system with the requested u_max.  Treat the returned
     objects as read-only: they are shared between calls.
+
+    Returns
+    -------
+    original : SymbolicModel
+        Model (1).
+    reduced : SymbolicModel
+        The moving-frame model (4).
+    embedding : Embedding
+        The embedding (5) of (4) with z = (x̃² + ỹ², x̃, ỹ).
     """
     return _cached_drone_derivation()
 
@@ -60,6 +75,21 @@ def drone(u_max: float = 1.0) -> Problem:
     (4) at u = u_max is (x̃, ỹ) = (0, −r) (Section 2.1 and the point P* of Section 3), so in the
     coordinates z = (x̃² + ỹ², x̃, ỹ) the target is z* = (r², 0, −r).  The constructor of
     :class:`~designkit.systems.Problem` checks that z* is an equilibrium of (5).
+
+    Parameters
+    ----------
+    u_max : float, optional
+        The turning-rate bound u_max > 0 (input u ∈ [−u_max, u_max]).
+
+    Returns
+    -------
+    Problem
+        The drone problem: system (5), z* = (r², 0, −r), u* = u_max, feedback on (ẑ₂, ẑ₃).
+
+    Raises
+    ------
+    ValueError
+        If ``u_max`` is not a positive finite number.
     """
     try:
         um = float(u_max)

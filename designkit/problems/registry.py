@@ -12,7 +12,29 @@ __all__ = ["load_problem"]
 
 
 def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Problem:
-    """Return the problem named ``spec`` ("drone") or loaded from the TOML file at ``spec``."""
+    """Resolve a ``--problem`` argument: the built-in ``"drone"`` or the path of a TOML file.
+
+    Parameters
+    ----------
+    spec : str or Path, optional
+        ``"drone"`` (the paper's problem) or the path of a ``.toml`` problem file.
+    u_max : float, optional
+        The drone's turning-rate bound u_max > 0 (default 1); ignored for a problem file, whose
+        bounds are in the file.
+
+    Returns
+    -------
+    Problem
+        The resolved problem.
+
+    Raises
+    ------
+    ValueError
+        If ``spec`` is neither ``"drone"`` nor a ``.toml`` path, if ``u_max`` is not a positive
+        finite number, or if the file is malformed (see :func:`load_toml_problem`).
+    FileNotFoundError
+        If the problem file does not exist.
+    """
     s = str(spec)
     if s == "drone":
         return drone(1.0 if u_max is None else u_max)

@@ -69,6 +69,7 @@ class _Where:
         self.source = source
 
     def error(self, table: str, message: str) -> ValueError:
+        """The ValueError ``"<file>: [<table>]: <message>"`` (the caller raises it)."""
         where = f"[{table}]" if table else "top level"
         return ValueError(f"{self.source}: {where}: {message}")
 
@@ -76,8 +77,27 @@ class _Where:
 def load_toml_problem(path: str | Path) -> Problem:
     """Load a :class:`~designkit.systems.Problem` from the TOML file at ``path`` (format above).
 
-    Raises ``FileNotFoundError`` when the file does not exist and ``ValueError`` naming the
-    offending key (and shape) for every malformed or inconsistent entry.
+    The file is data: parsed as TOML, its expressions read by the parser of this module (never
+    evaluated as code), and every claim in it — the embedding identity, the invariance of the
+    relations under (5), z* an equilibrium on them — re-checked exactly.
+
+    Parameters
+    ----------
+    path : str or Path
+        The problem file.
+
+    Returns
+    -------
+    Problem
+        The problem: system (5), target (z*, u*), feedback coordinates, optional model.
+
+    Raises
+    ------
+    FileNotFoundError
+        If the file does not exist.
+    ValueError
+        Naming the file, the table and the key (and shape) for every malformed or inconsistent
+        entry, and for a file that is not valid TOML.
     """
     p = Path(path)
     if not p.is_file():
@@ -136,7 +156,28 @@ def _parse(text: str, names: dict[str, sp.Symbol], label: str, table: str, w: _W
 
 
 def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
-    """Build a :class:`~designkit.systems.Problem` from the parsed TOML mapping (see module doc)."""
+    """Build a :class:`~designkit.systems.Problem` from the parsed TOML mapping (see module doc).
+
+    Parameters
+    ----------
+    raw : dict
+        The parsed TOML document (tables ``system``, ``target``, optional ``model``,
+        ``parameters``).
+    source : str, optional
+        Where the mapping came from, prefixed to every error message.
+
+    Returns
+    -------
+    Problem
+        The checked problem.
+
+    Raises
+    ------
+    ValueError
+        ``"<source>: [<table>]: <message>"`` for every malformed or inconsistent entry: unknown
+        or missing keys, wrong shapes, matrices that disagree with the embedding of ``[model]``,
+        relations not invariant under (5), a target that is not an equilibrium on them.
+    """
     w = _Where(source)
     if not isinstance(raw, dict):
         raise w.error("", "a problem file must be a TOML table")

@@ -33,7 +33,15 @@ __all__ = [
 
 
 class EmbeddingError(ValueError):
-    """The observation space did not close within ``max_dim`` or is not of the handled class."""
+    """The observation space did not close within ``max_dim`` or is not of the handled class.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, for the user.
+    span : sequence of sympy expressions, optional
+        The functions φ₁, φ₂, … of the observation space reached so far (kept as ``span``).
+    """
 
     def __init__(self, message: str, span: Sequence[sp.Expr] = ()) -> None:
         super().__init__(message)
@@ -42,9 +50,9 @@ class EmbeddingError(ValueError):
 
 @dataclass(frozen=True, eq=False)
 class Embedding:
-    """Result of :func:`embed`.
+    """Result of :func:`embed`: the coordinates z(x) and the system (5) they satisfy.
 
-    Attributes
+    Parameters
     ----------
     coordinates : sympy Matrix
         z(x) = (φ₁(x), …, φₙ(x)).
@@ -54,11 +62,11 @@ class Embedding:
         Polynomial relations among the coordinates (the invariant manifold, e.g. z₁ − z₂² − z₃²).
     states : tuple of sympy symbols
         The original states x.
-    A_exact, B_exact, b_exact, C_exact : sympy ImmutableMatrix
+    A_exact, B_exact, b_exact, C_exact : sympy ImmutableMatrix, optional
         The matrices of (5) in exact (rational) arithmetic; ``system`` holds their float values.
-    drift, control_field : sympy ImmutableMatrix
+    drift, control_field : sympy ImmutableMatrix, optional
         The fields f₀, f₁ that were embedded.
-    outputs : tuple of sympy expressions
+    outputs : tuple of sympy expressions, optional
         The outputs h(x) (one per row of C).
     """
 
@@ -77,8 +85,20 @@ class Embedding:
     def identity_residuals(self) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix]:
         """Residuals of the embedding identity, canonically simplified (zero when it holds).
 
-        Returns (r_f, r_h) with r_f = ∂z/∂x (f₀ + u f₁) − (A z + u B z + b), stacked as
-        [r_f|_{u=0}, coefficient of u], and r_h = h(x) − C z(x): the identity behind (5).
+        The identity behind (5): ∂z/∂x (f₀ + u f₁) = A z + u B z + b and h(x) = C z(x).
+
+        Returns
+        -------
+        r_f : sympy.ImmutableMatrix
+            ∂z/∂x (f₀ + u f₁) − (A z + u B z + b), stacked as [r_f|_{u=0}; coefficient of u]
+            (2n entries).
+        r_h : sympy.ImmutableMatrix
+            h(x) − C z(x) (p entries).
+
+        Raises
+        ------
+        ValueError
+            If the embedding does not carry its exact matrices and fields.
         """
         if self.A_exact is None or self.drift is None or self.control_field is None:
             raise ValueError("this Embedding does not carry its exact matrices and fields")
@@ -89,10 +109,10 @@ class Embedding:
         rh = sp.Matrix(list(self.outputs)) - sp.Matrix(self.C_exact) * z
         canon = _Canon(self.states)
 
-        def simp(m: sp.Matrix) -> sp.ImmutableMatrix:
+        def _simp(m: sp.Matrix) -> sp.ImmutableMatrix:
             return sp.ImmutableMatrix([canonical_zero(e, canon) for e in m]).reshape(*m.shape)
 
-        return simp(sp.Matrix.vstack(r0, r1)), simp(rh)
+        return _simp(sp.Matrix.vstack(r0, r1)), _simp(rh)
 
     def change_coordinates(self, T: sp.MatrixBase | Sequence[Sequence[Any]]) -> Embedding:
         """The same embedding in the coordinates z' = T z (T constant, invertible).
@@ -100,6 +120,21 @@ class Embedding:
         A' = T A T⁻¹, B' = T B T⁻¹, b' = T b, C' = C T⁻¹, z'(x) = T z(x), and each relation
         g(z) becomes g(T⁻¹ z').  For example the embedding of (1) maps to the paper's ordering and
         signs of (5) with T = diag(1, 1, −1).
+
+        Parameters
+        ----------
+        T : (n, n) sympy matrix or nested sequence
+            The constant, invertible change of coordinates (entries converted to exact numbers).
+
+        Returns
+        -------
+        Embedding
+            The embedding in the coordinates z' = T z.
+
+        Raises
+        ------
+        ValueError
+            If T is not n × n or is singular, or the embedding has no exact matrices.
         """
         if self.A_exact is None:
             raise ValueError("this Embedding does not carry its exact matrices")
@@ -132,7 +167,22 @@ class Embedding:
 
 
 def lie_derivative(phi: sp.Expr, field: sp.Matrix, states: Sequence[sp.Symbol]) -> sp.Expr:
-    """L_f φ = ∇φ · f."""
+    """The Lie derivative L_f φ = ∇φ · f = Σᵢ ∂φ/∂xᵢ fᵢ.
+
+    Parameters
+    ----------
+    phi : sympy expression
+        The function φ(x).
+    field : sympy.Matrix
+        The vector field f(x), a column of the length of ``states``.
+    states : sequence of sympy.Symbol
+        The states x.
+
+    Returns
+    -------
+    sympy expression
+        L_f φ, expanded.
+    """
     return sp.expand(sum(sp.diff(phi, s) * field[i] for i, s in enumerate(states)))
 
 
@@ -153,6 +203,7 @@ class _Canon:
         self.back.update({self.cos[s]: sp.cos(s) for s in self.states})
 
     def poly(self, expr: sp.Expr) -> sp.Poly:
+        """``expr`` as a polynomial in the generators, reduced modulo sin² + cos² − 1."""
         e = sp.expand(sp.expand_trig(sp.sympify(expr)))
         rep = {}
         for s in self.states:
@@ -170,13 +221,29 @@ class _Canon:
         return sp.Poly(rem, *self.gens)
 
     def to_expr(self, p: sp.Poly) -> sp.Expr:
+        """The polynomial p back as an expression in the states and sin/cos of the states."""
         return sp.expand(p.as_expr().xreplace(self.back))
 
 
 def canonical_zero(expr: sp.Expr, canon: _Canon | Sequence[sp.Symbol]) -> sp.Expr:
     """Canonical form of ``expr`` (polynomial in states and sin/cos, modulo sin² + cos² − 1).
 
-    The result is 0 exactly when ``expr`` vanishes identically.
+    Parameters
+    ----------
+    expr : sympy expression
+        A polynomial in the states and in sin/cos of the states.
+    canon : sequence of sympy.Symbol
+        The states (or an internal canonical-form object built from them).
+
+    Returns
+    -------
+    sympy expression
+        The canonical form: 0 exactly when ``expr`` vanishes identically.
+
+    Raises
+    ------
+    EmbeddingError
+        If ``expr`` is not polynomial in the states and sin/cos of the states.
     """
     c = canon if isinstance(canon, _Canon) else _Canon(canon)
     return c.to_expr(c.poly(expr))
@@ -231,16 +298,33 @@ def embed(
 
     Parameters
     ----------
-    drift, control_field : column vectors f₀(x), f₁(x) (sympy)
-    output : h(x), or a list of outputs (rows of C)
-    states : the state symbols x
-    max_dim : bound on n; exceeded → :class:`EmbeddingError` showing the span reached
-    u_min, u_max : input bounds of the returned system
-    relations : compute the polynomial relations among the coordinates (Gröbner elimination)
+    drift, control_field : sympy.Matrix or sequence of sympy expressions
+        The column vectors f₀(x), f₁(x).
+    output : sympy expression or sequence of sympy expressions
+        h(x), or a list of outputs (the rows of C).
+    states : sequence of sympy.Symbol
+        The state symbols x.
+    max_dim : int, optional
+        Bound on n; exceeded → :class:`EmbeddingError` showing the span reached.
+    u_min, u_max : float, optional
+        Input bounds of the returned system.
+    relations : bool, optional
+        Compute the polynomial relations among the coordinates (Gröbner elimination).
+    name : str, optional
+        Name of the returned :class:`~designkit.systems.StateAffineSystem`.
 
     Returns
     -------
     Embedding
+        The coordinates z(x), the system (5) with its relations and the exact matrices.
+
+    Raises
+    ------
+    ValueError
+        If the states, fields or outputs are malformed or use symbols that are not states.
+    EmbeddingError
+        If the observation space does not close within ``max_dim``, an output has a constant
+        term, or L_{f₁} of a coordinate has a constant part (a u-affine b).
     """
     states = tuple(states)
     if not states or not all(isinstance(s, sp.Symbol) for s in states):
@@ -276,7 +360,7 @@ def embed(
     queue: list[sp.Poly] = []
     zero = (0,) * len(canon.gens)
 
-    def add(p: sp.Poly, monic: bool) -> None:
+    def _add(p: sp.Poly, monic: bool) -> None:
         if monic:
             p = p - sp.Poly(p.coeff_monomial(zero), *canon.gens)
             p = p.monic()
@@ -295,7 +379,7 @@ def embed(
         if sol is None or sol[1] != 0:
             if ph.coeff_monomial(zero) != 0:
                 raise EmbeddingError(f"output {h} has a constant term; subtract it first")
-            add(ph, monic=False)
+            _add(ph, monic=False)
 
     if not basis:
         raise EmbeddingError(f"the output {outputs} is identically zero: there is nothing to embed")
@@ -309,7 +393,7 @@ def embed(
             d = canon.poly(lie_derivative(phi, field, states))
             store[done] = d
             if _solve_in_span(d, basis, canon) is None:
-                add(d, monic=True)
+                _add(d, monic=True)
         done += 1
 
     n = len(basis)
@@ -374,6 +458,21 @@ def linear_equivalence(
     coordinate maps are functions of the same variables.  When T exists the two embeddings (5)
     are equivalent: A⁽²⁾ = T A⁽¹⁾ T⁻¹, B⁽²⁾ = T B⁽¹⁾ T⁻¹, b⁽²⁾ = T b⁽¹⁾, C⁽²⁾ = C⁽¹⁾ T⁻¹
     (checked by the caller; see ``designkit.symbolic.identities.embedding_equivalence``).
+
+    Parameters
+    ----------
+    first : Embedding
+        The embedding with coordinates z⁽¹⁾.
+    second : Embedding
+        The embedding with coordinates z⁽²⁾.
+    substitution : dict of sympy.Symbol to sympy expression, optional
+        The states of ``first`` in terms of the states of ``second``.
+
+    Returns
+    -------
+    sympy.ImmutableMatrix or None
+        T, or None when the dimensions differ, z⁽²⁾ is not a constant linear function of z⁽¹⁾,
+        or T is singular.
     """
     sub = substitution or {}
     z1 = [sp.sympify(e).subs(sub, simultaneous=True) for e in first.coordinates]

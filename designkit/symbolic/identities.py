@@ -218,10 +218,10 @@ def exact_system(source: SystemSource) -> ExactSystem:
     if isinstance(source, Problem):
         return exact_system(source.system)
     if isinstance(source, StateAffineSystem):
-        def q(a: Any) -> sp.ImmutableMatrix:
+        def _q(a: Any) -> sp.ImmutableMatrix:
             return sp.ImmutableMatrix(sp.Matrix(a.tolist()).applyfunc(
                 lambda v: sp.nsimplify(v, rational=True)))
-        return ExactSystem(q(source.A), q(source.B), q(source.b.reshape(-1, 1)), q(source.C),
+        return ExactSystem(_q(source.A), _q(source.B), _q(source.b.reshape(-1, 1)), _q(source.C),
                            tuple(source.symbols), tuple(source.relations))
     raise ValueError(
         "source must be an Embedding, Problem, StateAffineSystem or ExactSystem; "
@@ -649,12 +649,12 @@ def reflection_symmetry(reduced: SymbolicModel, reflected: int = 1) -> Identity:
     refl[reflected] = -funcs[reflected]
     d_refl = sp.Matrix(refl).diff(t).subs({f.diff(t): field[i] for i, f in enumerate(funcs)})
 
-    def field_at(v: sp.Expr) -> sp.Matrix:
+    def _field_at(v: sp.Expr) -> sp.Matrix:
         return reduced.vector_field.subs(reduced.input_symbol, v).subs(
             dict(zip(reduced.states, refl, strict=True)), simultaneous=True)
 
-    res_neg = sp.Matrix([sp.expand(e) for e in d_refl - field_at(-uf)])
-    res_same = sp.Matrix([sp.expand(e) for e in d_refl - field_at(uf)])
+    res_neg = sp.Matrix([sp.expand(e) for e in d_refl - _field_at(-uf)])
+    res_same = sp.Matrix([sp.expand(e) for e in d_refl - _field_at(uf)])
     res_same_at_0 = res_same.subs(uf, 0)
     out_res = sp.expand(reduced.output.subs(dict(zip(reduced.states, refl, strict=True)), simultaneous=True)
                         - reduced.output.subs(st, simultaneous=True))
@@ -680,7 +680,7 @@ def reflection_symmetry(reduced: SymbolicModel, reflected: int = 1) -> Identity:
         statement="(x̃, −ỹ) is a trajectory of (4) with input −u and the same output; at u = 0 "
                   "(x̃₀, ỹ₀) and (x̃₀, −ỹ₀) are indistinguishable.",
         lhs=sp.ImmutableMatrix(d_refl),
-        rhs=sp.ImmutableMatrix(field_at(-uf)),
+        rhs=sp.ImmutableMatrix(_field_at(-uf)),
         residual=sp.ImmutableMatrix(list(res_neg) + [out_res]),
         holds=bool(holds),
         steps=(("residual with the same input u", sp.ImmutableMatrix(res_same)),

@@ -10,7 +10,18 @@ __all__ = ["moving_frame_reduction", "rotation_matrix"]
 
 
 def rotation_matrix(theta: sp.Expr) -> sp.Matrix:
-    """The rotation of (3): (x̃, ỹ)' = [[cos θ, sin θ], [−sin θ, cos θ]] (x, y)'."""
+    """The rotation of (3): (x̃, ỹ)' = R(θ)(x, y)' with R(θ) = [[cos θ, sin θ], [−sin θ, cos θ]].
+
+    Parameters
+    ----------
+    theta : sympy expression
+        The heading θ.
+
+    Returns
+    -------
+    sympy.Matrix
+        The 2 × 2 matrix R(θ).
+    """
     return sp.Matrix([[sp.cos(theta), sp.sin(theta)], [-sp.sin(theta), sp.cos(theta)]])
 
 
@@ -26,8 +37,28 @@ def moving_frame_reduction(
     (x, y)' = R(θ)'(x̃, ỹ)' and simplifies.  For model (1) this yields (4):
     d/dt x̃ = u ỹ + 1, d/dt ỹ = −u x̃, and the output x² + y² becomes x̃² + ỹ².
 
-    Raises ``ValueError`` when the result still depends on θ (the model is not invariant under
-    rotations, so the heading cannot be quotiented out).
+    Parameters
+    ----------
+    model : SymbolicModel
+        A planar model ẋ = f₀ + u f₁ such as (1).
+    position : tuple of two int, optional
+        Indices of the position (x, y) among the states.
+    heading : int, optional
+        Index of the heading θ among the states.
+    names : tuple of two str, optional
+        Names of the frame coordinates (x̃, ỹ).
+
+    Returns
+    -------
+    SymbolicModel
+        The moving-frame model (for (1): (4)) in the states (x̃, ỹ), with the same input.
+
+    Raises
+    ------
+    ValueError
+        If the indices are not three distinct states, the result still depends on θ (the model
+        is not invariant under rotations, so the heading cannot be quotiented out), or the result
+        is not affine in the input.
     """
     d = len(model.states)
     idx = (*position, heading)
