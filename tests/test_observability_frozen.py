@@ -42,6 +42,10 @@ def test_error_pair_is_the_papers_matrix_and_is_observable(alpha, sign):
     system = drone(1.0).system
     u = sign * system.u_max
     (res,) = error_pair_observability(ConstantGainObserver.paper(system), alpha, [u])
+    # a bare system is the paper's family (exact K₀ = A'C', K₁ = C'): the same numbers, bit for bit
+    (bare,) = error_pair_observability(system, alpha, [u])
+    np.testing.assert_array_equal(bare.eigenvalues, res.eigenvalues)
+    assert bare.to_dict() == res.to_dict()
     e11 = np.zeros((3, 3))
     e11[0, 0] = 1.0
     M_paper = A_PAPER - A_PAPER.T + u * B_PAPER - alpha * e11  # Section 3.1
@@ -97,8 +101,10 @@ def test_frozen_input_outside_bounds_is_an_error_unless_asked():
         rank_scan(system, 1)
     with pytest.raises(ValueError, match="alpha"):
         error_pair_observability(ConstantGainObserver.paper(system), -1.0)
+    with pytest.raises(ValueError, match="alpha"):
+        error_pair_observability(system, -1.0)  # a bare system: the paper's family
     with pytest.raises(ValueError, match="observer must be an observer"):
-        error_pair_observability(system, 1.0)  # a bare system is not an observer
+        error_pair_observability(np.eye(3), 1.0)
 
 
 def test_multi_output_rank():

@@ -14,11 +14,14 @@ holds).
 
 The observer is passed in as an object (anything with ``system`` and ``error_matrix(u, α)``,
 e.g. :class:`designkit.observers.ConstantGainObserver`): this module sits below the observers
-in the pipeline and never rebuilds a gain from α itself.
+in the pipeline and does not import them.  A bare system stands for the paper's family, whose
+K₀ = A'C', K₁ = C' come from the exact derivation :func:`designkit.symbolic.gain_family` (the
+twin of ``ConstantGainObserver.paper``, tested equal to it) — not from a copy of the formula.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -26,6 +29,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from designkit.observability.frozen import PairObservability, pair_observability
+from designkit.symbolic.identities import gain_family
 from designkit.systems import StateAffineSystem
 
 __all__ = ["ErrorPairObservability", "ErrorMatrixFamily", "error_pair_observability"]
@@ -107,16 +111,41 @@ class ErrorPairObservability:
         }
 
 
+@dataclass(frozen=True, eq=False)
+class _PaperFamily:
+    """K(α) = K₀ + αK₁ with K₀ = A'C', K₁ = C' from the exact :func:`gain_family`, as floats."""
+
+    system: StateAffineSystem
+    K0: np.ndarray
+    K1: np.ndarray
+
+    @classmethod
+    def of(cls, system: StateAffineSystem) -> _PaperFamily:
+        K0, K1 = gain_family(system)
+        return cls(system, np.array(K0.tolist(), dtype=float), np.array(K1.tolist(), dtype=float))
+
+    def error_matrix(self, u: float, alpha: float) -> np.ndarray:
+        if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.integer | np.floating):
+            raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
+        a = float(alpha)
+        if not math.isfinite(a) or a <= 0:
+            raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
+        s = self.system
+        return s.A + float(u) * s.B - (self.K0 + a * self.K1) @ s.C
+
+
 def error_pair_observability(
-    observer: ErrorMatrixFamily, alpha: float, u_values: Sequence[float] | None = None
+    observer: ErrorMatrixFamily | StateAffineSystem, alpha: float,
+    u_values: Sequence[float] | None = None,
 ) -> list[ErrorPairObservability]:
     """Rank, σ_min and eigenvalues of the error pair (C, A + uB − K(α)C) of (8) at each input u.
 
     Parameters
     ----------
-    observer : ErrorMatrixFamily
-        The observer (6), e.g. ``ConstantGainObserver.paper(system)`` for K(α) = (αI + A')C';
-        it supplies ``system`` and M(u, α) = ``error_matrix(u, alpha)``.
+    observer : ErrorMatrixFamily or StateAffineSystem
+        The observer (6), e.g. ``ConstantGainObserver.paper(system)``; it supplies ``system`` and
+        M(u, α) = ``error_matrix(u, alpha)``.  A bare system (5) means the paper's family
+        K(α) = (αI + A')C' (Section 2.2; K' = (α, 2, 0) for the drone).
     alpha : float
         The tuning parameter α > 0 (validated by the observer).
     u_values : sequence of float, optional
@@ -130,9 +159,11 @@ def error_pair_observability(
     Raises
     ------
     ValueError
-        If ``observer`` is not an observer object (a bare system included), if ``alpha`` is not a
+        If ``observer`` is neither an observer object nor a system, if ``alpha`` is not a
         positive finite number, or if an input is outside the bounds.
     """
+    if isinstance(observer, StateAffineSystem):
+        observer = _PaperFamily.of(observer)
     if not isinstance(observer, ErrorMatrixFamily) or not isinstance(observer.system, StateAffineSystem):
         raise ValueError("observer must be an observer of (5) with .system and .error_matrix(u, alpha) "
                          f"(e.g. ConstantGainObserver.paper(system)); got {type(observer).__name__}")
