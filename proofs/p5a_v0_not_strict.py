@@ -4,12 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-import sympy as sp
-
-from designkit.certificates.cells import XT, YT, certify_lyapunov_cells, feedback_field
 from designkit.claims import ClaimResult, timed_check
-from designkit.feedback import maillot_law
-from designkit.problems import drone
 
 CLAIM_ID = "sec33_v0_not_strict"
 STATEMENT = (
@@ -25,6 +20,12 @@ SECTION = "Section 3.3"
 
 
 def _body() -> tuple[bool, dict[str, Any], float | None]:
+    import sympy as sp
+
+    from designkit.certificates.cells import XT, YT, certify_lyapunov_cells, feedback_field
+    from designkit.feedback import maillot_law
+    from designkit.problems import drone
+
     p = drone(1.0)
     law = maillot_law(p)
     u = sp.Symbol("u", real=True)

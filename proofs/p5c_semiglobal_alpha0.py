@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from designkit.certificates.semiglobal import semiglobal_certificate
 from designkit.claims import ClaimResult, timed_check
-from designkit.feedback import maillot_law
-from designkit.problems import drone
 
 CLAIM_ID = "sec33_alpha0"
 STATEMENT = (
@@ -26,6 +23,10 @@ SECTION = "Section 3.3 (with 3.1–3.2)"
 
 
 def _body() -> tuple[bool, dict[str, Any], float | None]:
+    from designkit.certificates.semiglobal import semiglobal_certificate
+    from designkit.feedback import maillot_law
+    from designkit.problems import drone
+
     p = drone(1.0)
     sg = semiglobal_certificate(p, maillot_law(p), psi=1.0, level=9.0, quick=True, family="beta")
     v = sg.verify()
