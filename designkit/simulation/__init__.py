@@ -3,7 +3,8 @@ batched, with per-trajectory step control (DOP853, or DOPRI5 where the observer 
 samples are asked for: :func:`choose_method`), events, noise, and a compiled fast path.
 
 Public API: :func:`simulate` (one trajectory, both frames), :func:`simulate_batch` (N trajectories
-of (7)), :func:`simulate_feedback_batch` (the state-feedback loop (9), ε ≡ 0 exactly),
+of (7)), :func:`simulate_loop` (the same for a :class:`~designkit.observers.ClosedLoop`: problem, law,
+observer, α), :func:`simulate_feedback_batch` (the state-feedback loop (9), ε ≡ 0 exactly),
 :func:`basin_statistics`/:func:`estimate_basin`/:func:`sample_initial_states` (basin helper),
 :func:`report_data` (Figure 2 for the report).
 """
@@ -26,6 +27,7 @@ from designkit.simulation.engine import (
     simulate,
     simulate_batch,
     simulate_feedback_batch,
+    simulate_loop,
     z_from_reduced,
 )
 from designkit.simulation.report import figure2, report_data
@@ -50,5 +52,6 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "simulate_feedback_batch",
+    "simulate_loop",
     "z_from_reduced",
 ]

@@ -42,7 +42,19 @@ import numpy as np
 import sympy as sp
 
 from designkit.feedback.law import FeedbackLaw
-from designkit.simulation.spec import STATUS_NAMES, LoopSpec, Options, build_spec
+from designkit.observers.constant_gain import ClosedLoop, Observer
+from designkit.simulation.kernel import integrate_compiled
+from designkit.simulation.numpy_path import integrate_numpy
+from designkit.simulation.spec import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    STATUS_NAMES,
+    LoopSpec,
+    Options,
+    _pos,
+    build_spec,
+    loop_spec,
+)
 from designkit.systems import Problem
 
 __all__ = [
@@ -51,25 +63,18 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "simulate_feedback_batch",
+    "simulate_loop",
     "z_from_reduced",
     "planar_frame",
     "DEFAULT_RTOL",
     "DEFAULT_ATOL",
     "AUTO_STIFF_RADIUS",
     "choose_method",
+    "error_radius",
+    "FEEDBACK_EPS_TOL",
 ]
 
-#: default tolerances: ≤ 1e-6 final-state error at T = 100 against DOP853 at 1e-12 (tests,
-#: benchmarks/simulate.py); see the module docstring of numpy_path for the controllers.  The
-#: accuracy contract is absolute, so the control is absolute too: a relative part rtol·|y| lets
-#: the large early |z₁| = x̃² + ỹ² (up to ≈ 200) take steps whose absolute local error is then
-#: carried to the end; the tiny rtol only keeps the request above round-off for huge states.
-#: The absolute tolerance is per method, chosen by ``benchmarks/simulate.py --study 200 --seed 777``
-#: (the paper's state and 200 random states per α ∈ {0.5, 3, 30}, Hairer's starting step): DOPRI5
-#: at 1e-8 has worst final-state errors 2.8e-7 / 2.9e-7 / 2.8e-7 (3.5× margin); DOP853 at 1e-8 has
-#: 4.9e-7 / 4.9e-7 / 3.5e-7 (2×), at 5e-9 1.7e-7 / 1.8e-7 / 1.3e-7 (5.5× margin) for 8 % more steps.
-DEFAULT_RTOL = 1e-12
-DEFAULT_ATOL: dict[str, float] = {"dop853": 5e-9, "dopri5": 1e-8}
+# DEFAULT_RTOL and DEFAULT_ATOL (with the study that chose them) live in simulation/spec.py.
 
 #: ``method="auto"`` integrates with DOP853 unless the frozen observer-error dynamics of (7) has a
 #: spectral radius above this (1/time), and then with DOPRI5.  Why: DOP853 takes 3.4× fewer steps
@@ -80,6 +85,11 @@ DEFAULT_ATOL: dict[str, float] = {"dop853": 5e-9, "dopri5": 1e-8}
 #: 1.3–1.9× faster for α ≤ 15 (radius ≤ 14.7), even at α = 20 (19.8; 1.02×) and α = 25 (24.8;
 #: 0.98×), and DOPRI5 is faster from α = 30 (29.9; 1.2×) on.
 AUTO_STIFF_RADIUS = 24.0
+
+#: the ε-bound of the target event in the state-feedback loop (9), where ε ≡ 0: any positive value
+#: makes the ε condition vacuous; it still clamps the event function g = max(dist − target_tol,
+#: −eps_tol) used to locate the crossing, and 1.0 is the value every recorded run used.
+FEEDBACK_EPS_TOL = 1.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -261,17 +271,6 @@ class Trajectory:
 # ---------------------------------------------------------------------------------------------
 
 
-def _pos(value: Any, name: str, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number; got {value!r}") from exc
-    if not math.isfinite(v) or (v < 0 if allow_zero else v <= 0):
-        kind = "non-negative" if allow_zero else "positive"
-        raise ValueError(f"{name} must be a {kind} finite number; got {name}={value!r}")
-    return v
-
-
 def _states(value: Any, name: str, n: int) -> np.ndarray:
     try:
         arr = np.array(value, dtype=float)
@@ -355,9 +354,11 @@ def z_from_reduced(problem: Problem, w: Any) -> np.ndarray:
     return np.stack([np.broadcast_to(np.asarray(c, float), (W.shape[0],)) for c in cols], axis=1)
 
 
-def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
+def _alpha_vec(alpha: Any, N: int, spec: LoopSpec) -> np.ndarray:
+    """α per trajectory, validated; NaN (recorded, not used) when the observer's gain has K₁ = 0."""
+    fixed = not spec.observer.depends_on_alpha
     if alpha is None:
-        if K is None:
+        if not fixed:
             raise ValueError("alpha is required (or give a fixed observer gain K)")
         return np.full(N, np.nan)
     a = np.array(alpha, dtype=float)
@@ -367,21 +368,36 @@ def _alpha_vec(alpha: Any, N: int, K: Any) -> np.ndarray:
         raise ValueError(f"alpha must be one number or one per trajectory, shape ({N},); got {a.shape}")
     if not np.all(np.isfinite(a)) or np.any(a <= 0):
         raise ValueError(f"alpha must be positive and finite; got alpha={a.tolist()[:5]}…")
-    if K is not None:
+    if fixed:
         warnings.warn("a fixed gain K was given: alpha is only recorded, not used", stacklevel=3)
     return a
 
 
 def error_radius(spec: LoopSpec, alpha: np.ndarray) -> float:
-    """Max over u ∈ {u_min, 0, u_max} ∩ [u_min, u_max] of the spectral radius of the frozen error
-    matrix A + uB − KC of (7) (K = K₀ + α K₁ for the largest α given; a fixed K as given); for the
-    state-feedback loop (9), of A + uB.  The quantity :func:`choose_method` compares with
-    :data:`AUTO_STIFF_RADIUS`."""
+    """The stiffness measure of a run: the largest spectral radius of the frozen error matrix.
+
+    ρ = max over u ∈ {u_min, 0, u_max} ∩ [u_min, u_max] of the spectral radius of
+    M(u, α) = A + uB − K(α)C of (8), with K(α) the observer's gain at the largest α given (a
+    gain with K₁ = 0 as it is); for the state-feedback loop (9), of A + uB.  The quantity
+    :func:`choose_method` compares with :data:`AUTO_STIFF_RADIUS`.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop (its observer gives K(α)).
+    alpha : (N,) ndarray
+        α per trajectory (0 where the gain does not depend on α).
+
+    Returns
+    -------
+    float
+        ρ (1/time).
+    """
     sysm = spec.problem.system
     us = [sysm.u_min, sysm.u_max] + ([0.0] if sysm.u_min < 0.0 < sysm.u_max else [])
     if spec.mode == "coupled":
         amax = float(np.max(alpha)) if alpha.size else 0.0
-        KC = (spec.K0 + amax * spec.K1) @ spec.C
+        KC = spec.gain(amax) @ spec.C
     else:
         KC = np.zeros_like(spec.A)
     return max(float(np.max(np.abs(np.linalg.eigvals(spec.A + u * spec.B - KC)))) for u in us)
@@ -401,6 +417,29 @@ def choose_method(
       resolve its maximum ≈ 10× better (the error of a maximum over a grid is O(h²)).
 
     The radius is :func:`error_radius` (the largest α of the batch decides).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop.
+    alpha : (N,) ndarray
+        α per trajectory.
+    method : str
+        ``"auto"``, ``"dop853"`` or ``"dopri5"``; the last two are returned as they are.
+    monitor : bool
+        Whether the run evaluates a monitor at the accepted steps.
+    samples : bool
+        Whether the run samples the dense output on a ``t_eval`` grid.
+
+    Returns
+    -------
+    str
+        ``"dop853"`` or ``"dopri5"``.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is none of the three.
     """
     if method not in ("auto", "dop853", "dopri5"):
         raise ValueError(f"method must be 'auto', 'dop853' or 'dopri5'; got {method!r}")
@@ -409,68 +448,6 @@ def choose_method(
     if monitor or samples:
         return "dopri5"
     return "dop853" if error_radius(spec, alpha) <= AUTO_STIFF_RADIUS else "dopri5"
-
-
-def _options(
-    problem: Problem,
-    t_final: Any,
-    rtol: Any,
-    atol: Any,
-    h0: Any,
-    max_steps: Any,
-    box: Any,
-    target_tol: Any,
-    eps_tol: Any,
-    stop_on_target: bool,
-    noise_sigma: Any,
-    bias: Any,
-    seed: Any,
-    noise_dt: Any,
-    t_eval: Any,
-    method: str = "dopri5",
-) -> Options:
-    tf = _pos(t_final, "t_final")
-    p = problem.system.p
-    b = np.array(0.0 if bias is None else bias, dtype=float)
-    if b.ndim == 0:
-        b = np.full(p, float(b))
-    if b.shape != (p,) or not np.all(np.isfinite(b)):
-        raise ValueError(f"bias must be a finite number or one per output ({p}); got {bias!r}")
-    te = None
-    if t_eval is not None:
-        te = np.array(t_eval, dtype=float).reshape(-1)
-        if te.size == 0 or not np.all(np.isfinite(te)):
-            raise ValueError("t_eval must be a non-empty array of finite times")
-        if np.any(np.diff(te) < 0) or te[0] < 0 or te[-1] > tf * (1 + 1e-12):
-            raise ValueError(f"t_eval must be sorted within [0, t_final={tf:g}]")
-    try:
-        ms = int(max_steps)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"max_steps must be a positive integer; got {max_steps!r}") from exc
-    if ms <= 0:
-        raise ValueError(f"max_steps must be a positive integer; got {max_steps!r}")
-    try:
-        sd = int(seed)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"seed must be an integer; got {seed!r}") from exc
-    return Options(
-        t_final=tf,
-        rtol=_pos(rtol, "rtol"),
-        atol=_pos(DEFAULT_ATOL[method] if atol is None else atol, "atol"),
-        h0=None if h0 is None else _pos(h0, "h0"),
-        h_min=1e-12 * max(1.0, tf),
-        max_steps=ms,
-        box=_pos(box, "box"),
-        target_tol=_pos(target_tol, "target_tol"),
-        eps_tol=_pos(eps_tol, "eps_tol"),
-        stop_on_target=bool(stop_on_target),
-        noise_sigma=_pos(noise_sigma, "noise_sigma", allow_zero=True),
-        bias=b,
-        seed=sd,
-        noise_dt=_pos(noise_dt, "noise_dt"),
-        t_eval=te,
-        method=method,
-    )
 
 
 def _parse_monitor(monitor: Any) -> tuple[str, np.ndarray] | None:
@@ -521,20 +498,16 @@ def _integrate(
         raise ValueError(f"engine='compiled' needs a law with kernel_source; {spec.law.name!r} has none")
     if use_compiled:
         try:
-            from designkit.simulation.kernel import integrate_compiled
-        except ImportError as exc:  # numba missing or kernel not built: stay correct, get slower
+            return integrate_compiled(spec, opts, Y0, alpha, monitor), "compiled"
+        except ImportError as exc:  # the generated module cannot import numba: say so, get slower
             if engine == "compiled":
                 raise ValueError(f"the compiled engine is unavailable: {exc}") from exc
             warnings.warn(f"compiled simulator unavailable ({exc}); using the numpy path", stacklevel=3)
-        else:
-            return integrate_compiled(spec, opts, Y0, alpha, monitor), "compiled"
-    if engine == "auto":
+    elif engine == "auto":
         warnings.warn(
             f"law {spec.law.name!r} has no kernel_source: integrating through its numpy view (slower)",
             stacklevel=3,
         )
-    from designkit.simulation.numpy_path import integrate_numpy
-
     mon = None if monitor is None else _python_monitor(monitor[0])
     mp = None if monitor is None else monitor[1]
     return integrate_numpy(spec, opts, Y0, alpha, mon, mp), "numpy"
@@ -610,6 +583,7 @@ def simulate_batch(
     t_final: float,
     *,
     K: Any = None,
+    observer: Observer | None = None,
     rtol: float = DEFAULT_RTOL,
     atol: float | None = None,
     t_eval: Any = None,
@@ -632,46 +606,80 @@ def simulate_batch(
 
     Parameters
     ----------
-    problem, law
+    problem : Problem
         Any :class:`~designkit.systems.Problem` whose law reads ``problem.feedback_indices`` of ẑ.
-    alpha
-        α > 0 of the paper's gain K = (αI + A')C' (K' = (α, 2, 0) for the drone): one value or one
-        per trajectory.  May be None when a fixed ``K`` (n, p) is given.
-    z0, zhat0 : (N, n)
-        Plant states (on the invariant manifold, else ValueError) and observer states.
+    law : FeedbackLaw
+        The feedback u = λ(ẑ_i, ẑ_j).
+    alpha : float, (N,) array_like or None
+        α > 0 of the observer's gain K(α) = K₀ + α K₁ (by default the paper's K = (αI + A')C',
+        K' = (α, 2, 0) for the drone): one value or one per trajectory.  May be None when the
+        gain does not depend on α (a fixed ``K``, or an ``observer`` with K₁ = 0).
+    z0 : (N, n) array_like
+        Plant states (on the invariant manifold, else ValueError).
+    zhat0 : (N, n) array_like
+        Observer states ẑ(0).
     t_final : float
         Horizon T > 0.
-    rtol, atol
-        Tolerances on (z, ẑ); ``atol=None`` is the method's default (:data:`DEFAULT_ATOL`).  The
-        defaults give ≤ 1e-6 final-state error at T = 100 with either method.
-    t_eval : (m,) or None
+    K : (n, p) array_like or None
+        A fixed observer gain (α then only recorded).
+    observer : Observer or None
+        The observer (6) as an object (a :class:`~designkit.observers.ConstantGainObserver`);
+        None: the paper's family, or ``K``.  Not together with ``K``.
+    rtol : float
+        Relative tolerance on (z, ẑ).
+    atol : float or None
+        Absolute tolerance; None is the method's default (:data:`DEFAULT_ATOL`).  The defaults
+        give ≤ 1e-6 final-state error at T = 100 with either method.
+    t_eval : (m,) array_like or None
         Optional sample grid (dense output) → ``samples_z``, ``samples_zhat``, ``samples_theta``.
-    target_tol, eps_tol, stop_on_target, box, max_steps
-        Events and controller limits (module docstring).
-    h0
+    target_tol : float
+        Radius of the target neighbourhood around ``problem.feedback_target`` (module docstring).
+    eps_tol : float
+        Bound on ‖ε‖ = ‖ẑ − z‖ for the target event.
+    stop_on_target : bool
+        Stop each trajectory at its target event.
+    box : float
+        Bounding box of |z_k|, |ẑ_k| (status ``left_box`` beyond).
+    max_steps : int
+        Accepted-step budget per trajectory.
+    h0 : float or None
         Starting step; None (default): per trajectory by Hairer's algorithm
         (:func:`designkit.simulation.numpy_path.initial_steps`), as scipy and dopri5.f do.
-    noise_sigma, bias, noise_dt, seed
-        Measured output s = C z + β + w(t): constant bias β and a zero-order-hold Gaussian noise w
-        with standard deviation σ, a new independent sample every ``noise_dt`` (steps stop at the
-        sample instants), reproducible from ``seed``: trajectory k of the batch sees the noise
-        sequence of (seed, k) whatever the other rows are and whichever engine runs it.
-    theta0
+    noise_sigma : float
+        Standard deviation σ ≥ 0 of the measurement noise: the measured output is
+        s = C z + β + w(t), with w a zero-order-hold Gaussian noise, a new independent sample
+        every ``noise_dt`` (steps stop at the sample instants).
+    bias : float or (p,) array_like
+        The constant output bias β.
+    noise_dt : float
+        Hold time of one noise sample.
+    seed : int
+        Seed of the noise: trajectory k of the batch sees the noise sequence of (seed, k) whatever
+        the other rows are and whichever engine runs it (:mod:`designkit.simulation.noise`).
+    theta0 : float or (N,) array_like
         Initial heading θ(0) (one or per trajectory); θ̇ = u.
     monitor : (source, params) or None
         ``source`` defines ``def monitor(xt, yt, p)`` (``math`` and float arithmetic only, like a
         law's ``kernel_source``); it is evaluated at (ẑ_i, ẑ_j) at t = 0 and after every
         accepted step, and ``max_monitor`` holds its maximum (e.g. to check that the estimate
         stays in a sublevel set of a Lyapunov function of (9)).
-    engine : "auto" | "compiled" | "numpy"
-    method : "auto" | "dop853" | "dopri5"
-        The Runge–Kutta pair; "auto" by :func:`choose_method` (recorded in ``options["method"]``).
+    engine : str
+        ``"auto"`` (compiled when the law has a ``kernel_source``), ``"compiled"`` or ``"numpy"``.
+    method : str
+        The Runge–Kutta pair, ``"auto"``, ``"dop853"`` or ``"dopri5"``; "auto" by
+        :func:`choose_method` (recorded in ``options["method"]``).
 
     Returns
     -------
     BatchResult
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range or of the wrong shape (the message names it), z0 is off
+        the invariant manifold, or both ``K`` and ``observer`` are given.
     """
-    spec = build_spec(problem, law, "coupled", K)
+    spec = build_spec(problem, law, "coupled", K, observer=observer)
     n = spec.n
     Z0 = _states(z0, "z0", n)
     ZH0 = _states(zhat0, "zhat0", n)
@@ -681,25 +689,25 @@ def simulate_batch(
         )
     _check_manifold(problem, Z0)
     N = Z0.shape[0]
-    a = _alpha_vec(alpha, N, K)
+    a = _alpha_vec(alpha, N, spec)
     alpha_run = np.where(np.isnan(a), 0.0, a)
-    opts = _options(
-        problem,
-        t_final,
-        rtol,
-        atol,
-        h0,
-        max_steps,
-        box,
-        target_tol,
-        eps_tol,
-        stop_on_target,
-        noise_sigma,
-        bias,
-        seed,
-        noise_dt,
-        t_eval,
-        choose_method(spec, alpha_run, method, monitor is not None, t_eval is not None),
+    opts = Options.build(
+        p=spec.p,
+        t_final=t_final,
+        rtol=rtol,
+        atol=atol,
+        h0=h0,
+        max_steps=max_steps,
+        box=box,
+        target_tol=target_tol,
+        eps_tol=eps_tol,
+        stop_on_target=stop_on_target,
+        noise_sigma=noise_sigma,
+        bias=bias,
+        seed=seed,
+        noise_dt=noise_dt,
+        t_eval=t_eval,
+        method=choose_method(spec, alpha_run, method, monitor is not None, t_eval is not None),
     )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
@@ -738,8 +746,55 @@ def simulate_feedback_batch(
     ``final_zhat`` equals ``final_z`` and ``max_eps`` is 0.
 
     Give the initial states either as moving-frame points ``xt_yt0`` (N, 2) (z0 built by
-    :func:`z_from_reduced`) or directly as ``z0`` (N, n) on the manifold.  Other parameters as in
-    :func:`simulate_batch`; the target event only tests the distance to the feedback target.
+    :func:`z_from_reduced`) or directly as ``z0`` (N, n) on the manifold.  The target event only
+    tests the distance to the feedback target (:data:`FEEDBACK_EPS_TOL`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; its law reads ``problem.feedback_indices`` of z.
+    law : FeedbackLaw
+        The feedback u = λ(z_i, z_j).
+    xt_yt0 : (N, 2) array_like or None
+        Initial moving-frame points (x̃, ỹ); exactly one of ``xt_yt0`` and ``z0``.
+    t_final : float
+        Horizon T > 0.
+    z0 : (N, n) array_like or None
+        Initial states on the invariant manifold.
+    rtol : float
+        Relative tolerance.
+    atol : float or None
+        Absolute tolerance; None: the method's :data:`DEFAULT_ATOL`.
+    t_eval : (m,) array_like or None
+        Optional sample grid.
+    target_tol : float
+        Radius of the target neighbourhood.
+    stop_on_target : bool
+        Stop each trajectory at its target event.
+    box : float
+        Bounding box of |z_k|.
+    max_steps : int
+        Accepted-step budget per trajectory.
+    h0 : float or None
+        Starting step; None: Hairer's per trajectory.
+    theta0 : float or (N,) array_like
+        Initial heading θ(0).
+    monitor : (source, params) or None
+        As in :func:`simulate_batch`, evaluated at (z_i, z_j).
+    engine : str
+        ``"auto"``, ``"compiled"`` or ``"numpy"``.
+    method : str
+        ``"auto"``, ``"dop853"`` or ``"dopri5"``.
+
+    Returns
+    -------
+    BatchResult
+        With ``final_zhat`` = ``final_z``, ``max_eps`` = 0 and ``alpha`` NaN.
+
+    Raises
+    ------
+    ValueError
+        If not exactly one of ``xt_yt0`` and ``z0`` is given, or an argument is out of range.
     """
     spec = build_spec(problem, law, "feedback", None)
     if (xt_yt0 is None) == (z0 is None):
@@ -747,23 +802,19 @@ def simulate_feedback_batch(
     Z0 = z_from_reduced(problem, xt_yt0) if z0 is None else _states(z0, "z0", spec.n)
     _check_manifold(problem, Z0)
     N = Z0.shape[0]
-    opts = _options(
-        problem,
-        t_final,
-        rtol,
-        atol,
-        h0,
-        max_steps,
-        box,
-        target_tol,
-        1.0,
-        stop_on_target,
-        0.0,
-        0.0,
-        0,
-        1.0,
-        t_eval,
-        choose_method(spec, np.zeros(0), method, monitor is not None, t_eval is not None),
+    opts = Options.build(  # no noise, no bias: the measurement does not enter (9)
+        p=spec.p,
+        t_final=t_final,
+        rtol=rtol,
+        atol=atol,
+        h0=h0,
+        max_steps=max_steps,
+        box=box,
+        target_tol=target_tol,
+        eps_tol=FEEDBACK_EPS_TOL,
+        stop_on_target=stop_on_target,
+        t_eval=t_eval,
+        method=choose_method(spec, np.zeros(0), method, monitor is not None, t_eval is not None),
     )
     th0 = np.broadcast_to(np.array(theta0, dtype=float), (N,))
     if not np.all(np.isfinite(th0)):
@@ -772,6 +823,49 @@ def simulate_feedback_batch(
     Y0 = np.concatenate([Z0, th0[:, None]], axis=1)
     raw, eng = _integrate(spec, opts, Y0, np.zeros(N), mon, engine)
     return _batch_result(spec, opts, raw, np.full(N, np.nan), eng, mon is not None)
+
+
+def simulate_loop(loop: ClosedLoop, z0: Any, zhat0: Any, t_final: float, **kwargs: Any) -> BatchResult:
+    """Integrate N copies of a :class:`~designkit.observers.ClosedLoop` (7) from (z0[k], zhat0[k]).
+
+    The loop carries the problem, the law, the observer (6) and α (validated once, in the loop);
+    this is :func:`simulate_batch` with those, and the observer's K₀, K₁ are what the integrators
+    read (the gain is data, not code: one compiled kernel serves every constant-gain observer of
+    the same system and law).  For an observer whose gain does not depend on α (K₁ = 0) α is not
+    passed on, and the result's ``alpha`` is NaN as for a fixed ``K``.
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+        The closed loop (problem, law, observer, α).
+    z0 : (N, n) array_like
+        Plant states on the invariant manifold.
+    zhat0 : (N, n) array_like
+        Observer states ẑ(0).
+    t_final : float
+        Horizon T > 0.
+    **kwargs
+        Keyword arguments of :func:`simulate_batch` other than ``K`` and ``observer`` (the loop
+        has its observer).
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ValueError
+        If ``loop`` is not a ClosedLoop, ``K`` or ``observer`` is passed, or as
+        :func:`simulate_batch`.
+    """
+    if not isinstance(loop, ClosedLoop):
+        raise ValueError(f"loop must be a designkit ClosedLoop; got {type(loop).__name__}")
+    for name in ("K", "observer"):
+        if name in kwargs:
+            raise ValueError(f"{name} cannot be given with a ClosedLoop: the loop carries its observer")
+    spec = loop_spec(loop)  # rejects an observer the simulator cannot integrate, before any work
+    alpha = loop.alpha if spec.observer.depends_on_alpha else None
+    return simulate_batch(loop.problem, loop.law, alpha, z0, zhat0, t_final, observer=loop.observer, **kwargs)
 
 
 def simulate(
@@ -796,8 +890,45 @@ def simulate(
     the manifold (then θ(0) = 0).  ``zhat0`` is the observer's initial state ẑ(0).  The samples are
     the dense output on ``t_eval`` (default ``n_points`` equally spaced times in [0, t_final]);
     by default the trajectory runs to ``t_final`` (``stop_on_target=False``) and reports the
-    first entry into the target neighbourhood as ``time_to_target``.  Other keyword arguments as
-    in :func:`simulate_batch`.
+    first entry into the target neighbourhood as ``time_to_target``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback u = λ(ẑ_i, ẑ_j).
+    alpha : float or None
+        α > 0 of the observer's gain K(α) (None for a gain that does not depend on α).
+    x0 : (3,) sequence of float or None
+        Initial (x, y, θ) of the original model (1); exactly one of ``x0`` and ``z0``.
+    z0 : (n,) sequence of float or None
+        Initial plant state on the invariant manifold.
+    zhat0 : (n,) sequence of float
+        Initial observer state ẑ(0).
+    t_final : float
+        Horizon T > 0.
+    t_eval : (m,) array_like or None
+        Sample times; None: ``n_points`` equally spaced in [0, T].
+    n_points : int
+        Number of samples (≥ 2) when ``t_eval`` is None.
+    K : (n, p) array_like or None
+        A fixed observer gain.
+    stop_on_target : bool
+        Stop at the target event (default: run on to ``t_final``).
+    **kwargs
+        Further keyword arguments of :func:`simulate_batch` (``observer``, ``rtol``, ``atol``,
+        ``noise_sigma``, ``engine``, ``method``, …).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    ValueError
+        If not exactly one of ``x0`` and ``z0`` is given, ``x0`` is given for a problem without a
+        planar original model, or an argument is out of range.
     """
     if (x0 is None) == (z0 is None):
         raise ValueError("give exactly one of x0 = (x, y, θ) and z0")

@@ -8,7 +8,9 @@ noise sequence — so that the two paths check each other; the independent accur
 against scipy's DOP853 (tests).
 
 Step-size control (Hairer–Nørsett–Wanner II.4, the PI controller of dopri5.f / dop853.f; the
-constants of each pair are in :class:`~designkit.simulation.tableau.RungeKuttaPair`).  DOPRI5: with
+constants of each pair, the safety factor 0.9 and the floor 1e-4 of err_prev included, are in
+:class:`~designkit.simulation.tableau.RungeKuttaPair`; the noise in :mod:`~designkit.simulation.noise`).
+DOPRI5: with
 err = ‖(y₅ − y₄)/(atol + rtol·max(|y₀|, |y₁|))‖_RMS over z and ẑ,
 
     fac = clip(err^{11/64} / err_prev^{5/128} / 0.9, 1/10, 5),   h_new = h / fac,
@@ -30,53 +32,16 @@ output with three extra stages on the steps that need it.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from designkit.simulation import tableau as tb
+from designkit.simulation.noise import gauss_noise
 from designkit.simulation.spec import LoopSpec, Options
 
-__all__ = ["integrate_numpy", "initial_steps", "dense_coefficients", "dense_states", "gauss_noise", "SAFE"]
-
-SAFE = 0.9
-FACOLD_MIN = 1e-4
-# the other controller constants belong to each pair: ``tableau.RungeKuttaPair``
-
-_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
-_G1 = np.uint64(0x9E3779B97F4A7C15)
-_G2 = np.uint64(0xD1B54A32D192ED03)
-_G3 = np.uint64(0x8CB92BA72F3D8DD7)
-_G4 = np.uint64(0xF1357AEA2E62A9C5)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-
-
-def _mix(x: np.ndarray) -> np.ndarray:
-    x = (x ^ (x >> np.uint64(30))) * _M1
-    x = (x ^ (x >> np.uint64(27))) * _M2
-    return x ^ (x >> np.uint64(31))
-
-
-def gauss_noise(seed: int, traj: Any, idx: Any, comp: Any) -> np.ndarray:
-    """Standard normal sample number ``idx`` of output ``comp`` of trajectory ``traj``.
-
-    Counter-based (splitmix64 hash of (seed, traj, idx, comp), Box–Muller), so the noise seen by
-    trajectory number ``traj`` does not depend on the other trajectories or on the integration path.
-    """
-    with np.errstate(over="ignore"):
-        s = np.uint64(seed & 0xFFFFFFFFFFFFFFFF)
-        key = (
-            (s * _G1)
-            ^ (np.asarray(traj).astype(np.uint64) * _G2)
-            ^ (np.asarray(idx).astype(np.uint64) * _G3)
-            ^ (np.asarray(comp).astype(np.uint64) * _G4)
-        )
-        a = _mix(key)
-        bb = _mix(a ^ _G1)
-    u1 = ((a >> np.uint64(11)).astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
-    u2 = (bb >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+# gauss_noise lives in simulation/noise.py (shared with the compiled kernel); re-exported here for
+# callers of the numpy path
+__all__ = ["integrate_numpy", "initial_steps", "dense_coefficients", "dense_states", "gauss_noise"]
 
 
 def _rhs(spec: LoopSpec, Y: np.ndarray, alpha: np.ndarray, nz: np.ndarray) -> np.ndarray:
@@ -299,7 +264,7 @@ def integrate_numpy(
     k1 = _rhs(spec, Y, alpha, nz)
     h0 = initial_steps(spec, opts, Y, alpha, nz, k1) if opts.h0 is None else np.full(N, float(opts.h0))
     h = np.minimum(h0, tf)
-    facold_b = np.full(N, FACOLD_MIN**M.beta)
+    facold_b = np.full(N, M.facold_min**M.beta)
     lastrej = np.zeros(N, dtype=bool)
     nacc = np.zeros(N, dtype=np.int64)
     nrej = np.zeros(N, dtype=np.int64)
@@ -355,10 +320,10 @@ def integrate_numpy(
         ok = (err <= 1.0) & ~bad
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             fac11 = err**M.expo
-            fac = np.clip(fac11 / facold_b[idx] / SAFE, 1.0 / M.grow, M.shrink)
+            fac = np.clip(fac11 / facold_b[idx] / M.safe, 1.0 / M.grow, M.shrink)
             hacc = hh / fac
             hacc = np.where(lastrej[idx], np.minimum(hacc, hh), hacc)
-            hrej = hh / np.minimum(M.shrink, fac11 / SAFE)
+            hrej = hh / np.minimum(M.shrink, fac11 / M.safe)
         t_old = t[idx]
         tn = t_old + hh
         tbi = tbd[idx]
@@ -393,7 +358,7 @@ def integrate_numpy(
         t[a_idx] = tn[ok]
         nacc[a_idx] += 1
         nrej[idx[~ok & ~bad]] += 1
-        facold_b[a_idx] = np.maximum(err[ok] ** M.beta, FACOLD_MIN**M.beta)
+        facold_b[a_idx] = np.maximum(err[ok] ** M.beta, M.facold_min**M.beta)
         lastrej[idx] = ~ok
         hn = np.where(ok, hacc, hrej)
         h[idx] = hn

@@ -464,6 +464,34 @@ class RungeKuttaPair:
     [1/grow, shrink]; both exponents are sums of 2^{−k} (``*_halvings`` lists the k), so the
     compiled kernel takes them with square roots only.  Stage ``s − 1`` has c = 1: the stiffness
     estimate h|λ| ≈ h‖k_{s+1} − k_s‖/‖y_new − y_s‖ (Hairer's test) uses it.
+
+    The pair owns every constant of its controller — ``safe`` (the safety factor 0.9 of dopri5.f and
+    dop853.f) and ``facold_min`` (the floor 1e-4 of err_prev, so that err_prev^β ≥ 1e-4^β) included —
+    and both back ends (:mod:`~designkit.simulation.numpy_path`, :mod:`~designkit.simulation.kernel`)
+    read them from here.
+
+    Attributes
+    ----------
+    name : str
+        ``"dopri5"`` or ``"dop853"``.
+    order : int
+        Order q of the propagated solution (the starting step uses (0.01/m)^{1/q}).
+    s : int
+        Number of stages before the FSAL stage.
+    A, C : ndarray
+        The Butcher matrix, (s + 1, s + 1), and the nodes, (s + 1,).
+    E, E5, E3 : ndarray or None
+        Error weights (see the field comment).
+    expo_halvings, beta_halvings : tuple of int
+        The k of the dyadic exponents expo = Σ 2^{−k}, β = Σ 2^{−k}.
+    shrink, grow : float
+        fac is clipped to [1/grow, shrink] (h_new = h/fac).
+    stiff_boundary : float
+        h|λ| above which an accepted step counts as stiff (≈ the real stability boundary).
+    safe : float
+        Safety factor of the controller.
+    facold_min : float
+        Floor of err_prev in the PI term.
     """
 
     name: str
@@ -480,13 +508,17 @@ class RungeKuttaPair:
     shrink: float
     grow: float
     stiff_boundary: float
+    safe: float = 0.9
+    facold_min: float = 1e-4
 
     @property
     def expo(self) -> float:
+        """The exponent of err in the controller, Σ 2^{−k} over ``expo_halvings``."""
         return sum(2.0 ** (-k) for k in self.expo_halvings)
 
     @property
     def beta(self) -> float:
+        """The exponent β of err_prev in the controller, Σ 2^{−k} over ``beta_halvings``."""
         return sum(2.0 ** (-k) for k in self.beta_halvings)
 
 
