@@ -267,3 +267,42 @@ def test_centred_structured_law_is_the_translate_of_the_drone_one():
     assert back.target == (0.7, 1.1)
     with pytest.raises(ValueError, match="center"):
         structured_law(1.0, center=(0.0, math.inf))
+
+
+def test_law_from_dict_in_a_fresh_process_knows_the_builtin_families():
+    """law_from_dict relies on designkit/feedback/__init__.py having registered the built-in
+    families (no function-local import): importing only designkit.feedback.law must suffice."""
+    import subprocess
+    import sys
+
+    code = (
+        "from designkit.feedback.law import law_from_dict\n"
+        "from designkit.feedback.structured import THETA_START\n"
+        "a = law_from_dict({'kind': 'maillot', 'u_max': 2.0, 'params': {}})\n"
+        "b = law_from_dict({'kind': 'structured', 'u_max': 1.0, 'params': {'theta': list(THETA_START)}})\n"
+        "print(a.kind, a.u_max, b.kind)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    assert out.stdout.split() == ["maillot", "2.0", "structured"]
+
+
+def test_recommended_law_is_a_new_frozen_object_with_its_certificate():
+    import dataclasses
+
+    p = drone(1.0)
+    law = recommended_law(p)
+    assert law.certificate is not None and law.certificate["ok"]
+    assert law.name == "designkit recommended (synthesized C² structured law)"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        law.name = "x"  # type: ignore[misc]
+    # the law rebuilt from the shipped data is not touched by recommended_law: it keeps its own name
+    from designkit.feedback.recommended import shipped_law_data
+
+    data = dict(shipped_law_data())
+    data["certificate"] = None
+    plain = law_from_dict(data)
+    assert plain.certificate is None and plain.name != law.name
+    assert plain.params["theta"] == law.params["theta"]
+    # the certificate travels through to_dict / law_from_dict (dataclasses.replace, not setattr)
+    back = law_from_dict(json.loads(json.dumps(law.to_dict(), default=str)))
+    assert back.certificate is not None and back.certificate["ok"]

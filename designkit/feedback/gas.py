@@ -24,6 +24,7 @@ from typing import Any
 import sympy as sp
 
 from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.structured import structured_parts
 from designkit.feedback.subsystem import feedback_subsystem
 from designkit.systems import Problem
 
@@ -119,8 +120,6 @@ def left_half_plane_witness(law: FeedbackLaw) -> tuple[sp.Expr, sp.Expr] | None:
         k = int(prm["k"])
         return own, 2 * U * t**k / (1 + t**k)
     if law.kind == "structured":
-        from designkit.feedback.structured import structured_parts
-
         c = {k: sp.Rational(v) for k, v in structured_parts(law.u_max, prm["theta"]).items()}
         m = P_POS / c["r"]
         Y = YB / c["r"]

@@ -17,9 +17,12 @@ round-trip (``to_dict``/``from_dict``).
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -293,16 +296,30 @@ def _jsonable(v: Any) -> Any:
 
 
 def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
-    """Rebuild a :class:`FeedbackLaw` from ``to_dict`` output; clear errors on bad data."""
+    """Rebuild a :class:`FeedbackLaw` from ``to_dict`` output; clear errors on bad data.
+
+    Parameters
+    ----------
+    data : dict
+        A law description: ``kind`` (a registered family), ``u_max``, ``params`` and optionally
+        ``certificate``.
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    ValueError
+        If a key is missing, the kind is unknown, or the parameters do not fit the family.
+    """
     if not isinstance(data, dict):
         raise ValueError(f"a law description must be a JSON object; got {type(data).__name__}")
     for key in ("kind", "u_max", "params"):
         if key not in data:
             raise ValueError(f"law description lacks the key {key!r}; keys present: {sorted(data)}")
-    # make sure the built-in families are registered
-    import designkit.feedback.laws  # noqa: F401
-    import designkit.feedback.structured  # noqa: F401
-
+    # the built-in families (feedback/laws.py, feedback/structured.py) registered themselves when
+    # the package was imported: designkit/feedback/__init__.py imports them (tested in a fresh process)
     kind = data["kind"]
     if kind not in _FACTORIES:
         raise ValueError(f"unknown law kind {kind!r}; known kinds: {sorted(_FACTORIES)}")
@@ -314,23 +331,42 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
     except TypeError as exc:
         raise ValueError(f"bad parameters for law kind {kind!r}: {exc}") from exc
     if data.get("certificate") is not None:
-        object.__setattr__(law, "certificate", data["certificate"])
+        law = dataclasses.replace(law, certificate=data["certificate"])
     return law
 
 
 def save_law(law: FeedbackLaw, path: Any) -> None:
-    """Write ``law.to_dict()`` as JSON to ``path`` (the format ``load_law`` and the CLI read)."""
-    import json
-    from pathlib import Path
+    """Write ``law.to_dict()`` as JSON to ``path`` (the format ``load_law`` and the CLI read).
 
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law.
+    path : str or path-like
+        The file to write.
+    """
     Path(path).write_text(json.dumps(law.to_dict(), indent=2, default=str) + "\n", encoding="utf-8")
 
 
 def load_law(path: Any) -> FeedbackLaw:
-    """Read a law saved by :func:`save_law`; ValueError naming the file when it does not parse."""
-    import json
-    from pathlib import Path
+    """Read a law saved by :func:`save_law` (data only: the file is parsed as JSON, never executed).
 
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` is not a file.
+    ValueError
+        Naming the file, when it is not valid JSON or not a law description.
+    """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"law file {str(p)!r} does not exist")

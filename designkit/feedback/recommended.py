@@ -11,11 +11,15 @@ on the law.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from importlib import resources
 from typing import Any
 
+from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw, law_from_dict
+from designkit.feedback.synthesis import synthesize
+from designkit.feedback.time_optimal import _drone_like
 from designkit.systems import Problem
 
 __all__ = ["recommended_law", "shipped_law_data", "SHIPPED_LAW_FILE"]
@@ -24,7 +28,18 @@ SHIPPED_LAW_FILE = "drone_recommended_law.json"
 
 
 def shipped_law_data() -> dict[str, Any]:
-    """The JSON description of the shipped law (θ, training set, synthesis record)."""
+    """The JSON description of the shipped law (θ, training set, synthesis record).
+
+    Returns
+    -------
+    dict
+        The parsed ``designkit/data/drone_recommended_law.json``.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, is not JSON, or does not hold a JSON object.
+    """
     try:
         text = resources.files("designkit").joinpath("data", SHIPPED_LAW_FILE).read_text(encoding="utf-8")
         data = json.loads(text)
@@ -36,8 +51,7 @@ def shipped_law_data() -> dict[str, Any]:
 
 
 def _is_drone_like(problem: Problem) -> bool:
-    from designkit.feedback.time_optimal import _drone_like
-
+    """Whether the feedback subsystem of ``problem`` has the drone's structure (time_optimal's test)."""
     try:
         _drone_like(problem)
     except ValueError:
@@ -50,21 +64,34 @@ def recommended_law(problem: Problem, **synthesis_options: Any) -> FeedbackLaw:
 
     Drone-structured problems get the shipped law scaled to ``problem.u_max``; other problems are
     synthesized with :func:`designkit.feedback.synthesize` (``synthesis_options`` passed on).
-    ValueError when the certificate does not check or synthesis fails.
-    """
-    from designkit.feedback.gas import half_plane_gas_certificate
 
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose feedback system (9) the law stabilizes.
+    **synthesis_options
+        Keyword arguments of :func:`designkit.feedback.synthesize` (non-drone problems only).
+
+    Returns
+    -------
+    FeedbackLaw
+        The law, with the half-plane GAS certificate re-checked for ``problem`` in ``certificate``.
+
+    Raises
+    ------
+    ValueError
+        If ``problem`` is not a Problem, the synthesis fails, or the certificate does not check.
+    """
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
     if _is_drone_like(problem):
         data = dict(shipped_law_data())
         data["u_max"] = problem.u_max
         data["certificate"] = None
-        law = law_from_dict(data)
-        object.__setattr__(law, "name", "designkit recommended (synthesized C² structured law)")
+        law = dataclasses.replace(
+            law_from_dict(data), name="designkit recommended (synthesized C² structured law)"
+        )
     else:
-        from designkit.feedback.synthesis import synthesize
-
         res = synthesize(problem, **synthesis_options)
         if not res.ok:
             raise ValueError(f"synthesis for problem {problem.name!r} failed: {res.status}: {res.message}")
@@ -73,5 +100,4 @@ def recommended_law(problem: Problem, **synthesis_options: Any) -> FeedbackLaw:
     if not cert["ok"]:
         raise ValueError(f"the recommended law's GAS certificate does not check for {problem.name!r}: "
                          f"{cert['message']}")
-    object.__setattr__(law, "certificate", cert)
-    return law
+    return dataclasses.replace(law, certificate=cert)

@@ -23,16 +23,25 @@ exponential, and the cost above rewards making it fast down to the 0.05 r neighb
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
+from designkit.feedback.gas import half_plane_gas_certificate, lyapunov_identity
 from designkit.feedback.law import FeedbackLaw
-from designkit.feedback.structured import THETA_DIM, THETA_NAMES, THETA_START, structured_law
+from designkit.feedback.structured import (
+    THETA_DIM,
+    THETA_NAMES,
+    THETA_START,
+    structured_casadi,
+    structured_law,
+)
 from designkit.feedback.subsystem import feedback_subsystem
 from designkit.systems import Problem
 
@@ -127,17 +136,10 @@ def synthesize(
     IPOPT iteration (progress display).  Never raises on a solver failure: the result carries
     ``status`` "failed" and the starting law.
     """
-    import casadi as ca
-
-    from designkit.feedback.gas import half_plane_gas_certificate
-    from designkit.feedback.structured import structured_casadi
-
     fs = feedback_subsystem(problem)
     if not math.isclose(problem.u_target, problem.u_max):
         raise ValueError(f"synthesize needs u_target = u_max (the target is travelled at full input); "
                          f"got u_target={problem.u_target}, u_max={problem.u_max}")
-    from designkit.feedback.gas import lyapunov_identity
-
     if not lyapunov_identity(problem)["ok"]:
         raise ValueError("synthesize needs V̇ = κ x̄ (u_max − u) along (9) for V = x̄² + ȳ² (the structure "
                          "that makes every structured law GAS); it does not hold for this problem")
@@ -265,8 +267,7 @@ def synthesize(
         message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
         status, theta_opt, cost = "failed", th0, cost_start
     law = structured_law(um, theta_opt, trained_on=training, center=center)
-    cert = half_plane_gas_certificate(problem, law)
-    object.__setattr__(law, "certificate", cert)
+    law = dataclasses.replace(law, certificate=half_plane_gas_certificate(problem, law))
     # discretization check: the NLP's RK4 step h against h/4 on the training set (end states)
     coarse = _rk4_numpy(law, fs, xi, h, n_int * K)[-1]
     fine = _rk4_numpy(law, fs, xi, h / 4, 4 * n_int * K)[-1]

@@ -23,7 +23,22 @@ __all__ = ["BasinStats", "basin_statistics", "sample_initial_states", "estimate_
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion k/n (95 % by default)."""
+    """Wilson score interval for a binomial proportion k/n (95 % by default).
+
+    Parameters
+    ----------
+    k : int
+        Successes.
+    n : int
+        Trials (n ≤ 0 gives the vacuous interval [0, 1]).
+    z : float
+        The normal quantile (1.96 for 95 %).
+
+    Returns
+    -------
+    (float, float)
+        The interval (lo, hi) ⊂ [0, 1].
+    """
     if n <= 0:
         return (0.0, 1.0)
     p = k / n
@@ -65,7 +80,22 @@ class BasinStats:
 
 
 def basin_statistics(result: BatchResult) -> BasinStats:
-    """Summarize a :class:`BatchResult`: converged fraction (Wilson 95 %) and time-to-target stats."""
+    """Summarize a :class:`BatchResult`: converged fraction (Wilson 95 %) and time-to-target stats.
+
+    Parameters
+    ----------
+    result : BatchResult
+        A batch of the loop (7).
+
+    Returns
+    -------
+    BasinStats
+
+    Raises
+    ------
+    ValueError
+        If ``result`` is not a BatchResult.
+    """
     if not isinstance(result, BatchResult):
         raise ValueError(f"result must be a BatchResult; got {type(result).__name__}")
     conv = result.converged
@@ -105,7 +135,33 @@ def sample_initial_states(
 ) -> tuple[np.ndarray, np.ndarray]:
     """n initial pairs: (x̃, ỹ) uniform in center + [−half_width, half_width]², z(0) = φ(x̃, ỹ) on the
     manifold, ẑ(0) = z(0) + N(0, σ² I) (seeded).  The issue's test set is the default (center 0,
-    half-width 10, σ = 3)."""
+    half-width 10, σ = 3).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its embedding φ builds z(0)).
+    n : int
+        Number of pairs.
+    half_width : float
+        Half-width of the square of (x̃, ỹ).
+    sigma : float
+        Standard deviation σ ≥ 0 of ẑ(0) − z(0).
+    seed : int
+        Seed of numpy's default generator.
+    center : (2,) array_like or None
+        Centre of the square (default 0).
+
+    Returns
+    -------
+    z0, zhat0 : (n, n_z) ndarray
+        Plant and observer states.
+
+    Raises
+    ------
+    ValueError
+        If ``n``, ``half_width`` or ``sigma`` is out of range.
+    """
     try:
         nn = int(n)
     except (TypeError, ValueError) as exc:
@@ -143,6 +199,41 @@ def estimate_basin(
     """Run (7) from ``z0``/``zhat0`` (or from :func:`sample_initial_states`) and summarize.
 
     Keyword arguments go to :func:`simulate_batch` (``target_tol``, ``eps_tol``, ``monitor`` …).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback.
+    alpha : float or array_like
+        α of the observer's gain (one or per trajectory).
+    n : int
+        Number of sampled states (when ``z0`` is None).
+    t_final : float
+        Horizon T.
+    z0 : (N, n_z) array_like or None
+        Plant states; with ``zhat0``, or neither.
+    zhat0 : (N, n_z) array_like or None
+        Observer states.
+    half_width : float
+        As in :func:`sample_initial_states`.
+    sigma : float
+        As in :func:`sample_initial_states`.
+    seed : int
+        As in :func:`sample_initial_states`.
+    **kwargs
+        Keyword arguments of :func:`simulate_batch` (``observer``, ``target_tol``, ``monitor``, …).
+
+    Returns
+    -------
+    stats : BasinStats
+    result : BatchResult
+
+    Raises
+    ------
+    ValueError
+        If only one of ``z0`` and ``zhat0`` is given, or as :func:`simulate_batch`.
     """
     if (z0 is None) != (zhat0 is None):
         raise ValueError("give both z0 and zhat0, or neither (then they are sampled)")

@@ -320,7 +320,17 @@ def _check_manifold(problem: Problem, z0: np.ndarray, name: str = "z0") -> None:
 
 def planar_frame(problem: Problem) -> tuple[int, int] | None:
     """Indices (i, j) of the moving-frame coordinates (x̃, ỹ) inside z, when the problem comes from a
-    planar model (x, y, θ) with θ̇ = u reduced by the rotation (3); None otherwise."""
+    planar model (x, y, θ) with θ̇ = u reduced by the rotation (3); None otherwise.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    (int, int) or None
+    """
     return _derived(problem, "planar_frame", lambda: _planar_frame(problem))
 
 
@@ -342,7 +352,25 @@ def _planar_frame(problem: Problem) -> tuple[int, int] | None:
 
 
 def z_from_reduced(problem: Problem, w: Any) -> np.ndarray:
-    """z = φ(x̃, ỹ) by the problem's embedding (drone: φ = (x̃² + ỹ², x̃, ỹ)); w of shape (N, 2)."""
+    """z = φ(x̃, ỹ) by the problem's embedding (drone: φ = (x̃² + ỹ², x̃, ỹ)); w of shape (N, 2).
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with an embedding (``reduced`` and ``coordinates``).
+    w : (N, 2) array_like
+        Moving-frame points (x̃, ỹ).
+
+    Returns
+    -------
+    ndarray
+        z, shape (N, n), on the invariant manifold.
+
+    Raises
+    ------
+    ValueError
+        If the problem has no embedding or ``w`` has the wrong shape.
+    """
     if problem.reduced is None or problem.coordinates is None:
         raise ValueError(f"problem {problem.name!r} has no embedding z(reduced state) to build z0 from")
     m = len(problem.reduced.states)

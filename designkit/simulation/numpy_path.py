@@ -91,6 +91,30 @@ def dense_coefficients(
     DOPRI5: Shampine's 4th-order extension, F_r = h Σ_j P_{j,r} k_j, y(θ) = y₀ + Σ_r F_r θ^{r+1}.
     DOP853: the 7th-order extension of dop853.f; three more stages k₁₄..k₁₆ are evaluated here
     (only for steps that need it), F₀ = Δy, F₁ = h k₁ − Δy, F₂ = 2Δy − h(k₁₃ + k₁), F₃..₆ = h D k.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop (its vector field gives DOP853's extra stages).
+    method : RungeKuttaPair
+        The pair of the steps.
+    y : (R, ns) ndarray
+        States at the start of the steps.
+    ynew : (R, ns) ndarray
+        States at the end of the steps.
+    ks : list of (R, ns) ndarray
+        The stages k₁..k_{s+1} of the steps.
+    h : (R,) ndarray
+        Step sizes.
+    alpha : (R,) ndarray
+        α of each row's trajectory.
+    nz : (R, p) ndarray
+        Bias plus noise of the measurement held over each step.
+
+    Returns
+    -------
+    ndarray
+        F, shape (4, R, ns) for DOPRI5 or (7, R, ns) for DOP853.
     """
     if method.name == "dopri5":
         return np.stack([h[:, None] * sum(tb.P[j, r] * ks[j] for j in range(7)) for r in range(4)])
@@ -106,7 +130,24 @@ def dense_coefficients(
 
 
 def dense_states(method: tb.RungeKuttaPair, y: np.ndarray, F: np.ndarray, th: np.ndarray) -> np.ndarray:
-    """The continuous extension at t₀ + θh (θ per row) from :func:`dense_coefficients`."""
+    """The continuous extension at t₀ + θh (θ per row) from :func:`dense_coefficients`.
+
+    Parameters
+    ----------
+    method : RungeKuttaPair
+        The pair of the steps.
+    y : (R, ns) ndarray
+        States at the start of the steps.
+    F : ndarray
+        Coefficients from :func:`dense_coefficients`.
+    th : (R,) ndarray
+        θ ∈ [0, 1] per row.
+
+    Returns
+    -------
+    ndarray
+        y(t₀ + θh), shape (R, ns).
+    """
     x = th[:, None]
     if method.name == "dopri5":
         acc = F[3]
@@ -136,6 +177,26 @@ def locate_entry(
     bracket to |Δθ| ≤ 1e-13; θ* is the inside end (g ≤ 0).  The same algorithm as the compiled
     kernel's ``_locate``; the crossing time is accurate to the dense output (order 4 for DOPRI5,
     7 for DOP853, so to the integration tolerance).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop.
+    opts : Options
+        The run's options (target_tol, eps_tol).
+    method : RungeKuttaPair
+        The pair of the steps.
+    y : (R, ns) ndarray
+        States at the start of the steps.
+    F : ndarray
+        Their dense coefficients.
+
+    Returns
+    -------
+    theta : (R,) ndarray
+        θ* per row.
+    state : (R, ns) ndarray
+        The state at t₀ + θ*h.
     """
     m = y.shape[0]
     a = np.zeros(m)
@@ -192,6 +253,26 @@ def initial_steps(
     h = min(100 h₀, (0.01/max(d₁, d₂))^{1/q}, t_final) with q the order of the pair (5 or 8), so
     that the first step's error is about the tolerance instead of far below it.  ``nz`` (N, p):
     the measurement's bias and noise at t = 0; ``f0``: the field at Y0 if the caller has it.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop.
+    opts : Options
+        The run's options (rtol, atol, t_final, method).
+    Y0 : (N, ns) ndarray
+        Initial states.
+    alpha : (N,) ndarray
+        α per trajectory.
+    nz : (N, p) ndarray
+        Bias plus noise at t = 0.
+    f0 : (N, ns) ndarray or None
+        The field at Y0, if known.
+
+    Returns
+    -------
+    ndarray
+        The starting step per trajectory, shape (N,).
     """
     M = tb.METHODS[opts.method]
     nc = spec.n_controlled
@@ -239,7 +320,29 @@ def integrate_numpy(
     monitor: Callable[[float, float, np.ndarray], float] | None = None,
     mparams: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """Integrate the batch Y0 (N, ns); returns the raw result arrays (see ``engine.BatchResult``)."""
+    """Integrate the batch Y0 (N, ns); returns the raw result arrays (see ``engine.BatchResult``).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop; the gain K(α) = K₀ + α K₁ is read from ``spec.K0``, ``spec.K1`` (the observer's).
+    opts : Options
+        Integration and event options.
+    Y0 : (N, ns) ndarray
+        Initial states (z, ẑ, θ) or (z, θ).
+    alpha : (N,) ndarray
+        α per trajectory.
+    monitor : callable (xt, yt, p) -> float, or None
+        Evaluated at (ẑ_i, ẑ_j) at t = 0 and after every accepted step.
+    mparams : ndarray or None
+        The monitor's ``p``.
+
+    Returns
+    -------
+    dict
+        Raw arrays ``Y``, ``t``, ``status``, ``time_to_target``, ``max_eps``, ``max_monitor``,
+        ``n_accepted``, ``n_rejected``, ``n_stiff``, ``n_sign_changes``, ``samples``.
+    """
     N, ns = Y0.shape
     M = tb.METHODS[opts.method]
     S = M.s

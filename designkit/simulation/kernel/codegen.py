@@ -64,6 +64,26 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     All per-block data live in one flat work array ``W`` with rows of ``LANES`` doubles at
     compile-time constant offsets, so that LLVM's dependence analysis sees constant distances
     between the rows it loads and stores and vectorizes the lane loops without runtime checks.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop; its A, B, b, C become literals, its law's ``kernel_source`` is inlined after
+        :func:`~designkit.simulation.kernel.rewrite.rewrite`; K₀, K₁ stay data (argument ``kp``).
+    monitor_src : str or None
+        Source of ``def monitor(xt, yt, p)``, or None (a zero monitor).
+    method : str
+        ``"dopri5"`` or ``"dop853"``.
+
+    Returns
+    -------
+    str
+        The module source (its hash names the cached file).
+
+    Raises
+    ------
+    ValueError
+        If the law has no ``kernel_source`` or a source lacks its function.
     """
     law = spec.law
     if law.kernel_source is None:
@@ -94,16 +114,16 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     ONZ = OST + len(_ROWS) * LN
     NW = ONZ + p * LN
 
-    def y(i: int) -> str:
+    def _y(i: int) -> str:
         return f"W[{OY + i * LN} + l]"
 
-    def sS(i: int) -> str:
+    def _sS(i: int) -> str:
         return f"W[{OS + i * LN} + l]"
 
-    def s6(i: int) -> str:
+    def _s6(i: int) -> str:
         return f"W[{OS6 + i * LN} + l]"
 
-    def k(j: int, i: int) -> str:
+    def _k(j: int, i: int) -> str:
         return f"W[{OK[j] + i * LN} + l]"
 
     L = [
@@ -141,10 +161,10 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     v = [f"v{i}" for i in range(ns)]
     zn = v[:n]
 
-    def bu(row: np.ndarray, names: list[str]) -> str:
+    def _bu(row: np.ndarray, names: list[str]) -> str:
         return _lin(row, names).replace("+ ", "+ u * ").replace("- ", "- u * ")
 
-    def rhs_function(
+    def _rhs_function(
         name: str, loads: list[str], out_off: int, extra: list[tuple[int, int]], scalar: bool = False
     ) -> str:
         """Source of a lane loop: v_i = loads[i], then the vector field of v into the rows at
@@ -166,7 +186,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
             g.append("    for l in range(nl):")
             g.append("        hl = W[R_H + l]")
 
-        def out(i: int) -> str:
+        def _out(i: int) -> str:
             return f"out[{i}]" if scalar else f"W[{out_off + i * LN} + l]"
 
         for i in range(ns):
@@ -177,8 +197,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
         g.append(f"{ind}u = law_u(v{li0}, v{li1}, lp)")
         for i in range(n):
             g.append(
-                f"{ind}{out(i)} = "
-                + _expr(_lin(spec.A[i], zn), bu(spec.B[i], zn), _lin([spec.b[i]], ["1.0"]))
+                f"{ind}{_out(i)} = "
+                + _expr(_lin(spec.A[i], zn), _bu(spec.B[i], zn), _lin([spec.b[i]], ["1.0"]))
             )
         if coupled:
             zh = v[n : 2 * n]
@@ -189,34 +209,34 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
             for i in range(n):
                 kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * a) * q{kq}" for kq in range(p)]
                 g.append(
-                    f"{ind}{out(n + i)} = "
-                    + _expr(_lin(spec.A[i], zh), bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt))
+                    f"{ind}{_out(n + i)} = "
+                    + _expr(_lin(spec.A[i], zh), _bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt))
                 )
-        g.append(f"{ind}{out(ns - 1)} = u")
+        g.append(f"{ind}{_out(ns - 1)} = u")
         return "\n".join(g) + "\n"
 
-    def scalar_rhs_function() -> str:
-        return rhs_function("_rhs1", [f"yin[{i}]" for i in range(ns)], 0, [], scalar=True)
+    def _scalar_rhs_function() -> str:
+        return _rhs_function("_rhs1", [f"yin[{i}]" for i in range(ns)], 0, [], scalar=True)
 
     # f at the rows S into the rows KT (refresh of k1 after a refill or a new noise sample)
-    L.append(rhs_function("_rhs", [sS(i) for i in range(ns)], OKT, []))
+    L.append(_rhs_function("_rhs", [_sS(i) for i in range(ns)], OKT, []))
     # stages 2..7, each fused with its stage sum v = y + h Σ_j a_sj k_j and writing k_s directly;
     # only y₆ (stiffness estimate, controlled states) and y₇ = y_new (error, acceptance) are stored
     for st_i in range(1, S + 1):
         loads = []
         for i in range(ns):
-            terms = " + ".join(f"{M.A[st_i, j]!r} * {k(j, i)}" for j in range(st_i) if M.A[st_i, j] != 0.0)
-            loads.append(f"{y(i)} + hl * ({terms})")
+            terms = " + ".join(f"{M.A[st_i, j]!r} * {_k(j, i)}" for j in range(st_i) if M.A[st_i, j] != 0.0)
+            loads.append(f"{_y(i)} + hl * ({terms})")
         extra = [(OS6, nc)] if st_i == S - 1 else ([(OS, ns)] if st_i == S else [])
-        L.append(rhs_function(f"_stage{st_i + 1}", loads, OK[st_i], extra))
-    L.append(scalar_rhs_function())
+        L.append(_rhs_function(f"_stage{st_i + 1}", loads, OK[st_i], extra))
+    L.append(_scalar_rhs_function())
     L.append(_DENSE[M.name])
     L.append(_HINIT.replace("ORD_", repr(float(M.order))).replace("NC_", str(nc)))
 
     # ---- per-lane metrics (‖ε‖, distance to the target, max |z|, |ẑ|) of the state in rows `off`;
     # emitted inline as plain products (an inlined helper returning a tuple, or ``** 2``, kept LLVM
     # from vectorizing the control loop)
-    def metric_lines(off: int, ind: str) -> list[str]:
+    def _metric_lines(off: int, ind: str) -> list[str]:
         out = []
         if coupled:
             for i in range(n):
@@ -234,19 +254,19 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     stage_code = "\n".join(f"            _stage{st_i}(W, lp, kp, nl)" for st_i in range(2, S + 2))
 
     # ---- error norm and stiffness estimate, accumulated over the controlled states
-    def eterm(E: np.ndarray) -> str:
+    def _eterm(E: np.ndarray) -> str:
         return " + ".join(f"{E[j]!r} * W[{OK[j]} + o + l]" for j in range(S + 1) if E[j] != 0.0)
 
     if M.E is not None:  # one estimate: err = ‖h Σ E_j k_j / sk‖_RMS
         err_acc = [
-            f"                    ei = W[R_H + l] * ({eterm(M.E)}) / sk",
+            f"                    ei = W[R_H + l] * ({_eterm(M.E)}) / sk",
             "                    W[R_ACC + l] += ei * ei",
         ]
         err_line = f"                err = math.sqrt(acc * {1.0 / nc!r})"
     else:  # dop853.f: err = h‖e₅‖² / √(nc(‖e₅‖² + 0.01‖e₃‖²)); ‖e₃‖² accumulates in the row ACC3
         err_acc = [
-            f"                    e5 = ({eterm(M.E5)}) / sk",
-            f"                    e3 = ({eterm(M.E3)}) / sk",
+            f"                    e5 = ({_eterm(M.E5)}) / sk",
+            f"                    e3 = ({_eterm(M.E3)}) / sk",
             "                    W[R_ACC + l] += e5 * e5",
             "                    W[R_ACC3 + l] += e3 * e3",
         ]
@@ -298,16 +318,16 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
         "                tbl = W[R_TB + l]",
         "                tnl = tl + hl",
         "                tnl = tbl if tnl >= tbl - 1e-12 * max(1.0, abs(tbl)) else tnl",
-        *metric_lines(OS, "                "),
+        *_metric_lines(OS, "                "),
         (
-            f"                mon = monitor({sS(li0)}, {sS(li1)}, mp)"
+            f"                mon = monitor({_sS(li0)}, {_sS(li1)}, mp)"
             if has_mon
             else "                mon = 0.0"
         ),
         "                inside = (dist <= tgt_tol) and (epsn <= eps_tol)",
         "                stiff = 1.0 if (std > 0.0 and hl * hl * stn > "
         f"{M.stiff_boundary**2!r} * std) else 0.0",
-        f"                u7 = {k(S, ns - 1)}",
+        f"                u7 = {_k(S, ns - 1)}",
         "                sn = 1.0 if u7 > 0.0 else (-1.0 if u7 < 0.0 else 0.0)",
         "                slv = W[R_SLAST + l]",
         "                chg = 1.0 if (sn != 0.0 and slv != 0.0 and sn != slv) else 0.0",
@@ -355,16 +375,16 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
 
     mon_call = f"monitor(W[{OY + li0 * LN} + l], W[{OY + li1 * LN} + l], mp)" if has_mon else "math.nan"
 
-    def dedent4(code: str) -> str:
+    def _dedent4(code: str) -> str:
         return "\n".join(ln[4:] if ln.startswith("    ") else ln for ln in code.split("\n"))
 
-    stage_code, ctrl_code, copy_code = dedent4(stage_code), dedent4(ctrl_code), dedent4(copy_code)
+    stage_code, ctrl_code, copy_code = _dedent4(stage_code), _dedent4(ctrl_code), _dedent4(copy_code)
     L.append(
         _RUN_TEMPLATE.format(
             stage_code=stage_code,
             ctrl_code=ctrl_code,
             copy_code=copy_code,
-            load_metrics="\n".join(metric_lines(OY, "    ")),
+            load_metrics="\n".join(_metric_lines(OY, "    ")),
             yl0=f"W[{OY + li0 * LN} + l]",
             yl1=f"W[{OY + li1 * LN} + l]",
             fob=M.facold_min**M.beta,

@@ -37,7 +37,11 @@ _BY_STRUCTURE: dict[tuple, Any] = {}
 
 
 def cache_dir() -> Path:
-    """Directory of the generated kernel modules (numba caches their machine code next to them)."""
+    """Directory of the generated kernel modules (numba caches their machine code next to them).
+
+    ``$DESIGNKIT_CACHE_DIR/simkernels``, else ``$XDG_CACHE_HOME/designkit/simkernels`` or
+    ``~/.cache/designkit/simkernels``; the system's temporary directory when that is not writable.
+    """
     env = os.environ.get("DESIGNKIT_CACHE_DIR")
     if env:
         base = Path(env)
@@ -156,7 +160,31 @@ def integrate_compiled(
     alpha: np.ndarray,
     monitor: tuple[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Integrate the batch with the generated numba kernel; same outputs as ``integrate_numpy``."""
+    """Integrate the batch with the generated numba kernel; same outputs as ``integrate_numpy``.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop; K₀, K₁ (the observer's) reach the kernel as the data array ``kp``.
+    opts : Options
+        Integration and event options.
+    Y0 : (N, ns) ndarray
+        Initial states.
+    alpha : (N,) ndarray
+        α per trajectory.
+    monitor : (source, params) or None
+        A parsed monitor (compiled into the module).
+
+    Returns
+    -------
+    dict
+        The raw arrays of :func:`designkit.simulation.numpy_path.integrate_numpy`.
+
+    Raises
+    ------
+    ImportError
+        If the generated module cannot import numba.
+    """
     mod = _module_for(spec, monitor, opts.method)
     if not getattr(mod, "_dk_ready", False):
         _warm_up(mod, spec, monitor, opts.method)
@@ -280,6 +308,20 @@ def compile_kernel(
     """Compile (or load from the on-disk cache) the kernel of ``spec``; returns the seconds it took.
 
     After the first call in a process the kernel is in memory and this returns ≈ 0.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop whose kernel to build.
+    monitor : (source, params) or None
+        A monitor compiled into the module.
+    method : str
+        ``"dopri5"`` or ``"dop853"`` (one module per pair).
+
+    Returns
+    -------
+    float
+        Wall seconds spent.
     """
     t0 = time.perf_counter()
     mod = _module_for(spec, monitor, method)

@@ -19,12 +19,15 @@ __all__ = ["rewrite"]
 
 
 class _Vectorizable(ast.NodeTransformer):
+    """The three rewrites of the module docstring, collecting the powers and hoisted parameters."""
+
     def __init__(self, params: tuple[float, ...]):
         self.params = params
         self.powers: set[int] = set()
         self.hoisted: set[int] = set()
 
     def visit_Call(self, node: ast.Call) -> Any:
+        """Rewrite ``math.exp``/``math.tanh`` calls in ``node`` to ``_vexp``/``_vtanh``."""
         self.generic_visit(node)
         f = node.func
         if isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name) and f.value.id == "math":
@@ -47,6 +50,7 @@ class _Vectorizable(ast.NodeTransformer):
         return None
 
     def visit_Subscript(self, node: ast.Subscript) -> Any:
+        """Rewrite a constant-index read ``p[i]`` in ``node`` to the hoisted local ``_pi``."""
         self.generic_visit(node)
         sl = node.slice
         if (
@@ -62,6 +66,7 @@ class _Vectorizable(ast.NodeTransformer):
         return node
 
     def visit_BinOp(self, node: ast.BinOp) -> Any:
+        """Rewrite ``x ** k`` in ``node`` (integral 0 ≤ k ≤ 16) to ``_ipowk(x)``."""
         self.generic_visit(node)
         if isinstance(node.op, ast.Pow):
             k = self._int_exponent(node.right)
@@ -72,6 +77,29 @@ class _Vectorizable(ast.NodeTransformer):
 
 
 def rewrite(source: str, fname: str, params: tuple[float, ...]) -> tuple[str, set[int]]:
+    """The numba-ready, vectorizable source of ``fname`` in ``source`` (module docstring).
+
+    Parameters
+    ----------
+    source : str
+        Python source defining ``fname`` (a law's ``kernel_source`` or a monitor); only parsed.
+    fname : str
+        The function to rewrite (``"law_u"`` or ``"monitor"``).
+    params : tuple of float
+        Values of ``p``: an ``x ** p[i]`` whose value is integral becomes repeated multiplication.
+
+    Returns
+    -------
+    source : str
+        The rewritten source, each function decorated ``@njit(inline="always", cache=True)``.
+    powers : set of int
+        The exponents k whose ``_ipowk`` helpers the module must define.
+
+    Raises
+    ------
+    ValueError
+        If ``source`` does not define ``fname``.
+    """
     tree = ast.parse(source)
     fns = [nd for nd in tree.body if isinstance(nd, ast.FunctionDef) and nd.name == fname]
     if not fns:
