@@ -49,10 +49,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from designkit.feedback import maillot_law
+from designkit.observers import ClosedLoop
 from designkit.problems import drone
 from designkit.simulation import DEFAULT_ATOL, DEFAULT_RTOL, sample_initial_states, simulate, simulate_batch
+from designkit.simulation.engine import AUTO_STIFF_RADIUS, choose_method, error_radius
 from designkit.simulation.kernel import cache_dir, compile_kernel, n_threads
-from designkit.simulation.spec import build_spec
+from designkit.simulation.spec import loop_spec
 
 T = 100.0
 LADDER = (1e-7, 3e-8, 1e-8, 3e-9, 1e-9, 3e-10, 1e-10, 3e-11)
@@ -167,10 +169,9 @@ def accuracy_study(P, law, f, alphas, n_states: int, seed: int, tols, ref_cache:
 def method_sweep(P, law, alphas, n: int, seed: int, repeat: int) -> None:
     """Throughput of DOP853 and DOPRI5 (each at the default tolerances) over α on N states, and
     the method ``method="auto"`` picks: how ``AUTO_STIFF_RADIUS`` is chosen."""
-    from designkit.simulation.engine import AUTO_STIFF_RADIUS, choose_method, error_radius
 
     z0, zh0 = sample_initial_states(P, n, seed=seed)
-    spec = build_spec(P, law, "coupled", None)
+    spec = loop_spec(ClosedLoop.paper(P, law, 1.0))  # α is data: one kernel for every α
     print(f"\nmethod sweep: N = {n}, T = 100, best of {repeat}; auto = DOP853 iff the frozen error "
           f"radius ≤ {AUTO_STIFF_RADIUS:g}")
     print("| α | error radius | DOP853 traj-s/s (steps, stiff) | DOPRI5 traj-s/s (steps, stiff) "
@@ -226,7 +227,7 @@ def main() -> None:
         return
 
     # -- compile / cache
-    spec = build_spec(P, law, "coupled", None)
+    spec = loop_spec(ClosedLoop.paper(P, law, 1.0))  # α is data: one kernel for every α
     t_c = compile_kernel(spec)
     print(f"kernel ready in {t_c:.2f} s (compile on a cold cache, load on a warm one; cache: {cache_dir()})")
 

@@ -282,7 +282,8 @@ def test_law_from_dict_in_a_fresh_process_knows_the_builtin_families():
         "b = law_from_dict({'kind': 'structured', 'u_max': 1.0, 'params': {'theta': list(THETA_START)}})\n"
         "print(a.kind, a.u_max, b.kind)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         timeout=300)
     assert out.stdout.split() == ["maillot", "2.0", "structured"]
 
 
