@@ -40,6 +40,16 @@ def lyapunov_identity(problem: Problem) -> dict[str, Any]:
     """V̇ for V = x̄² + ȳ² along (9) with a free input u, and the check V̇ ≡ κ x̄ (u_max − u).
 
     Returns {"ok", "Vdot", "kappa", "detail"}; exact rational arithmetic.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; :func:`~designkit.feedback.subsystem.feedback_subsystem` reads its system (9).
+
+    Returns
+    -------
+    dict
+        ``ok``, ``Vdot``, ``kappa``, ``detail``.
     """
     fs = feedback_subsystem(problem)
     t1, t2 = (sp.nsimplify(v) for v in fs.target)
@@ -66,6 +76,16 @@ def rotation_invariant_set_check(problem: Problem) -> dict[str, Any]:
 
     Checks exactly: z_F* is an equilibrium at u_max (M z* + b = 0), M + M' = 0 (V conserved),
     det M ≠ 0 (no zero eigenvalue, so x̄(t) has zero mean), rank [e₁'; e₁' M] = 2 (observable).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; :func:`~designkit.feedback.subsystem.feedback_subsystem` reads its system (9).
+
+    Returns
+    -------
+    dict
+        ``ok`` and ``detail`` (the exact results of the four checks).
     """
     fs = feedback_subsystem(problem)
     A = sp.Matrix(fs.A.tolist()).applyfunc(sp.nsimplify)
@@ -105,6 +125,15 @@ def left_half_plane_witness(law: FeedbackLaw) -> tuple[sp.Expr, sp.Expr] | None:
     the assumptions p > 0, ȳ real; the first is the law's own sympy branch.  For a family
     without a known form the second is the factored branch itself.  None if the sympy view is
     not a two-branch Piecewise (u_max on {x̄ ≥ 0}, one formula elsewhere).
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law (its sympy view is read).
+
+    Returns
+    -------
+    (sympy.Expr, sympy.Expr) or None
     """
     piece = _left_branch(law)
     if piece is None:
@@ -176,6 +205,17 @@ def half_plane_gas_certificate(problem: Problem, law: FeedbackLaw) -> dict[str, 
 
     Returns a JSON-ready dict: ``ok`` (every step checked), ``steps`` (each with ``ok`` and a
     ``detail`` stating the exact result), ``method`` and ``region`` ("global").
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; :func:`~designkit.feedback.subsystem.feedback_subsystem` reads its system (9).
+    law : FeedbackLaw
+        The law whose global asymptotic stability on (9) is certified.
+
+    Returns
+    -------
+    dict
     """
     steps: dict[str, dict[str, Any]] = {}
     try:

@@ -38,9 +38,20 @@ def register_law_kind(kind: str) -> Callable[[Callable[..., FeedbackLaw]], Calla
 
     ``FeedbackLaw.from_dict`` rebuilds a law by calling the factory of its ``kind`` with the
     stored parameters.
+
+    Parameters
+    ----------
+    kind : str
+        The family name stored in ``to_dict()["kind"]``.
+
+    Returns
+    -------
+    callable
+        The decorator.
     """
 
     def deco(f: Callable[..., FeedbackLaw]) -> Callable[..., FeedbackLaw]:
+        """Register ``f`` (the factory) under ``kind`` and return it unchanged."""
         _FACTORIES[kind] = f
         return f
 
@@ -133,13 +144,38 @@ class FeedbackLaw:
         return np.asarray(self.numpy_fn(xt_a, yt_a), dtype=float)
 
     def casadi(self, xt: Any, yt: Any) -> Any:
-        """CasADi expression of u(x̃, ỹ) (SX or MX, as the arguments)."""
+        """CasADi expression of u(x̃, ỹ) (SX or MX, as the arguments).
+
+        Parameters
+        ----------
+        xt, yt : casadi.SX or casadi.MX
+            x̃, ỹ.
+
+        Returns
+        -------
+        casadi expression
+
+        Raises
+        ------
+        NotImplementedError
+            If the law has no CasADi view.
+        """
         if self.casadi_fn is None:
             raise NotImplementedError(f"law {self.name!r} has no CasADi view")
         return self.casadi_fn(xt, yt)
 
     def sympy(self, xt: sp.Expr | None = None, yt: sp.Expr | None = None) -> sp.Expr | None:
-        """Sympy expression of u(x̃, ỹ), or None when the law has no closed form."""
+        """Sympy expression of u(x̃, ỹ), or None when the law has no closed form.
+
+        Parameters
+        ----------
+        xt, yt : sympy.Expr or None
+            x̃, ỹ (default: the symbols ``xt``, ``yt``).
+
+        Returns
+        -------
+        sympy.Expr or None
+        """
         if self.sympy_fn is None:
             return None
         xt = sp.Symbol("xt", real=True) if xt is None else xt
@@ -167,6 +203,21 @@ class FeedbackLaw:
 
         The grid covers [−L, L]² around the target with L = ``half_width`` (default 10 r) and
         includes the lines x̄ = 0 and ỹ = −r where piecewise laws switch.
+
+        Parameters
+        ----------
+        half_width : float or None
+            L (default 10 r).
+        n_grid : int
+            Grid points per axis.
+        n_random : int
+            Random points.
+        seed : int
+            Seed of the random points.
+
+        Returns
+        -------
+        LawCheck
         """
         L = 10.0 * self.r if half_width is None else float(half_width)
         x0, y0 = self.target
@@ -231,7 +282,8 @@ class FeedbackLaw:
         x0, y0 = self.target
 
         def jumps(x: float, yy: float, step: float) -> list[tuple[float, float]]:
-            """(raw jump, relative jump) of each derivative order across x̄ = x at ỹ = yy."""
+            """(raw jump, relative jump) of each derivative order across x̄ = x at ỹ = yy, from
+            the derivatives at x̄ = x ± ``step``."""
             left = F(ca.DM([x - step, yy]))
             right = F(ca.DM([x + step, yy]))
             left = left if isinstance(left, (list, tuple)) else [left]
@@ -277,7 +329,17 @@ class FeedbackLaw:
 
     @staticmethod
     def from_dict(data: dict[str, Any]) -> FeedbackLaw:
-        """Rebuild a law saved by :meth:`to_dict`."""
+        """Rebuild a law saved by :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : dict
+            A law description (see :func:`law_from_dict`).
+
+        Returns
+        -------
+        FeedbackLaw
+        """
         return law_from_dict(data)
 
     def __repr__(self) -> str:

@@ -39,9 +39,22 @@ def monotone_in_x_interval(numpy_fn: Any, u_max: float) -> Any:
 
     u([xlo, xhi] × ·) = [u(xlo), u(xhi)]; widened outward by 4 ulp-scaled units and clipped to
     [−u_max, u_max] (the laws are bounded by construction).
+
+    Parameters
+    ----------
+    numpy_fn : callable (xt, yt) -> u
+        The law's numpy view.
+    u_max : float
+        The bound of the law.
+
+    Returns
+    -------
+    callable (xlo, xhi, ylo, yhi) -> (ulo, uhi)
+        The enclosure, vectorized over boxes.
     """
 
     def interval_fn(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
+        """[ulo, uhi] ⊇ u([xlo, xhi] × [ylo, yhi])."""
         lo = numpy_fn(xlo, ylo)
         hi = numpy_fn(xhi, yhi)
         pad = 8 * np.finfo(float).eps * u_max
@@ -65,6 +78,18 @@ def maillot_band_margin(eps: float, g_clip: float = 40.0) -> float:
     On (−ε, −ε + δ] ∪ [−δ, 0) the logistic 1/(1 + e^g) is within e^{−g_clip} (≈ 4e−18 for the
     default) of 0 or 1; the CasADi view uses the exact value 0 or 1 there so that its derivatives
     stay finite.  Smaller root of g_clip δ² − (g_clip ε + 2)δ + ε = 0.
+
+    Parameters
+    ----------
+    eps : float
+        ε > 0, the width of the transition band.
+    g_clip : float
+        The clip level of g.
+
+    Returns
+    -------
+    float
+        δ.
     """
     c = float(g_clip)
     q = c * eps + 2.0
@@ -95,6 +120,7 @@ def _maillot(u_max: float, a: float = 0.1, eps: float = 2.0) -> FeedbackLaw:
     r = 1.0 / um
 
     def sigma_np(xb: np.ndarray) -> np.ndarray:
+        """The logistic transition at x̄ = ``xb``."""
         band = (xb < 0) & (xb > -eps)
         xs = np.where(band, xb, -0.5 * eps)
         g = 1.0 / (xs + eps) + 1.0 / xs
@@ -102,12 +128,14 @@ def _maillot(u_max: float, a: float = 0.1, eps: float = 2.0) -> FeedbackLaw:
         return np.where(xb >= 0, 1.0, np.where(xb <= -eps, 0.0, s))
 
     def numpy_fn(xt: np.ndarray, yt: np.ndarray) -> np.ndarray:
+        """u(x̃ = xt, ỹ = yt), vectorized."""
         xb = np.asarray(xt, float) + 0.0 * np.asarray(yt, float)
         return a + (um - a) * sigma_np(xb)
 
     delta = maillot_band_margin(eps)
 
     def casadi_fn(xt: Any, yt: Any) -> Any:
+        """u(x̃ = xt, ỹ = yt) as a CasADi expression."""
         xb = xt + 0 * yt
         band = ca.logic_and(xb < -delta, xb > -eps + delta)
         xs = ca.if_else(band, xb, -0.5 * eps)
@@ -117,6 +145,7 @@ def _maillot(u_max: float, a: float = 0.1, eps: float = 2.0) -> FeedbackLaw:
         return a + (um - a) * sig
 
     def sympy_fn(xt: sp.Expr, yt: sp.Expr) -> sp.Expr:
+        """u(x̃ = xt, ỹ = yt) as a sympy Piecewise."""
         A, U, E = sp.nsimplify(a), sp.nsimplify(um), sp.nsimplify(eps)
         return sp.Piecewise(
             (U, xt >= 0),
@@ -154,6 +183,24 @@ def maillot_law(problem: Problem | float, a: float = 0.1, eps: float = 2.0) -> F
     ``benchmarks/feedback.py`` none of the 200 evaluation states enters the 0.05 r neighbourhood
     within t = 3000 (median final distance 0.093 r for u_max = 1, 0.18 r for u_max = 2 — ε is
     absolute, so the band is relatively wider for larger u_max).
+
+    Parameters
+    ----------
+    problem : Problem or float
+        The problem (its u_max) or u_max itself.
+    a : float
+        The input a ∈ [−u_max, u_max) on x̄ ≤ −ε.
+    eps : float
+        ε > 0.
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    ValueError
+        If u_max, a or ε is out of range.
     """
     return _maillot(_problem_u_max(problem), a=a, eps=eps)
 
@@ -186,12 +233,14 @@ def _smooth_step(u_max: float, k: int = 3, w: float = 0.3) -> FeedbackLaw:
     wr = w * r
 
     def numpy_fn(xt: np.ndarray, yt: np.ndarray) -> np.ndarray:
+        """u(x̃ = xt, ỹ = yt), vectorized."""
         xb = np.asarray(xt, float) + 0.0 * np.asarray(yt, float)
         t = np.maximum(0.0, -xb / wr)
         tk = t**k
         return um * (1.0 - 2.0 * tk / (1.0 + tk))
 
     def casadi_fn(xt: Any, yt: Any) -> Any:
+        """u(x̃ = xt, ỹ = yt) as a CasADi expression."""
         xb = xt + 0 * yt
         t = ca.fmax(0.0, -xb / wr)
         tk = t
@@ -200,6 +249,7 @@ def _smooth_step(u_max: float, k: int = 3, w: float = 0.3) -> FeedbackLaw:
         return um * (1.0 - 2.0 * tk / (1.0 + tk))
 
     def sympy_fn(xt: sp.Expr, yt: sp.Expr) -> sp.Expr:
+        """u(x̃ = xt, ỹ = yt) as a sympy Piecewise."""
         U, W = sp.nsimplify(um), sp.nsimplify(wr)
         t = -xt / W
         return sp.Piecewise((U, xt >= 0), (U * (1 - 2 * t**k / (1 + t**k)), True))
@@ -226,5 +276,23 @@ def smooth_step_law(problem: Problem | float, k: int = 3, w: float = 0.3) -> Fee
     u = u_max on x̄ ≥ 0 and −u_max < u < u_max on x̄ < 0, so V̇ = 2x̄(1 − r u) = 4x̄ s ≤ 0 with
     equality only on {x̄ ≥ 0}; LaSalle as in the module docstring.  k = 3, w = 0.3 is designkit's
     baseline law.
+
+    Parameters
+    ----------
+    problem : Problem or float
+        The problem (its u_max) or u_max itself.
+    k : int
+        The exponent k ≥ 1 (the law is C^{k−1}).
+    w : float
+        Width w > 0 of the transition, in units of r.
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    ValueError
+        If u_max, k or w is out of range.
     """
     return _smooth_step(_problem_u_max(problem), k=k, w=w)

@@ -82,7 +82,20 @@ def _check_theta(theta: Any) -> tuple[float, ...]:
 
 
 def structured_parts(u_max: float, theta: Any) -> dict[str, float]:
-    """The float coefficients that define the law (shared by every view, so all views agree)."""
+    """The float coefficients that define the law (shared by every view, so all views agree).
+
+    Parameters
+    ----------
+    u_max : float
+        The input bound.
+    theta : sequence of float
+        θ (``THETA_DIM`` numbers).
+
+    Returns
+    -------
+    dict
+        The named coefficients (``r``, ``eA0``, ``a1``, …).
+    """
     th = _check_theta(theta)
     a0, a1, a2, a3, b0, b1, b2, b3, b4, b5 = th
     return {"u_max": float(u_max), "r": 1.0 / float(u_max), "eA0": math.exp(a0), "a1": a1,
@@ -129,6 +142,7 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None,
     cx, cy = _check_center(center, r)
 
     def numpy_fn(xt: np.ndarray, yt: np.ndarray) -> np.ndarray:
+        """u(x̃ = xt, ỹ = yt), vectorized."""
         X = (np.asarray(xt, float) - cx) / r + 0.0 * np.asarray(yt, float)
         Y = (np.asarray(yt, float) - cy) / r + 0.0 * X
         m = np.maximum(0.0, -X)
@@ -140,6 +154,7 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None,
         return um * ((D - q) / (D + q))  # the ratio lies in [−1, 1] in floating point
 
     def casadi_fn(xt: Any, yt: Any) -> Any:
+        """u(x̃ = xt, ỹ = yt) as a CasADi expression."""
         X = (xt - cx) / r + 0 * yt
         Y = (yt - cy) / r + 0 * xt
         m = ca.fmax(0.0, -X)
@@ -152,6 +167,7 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None,
         return um * ((D - q) / (D + q))  # the ratio lies in [−1, 1] in floating point
 
     def sympy_fn(xt: sp.Expr, yt: sp.Expr) -> sp.Expr:
+        """u(x̃ = xt, ỹ = yt) as a sympy Piecewise."""
         R = {k: sp.Rational(v) for k, v in c.items()}  # exact binary values of the floats
         CX, CY = sp.Rational(cx), sp.Rational(cy)
         X = (xt - CX) / R["r"]
@@ -165,6 +181,7 @@ def _structured(u_max: float, theta: Any = THETA_START, trained_on: Any = None,
 
     def interval_fn(xlo: np.ndarray, xhi: np.ndarray, ylo: np.ndarray, yhi: np.ndarray):
         # overflow on absurdly large boxes gives inf/NaN bounds, which end as the trivial ±u_max
+        """[ulo, uhi] ⊇ u([xlo, xhi] × [ylo, yhi])."""
         with np.errstate(over="ignore", invalid="ignore"):
             return _enclose(xlo, xhi, ylo, yhi)
 
@@ -224,6 +241,26 @@ def structured_law(u_max: float, theta: Any = THETA_START, trained_on: Any = Non
     θ is scale-free (it acts on X = x̄/r, Y = ȳ/r), so one θ serves every u_max: the law for
     u_max is the law for u_max = 1 with (x̃, ỹ) scaled by r and u by u_max.  ``center`` is the
     target (x̃*, ỹ*) with x̄ = x̃ − x̃*, ȳ = ỹ − ỹ* (default (0, −r), the drone's).
+
+    Parameters
+    ----------
+    u_max : float
+        The input bound.
+    theta : sequence of float
+        θ (``THETA_DIM`` numbers; default the starting point ``THETA_START``).
+    trained_on : any or None
+        A JSON-ready record of the training set, stored in the law's parameters.
+    center : (float, float) or None
+        The target (x̃*, ỹ*).
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    ValueError
+        If θ or the centre is not finite or of the wrong length.
     """
     return _structured(u_max, theta=theta, trained_on=trained_on, center=center)
 
@@ -233,6 +270,19 @@ def structured_casadi(X: Any, Y: Any, theta: Any) -> Any:
 
     Used by :func:`designkit.feedback.synthesis.synthesize` with θ symbolic; same formula as the
     law's CasADi view (module docstring).
+
+    Parameters
+    ----------
+    X : casadi.SX or casadi.MX
+        X = x̄/r.
+    Y : casadi.SX or casadi.MX
+        Y = ȳ/r.
+    theta : casadi.SX, casadi.MX or sequence of float
+        θ.
+
+    Returns
+    -------
+    casadi expression
     """
     a0, a1, a2, a3, b0, b1, b2, b3, b4, b5 = (theta[i] for i in range(THETA_DIM))
     m = ca.fmax(0.0, -X)

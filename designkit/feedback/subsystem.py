@@ -34,14 +34,39 @@ class FeedbackSubsystem:
     r: float
 
     def field(self, xt: np.ndarray, yt: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The planar vector field (9) at (x̃, ỹ) for input u (vectorized)."""
+        """The planar vector field (9) at (x̃, ỹ) for input u (vectorized).
+
+        Parameters
+        ----------
+        xt, yt : ndarray
+            x̃, ỹ.
+        u : ndarray
+            The input.
+
+        Returns
+        -------
+        (ndarray, ndarray)
+            (dx̃/dt, dỹ/dt).
+        """
         A, B, b = self.A, self.B, self.b
         fx = A[0, 0] * xt + A[0, 1] * yt + u * (B[0, 0] * xt + B[0, 1] * yt) + b[0]
         fy = A[1, 0] * xt + A[1, 1] * yt + u * (B[1, 0] * xt + B[1, 1] * yt) + b[1]
         return fx, fy
 
     def sympy_field(self, xt: sp.Expr, yt: sp.Expr, u: sp.Expr) -> sp.Matrix:
-        """The same field with exact (rational) coefficients, for symbolic checks."""
+        """The same field with exact (rational) coefficients, for symbolic checks.
+
+        Parameters
+        ----------
+        xt, yt : sympy.Expr
+            x̃, ỹ.
+        u : sympy.Expr
+            The input.
+
+        Returns
+        -------
+        sympy.Matrix
+        """
         A = sp.Matrix(self.A.tolist()).applyfunc(sp.nsimplify)
         B = sp.Matrix(self.B.tolist()).applyfunc(sp.nsimplify)
         b = sp.Matrix(self.b.tolist()).applyfunc(sp.nsimplify)
@@ -54,6 +79,20 @@ def feedback_subsystem(problem: Problem) -> FeedbackSubsystem:
 
     Requires two feedback coordinates (a planar law u(x̃, ỹ)) whose rows of A and B vanish
     outside the feedback columns.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    FeedbackSubsystem
+
+    Raises
+    ------
+    ValueError
+        If the feedback coordinates are not two, or not closed under A and B.
     """
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")

@@ -89,7 +89,24 @@ class SynthesisResult:
 
 
 def training_states(problem: Problem, n: int, seed: int = 1, half_width: float = 10.0) -> np.ndarray:
-    """n initial states (x̃, ỹ) uniform in [−w r, w r]² (numpy ``default_rng(seed)``)."""
+    """n initial states (x̃, ỹ) uniform in [−w r, w r]² (numpy ``default_rng(seed)``).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (r = 1/u_max scales the square).
+    n : int
+        Number of states.
+    seed : int
+        Seed of ``default_rng``.
+    half_width : float
+        w, in units of r.
+
+    Returns
+    -------
+    ndarray
+        Shape (n, 2).
+    """
     if int(n) != n or n < 1:
         raise ValueError(f"n_train must be a positive integer; got {n!r}")
     r = problem.r
@@ -103,6 +120,7 @@ def _rk4_numpy(law: FeedbackLaw, fs: Any, S0: np.ndarray, h: float, n_steps: int
     x, y = S0[:, 0].copy(), S0[:, 1].copy()
 
     def f(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The planar field (9) at (x̃, ỹ) = (``x``, ``y``) under the law."""
         return fs.field(x, y, law(x, y))
 
     for k in range(n_steps):
@@ -135,6 +153,39 @@ def synthesize(
     n_train·(T_h/(K h) + 1) node states plus θ.  ``on_iteration(k, J)`` is called after every
     IPOPT iteration (progress display).  Never raises on a solver failure: the result carries
     ``status`` "failed" and the starting law.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (needs u_target = u_max and the Lyapunov structure of :func:`lyapunov_identity`).
+    n_train : int
+        Number of training states.
+    horizon : float
+        Horizon of each training trajectory, in units of r.
+    step : float
+        RK4 step, in units of r.
+    steps_per_interval : int
+        K, RK4 steps per multiple-shooting interval.
+    delta : float
+        Smoothing δ of the distance in the cost.
+    seed : int
+        Seed of the training states.
+    theta_start : sequence of float
+        θ₀, the starting point.
+    max_iter : int
+        IPOPT's iteration limit.
+    on_iteration : callable (k, J) or None
+        Progress callback.
+
+    Returns
+    -------
+    SynthesisResult
+
+    Raises
+    ------
+    ValueError
+        If the problem lacks the structure or an option is out of range (a solver failure is a
+        ``failed`` status, not an exception).
     """
     fs = feedback_subsystem(problem)
     if not math.isclose(problem.u_target, problem.u_max):
@@ -171,6 +222,7 @@ def synthesize(
     A, B, b = ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b)
 
     def f(x: Any, t: Any) -> Any:
+        """The field (9) and the running cost at state ``x`` and time ``t`` (CasADi)."""
         p = x[:2]
         u = um * structured_casadi((p[0] - tx) / r, (p[1] - ty) / r, th)
         dp = ca.mtimes(A, p) + u * ca.mtimes(B, p) + b
@@ -219,6 +271,7 @@ def synthesize(
     history: list[float] = []
 
     def callback(k: int) -> None:
+        """IPOPT's per-iteration hook: report iteration ``k`` and its cost."""
         try:
             val = float(opti.debug.value(J))
         except Exception:  # pragma: no cover - debug values unavailable

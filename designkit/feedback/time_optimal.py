@@ -72,7 +72,22 @@ def _drone_like(problem: Problem) -> tuple[float, float]:
 
 
 def arc_flow(x: np.ndarray, y: np.ndarray, c: float, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact flow of (4) for constant u = c over time τ (vectorized, broadcasting)."""
+    """Exact flow of (4) for constant u = c over time τ (vectorized, broadcasting).
+
+    Parameters
+    ----------
+    x, y : ndarray
+        Initial (x̃, ỹ).
+    c : float
+        The constant input.
+    tau : ndarray
+        Durations τ ≥ 0.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        (x̃(τ), ỹ(τ)).
+    """
     if c == 0.0:
         return x + tau, y + 0.0 * tau
     yc = -1.0 / c  # centre (0, −1/c)
@@ -82,7 +97,22 @@ def arc_flow(x: np.ndarray, y: np.ndarray, c: float, tau: np.ndarray) -> tuple[n
 
 
 def sequence_endpoint(x0: tuple[float, float], seq: tuple[float, ...], durs: Any) -> np.ndarray:
-    """State after applying the arcs ``seq`` (values of u) for durations ``durs`` from x₀."""
+    """State after applying the arcs ``seq`` (values of u) for durations ``durs`` from x₀.
+
+    Parameters
+    ----------
+    x0 : (float, float)
+        Initial (x̃, ỹ).
+    seq : tuple of float
+        Input values of the arcs.
+    durs : array_like
+        Arc durations, one per arc (rows broadcast).
+
+    Returns
+    -------
+    ndarray
+        The end state(s).
+    """
     x, y = np.float64(x0[0]), np.float64(x0[1])
     for c, d in zip(seq, durs, strict=True):
         x, y = arc_flow(x, y, c, d)
@@ -108,6 +138,27 @@ def brute_force_min_time(problem: Problem, x0: Any, max_switches: int = 3, n_gri
     Grids: ``n_grid`` values per free arc (turning arcs in [0, 2πr), straight arcs in
     [0, straight_max], default ‖x₀ − target‖ + 6r), ``n_fine`` values for the arc that must
     cross the last-arc curve; the best ``n_polish`` candidates are refined by SLSQP.
+
+    Parameters
+    ----------
+    problem : Problem
+        A drone-structured problem.
+    x0 : (float, float)
+        Initial (x̃, ỹ).
+    max_switches : int
+        Maximum number of switchings.
+    n_grid : int
+        Grid values per free arc.
+    n_fine : int
+        Grid values of the crossing arc.
+    straight_max : float or None
+        Longest straight arc.
+    n_polish : int
+        Candidates refined by SLSQP.
+
+    Returns
+    -------
+    TimeOptimalResult
     """
     from scipy.optimize import minimize
 
@@ -122,6 +173,7 @@ def brute_force_min_time(problem: Problem, x0: Any, max_switches: int = 3, n_gri
     values = (um, -um, 0.0)
 
     def span(c: float, n: int) -> np.ndarray:
+        """``n`` grid values of a free arc with input ``c``."""
         return np.linspace(0.0, 2 * np.pi * r if c != 0 else smax, n)
 
     cands: list[tuple[float, tuple[float, ...], tuple[float, ...]]] = []
@@ -212,6 +264,19 @@ def control_structure(u: np.ndarray, u_max: float, tol: float = 0.05) -> dict[st
 
     Returns the run-length sequence of labels, the number of switchings and the fraction of
     intervals that are neither bang nor singular (within ``tol``·u_max).
+
+    Parameters
+    ----------
+    u : ndarray
+        The control per interval.
+    u_max : float
+        The bound.
+    tol : float
+        Relative tolerance of the labels.
+
+    Returns
+    -------
+    dict
     """
     u = np.asarray(u, float)
     lab = np.where(u > (1 - tol) * u_max, "+", np.where(u < -(1 - tol) * u_max, "-",
@@ -234,6 +299,27 @@ def time_optimal(problem: Problem, x0: Any, n_intervals: int = 60, n_substeps: i
     ``n_substeps`` RK4 steps per interval.  ``initial_guess``: ``"brute_force"`` (a coarse
     :func:`brute_force_min_time` solution sampled on the grid), ``"naive"`` (u = 0, straight
     interpolation, T = ‖x₀ − x*‖ + πr) or a :class:`TimeOptimalResult` with a sequence.
+
+    Parameters
+    ----------
+    problem : Problem
+        A drone-structured problem.
+    x0 : (float, float)
+        Initial (x̃, ỹ).
+    n_intervals : int
+        N, the shooting intervals.
+    n_substeps : int
+        RK4 steps per interval.
+    initial_guess : TimeOptimalResult or str
+        ``"brute_force"``, ``"naive"`` or a result.
+    max_iter : int
+        IPOPT's iteration limit.
+    print_level : int
+        IPOPT's print level.
+
+    Returns
+    -------
+    TimeOptimalResult
     """
     import casadi as ca
 
@@ -278,6 +364,7 @@ def time_optimal(problem: Problem, x0: Any, n_intervals: int = 60, n_substeps: i
     A, B, b = (ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b))
 
     def f(x: Any, u: Any) -> Any:
+        """The vector field (4) at state ``x`` and input ``u`` (CasADi)."""
         return ca.mtimes(A, x) + u * ca.mtimes(B, x) + b
 
     xk = xs
