@@ -2,11 +2,12 @@
 
 A *state-affine system* (bilinear dynamics with linear observation) is, in the paper's notation,
 
-    ż = A z + u B z + b,      s = C z,      u ∈ [u_min, u_max],                       (5)
+    ż = A z + u (B z + b_u) + b,      s = C z,      u ∈ [u_min, u_max],               (5)
 
-with z ∈ ℝⁿ, s ∈ ℝᵖ and a scalar input u.  A :class:`Problem` bundles such a system with the
-target equilibrium (z*, u*), the symbolic models it came from and the coordinates that a
-feedback law reads.
+with z ∈ ℝⁿ, s ∈ ℝᵖ and a scalar input u.  The input vector b_u (default 0, the paper's (5))
+lets systems with an input entering additively be written, e.g. the double integrator ẍ = u.
+A :class:`Problem` bundles such a system with the target equilibrium (z*, u*), the symbolic
+models it came from and the coordinates that a feedback law reads.
 """
 
 from __future__ import annotations
@@ -63,7 +64,9 @@ def as_matrix(value: Any, name: str, ndim: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class StateAffineSystem:
-    """The bilinear system with linear observation ż = A z + u B z + b, s = C z  (eq. (5)).
+    """The bilinear system with linear observation ż = A z + u (B z + b_u) + b, s = C z  (5).
+
+    With b_u = 0 (the default) this is the paper's (5), ż = A z + u B z + b.
 
     Parameters
     ----------
@@ -82,12 +85,14 @@ class StateAffineSystem:
         Names of the coordinates z₁ … zₙ used in ``relations``.
     name : str
         Human-readable name.
+    b_u : (n,) array or None, optional
+        The input vector of u (B z + b_u); None means 0, the paper's (5).
 
     Raises
     ------
     ValueError
-        If a matrix has the wrong shape or a non-finite entry, if u_min ≥ u_max, or if a relation
-        uses a symbol that is not a coordinate.
+        If a matrix or vector has the wrong shape or a non-finite entry, if u_min ≥ u_max, or if
+        a relation uses a symbol that is not a coordinate.
     """
 
     A: np.ndarray
@@ -99,6 +104,7 @@ class StateAffineSystem:
     relations: tuple[sp.Expr, ...] = ()
     symbols: tuple[sp.Symbol, ...] = ()
     name: str = "state-affine system"
+    b_u: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         A = as_matrix(self.A, "A", 2)
@@ -111,6 +117,10 @@ class StateAffineSystem:
         b = as_matrix(self.b, "b", 1)
         if b.shape != (n,):
             raise ValueError(f"b must have shape ({n},) to match A {A.shape}; got {b.shape}")
+        b_u = np.zeros(n) if self.b_u is None else as_matrix(self.b_u, "b_u", 1)
+        if b_u.shape != (n,):
+            raise ValueError(f"b_u must have shape ({n},) to match A {A.shape}; got {b_u.shape}")
+        b_u.setflags(write=False)
         C = as_matrix(self.C, "C", 2)
         if C.shape[1] != n:
             raise ValueError(f"C must have {n} columns to match A {A.shape}; got shape {C.shape}")
@@ -133,7 +143,7 @@ class StateAffineSystem:
             extra = r.free_symbols - set(syms)
             if extra:
                 raise ValueError(f"relation {r} uses symbols {extra} that are not coordinates")
-        for nm, val in (("A", A), ("B", B), ("b", b), ("C", C)):
+        for nm, val in (("A", A), ("B", B), ("b", b), ("C", C), ("b_u", b_u)):
             object.__setattr__(self, nm, val)
         object.__setattr__(self, "symbols", syms)
         object.__setattr__(self, "relations", rels)
@@ -148,6 +158,11 @@ class StateAffineSystem:
     def p(self) -> int:
         """Output dimension p."""
         return self.C.shape[0]
+
+    @property
+    def has_input_vector(self) -> bool:
+        """Whether the input enters additively too (b_u ≠ 0), beyond the paper's (5)."""
+        return bool(np.any(self.b_u != 0.0))
 
     # -- evaluation ----------------------------------------------------------------------------
     def check_input(self, u: float, name: str = "u") -> float:
@@ -194,7 +209,7 @@ class StateAffineSystem:
         return self.A + float(u) * self.B
 
     def vector_field(self, z: np.ndarray, u: float | np.ndarray) -> np.ndarray:
-        """Evaluate ż = A z + u B z + b of (5), vectorized.
+        """Evaluate ż = A z + u (B z + b_u) + b of (5), vectorized.
 
         Parameters
         ----------
@@ -217,7 +232,7 @@ class StateAffineSystem:
         if z.shape[-1] != self.n:
             raise ValueError(f"z must have last dimension {self.n}; got shape {z.shape}")
         u = np.asarray(u, dtype=float)[..., None]
-        return z @ self.A.T + u * (z @ self.B.T) + self.b
+        return z @ self.A.T + u * (z @ self.B.T + self.b_u) + self.b
 
     def output(self, z: np.ndarray) -> np.ndarray:
         """The output s = C z of (5).
@@ -256,8 +271,15 @@ class StateAffineSystem:
         return np.stack([np.broadcast_to(np.asarray(v, float), z.shape[:-1]) for v in vals], -1)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description (matrices as nested lists)."""
-        return {
+        """JSON-ready description (matrices as nested lists).
+
+        Returns
+        -------
+        dict
+            Keys ``name``, ``A``, ``B``, ``b``, ``C``, ``u_min``, ``u_max``, ``coordinates``,
+            ``relations``, and ``b_u`` when it is not zero (so the paper's (5) keeps its keys).
+        """
+        out: dict[str, Any] = {
             "name": self.name,
             "A": self.A.tolist(),
             "B": self.B.tolist(),
@@ -268,6 +290,9 @@ class StateAffineSystem:
             "coordinates": [str(s) for s in self.symbols],
             "relations": [str(r) for r in self.relations],
         }
+        if self.has_input_vector:
+            out["b_u"] = self.b_u.tolist()
+        return out
 
     def __repr__(self) -> str:
         return (
@@ -361,7 +386,8 @@ class Problem:
     Raises
     ------
     ValueError
-        If z* has the wrong shape or is not an equilibrium of (5) at u*, if u* is outside the
+        If z* has the wrong shape or is not an equilibrium of (5) at u*
+        (A z* + u* (B z* + b_u) + b ≠ 0), if u* is outside the
         input bounds, or if a feedback index is out of range.
     """
 
@@ -389,7 +415,7 @@ class Problem:
         if np.max(np.abs(res)) > 1e-9 * max(1.0, float(np.max(np.abs(zt)))):
             raise ValueError(
                 f"z_target={zt.tolist()} is not an equilibrium at u_target={self.u_target}: "
-                f"A z* + u* B z* + b = {res.tolist()}"
+                f"A z* + u* (B z* + b_u) + b = {res.tolist()}"
             )
 
     @property

@@ -141,10 +141,12 @@ def test_trig_span_that_does_not_close():
         embed(sp.Matrix([s * sp.sin(s)]), sp.Matrix([0]), s, (s,), max_dim=5)
 
 
-def test_input_dependent_constant_is_rejected():
+def test_input_dependent_constant_is_the_input_vector():
+    # ṡ = u, y = s: L_{f₁} s = 1 is the input vector b_u of ż = A z + u (B z + b_u) + b
     s = sp.Symbol("s", real=True)
-    with pytest.raises(EmbeddingError, match="input-dependent affine term"):
-        embed(sp.Matrix([0]), sp.Matrix([1]), s, (s,))
+    emb = embed(sp.Matrix([0]), sp.Matrix([1]), s, (s,))
+    assert emb.system.n == 1 and emb.b_u == sp.ImmutableMatrix([[1]])
+    assert emb.system.b_u.tolist() == [1.0] and emb.B_exact == sp.ImmutableMatrix([[0]])
 
 
 @pytest.mark.parametrize(

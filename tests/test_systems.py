@@ -172,7 +172,9 @@ control_field = ["yt", "-xt"]
 output = "xt**2 + yt**2"
 coordinates = ["xt**2 + yt**2", "xt", "-yt"]
 """
-    with pytest.raises(ValueError, match=r"do not satisfy \(5\): row 2, u¹ part"):
+    # the coordinates (x̃² + ỹ², x̃, −ỹ) satisfy a system with the opposite sign of B's rotation,
+    # which the file's B contradicts
+    with pytest.raises(ValueError, match=r"\[system\]: B = .* disagrees with the embedding of \[model\]"):
         load_toml_problem(_write(tmp_path, text))
     ok = load_toml_problem(_write(tmp_path, text.replace('"-yt"]', '"yt"]')))
     assert ok.coordinates is not None and ok.reduced is not None

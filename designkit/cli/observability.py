@@ -41,6 +41,15 @@ def _show(data: dict[str, Any]) -> None:
         e.add_row(f"{row['u']:g}", f"{row['alpha']:g}", str(row["rank"]), f"{row['sigma_min']:.3g}",
                   f"{row['max_real_eigenvalue']:.3g}")
     console.print(e)
+    bad = data.get("error_pair_unstable_at") or []
+    if bad:
+        worst = max(row["max_real_eigenvalue"] for row in data["error_pair"])
+        console.print(
+            f"[bold red]warning[/]: the error pair A + uB − KC with K = (αI + A')C' is unstable at "
+            f"u = {', '.join(f'{u:g}' for u in bad)} (max Re λ = {worst:+.3g} > 0): the paper's "
+            f"observer gain does not converge for {data['problem']}; "
+            f"`designkit certify observer --problem …` searches a gain by LMI"
+        )
 
 
 def observability(

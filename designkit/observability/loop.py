@@ -94,13 +94,13 @@ def _scipy_loop(problem: Problem, law: FeedbackLaw, alpha: float, z0: np.ndarray
     K = paper_gain(sysm, alpha)
     KC = K @ sysm.C
     i, j = problem.feedback_indices[:2]
-    A, B, b = sysm.A, sysm.B, sysm.b
+    A, B, b, b_u = sysm.A, sysm.B, sysm.b, sysm.b_u
 
     def rhs(t: float, w: np.ndarray) -> np.ndarray:
         z, zh = w[:n], w[n:]
         u = float(law(zh[i], zh[j]))
-        dz = A @ z + u * (B @ z) + b
-        dzh = A @ zh + u * (B @ zh) + b - KC @ (zh - z)
+        dz = A @ z + u * (B @ z + b_u) + b
+        dzh = A @ zh + u * (B @ zh + b_u) + b - KC @ (zh - z)
         return np.concatenate([dz, dzh])
 
     ts = np.linspace(0.0, t_final, n_samples)

@@ -49,6 +49,7 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
     nl_orig = None
     if problem.original is not None and problem.original is not problem.reduced:
         nl_orig = nonlinear_rank(problem.original)
+    pairs = [e.to_dict() for e in error_pair_observability(sysm, alpha)]
     return {
         "problem": problem.name,
         "n": sysm.n,
@@ -62,7 +63,10 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
         "gcd_of_maximal_minors": str(sing.gcd),
         "nonlinear": nl.to_dict() if nl is not None else None,
         "nonlinear_original": nl_orig.to_dict() if nl_orig is not None else None,
-        "error_pair": [e.to_dict() for e in error_pair_observability(sysm, alpha)],
+        "error_pair": pairs,
+        # inputs where the error pair of the paper's gain has an eigenvalue with Re λ > 0: the
+        # observer (6) with K = (αI + A')C' diverges there (the CLI warns; no silent success)
+        "error_pair_unstable_at": [row["u"] for row in pairs if row["max_real_eigenvalue"] > 1e-12],
     }
 
 

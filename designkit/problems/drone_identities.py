@@ -301,12 +301,20 @@ def target_equilibrium(system: SystemSource | None = None) -> Identity:
     Raises
     ------
     ValueError
-        If ``system`` is none of the accepted types.
+        If ``system`` is none of the accepted types, or is not 3-dimensional with b_u = 0 (this
+        is the drone's claim; any problem's target is checked by
+        :func:`designkit.symbolic.identities.target_equilibrium`).
     """
     es = exact_system(_source(system))
+    if es.n != 3 or any(v != 0 for v in es.b_u):
+        raise ValueError(
+            f"target_equilibrium of the drone's catalogue checks the drone's z* = (r², 0, −r); this "
+            f"system has n = {es.n}{' and b_u ≠ 0' if any(v != 0 for v in es.b_u) else ''}: use "
+            "designkit.symbolic.identities.target_equilibrium(problem) for any problem"
+        )
     z = sp.Matrix(es.symbols)
     r = 1 / U_MAX
-    eqs = list(es.A * z + U_MAX * es.B * z + es.b) + list(es.relations)
+    eqs = list(es.field(z, U_MAX)) + list(es.relations)
     sols = sp.solve(eqs, list(es.symbols), dict=True)
     sols = [s for s in sols if all(sp.sympify(v).is_real is not False for v in s.values())]
     designkit_target = sp.Matrix([r**2, 0, -r])

@@ -1,10 +1,11 @@
-"""Resolve a ``--problem`` argument: a built-in name or a TOML file."""
+"""Resolve a ``--problem`` argument: a built-in name (``drone``, ``rotor``) or a TOML file."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from designkit.problems.drone import drone
+from designkit.problems.rotor import rotor
 from designkit.problems.toml_problem import load_toml_problem
 from designkit.systems import Problem
 
@@ -12,15 +13,16 @@ __all__ = ["load_problem"]
 
 
 def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Problem:
-    """Resolve a ``--problem`` argument: the built-in ``"drone"`` or the path of a TOML file.
+    """Resolve a ``--problem`` argument: a built-in problem or the path of a TOML file.
 
     Parameters
     ----------
     spec : str or Path, optional
-        ``"drone"`` (the paper's problem) or the path of a ``.toml`` problem file.
+        ``"drone"`` (the paper's problem), ``"rotor"`` (Brivadis & Sacchelli's rotor,
+        :func:`designkit.problems.rotor.rotor`) or the path of a ``.toml`` problem file.
     u_max : float, optional
         The drone's turning-rate bound u_max > 0 (default 1); ignored for a problem file, whose
-        bounds are in the file.
+        bounds are in the file, and for the rotor (u ∈ [−2, 2]).
 
     Returns
     -------
@@ -30,7 +32,7 @@ def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Prob
     Raises
     ------
     ValueError
-        If ``spec`` is neither ``"drone"`` nor a ``.toml`` path, if ``u_max`` is not a positive
+        If ``spec`` is neither a built-in name nor a ``.toml`` path, if ``u_max`` is not a positive
         finite number, or if the file is malformed (see :func:`load_toml_problem`).
     FileNotFoundError
         If the problem file does not exist.
@@ -38,7 +40,9 @@ def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Prob
     s = str(spec)
     if s == "drone":
         return drone(1.0 if u_max is None else u_max)
+    if s == "rotor":
+        return rotor()
     path = Path(s)
     if path.suffix == ".toml":
         return load_toml_problem(path)
-    raise ValueError(f"unknown problem {s!r}: use 'drone' or the path of a .toml problem file")
+    raise ValueError(f"unknown problem {s!r}: use 'drone', 'rotor' or the path of a .toml problem file")

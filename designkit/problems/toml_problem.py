@@ -1,6 +1,6 @@
 """A user's own state-affine problem, loaded from a TOML file.
 
-The file describes the system (5), ż = A z + u B z + b, s = C z, u ∈ [u_min, u_max], its target
+The file describes the system (5), ż = A z + u (B z + b_u) + b, s = C z, u ∈ [u_min, u_max], its target
 equilibrium (z*, u*) and the coordinates of ẑ that a feedback reads; optionally the invariant
 relations and the nonlinear model ẋ = f₀(x) + u f₁(x), y = h(x) that (5) embeds.  Format
 (README, "Problem files (TOML)"; example ``examples/custom_system.toml``)::
@@ -12,6 +12,7 @@ relations and the nonlinear model ẋ = f₀(x) + u f₁(x), y = h(x) that (5) e
     A = [[…], …]                        # n × n            (optional when [model] is given)
     B = [[…], …]                        # n × n            (optional when [model] is given)
     b = […]                             # n                (optional when [model] is given)
+    b_u = […]                           # n, the input vector (optional, default 0)
     C = [[…]]                           # p × n, or one row (optional when [model] is given)
     u_min = -1.0
     u_max = 1.0
@@ -28,16 +29,18 @@ relations and the nonlinear model ẋ = f₀(x) + u f₁(x), y = h(x) that (5) e
     drift = ["1", "0"]                  # f₀(x)
     control_field = ["yt", "-xt"]       # f₁(x)
     output = "xt**2 + yt**2"            # h(x) (or a list of outputs)
-    coordinates = ["xt**2 + yt**2", "xt", "yt"]   # optional z(x)
+    coordinates = ["xt**2 + yt**2", "xt", "yt"]   # optional z(x); the matrices follow from it
 
     [parameters]                        # optional named numbers, kept with the problem
     r = 1.0
 
 With ``[model]`` but without ``model.coordinates`` the embedding is derived by
-:func:`designkit.symbolic.embed`, and matrices given in ``[system]`` must agree with it; with
-``model.coordinates`` the embedding identity ∂z/∂x (f₀ + u f₁) = A z + u B z + b, h = C z is
-checked exactly.  Relations must be invariant under (5) and hold at z*.  Every violation is a
-``ValueError`` that names the file, the table and the key.
+:func:`designkit.symbolic.embed`; with ``model.coordinates`` the matrices those coordinates
+satisfy, ∂z/∂x (f₀ + u f₁) = A z + u (B z + b_u) + b, h = C z, are derived exactly by
+:func:`designkit.symbolic.embed_coordinates`.  Either way matrices given in ``[system]`` must
+agree with the derived ones, and missing ones are taken from the derivation.  Relations must
+be invariant under (5) and hold at z*.  Every violation is a ``ValueError`` that names the
+file, the table and the key.
 """
 
 from __future__ import annotations
@@ -50,14 +53,14 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit.symbolic.embedding import Embedding, embed
-from designkit.symbolic.identities import exact_system, manifold_invariance
+from designkit.symbolic.embedding import embed, embed_coordinates
+from designkit.symbolic.identities import manifold_invariance
 from designkit.systems import Problem, StateAffineSystem, SymbolicModel, as_matrix
 
 __all__ = ["load_toml_problem", "problem_from_dict"]
 
 _TOP_KEYS = {"name", "description", "system", "target", "model", "parameters"}
-_SYSTEM_KEYS = {"A", "B", "b", "C", "u_min", "u_max", "coordinates", "relations"}
+_SYSTEM_KEYS = {"A", "B", "b", "b_u", "C", "u_min", "u_max", "coordinates", "relations"}
 _TARGET_KEYS = {"z", "u", "feedback_indices"}
 _MODEL_KEYS = {"states", "drift", "control_field", "output", "coordinates", "input"}
 
@@ -199,7 +202,7 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
     u_max = _number(system_tab, "u_max", "system", w)
 
     matrices: dict[str, np.ndarray] = {}
-    for key, ndim in (("A", 2), ("B", 2), ("b", 1), ("C", 2)):
+    for key, ndim in (("A", 2), ("B", 2), ("b", 1), ("b_u", 1), ("C", 2)):
         if key in system_tab:
             try:
                 matrices[key] = as_matrix(system_tab[key], key, ndim)
@@ -209,10 +212,10 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
 
     model, coordinates, embedding = None, None, None
     if model_tab:
-        model, coordinates, embedding = _model(model_tab, w)
+        model, coordinates, embedding = _model(model_tab, w, derive_relations="relations" not in system_tab)
         if embedding is not None:
             derived = {"A": embedding.system.A, "B": embedding.system.B, "b": embedding.system.b,
-                       "C": embedding.system.C}
+                       "C": embedding.system.C, "b_u": embedding.system.b_u}
             for key, val in derived.items():
                 if key in matrices:
                     given = matrices[key]
@@ -252,19 +255,17 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
     try:
         system = StateAffineSystem(A=matrices["A"], B=matrices["B"], b=matrices["b"], C=matrices["C"],
                                    u_min=u_min, u_max=u_max, relations=relations, symbols=symbols,
-                                   name=name)
+                                   name=name, b_u=matrices.get("b_u"))
     except ValueError as exc:
         raise w.error("system", str(exc)) from None
 
-    if model is not None and coordinates is not None and embedding is None:
-        _check_given_embedding(system, model, coordinates, w)
     if relations:
         inv = manifold_invariance(system)
         bad = [(g, r) for g, r in zip(relations, inv.residual, strict=True) if sp.expand(r) != 0]
         if bad:
             g, r = bad[0]
             raise w.error("system", f"relation {g} = 0 is not invariant under (5): its derivative "
-                                    f"along A z + u B z + b reduces to {r} on the relations")
+                                    f"along A z + u (B z + b_u) + b reduces to {r} on the relations")
 
     if "z" not in target_tab:
         raise w.error("target", "missing key 'z' (the target equilibrium z*)")
@@ -294,8 +295,9 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
         raise w.error("target", str(exc)) from None
 
 
-def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableMatrix | None, Any]:
-    """Parse [model]; derive the embedding when no coordinates are given."""
+def _model(tab: dict[str, Any], w: _Where, derive_relations: bool = True
+           ) -> tuple[SymbolicModel, sp.ImmutableMatrix, Any]:
+    """Parse [model] and derive its embedding: from ``coordinates`` when given, else by closure."""
     for key in ("states", "drift", "control_field", "output"):
         if key not in tab:
             raise w.error("model", f"missing key '{key}'")
@@ -318,42 +320,17 @@ def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableM
     model = SymbolicModel(states=states, drift=fields["drift"], control_field=fields["control_field"],
                           output=outputs[0] if len(outputs) == 1 else sp.ImmutableMatrix(outputs),
                           input_symbol=sp.Symbol(input_name, real=True), name="model of the problem file")
-    if "coordinates" in tab:
-        coords = sp.ImmutableMatrix([_parse(t, names, f"coordinates[{i}]", "model", w)
-                                     for i, t in enumerate(_string_list(tab, "coordinates", "model", w))])
-        return model, coords, None
     try:
-        emb = embed(fields["drift"], fields["control_field"], outputs, states)
-    except ValueError as exc:
-        raise w.error("model", f"cannot embed the model: {exc}") from None
+        if "coordinates" in tab:
+            coords = [_parse(t, names, f"coordinates[{i}]", "model", w)
+                      for i, t in enumerate(_string_list(tab, "coordinates", "model", w))]
+            emb = embed_coordinates(fields["drift"], fields["control_field"], outputs, states, coords,
+                                    relations=derive_relations)
+        else:
+            emb = embed(fields["drift"], fields["control_field"], outputs, states,
+                        relations=derive_relations)
+    except ValueError as exc:  # EmbeddingError is a ValueError
+        what = "the coordinates do not give a state-affine system (5)" if "coordinates" in tab \
+            else "cannot embed the model"
+        raise w.error("model", f"{what}: {exc}") from None
     return model, emb.coordinates, emb
-
-
-def _check_given_embedding(system: StateAffineSystem, model: SymbolicModel, coords: sp.ImmutableMatrix,
-                           w: _Where) -> None:
-    """∂z/∂x (f₀ + u f₁) = A z + u B z + b and h = C z, exactly, for the given z(x)."""
-    if coords.shape[0] != system.n:
-        raise w.error("model", f"'coordinates' must have {system.n} entries (n of [system]); "
-                               f"got {coords.shape[0]}")
-    es = exact_system(system)
-    out = model.output
-    outputs = tuple(out) if isinstance(out, sp.MatrixBase) else (out,)
-    if len(outputs) != system.p:
-        raise w.error("model", f"{len(outputs)} output(s) but C has {system.p} row(s)")
-    emb = Embedding(coordinates=coords, system=system, relations=list(system.relations),
-                    states=model.states, A_exact=es.A, B_exact=es.B, b_exact=es.b, C_exact=es.C,
-                    drift=sp.ImmutableMatrix(model.drift),
-                    control_field=sp.ImmutableMatrix(model.control_field), outputs=outputs)
-    try:
-        r_f, r_h = emb.identity_residuals()
-    except ValueError as exc:
-        raise w.error("model", f"cannot check the embedding: {exc}") from None
-    n = system.n
-    for i in range(n):
-        for part, label in ((r_f[i], "drift (u⁰) part"), (r_f[n + i], "u¹ part")):
-            if part != 0:
-                raise w.error("model", f"the coordinates do not satisfy (5): row {i + 1}, {label} of "
-                                       f"dz/dt − (A z + u B z + b) is {part}")
-    for j in range(system.p):
-        if r_h[j] != 0:
-            raise w.error("model", f"output {j + 1}: h(x) − C z(x) = {r_h[j]} ≠ 0")

@@ -49,13 +49,14 @@ def _rhs(spec: LoopSpec, Y: np.ndarray, alpha: np.ndarray, nz: np.ndarray) -> np
     i0, i1 = spec.law_indices
     u = np.asarray(spec.law(Y[:, i0], Y[:, i1]), dtype=float)
     z = Y[:, :n]
-    dz = z @ spec.A.T + u[:, None] * (z @ spec.B.T) + spec.b
+    dz = z @ spec.A.T + u[:, None] * (z @ spec.B.T + spec.b_u) + spec.b
     if spec.mode == "feedback":
         return np.concatenate([dz, u[:, None]], axis=1)
     zh = Y[:, n : 2 * n]
     innov = (zh - z) @ spec.C.T - nz  # C ẑ − s with s = C z + β + w
     Kx = spec.K0[None, :, :] + alpha[:, None, None] * spec.K1[None, :, :]
-    dzh = zh @ spec.A.T + u[:, None] * (zh @ spec.B.T) + spec.b - np.einsum("nij,nj->ni", Kx, innov)
+    dzh = (zh @ spec.A.T + u[:, None] * (zh @ spec.B.T + spec.b_u) + spec.b
+           - np.einsum("nij,nj->ni", Kx, innov))
     return np.concatenate([dz, dzh, u[:, None]], axis=1)
 
 

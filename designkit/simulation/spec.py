@@ -3,8 +3,8 @@
 Coupled mode — the loop (7) of the paper, for any :class:`~designkit.systems.StateAffineSystem`
 with a feedback u = u(ẑ_i, ẑ_j) (``problem.feedback_indices``):
 
-    ż = A z + u B z + b,                                               (5)
-    dẑ/dt = A ẑ + u B ẑ + b − K (C ẑ − s),   s = C z + β + w(t),         (6)/(7)
+    ż = A z + u (B z + b_u) + b,                                       (5)
+    dẑ/dt = A ẑ + u (B ẑ + b_u) + b − K (C ẑ − s),   s = C z + β + w(t), (6)/(7)
     θ̇ = u,                                                             (1)
 
 with the gain K(α) = K₀ + α K₁ of a :class:`~designkit.observers.ConstantGainObserver` (the
@@ -115,6 +115,8 @@ class LoopSpec:
         ``"coupled"`` (loop (7)) or ``"feedback"`` (loop (9), ε ≡ 0).
     A, B, b, C : ndarray
         The system (5): (n, n), (n, n), (n,), (p, n).
+    b_u : ndarray
+        The input vector b_u of (5), (n,) (zero for the paper's systems).
     K0, K1 : ndarray
         The observer's gain family K(α) = K₀ + α K₁, (n, p) each.
     fi : (int, int)
@@ -137,6 +139,11 @@ class LoopSpec:
     fi: tuple[int, int]
     target: np.ndarray  # (2,) the feedback target (0, −r) for the drone
     observer: ConstantGainObserver
+    b_u: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.b_u is None:
+            object.__setattr__(self, "b_u", np.zeros(self.A.shape[0]))
 
     @property
     def n(self) -> int:
@@ -457,6 +464,7 @@ def build_spec(
         fi=(int(problem.feedback_indices[0]), int(problem.feedback_indices[1])),
         target=np.array(problem.feedback_target, float),
         observer=obs,
+        b_u=np.array(sysm.b_u, float),
     )
 
 

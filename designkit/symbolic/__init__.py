@@ -2,6 +2,7 @@
 
 * :func:`moving_frame_reduction` — (1) → (4) by the rotation (3);
 * :func:`embed` — the state-affine embedding (5) by closing the Lie derivatives of the output;
+  :func:`embed_coordinates` — the matrices of (5) that given coordinates z(x) satisfy;
 * :mod:`designkit.symbolic.identities` — exact identities of a system (5): invariance of the
   relations, (10), observability of the error pair, the symmetries, and the exact gain family
   K(α) = K₀ + αK₁ (:func:`gain_family`).
@@ -15,10 +16,18 @@ from designkit.symbolic.embedding import (
     EmbeddingError,
     canonical_zero,
     embed,
+    embed_coordinates,
     lie_derivative,
     linear_equivalence,
 )
-from designkit.symbolic.identities import ExactSystem, Identity, exact_system, gain_family, observer_gain
+from designkit.symbolic.identities import (
+    ExactSystem,
+    Identity,
+    exact_system,
+    gain_family,
+    observer_gain,
+    target_equilibrium,
+)
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
 from designkit.symbolic.report import problem_report_data, report_data
 
@@ -29,6 +38,7 @@ __all__ = [
     "Identity",
     "canonical_zero",
     "embed",
+    "embed_coordinates",
     "exact_system",
     "gain_family",
     "lie_derivative",
@@ -38,4 +48,5 @@ __all__ = [
     "problem_report_data",
     "report_data",
     "rotation_matrix",
+    "target_equilibrium",
 ]

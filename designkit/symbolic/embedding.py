@@ -4,11 +4,14 @@ For a single-input system ẋ = f₀(x) + u f₁(x) with output h(x), the observ
 span of h and of its iterated Lie derivatives along f₀ and f₁.  When that span, together with the
 constants, is finite-dimensional with basis φ₁ = h, φ₂, …, φₙ, the coordinates z = φ(x) satisfy
 
-    ż = A z + u B z + b,   s = C z,                                                   (5)
+    ż = A z + u (B z + b_u) + b,   s = C z,                                           (5)
 
-with L_{f₀} φ = A φ + b and L_{f₁} φ = B φ (constants of L_{f₁} φ would need a u-affine b
-and are rejected).  Functions are compared in a canonical form: polynomials in the states and in
-sin/cos of the states, reduced modulo sin² + cos² − 1.
+with L_{f₀} φ = A φ + b and L_{f₁} φ = B φ + b_u (the constant part b_u of L_{f₁} φ is the
+input vector; it is 0 for the paper's drone, and (0, 1) for the double integrator ẍ = u).
+Given coordinates φ instead of searching for them, :func:`embed_coordinates` finds the matrices
+they satisfy (or says which Lie derivative leaves their span).  Functions are compared in a
+canonical form: polynomials in the states and in sin/cos of the states, reduced modulo
+sin² + cos² − 1.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ __all__ = [
     "Embedding",
     "EmbeddingError",
     "embed",
+    "embed_coordinates",
     "lie_derivative",
     "linear_equivalence",
     "canonical_zero",
@@ -64,6 +68,8 @@ class Embedding:
         The original states x.
     A_exact, B_exact, b_exact, C_exact : sympy ImmutableMatrix, optional
         The matrices of (5) in exact (rational) arithmetic; ``system`` holds their float values.
+    b_u_exact : sympy ImmutableMatrix, optional
+        The input vector b_u of (5) in exact arithmetic, (n, 1); None means 0.
     drift, control_field : sympy ImmutableMatrix, optional
         The fields f₀, f₁ that were embedded.
     outputs : tuple of sympy expressions, optional
@@ -81,16 +87,24 @@ class Embedding:
     drift: sp.ImmutableMatrix | None = None
     control_field: sp.ImmutableMatrix | None = None
     outputs: tuple[sp.Expr, ...] = ()
+    b_u_exact: sp.ImmutableMatrix | None = None
+
+    @property
+    def b_u(self) -> sp.ImmutableMatrix:
+        """The exact input vector b_u of (5), (n, 1) (zeros when the embedding has none)."""
+        if self.b_u_exact is not None:
+            return self.b_u_exact
+        return sp.ImmutableMatrix(sp.zeros(self.system.n, 1))
 
     def identity_residuals(self) -> tuple[sp.ImmutableMatrix, sp.ImmutableMatrix]:
         """Residuals of the embedding identity, canonically simplified (zero when it holds).
 
-        The identity behind (5): ∂z/∂x (f₀ + u f₁) = A z + u B z + b and h(x) = C z(x).
+        The identity behind (5): ∂z/∂x (f₀ + u f₁) = A z + u (B z + b_u) + b and h(x) = C z(x).
 
         Returns
         -------
         r_f : sympy.ImmutableMatrix
-            ∂z/∂x (f₀ + u f₁) − (A z + u B z + b), stacked as [r_f|_{u=0}; coefficient of u]
+            ∂z/∂x (f₀ + u f₁) − (A z + u (B z + b_u) + b), stacked as [r_f|_{u=0}; coefficient of u]
             (2n entries).
         r_h : sympy.ImmutableMatrix
             h(x) − C z(x) (p entries).
@@ -105,7 +119,7 @@ class Embedding:
         z = sp.Matrix(self.coordinates)
         jac = z.jacobian(sp.Matrix(self.states))
         r0 = jac * sp.Matrix(self.drift) - (sp.Matrix(self.A_exact) * z + sp.Matrix(self.b_exact))
-        r1 = jac * sp.Matrix(self.control_field) - sp.Matrix(self.B_exact) * z
+        r1 = jac * sp.Matrix(self.control_field) - (sp.Matrix(self.B_exact) * z + sp.Matrix(self.b_u))
         rh = sp.Matrix(list(self.outputs)) - sp.Matrix(self.C_exact) * z
         canon = _Canon(self.states)
 
@@ -117,7 +131,7 @@ class Embedding:
     def change_coordinates(self, T: sp.MatrixBase | Sequence[Sequence[Any]]) -> Embedding:
         """The same embedding in the coordinates z' = T z (T constant, invertible).
 
-        A' = T A T⁻¹, B' = T B T⁻¹, b' = T b, C' = C T⁻¹, z'(x) = T z(x), and each relation
+        A' = T A T⁻¹, B' = T B T⁻¹, b' = T b, b_u' = T b_u, C' = C T⁻¹, z'(x) = T z(x), and each relation
         g(z) becomes g(T⁻¹ z').  For example the embedding of (1) maps to the paper's ordering and
         signs of (5) with T = diag(1, 1, −1).
 
@@ -148,6 +162,7 @@ class Embedding:
         A = Tm * self.A_exact * Ti
         B = Tm * self.B_exact * Ti
         bvec = Tm * self.b_exact
+        buvec = Tm * sp.Matrix(self.b_u)
         C = self.C_exact * Ti
         zs = self.system.symbols
         back = dict(zip(zs, list(Ti * sp.Matrix(zs)), strict=True))
@@ -156,13 +171,14 @@ class Embedding:
             A=np.array(A.tolist(), dtype=float), B=np.array(B.tolist(), dtype=float),
             b=np.array(bvec.tolist(), dtype=float).reshape(-1), C=np.array(C.tolist(), dtype=float),
             u_min=self.system.u_min, u_max=self.system.u_max, relations=tuple(rels), symbols=zs,
-            name=self.system.name,
+            name=self.system.name, b_u=np.array(buvec.tolist(), dtype=float).reshape(-1),
         )
         return Embedding(
             coordinates=sp.ImmutableMatrix((Tm * sp.Matrix(self.coordinates)).applyfunc(sp.expand)),
             system=system, relations=rels, states=self.states, A_exact=sp.ImmutableMatrix(A),
             B_exact=sp.ImmutableMatrix(B), b_exact=sp.ImmutableMatrix(bvec), C_exact=sp.ImmutableMatrix(C),
             drift=self.drift, control_field=self.control_field, outputs=self.outputs,
+            b_u_exact=sp.ImmutableMatrix(buvec),
         )
 
 
@@ -277,6 +293,116 @@ def _solve_in_span(
     return [sp.nsimplify(v) for v in sol[:-1]], sp.nsimplify(sol[-1])
 
 
+def _validated(
+    drift: sp.Matrix | Sequence[sp.Expr],
+    control_field: sp.Matrix | Sequence[sp.Expr],
+    output: sp.Expr | Sequence[sp.Expr],
+    states: Sequence[sp.Symbol],
+) -> tuple[tuple[sp.Symbol, ...], sp.Matrix, sp.Matrix, list[sp.Expr]]:
+    """The states, f₀, f₁ and outputs checked (shapes, symbols) and converted to sympy."""
+    states = tuple(states)
+    if not states or not all(isinstance(s, sp.Symbol) for s in states):
+        raise ValueError(f"states must be a non-empty sequence of sympy Symbols; got {states!r}")
+    if len(set(states)) != len(states):
+        raise ValueError(f"states must be distinct; got {states!r}")
+    try:
+        f0 = sp.Matrix(drift)
+        f1 = sp.Matrix(control_field)
+    except (TypeError, ValueError, sp.SympifyError) as exc:
+        raise ValueError(f"drift and control_field must be vectors of sympy expressions: {exc}") from exc
+    if f0.shape != (len(states), 1) or f1.shape != (len(states), 1):
+        raise ValueError(
+            f"drift and control_field must be column vectors of length {len(states)}; "
+            f"got {f0.shape} and {f1.shape}"
+        )
+    outputs = list(output) if isinstance(output, (list, tuple, sp.MatrixBase)) else [output]
+    if not outputs:
+        raise ValueError("output must contain at least one function h(x)")
+    outputs = [sp.sympify(h) for h in outputs]
+    for nm, exprs in (("drift", list(f0)), ("control_field", list(f1)), ("output", outputs)):
+        extra = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(states)
+        if extra:
+            raise ValueError(
+                f"{nm} uses symbols {sorted(map(str, extra))} that are not states; substitute "
+                "numeric values for parameters before embedding"
+            )
+    return states, f0, f1, outputs
+
+
+def _assemble(
+    basis: list[sp.Poly],
+    lie0: dict[int, sp.Poly],
+    lie1: dict[int, sp.Poly],
+    outputs: list[sp.Expr],
+    coords: sp.Matrix,
+    states: tuple[sp.Symbol, ...],
+    f0: sp.Matrix,
+    f1: sp.Matrix,
+    canon: _Canon,
+    u_min: float,
+    u_max: float,
+    relations: bool,
+    name: str,
+) -> Embedding:
+    """A, B, b, b_u, C from L_{f₀} φ = A φ + b, L_{f₁} φ = B φ + b_u, h = C φ; the Embedding."""
+    n = len(basis)
+    A = sp.zeros(n, n)
+    B = sp.zeros(n, n)
+    bvec = sp.zeros(n, 1)
+    buvec = sp.zeros(n, 1)
+    for i in range(n):
+        for store, field_name in ((lie0, "f0 (the drift)"), (lie1, "f1 (the control field)")):
+            if _solve_in_span(store[i], basis, canon) is None:
+                raise EmbeddingError(
+                    f"the Lie derivative along {field_name} of coordinate {i + 1}, "
+                    f"{canon.to_expr(store[i])}, is not an affine function of the coordinates "
+                    f"{[str(c) for c in coords]}: add it as a coordinate",
+                    span=list(coords),
+                )
+        a, c0 = _solve_in_span(lie0[i], basis, canon)  # type: ignore[misc]
+        bb, c1 = _solve_in_span(lie1[i], basis, canon)  # type: ignore[misc]
+        A[i, :] = sp.Matrix([a])
+        B[i, :] = sp.Matrix([bb])
+        bvec[i] = c0
+        buvec[i] = c1
+    C_rows: list[list[sp.Expr]] = []
+    for h in outputs:
+        sol = _solve_in_span(canon.poly(h), basis, canon)
+        if sol is None or sol[1] != 0:
+            raise EmbeddingError(f"output {h} is not a linear function of the coordinates")
+        C_rows.append(sol[0])
+    C = sp.Matrix(C_rows)
+
+    zsyms = tuple(sp.symbols(f"z1:{n + 1}", real=True))
+    rels = _relations(coords, states, zsyms, canon) if relations else []
+    system = StateAffineSystem(
+        A=np.array(A.tolist(), dtype=float),
+        B=np.array(B.tolist(), dtype=float),
+        b=np.array(bvec.tolist(), dtype=float).reshape(-1),
+        C=np.array(C.tolist(), dtype=float),
+        u_min=u_min,
+        u_max=u_max,
+        relations=tuple(rels),
+        symbols=zsyms,
+        name=name,
+        b_u=np.array(buvec.tolist(), dtype=float).reshape(-1),
+    )
+    return Embedding(
+        coordinates=sp.ImmutableMatrix(coords),
+        system=system,
+        relations=rels,
+        states=states,
+        A_exact=sp.ImmutableMatrix(A),
+        B_exact=sp.ImmutableMatrix(B),
+        b_exact=sp.ImmutableMatrix(bvec),
+        C_exact=sp.ImmutableMatrix(C),
+        drift=sp.ImmutableMatrix(f0),
+        control_field=sp.ImmutableMatrix(f1),
+        outputs=tuple(outputs),
+        b_u_exact=sp.ImmutableMatrix(buvec),
+    )
+
+
 def embed(
     drift: sp.Matrix | Sequence[sp.Expr],
     control_field: sp.Matrix | Sequence[sp.Expr],
@@ -294,7 +420,8 @@ def embed(
     coordinates come in the paper's order: for (4) with h = x̃² + ỹ² this returns
     z = (x̃² + ỹ², x̃, ỹ) and exactly the A, B, b, C of (5).  Each new coordinate is the
     component of a Lie derivative outside the current span, normalized to a monic polynomial
-    without constant term.
+    without constant term.  A constant part of L_{f₁} φ is the input vector b_u of
+    ż = A z + u (B z + b_u) + b (for the double integrator ẍ = u, y = x: z = (x, ẋ), b_u = (0, 1)).
 
     Parameters
     ----------
@@ -323,35 +450,10 @@ def embed(
     ValueError
         If the states, fields or outputs are malformed or use symbols that are not states.
     EmbeddingError
-        If the observation space does not close within ``max_dim``, an output has a constant
-        term, or L_{f₁} of a coordinate has a constant part (a u-affine b).
+        If the observation space does not close within ``max_dim`` or an output has a constant
+        term.
     """
-    states = tuple(states)
-    if not states or not all(isinstance(s, sp.Symbol) for s in states):
-        raise ValueError(f"states must be a non-empty sequence of sympy Symbols; got {states!r}")
-    if len(set(states)) != len(states):
-        raise ValueError(f"states must be distinct; got {states!r}")
-    try:
-        f0 = sp.Matrix(drift)
-        f1 = sp.Matrix(control_field)
-    except (TypeError, ValueError, sp.SympifyError) as exc:
-        raise ValueError(f"drift and control_field must be vectors of sympy expressions: {exc}") from exc
-    if f0.shape != (len(states), 1) or f1.shape != (len(states), 1):
-        raise ValueError(
-            f"drift and control_field must be column vectors of length {len(states)}; "
-            f"got {f0.shape} and {f1.shape}"
-        )
-    outputs = list(output) if isinstance(output, (list, tuple, sp.MatrixBase)) else [output]
-    if not outputs:
-        raise ValueError("output must contain at least one function h(x)")
-    outputs = [sp.sympify(h) for h in outputs]
-    for nm, exprs in (("drift", list(f0)), ("control_field", list(f1)), ("output", outputs)):
-        extra = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(states)
-        if extra:
-            raise ValueError(
-                f"{nm} uses symbols {sorted(map(str, extra))} that are not states; substitute "
-                "numeric values for parameters before embedding"
-            )
+    states, f0, f1, outputs = _validated(drift, control_field, output, states)
     if isinstance(max_dim, bool) or int(max_dim) != max_dim or int(max_dim) < 1:
         raise ValueError(f"max_dim must be a positive integer; got {max_dim!r}")
     canon = _Canon(states)
@@ -396,56 +498,84 @@ def embed(
                 _add(d, monic=True)
         done += 1
 
-    n = len(basis)
-    A = sp.zeros(n, n)
-    B = sp.zeros(n, n)
-    bvec = sp.zeros(n, 1)
-    for i in range(n):
-        a, c0 = _solve_in_span(lie0[i], basis, canon)  # type: ignore[misc]
-        bb, c1 = _solve_in_span(lie1[i], basis, canon)  # type: ignore[misc]
-        if c1 != 0:
-            raise EmbeddingError(
-                f"L_f1 of coordinate {i + 1} has a constant part {c1}: the embedding would need an "
-                "input-dependent affine term u·b₁, which (5) does not have"
-            )
-        A[i, :] = sp.Matrix([a])
-        B[i, :] = sp.Matrix([bb])
-        bvec[i] = c0
-    C_rows: list[list[sp.Expr]] = []
-    for h in outputs:
-        sol = _solve_in_span(canon.poly(h), basis, canon)
-        if sol is None or sol[1] != 0:
-            raise EmbeddingError(f"output {h} is not a linear function of the coordinates")
-        C_rows.append(sol[0])
-    C = sp.Matrix(C_rows)
-
     coords = sp.Matrix([canon.to_expr(q) for q in basis])
-    zsyms = tuple(sp.symbols(f"z1:{n + 1}", real=True))
-    rels = _relations(coords, states, zsyms, canon) if relations else []
-    system = StateAffineSystem(
-        A=np.array(A.tolist(), dtype=float),
-        B=np.array(B.tolist(), dtype=float),
-        b=np.array(bvec.tolist(), dtype=float).reshape(-1),
-        C=np.array(C.tolist(), dtype=float),
-        u_min=u_min,
-        u_max=u_max,
-        relations=tuple(rels),
-        symbols=zsyms,
-        name=name,
-    )
-    return Embedding(
-        coordinates=sp.ImmutableMatrix(coords),
-        system=system,
-        relations=rels,
-        states=states,
-        A_exact=sp.ImmutableMatrix(A),
-        B_exact=sp.ImmutableMatrix(B),
-        b_exact=sp.ImmutableMatrix(bvec),
-        C_exact=sp.ImmutableMatrix(C),
-        drift=sp.ImmutableMatrix(f0),
-        control_field=sp.ImmutableMatrix(f1),
-        outputs=tuple(outputs),
-    )
+    return _assemble(basis, lie0, lie1, outputs, coords, states, f0, f1, canon, u_min, u_max,
+                     relations, name)
+
+
+def embed_coordinates(
+    drift: sp.Matrix | Sequence[sp.Expr],
+    control_field: sp.Matrix | Sequence[sp.Expr],
+    output: sp.Expr | Sequence[sp.Expr],
+    states: Sequence[sp.Symbol],
+    coordinates: sp.MatrixBase | Sequence[sp.Expr],
+    u_min: float = -1.0,
+    u_max: float = 1.0,
+    relations: bool = True,
+    name: str = "state-affine embedding",
+) -> Embedding:
+    """The system (5) that given coordinates z = φ(x) satisfy, derived exactly.
+
+    Solves L_{f₀} φᵢ = Σⱼ A_ij φⱼ + bᵢ, L_{f₁} φᵢ = Σⱼ B_ij φⱼ + b_u,i and h_k = Σⱼ C_kj φⱼ in
+    rational arithmetic (the same canonical forms as :func:`embed`), so that
+    ∂z/∂x (f₀ + u f₁) = A z + u (B z + b_u) + b and h = C z hold identically.  For Brivadis's
+    oscillator ẋ = J x + (0, 1) u, y = |x|²/2 with z = (x₁, x₂, y) this gives A = J ⊕ 0,
+    B = 0 ⊕ (0 1 0), b_u = (0, 1, 0).
+
+    Parameters
+    ----------
+    drift, control_field : sympy.Matrix or sequence of sympy expressions
+        The column vectors f₀(x), f₁(x).
+    output : sympy expression or sequence of sympy expressions
+        h(x), or a list of outputs (the rows of C).
+    states : sequence of sympy.Symbol
+        The state symbols x.
+    coordinates : sympy matrix or sequence of sympy expressions
+        The coordinates φ₁(x), …, φₙ(x); with 1 they must be linearly independent.
+    u_min, u_max : float, optional
+        Input bounds of the returned system.
+    relations : bool, optional
+        Compute the polynomial relations among the coordinates (Gröbner elimination).
+    name : str, optional
+        Name of the returned :class:`~designkit.systems.StateAffineSystem`.
+
+    Returns
+    -------
+    Embedding
+        The given coordinates, the system (5) they satisfy and its exact matrices.
+
+    Raises
+    ------
+    ValueError
+        If the states, fields, outputs or coordinates are malformed.
+    EmbeddingError
+        If the coordinates (with the constant 1) are linearly dependent, if a Lie derivative of
+        a coordinate is not affine in the coordinates (the message names it: add it), or an
+        output is not a linear function of them.
+    """
+    states, f0, f1, outputs = _validated(drift, control_field, output, states)
+    try:
+        coords = sp.Matrix([sp.sympify(c) for c in coordinates])
+    except (TypeError, ValueError, sp.SympifyError) as exc:
+        raise ValueError(f"coordinates must be a sequence of sympy expressions: {exc}") from exc
+    if coords.shape[0] == 0:
+        raise ValueError("coordinates must contain at least one function φ(x)")
+    extra = set().union(*(c.free_symbols for c in coords)) - set(states)
+    if extra:
+        raise ValueError(f"coordinates use symbols {sorted(map(str, extra))} that are not states")
+    canon = _Canon(states)
+    basis = [canon.poly(c) for c in coords]
+    for i, q in enumerate(basis):
+        if _solve_in_span(q, basis[:i], canon) is not None:
+            raise EmbeddingError(
+                f"coordinate {i + 1}, {coords[i]}, is an affine function of the ones before it: "
+                "the coordinates must be linearly independent (modulo constants)",
+                span=list(coords),
+            )
+    lie0 = {i: canon.poly(lie_derivative(c, f0, states)) for i, c in enumerate(coords)}
+    lie1 = {i: canon.poly(lie_derivative(c, f1, states)) for i, c in enumerate(coords)}
+    return _assemble(basis, lie0, lie1, outputs, coords, states, f0, f1, canon, u_min, u_max,
+                     relations, name)
 
 
 def linear_equivalence(

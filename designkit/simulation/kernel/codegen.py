@@ -198,7 +198,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
         for i in range(n):
             g.append(
                 f"{ind}{_out(i)} = "
-                + _expr(_lin(spec.A[i], zn), _bu(spec.B[i], zn), _lin([spec.b[i]], ["1.0"]))
+                + _expr(_lin(spec.A[i], zn), _bu(spec.B[i], zn), _bu([spec.b_u[i]], ["1.0"]),
+                        _lin([spec.b[i]], ["1.0"]))
             )
         if coupled:
             zh = v[n : 2 * n]
@@ -210,7 +211,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
                 kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * a) * q{kq}" for kq in range(p)]
                 g.append(
                     f"{ind}{_out(n + i)} = "
-                    + _expr(_lin(spec.A[i], zh), _bu(spec.B[i], zh), _lin([spec.b[i]], ["1.0"]), " ".join(kt))
+                    + _expr(_lin(spec.A[i], zh), _bu(spec.B[i], zh), _bu([spec.b_u[i]], ["1.0"]),
+                            _lin([spec.b[i]], ["1.0"]), " ".join(kt))
                 )
         g.append(f"{ind}{_out(ns - 1)} = u")
         return "\n".join(g) + "\n"

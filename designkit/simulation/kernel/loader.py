@@ -92,6 +92,7 @@ def _module_for(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None, method: 
         spec.A.tobytes(),
         spec.B.tobytes(),
         spec.b.tobytes(),
+        spec.b_u.tobytes(),
         spec.C.tobytes(),
         spec.law.kernel_source,
         spec.law.kernel_params,
