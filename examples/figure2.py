@@ -17,9 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from designkit.cli.simulate import resolve_law
 from designkit.problems import drone
-from designkit.simulation import figure2
+from designkit.report.inputs import resolve_law
+from designkit.report.sections.simulations import figure2
 
 
 def main() -> None:
@@ -29,7 +29,7 @@ def main() -> None:
     ap.add_argument("--t-final", type=float, default=60.0, help="horizon (default 60)")
     args = ap.parse_args()
     problem = drone(1.0)
-    law = resolve_law(args.law, problem)
+    law, _ = resolve_law(args.law, problem)
     fig, trajs = figure2(problem, law, t_final=args.t_final)
     fig.savefig(args.out, dpi=130)
     summary = [tr.to_dict() | {"u_zero_times": tr.u_zero_times.tolist()} for tr in trajs]

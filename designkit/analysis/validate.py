@@ -32,7 +32,7 @@ from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
 __all__ = ["monitor_for", "sample_B", "run_checks", "validate", "find_threshold", "default_horizon",
-           "validation_section", "basin_slice"]
+           "basin_slice", "V_numpy"]
 
 _W_MONITOR = '''
 def monitor(xt, yt, p):
@@ -86,7 +86,7 @@ def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
     return f"def monitor(xt, yt, p):\n    return {body}\n", []
 
 
-def _V_numpy(cert: CellLyapunovCertificate) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+def V_numpy(cert: CellLyapunovCertificate) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """V as a numpy function; V(target) = 0 where the formula is 0/0 (harmonic W)."""
     f = sp.lambdify([XT, YT], cert.V, "numpy")
     t1, t2 = (float(v) for v in cert.problem.feedback_target)
@@ -110,7 +110,7 @@ def sample_B(problem: Problem, cert: CellLyapunovCertificate, psi: float, n: int
         raise ValueError(f"psi must be a positive number; got {psi!r}")
     n = int(n)
     rng = np.random.default_rng(seed)
-    Vf = _V_numpy(cert)
+    Vf = V_numpy(cert)
     c_in = cert.levels[0]
     g = cert.grid
     x0, y0 = g["x0"], g["y0"]
@@ -301,7 +301,7 @@ def basin_slice(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificat
     r = problem.r
     T = default_horizon(problem, max(alphas), psi, eps_tol) if t_final is None else float(t_final)
     tt = 0.25 * r if target_tol is None else float(target_tol)
-    Vf = _V_numpy(cert)
+    Vf = V_numpy(cert)
     g = cert.grid
     xs = np.linspace(g["x0"], g["x0"] + g["nx"] * g["h0"], n_grid)
     ys = np.linspace(g["y0"], g["y0"] + g["ny"] * g["h0"], n_grid)
@@ -320,94 +320,3 @@ def basin_slice(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificat
         grid[inside] = code
         out["outcomes"].append(grid)
     return out
-
-
-def _basin_figure(bs: dict[str, Any], cert: CellLyapunovCertificate) -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import ListedColormap
-
-    k = len(bs["alphas"])
-    fig, axes = plt.subplots(1, k, figsize=(3.2 * k, 3.2), squeeze=False)
-    cmap = ListedColormap(["#2b8a3e", "#c92a2a", "#f08c00"])
-    Vf = _V_numpy(cert)
-    X, Y = np.meshgrid(bs["x"], bs["y"])
-    for ax, a, grid in zip(axes[0], bs["alphas"], bs["outcomes"], strict=True):
-        ax.pcolormesh(X, Y, grid, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest")
-        ax.contour(X, Y, Vf(X, Y), levels=list(cert.levels), colors="k", linewidths=0.8)
-        ax.set_title(f"α = {a:.3g}")
-        ax.set_aspect("equal")
-        ax.set_xlabel("ẑ₂(0)")
-    axes[0][0].set_ylabel("ẑ₃(0)")
-    fig.suptitle("basin slice ε(0) = (−ψ, 0, 0): green ok, red left D_{k+1}, orange not converged",
-                 fontsize=8)
-    fig.tight_layout()
-    return fig
-
-
-def _failure_figure(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate, alpha: float,
-                    state: dict[str, Any], t_final: float) -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from designkit.simulation import simulate_batch
-
-    z0 = np.array([state["z0"]])
-    zh0 = np.array([state["zhat0"]])
-    t_plot = min(t_final, 80.0 * problem.r)  # the exit from D_{k+1}, if any, happens early
-    te = np.linspace(0, t_plot, 4000)
-    res = simulate_batch(problem, law, alpha, z0, zh0, t_plot, t_eval=te, stop_on_target=False)
-    zh = res.samples_zhat[0]
-    zz = res.samples_z[0]
-    Vf = _V_numpy(cert)
-    fig, ax = plt.subplots(figsize=(4.5, 4.5))
-    g = cert.grid
-    xs = np.linspace(g["x0"], g["x0"] + g["nx"] * g["h0"], 200)
-    ys = np.linspace(g["y0"], g["y0"] + g["ny"] * g["h0"], 200)
-    X, Y = np.meshgrid(xs, ys)
-    ax.contour(X, Y, Vf(X, Y), levels=list(cert.levels), colors="k", linewidths=0.8)
-    ax.plot(zh[:, 1], zh[:, 2], "-", lw=0.8, label="observer Π(ẑ)")
-    ax.plot(zz[:, 1], zz[:, 2], "--", lw=0.8, label="state (x̃, ỹ)")
-    ax.plot(*problem.feedback_target, "k*", ms=8)
-    out = np.flatnonzero(Vf(zh[:, 1], zh[:, 2]) > cert.levels[1])
-    if out.size:
-        k = int(out[0])
-        ax.plot(zh[k, 1], zh[k, 2], "rx", ms=8, label=f"leaves D_{{k+1}} at t = {te[k]:.3g}")
-    ax.set_title(f"a failure below threshold: α = {alpha:.3g} (t ≤ {t_plot:.3g})", fontsize=9)
-    ax.legend(fontsize=7)
-    ax.set_aspect("equal")
-    fig.tight_layout()
-    return fig
-
-
-def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bool = False,
-                       samples: int | None = None, seed: int = 0) -> dict[str, Any]:
-    """Validation data and figures for the report (used by semiglobal.report_data)."""
-    cert = sg.lyapunov
-    n = samples if samples is not None else (6 if quick else 1000)
-    # quick: the numpy path (no kernel compilation), 6 samples on [0, 30 r]; full: the compiled
-    # kernel, 1000 samples on the default horizon, threshold bisection on 200 of them
-    data = validate(problem, law, alpha=sg.alpha_0, psi=sg.psi, cert=cert, samples=n, seed=seed,
-                    find_threshold_flag=not quick, threshold_samples=200,
-                    engine="numpy" if quick else "auto", t_final=30.0 * problem.r if quick else None)
-    figures: dict[str, Any] = {}
-    if not quick:
-        a_emp = data.get("alpha_empirical")
-        fl = data.get("failures_below_threshold") or []
-        if fl and data.get("alpha_failing"):
-            figures["semiglobal_failure"] = _failure_figure(problem, law, cert, data["alpha_failing"],
-                                                            fl[0], data["t_final"])
-        base = a_emp if a_emp else sg.alpha_0
-        alphas = sorted({base / 8, base / 2, base, sg.alpha_0})
-        bs = basin_slice(problem, law, cert, alphas, psi=sg.psi, n_grid=31)
-        figures["semiglobal_basin"] = _basin_figure(bs, cert)
-        data["basin"] = {"alphas": alphas,
-                         "fraction_ok": [float(np.sum(g == 0) / max(np.sum(np.isfinite(g)), 1))
-                                         for g in bs["outcomes"]],
-                         "points": int(np.sum(np.isfinite(bs["outcomes"][0]))),
-                         "t_final": bs["t_final"]}
-    return {"data": data, "figures": figures}

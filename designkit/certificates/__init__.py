@@ -1,20 +1,17 @@
 """Certificates: observer-error LMIs, local stability, Lyapunov/SOS and cell bounds, Theorem 2's α₀.
 
 Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
-independently of the solver that found it, and ``to_dict()`` for the report.
-
-Report hand-offs (each returns a :class:`designkit.sections.SectionResult`, never raises):
-``report_data_observer`` (key "observer"), ``report_data_local`` (key "local_stability"),
-``report_data_lyapunov`` (key "lyapunov").
+independently of the solver that found it, and ``to_dict()`` for the report.  The report's
+sections on them live in
+:mod:`designkit.report.sections`.
 """
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
-from designkit.certificates.local import LocalStabilityResult, local_stability, report_data_local
+from designkit.certificates.local import LocalStabilityResult, local_stability
 from designkit.certificates.lyapunov import (
     SOSLyapunovCertificate,
     certify_lyapunov,
     lyapunov_summary,
-    report_data_lyapunov,
     sos_lyapunov,
 )
 from designkit.certificates.observer import (
@@ -27,7 +24,6 @@ from designkit.certificates.observer import (
     decay_rate_lmi,
     paper_observer_certificate,
     polytope_dual_certificate,
-    report_data_observer,
     synthesize_gain,
 )
 
@@ -44,13 +40,10 @@ __all__ = [
     "synthesize_gain",
     "decay_rate_curve",
     "best_alpha",
-    "report_data_observer",
     "LocalStabilityResult",
     "local_stability",
-    "report_data_local",
     "SOSLyapunovCertificate",
     "sos_lyapunov",
     "certify_lyapunov",
     "lyapunov_summary",
-    "report_data_lyapunov",
 ]

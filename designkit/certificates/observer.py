@@ -49,6 +49,8 @@ __all__ = [
     "synthesize_gain",
     "decay_rate_curve",
     "best_alpha",
+    "ObserverCertificates",
+    "observer_certificates",
 ]
 
 
@@ -657,66 +659,63 @@ def claim_polytope_singular(system: StateAffineSystem,
                        "2.1 (u = 0 unobservable), 3.2", body)
 
 
-def report_data_observer(problem: Any, law: Any, *, alpha: float, quick: bool = False) -> Any:
-    """SectionResult "observer": identity (10), decay rates, λ(α) with its maximizer, the polytope
-    dual and the LMI gain synthesis.  Never raises (a failure is status "failed")."""
-    from designkit.sections import SectionResult
+@dataclass(frozen=True, eq=False)
+class ObserverCertificates:
+    """The three observer-error certificates of Sections 2.2 and 3.1 for one gain K, with one verdict.
 
-    try:
-        return _report_observer(problem, alpha, quick)
-    except Exception as exc:  # noqa: BLE001
-        return SectionResult(key="observer", title="Observer-error certificates", status="failed",
-                             message=f"{type(exc).__name__}: {exc}")
+    Parameters
+    ----------
+    identity : ObserverIdentityCertificate
+        Identity (10) for the paper's family K(α) = (αI + A')C': Sym(A + uB − KC) = −α C'C for
+        every u and every α > 0 (exact).
+    decay_rate : DecayRateCertificate
+        The LMI decay rate of ε̇ = (A + uB − KC)ε at the chosen inputs (common P).
+    polytope : PolytopeDualCertificate
+        The exact dual certificate that no common quadratic decay exists on u ∈ [−u_max, u_max]
+        (the unobservable input u = 0 lies inside).
+    """
+
+    identity: ObserverIdentityCertificate
+    decay_rate: DecayRateCertificate
+    polytope: PolytopeDualCertificate
+
+    def verify(self) -> Verdict:
+        """The library's verdict on the observer: all three certificates re-verify.
+
+        Returns
+        -------
+        Verdict
+            ``verified`` when identity (10), the decay-rate LMI and the polytope dual each
+            re-verify independently of the solver; ``details`` holds the three verdicts.
+        """
+        vi, vr, vp = self.identity.verify(), self.decay_rate.verify(), self.polytope.verify()
+        failed = [name for name, v in (("identity (10)", vi), ("decay rate", vr),
+                                       ("polytope dual", vp)) if not v.verified]
+        return Verdict(not failed, vr.margin, "identity (10) exact; decay-rate LMI re-checked; "
+                       "polytope dual exact over ℚ",
+                       "" if not failed else "not re-verified: " + ", ".join(failed),
+                       {"identity_10": vi.to_dict(), "decay_rate": vr.to_dict(),
+                        "polytope": vp.to_dict()})
 
 
-def _report_observer(problem: Any, alpha: float, quick: bool) -> Any:
-    from matplotlib.figure import Figure
+def observer_certificates(system: StateAffineSystem, K: np.ndarray,
+                          inputs: list[float] | tuple[float, ...]) -> ObserverCertificates:
+    """Identity (10) of the paper's family, and for the gain K the LMI decay rate at ``inputs`` and
+    the ±u_max polytope dual.
 
-    from designkit.sections import SectionResult
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    K : (n, p) ndarray
+        The observer gain of (6).
+    inputs : list or tuple of float
+        The frozen inputs u at which the common-P decay rate is certified.
 
-    s = problem.system
-    um = problem.u_target
-    ident = paper_observer_certificate(s)
-    K = paper_gain(s, alpha)
-    rate = decay_rate_lmi(s, K, [um])
-    poly = polytope_dual_certificate(s, K)
-    a_star, r_star = best_alpha(s, um)
-    alphas = np.geomspace(0.1, 50.0, 12 if quick else 30) * (um if um > 0 else 1.0)
-    alphas = np.unique(np.concatenate([alphas, [alpha, a_star]]))
-    curve = decay_rate_curve(s, alphas, um)
-    synth = synthesize_gain(s, um)
-    fig = Figure(figsize=(6.0, 3.6))
-    ax = fig.add_subplot(1, 1, 1)
-    ax.semilogx(curve["alpha"], curve["spectral_rate"], "-", label="−max Re λ(A + u_max B − K(α)C)")
-    ax.semilogx(curve["alpha"], curve["lmi_rate"], "o", ms=3, label="LMI-certified rate (common P)")
-    ax.axvline(a_star, color="0.5", ls="--", lw=0.8)
-    ax.plot([a_star], [r_star], "k*", ms=9, label=f"maximizer α* = {a_star:.4g}, λ* = {r_star:.4g}")
-    ax.axvline(alpha, color="C3", ls=":", lw=0.8, label=f"α = {alpha:g}")
-    ax.set_xlabel("α")
-    ax.set_ylabel("decay rate λ at u = u_max")
-    ax.set_title("Observer-error decay rate λ(α), K' = (α, 2, 0)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    claims = [claim_observer_identity(s), claim_polytope_singular(s, (alpha,))]
-    v_rate, v_poly = rate.verify(), poly.verify()
-    data = {
-        "alpha": float(alpha),
-        "identity_10": ident.to_dict(),
-        "decay_rate": rate.to_dict(),
-        "spectral_abscissa": -rate.spectral_rates[0],
-        "polytope": {**poly.to_dict(), "feasible": poly.primal_feasible, "dual_verified": v_poly.verified},
-        "curve": curve,
-        "maximizer": {"alpha_star": a_star, "rate_star": r_star,
-                      "method": "golden section on the spectral rate; LMI rate on the grid"},
-        "gain_synthesis": synth.to_dict(),
-    }
-    ok = ident.verify().verified and v_rate.verified and v_poly.verified
-    return SectionResult(
-        key="observer", title="Observer-error certificates (Sections 2.2, 3.1)", data=data,
-        figures={"observer_decay_rate": fig}, claims=claims, status="ok" if ok else "failed",
-        message="" if ok else "a certificate did not re-verify",
-        text=(f"At u = u_max the error decays at rate {rate.decay_rate:.6g} (LMI, common P; spectral "
-              f"{rate.spectral_rates[0]:.6g}); the best α of the paper's family is {a_star:.4g} "
-              f"(rate {r_star:.4g}). On the polytope u ∈ [−u_max, u_max] no common quadratic decay "
-              "exists: the dual certificate is the unobservable direction ε₃ at u = 0."),
-    )
+    Returns
+    -------
+    ObserverCertificates
+        The three certificates; ``.verify()`` is the library's verdict on the observer.
+    """
+    return ObserverCertificates(paper_observer_certificate(system), decay_rate_lmi(system, K, list(inputs)),
+                                polytope_dual_certificate(system, K))

@@ -65,7 +65,6 @@ __all__ = [
     "SemiGlobalCertificate",
     "semiglobal_certificate",
     "default_law",
-    "report_data",
 ]
 
 
@@ -438,67 +437,3 @@ def semiglobal_certificate(
         dist=dist, tau=tau, m=cert.m, G=cert.G, k1=k1, c1=c1, alpha_0=a0, status=status,
         message=msg, ingredients=ingredients, checks=checks, solve_time_s=time.perf_counter() - t0,
         R_cell=R_cell)
-
-
-# ---------------------------------------------------------------------------------------------
-# Report
-# ---------------------------------------------------------------------------------------------
-
-
-def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
-                psi: float = 5.0, level: float | None = None, samples: int | None = None,
-                seed: int = 0) -> Any:
-    """The "semiglobal" report section: α₀ with every ingredient, validation, threshold, figures.
-
-    B: ψ = ``psi`` and the disc x̄² + ȳ² ≤ ``level`` (default 25 r²) inside D_k.  ``quick``:
-    coarser cells, 64 validation samples and no threshold bisection (a few seconds).  Never
-    raises: a failure is a SectionResult with status "failed".
-    """
-    from designkit.sections import SectionResult
-
-    t0 = time.perf_counter()
-    try:
-        lev = 25.0 * problem.r**2 if level is None else float(level)
-        sg = semiglobal_certificate(problem, law, psi=psi, level=lev, quick=quick)
-        verdict = sg.lyapunov.verify(n_critical=16, n_random=16) if quick else None
-        if quick:
-            from mpmath import iv
-
-            lhs = iv.mpf(sg.k1) * iv.mpf(sg.G) * iv.mpf(sg.psi) * _lemma1_bound_iv(
-                sg.alpha_0, sg.tau, sg.c1) if sg.status == "ok" else None
-            ok = verdict.verified and lhs is not None and lhs.b <= sg.m
-            verdict = Verdict(bool(ok), verdict.margin, verdict.method + " + mpmath α₀ inequality "
-                              "(quick: R not re-checked)", verdict.message)
-        data: dict[str, Any] = {"certificate": sg.to_dict(verdict)}
-        figures: dict[str, Any] = {}
-        claims = []
-        data["alpha"] = float(alpha)
-        data["alpha_above_alpha_0"] = bool(sg.status == "ok" and float(alpha) > sg.alpha_0)
-        if sg.status == "ok":
-            from designkit.analysis.validate import validation_section
-
-            vs = validation_section(problem, law, sg, quick=quick, samples=samples, seed=seed)
-            data["validation"] = vs["data"]
-            figures.update(vs["figures"])
-            a_emp = vs["data"].get("alpha_empirical")
-            if a_emp:
-                data["ratio_alpha0_over_empirical"] = sg.alpha_0 / a_emp
-        from designkit.claims import ClaimResult
-
-        claims.append(ClaimResult(
-            id="semiglobal_alpha0", statement="Theorem 2 / Section 3.3: " + sg.guarantee,
-            method="interval cells + Lemma 1 closed form; verify() by mpmath.iv",
-            status="PASS" if (sg.status == "ok" and data["certificate"]["verified"]) else "FAIL",
-            evidence={"alpha_0": sg.alpha_0, "m": sg.m, "G": sg.G, "tau": sg.tau, "R": sg.R},
-            margin=data["certificate"]["verification"].get("margin"), section="3.3",
-            duration_s=time.perf_counter() - t0))
-        return SectionResult(
-            key="semiglobal", title="Theorem 2 made constructive: a certified α₀", data=data,
-            figures=figures, claims=claims, status="ok" if sg.status == "ok" else "failed",
-            message=sg.message,
-            text=("V₀ = x̄² + ȳ² is not strict for laws with u = u_max on {x̄ ≥ 0} (L_f V₀ = 0 there), "
-                  "so designkit constructs W = V₀ + μ(ρȳ − βx̄ȳ), certifies m and G on the annulus "
-                  "by interval cells and solves Lemma 1 for α₀. " + sg.guarantee))
-    except Exception as exc:  # noqa: BLE001 - a report stage never raises
-        return SectionResult(key="semiglobal", title="Theorem 2 made constructive: a certified α₀",
-                             status="failed", message=f"{type(exc).__name__}: {exc}")

@@ -1,35 +1,27 @@
 """``designkit certify``: observer-error LMIs, local stability at P*, Lyapunov certificates.
 
-Subcommands ``observer``, ``local``, ``lyapunov`` (and ``semiglobal`` when
-``designkit.cli.certify_semiglobal`` is installed).  Exit status 0 when the certificate
-re-verifies, 1 when it does not, 2 on bad input.
+Subcommands ``observer``, ``local``, ``lyapunov`` and ``semiglobal``
+(:mod:`designkit.cli.certify_semiglobal`).  Exit status 0 when the certificate re-verifies — the
+library's own verdict, printed as it is — 1 when it does not, 2 on bad input.
 """
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
+import math
 from contextlib import nullcontext
 from typing import Any
 
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+from designkit.cli import certify_semiglobal
+from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
 
 certify_app = typer.Typer(name="certify", no_args_is_help=True,
                           help="Certificates: observer LMIs, local stability, Lyapunov/SOS, α₀.")
 
 LAW_HELP = ("maillot | smooth_step | recommended (default) | paper | baseline | a registered kind | "
             "path to a law .json")
-
-
-def _inputs(problem: str, law: str | None) -> tuple[Any, Any, str]:
-    from designkit.report.inputs import resolve_law, resolve_problem
-
-    prob = resolve_problem(problem)
-    lw, src = resolve_law(law, prob)
-    return prob, lw, src
 
 
 def _fmt(x: Any) -> str:
@@ -44,29 +36,31 @@ def observer(
     synthesize: bool = typer.Option(False, "--synthesize", help="Also synthesize K by LMI (Y = PK)."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Identity (10), the LMI decay rate at the input(s), and the ±u_max polytope dual certificate."""
-    from designkit.certificates.observer import (
-        decay_rate_lmi,
-        paper_observer_certificate,
-        polytope_dual_certificate,
-        synthesize_gain,
-    )
-    from designkit.observers.gains import paper_gain
+    """Identity (10), the LMI decay rate at the input(s), and the ±u_max polytope dual certificate.
+
+    ``verified`` is the library's verdict :meth:`ObserverCertificates.verify
+    <designkit.certificates.observer.ObserverCertificates.verify>`: all three re-verify (the
+    report's observer section uses the same one).
+    """
+    # lazy (both): the certificates and the observers import cvxpy and casadi, off `designkit --help`
+    from designkit.certificates.observer import observer_certificates, synthesize_gain
+    from designkit.observers import ConstantGainObserver
 
     with user_errors():
-        from designkit.report.inputs import resolve_problem
-
-        prob = resolve_problem(problem)
+        prob, _, _ = resolve_inputs(problem, with_law=False)
         s = prob.system
-        K = paper_gain(s, alpha)
+        if not (alpha > 0 and math.isfinite(alpha)):
+            raise ValueError(f"--alpha must be a positive finite number; got {alpha}")
+        K = ConstantGainObserver.paper(s).at(alpha)
         inputs = list(u) if u else [prob.u_target]
         for ui in inputs:
             s.check_input(ui)
-        ident = paper_observer_certificate(s)
-        rate = decay_rate_lmi(s, K, inputs)
-        poly = polytope_dual_certificate(s, K)
+        certs = observer_certificates(s, K, inputs)
+        ident, rate, poly = certs.identity, certs.decay_rate, certs.polytope
         synth = synthesize_gain(s) if synthesize else None
-    vi, vr, vp = ident.verify(), rate.verify(), poly.verify()
+    verdict = certs.verify()
+    vi_ok, vr, vp_ok = (verdict.details["identity_10"]["verified"], rate.verify(),
+                        verdict.details["polytope"]["verified"])
     out: dict[str, Any] = {
         "alpha": alpha,
         "inputs": inputs,
@@ -74,13 +68,14 @@ def observer(
         "spectral_abscissa": [-x for x in rate.spectral_rates],
         "P": None if rate.P is None else rate.P.tolist(),
         "polytope": {"inputs": list(poly.inputs), "feasible": poly.primal_feasible,
-                     "dual_verified": vp.verified, "status": poly.status, "message": poly.message,
+                     "dual_verified": vp_ok, "status": poly.status, "message": poly.message,
                      "Z": poly.to_dict()["Z"]},
-        "identity_10": {"verified": vi.verified, "symmetric_part": str(ident.symmetric_part.tolist())},
+        "identity_10": {"verified": vi_ok, "symmetric_part": str(ident.symmetric_part.tolist())},
         "status": rate.status,
         "message": rate.message,
         "solve_time_s": rate.solve_time_s,
-        "verified": bool(vi.verified and vr.verified),
+        "verified": bool(verdict.verified),
+        "verdict": verdict.message or "identity (10), decay rate and polytope dual re-verified",
         "verification": vr.to_dict(),
     }
     if synth is not None:
@@ -93,16 +88,18 @@ def observer(
         t.add_column("result")
         t.add_column("verified")
         t.add_row("identity (10): Sym(A + uB − KC) = −α e₁₁", str(ident.symmetric_part.tolist()),
-                  "yes (exact)" if vi.verified else "NO")
+                  "yes (exact)" if vi_ok else "NO")
         t.add_row(f"decay rate at u ∈ {inputs}", f"{rate.decay_rate:.9g} (spectral bound "
                   f"{rate.upper_bound:.9g})", "yes" if vr.verified else f"NO: {vr.message}")
         t.add_row(f"common P on u ∈ {list(poly.inputs)}",
                   "infeasible (dual certificate)" if not poly.primal_feasible else "feasible",
-                  "yes (exact ℚ)" if vp.verified else f"NO: {vp.message}")
+                  "yes (exact ℚ)" if vp_ok else f"NO: {verdict.details['polytope']['message']}")
         if synth is not None:
             t.add_row("LMI gain synthesis at u_max", synth.message,
                       "yes" if synth.verify().verified else "NO")
         console.print(t)
+        console.print(f"verified: {'[green]yes' if verdict.verified else '[red]no'}[/]"
+                      + (f" — {verdict.message}" if verdict.message else ""))
     if not out["verified"]:
         raise typer.Exit(code=1)
 
@@ -115,10 +112,11 @@ def local(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1."""
+    # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.local import local_stability
 
     with user_errors():
-        prob, lw, src = _inputs(problem, law)
+        prob, lw, src = resolve_inputs(problem, law)
         if not alpha > 0:
             raise ValueError(f"--alpha must be positive; got {alpha}")
         res = local_stability(prob, lw, alpha=alpha)
@@ -152,10 +150,11 @@ def lyapunov(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells)."""
+    # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 
     with user_errors():
-        prob, lw, src = _inputs(problem, law)
+        prob, lw, src = resolve_inputs(problem, law)
         if degree not in (2, 4, 6, 8):
             raise ValueError(f"--degree must be 2, 4, 6 or 8; got {degree}")
         kw = {k: v for k, v in (("rho_in", rho_in), ("rho_max", rho_max)) if v is not None}
@@ -182,8 +181,12 @@ def lyapunov(
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``certify`` (and ``certify semiglobal`` when its module exists) to the main app."""
-    name = "designkit.cli.certify_semiglobal"
-    if importlib.util.find_spec(name) is not None:
-        importlib.import_module(name).register(certify_app)
+    """Add ``certify`` with its subcommands (``semiglobal`` included) to the main app.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
+    certify_semiglobal.register(certify_app)
     app.add_typer(certify_app, name="certify")

@@ -7,7 +7,7 @@ from contextlib import nullcontext
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
 
 
 def semiglobal(
@@ -24,12 +24,11 @@ def semiglobal(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Certify α₀: for α > α₀ every solution of (7) from B stays bounded (Section 3.3)."""
+    # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.semiglobal import semiglobal_certificate
-    from designkit.report.inputs import resolve_law, resolve_problem
 
     with user_errors():
-        prob = resolve_problem(problem)
-        lw, src = resolve_law(law, prob)
+        prob, lw, src = resolve_inputs(problem, law)
         with console.status("certifying the strict Lyapunov function by interval cells",
                             spinner="dots") if not json_out else nullcontext():
             sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,

@@ -10,7 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
 
 
 def _matrix_text(rows: list[list[float]]) -> str:
@@ -76,14 +76,11 @@ def derive(
     JSON keys: moving_frame (null for a problem file without an original planar model),
     coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max.
     """
-    from designkit.problems import load_problem
-    from designkit.symbolic.report import derivation_data
+    # lazy: the report layer imports casadi, cvxpy and matplotlib, kept off `designkit --help`
+    from designkit.report.sections.embedding import derivation_data
 
     with user_errors(), _markup_safe():
-        if u_max is not None and problem != "drone":
-            raise ValueError("--u-max applies only to the built-in drone; "
-                             "a problem file sets its own bounds")
-        prob = load_problem(problem, u_max=u_max)
+        prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         data = derivation_data(prob)
     if json_out:
         print_json(data)

@@ -1,14 +1,17 @@
 """Entry point of the ``designkit`` command.
 
-Each subcommand lives in its own module ``designkit.cli.<name>`` exposing ``register(app)``.
+Each subcommand lives in its own module ``designkit.cli.<name>`` exposing ``register(app)``,
+imported statically here.  The command modules import only typer and rich at module level; each
+command imports the library it runs when it runs (a ``# lazy:`` import), so ``designkit --help``
+never loads casadi, cvxpy, numba or matplotlib.
 """
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
-
 import typer
+
+from designkit import __version__
+from designkit.cli import certify, derive, observability, prove, report, simulate, synthesize, validate
 
 app = typer.Typer(
     name="designkit",
@@ -19,34 +22,18 @@ app = typer.Typer(
 )
 
 
-
 @app.callback()
 def _main(
     version: bool = typer.Option(False, "--version", help="Print the designkit version and exit."),
 ) -> None:
     """designkit: every step of the paper, executable."""
     if version:
-        from designkit import __version__
-
         typer.echo(__version__)
         raise typer.Exit()
 
 
-_COMMAND_MODULES = (
-    "derive",
-    "prove",
-    "observability",
-    "simulate",
-    "synthesize",
-    "certify",
-    "validate",
-    "report",
-)
-
-for _name in _COMMAND_MODULES:
-    _mod_name = f"designkit.cli.{_name}"
-    if importlib.util.find_spec(_mod_name) is not None:
-        importlib.import_module(_mod_name).register(app)
+for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report):
+    _module.register(app)
 
 
 if __name__ == "__main__":  # pragma: no cover

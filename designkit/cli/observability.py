@@ -7,7 +7,7 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
 
 
 def _show(data: dict[str, Any]) -> None:
@@ -58,14 +58,11 @@ def observability(
     sigma_min_at, singular_inputs_exact, singular_inputs_in_bounds, generic_rank,
     nonlinear_original, error_pair.
     """
-    from designkit.observability import summary
-    from designkit.problems import load_problem
+    # lazy: designkit.observability imports python-control and matplotlib, off `designkit --help`
+    from designkit.observability.diagnostics import summary
 
     with user_errors():
-        if u_max is not None and problem != "drone":
-            raise ValueError("--u-max applies only to the built-in drone; "
-                             "a problem file sets its own bounds")
-        prob = load_problem(problem, u_max=u_max)
+        prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         data = summary(prob, alpha=alpha)
     if json_out:
         print_json(data)

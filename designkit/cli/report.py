@@ -37,6 +37,7 @@ def report(
     verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
     """
+    # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
     from designkit.report import ProgressHooks, build_report
 
     t_start = time.perf_counter()

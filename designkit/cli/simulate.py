@@ -9,17 +9,10 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, user_errors
+from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
 
 LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
             "path of a law .json file.")
-
-
-def resolve_law(spec: str | None, problem: Any) -> Any:
-    """The law named by ``--law`` (see :func:`designkit.report.inputs.resolve_law`)."""
-    from designkit.report.inputs import resolve_law as resolve
-
-    return resolve(spec, problem)[0]
 
 
 def simulate_cmd(
@@ -48,17 +41,13 @@ def simulate_cmd(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃)."""
-    from designkit.problems import load_problem
-    from designkit.simulation import simulate
+    # lazy: the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
+    from designkit.report.sections.simulations import draw_figure2, simulate
 
     with user_errors():
         if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
             raise ValueError(f"--plot must end in .png, .svg or .pdf; got {plot!r}")
-        prob = load_problem(problem)
-        try:
-            lw = resolve_law(law, prob)
-        except ValueError as exc:
-            raise ValueError(f"--law: {exc}") from None
+        prob, lw, _ = resolve_inputs(problem, law)
         zh = [float(v) for v in zhat0]
         kw: dict[str, Any] = dict(
             zhat0=zh,
@@ -80,9 +69,7 @@ def simulate_cmd(
     out["law"] = lw.name
     out["problem"] = prob.name
     if plot is not None:
-        from designkit.simulation.report import _draw
-
-        fig = _draw([tr], prob, (alpha,))
+        fig = draw_figure2([tr], prob, (alpha,))
         fig.savefig(plot, dpi=120)
         out["plot"] = str(plot)
     if json_out:

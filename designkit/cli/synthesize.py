@@ -9,7 +9,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, user_errors
+from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
 
 
 def synthesize_cmd(
@@ -27,12 +27,12 @@ def synthesize_cmd(
 ) -> None:
     """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
     evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed."""
+    # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
     from designkit.feedback import evaluate_law, evaluation_states, save_law, smooth_step_law, synthesize
-    from designkit.problems import load_problem
 
     out = Path(out_file) if out_file else None
     with user_errors():
-        prob = load_problem(problem, u_max=u_max)
+        prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         if n_train < 1:
             raise ValueError(f"--n-train must be positive; got {n_train}")
         if max_iter < 0:

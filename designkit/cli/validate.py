@@ -6,7 +6,7 @@ import typer
 from rich.progress import Progress
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, user_errors
+from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
 
 
 def validate_cmd(
@@ -28,9 +28,9 @@ def validate_cmd(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Simulate (7) from samples of B and check what Section 3.3 claims at α."""
+    # lazy (both): the validation and the certificates import numba and cvxpy
     from designkit.analysis.validate import validate
     from designkit.certificates.semiglobal import semiglobal_certificate
-    from designkit.report.inputs import resolve_law, resolve_problem
 
     with user_errors():
         if engine not in ("auto", "compiled", "numpy"):
@@ -39,8 +39,7 @@ def validate_cmd(
             raise ValueError(f"--samples must be a positive integer; got {samples}")
         if alpha is not None and not alpha > 0:
             raise ValueError(f"--alpha must be positive; got {alpha}")
-        prob = resolve_problem(problem)
-        lw, _ = resolve_law(law, prob)
+        prob, lw, _ = resolve_inputs(problem, law)
         with Progress(console=console, transient=True, disable=json_out) as prog:
             task = prog.add_task("certifying α₀", total=1.0)
             sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level)

@@ -9,7 +9,7 @@
 * Gramians along a trajectory: :func:`observability_gramian`, :func:`sliding_gramian`, with the
   closed-loop input :func:`closed_loop_input`;
 * the error pair of Section 3.1: :func:`error_pair_observability`;
-* the report section: :func:`report_data`.
+* the diagnostics summary behind ``designkit observability``: :func:`summary`.
 """
 
 from designkit.observability.error_pair import ErrorPairObservability, error_pair_observability
@@ -38,7 +38,7 @@ from designkit.observability.pairs import (
     simulate_pair,
     symmetry_inputs,
 )
-from designkit.observability.report import report_data, summary
+from designkit.observability.diagnostics import summary
 from designkit.observability.singular import SingularInputs, singular_inputs
 
 __all__ = [
@@ -63,7 +63,6 @@ __all__ = [
     "observability_gramian",
     "pair_observability",
     "rank_scan",
-    "report_data",
     "simulate_pair",
     "singular_inputs",
     "sliding_gramian",

@@ -23,16 +23,25 @@ import datetime as _dt
 import hashlib
 import json
 import math
+import multiprocessing as mp
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import designkit
+import proofs
 from designkit.claims import ClaimResult
+from designkit.report.context import ReportContext
+from designkit.report.definitions import definitions, lyapunov_formula, z_target_note
 from designkit.report.figures import RenderedFigure, file_stem, render_figure
 from designkit.report.inputs import AlphaChoice, resolve_alpha, resolve_law, resolve_problem
 from designkit.report.jsonout import canonical, dumps, versions
+from designkit.report.mathml import math_block, to_mathml
+from designkit.report.render import render_html
 from designkit.report.stages import (
     REQUIRED_RULE,
     REQUIRED_SECTIONS,
@@ -147,8 +156,6 @@ class ReportResult:
 
 def _render_math(section: SectionResult) -> tuple[list[tuple[str, str]], list[str]]:
     """Section formulas → MathML blocks; unparseable ones are reported in notes."""
-    from designkit.report.mathml import math_block, to_mathml
-
     out: list[tuple[str, str]] = []
     notes: list[str] = []
     for name, value in (section.math or {}).items():
@@ -189,10 +196,13 @@ def render_section(stage: Stage, section: SectionResult, duration_s: float) -> R
 
 
 def source_hash() -> str:
-    """sha256 over the source files of designkit and proofs (the cache's code fingerprint)."""
-    import designkit
-    import proofs
+    """sha256 over the source files of designkit and proofs (the cache's code fingerprint).
 
+    Returns
+    -------
+    str
+        The hex digest over every ``.py``, ``.json``, ``.toml`` and ``.html`` file, path included.
+    """
     h = hashlib.sha256()
     for pkg in (designkit, proofs):
         root = Path(pkg.__file__).parent
@@ -251,10 +261,6 @@ def _start_claims_worker() -> tuple[Any, Any] | None:
     interpreter computes exactly what a serial run in a new process computes.
     ``DESIGNKIT_REPORT_JOBS=1`` (or a single usable core) keeps everything in this process.
     """
-    import multiprocessing as mp
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
     if os.environ.get("DESIGNKIT_REPORT_JOBS", "").strip() == "1":
         return None
     try:
@@ -284,7 +290,7 @@ def _section_json(s: RenderedSection) -> dict[str, Any]:
     }
 
 
-def _run_stages(context: dict[str, Any], store: _Cache, hooks: ProgressHooks,
+def _run_stages(ctx: ReportContext, store: _Cache, hooks: ProgressHooks,
                 timings: dict[str, float]) -> list[RenderedSection]:
     """Run (or take from the cache) every stage of :data:`STAGES`, in order."""
     sections: list[RenderedSection] = []
@@ -294,7 +300,7 @@ def _run_stages(context: dict[str, Any], store: _Cache, hooks: ProgressHooks,
         if hit is not None:
             rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
         else:
-            run = run_stage(stage, context)
+            run = run_stage(stage, ctx)
             rs = render_section(stage, run.section, run.duration_s)
             if run.traceback:
                 rs.notes.append("traceback (last lines): "
@@ -357,10 +363,8 @@ def build_report(
     inputs = {"problem": canonical(prob.to_dict()), "law": canonical(the_law.to_dict()),
               "alpha": alpha_choice.value, "quick": bool(quick)}
     store = _Cache(Path(cache) if cache is not None else None, inputs)
-    context: dict[str, Any] = {"problem": prob, "law": the_law, "alpha": alpha_choice.value,
-                               "quick": bool(quick)}
-    if cache is not None:
-        context["cache_dir"] = Path(cache)
+    ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
+                              cache_dir=Path(cache) if cache is not None else None)
 
     t_claims0 = time.perf_counter()
     claims_worker = (None if jobs == 1 or store.get(CLAIMS_KEY) is not None
@@ -369,7 +373,7 @@ def build_report(
         hooks.start(CLAIMS_KEY, "The paper's claims (proofs/), in a worker process")
 
     try:
-        sections = _run_stages(context, store, hooks, timings)
+        sections = _run_stages(ctx, store, hooks, timings)
     except BaseException:  # interrupted: do not leave the claims worker behind
         if claims_worker is not None:
             claims_worker[0].shutdown(wait=False, cancel_futures=True)
@@ -456,9 +460,6 @@ def build_report(
             (fig_dir / f"{stem}.png").write_bytes(f.png)
     json_path = out_dir / "certificate.json"
     json_path.write_text(cert_text, encoding="utf-8")
-
-    from designkit.report.definitions import definitions, lyapunov_formula, z_target_note
-    from designkit.report.render import render_html
 
     defs = definitions(prob, the_law, alpha_choice.value)
     lyap = next((s for s in sections if s.key == "lyapunov"), None)

@@ -9,12 +9,16 @@ between runs by nature, are moved out of the certificate (they go to ``timings.j
 
 from __future__ import annotations
 
+import importlib.metadata as md
 import json
 import math
+import platform
 import re
 from typing import Any
 
 import numpy as np
+
+from designkit import __version__
 
 __all__ = ["canonical", "dumps", "is_timing_key", "SIG_DIGITS", "versions"]
 
@@ -87,11 +91,6 @@ _VERSION_PACKAGES = ("numpy", "scipy", "sympy", "control", "casadi", "cvxpy", "c
 
 def versions() -> dict[str, str]:
     """designkit, Python and dependency versions (``"not installed"`` where absent)."""
-    import importlib.metadata as md
-    import platform
-
-    from designkit import __version__
-
     out = {"designkit": __version__, "python": platform.python_version()}
     for name in _VERSION_PACKAGES:
         try:

@@ -13,6 +13,7 @@ from typing import Any
 from markupsafe import Markup, escape
 
 from designkit.report.figures import file_stem
+from designkit.report.jsonout import canonical
 from designkit.report.stages import REQUIRED_RULE, REQUIRED_SECTIONS
 
 __all__ = ["render_html", "data_html", "fmt_margin"]
@@ -93,8 +94,6 @@ def find_key(data: Any, key: str, depth: int = 3) -> Any:
 
 def _evidence_text(evidence: Any) -> str:
     """A claim's evidence as indented JSON for the page (timings dropped, floats rounded)."""
-    from designkit.report.jsonout import canonical
-
     text = json.dumps(canonical(evidence), indent=1, sort_keys=True, ensure_ascii=False)
     return text if len(text) <= 8000 else text[:8000] + "\n… (truncated; full evidence in certificate.json)"
 

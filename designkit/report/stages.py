@@ -1,31 +1,47 @@
-"""The stages of the certificate report, found and called defensively.
+"""The stages of the certificate report, in order, and the verdict rule.
 
-Each stage is a function of some designkit subpackage returning a
-:class:`designkit.sections.SectionResult`.  The report imports each one lazily: a stage whose
-module or function does not exist yet gives a section with status ``"not built"`` (shown on the
-page, never silently dropped); a stage that raises, or returns something other than a
-``SectionResult``, gives status ``"failed"`` with the message.
+Each :class:`Stage` names the section function it runs — imported statically, so a renamed or
+missing function is an import error, not a silent gap in the report — and
+:func:`run_stage` calls it as ``stage.section(ctx)`` with the report's
+:class:`~designkit.report.context.ReportContext`.  A section that raises, or returns something
+other than a :class:`~designkit.sections.SectionResult`, becomes a section with status
+``"failed"`` and the error as message: one stage's failure is shown, never hidden, and never
+stops the others.
 
-Which results are *required* for the verdict is defined here, in :data:`REQUIRED_SECTIONS` and
-:func:`claim_is_required`, and printed on the page.
+Which results are *required* for the verdict is defined here, next to the stage list, in
+:data:`REQUIRED_SECTIONS` and :func:`claim_is_required`, and printed on the page.
 """
 
 from __future__ import annotations
 
 import importlib
-import inspect
 import math
+import pkgutil
 import time
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import proofs
 from designkit.claims import ClaimResult
+from designkit.report.context import ReportContext
+from designkit.report.sections import (
+    embedding,
+    feedback,
+    local_stability,
+    lyapunov,
+    observability,
+    observer,
+    problem,
+    semiglobal,
+    simulations,
+)
 from designkit.sections import SectionResult
 
 __all__ = [
     "Stage",
+    "StageRun",
     "STAGES",
     "REQUIRED_SECTIONS",
     "REQUIRED_RULE",
@@ -39,41 +55,53 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Stage:
-    """One report stage: where its function lives and what its section shows."""
+    """One report stage: its key, its title, what it shows and the section function it runs.
+
+    Parameters
+    ----------
+    key : str
+        The section's key in ``certificate.json``.
+    title : str
+        The progress line's title (the page shows the section's own title when it gives one).
+    shows : str
+        What the section shows, in the paper's notation.
+    section : callable
+        ``section(ctx: ReportContext) -> SectionResult``.
+    """
 
     key: str
     title: str
-    module: str
-    function: str
     shows: str
-    issue: int
+    section: Callable[[ReportContext], SectionResult]
 
     @property
     def entry_point(self) -> str:
-        return f"{self.module}.{self.function}"
+        """The dotted name of the section function (``designkit.report.sections.<key>.section``)."""
+        return f"{self.section.__module__}.{self.section.__qualname__}"
 
 
 STAGES: tuple[Stage, ...] = (
-    Stage("problem", "The problem", "designkit.symbolic", "problem_report_data",
-          "models (1), (4) and the embedding (5), the target", 2),
-    Stage("embedding", "Derivations: moving frame, embedding, identities", "designkit.symbolic",
-          "report_data", "the moving-frame reduction (3)→(4), the embedding (5), the identities "
-          "(8), KC = A′ + αe₁₁ and (10), each with its check", 2),
-    Stage("observability", "Observability", "designkit.observability", "report_data",
+    Stage("problem", "The problem",
+          "models (1), (4) and the embedding (5), the target", problem.section),
+    Stage("embedding", "Derivations: moving frame, embedding, identities",
+          "the moving-frame reduction (3)→(4), the embedding (5), the identities (8), "
+          "KC = A′ + αe₁₁ and (10), each with its check", embedding.section),
+    Stage("observability", "Observability",
           "rank table, the singular input set, indistinguishable trajectories (Figure 1), the "
-          "Gramian along the closed loop", 3),
-    Stage("feedback", "The feedback law", "designkit.feedback", "report_data",
-          "the law's formula, u over the plane, its GAS evidence", 5),
-    Stage("observer", "The observer", "designkit.certificates", "report_data_observer",
-          "K, the decay-rate LMIs, the infeasibility certificate at the singular input", 6),
-    Stage("local_stability", "Local stability at the target", "designkit.certificates",
-          "report_data_local", "the Jacobian of (8) at P*, its eigenvalues, Section 3.1", 6),
-    Stage("lyapunov", "The Lyapunov certificate", "designkit.certificates", "report_data_lyapunov",
-          "V for (9), the levels, m and G, re-verified", 6),
-    Stage("semiglobal", "Theorem 2: the semi-global α₀", "designkit.certificates.semiglobal",
-          "report_data", "R, τ, m, G and the certified α₀, validated by Monte Carlo", 7),
-    Stage("simulations", "The paper's Figure 2, reproduced", "designkit.simulation", "report_data",
-          "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", 4),
+          "Gramian along the closed loop", observability.section),
+    Stage("feedback", "The feedback law",
+          "the law's formula, u over the plane, its GAS evidence", feedback.section),
+    Stage("observer", "The observer",
+          "K, the decay-rate LMIs, the infeasibility certificate at the singular input",
+          observer.section),
+    Stage("local_stability", "Local stability at the target",
+          "the Jacobian of (8) at P*, its eigenvalues, Section 3.1", local_stability.section),
+    Stage("lyapunov", "The Lyapunov certificate",
+          "V for (9), the levels, m and G, re-verified", lyapunov.section),
+    Stage("semiglobal", "Theorem 2: the semi-global α₀",
+          "R, τ, m, G and the certified α₀, validated by Monte Carlo", semiglobal.section),
+    Stage("simulations", "The paper's Figure 2, reproduced",
+          "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", simulations.section),
 )
 
 #: Sections whose results Theorem 2's certificate rests on.  ``verified`` needs each of them to
@@ -94,55 +122,29 @@ REQUIRED_RULE = (
 
 
 def claim_is_required(sources: tuple[str, ...] | list[str]) -> bool:
-    """Whether a claim reported by ``sources`` (``"proofs"`` or section keys) is required."""
+    """Whether a claim reported by ``sources`` is required for the verdict (:data:`REQUIRED_RULE`).
+
+    Parameters
+    ----------
+    sources : tuple or list of str
+        ``"proofs"`` and/or section keys that reported the claim.
+
+    Returns
+    -------
+    bool
+        True when one source is ``"proofs"`` or one of :data:`REQUIRED_SECTIONS`.
+    """
     return any(s == "proofs" or s in REQUIRED_SECTIONS for s in sources)
 
 
 # ---------------------------------------------------------------------------------------------
-# calling a stage
+# running a stage
 # ---------------------------------------------------------------------------------------------
-
-
-def _lookup(module: str, function: str) -> tuple[Callable[..., Any] | None, str]:
-    """The stage function, or (None, why it is not built)."""
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name is not None and (module == exc.name or module.startswith(exc.name + ".")):
-            return None, f"module {module} does not exist yet"
-        raise
-    fn = getattr(mod, function, None)
-    if fn is None or not callable(fn):
-        return None, f"{module} has no function {function} yet"
-    return fn, ""
-
-
-def call_with(fn: Callable[..., Any], context: dict[str, Any]) -> Any:
-    """Call ``fn`` with the entries of ``context`` that its signature names.
-
-    Parameters named ``problem``/``law`` may be positional; everything is passed by keyword.
-    A required parameter that the context cannot supply is a ``TypeError``.
-    """
-    sig = inspect.signature(fn)
-    kwargs: dict[str, Any] = {}
-    args: list[Any] = []
-    for name, p in sig.parameters.items():
-        if p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
-            continue
-        if name in context:
-            if p.kind == p.POSITIONAL_ONLY:
-                args.append(context[name])
-            else:
-                kwargs[name] = context[name]
-        elif p.default is p.empty:
-            raise TypeError(f"{fn.__module__}.{fn.__qualname__} needs an argument {name!r} "
-                            f"that the report does not supply (it supplies {sorted(context)})")
-    return fn(*args, **kwargs)
 
 
 @dataclass
 class StageRun:
-    """A stage's SectionResult (real, or the report's not built/failed stand-in) and its timing."""
+    """A stage's SectionResult (its own, or the report's ``failed`` stand-in) and its timing."""
 
     stage: Stage
     section: SectionResult
@@ -150,23 +152,25 @@ class StageRun:
     traceback: str = ""
 
 
-def run_stage(stage: Stage, context: dict[str, Any]) -> StageRun:
-    """Run one stage under the failure rules of the module docstring."""
+def run_stage(stage: Stage, ctx: ReportContext) -> StageRun:
+    """Run ``stage.section(ctx)`` under the failure rules of the module docstring.
+
+    Parameters
+    ----------
+    stage : Stage
+        The stage.
+    ctx : ReportContext
+        The report's resolved inputs.
+
+    Returns
+    -------
+    StageRun
+        The section (status ``"failed"`` with the error when the section raised or returned
+        something else than a SectionResult), the wall-clock time and the traceback, if any.
+    """
     t0 = time.perf_counter()
     try:
-        fn, why = _lookup(stage.module, stage.function)
-    except Exception as exc:  # importing the stage's module itself fails
-        return StageRun(stage, SectionResult(
-            key=stage.key, title=stage.title, status="failed",
-            message=f"importing {stage.module} failed: {type(exc).__name__}: {exc}"),
-            time.perf_counter() - t0, traceback.format_exc())
-    if fn is None:
-        return StageRun(stage, SectionResult(
-            key=stage.key, title=stage.title, status="not built",
-            message=f"not built yet: {why} (issue {stage.issue}; expected {stage.entry_point}, "
-                    f"to show {stage.shows})."), time.perf_counter() - t0)
-    try:
-        res = call_with(fn, context)
+        res = stage.section(ctx)
     except Exception as exc:
         return StageRun(stage, SectionResult(
             key=stage.key, title=stage.title, status="failed",
@@ -205,12 +209,22 @@ def run_paper_claims(on_result: Callable[[str, ClaimResult], None] | None = None
     """Run every claim module of ``proofs/`` (as ``proofs.run_all`` does), one at a time.
 
     Unlike ``proofs.run_all`` a module that fails to import, or whose ``check()`` raises, does not
-    stop the others: it becomes a NOT VERIFIED claim with the error as evidence.
+    stop the others: it becomes a NOT VERIFIED claim with the error as evidence.  The claim
+    modules are discovered in ``proofs/`` by name, which is that package's contract (one module
+    per claim of the paper); they are imported by name because they are data to this loop.
+
+    Parameters
+    ----------
+    on_result : callable or None, optional
+        ``on_result(module_name, claim)`` after each claim.
+    on_start : callable or None, optional
+        ``on_start(module_name, i, n)`` before each claim.
+
+    Returns
+    -------
+    list of ClaimResult
+        One claim per module of ``proofs/`` that defines ``check`` and ``CLAIM_ID``, in name order.
     """
-    import pkgutil
-
-    import proofs
-
     names = sorted(i.name for i in pkgutil.iter_modules(proofs.__path__) if not i.name.startswith("_"))
     out: list[ClaimResult] = []
     for i, name in enumerate(names):
@@ -256,9 +270,11 @@ class MergedClaim:
 
     @property
     def required(self) -> bool:
+        """Whether the claim gates the verdict (:func:`claim_is_required` of its sources)."""
         return claim_is_required(self.sources)
 
     def to_dict(self) -> dict[str, Any]:
+        """The claim's JSON with ``sources``, ``required`` and any ``disagreement``."""
         d = self.claim.to_dict()
         m = self.claim.margin
         if m is not None and not isinstance(d["margin"], str) and not math.isfinite(m):
@@ -275,6 +291,16 @@ def merge_claims(groups: list[tuple[str, list[ClaimResult]]]) -> list[MergedClai
 
     When two sources report the same id with different statuses, the worse status is kept
     (FAIL < NOT VERIFIED < PASS) and the disagreement is recorded.
+
+    Parameters
+    ----------
+    groups : list of (str, list of ClaimResult)
+        ``(source, claims)`` pairs; the source is ``"proofs"`` or a section key.
+
+    Returns
+    -------
+    list of MergedClaim
+        One per claim id, in the order first seen.
     """
     merged: dict[str, MergedClaim] = {}
     for source, claims in groups:

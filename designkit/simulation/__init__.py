@@ -4,8 +4,8 @@ samples are asked for: :func:`choose_method`), events, noise, and a compiled fas
 
 Public API: :func:`simulate` (one trajectory, both frames), :func:`simulate_batch` (N trajectories
 of (7)), :func:`simulate_feedback_batch` (the state-feedback loop (9), ε ≡ 0 exactly),
-:func:`basin_statistics`/:func:`estimate_basin`/:func:`sample_initial_states` (basin helper),
-:func:`report_data` (Figure 2 for the report).
+:func:`basin_statistics`/:func:`estimate_basin`/:func:`sample_initial_states` (basin helper).
+Figure 2 is drawn by the report layer (:mod:`designkit.report.sections.simulations`).
 """
 
 from designkit.simulation.basin import (
@@ -28,12 +28,9 @@ from designkit.simulation.engine import (
     simulate_feedback_batch,
     z_from_reduced,
 )
-from designkit.simulation.report import figure2, report_data
 from designkit.simulation.spec import STATUS_NAMES
 
 __all__ = [
-    "report_data",
-    "figure2",
     "basin_statistics",
     "estimate_basin",
     "sample_initial_states",

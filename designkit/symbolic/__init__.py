@@ -10,7 +10,6 @@ from designkit.symbolic.embedding import (
 )
 from designkit.symbolic.identities import Identity, all_identities
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
-from designkit.symbolic.report import problem_report_data, report_data
 
 __all__ = [
     "Embedding",
@@ -22,7 +21,5 @@ __all__ = [
     "lie_derivative",
     "linear_equivalence",
     "moving_frame_reduction",
-    "problem_report_data",
-    "report_data",
     "rotation_matrix",
 ]

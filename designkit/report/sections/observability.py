@@ -1,4 +1,10 @@
-"""The observability section of the certificate report, and the summary behind the CLI."""
+"""Report section ``"observability"``: ranks, the singular input set, Figure 1, the Gramian along (7).
+
+The frozen ranks of (C, A + uB), the singular input set, the nonlinear rank condition, the
+indistinguishable pairs of Figure 1 and the sliding-window Gramian along the closed loop (7)
+from the paper's initial state.  The Gramian needs the closed loop simulated, which is why this
+section sits in the report layer, above the simulator, and not in :mod:`designkit.observability`.
+"""
 
 from __future__ import annotations
 
@@ -7,63 +13,29 @@ from typing import Any
 
 import numpy as np
 
+from designkit.claims import timed_check
 from designkit.feedback.law import FeedbackLaw
+from designkit.observability.diagnostics import summary
 from designkit.observability.error_pair import error_pair_observability
-from designkit.observability.frozen import frozen_observability, rank_scan
-from designkit.observability.nonlinear import nonlinear_rank
-from designkit.observability.singular import singular_inputs
+from designkit.observability.figures import figure1, gramian_figure
+from designkit.observability.frozen import rank_scan
+from designkit.observability.gramian import sliding_gramian
+from designkit.observability.loop import (
+    PAPER_X0,
+    PAPER_ZHAT0,
+    closed_loop_input,
+    z0_from_original_state,
+)
+from designkit.observability.pairs import figure1_pairs
+from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
 from designkit.systems import Problem
 
-__all__ = ["summary", "report_data", "gramian_along_loop", "DEFAULT_ENGINE"]
+__all__ = ["section", "observability_section", "gramian_along_loop", "DEFAULT_ENGINE"]
 
 DEFAULT_ENGINE = "auto"
 """Closed-loop engine for the report: "auto" = the shared simulator (issue 4) when importable, else
 (or if it fails) this package's scipy reference integration of (7); "scipy" forces the latter."""
-
-
-def _key(u: float) -> str:
-    return repr(float(u))
-
-
-def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
-    """Frozen ranks at u_min, 0, u_max (and at the singular inputs in bounds), the singular input
-    set, the nonlinear rank condition of the reduced model (None without a symbolic model) and
-    the error pair at the input bounds.  JSON-ready; keys of ``rank_at`` are ``repr(float(u))``.
-    """
-    if not isinstance(problem, Problem):
-        raise ValueError(f"problem must be a Problem; got {type(problem).__name__}")
-    sysm = problem.system
-    sing = singular_inputs(sysm)
-    us = {sysm.u_min, sysm.u_max}
-    if sysm.u_min <= 0.0 <= sysm.u_max:
-        us.add(0.0)
-    us.update(sing.in_bounds)
-    frozen = [frozen_observability(sysm, u) for u in sorted(us)]
-    # for a model embedded in (5) of dimension n_z, orders ≤ n_z − 1 span the whole
-    # codistribution (d L_f^k h = C (A + uB)^k ∂z/∂x and Cayley–Hamilton), so use that order
-    nl = None
-    if problem.reduced is not None:
-        nl = nonlinear_rank(problem.reduced,
-                            max_order=max(len(problem.reduced.states), sysm.n - 1))
-    nl_orig = None
-    if problem.original is not None and problem.original is not problem.reduced:
-        nl_orig = nonlinear_rank(problem.original)
-    return {
-        "problem": problem.name,
-        "n": sysm.n,
-        "rank_at": {_key(f.u): f.rank for f in frozen},
-        "sigma_min_at": {_key(f.u): f.sigma_min for f in frozen},
-        "singular_inputs": list(sing.values),
-        "singular_inputs_exact": [str(e) for e in sing.exact],
-        "singular_inputs_in_bounds": list(sing.in_bounds),
-        "never_observable": sing.never_observable,
-        "generic_rank": sing.generic_rank,
-        "gcd_of_maximal_minors": str(sing.gcd),
-        "nonlinear": nl.to_dict() if nl is not None else None,
-        "nonlinear_original": nl_orig.to_dict() if nl_orig is not None else None,
-        "error_pair": [e.to_dict() for e in error_pair_observability(sysm, alpha)],
-    }
 
 
 def gramian_along_loop(
@@ -77,10 +49,31 @@ def gramian_along_loop(
     windows; and whether the global minimum of λ_min lies within T of a crossing.  The window
     must be short against the time u spends near 0 (a window that also covers |u| ≈ u_max does
     not see the crossing), hence the default T = 0.5 for u_max = 1.
-    """
-    from designkit.observability.gramian import sliding_gramian
-    from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0, closed_loop_input
 
+    Parameters
+    ----------
+    problem : Problem
+        The problem (5).
+    law : FeedbackLaw
+        The feedback law of the loop (7).
+    alpha : float
+        α of the paper's gain K' = (α, 2, 0) in the loop.
+    t_final : float, optional
+        The horizon of the loop.
+    window : float, optional
+        The Gramian's window length T.
+    step : float, optional
+        The Magnus step of the Gramian and the spacing of the window centres.
+    stride : int, optional
+        Keep every ``stride``-th window.
+    engine : str, optional
+        The closed-loop integrator (see :data:`DEFAULT_ENGINE`).
+
+    Returns
+    -------
+    tuple
+        (data: JSON-ready dict, loop: ClosedLoopInput, sliding: SlidingGramian).
+    """
     loop = closed_loop_input(problem, law, alpha, t_final=t_final, engine=engine,  # type: ignore[arg-type]
                              n_samples=int(round(t_final / (step / 10))) + 1)
     sg = sliding_gramian(problem.system, loop.signal(), 0.0, t_final, window, step=step,
@@ -120,7 +113,6 @@ def gramian_along_loop(
 
 def _error_pair_claim(problem: Problem, alpha: float) -> Any:
     """Claim: (C, A + uB − KC) is observable with Re λ < 0 at u = u_min and u = u_max, for this α."""
-    from designkit.claims import timed_check
 
     def body() -> tuple[bool, dict[str, Any], float | None]:
         rows = error_pair_observability(problem.system, alpha)
@@ -139,20 +131,44 @@ def _error_pair_claim(problem: Problem, alpha: float) -> Any:
     )
 
 
-def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False,
-                engine: str = DEFAULT_ENGINE, gramian_alpha: float = 3.0,
-                **kw: Any) -> SectionResult:
+def section(ctx: ReportContext) -> SectionResult:
+    """Section ``"observability"`` with the report's settings: :func:`observability_section`.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs (problem, law, α, quick).
+
+    Returns
+    -------
+    SectionResult
+        Key ``"observability"``.
+    """
+    return observability_section(ctx)
+
+
+def observability_section(ctx: ReportContext, *, engine: str = DEFAULT_ENGINE,
+                          gramian_alpha: float = 3.0) -> SectionResult:
     """The "observability" section: frozen ranks, singular set, nonlinear rank, Figure-1 pairs,
     the Gramian along the closed loop from (3, 5, π/4), ẑ₀ = (−7, 5, 4), and the error pair.
 
-    The error pair uses ``alpha``; the loop for the Gramian uses ``gramian_alpha`` (default 3,
-    the report contract's fixed setting, so the section does not move with the recommended α).
-    ``engine`` chooses the closed-loop integrator (see :data:`DEFAULT_ENGINE`).  Never raises: a
-    failure gives ``status="failed"`` with the message.
-    """
-    from designkit.observability.figures import figure1, gramian_figure
-    from designkit.observability.pairs import figure1_pairs
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs; the error pair uses ``ctx.alpha``, ``ctx.quick`` coarsens the grids.
+    engine : str, optional
+        The closed-loop integrator of the Gramian's loop (see :data:`DEFAULT_ENGINE`).
+    gramian_alpha : float, optional
+        α of the loop for the Gramian (default 3, the report contract's fixed setting, so the
+        section does not move with the recommended α).
 
+    Returns
+    -------
+    SectionResult
+        Key ``"observability"``; a failure gives ``status="failed"`` with the message (never
+        raises).
+    """
+    problem, law, alpha, quick = ctx.problem, ctx.law, ctx.alpha, ctx.quick
     section = SectionResult(key="observability", title="Observability")
     try:
         data = summary(problem, alpha=alpha)
@@ -170,8 +186,6 @@ def report_data(problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool
             messages.append("no planar original model: Figure-1 pairs skipped")
         g = None
         try:
-            from designkit.observability.loop import z0_from_original_state
-
             z0_from_original_state(problem, (3.0, 5.0, np.pi / 4))
             if problem.system.n != 3:
                 raise ValueError(f"the paper's ẑ₀ = (−7, 5, 4) needs n = 3, not {problem.system.n}")

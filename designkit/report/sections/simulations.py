@@ -1,10 +1,11 @@
-"""The report section "simulations": the paper's Figure 2 reproduced, with its numbers.
+"""Report section ``"simulations"``: the paper's Figure 2 reproduced, with its numbers.
 
 Figure 2 of the paper (Section 4): the output-feedback loop (7) from (x₀, y₀, θ₀) = (3, 5, π/4)
 and ẑ₀ = (−7, 5, 4), for α = 30 (left column) and α = 0.5 (right column); top row the drone (1)
 in the (x, y)-plane, bottom row the moving frame (4) (x̃, ỹ) = (z₂, z₃) with the observer
 (ẑ₂, ẑ₃) dashed; the points where u changes sign (the unobservable input u = 0 is crossed) are
-marked.
+marked.  :func:`figure2` and :func:`draw_figure2` are also what ``designkit simulate --plot`` and
+``examples/figure2.py`` draw.
 """
 
 from __future__ import annotations
@@ -17,19 +18,37 @@ import numpy as np
 
 from designkit.claims import ClaimResult, timed_check
 from designkit.feedback.law import FeedbackLaw
+from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
+from designkit.simulation.basin import estimate_basin
 from designkit.simulation.engine import Trajectory, planar_frame, simulate
 from designkit.systems import Problem
 
-__all__ = ["report_data", "figure2", "PAPER_X0", "PAPER_ZHAT0", "PAPER_ALPHAS"]
+__all__ = ["section", "figure2", "draw_figure2", "PAPER_X0", "PAPER_ZHAT0", "PAPER_ALPHAS"]
 
 PAPER_X0 = (3.0, 5.0, math.pi / 4)
 PAPER_ZHAT0 = (-7.0, 5.0, 4.0)
 PAPER_ALPHAS = (30.0, 0.5)
 
 
-def _draw(trajs: list[Trajectory], problem: Problem, alphas: tuple[float, ...]) -> Any:
-    import matplotlib
+def draw_figure2(trajs: list[Trajectory], problem: Problem, alphas: tuple[float, ...]) -> Any:
+    """Draw Figure 2 from simulated trajectories, one column per α.
+
+    Parameters
+    ----------
+    trajs : list of Trajectory
+        The trajectories of (7), one per α.
+    problem : Problem
+        The problem (target, feedback coordinates, the planar frame of (1) if any).
+    alphas : tuple of float
+        The α of each trajectory (column titles).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Top row the original frame (1) (or u(t) without one), bottom row the moving frame (4).
+    """
+    import matplotlib  # lazy: matplotlib only when a figure is drawn
 
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure
@@ -104,15 +123,41 @@ def figure2(
     zhat0: tuple[float, float, float] = PAPER_ZHAT0,
     **kwargs: Any,
 ) -> tuple[Any, list[Trajectory]]:
-    """Simulate and draw Figure 2; returns (matplotlib Figure, the trajectories, one per α)."""
+    """Simulate and draw Figure 2 of the paper (Section 4).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law of (7).
+    alphas : tuple of float, optional
+        The observer gains α, one column each (the paper: 30 and 0.5).
+    t_final : float, optional
+        The horizon.
+    n_points : int, optional
+        Number of dense-output samples per trajectory.
+    x0 : tuple of float, optional
+        The drone's initial (x, y, θ) of (1).
+    zhat0 : tuple of float, optional
+        The observer's initial ẑ(0).
+    **kwargs
+        Passed to :func:`designkit.simulation.simulate`.
+
+    Returns
+    -------
+    tuple
+        (matplotlib Figure, the trajectories, one per α).
+    """
     trajs = [
         simulate(problem, law, a, x0=x0, zhat0=zhat0, t_final=t_final, n_points=n_points, **kwargs)
         for a in alphas
     ]
-    return _draw(trajs, problem, tuple(alphas)), trajs
+    return draw_figure2(trajs, problem, tuple(alphas)), trajs
 
 
 def _traj_data(tr: Trajectory) -> dict[str, Any]:
+    """The numbers of one Figure-2 trajectory (final states, sign changes of u, step counts)."""
     zt = tr.u_zero_times
     return {
         "alpha": tr.alpha,
@@ -166,15 +211,26 @@ def _identity10_claim(trajs: list[Trajectory]) -> ClaimResult:
     )
 
 
-def report_data(
-    problem: Problem, law: FeedbackLaw, *, alpha: float, quick: bool = False, **kwargs: Any
-) -> SectionResult:
-    """The "simulations" section: Figure 2 (α = 30 and α = 0.5) and, at the report's ``alpha``,
-    a sampled basin estimate.  Never raises: failures give ``status="failed"`` with the message."""
+def section(ctx: ReportContext) -> SectionResult:
+    """Section ``"simulations"``: Figure 2 (α = 30 and α = 0.5) and a sampled basin at ``ctx.alpha``.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs (problem, law, α, quick: horizon 40 instead of 60, 256 basin samples
+        instead of 2048).
+
+    Returns
+    -------
+    SectionResult
+        Key ``"simulations"``; status ``"failed"`` with the message when the identity-(10) check
+        along the trajectories fails or a simulation raises.
+    """
+    problem, law, alpha, quick = ctx.problem, ctx.law, ctx.alpha, ctx.quick
     t0 = time.perf_counter()
     title = "Simulations of the output-feedback loop (Figure 2)"
     try:
-        t_final = float(kwargs.pop("t_final", 40.0 if quick else 60.0))
+        t_final = 40.0 if quick else 60.0
         fig, trajs = figure2(problem, law, t_final=t_final, n_points=1201 if quick else 3001)
         data: dict[str, Any] = {
             "status": "ok",
@@ -194,11 +250,9 @@ def report_data(
                 " (the paper's remark on inflexion points needs a law with u < 0 somewhere)."
             )
         claims = [_identity10_claim(trajs)]
-        from designkit.simulation.basin import estimate_basin
-
         nb = 256 if quick else 2048
         # DOPRI5 like the figure above (one compiled kernel per loop on a cold start; see
-        # designkit.feedback.report)
+        # designkit.report.sections.feedback)
         stats, _ = estimate_basin(
             problem, law, float(alpha), n=nb, t_final=100.0, seed=0, target_tol=0.25, eps_tol=0.25,
             method="dopri5",

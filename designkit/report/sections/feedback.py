@@ -1,4 +1,8 @@
-"""The report section "feedback": the law, its bound check, GAS evidence, evaluation and a figure."""
+"""Report section ``"feedback"``: the law λ of (9), its bound check, GAS evidence, evaluation, a figure.
+
+This section sits above the simulator on purpose: its evaluation and its figure run the feedback
+system (9) through :mod:`designkit.simulation`, which itself imports :mod:`designkit.feedback`.
+"""
 
 from __future__ import annotations
 
@@ -7,11 +11,16 @@ from typing import Any
 
 import numpy as np
 
+from designkit.feedback.evaluation import evaluate_law, evaluation_states
+from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.recommended import shipped_law_data
+from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
+from designkit.simulation import simulate_feedback_batch
 from designkit.systems import Problem
 
-__all__ = ["report_data", "law_formula"]
+__all__ = ["section", "law_formula"]
 
 _FORMULAS = {
     "maillot": ("u = u_max on x̄ ≥ 0; u = a on x̄ ≤ −ε; u = a + (u_max − a)/(1 + exp(1/(x̄+ε) + 1/x̄)) "
@@ -37,12 +46,24 @@ _HONEST_NOTES = {
 
 
 def law_formula(law: FeedbackLaw) -> str:
-    """The law's formula in the paper's notation (x̄ = x̃, ȳ = ỹ + r)."""
+    """The law's formula in the paper's notation (x̄ = x̃, ȳ = ỹ + r).
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law.
+
+    Returns
+    -------
+    str
+        The formula of a known kind, else the law's sympy expression, else its name.
+    """
     return _FORMULAS.get(law.kind, str(law.sympy()) if law.sympy_fn is not None else law.name)
 
 
 def _figure(problem: Problem, law: FeedbackLaw, quick: bool) -> Any:
-    from matplotlib.figure import Figure
+    """u/u_max over the plane with five trajectories of (9) from the simulator."""
+    from matplotlib.figure import Figure  # lazy: matplotlib only when a figure is drawn
 
     r = problem.r
     tx, ty = problem.feedback_target
@@ -57,19 +78,10 @@ def _figure(problem: Problem, law: FeedbackLaw, quick: bool) -> Any:
     starts = np.array([[-5, 4], [4, 5], [5, -5], [-5, -5], [0.5, 3]], float) * r
     t_f = 40.0 * r
     t_eval = np.linspace(0, t_f, 800)
-    try:
-        from designkit.simulation import simulate_feedback_batch
-
-        res = simulate_feedback_batch(problem, law, starts, t_final=t_f, t_eval=t_eval,
-                                      stop_on_target=False, engine="numpy" if quick else "auto")
-        idx = list(problem.feedback_indices)
-        paths = [res.samples_z[i][:, idx] for i in range(len(starts))]
-    except Exception:  # fall back to a plain RK4 of (9) for the picture
-        from designkit.feedback.subsystem import feedback_subsystem
-        from designkit.feedback.synthesis import _rk4_numpy
-
-        tr = _rk4_numpy(law, feedback_subsystem(problem), starts, 0.01 * r, 4000)
-        paths = [tr[:, i, :] for i in range(len(starts))]
+    res = simulate_feedback_batch(problem, law, starts, t_final=t_f, t_eval=t_eval,
+                                  stop_on_target=False, engine="numpy" if quick else "auto")
+    idx = list(problem.feedback_indices)
+    paths = [res.samples_z[i][:, idx] for i in range(len(starts))]
     for pth in paths:
         ax.plot(pth[:, 0], pth[:, 1], "k-", lw=0.9)
         ax.plot(pth[0, 0], pth[0, 1], "ko", ms=3)
@@ -84,23 +96,28 @@ def _figure(problem: Problem, law: FeedbackLaw, quick: bool) -> Any:
     return fig
 
 
-def report_data(problem: Problem, law: FeedbackLaw | None = None, *, alpha: float | None = None,
-                quick: bool = False) -> SectionResult:
-    """Section "feedback": formula, parameters, smoothness, bound check, GAS evidence, evaluation.
+def section(ctx: ReportContext) -> SectionResult:
+    """Section ``"feedback"``: formula, parameters, smoothness, bound check, GAS evidence, evaluation.
 
-    ``law`` defaults to :func:`designkit.feedback.recommended_law`.  The evaluation uses the
-    issue's evaluation set (200 states, seed 0, horizon 3000) or, with ``quick``, 40 states and
-    horizon 300.  ``alpha`` is not used by this stage (state feedback (9)).  Never raises: a
-    failure gives ``status="failed"`` with the message.
+    The law is ``ctx.law`` (the report resolves ``--law``; its default is
+    :func:`designkit.feedback.recommended_law`).  The evaluation uses the issue's evaluation set
+    (200 states, seed 0, horizon 3000) or, with ``ctx.quick``, 20 states and horizon 200.  α is
+    not used (state feedback (9)).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs (problem, law, quick).
+
+    Returns
+    -------
+    SectionResult
+        Key ``"feedback"``; status ``"failed"`` with the message when the bound check or the GAS
+        certificate fails or a computation raises.
     """
+    problem, law, quick = ctx.problem, ctx.law, ctx.quick
     title = "Feedback law for (9)"
     try:
-        from designkit.feedback.evaluation import evaluate_law, evaluation_states
-        from designkit.feedback.gas import half_plane_gas_certificate
-        from designkit.feedback.recommended import recommended_law
-
-        if law is None:
-            law = recommended_law(problem)
         chk = law.check()
         stored = law.certificate or {}
         cert = stored if stored.get("ok") else half_plane_gas_certificate(problem, law)
@@ -116,8 +133,6 @@ def report_data(problem: Problem, law: FeedbackLaw | None = None, *, alpha: floa
             "notes": _HONEST_NOTES.get(law.kind, ""),
         }
         if law.kind == "structured" and "synthesis" not in data:
-            from designkit.feedback.recommended import shipped_law_data
-
             shipped = shipped_law_data()
             if list(shipped["params"]["theta"]) == list(law.params["theta"]):
                 data["synthesis"] = shipped.get("synthesis")

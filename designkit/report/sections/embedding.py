@@ -1,35 +1,45 @@
-"""Hand-off of the symbolic stage to the report: the problem and its embedding (5).
+"""Report section ``"embedding"``: the moving frame (3)–(4), the embedding (5), the identities.
 
-Two sections (see :mod:`designkit.sections`):
-
-* ``problem_report_data(problem)`` → key ``"problem"``: the models (1)/(4), the system (5), the
-  target (z*, u*) and the checks that z* is an equilibrium on the invariant manifold;
-* ``report_data(problem, law, alpha=…)`` → key ``"embedding"``: the moving-frame form, the
-  coordinates z(x), A, B, b, C, the relations and the paper's identities with their status.
-
-``derivation_data(problem)`` is the JSON of ``designkit derive`` (keys ``moving_frame``,
-``coordinates``, ``A``, ``B``, ``b``, ``C``, ``relations``).
+The moving-frame form, the coordinates z(x), A, B, b, C, the relations and the paper's identities
+(8), KC = A' + αe₁₁, (10), … with their status (exact sympy arithmetic in
+:mod:`designkit.symbolic.identities`).  :func:`derivation_data` is also the JSON of
+``designkit derive`` (keys ``moving_frame``, ``coordinates``, ``A``, ``B``, ``b``, ``C``,
+``relations``).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
 from designkit.claims import ClaimResult
+from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
 from designkit.symbolic import identities as ids
 from designkit.symbolic.moving_frame import rotation_matrix
 from designkit.systems import Problem, SymbolicModel
 
-__all__ = ["derivation_data", "report_data", "problem_report_data", "model_data", "identity_claim"]
+__all__ = ["section", "derivation_data", "model_data", "identity_claim", "is_drone"]
 
 
 def model_data(model: SymbolicModel | None) -> dict[str, Any] | None:
-    """JSON form of ẋ = f₀(x) + u f₁(x), output h(x): states, fields, equations as strings."""
+    """JSON form of ẋ = f₀(x) + u f₁(x), output h(x): states, fields, equations as strings.
+
+    Parameters
+    ----------
+    model : SymbolicModel or None
+        A symbolic model such as (1) or (4).
+
+    Returns
+    -------
+    dict or None
+        Keys ``name``, ``states``, ``input``, ``drift``, ``control_field``, ``output``,
+        ``equations``; None when ``model`` is None.
+    """
     if model is None:
         return None
     rhs = model.vector_field
@@ -44,7 +54,19 @@ def model_data(model: SymbolicModel | None) -> dict[str, Any] | None:
     }
 
 
-def _is_drone(problem: Problem) -> bool:
+def is_drone(problem: Problem) -> bool:
+    """Whether ``problem`` is the paper's drone (1)/(4)/(5), whose identities are the paper's claims.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    bool
+        True for the built-in drone problem (planar model (1), moving frame (4), n = 3).
+    """
     return (problem.name == "drone" and problem.original is not None and problem.reduced is not None
             and problem.system.n == 3)
 
@@ -57,6 +79,16 @@ def derivation_data(problem: Problem) -> dict[str, Any]:
     ``coordinates`` (list of {symbol, expression} of z(x); for a problem given by matrices only
     the expression is the coordinate itself), ``A``, ``B``, ``b``, ``C`` (nested lists of
     numbers), ``relations`` (strings), ``u_min``, ``u_max``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose derivation is shown.
+
+    Returns
+    -------
+    dict
+        JSON-ready data with the keys above.
     """
     sysm = problem.system
     moving_frame = None
@@ -89,7 +121,20 @@ def derivation_data(problem: Problem) -> dict[str, Any]:
 
 
 def identity_claim(identity: ids.Identity, duration_s: float = 0.0) -> ClaimResult:
-    """A :class:`~designkit.claims.ClaimResult` for an exact identity (margin ∞ when it holds)."""
+    """A :class:`~designkit.claims.ClaimResult` for an exact identity (margin ∞ when it holds).
+
+    Parameters
+    ----------
+    identity : Identity
+        An identity of :mod:`designkit.symbolic.identities`, already decided.
+    duration_s : float, optional
+        The time its derivation took.
+
+    Returns
+    -------
+    ClaimResult
+        PASS with margin ∞ when the identity holds, FAIL otherwise.
+    """
     return ClaimResult(
         id=identity.name,
         statement=identity.statement,
@@ -103,7 +148,7 @@ def identity_claim(identity: ids.Identity, duration_s: float = 0.0) -> ClaimResu
 
 
 def _identities_for(problem: Problem, quick: bool) -> list[ids.Identity]:
-    if _is_drone(problem):
+    if is_drone(problem):
         fns = [ids.embedding_identity, ids.manifold_invariance, ids.target_equilibrium,
                ids.reflection_symmetry, ids.error_dynamics_identity, ids.kc_identity,
                ids.lyapunov_identity, ids.observability_identity]
@@ -117,34 +162,39 @@ def _identities_for(problem: Problem, quick: bool) -> list[ids.Identity]:
     return out
 
 
-def report_data(problem: Problem, law: Any = None, *, alpha: float, quick: bool = False) -> SectionResult:
+def section(ctx: ReportContext) -> SectionResult:
     """Section ``"embedding"``: moving frame (3)–(4), embedding (5), relations, identities.
 
-    ``law`` is not used (the embedding does not depend on the feedback); it is accepted for the
-    uniform report contract.  ``alpha`` gives the numeric gain K = (αI + A')C' shown with the
-    symbolic one.  ``quick`` skips the slower derivations ((1) → (4) by two routes, the direct
-    embedding of (1), the rotation and Lemma 1).  For the drone the identities are claims of the
-    paper; for another problem they are reported as facts about that system, without claims.
+    The embedding does not depend on the feedback law.  ``ctx.observer.at(ctx.alpha)`` gives the
+    numeric gain K = (αI + A')C' shown with the symbolic one.  ``ctx.quick`` skips the slower
+    derivations ((1) → (4) by two routes, the direct embedding of (1), the rotation and Lemma 1).
+    For the drone the identities are claims of the paper; for another problem they are reported
+    as facts about that system, without claims.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs (problem, observer, α, quick).
+
+    Returns
+    -------
+    SectionResult
+        Key ``"embedding"``; status ``"failed"`` with the message when a derivation raises.
     """
+    problem, quick = ctx.problem, ctx.quick
     title = "State-affine embedding (5)"
     try:
-        a = float(alpha)
-        if not math.isfinite(a) or a <= 0:
-            raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
-        import time
-
+        a = ctx.alpha
         data = derivation_data(problem)
         t0 = time.perf_counter()
         identities = _identities_for(problem, quick)
         elapsed = (time.perf_counter() - t0) / max(1, len(identities))
         data["identities"] = [i.to_dict() for i in identities]
         data["all_identities_hold"] = all(i.holds for i in identities)
-        from designkit.observers.gains import paper_gain
-
         data["alpha"] = a
-        data["gain_K"] = paper_gain(problem.system, a).reshape(-1).tolist()
-        claims = [identity_claim(i, elapsed) for i in identities] if _is_drone(problem) else []
-        figures = {"manifold": _manifold_figure(problem)} if _is_drone(problem) and not quick else {}
+        data["gain_K"] = np.asarray(ctx.observer.at(a)).reshape(-1).tolist()
+        claims = [identity_claim(i, elapsed) for i in identities] if is_drone(problem) else []
+        figures = {"manifold": _manifold_figure(problem)} if is_drone(problem) and not quick else {}
         es = ids.exact_system(problem)
         math_items: dict[str, Any] = {
             "z(x)": sp.ImmutableMatrix(problem.coordinates) if problem.coordinates is not None
@@ -152,10 +202,10 @@ def report_data(problem: Problem, law: Any = None, *, alpha: float, quick: bool 
             "A": es.A, "B": es.B, "b": es.b, "C": es.C,
         }
         if problem.reduced is not None:
-            label = "(4)" if _is_drone(problem) else "model"
+            label = "(4)" if is_drone(problem) else "model"
             math_items[label] = sp.ImmutableMatrix(problem.reduced.vector_field)
         n_fail = sum(not i.holds for i in identities)
-        text = (f"The observation space of the {'moving-frame model (4)' if _is_drone(problem) else 'model'} "
+        text = (f"The observation space of the {'moving-frame model (4)' if is_drone(problem) else 'model'} "
                 f"closes in dimension n = {problem.system.n}; {len(identities) - n_fail} of "
                 f"{len(identities)} identities hold exactly.")
         return SectionResult(key="embedding", title=title, data=data, claims=claims, status="ok",
@@ -195,80 +245,3 @@ def _manifold_figure(problem: Problem) -> Any:
     ax.set_title(r"invariant manifold $\mathcal{Z}$ and the target, u = u_max", fontsize=9)
     ax.legend(loc="upper left", fontsize=7)
     return fig
-
-
-def _target_figure(problem: Problem) -> Any:
-    from matplotlib.figure import Figure
-
-    r = problem.r
-    fig = Figure(figsize=(4.0, 4.0))
-    ax = fig.add_subplot(1, 1, 1)
-    th = np.linspace(0.0, 2.0 * np.pi, 361)
-    ax.plot(r * np.sin(th), -r * np.cos(th), lw=2, label=r"target set $\mathcal{T}$ (2)")
-    ax.plot([0.0], [0.0], "k+", ms=10, label="origin (measured distance)")
-    for t0 in np.linspace(0, 2 * np.pi, 8, endpoint=False):
-        ax.annotate("", xy=(r * np.sin(t0 + 0.25), -r * np.cos(t0 + 0.25)),
-                    xytext=(r * np.sin(t0), -r * np.cos(t0)),
-                    arrowprops={"arrowstyle": "->", "color": "C0"})
-    ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.set_title(f"counter-clockwise circle, r = 1/u_max = {r:g}")
-    ax.legend(loc="upper right", fontsize=7)
-    return fig
-
-
-def problem_report_data(problem: Problem) -> SectionResult:
-    """Section ``"problem"``: models, system (5), target (z*, u*) and its checks.
-
-    Checks, numerically with their residuals: A z* + u* B z* + b = 0 (max-norm) and the relations
-    at z* (z* on the invariant manifold, e.g. 𝒵).  For the drone it records r = 1/u_max, the
-    target set 𝒯 of (2) as a figure, and that the paper's printed z* = (r², −r, 0) is replaced by
-    the true equilibrium (r², 0, −r).
-    """
-    title = "Problem"
-    try:
-        sysm = problem.system
-        zt = problem.z_target
-        eq_res = float(np.max(np.abs(sysm.vector_field(zt, problem.u_target))))
-        rel_res = sysm.relation_residuals(zt)
-        rel_max = float(np.max(np.abs(rel_res))) if rel_res.size else 0.0
-        tol = 1e-9 * max(1.0, float(np.max(np.abs(zt))))
-        data: dict[str, Any] = {
-            "name": problem.name,
-            "parameters": dict(problem.parameters),
-            "system": sysm.to_dict(),
-            "z_target": zt.tolist(),
-            "u_target": problem.u_target,
-            "feedback_indices": list(problem.feedback_indices),
-            "feedback_target": problem.feedback_target.tolist(),
-            "equilibrium_residual": eq_res,
-            "relation_residual_at_target": rel_max,
-            "tolerance": tol,
-            "target_is_equilibrium": eq_res <= tol,
-            "target_on_manifold": rel_max <= tol,
-            "original_model": model_data(problem.original),
-            "embedded_model": model_data(problem.reduced),
-        }
-        figures: dict[str, Any] = {}
-        text = (f"State-affine system of dimension n = {sysm.n} with p = {sysm.p} output(s), "
-                f"u ∈ [{sysm.u_min:g}, {sysm.u_max:g}]; target z* = {np.round(zt, 12).tolist()} at "
-                f"u* = {problem.u_target:g}.")
-        if _is_drone(problem):
-            r = problem.r
-            data["r"] = r
-            data["paper_printed_target"] = [r * r, -r, 0.0]
-            data["paper_printed_target_residual"] = float(np.max(np.abs(
-                sysm.vector_field(np.array([r * r, -r, 0.0]), problem.u_target))))
-            data["note"] = ("The paper prints z* = (r², −r, 0); the equilibrium of (5) at u = u_max on 𝒵 "
-                            "is (r², 0, −r), i.e. (x̃, ỹ) = (0, −r).")
-            figures["target_set"] = _target_figure(problem)
-            text += " " + data["note"]
-        ok = data["target_is_equilibrium"] and data["target_on_manifold"]
-        return SectionResult(key="problem", title=title, data=data, figures=figures,
-                             status="ok" if ok else "failed",
-                             message="" if ok else "the target is not an equilibrium on the manifold",
-                             text=text)
-    except Exception as exc:
-        return SectionResult(key="problem", title=title, status="failed",
-                             message=f"{type(exc).__name__}: {exc}")
