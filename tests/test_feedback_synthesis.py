@@ -12,10 +12,8 @@ from typer.testing import CliRunner
 from designkit import Problem, StateAffineSystem
 from designkit.cli.main import app
 from designkit.feedback import (
-    FeedbackLaw,
     evaluate_law,
     recommended_law,
-    report_data,
     synthesize,
 )
 from designkit.problems import drone
@@ -102,27 +100,6 @@ def test_scipy_and_simulator_engines_agree_on_times_to_target():
     assert np.all(a.times >= np.abs(rho0 - p.r) - 0.05 * p.r)
     with pytest.raises(ValueError, match="engine"):
         evaluate_law(p, law, X, engine="fast")
-
-
-def test_report_section_ok_and_failure_is_a_status():
-    p = drone(1.0)
-    sec = report_data(p, alpha=3.0, quick=True)  # the recommended law by default
-    assert sec.key == "feedback" and sec.status == "ok", sec.message
-    assert sec.data["evaluation"]["fraction_reached"] == 1.0
-    for key in ("formula", "parameters", "smoothness", "bound_check", "gas", "evaluation", "notes"):
-        assert key in sec.data
-    assert sec.data["gas"]["ok"] and sec.data["smoothness"] == "C^2"
-    assert sec.data["name"] == recommended_law(p).name
-    json.dumps(sec.data)
-    assert "feedback_law" in sec.figures
-
-    def broken(x, y):
-        raise RuntimeError("law evaluation failed")
-
-    bad = FeedbackLaw(name="broken", kind="custom", u_max=1.0, target=(0.0, -1.0), params={},
-                      smoothness=math.inf, numpy_fn=broken)
-    sec = report_data(p, bad, alpha=3.0, quick=True)
-    assert sec.status == "failed" and "law evaluation failed" in sec.message
 
 
 def test_cli_synthesize_json_and_bad_input(tmp_path):

@@ -2,13 +2,9 @@
 
 import json
 
-import numpy as np
 from typer.testing import CliRunner
 
 from designkit.cli.main import app
-from designkit.feedback import smooth_step_law
-from designkit.observability import report_data
-from designkit.problems import drone
 
 runner = CliRunner()
 
@@ -67,28 +63,6 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path):
     assert res.exit_code == 2 and "alpha" in res.output
 
 
-def test_report_section_and_failure_status():
-    prob = drone(1.0)
-    sec = report_data(prob, smooth_step_law(prob), alpha=3.0, quick=True, engine="scipy")
-    assert sec.key == "observability" and sec.status == "ok", sec.message
-    assert set(sec.figures) == {"figure1", "gramian_along_loop"}
-    assert [c.status for c in sec.claims] == ["PASS"]  # error pair at ±u_max, α = 3
-    d = sec.data
-    assert d["rank_at"]["0.0"] == 2 and d["singular_inputs"] == [0.0]
-    assert all(p["indistinguishable"] for p in d["indistinguishable_pairs"])
-    g = d["gramian_along_loop"]
-    # the smooth-step law changes sign where x̃ = −w r, so u crosses 0 along this loop; the
-    # Gramian depends on u(t) only and loses rank at u ≡ 0, so λ_min dips there: the windows
-    # centred at a crossing have λ_min well below the median, and the global minimum is there
-    assert g["u_zero_crossings"] and g["dips_at_zero_crossings"]
-    assert min(x["ratio_to_median"] for x in g["dips_at_zero_crossings"]) < 0.2
-    assert g["global_min_at_zero_crossing"]
-    json.dumps(d)  # JSON-ready
-    assert np.isfinite(g["lambda_min_min"])
-    bad = report_data(None, smooth_step_law(prob), alpha=3.0, quick=True)
-    assert bad.status == "failed" and "problem" in bad.message
-
-
 TOML_WITH_MODEL = """
 name = "moving-frame vehicle"
 [system]
@@ -115,15 +89,3 @@ def test_cli_toml_problem_with_model(tmp_path):
     data = json.loads(res.stdout)
     assert data["singular_inputs"] == [0.0]
     assert data["nonlinear"]["drop_conditions"] == [{"u": "0", "yt": "0"}]
-
-
-def test_report_section_without_planar_model(tmp_path):
-    from designkit.problems import load_problem
-
-    f = tmp_path / "rotor.toml"
-    f.write_text(TOML)
-    prob = load_problem(str(f))
-    sec = report_data(prob, smooth_step_law(1.0), alpha=3.0, quick=True, engine="scipy")
-    assert sec.status == "ok", sec.message
-    assert sec.data["gramian_along_loop"] is None and "skipped" in sec.message
-    assert sec.data["singular_inputs"] == [0.0]

@@ -1,8 +1,8 @@
 """Tests of the certificate report (issue 8).
 
-Unit tests build reports from SectionResults constructed here (fake stages registered in
-``sys.modules``), so the verdict rules, the failure handling, the JSON and the figures are tested
-independently of the stages being built in parallel.  The integration tests run
+Unit tests build reports from SectionResults constructed here (fake stages: ``Stage`` objects
+whose section functions return them), so the verdict rules, the failure handling, the JSON and
+the figures are tested independently of the real stages.  The integration tests run
 ``designkit report --quick`` twice through the CLI (once per test session, shared by the xdist
 workers) and check the files it writes and the byte-identity of ``certificate.json``.
 """
@@ -16,7 +16,6 @@ import os
 import re
 import subprocess
 import sys
-import types
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from typer.testing import CliRunner  # noqa: E402
 from designkit.claims import ClaimResult  # noqa: E402
 from designkit.cli.main import app  # noqa: E402
 from designkit.report import build as build_mod  # noqa: E402
+from designkit.report.context import ReportContext  # noqa: E402
 from designkit.report.figures import render_figure  # noqa: E402
 from designkit.report.jsonout import canonical, dumps, is_timing_key  # noqa: E402
 from designkit.report.mathml import to_mathml  # noqa: E402
@@ -63,28 +63,25 @@ def _figure(seed: int = 0) -> plt.Figure:
 
 
 def _install_fake(monkeypatch: pytest.MonkeyPatch, behaviours: dict[str, object],
-                  paper: list[ClaimResult]) -> None:
-    """Replace the report's stages by one fake stage per required section key (plus 'extra')."""
-    mod = types.ModuleType("fake_report_stages")
+                  paper: list[ClaimResult]) -> dict[str, list[ReportContext]]:
+    """Replace the report's stages by one fake stage per key; returns the contexts each received."""
+    seen: dict[str, list[ReportContext]] = {}
     stages = []
     for key, behaviour in behaviours.items():
-        if behaviour == "missing":
-            pass
-        else:
-            def fn(problem, law, *, alpha, quick=False, _b=behaviour, _k=key):  # noqa: ANN001
-                if _b == "raise":
-                    raise RuntimeError(f"boom in {_k}")
-                if _b == "not a section":
-                    return {"key": _k}
-                assert isinstance(_b, SectionResult)
-                return _b
+        def fn(ctx: ReportContext, _b: object = behaviour, _k: str = key) -> object:
+            seen.setdefault(_k, []).append(ctx)
+            if _b == "raise":
+                raise RuntimeError(f"boom in {_k}")
+            if _b == "not a section":
+                return {"key": _k}
+            assert isinstance(_b, SectionResult)
+            return _b
 
-            setattr(mod, f"report_{key}", fn)
-        stages.append(Stage(key, f"Title {key}", "fake_report_stages", f"report_{key}", "things", 0))
-    monkeypatch.setitem(sys.modules, "fake_report_stages", mod)
+        stages.append(Stage(key, f"Title {key}", "things", fn))
     monkeypatch.setenv("DESIGNKIT_REPORT_JOBS", "1")  # the fake claims live in this process only
     monkeypatch.setattr(build_mod, "STAGES", tuple(stages))
     monkeypatch.setattr(build_mod, "run_paper_claims", lambda on_start=None: list(paper))
+    return seen
 
 
 def _ok(key: str, claims: list[ClaimResult] | None = None, **kw: object) -> SectionResult:
@@ -101,12 +98,17 @@ def test_all_required_pass_is_verified(tmp_path: Path, monkeypatch: pytest.Monke
     beh = _all_ok()
     beh["simulations"] = _ok("simulations", [_claim("sim_converges", "FAIL", -0.5)],
                              figures={"trajectory": _figure()})
-    _install_fake(monkeypatch, beh, [_claim("paper_a"), _claim("paper_b", margin=math.inf)])
+    seen = _install_fake(monkeypatch, beh, [_claim("paper_a"), _claim("paper_b", margin=math.inf)])
     (tmp_path / "r" / "figures").mkdir(parents=True)
     (tmp_path / "r" / "figures" / "old__gone.svg").write_text("<svg/>")  # from an earlier report
     res = build_mod.build_report(alpha=2.0, out=tmp_path / "r", quick=True)
     # a FAIL in a section that does not gate the verdict (simulations) leaves it verified
     assert res.verified and res.exit_code == 0
+    # every stage got the one context: the resolved problem and law, α and the paper's observer
+    ctxs = [c for cs in seen.values() for c in cs]
+    assert len(ctxs) == len(beh) and all(c is ctxs[0] for c in ctxs)
+    assert ctxs[0].alpha == 2.0 and ctxs[0].quick is True and ctxs[0].problem.name == "drone"
+    assert np.asarray(ctxs[0].observer.at(2.0)).ravel().tolist() == [2.0, 2.0, 0.0]
     cert = json.loads((tmp_path / "r" / "certificate.json").read_text())
     assert cert["verified"] is True
     ids = [c["id"] for c in cert["claims"]]
@@ -126,8 +128,7 @@ def test_all_required_pass_is_verified(tmp_path: Path, monkeypatch: pytest.Monke
     assert ">VERIFIED<" in html
 
 
-@pytest.mark.parametrize("bad", ["missing", "raise", "not a section", "failed-status", "fail-claim",
-                                 "nv-claim"])
+@pytest.mark.parametrize("bad", ["raise", "not a section", "failed-status", "fail-claim", "nv-claim"])
 def test_required_problem_is_not_verified(bad: str, tmp_path: Path,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
     beh = _all_ok()
@@ -145,7 +146,7 @@ def test_required_problem_is_not_verified(bad: str, tmp_path: Path,
     sec = {s.key: s for s in res.sections}["lyapunov"]
     cert = json.loads((tmp_path / "r" / "certificate.json").read_text())
     assert cert["verified"] is False and cert["not_verified_because"]
-    expected_status = {"missing": "not built", "raise": "failed", "not a section": "failed",
+    expected_status = {"raise": "failed", "not a section": "failed",
                        "failed-status": "failed"}.get(bad, "ok")
     assert sec.status == expected_status == cert["lyapunov"]["status"]
     html = (tmp_path / "r" / "report.html").read_text()
@@ -153,8 +154,9 @@ def test_required_problem_is_not_verified(bad: str, tmp_path: Path,
     section_html = section_html[:section_html.index("</section>")]
     if bad == "raise":
         assert "boom in lyapunov" in sec.message and "boom in lyapunov" in section_html
-    if bad == "missing":
-        assert "not built" in section_html and "report_lyapunov" in sec.message
+        assert "RuntimeError" in sec.message
+        # the other stages still ran
+        assert all(s.status == "ok" for s in res.sections if s.key != "lyapunov")
 
 
 def test_no_claims_at_all_is_not_verified(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -213,16 +215,18 @@ def test_cache_reuses_ok_sections(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     mod_fig = _figure(3)
     beh["observer"] = _ok("observer", figures={"decay": mod_fig})
     _install_fake(monkeypatch, beh, [_claim("p")])
-    fake = sys.modules["fake_report_stages"]
-    orig = fake.report_observer
+    stages = list(build_mod.STAGES)
+    i = next(k for k, st in enumerate(stages) if st.key == "observer")
+    orig = stages[i].section
 
-    def counted(problem, law, *, alpha, quick=False):  # noqa: ANN001
+    def counted(ctx: ReportContext) -> SectionResult:
         calls["n"] += 1
-        res = orig(problem, law, alpha=alpha, quick=quick)
+        res = orig(ctx)
         res.figures = {"decay": _figure(3)}
         return res
 
-    fake.report_observer = counted
+    stages[i] = Stage("observer", stages[i].title, stages[i].shows, counted)
+    monkeypatch.setattr(build_mod, "STAGES", tuple(stages))
     a = build_mod.build_report(alpha=1.0, out=tmp_path / "a", quick=True, cache=tmp_path / "c")
     b = build_mod.build_report(alpha=1.0, out=tmp_path / "b", quick=True, cache=tmp_path / "c")
     assert calls["n"] == 1
@@ -294,10 +298,12 @@ def test_observer_gain_in_the_page_is_the_papers() -> None:
 def test_default_alpha_maximizes_the_decay_rate() -> None:
     from designkit.observers import observer_error_matrix, paper_gain
     from designkit.problems import drone
-    from designkit.report.inputs import decay_rate_maximizer
+    from designkit.report.inputs import resolve_alpha
 
     p = drone(1.0)
-    best, rate = decay_rate_maximizer(p)
+    choice = resolve_alpha(p, None)
+    assert choice.source == "designkit.certificates.observer.best_alpha"
+    best = choice.value
 
     def decay(a: float) -> float:
         return -max(np.linalg.eigvals(observer_error_matrix(p.system, paper_gain(p.system, a), 1.0)).real)
@@ -306,8 +312,8 @@ def test_default_alpha_maximizes_the_decay_rate() -> None:
     grid = np.linspace(0.5, 10, 1901)
     scan = grid[int(np.argmax([decay(a) for a in grid]))]
     assert abs(best - scan) <= 0.006
-    assert math.isclose(rate, decay(best), rel_tol=1e-9)
     assert decay(best) >= max(decay(best * 0.99), decay(best * 1.01))
+    assert "maximizer of the decay rate" in choice.reason
 
 
 # ---------------------------------------------------------------------------------------------
@@ -463,3 +469,84 @@ def test_cli_json_and_exit_status(fail: bool, tmp_path: Path, monkeypatch: pytes
         assert ids["observer_rate"] == "FAIL"
         assert "required claim observer_rate: FAIL" in data["not_verified_because"]
     assert Path(data["report"]).is_file() and Path(data["certificate"]).is_file()
+
+
+# ---------------------------------------------------------------------------------------------
+# one --problem resolver; the CLI prints the library's verdicts
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("which", ["missing", "malformed", "not toml"])
+def test_every_command_resolves_problem_the_same_way(which: str, tmp_path: Path) -> None:
+    bad = {"missing": tmp_path / "nope.toml", "malformed": tmp_path / "bad.toml",
+           "not toml": tmp_path / "problem.json"}[which]
+    if which != "missing":
+        bad.write_text("[system\nA = ")
+    commands = [
+        ["derive"], ["observability"], ["synthesize"], ["simulate", "--alpha", "1"],
+        ["certify", "observer", "--alpha", "1"], ["certify", "local"], ["certify", "lyapunov"],
+        ["certify", "semiglobal", "--psi", "1", "--level", "9"],
+        ["validate", "--psi", "1", "--level", "9"],
+        ["report", "--quick", "--out", str(tmp_path / "out")],
+    ]
+    messages = set()
+    for cmd in commands:
+        res = CliRunner().invoke(app, [*cmd, "--problem", str(bad)])
+        assert res.exit_code == 2, (cmd, res.output)
+        out = " ".join(res.output.split())  # rich wraps long lines at the terminal width
+        assert "error: --problem" in out and "Traceback" not in out, (cmd, res.output)
+        messages.add(out[out.index("error: --problem"):])  # the report prints progress first
+    assert len(messages) == 1, messages  # one resolver: the same bad file, the same message
+
+
+def test_u_max_with_a_problem_file_is_refused_by_every_command(tmp_path: Path) -> None:
+    f = Path(__file__).resolve().parents[1] / "examples" / "custom_system.toml"
+    for cmd in (["derive"], ["observability"], ["synthesize"]):
+        res = CliRunner().invoke(app, [*cmd, "--problem", str(f), "--u-max", "2"])
+        assert res.exit_code == 2 and "--u-max" in res.output, (cmd, res.output)
+
+
+def test_cli_observer_verdict_is_the_librarys(monkeypatch: pytest.MonkeyPatch) -> None:
+    from designkit.certificates import observer as obs
+    from designkit.observers import ConstantGainObserver
+    from designkit.problems import drone
+
+    s = drone(1.0).system
+    lib = obs.observer_certificates(s, ConstantGainObserver.paper(s).at(3.0), [1.0]).verify()
+    res = CliRunner().invoke(app, ["certify", "observer", "--alpha", "3", "--json"])
+    data = json.loads(res.stdout)
+    assert data["verified"] is lib.verified is True and res.exit_code == 0
+    # the polytope dual is part of the verdict: if it does not re-verify, neither does the
+    # observer (the CLI used to print "verified" from identity (10) and the decay rate alone)
+    real = obs.PolytopeDualCertificate.verify
+
+    def unverified(self: obs.PolytopeDualCertificate) -> obs.Verdict:
+        v = real(self)
+        return obs.Verdict(False, v.margin, v.method, "forced by the test", v.details)
+
+    monkeypatch.setattr(obs.PolytopeDualCertificate, "verify", unverified)
+    res = CliRunner().invoke(app, ["certify", "observer", "--alpha", "3", "--json"])
+    data = json.loads(res.stdout)
+    assert res.exit_code == 1 and data["verified"] is False
+    assert data["polytope"]["dual_verified"] is False and "polytope dual" in data["verdict"]
+    lib = obs.observer_certificates(s, ConstantGainObserver.paper(s).at(3.0), [1.0]).verify()
+    assert lib.verified is False
+
+
+def test_compare_certificates_ignores_only_timestamp_and_timings() -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    try:
+        import compare_certificates as cc
+    finally:
+        sys.path.pop(0)
+    a = {"generated_at": "2026-01-01", "x": {"solve_time_s": 1.0, "v": [0.1 + 0.2, True, "s"]}}
+    b = {"generated_at": "2027-01-01", "x": {"solve_time_s": 9.0, "v": [0.3, True, "s"]}}
+    # 0.1 + 0.2 != 0.3 in the last bit: a difference, reported with its path
+    assert cc.differences(a, b) == ["$.x.v[0]: 0.30000000000000004 != 0.3"]
+    b["x"]["v"][0] = 0.1 + 0.2
+    assert cc.differences(a, b) == []
+    b["x"]["v"][1] = 1  # true and 1 are not the same JSON value
+    b["x"]["extra"] = 0
+    assert cc.differences(a, b) == ["$.x.v[1]: True != 1", "$.x.extra: <missing> != 0"]
+    assert cc.differences({"generated_at": 1, "n": {"generated_at": 1}},
+                          {"generated_at": 2, "n": {"generated_at": 2}}) == ["$.n.generated_at: 1 != 2"]

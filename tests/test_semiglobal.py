@@ -25,7 +25,6 @@ from designkit.certificates.semiglobal import (
     alpha_threshold,
     error_structure,
     lemma1_bound,
-    report_data,
     semiglobal_certificate,
 )
 from designkit.feedback import maillot_law
@@ -145,20 +144,6 @@ def test_bad_input_and_no_strict_certificate():
     sg0 = semiglobal_certificate(p, law, psi=1.0, certificate=c0)
     assert sg0.status == "failed" and sg0.alpha_0 == math.inf
     assert not sg0.verify().verified
-
-
-def test_report_data_quick_never_raises():
-    p = drone(1.0)
-    res = report_data(p, maillot_law(p), alpha=30.0, quick=True)
-    assert res.key == "semiglobal"
-    assert res.status == "ok", res.message
-    d = res.data
-    assert d["certificate"]["verified"] is True
-    assert d["validation"]["stayed_bounded"] == d["validation"]["samples"]
-    assert d["alpha_above_alpha_0"] == (30.0 > d["certificate"]["alpha_0"])
-    # bad input becomes a failed section, not an exception
-    bad = report_data(p, maillot_law(p), alpha=30.0, quick=True, psi=-1.0)
-    assert bad.status == "failed" and "psi" in bad.message
 
 
 def test_cli_certify_semiglobal_json_keys_and_bad_input():

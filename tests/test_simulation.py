@@ -427,19 +427,3 @@ def test_cli_simulate_json(P, law, tmp_path) -> None:
     assert np.allclose(d8["final_z"], data["final_z"], atol=1e-6)
     bad = runner.invoke(app, ["simulate", "--alpha", "1", "--method", "rk4"])
     assert bad.exit_code == 2 and "method" in bad.output
-
-
-def test_report_section(P, law) -> None:
-    from designkit.simulation import report_data
-
-    sec = report_data(P, law, alpha=30.0, quick=True)
-    assert sec.key == "simulations" and sec.status == "ok", sec.message
-    assert "figure2" in sec.figures
-    f2 = sec.data["figure2"]
-    assert [d["alpha"] for d in f2] == [30.0, 0.5]
-    for d in f2:
-        for key in ("status", "final_z", "final_zhat", "time_to_target", "max_eps", "n_u_sign_changes"):
-            assert key in d
-    json.dumps(sec.data)
-    assert sec.claims and sec.claims[0].passed
-    assert 0.0 <= sec.data["basin"]["fraction"] <= 1.0

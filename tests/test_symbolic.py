@@ -293,30 +293,6 @@ def test_symmetry_functions_reject_bad_indices():
         moving_frame_reduction(planar)
 
 
-def test_report_sections_for_the_drone_and_a_problem_file():
-    import json
-
-    from designkit.problems import load_problem
-    from designkit.symbolic import problem_report_data, report_data
-
-    sec = report_data(drone(1.0), None, alpha=3.0)
-    assert sec.key == "embedding" and sec.status == "ok"
-    assert sec.data["A"] == A_PAPER.tolist() and sec.data["all_identities_hold"]
-    assert sec.data["gain_K"] == [3.0, 2.0, 0.0] and "manifold" in sec.figures
-    assert {c.id for c in sec.claims} >= {"identity_10", "kc_identity", "error_dynamics_8"}
-    json.dumps(sec.data)
-    assert report_data(drone(1.0), None, alpha=-1.0).status == "failed"
-    prob = problem_report_data(drone(2.0))
-    assert prob.status == "ok" and prob.data["target_is_equilibrium"] and "target_set" in prob.figures
-    assert prob.data["paper_printed_target_residual"] == pytest.approx(1.0)  # max |(−2r, 1, 1)|, r = ½
-    custom = load_problem(EXAMPLE_TOML)
-    sec = report_data(custom, None, alpha=1.0, quick=True)
-    assert sec.status == "ok" and sec.data["moving_frame"] is None and sec.claims == []
-    # (10) does not hold for this system (B is not skew-symmetric): reported, not hidden
-    holds = {i["name"]: i["holds"] for i in sec.data["identities"]}
-    assert holds == {"manifold_invariance": True, "identity_10": False, "observability_pm_umax": True}
-
-
 def test_custom_example_observability_determinant_is_576_u8():
     """The example file's comment: det obsv(C, A + uB) = 576 u⁸ (numerically, at several u)."""
     from designkit.problems import load_problem
