@@ -47,9 +47,18 @@ class ClaimResult:
 
     @property
     def passed(self) -> bool:
+        """Whether ``status == "PASS"``."""
         return self.status == "PASS"
 
     def to_dict(self) -> dict[str, Any]:
+        """The claim as JSON-ready data (the margin ∞ of an exact identity written ``"exact"``).
+
+        Returns
+        -------
+        dict
+            Keys ``id``, ``statement``, ``method``, ``section``, ``status``, ``margin``,
+            ``evidence``, ``duration_s``.
+        """
         m = self.margin
         if m is not None and math.isinf(m):
             m_out: Any = "exact"
@@ -71,7 +80,26 @@ def timed_check(
     claim_id: str, statement: str, method: str, section: str,
     body: Callable[[], tuple[bool, dict[str, Any], float | None]],
 ) -> ClaimResult:
-    """Run ``body() -> (ok, evidence, margin)`` and wrap it; an exception becomes NOT VERIFIED."""
+    """Run ``body() -> (ok, evidence, margin)`` and wrap it; an exception becomes NOT VERIFIED.
+
+    Parameters
+    ----------
+    claim_id : str
+        The claim's id.
+    statement : str
+        The claim in words.
+    method : str
+        How it is checked.
+    section : str
+        Where it stands in the paper.
+    body : callable
+        ``body() -> (ok, evidence, margin)``.
+
+    Returns
+    -------
+    ClaimResult
+        PASS/FAIL from ``ok``, or NOT VERIFIED with the error when ``body`` raises.
+    """
     t0 = time.perf_counter()
     try:
         ok, evidence, margin = body()

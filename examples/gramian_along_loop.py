@@ -15,8 +15,8 @@ import time
 
 from designkit.feedback import maillot_law, smooth_step_law
 from designkit.observability.figures import gramian_figure
-from designkit.report.sections.observability import gramian_along_loop
 from designkit.problems import drone
+from designkit.report.sections.observability import gramian_along_loop
 
 
 def main() -> None:

@@ -42,11 +42,12 @@ A = [[0.0, 0.0], [0.0, 0.0]]
 B = [[0.0, 1.0], [-1.0, 0.0]]
 b = [0.0, 0.0]
 C = [[1.0, 0.0]]
-u_min = -1.0
-u_max = 1.0
+u_min = -2.0
+u_max = 2.0
 [target]
 z = [0.0, 0.0]
 u = 1.0
+feedback_indices = [0, 1]
 """
 
 
@@ -87,6 +88,8 @@ def test_context_rejects_mismatched_inputs() -> None:
         ReportContext.paper(p, "maillot", 1.0)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="observer"):
         ReportContext(p, maillot_law(p), ConstantGainObserver.paper(q.system), 1.0)
+    with pytest.raises(ValueError, match="u_max"):
+        ReportContext.paper(p, maillot_law(drone(2.0)), 1.0)
 
 
 def test_stages_are_the_nine_sections_in_order_imported_statically() -> None:
@@ -154,7 +157,7 @@ def test_observability_section_without_planar_model(tmp_path: Path) -> None:
     f = tmp_path / "rotor.toml"
     f.write_text(ROTOR_TOML)
     prob = load_problem(str(f))
-    ctx = ReportContext.paper(prob, smooth_step_law(1.0), 3.0, quick=True)
+    ctx = ReportContext.paper(prob, smooth_step_law(prob), 3.0, quick=True)
     sec = observability.observability_section(ctx, engine="scipy")
     assert sec.status == "ok", sec.message
     assert sec.data["gramian_along_loop"] is None and "skipped" in sec.message

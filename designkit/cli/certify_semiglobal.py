@@ -60,5 +60,11 @@ def semiglobal(
 
 
 def register(certify_app: typer.Typer) -> None:
-    """Add the ``semiglobal`` subcommand to the ``certify`` sub-app."""
+    """Add the ``semiglobal`` subcommand to the ``certify`` sub-app.
+
+    Parameters
+    ----------
+    certify_app : typer.Typer
+        The ``certify`` sub-application.
+    """
     certify_app.command("semiglobal")(semiglobal)

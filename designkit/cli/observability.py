@@ -71,4 +71,11 @@ def observability(
 
 
 def register(app: typer.Typer) -> None:
+    """Add this command to the ``designkit`` application.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("observability")(observability)

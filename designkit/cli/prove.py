@@ -54,4 +54,11 @@ def prove(
 
 
 def register(app: typer.Typer) -> None:
+    """Add this command to the ``designkit`` application.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("prove")(prove)

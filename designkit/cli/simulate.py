@@ -96,4 +96,11 @@ def simulate_cmd(
 
 
 def register(app: typer.Typer) -> None:
+    """Add this command to the ``designkit`` application.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("simulate")(simulate_cmd)

@@ -86,4 +86,11 @@ def synthesize_cmd(
 
 
 def register(app: typer.Typer) -> None:
+    """Add this command to the ``designkit`` application.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("synthesize")(synthesize_cmd)

@@ -75,4 +75,11 @@ def validate_cmd(
 
 
 def register(app: typer.Typer) -> None:
+    """Add this command to the ``designkit`` application.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("validate")(validate_cmd)

@@ -12,6 +12,7 @@
 * the diagnostics summary behind ``designkit observability``: :func:`summary`.
 """
 
+from designkit.observability.diagnostics import summary
 from designkit.observability.error_pair import ErrorPairObservability, error_pair_observability
 from designkit.observability.frozen import (
     PairObservability,
@@ -38,7 +39,6 @@ from designkit.observability.pairs import (
     simulate_pair,
     symmetry_inputs,
 )
-from designkit.observability.diagnostics import summary
 from designkit.observability.singular import SingularInputs, singular_inputs
 
 __all__ = [

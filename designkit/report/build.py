@@ -90,6 +90,13 @@ class RenderedSection:
 
     # -- cache round trip (JSON, no pickle) --------------------------------------------------
     def to_cache(self) -> dict[str, Any]:
+        """This section as JSON for the cache.
+
+        Returns
+        -------
+        dict
+            JSON-ready; figures' PNG as base64.
+        """
         return {
             "key": self.key, "title": self.title, "status": self.status, "message": self.message,
             "text": self.text, "data": self.data, "entry_point": self.entry_point,
@@ -103,6 +110,20 @@ class RenderedSection:
 
     @staticmethod
     def from_cache(d: dict[str, Any], required: bool) -> RenderedSection:
+        """A section back from what :meth:`to_cache` stored.
+
+        Parameters
+        ----------
+        d : dict
+            The cached JSON.
+        required : bool
+            Whether the section gates the verdict.
+
+        Returns
+        -------
+        RenderedSection
+            Marked ``cached``.
+        """
         return RenderedSection(
             key=d["key"], title=d["title"], status=d["status"], message=d["message"], text=d["text"],
             data=d["data"], entry_point=d["entry_point"], duration_s=float(d["duration_s"]),
@@ -171,7 +192,22 @@ def _render_math(section: SectionResult) -> tuple[list[tuple[str, str]], list[st
 
 
 def render_section(stage: Stage, section: SectionResult, duration_s: float) -> RenderedSection:
-    """Render the figures and formulas of a stage's SectionResult."""
+    """Render the figures and formulas of a stage's SectionResult.
+
+    Parameters
+    ----------
+    stage : Stage
+        The stage that produced it.
+    section : SectionResult
+        Its result.
+    duration_s : float
+        Its wall-clock time.
+
+    Returns
+    -------
+    RenderedSection
+        Figures as SVG/PNG, formulas as MathML, data made JSON-ready; problems in ``notes``.
+    """
     figs: list[RenderedFigure] = []
     notes: list[str] = []
     for name, fig in (section.figures or {}).items():
@@ -333,6 +369,37 @@ def build_report(
 
     Raises ``ValueError`` (one-line message) on bad input: unknown problem or missing file, bad
     law name or file, α ≤ 0, an output path that is not a directory.
+
+    Parameters
+    ----------
+    problem : str
+        ``--problem``: ``"drone"`` or a TOML file.
+    law : str or None
+        ``--law`` (None: the recommended law).
+    alpha : float or None
+        ``--alpha`` (None: the observer certificates' recommendation).
+    out : str or Path
+        The output directory.
+    quick : bool
+        Quick mode (coarser, a smoke run).
+    cache : str, Path or None
+        A directory to cache ok sections in, keyed by inputs and source hash.
+    hooks : ProgressHooks or None
+        Progress callbacks.
+    generated_at : str or None
+        The timestamp to write (default: now, UTC).
+    jobs : int or None
+        See above.
+
+    Returns
+    -------
+    ReportResult
+        Paths, verdict, sections, claims, the certificate and the timings.
+
+    Raises
+    ------
+    ValueError
+        On bad input, with a one-line message.
     """
     hooks = hooks or ProgressHooks()
     t_all = time.perf_counter()

@@ -10,6 +10,7 @@ validated here once; :attr:`ReportContext.loop` is the coupled system (7) they m
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,8 +43,8 @@ class ReportContext:
     Raises
     ------
     ValueError
-        If an argument has the wrong type, α is not positive and finite, or the observer
-        observes another system than the problem's.
+        If an argument has the wrong type, α is not positive and finite, the observer observes
+        another system than the problem's, or the law's u_max differs from the problem's.
     """
 
     problem: Problem
@@ -63,6 +64,9 @@ class ReportContext:
                              f"{type(self.observer).__name__}")
         if self.observer.system is not self.problem.system:
             raise ValueError("observer: it observes another system than the problem's")
+        if not math.isclose(self.law.u_max, self.problem.system.u_max, rel_tol=1e-12):
+            raise ValueError(f"law: u_max = {self.law.u_max:g} differs from the problem's u_max = "
+                             f"{self.problem.system.u_max:g}")
         object.__setattr__(self, "alpha", validate_alpha(self.alpha))
         object.__setattr__(self, "quick", bool(self.quick))
         if self.cache_dir is not None:

@@ -39,7 +39,18 @@ def _model_block(model: Any, tag: str) -> str:
 
 
 def problem_formulas(problem: Problem) -> list[Formula]:
-    """(1) and (4) with their outputs, (5) with A, B, b, C, the invariant manifold and the target."""
+    """(1) and (4) with their outputs, (5) with A, B, b, C, the invariant manifold and the target.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    list of (str, str)
+        (label, MathML block) pairs.
+    """
     out: list[Formula] = []
     s = problem.system
     u = sp.Symbol("u")
@@ -86,7 +97,20 @@ def _num(v: float) -> sp.Expr:
 
 
 def observer_formulas(problem: Problem, alpha: float) -> list[Formula]:
-    """(6), the gain K = (αI + A′)C′ symbolically in α and at the α used, (7) and (8)."""
+    """(6), the gain K = (αI + A′)C′ symbolically in α and at the α used, (7) and (8).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (A and C give the gain).
+    alpha : float
+        The report's α.
+
+    Returns
+    -------
+    list of (str, str)
+        (label, MathML block) pairs.
+    """
     s = problem.system
     a = sp.Symbol("alpha", positive=True)
     At = _rational_matrix(s.A).T
@@ -126,7 +150,18 @@ def observer_formulas(problem: Problem, alpha: float) -> list[Formula]:
 
 
 def law_formulas(law: Any) -> list[Formula]:
-    """The law's formula from its sympy view (the law used on the whole page)."""
+    """The law's formula from its sympy view (the law used on the whole page).
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law.
+
+    Returns
+    -------
+    list of (str, str)
+        (label, MathML block) pairs; empty when the law has no sympy view.
+    """
     xt, yt = sp.symbols("xt yt", real=True)
     try:
         expr = law.sympy(xt, yt)
@@ -153,7 +188,18 @@ def _short(expr: sp.Expr) -> sp.Expr:
 
 
 def lyapunov_formula(V: Any) -> list[Formula]:
-    """V(x̃, ỹ) as MathML, from a sympy expression or its string (as the Lyapunov section stores it)."""
+    """V(x̃, ỹ) as MathML, from a sympy expression or its string (as the Lyapunov section stores it).
+
+    Parameters
+    ----------
+    V : sympy.Expr, str or None
+        V(x̃, ỹ) in the symbols ``xt``, ``yt``.
+
+    Returns
+    -------
+    list of (str, str)
+        One (label, MathML block) pair, or none when ``V`` is None or unparseable.
+    """
     if V is None:
         return []
     xt, yt = sp.symbols("xt yt", real=True)
@@ -165,7 +211,18 @@ def lyapunov_formula(V: Any) -> list[Formula]:
 
 
 def z_target_note(problem: Problem) -> str:
-    """For the drone: the paper's z* = (r², −r, 0) versus the equilibrium (r², 0, −r), checked here."""
+    """For the drone: the paper's z* = (r², −r, 0) versus the equilibrium (r², 0, −r), checked here.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    str
+        The note (empty for another problem than the drone).
+    """
     if problem.name != "drone" or problem.system.n != 3:
         return ""
     r = problem.r
@@ -191,7 +248,22 @@ def _fmt_vec(v: np.ndarray) -> str:
 
 
 def definitions(problem: Problem, law: Any, alpha: float) -> dict[str, list[Formula]]:
-    """Formulas per section key, computed from the inputs."""
+    """Formulas per section key, computed from the inputs.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The law.
+    alpha : float
+        The report's α.
+
+    Returns
+    -------
+    dict
+        Section key → list of (label, MathML block).
+    """
     return {
         "problem": problem_formulas(problem),
         "observer": observer_formulas(problem, alpha),

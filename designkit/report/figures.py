@@ -64,6 +64,20 @@ def render_figure(name: str, fig: Any, *, key: str = "") -> RenderedFigure:
     """Render a matplotlib ``Figure`` to SVG (deterministic) and PNG, and close it.
 
     ``key`` (the section key) makes the inline ids unique across the page.
+
+    Parameters
+    ----------
+    name : str
+        The figure's name in its section.
+    fig : matplotlib.figure.Figure
+        The figure (closed afterwards).
+    key : str, optional
+        The section key.
+
+    Returns
+    -------
+    RenderedFigure
+        SVG file text, inline SVG and PNG bytes.
     """
     import matplotlib
     import matplotlib.pyplot as plt
@@ -92,5 +106,18 @@ def _esc(s: str) -> str:
 
 
 def file_stem(key: str, name: str) -> str:
-    """File name (without extension) of a figure under ``DIR/figures/``."""
+    """File name (without extension) of a figure under ``DIR/figures/``.
+
+    Parameters
+    ----------
+    key : str
+        The section key.
+    name : str
+        The figure's name.
+
+    Returns
+    -------
+    str
+        ``<key>__<name>`` with unsafe characters replaced.
+    """
     return f"{_safe_name(key)}__{_safe_name(name)}"

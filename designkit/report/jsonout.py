@@ -29,7 +29,18 @@ _TIMING_RE = re.compile(r"(^|_)(duration|elapsed|wall|walltime|solve_time|time_s
 
 
 def is_timing_key(key: str) -> bool:
-    """Whether a dict key names a wall-clock measurement (``duration_s``, ``solve_time_s``, …)."""
+    """Whether a dict key names a wall-clock measurement (``duration_s``, ``solve_time_s``, …).
+
+    Parameters
+    ----------
+    key : str
+        A dict key.
+
+    Returns
+    -------
+    bool
+        True for timing keys (they go to ``timings.json``, not the certificate).
+    """
     return bool(_TIMING_RE.search(key.lower()))
 
 
@@ -49,6 +60,18 @@ def canonical(obj: Any, *, drop_timings: bool = True) -> Any:
 
     numpy arrays and scalars, tuples, sets (sorted), sympy objects (``str``) and objects with a
     ``to_dict`` method are converted.
+
+    Parameters
+    ----------
+    obj : Any
+        The value.
+    drop_timings : bool, optional
+        Drop keys for which :func:`is_timing_key` holds.
+
+    Returns
+    -------
+    Any
+        Dicts with str keys, lists, str, int, float (rounded), bool and None.
     """
     if isinstance(obj, dict):
         out = {}
@@ -80,7 +103,18 @@ def canonical(obj: Any, *, drop_timings: bool = True) -> Any:
 
 
 def dumps(obj: Any) -> str:
-    """Deterministic JSON text (sorted keys, 2-space indent, UTF-8 characters kept, newline)."""
+    """Deterministic JSON text (sorted keys, 2-space indent, UTF-8 characters kept, newline).
+
+    Parameters
+    ----------
+    obj : Any
+        The value (made :func:`canonical` first).
+
+    Returns
+    -------
+    str
+        The JSON text.
+    """
     return json.dumps(canonical(obj), sort_keys=True, indent=2, ensure_ascii=False,
                       allow_nan=False) + "\n"
 
@@ -90,7 +124,13 @@ _VERSION_PACKAGES = ("numpy", "scipy", "sympy", "control", "casadi", "cvxpy", "c
 
 
 def versions() -> dict[str, str]:
-    """designkit, Python and dependency versions (``"not installed"`` where absent)."""
+    """designkit, Python and dependency versions (``"not installed"`` where absent).
+
+    Returns
+    -------
+    dict
+        Package name → version string.
+    """
     out = {"designkit": __version__, "python": platform.python_version()}
     for name in _VERSION_PACKAGES:
         try:

@@ -42,7 +42,18 @@ _NAMES = {
 
 
 def display_symbol(name: str) -> str:
-    """The paper's spelling of a code symbol name (``zhat2`` → ẑ₂ as ``ẑ_2``, ``xt`` → x̃)."""
+    """The paper's spelling of a code symbol name (``zhat2`` → ẑ₂ as ``ẑ_2``, ``xt`` → x̃).
+
+    Parameters
+    ----------
+    name : str
+        A sympy symbol name used in the code.
+
+    Returns
+    -------
+    str
+        The name to print.
+    """
     if name in _NAMES:
         return _NAMES[name]
     m = re.fullmatch(r"([A-Za-z]+?)_?(\d+)", name)
@@ -104,6 +115,21 @@ def to_mathml(expr: Any) -> str:
     """The presentation MathML of ``expr`` (a sympy object or something sympify accepts), no wrapper.
 
     Named entities are replaced by numeric ones, so the result is also valid XML.
+
+    Parameters
+    ----------
+    expr : Any
+        A sympy object or a string sympify accepts.
+
+    Returns
+    -------
+    str
+        The MathML fragment.
+
+    Raises
+    ------
+    sympy.SympifyError
+        If ``expr`` is a string sympy cannot parse.
     """
     obj = expr if isinstance(expr, sp.Basic | sp.MatrixBase) else sp.sympify(expr)
     out = _Printer({"order": "none"}).doprint(obj)
@@ -114,7 +140,20 @@ def to_mathml(expr: Any) -> str:
 
 
 def math_block(*parts: str, display: bool = True) -> str:
-    """Wrap MathML fragments in one ``<math xmlns=…>`` element (block display by default)."""
+    """Wrap MathML fragments in one ``<math xmlns=…>`` element (block display by default).
+
+    Parameters
+    ----------
+    *parts : str
+        MathML fragments.
+    display : bool, optional
+        Block display (else inline).
+
+    Returns
+    -------
+    str
+        One ``<math>`` element.
+    """
     disp = ' display="block"' if display else ""
     return f'<math xmlns="{MATHML_NS}"{disp}><mrow>{"".join(parts)}</mrow></math>'
 
@@ -124,7 +163,22 @@ def _mo(op: str) -> str:
 
 
 def equation(lhs: Any, rhs: Any, *, tag: str = "", display: bool = True) -> str:
-    """``lhs = rhs`` as one MathML block; ``tag`` (e.g. "(5)") is shown after it."""
+    """``lhs = rhs`` as one MathML block; ``tag`` (e.g. "(5)") is shown after it.
+
+    Parameters
+    ----------
+    lhs, rhs : Any
+        The two sides (sympy objects, or MathML fragments).
+    tag : str, optional
+        The equation number.
+    display : bool, optional
+        Block display (else inline).
+
+    Returns
+    -------
+    str
+        One ``<math>`` element.
+    """
     parts = [_frag(lhs), _mo("="), _frag(rhs)]
     if tag:
         parts.append(f'<mspace width="2em"/><mtext>{tag}</mtext>')
@@ -138,7 +192,20 @@ def _frag(x: Any) -> str:
 
 
 def system_block(lhs: Sequence[Any], rhs: Sequence[Any], *, tag: str = "") -> str:
-    """A left-braced system of equations lhs_i = rhs_i, one row each (as (1), (4), (8) in the paper)."""
+    """A left-braced system of equations lhs_i = rhs_i, one row each (as (1), (4), (8) in the paper).
+
+    Parameters
+    ----------
+    lhs, rhs : sequence
+        The left and right sides, row by row.
+    tag : str, optional
+        The equation number.
+
+    Returns
+    -------
+    str
+        One ``<math>`` element.
+    """
     rows = "".join(
         f"<mtr><mtd>{_frag(a)}</mtd><mtd><mo>=</mo></mtd><mtd>{_frag(b)}</mtd></mtr>"
         for a, b in zip(lhs, rhs, strict=True)
@@ -150,7 +217,18 @@ def system_block(lhs: Sequence[Any], rhs: Sequence[Any], *, tag: str = "") -> st
 
 
 def matrix_equations(named: Iterable[tuple[str, Any]]) -> str:
-    """``A = […], B = […], …`` in one line (matrices printed by sympy)."""
+    """``A = […], B = […], …`` in one line (matrices printed by sympy).
+
+    Parameters
+    ----------
+    named : iterable of (str, Any)
+        (name, matrix) pairs.
+
+    Returns
+    -------
+    str
+        One ``<math>`` element.
+    """
     parts: list[str] = []
     for i, (name, value) in enumerate(named):
         if i:
@@ -166,6 +244,16 @@ def dot(name: str) -> str:
 
     ``dot("zhat")`` → ż̂ as ``<mover accent="true">`` (a combining dot would collide with the
     hat); trailing digits become a subscript (``dot("z1")`` → ż₁).
+
+    Parameters
+    ----------
+    name : str
+        A symbol name (``"zhat"``, ``"z"``, …).
+
+    Returns
+    -------
+    str
+        The MathML fragment.
     """
     m = re.fullmatch(r"(.+?)_?(\d+)", name)
     base, sub = (m.group(1), m.group(2)) if m else (name, "")

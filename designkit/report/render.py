@@ -23,7 +23,18 @@ STATUS_CLASS = {"PASS": "pass", "FAIL": "fail", "NOT VERIFIED": "nv",
 
 
 def fmt_margin(m: Any) -> str:
-    """A margin for the table: ``exact``, a number with 4 significant digits, or an em dash."""
+    """A margin for the table: ``exact``, a number with 4 significant digits, or an em dash.
+
+    Parameters
+    ----------
+    m : float, str or None
+        A claim's margin (``"exact"`` for exact identities).
+
+    Returns
+    -------
+    str
+        The text for the table.
+    """
     if m is None:
         return "—"
     if isinstance(m, str):
@@ -54,7 +65,18 @@ def _fmt_scalar(v: Any) -> str:
 
 
 def data_html(data: dict[str, Any]) -> Markup:
-    """A section's data: scalars and short numeric lists in a table, the rest as folded JSON."""
+    """A section's data: scalars and short numeric lists in a table, the rest as folded JSON.
+
+    Parameters
+    ----------
+    data : dict
+        The section's JSON-ready data.
+
+    Returns
+    -------
+    Markup
+        Safe HTML.
+    """
     if not data:
         return Markup("")
     rows: list[str] = []
@@ -79,7 +101,22 @@ def data_html(data: dict[str, Any]) -> Markup:
 
 
 def find_key(data: Any, key: str, depth: int = 3) -> Any:
-    """The value of ``key`` in nested dicts, shallowest first (None when absent)."""
+    """The value of ``key`` in nested dicts, shallowest first (None when absent).
+
+    Parameters
+    ----------
+    data : Any
+        Nested dicts (and other values, skipped).
+    key : str
+        The key looked for.
+    depth : int, optional
+        How many levels below the top are searched.
+
+    Returns
+    -------
+    Any
+        The first value found, breadth first, or None.
+    """
     level = [data]
     for _ in range(depth + 1):
         nxt = []
@@ -119,7 +156,38 @@ def _env() -> Any:
 def render_html(*, certificate: dict[str, Any], sections: list[Any], claims: list[Any],
                 definitions: dict[str, list[tuple[str, str]]], alpha: Any, law: Any, law_source: str,
                 problem: Any, target_note: str, timings: dict[str, float], quick: bool) -> str:
-    """The report page as one HTML string."""
+    """The report page as one HTML string.
+
+    Parameters
+    ----------
+    certificate : dict
+        The certificate as written to ``certificate.json`` (reloaded).
+    sections : list of RenderedSection
+        The stages' rendered sections, in order.
+    claims : list of MergedClaim
+        The merged claims of the summary table.
+    definitions : dict
+        Formulas per section key (:func:`designkit.report.definitions.definitions`).
+    alpha : AlphaChoice
+        The report's α and why.
+    law : FeedbackLaw
+        The law of the page.
+    law_source : str
+        Where the law came from.
+    problem : Problem
+        The problem.
+    target_note : str
+        The note on the paper's printed z* (empty for other problems).
+    timings : dict
+        Wall-clock seconds per stage.
+    quick : bool
+        Whether this is a quick report (said on the page).
+
+    Returns
+    -------
+    str
+        The self-contained page.
+    """
     counts = {"PASS": 0, "FAIL": 0, "NOT VERIFIED": 0}
     for c in claims:
         counts[c.claim.status] = counts.get(c.claim.status, 0) + 1
