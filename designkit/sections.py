@@ -1,12 +1,15 @@
-"""The unit in which each pipeline stage hands its results to the report.
+"""The unit in which each report section hands its results to the report.
 
-Each subpackage that contributes to the certificate report exposes
+Each module ``designkit.report.sections.<key>`` exposes
 
-    report_data(problem, law, *, alpha, quick=False, **kw) -> SectionResult
+    section(ctx: ReportContext) -> SectionResult
 
 returning JSON-ready ``data`` (stored under ``key`` in ``certificate.json``), matplotlib
-``figures`` (named, drawn by the stage), the ``claims`` it checked, and a ``status``.
-A stage that fails returns ``status="failed"`` with a message instead of raising.
+``figures`` (named, drawn by the section), the ``claims`` it checked, and a ``status``.
+A section that fails returns ``status="failed"`` with a message instead of raising (and one that
+raises anyway is turned into such a section by :func:`designkit.report.stages.run_stage`).
+This type lives at the base of the package so that the report layer and its tests share it
+without importing the report.
 """
 
 from __future__ import annotations
