@@ -205,9 +205,13 @@ def test_every_import_goes_down_the_pipeline() -> None:
 
 
 def _has_reason(lines: list[str], lineno: int) -> bool:
-    here = lines[lineno - 1]
-    above = lines[lineno - 2].strip() if lineno >= 2 else ""
-    return "#" in here or above.startswith("#")
+    """A comment on the import's line, or on the line above its block of consecutive imports."""
+    if "#" in lines[lineno - 1]:
+        return True
+    k = lineno - 2
+    while k >= 0 and lines[k].strip().startswith(("from ", "import ")):
+        k -= 1
+    return k >= 0 and lines[k].strip().startswith("#")
 
 
 def test_few_function_local_imports_each_with_its_reason() -> None:

@@ -508,11 +508,10 @@ def test_u_max_with_a_problem_file_is_refused_by_every_command(tmp_path: Path) -
 
 def test_cli_observer_verdict_is_the_librarys(monkeypatch: pytest.MonkeyPatch) -> None:
     from designkit.certificates import observer as obs
-    from designkit.observers import ConstantGainObserver
     from designkit.problems import drone
 
     s = drone(1.0).system
-    lib = obs.observer_certificates(s, ConstantGainObserver.paper(s).at(3.0), [1.0]).verify()
+    lib = obs.observer_certificates(s, 3.0, [1.0]).verify()
     res = CliRunner().invoke(app, ["certify", "observer", "--alpha", "3", "--json"])
     data = json.loads(res.stdout)
     assert data["verified"] is lib.verified is True and res.exit_code == 0
@@ -529,7 +528,7 @@ def test_cli_observer_verdict_is_the_librarys(monkeypatch: pytest.MonkeyPatch) -
     data = json.loads(res.stdout)
     assert res.exit_code == 1 and data["verified"] is False
     assert data["polytope"]["dual_verified"] is False and "polytope dual" in data["verdict"]
-    lib = obs.observer_certificates(s, ConstantGainObserver.paper(s).at(3.0), [1.0]).verify()
+    lib = obs.observer_certificates(s, 3.0, [1.0]).verify()
     assert lib.verified is False
 
 

@@ -698,17 +698,19 @@ class ObserverCertificates:
                         "polytope": vp.to_dict()})
 
 
-def observer_certificates(system: StateAffineSystem, K: np.ndarray,
+def observer_certificates(system: StateAffineSystem, alpha: float,
                           inputs: list[float] | tuple[float, ...]) -> ObserverCertificates:
-    """Identity (10) of the paper's family, and for the gain K the LMI decay rate at ``inputs`` and
-    the ±u_max polytope dual.
+    """The certificates of the paper's observer K(α) = (αI + A')C' (Section 2.2) at one α.
+
+    Identity (10) for the whole family, and for K(α) the LMI decay rate at ``inputs`` and the
+    ±u_max polytope dual.
 
     Parameters
     ----------
     system : StateAffineSystem
         The system (5).
-    K : (n, p) ndarray
-        The observer gain of (6).
+    alpha : float
+        α > 0.
     inputs : list or tuple of float
         The frozen inputs u at which the common-P decay rate is certified.
 
@@ -716,6 +718,12 @@ def observer_certificates(system: StateAffineSystem, K: np.ndarray,
     -------
     ObserverCertificates
         The three certificates; ``.verify()`` is the library's verdict on the observer.
+
+    Raises
+    ------
+    ValueError
+        If α is not positive and finite.
     """
+    K = paper_gain(system, alpha)
     return ObserverCertificates(paper_observer_certificate(system), decay_rate_lmi(system, K, list(inputs)),
                                 polytope_dual_certificate(system, K))

@@ -42,20 +42,18 @@ def observer(
     <designkit.certificates.observer.ObserverCertificates.verify>`: all three re-verify (the
     report's observer section uses the same one).
     """
-    # lazy (both): the certificates and the observers import cvxpy and casadi, off `designkit --help`
+    # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.observer import observer_certificates, synthesize_gain
-    from designkit.observers import ConstantGainObserver
 
     with user_errors():
         prob, _, _ = resolve_inputs(problem, with_law=False)
         s = prob.system
         if not (alpha > 0 and math.isfinite(alpha)):
             raise ValueError(f"--alpha must be a positive finite number; got {alpha}")
-        K = ConstantGainObserver.paper(s).at(alpha)
         inputs = list(u) if u else [prob.u_target]
         for ui in inputs:
             s.check_input(ui)
-        certs = observer_certificates(s, K, inputs)
+        certs = observer_certificates(s, alpha, inputs)
         ident, rate, poly = certs.identity, certs.decay_rate, certs.polytope
         synth = synthesize_gain(s) if synthesize else None
     verdict = certs.verify()

@@ -41,6 +41,10 @@ def section(ctx: ReportContext) -> SectionResult:
         certificates is verified, ``"failed"`` (with the message) otherwise or when a
         computation raises.
     """
+    if ctx.observer.name != "paper":
+        return SectionResult(key="observer", title=TITLE, status="failed",
+                             message=f"the observer section certifies the paper's family "
+                                     f"K(α) = (αI + A')C'; this report's observer is {ctx.observer.name!r}")
     try:
         return _section(ctx)
     except Exception as exc:  # noqa: BLE001 - a section reports its failure, never raises
@@ -54,7 +58,7 @@ def _section(ctx: ReportContext) -> SectionResult:
     s = ctx.problem.system
     um = ctx.problem.u_target
     alpha = ctx.alpha
-    certs = observer_certificates(s, ctx.observer.at(alpha), [um])
+    certs = observer_certificates(s, alpha, [um])  # the paper's family, as ctx.observer
     ident, rate, poly = certs.identity, certs.decay_rate, certs.polytope
     a_star, r_star = best_alpha(s, um)
     alphas = np.geomspace(0.1, 50.0, 12 if ctx.quick else 30) * (um if um > 0 else 1.0)
