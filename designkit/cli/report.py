@@ -38,7 +38,7 @@ def report(
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
     """
     # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
-    from designkit.report import ProgressHooks, build_report
+    from designkit.report.build import ProgressHooks, build_report
 
     t_start = time.perf_counter()
     progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),

@@ -1,21 +1,13 @@
 """The certificate report: one self-contained HTML page, ``certificate.json`` and the figures.
 
-``build_report(problem, law, alpha, out, quick, cache)`` runs every stage of the pipeline (each
-stage hands a :class:`designkit.sections.SectionResult`), the paper's claims of ``proofs/``, and
-writes ``report.html``, ``certificate.json`` and ``figures/`` to ``out``.  ``designkit report`` is
-its command-line face.
+:func:`designkit.report.build.build_report` resolves the inputs into a
+:class:`~designkit.report.context.ReportContext`, runs every stage of
+:data:`designkit.report.stages.STAGES` (each ``section(ctx)`` of :mod:`designkit.report.sections`
+hands a :class:`designkit.sections.SectionResult`) and the paper's claims of ``proofs/``, and
+writes ``report.html``, ``certificate.json`` and ``figures/``.  ``designkit report`` is its
+command-line face.
+
+This package module imports nothing, so that a light piece of the report layer (the derivation
+JSON of ``designkit derive``, :mod:`designkit.report.inputs`) can be imported without the whole
+pipeline; import from the submodules.
 """
-
-from designkit.report.build import ProgressHooks, RenderedSection, ReportResult, build_report
-from designkit.report.stages import REQUIRED_RULE, REQUIRED_SECTIONS, STAGES, claim_is_required
-
-__all__ = [
-    "REQUIRED_RULE",
-    "REQUIRED_SECTIONS",
-    "STAGES",
-    "ProgressHooks",
-    "RenderedSection",
-    "ReportResult",
-    "build_report",
-    "claim_is_required",
-]

@@ -11,17 +11,19 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import sympy as sp
 
 from designkit.claims import ClaimResult
-from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
 from designkit.symbolic import identities as ids
 from designkit.symbolic.moving_frame import rotation_matrix
 from designkit.systems import Problem, SymbolicModel
+
+if TYPE_CHECKING:  # annotations only: keeps `designkit derive` off the feedback laws (casadi)
+    from designkit.report.context import ReportContext
 
 __all__ = ["section", "derivation_data", "model_data", "identity_claim", "is_drone"]
 
