@@ -493,9 +493,9 @@ def test_every_command_resolves_problem_the_same_way(which: str, tmp_path: Path)
     for cmd in commands:
         res = CliRunner().invoke(app, [*cmd, "--problem", str(bad)])
         assert res.exit_code == 2, (cmd, res.output)
-        out = " ".join(res.output.split())  # rich wraps long lines at the terminal width
-        assert "error: --problem" in out and "Traceback" not in out, (cmd, res.output)
-        messages.add(out[out.index("error: --problem"):])  # the report prints progress first
+        out = "".join(res.output.split())  # rich wraps long lines anywhere: compare without spaces
+        assert "error:--problem" in out and "Traceback" not in out, (cmd, res.output)
+        messages.add(out[out.index("error:--problem"):])  # the report prints progress first
     assert len(messages) == 1, messages  # one resolver: the same bad file, the same message
 
 
