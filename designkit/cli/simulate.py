@@ -41,8 +41,9 @@ def simulate_cmd(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃)."""
-    # lazy: the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
-    from designkit.report.sections.simulations import draw_figure2, simulate
+    # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
+    from designkit.report.sections.simulations import draw_figure2
+    from designkit.simulation import simulate
 
     with user_errors():
         if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
