@@ -17,6 +17,7 @@ import numpy as np
 import sympy as sp
 
 from designkit.claims import ClaimResult
+from designkit.problems import drone_identities as dids
 from designkit.sections import SectionResult
 from designkit.symbolic import identities as ids
 from designkit.symbolic.moving_frame import rotation_matrix
@@ -151,12 +152,12 @@ def identity_claim(identity: ids.Identity, duration_s: float = 0.0) -> ClaimResu
 
 def _identities_for(problem: Problem, quick: bool) -> list[ids.Identity]:
     if is_drone(problem):
-        fns = [ids.embedding_identity, ids.manifold_invariance, ids.target_equilibrium,
-               ids.reflection_symmetry, ids.error_dynamics_identity, ids.kc_identity,
-               ids.lyapunov_identity, ids.observability_identity]
+        fns = [dids.embedding_identity, dids.manifold_invariance, dids.target_equilibrium,
+               dids.reflection_symmetry, dids.error_dynamics_identity, dids.kc_identity,
+               dids.lyapunov_identity, dids.observability_identity]
         if not quick:
-            fns = [ids.moving_frame_identity, *fns[:1], ids.embedding_equivalence, *fns[1:3],
-                   ids.rotational_symmetry, *fns[3:], ids.lemma1_bound]
+            fns = [dids.moving_frame_identity, *fns[:1], dids.embedding_equivalence, *fns[1:3],
+                   dids.rotational_symmetry, *fns[3:], dids.lemma1_bound]
         return [f() for f in fns]
     # a general problem: the identities that make sense for any state-affine system
     out = [ids.manifold_invariance(problem), ids.lyapunov_identity(problem),
