@@ -71,7 +71,31 @@ class ProgressHooks:
 
 @dataclass
 class RenderedSection:
-    """A stage's result made ready for the page and the JSON: figures and formulas rendered."""
+    """A stage's result made ready for the page and the JSON: figures and formulas rendered.
+
+    Parameters
+    ----------
+    key, title, status, message, text : str
+        As in :class:`~designkit.sections.SectionResult`.
+    data : dict
+        The section's data, JSON-ready.
+    claims : list of ClaimResult
+        The section's claims.
+    figures : list of RenderedFigure
+        Its figures, rendered.
+    math : list of (str, str)
+        Its formulas as (label, MathML block).
+    entry_point : str
+        The dotted name of the section function.
+    duration_s : float
+        Its wall-clock time.
+    required : bool
+        Whether it gates the verdict.
+    cached : bool, optional
+        Whether it came from the cache.
+    notes : list of str, optional
+        What could not be rendered, and tracebacks.
+    """
 
     key: str
     title: str
@@ -154,7 +178,25 @@ def _claim_from_cache(d: dict[str, Any]) -> ClaimResult:
 
 @dataclass
 class ReportResult:
-    """What ``build_report`` produced."""
+    """What ``build_report`` produced.
+
+    Parameters
+    ----------
+    out_dir, html_path, json_path : Path
+        The output directory, ``report.html`` and ``certificate.json``.
+    verified : bool
+        The verdict (:data:`~designkit.report.stages.REQUIRED_RULE`).
+    sections : list of RenderedSection
+        The sections, in stage order.
+    claims : list of MergedClaim
+        The merged claims.
+    alpha : AlphaChoice
+        The report's α and why.
+    certificate : dict
+        ``certificate.json`` as loaded back.
+    timings : dict
+        Wall-clock seconds per stage.
+    """
 
     out_dir: Path
     html_path: Path

@@ -23,7 +23,21 @@ _ID_RE = re.compile(r'\bid="([^"]+)"')
 
 @dataclass(frozen=True)
 class RenderedFigure:
-    """One figure rendered: ``svg`` (standalone file text), ``inline`` (for the page), ``png`` bytes."""
+    """One figure rendered: ``svg`` (standalone file text), ``inline`` (for the page), ``png`` bytes.
+
+    Parameters
+    ----------
+    name : str
+        The figure's name in its section.
+    svg : str
+        The standalone SVG file.
+    inline : str
+        The SVG for the page (ids made unique per section).
+    png : bytes
+        The PNG file.
+    width_pt, height_pt : float
+        The figure's size in points.
+    """
 
     name: str
     svg: str

@@ -144,7 +144,19 @@ def claim_is_required(sources: tuple[str, ...] | list[str]) -> bool:
 
 @dataclass
 class StageRun:
-    """A stage's SectionResult (its own, or the report's ``failed`` stand-in) and its timing."""
+    """A stage's SectionResult (its own, or the report's ``failed`` stand-in) and its timing.
+
+    Parameters
+    ----------
+    stage : Stage
+        The stage.
+    section : SectionResult
+        What it produced.
+    duration_s : float
+        Its wall-clock time.
+    traceback : str, optional
+        The traceback when the section raised.
+    """
 
     stage: Stage
     section: SectionResult
@@ -262,7 +274,17 @@ _RANK = {"FAIL": 0, "NOT VERIFIED": 1, "PASS": 2}
 
 @dataclass
 class MergedClaim:
-    """A claim with every source that reported it (``"proofs"`` or section keys)."""
+    """A claim with every source that reported it (``"proofs"`` or section keys).
+
+    Parameters
+    ----------
+    claim : ClaimResult
+        The claim (the worst status when sources disagree).
+    sources : list of str, optional
+        ``"proofs"`` and/or section keys.
+    disagreement : str, optional
+        Which sources reported another status.
+    """
 
     claim: ClaimResult
     sources: list[str] = field(default_factory=list)
