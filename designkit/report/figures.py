@@ -23,7 +23,21 @@ _ID_RE = re.compile(r'\bid="([^"]+)"')
 
 @dataclass(frozen=True)
 class RenderedFigure:
-    """One figure rendered: ``svg`` (standalone file text), ``inline`` (for the page), ``png`` bytes."""
+    """One figure rendered: ``svg`` (standalone file text), ``inline`` (for the page), ``png`` bytes.
+
+    Parameters
+    ----------
+    name : str
+        The figure's name in its section.
+    svg : str
+        The standalone SVG file.
+    inline : str
+        The SVG for the page (ids made unique per section).
+    png : bytes
+        The PNG file.
+    width_pt, height_pt : float
+        The figure's size in points.
+    """
 
     name: str
     svg: str
@@ -64,6 +78,20 @@ def render_figure(name: str, fig: Any, *, key: str = "") -> RenderedFigure:
     """Render a matplotlib ``Figure`` to SVG (deterministic) and PNG, and close it.
 
     ``key`` (the section key) makes the inline ids unique across the page.
+
+    Parameters
+    ----------
+    name : str
+        The figure's name in its section.
+    fig : matplotlib.figure.Figure
+        The figure (closed afterwards).
+    key : str, optional
+        The section key.
+
+    Returns
+    -------
+    RenderedFigure
+        SVG file text, inline SVG and PNG bytes.
     """
     import matplotlib
     import matplotlib.pyplot as plt
@@ -92,5 +120,18 @@ def _esc(s: str) -> str:
 
 
 def file_stem(key: str, name: str) -> str:
-    """File name (without extension) of a figure under ``DIR/figures/``."""
+    """File name (without extension) of a figure under ``DIR/figures/``.
+
+    Parameters
+    ----------
+    key : str
+        The section key.
+    name : str
+        The figure's name.
+
+    Returns
+    -------
+    str
+        ``<key>__<name>`` with unsafe characters replaced.
+    """
     return f"{_safe_name(key)}__{_safe_name(name)}"

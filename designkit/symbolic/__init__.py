@@ -29,7 +29,6 @@ from designkit.symbolic.identities import (
     target_equilibrium,
 )
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
-from designkit.symbolic.report import problem_report_data, report_data
 
 __all__ = [
     "Embedding",
@@ -45,8 +44,6 @@ __all__ = [
     "linear_equivalence",
     "moving_frame_reduction",
     "observer_gain",
-    "problem_report_data",
-    "report_data",
     "rotation_matrix",
     "target_equilibrium",
 ]
