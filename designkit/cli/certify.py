@@ -11,6 +11,7 @@ import math
 from contextlib import nullcontext
 from typing import Any
 
+import numpy as np
 import typer
 from rich.table import Table
 
@@ -30,7 +31,9 @@ def _fmt(x: Any) -> str:
 
 @certify_app.command("observer")
 def observer(
-    alpha: float = typer.Option(..., "--alpha", help="Observer gain parameter α > 0, K' = (α, 2, 0)."),
+    alpha: float = typer.Option(None, "--alpha",
+                                help="The drone's observer parameter α > 0, K' = (α, 2, 0) (required "
+                                     "for the drone; other problems get a gain designed by LMI)."),
     u: list[float] = typer.Option(None, "--u", help="Input(s) for the decay rate (default u_max)."),  # noqa: B008
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     synthesize: bool = typer.Option(False, "--synthesize", help="Also synthesize K by LMI (Y = PK)."),
@@ -40,7 +43,9 @@ def observer(
 
     ``verified`` is the library's verdict :meth:`ObserverCertificates.verify
     <designkit.certificates.observer.ObserverCertificates.verify>`: all three re-verify (the
-    report's observer section uses the same one).
+    report's observer section uses the same one).  For a problem other than the drone the gain
+    is designed by :func:`designkit.observers.design_observer` (exit 1 when none exists; the
+    certificate of why is printed).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.observer import observer_certificates, synthesize_gain
@@ -48,6 +53,14 @@ def observer(
     with user_errors():
         prob, _, _ = resolve_inputs(problem, with_law=False)
         s = prob.system
+        if prob.name != "drone":
+            if u:
+                raise ValueError("--u applies to the drone's paper gain; a designed gain is "
+                                 "certified at both input bounds and at u*")
+            _designed_observer(prob, json_out)
+            return
+        if alpha is None:
+            raise ValueError("--alpha is required for the drone (K' = (α, 2, 0))")
         if not (alpha > 0 and math.isfinite(alpha)):
             raise ValueError(f"--alpha must be a positive finite number; got {alpha}")
         inputs = list(u) if u else [prob.u_target]
@@ -98,6 +111,41 @@ def observer(
         console.print(t)
         console.print(f"verified: {'[green]yes' if verdict.verified else '[red]no'}[/]"
                       + (f" — {verdict.message}" if verdict.message else ""))
+    if not out["verified"]:
+        raise typer.Exit(code=1)
+
+
+def _designed_observer(prob: Any, json_out: bool) -> None:
+    """``certify observer`` for a problem other than the drone: the LMI design and its check."""
+    from designkit.observers import design_observer
+
+    d = design_observer(prob)
+    out = d.to_dict()
+    out["verified"] = bool(d.status == "certified" and out["verification"]["verified"])
+    if json_out:
+        print_json(out)
+    else:
+        t = Table(title=f"Observer design for {prob.name}: constant K, ‖ε‖_P non-increasing on "
+                        f"[{d.u_bounds[0]:g}, {d.u_bounds[1]:g}], decay at u* = {d.u_target:g}")
+        t.add_column("item")
+        t.add_column("result")
+        t.add_row("status", d.status)
+        if d.K is not None:
+            t.add_row("K", str(np.round(d.K, 6).tolist()))
+            t.add_row("P", str(np.round(d.P, 6).tolist()))
+            t.add_row("γ", f"{d.gamma:.6g}")
+            t.add_row("decay rate at u*", f"{d.decay_rate:.6g}")
+        if d.structural is not None:
+            t.add_row("structural reason", d.structural["reason"])
+        if d.dual is not None:
+            t.add_row("dual certificate", f"{d.dual['statement']} (verified: {out['dual_verified']})")
+        ver = out["verification"]
+        t.add_row("re-checked outside the solver", "yes" if ver["verified"] else f"NO {ver['message']}")
+        console.print(t)
+        if d.status != "certified":
+            console.print(f"[bold red]no observer[/]: {d.message}")
+            if d.way_out:
+                console.print(f"way out: {d.way_out}")
     if not out["verified"]:
         raise typer.Exit(code=1)
 

@@ -9,7 +9,10 @@ from designkit.problems.rotor import rotor
 from designkit.problems.toml_problem import load_toml_problem
 from designkit.systems import Problem
 
-__all__ = ["load_problem"]
+__all__ = ["load_problem", "BUILTIN_PROBLEMS"]
+
+#: the names ``--problem`` accepts besides a ``.toml`` path
+BUILTIN_PROBLEMS = ("drone", "rotor")
 
 
 def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Problem:

@@ -20,11 +20,10 @@ from designkit.feedback.law import law_from_dict
 from designkit.feedback.recommended import recommended_law
 from designkit.observers.constant_gain import ConstantGainObserver, validate_alpha
 from designkit.problems import load_problem
+from designkit.problems.registry import BUILTIN_PROBLEMS
 from designkit.systems import Problem
 
 __all__ = ["AlphaChoice", "resolve_problem", "resolve_law", "resolve_alpha", "LAW_ALIASES"]
-
-BUILTIN_PROBLEMS = ("drone",)
 
 #: names accepted by ``--law`` besides a path to a law JSON file and any registered law kind
 LAW_ALIASES = {
