@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 
-from designkit.certificates.lyapunov import (
+from designkit.certificates.piecewise import piecewise_field
+from designkit.certificates.sos_annulus import (
     _ONE,
     _AnnulusSDP,
     _f,
     assemble_certificate,
-    piecewise_field,
     sos_lyapunov,
 )
 from designkit.problems import drone

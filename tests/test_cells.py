@@ -20,17 +20,11 @@ import sympy as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from designkit.certificates.cells import (
-    XT,
-    YT,
-    CellLyapunovCertificate,
-    certify_lyapunov_cells,
-    certify_strict_lyapunov,
-    h_range,
-    harmonic_h_range,
-    strict_lyapunov_candidate,
-)
+from designkit.certificates.cells import CellLyapunovCertificate, certify_lyapunov_cells
+from designkit.certificates.feedback_field import XT, YT
 from designkit.certificates.intervals import Interval, compile_interval, compile_mpmath_iv
+from designkit.certificates.strict import h_range, harmonic_h_range, strict_lyapunov_candidate
+from designkit.certificates.strict_search import certify_strict_lyapunov
 from designkit.feedback import maillot_law, smooth_step_law
 from designkit.problems import drone
 

@@ -11,11 +11,7 @@ import pytest
 import sympy as sp
 from sympy import QQ
 
-from designkit.certificates.lyapunov import (
-    has_piecewise_rational_view,
-    piecewise_field,
-    sos_lyapunov,
-)
+from designkit.certificates.piecewise import has_piecewise_rational_view, piecewise_field
 from designkit.certificates.sos import (
     monomials,
     project_gram,
@@ -24,6 +20,7 @@ from designkit.certificates.sos import (
     qpoly_mul,
     qpoly_to_sympy,
 )
+from designkit.certificates.sos_annulus import sos_lyapunov
 from designkit.feedback import maillot_law, smooth_step_law
 from designkit.problems import drone
 

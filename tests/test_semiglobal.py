@@ -20,7 +20,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
-from designkit.certificates.cells import XT, YT
+from designkit.certificates.feedback_field import XT, YT
 from designkit.certificates.semiglobal import (
     alpha_threshold,
     error_structure,

@@ -10,13 +10,7 @@ Report hand-offs (each returns a :class:`designkit.sections.SectionResult`, neve
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
 from designkit.certificates.local import LocalStabilityResult, local_stability, report_data_local
-from designkit.certificates.lyapunov import (
-    SOSLyapunovCertificate,
-    certify_lyapunov,
-    lyapunov_summary,
-    report_data_lyapunov,
-    sos_lyapunov,
-)
+from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary, report_data_lyapunov
 from designkit.certificates.observer import (
     DecayRateCertificate,
     GainSynthesisResult,
@@ -30,6 +24,7 @@ from designkit.certificates.observer import (
     report_data_observer,
     synthesize_gain,
 )
+from designkit.certificates.sos_annulus import SOSLyapunovCertificate, sos_lyapunov
 
 __all__ = [
     "LyapunovCertificate",

@@ -1,13 +1,41 @@
-"""Common certificate types."""
+"""Common certificate types, and the exact gain K(α) of an observer family for sympy checks."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+import numpy as np
 import sympy as sp
 
-__all__ = ["Verdict", "LyapunovCertificate", "SolveStatus"]
+from designkit.observers.constant_gain import ConstantGainObserver
+
+__all__ = ["Verdict", "LyapunovCertificate", "SolveStatus", "exact_gain"]
+
+
+def exact_gain(observer: ConstantGainObserver, alpha: sp.Expr) -> sp.Matrix:
+    """K(α) = K₀ + αK₁ of ``observer`` as an exact sympy matrix, α a symbol or a number.
+
+    Each float entry of K₀, K₁ is converted to the rational it represents (``nsimplify``), so for
+    the paper's family (:meth:`ConstantGainObserver.paper`) of the drone this is K' = (α, 2, 0)
+    and the identities (8)–(10) can be checked in exact arithmetic.
+
+    Parameters
+    ----------
+    observer : ConstantGainObserver
+        The gain family.
+    alpha : sympy expression or float
+        α (typically a positive sympy symbol).
+
+    Returns
+    -------
+    sympy.Matrix
+        K(α), shape (n, p).
+    """
+    def q(a: np.ndarray) -> sp.Matrix:
+        return sp.Matrix([[sp.nsimplify(float(v), rational=True) for v in row] for row in np.atleast_2d(a)])
+
+    return q(observer.K0) + alpha * q(observer.K1)
 
 SolveStatus = Literal["optimal", "optimal_inaccurate", "infeasible", "solver_error", "not_strict",
                       "failed", "verified_bound"]

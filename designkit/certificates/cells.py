@@ -6,23 +6,9 @@ Section 3.3 needs, on an annulus D_{k+1} \\ D_k of level sets D_δ = {V ≤ δ},
 
 where f = (u ỹ + 1) ∂_x̃ − u x̃ ∂_ỹ is the closed loop (9).  This module certifies both numbers
 rigorously for any law with an interval enclosure (``FeedbackLaw.interval``) and any V given as a
-sympy expression in the symbols ``xt``, ``yt`` built from +, ×, powers and √.
-
-**The strict Lyapunov function.**  For the structured laws (u = u_max on {x̄ ≥ 0}, u < u_max on
-{x̄ < 0}: the paper's law and the smooth-step family) V₀ = x̄² + ȳ² has L_f V₀ = 2x̄κ with
-κ = 1 − r u ≥ 0, which vanishes on {x̄ ≥ 0}: m = 0, no α₀.  In polar coordinates about the
-target, x̄ = ρ sin φ, ȳ = ρ cos φ, one has ρρ̇ = x̄κ and ρ²φ̇ = ρ²u + ȳκ.  designkit uses
-
-    W = ρ² (1 + μ h(φ)),   h(φ) = cos φ − (β/2) sin 2φ,   i.e.   W = V₀ + μ (ρ ȳ − β x̄ ȳ),
-
-    Ẇ = L_f W = 2x̄κ (1 + μh) + μ h'(φ)(ρ²u + ȳκ),   h' = −sin φ − β cos 2φ.
-
-With 0 < β < 1, h' = 2β sin²φ − sin φ − β < 0 for sin φ ∈ [0, 1] (the right half-plane, where
-u = u_max, κ = 0 and Ẇ = μ h' ρ² u_max < 0), and h' > 0 only where sin φ < s₋ ≈ −β, deep in the
-left half-plane, where −2x̄κ > 0 dominates for μ small enough on a bounded annulus.  W is
-smooth away from the target and 1 + μh > 0 when μ(1 + β/2) < 1.  μ, β (and the ratio of the
-levels) are chosen by :func:`choose_strict_parameters` on a sampled proxy of α₀; the numbers
-that the bound rests on are then certified by cells.
+sympy expression in the symbols ``xt``, ``yt`` built from +, ×, powers and √ (the strict
+candidates W are :mod:`designkit.certificates.strict`; the search for the W with the smallest α₀
+is :mod:`designkit.certificates.strict_search`).
 
 **The cell method.**  A box containing D_{c_out} is tiled by an aligned dyadic grid (cell sides
 powers of two, so every cell corner is an exact float).  On each cell, with X the cell, c its
@@ -51,369 +37,23 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from mpmath import iv, mpf
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
+from designkit.certificates.feedback_field import XT, YT, FeedbackField, feedback_field
 from designkit.certificates.intervals import Interval, compile_interval, compile_mpmath_iv
+from designkit.certificates.strict import h_range, strict_lyapunov_candidate
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
 __all__ = [
-    "FeedbackField",
-    "feedback_field",
-    "strict_lyapunov_candidate",
-    "h_range",
-    "choose_strict_parameters",
-    "certify_lyapunov_cells",
-    "certify_strict_lyapunov",
-    "choose_harmonic",
-    "harmonic_h",
-    "harmonic_h_range",
-    "harmonic_lyapunov_candidate",
     "CellLyapunovCertificate",
-    "XT",
-    "YT",
+    "certify_lyapunov_cells",
+    "derived_expressions",
+    "CLASS_OUTSIDE",
+    "CLASS_INNER",
+    "CLASS_ANNULUS",
 ]
-
-XT = sp.Symbol("xt", real=True)
-YT = sp.Symbol("yt", real=True)
-_UC = sp.Symbol("u_c", real=True)
-
-
-# ---------------------------------------------------------------------------------------------
-# The feedback system (9), derived from the state-affine system
-# ---------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class FeedbackField:
-    """f(w, u) = f₀(w) + u f₁(w) on the feedback coordinates w = ẑ[idx] (for the drone (9)).
-
-    ``inj`` is the injection vector: along (8) the feedback coordinates obey
-    ẇ = f(w, u) − inj · Cε, with ``inj`` = (K)_idx, independent of α (drone: (2, 0)).
-    """
-
-    f0: tuple[sp.Expr, sp.Expr]
-    f1: tuple[sp.Expr, sp.Expr]
-    inj: tuple[float, float]
-    target: tuple[float, float]
-    u_max: float
-
-
-def feedback_field(problem: Problem) -> FeedbackField:
-    """Derive the feedback system of the feedback coordinates from (A, B, b, C) and K = (αI + A')C'.
-
-    The rows idx of Az + uBz + b must not involve the other coordinates (for the drone rows 2–3
-    of (5) only involve z₂, z₃, which gives (9)); otherwise ValueError naming ``problem``.
-    """
-    from designkit.feedback.subsystem import feedback_subsystem
-
-    fs = feedback_subsystem(problem)  # ValueError unless the feedback coordinates close up as (9)
-    sysm = problem.system
-    if sysm.p != 1:
-        raise ValueError(f"problem {problem.name!r}: a single output is needed (p = {sysm.p})")
-    idx = list(problem.feedback_indices)
-    f0 = fs.sympy_field(XT, YT, 0)
-    f1 = fs.sympy_field(XT, YT, 1) - f0
-    from designkit.observers import paper_gain
-
-    K1, K2 = paper_gain(sysm, 1.0), paper_gain(sysm, 2.0)
-    inj1, inj2 = K1[idx, 0], K2[idx, 0]
-    if not np.allclose(inj1, inj2, atol=0, rtol=0):
-        raise ValueError(f"problem {problem.name!r}: the injection into the feedback coordinates "
-                         "depends on α; Section 3.3's bound does not apply as stated")
-    return FeedbackField(f0=(sp.expand(f0[0]), sp.expand(f0[1])), f1=(sp.expand(f1[0]), sp.expand(f1[1])),
-                         inj=(float(inj1[0]), float(inj1[1])),
-                         target=(float(problem.feedback_target[0]), float(problem.feedback_target[1])),
-                         u_max=float(problem.u_max))
-
-
-# ---------------------------------------------------------------------------------------------
-# The strict candidate W
-# ---------------------------------------------------------------------------------------------
-
-
-def _exact(v: float) -> sp.Rational:
-    return sp.Rational(float(v))  # exact binary value
-
-
-def strict_lyapunov_candidate(problem: Problem, mu: float, beta: float) -> sp.Expr:
-    """W = x̄² + ȳ² + μ(ρȳ − βx̄ȳ) = ρ²(1 + μ(cos φ − (β/2) sin 2φ)), in the symbols xt, yt.
-
-    x̄ = x̃ − x̃*, ȳ = ỹ − ỹ* about the target (0, −r).  Requires 0 < β < 1 and 0 < μ(1 + β/2) < 1.
-    """
-    mu, beta = float(mu), float(beta)
-    if not (0.0 < beta < 1.0):
-        raise ValueError(f"beta must lie in (0, 1); got beta={beta!r}")
-    if not (mu > 0 and mu * (1 + beta / 2) < 1):
-        raise ValueError(f"mu must satisfy 0 < mu (1 + beta/2) < 1; got mu={mu!r}, beta={beta!r}")
-    t1, t2 = (float(v) for v in problem.feedback_target)
-    xb = XT - _exact(t1)
-    yb = YT - _exact(t2)
-    rho = sp.sqrt(xb**2 + yb**2)
-    return xb**2 + yb**2 + _exact(mu) * (rho * yb - _exact(beta) * xb * yb)
-
-
-def h_range(beta: float, n: int = 20001) -> tuple[float, float]:
-    """Rigorous bounds [h⁻, h⁺] ⊇ h([0, 2π]) for h = cos φ − (β/2) sin 2φ.
-
-    Method: values on a uniform grid of n points, widened by the Lipschitz bound
-    |h'| ≤ 1 + β times half the spacing, plus 1e-12 for the float evaluation.
-    """
-    phi = np.linspace(0.0, 2 * np.pi, n)
-    h = np.cos(phi) - 0.5 * beta * np.sin(2 * phi)
-    pad = (1 + beta) * (2 * np.pi / (n - 1)) / 2 + 1e-12
-    return float(h.min() - pad), float(h.max() + pad)
-
-
-def _w_numpy(xb: np.ndarray, yb: np.ndarray, mu: float, beta: float) -> np.ndarray:
-    rho = np.hypot(xb, yb)
-    return xb * xb + yb * yb + mu * (rho * yb - beta * xb * yb)
-
-
-def _w_derivatives_numpy(xb: np.ndarray, yb: np.ndarray, u: np.ndarray, mu: float, beta: float,
-                         r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(Ẇ, ∂W/∂x̃, |∇W|) at points, for the drone field (9) (used only to choose parameters)."""
-    rho = np.hypot(xb, yb)
-    wx = 2 * xb + mu * (xb * yb / rho - beta * yb)
-    wy = 2 * yb + mu * (rho + yb * yb / rho - beta * xb)
-    yt = yb - r
-    xt = xb
-    lf = wx * (u * yt + 1) - wy * u * xt
-    return lf, wx, np.hypot(wx, wy)
-
-
-def choose_strict_parameters(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
-                             outer_ratio: float | None = None, n_rho: int = 48, n_phi: int = 192
-                             ) -> dict[str, float]:
-    """Choose μ, β (and the outer ratio q = c_out/c_in when not given) for the smallest α₀.
-
-    Proxy objective (sampled, used only to choose; the final numbers are certified by cells):
-    α₀ of :func:`designkit.certificates.semiglobal.alpha_threshold` with m, G, R and
-    dist ≈ (c_out − c_in)/max|∇W| estimated on a polar grid over the annulus,
-    c_in = level·(1 + μh⁺) (so that the disc {V₀ ≤ level} lies in D_k) and c_out = q·c_in.
-    Search: a coarse grid in (β, μρ, q) followed by Nelder–Mead from the best point.
-    """
-    from scipy.optimize import minimize
-
-    from designkit.certificates.semiglobal import alpha_threshold
-
-    ff = feedback_field(problem)
-    r = problem.r
-    t1, t2 = ff.target
-    rho0 = math.sqrt(level)
-    phi = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
-    k1 = abs(ff.inj[0])
-
-    def proxy(mu: float, beta: float, q: float) -> float:
-        if not (0.02 < beta < 0.98 and mu > 0 and mu * (1 + beta / 2) < 0.95 and q > 1.01):
-            return 1e12
-        hm, hp = h_range(beta, 2001)
-        c_in = level * (1 + mu * hp)
-        c_out = q * c_in
-        rlo = math.sqrt(c_in / (1 + mu * hp))
-        rhi = math.sqrt(c_out / (1 + mu * hm))
-        rr = np.linspace(rlo, rhi, n_rho)
-        R_, P_ = np.meshgrid(rr, phi)
-        xb, yb = R_ * np.sin(P_), R_ * np.cos(P_)
-        w = _w_numpy(xb, yb, mu, beta)
-        keep = (w >= c_in) & (w <= c_out)
-        if not np.any(keep):
-            return 1e12
-        xb, yb = xb[keep], yb[keep]
-        u = law(xb + t1, yb + t2)
-        lf, wx, gn = _w_derivatives_numpy(xb, yb, u, mu, beta, -t2 if t2 != 0 else r)
-        m = -float(lf.max())
-        if m <= 0:
-            return 1e9 * (1 + float(lf.max()))
-        G = float(np.abs(wx).max())
-        dist = (c_out - c_in) / float(gn.max())
-        Rm = float(np.max(np.hypot(np.abs(u * (yb + t2) + 1) + k1 * psi, np.abs(u * (xb + t1)))))
-        a0 = alpha_threshold(m=m, G=G, psi=psi, tau=dist / (Rm + 1), k1=k1)
-        return a0
-
-    best = (math.inf, 0.0, 0.0, 0.0)
-    qs = [outer_ratio] if outer_ratio is not None else [1.3, 1.7, 2.5, 4.0]
-    for beta in (0.2, 0.4, 0.6, 0.8):
-        for mr in (0.05, 0.2, 0.5, 1.0):
-            mu = mr / (rho0 * math.sqrt(2)) if rho0 > 0 else 0.1
-            mu = min(mu, 0.9 / (1 + beta / 2))
-            for q in qs:
-                v = proxy(mu, beta, q)
-                if v < best[0]:
-                    best = (v, mu, beta, q)
-    if not math.isfinite(best[0]) or best[0] >= 1e9:
-        return {"mu": best[1] or 0.01, "beta": best[2] or 0.5, "q": best[3] or (outer_ratio or 2.0),
-                "proxy_alpha0": math.inf}
-    x0 = np.array([math.log(best[1]), best[2], math.log(best[3] - 1.0)])
-    if outer_ratio is not None:
-        def obj(x: np.ndarray) -> float:
-            return proxy(math.exp(x[0]), x[1], outer_ratio)
-        res = minimize(obj, x0[:2], method="Nelder-Mead",
-                       options={"maxfev": 80, "xatol": 1e-3, "fatol": 1e-3})
-        mu, beta, q = math.exp(res.x[0]), float(res.x[1]), float(outer_ratio)
-    else:
-        def obj3(x: np.ndarray) -> float:
-            return proxy(math.exp(x[0]), x[1], 1.0 + math.exp(x[2]))
-        res = minimize(obj3, x0, method="Nelder-Mead", options={"maxfev": 120, "xatol": 1e-3, "fatol": 1e-3})
-        mu, beta, q = math.exp(res.x[0]), float(res.x[1]), 1.0 + math.exp(res.x[2])
-    val = float(res.fun)
-    if val > best[0]:
-        val, mu, beta, q = best
-    # round to short binary numbers (exact in V) and back off slightly into the feasible set
-    mu = float(np.float32(mu))
-    beta = float(np.float32(beta))
-    return {"mu": mu, "beta": beta, "q": float(q), "proxy_alpha0": val}
-
-
-# ---------------------------------------------------------------------------------------------
-# The harmonic family W = ρ²(1 + h(φ)), h a trigonometric polynomial (chosen by a linear program)
-# ---------------------------------------------------------------------------------------------
-
-HARMONIC_ORDER = 4
-
-
-def harmonic_h(coeffs: np.ndarray, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """h(φ) = Σ_j a_j cos jφ + b_j sin jφ and h'(φ); ``coeffs`` = (a₁, b₁, …, a_J, b_J)."""
-    c = np.asarray(coeffs, float)
-    h = np.zeros_like(phi)
-    hp = np.zeros_like(phi)
-    for j in range(1, len(c) // 2 + 1):
-        a, b = c[2 * j - 2], c[2 * j - 1]
-        h += a * np.cos(j * phi) + b * np.sin(j * phi)
-        hp += j * (-a * np.sin(j * phi) + b * np.cos(j * phi))
-    return h, hp
-
-
-def harmonic_h_range(coeffs: np.ndarray, n: int = 20001) -> tuple[float, float]:
-    """Rigorous [h⁻, h⁺] ⊇ h([0, 2π]): grid of n values widened by sup|h'| · spacing/2 + 1e-12,
-    with sup|h'| ≤ Σ_j j(|a_j| + |b_j|)."""
-    c = np.asarray(coeffs, float)
-    phi = np.linspace(0.0, 2 * np.pi, n)
-    h, _ = harmonic_h(c, phi)
-    lip = sum(j * (abs(c[2 * j - 2]) + abs(c[2 * j - 1])) for j in range(1, len(c) // 2 + 1))
-    pad = lip * (2 * np.pi / (n - 1)) / 2 + 1e-12
-    return float(h.min() - pad), float(h.max() + pad)
-
-
-def harmonic_lyapunov_candidate(problem: Problem, coeffs: Any) -> sp.Expr:
-    """W = ρ²(1 + Σ_j a_j cos jφ + b_j sin jφ) in xt, yt, with x̄ = ρ sin φ, ȳ = ρ cos φ:
-
-    ρ² cos jφ = ρ^{2−j} Re (ȳ + i x̄)^j,   ρ² sin jφ = ρ^{2−j} Im (ȳ + i x̄)^j.
-
-    The β family is the case a₁ = μ, b₂ = −μβ/2.  Requires max |h| < 1 (W > 0 off the target).
-    """
-    c = [float(v) for v in np.asarray(coeffs, float).ravel()]
-    if len(c) % 2 or not c or not all(math.isfinite(v) for v in c):
-        raise ValueError(f"coeffs must be 2J finite numbers (a1, b1, ..., aJ, bJ); got {coeffs!r}")
-    hm, hp = harmonic_h_range(np.array(c))
-    if not (hm > -1 and hp < 1):
-        raise ValueError(f"coeffs give h ∈ [{hm:.3g}, {hp:.3g}]; need |h| < 1 so that W > 0")
-    t1, t2 = (float(v) for v in problem.feedback_target)
-    xb = XT - _exact(t1)
-    yb = YT - _exact(t2)
-    rho2 = xb**2 + yb**2
-    W = rho2
-    for j in range(1, len(c) // 2 + 1):
-        re, im = sp.expand((yb + sp.I * xb) ** j).as_real_imag()
-        fac = rho2 ** sp.Rational(2 - j, 2)
-        a, b = _exact(c[2 * j - 2]), _exact(c[2 * j - 1])
-        if a != 0:
-            W += a * fac * re
-        if b != 0:
-            W += b * fac * im
-    return W
-
-
-def choose_harmonic(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
-                    order: int = HARMONIC_ORDER, outer_ratio: float | None = None, h_bound: float = 0.6,
-                    n_rho: int = 12, n_phi: int = 256) -> dict[str, Any]:
-    """Choose h (order J) by a linear program, then the ratio q = c_out/c_in by a proxy α₀.
-
-    For a ratio q the W-annulus lies in the ρ-annulus [√(c_in/(1+h_b)), √(c_out/(1−h_b))] when
-    |h| ≤ h_b.  On samples of that ρ-annulus Ẇ = 2ρρ̇(1 + h) + h'·ρ²φ̇ is linear in the
-    coefficients; the LP maximizes t subject to Ẇ ≤ −t at every sample and |h(φ_k)| ≤ h_b on a
-    φ grid (HiGHS via scipy.optimize.linprog).  The proxy α₀ (sampled m, G, R, dist) picks q.
-    Used only to choose; the final numbers are certified by cells.
-    """
-    from scipy.optimize import linprog
-
-    from designkit.certificates.semiglobal import alpha_threshold
-
-    ff = feedback_field(problem)
-    t1, t2 = ff.target
-    k1 = abs(ff.inj[0])
-    f0 = sp.lambdify([XT, YT], list(ff.f0), "numpy")
-    f1 = sp.lambdify([XT, YT], list(ff.f1), "numpy")
-    phi = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
-    J = int(order)
-    qs = [outer_ratio] if outer_ratio is not None else [1.2, 1.5, 2.0, 3.0]
-    best: dict[str, Any] = {"proxy_alpha0": math.inf}
-    for q in qs:
-        c_in_max = level * (1 + h_bound)
-        rlo = math.sqrt(level)  # c_in ≥ level·(1 + h⁺) ≥ level·(1 + min h) ... ρ² ≥ c_in/(1 + h⁺) ≥ level
-        rhi = math.sqrt(q * c_in_max / (1 - h_bound))
-        rr = np.linspace(rlo, rhi, n_rho)
-        R_, P_ = np.meshgrid(rr, phi)
-        xb, yb = (R_ * np.sin(P_)).ravel(), (R_ * np.cos(P_)).ravel()
-        ph = P_.ravel()
-        xt, yt = xb + t1, yb + t2
-        u = law(xt, yt)
-        a0, a1 = f0(xt, yt), f1(xt, yt)
-        fx = np.broadcast_to(a0[0], xt.shape) + u * np.broadcast_to(a1[0], xt.shape)
-        fy = np.broadcast_to(a0[1], xt.shape) + u * np.broadcast_to(a1[1], xt.shape)
-        rr_dot = xb * fx + yb * fy            # ρρ̇
-        r2phi = yb * fx - xb * fy             # ρ²φ̇
-        cols = []
-        for j in range(1, J + 1):
-            for kind in ("cos", "sin"):
-                if kind == "cos":
-                    hk, hpk = np.cos(j * ph), -j * np.sin(j * ph)
-                else:
-                    hk, hpk = np.sin(j * ph), j * np.cos(j * ph)
-                cols.append(2 * rr_dot * hk + hpk * r2phi)
-        Amat = np.column_stack(cols)
-        nc = 2 * J
-        # variables (c, t); minimize −t; Ẇ_i = 2ρρ̇ + A c ≤ −t  →  A c + t ≤ −2ρρ̇
-        A_ub = [np.column_stack([Amat, np.ones(len(xb))])]
-        b_ub = [-2 * rr_dot]
-        phg = np.linspace(0, 2 * np.pi, 512, endpoint=False)
-        H = np.column_stack([f(j * phg) for j in range(1, J + 1) for f in (np.cos, np.sin)])
-        A_ub += [np.column_stack([H, np.zeros(len(phg))]), np.column_stack([-H, np.zeros(len(phg))])]
-        b_ub += [np.full(len(phg), h_bound), np.full(len(phg), h_bound)]
-        res = linprog(np.r_[np.zeros(nc), -1.0], A_ub=np.vstack(A_ub), b_ub=np.concatenate(b_ub),
-                      bounds=[(-h_bound, h_bound)] * nc + [(None, None)], method="highs")
-        if res.status != 0:
-            continue
-        coeffs = np.array([float(np.float32(v)) for v in res.x[:nc]])
-        try:
-            hm, hp = harmonic_h_range(coeffs, 4001)
-        except ValueError:
-            continue
-        if not (hm > -1 and hp < 1):
-            continue
-        c_in = level * (1 + hp)
-        c_out = q * c_in
-        h, hpr = harmonic_h(coeffs, ph)
-        W = (xb**2 + yb**2) * (1 + h)
-        keep = (W >= c_in) & (W <= c_out)
-        if not np.any(keep):
-            continue
-        wd = 2 * rr_dot * (1 + h) + hpr * r2phi
-        m = -float(wd[keep].max())
-        if m <= 0:
-            continue
-        # ∂W/∂x̄ = 2x̄(1 + h) + h'·∂φ/∂x̄·ρ² = 2x̄(1 + h) + h'ȳ ;  ∂W/∂ȳ = 2ȳ(1 + h) − h'x̄
-        wx = 2 * xb * (1 + h) + hpr * yb
-        wy = 2 * yb * (1 + h) - hpr * xb
-        G = float(np.abs(wx[keep]).max())
-        dist = (c_out - c_in) / float(np.hypot(wx, wy)[keep].max())
-        Rm = float(np.max(np.hypot(np.abs(fx) + k1 * psi, np.abs(fy))[W <= c_out]))
-        a_0 = alpha_threshold(m=m, G=G, psi=psi, tau=dist / (Rm + 1), k1=k1)
-        if a_0 < best["proxy_alpha0"]:
-            best = {"coeffs": coeffs.tolist(), "q": q, "proxy_alpha0": a_0, "lp_t": float(res.x[-1]),
-                    "proxy_m": m, "proxy_G": G}
-    return best
-
 
 # ---------------------------------------------------------------------------------------------
 # The cell certificate
@@ -446,11 +86,33 @@ class CellLyapunovCertificate(LyapunovCertificate):
 
     # -- geometry ----------------------------------------------------------------------------
     def leaf_boxes(self, mask: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-        """(xlo, xhi, ylo, yhi) of the leaves (exact floats: dyadic cell corners)."""
+        """(xlo, xhi, ylo, yhi) of the leaves (exact floats: dyadic cell corners).
+
+        Parameters
+        ----------
+        mask : ndarray of bool, optional
+            Which leaves (default all).
+
+        Returns
+        -------
+        tuple of four ndarrays
+            xlo, xhi, ylo, yhi.
+        """
         return _leaf_boxes(self.grid, self.leaves if mask is None else self.leaves[mask])
 
     def cells_in(self, which: str = "sublevel") -> tuple[np.ndarray, ...]:
-        """Boxes of the leaves covering D_{c_out} (``"sublevel"``) or meeting the annulus."""
+        """Boxes of the leaves covering D_{c_out} (``"sublevel"``) or meeting the annulus.
+
+        Parameters
+        ----------
+        which : {"sublevel", "annulus"}, optional
+            The leaves not outside D_{c_out}, or those meeting the annulus.
+
+        Returns
+        -------
+        tuple of four ndarrays
+            xlo, xhi, ylo, yhi of the selected leaves.
+        """
         if which == "annulus":
             mask = self.classes == CLASS_ANNULUS
         else:
@@ -471,6 +133,23 @@ class CellLyapunovCertificate(LyapunovCertificate):
            boundary leaves of the box and ``n_random`` seeded random leaves of every class
            (``full=True``: on all leaves), re-derive the class and check sup L_f V ≤ −m and
            sup |∂V/∂x̃| ≤ G with the law's enclosure of u.  Margin: the smallest relative slack.
+
+        Parameters
+        ----------
+        n_critical : int, optional
+            Number of critical leaves re-checked for m and for G.
+        n_random : int, optional
+            Number of random leaves (and of random boundary leaves) re-checked.
+        full : bool, optional
+            Re-check every leaf.
+        seed : int, optional
+            Seed of the random choice of leaves.
+
+        Returns
+        -------
+        Verdict
+            ``verified``, the smallest relative slack as margin, and what was checked; an error during
+            the check is a failed verdict, not an exception.
         """
         method = ("exact dyadic tiling check + mpmath.iv re-evaluation "
                   + ("on all leaves" if full else
@@ -585,7 +264,20 @@ def _smaller(e: sp.Expr) -> sp.Expr:
 
 
 def derived_expressions(V: sp.Expr, ff: FeedbackField) -> dict[str, sp.Expr]:
-    """V, ∇V, second derivatives, a = ∇V·f₀, g = ∇V·f₁ (so L_f V = a + u g) and ∇a, ∇g (sympy)."""
+    """V, ∇V, second derivatives, a = ∇V·f₀, g = ∇V·f₁ (so L_f V = a + u g) and ∇a, ∇g (sympy).
+
+    Parameters
+    ----------
+    V : sympy expression
+        V in the symbols ``xt``, ``yt``.
+    ff : FeedbackField
+        The feedback system (9), f = f₀ + u f₁.
+
+    Returns
+    -------
+    dict of str to sympy expression
+        ``V``, ``Vx``, ``Vy``, ``Vxx``, ``Vxy``, ``Vyy``, ``a``, ``g``, ``ax``, ``ay``, ``gx``, ``gy``.
+    """
     Vx, Vy = sp.diff(V, XT), sp.diff(V, YT)
     a = _smaller(Vx * ff.f0[0] + Vy * ff.f0[1])
     g = _smaller(Vx * ff.f1[0] + Vy * ff.f1[1])
@@ -678,30 +370,51 @@ def certify_lyapunov_cells(
 
     Parameters
     ----------
-    problem, law
-        The problem (its feedback system (9) is derived from (5)) and a law with ``interval``.
-    V
-        sympy expression in ``xt``, ``yt``; default the strict candidate W of the module
-        docstring with ``mu``, ``beta`` (default μ = 0.2/√c_out, β = 0.5).  With V, levels, mu
-        and beta all omitted: :func:`certify_strict_lyapunov` for the disc x̄² + ȳ² ≤ 25 r²
-        and ψ = 1 (W and its levels optimized for α₀).
-    levels
+    problem : Problem
+        The problem; its feedback system (9) is derived from (5) (:func:`feedback_field`).
+    law : FeedbackLaw
+        The feedback law; it must have an interval enclosure (``law.interval``).
+    V : sympy expression, optional
+        V in the symbols ``xt``, ``yt``; default the strict candidate W of
+        :mod:`designkit.certificates.strict` with ``mu``, ``beta`` (default μ = 0.2/√c_out,
+        β = 0.5).  For W with parameters chosen for the smallest α₀, call
+        :func:`designkit.certificates.strict_search.certify_strict_lyapunov`.
+    levels : (float, float), optional
         (c_in, c_out) with 0 < c_in < c_out; default (25 r², 50 r²).
-    sandwich
-        Optional (k⁻, k⁺) with k⁻ρ² ≤ V ≤ k⁺ρ² everywhere (ρ the distance to the target), proved
-        by the caller (the harmonic family: k± = 1 + h±); intersected with the enclosure of V,
-        which keeps it finite where the formula of V is 0/0 at the target.
-    box_half_width
+    box_half_width : float, optional
         Half-width of the square about the target that contains D_{c_out}.  Default: for W,
         √(c_out/(1 + μh⁻)) (W ≥ ρ²(1 + μh⁻)); otherwise found by doubling from √c_out until
         every box-boundary cell has V > c_out (checked by intervals).
+    n_initial : int, optional
+        Number of level-0 cells per side (about).
+    theta : float, optional
+        Refinement threshold: a cell whose bound is worse than ``theta`` times the best sampled
+        value is bisected.
+    max_depth : int, optional
+        Maximum number of bisection levels.
+    max_cells : int, optional
+        Maximum number of cells.
+    mu, beta : float, optional
+        Parameters μ, β of the default candidate W (only when ``V`` is None).
+    sandwich : (float, float), optional
+        (k⁻, k⁺) with k⁻ρ² ≤ V ≤ k⁺ρ² everywhere (ρ the distance to the target), proved by the
+        caller (the harmonic family: k± = 1 + h±); intersected with the enclosure of V, which
+        keeps it finite where the formula of V is 0/0 at the target.
 
     Returns
     -------
-    CellLyapunovCertificate with ``status`` ``"verified_bound"`` (m > 0 certified),
-    ``"not_strict"`` (a cell centre in the annulus has L_f V ≥ −1e−9·scale: m = 0, the witness
-    point is stored) or ``"failed"`` (refinement budget exhausted before every annulus cell
-    certified L_f V < 0; m = 0 and the message says where).  Never raises on numerical trouble.
+    CellLyapunovCertificate
+        ``status`` ``"verified_bound"`` (m > 0 certified), ``"not_strict"`` (a cell centre in
+        the annulus has L_f V ≥ −1e−9·scale: m = 0, the witness point is stored) or
+        ``"failed"`` (refinement budget exhausted before every annulus cell certified
+        L_f V < 0; m = 0 and the message says where).  Never raises on numerical trouble.
+
+    Raises
+    ------
+    ValueError
+        If the law is not a FeedbackLaw or has no interval enclosure, the levels are not
+        0 < c_in < c_out, V has symbols other than xt, yt, or the problem has no feedback
+        system (9).
     """
     t0 = time.perf_counter()
     ff = feedback_field(problem)
@@ -710,10 +423,6 @@ def certify_lyapunov_cells(
     if law.interval_fn is None:
         raise ValueError(f"law {law.name!r} has no interval enclosure (law.interval); cells need one")
     r = problem.r
-    if V is None and levels is None and mu is None and beta is None and sandwich is None:
-        # nothing chosen: the optimized strict construction for the disc x̄² + ȳ² ≤ 25 r², ψ = 1
-        return certify_strict_lyapunov(problem, law, 25 * r * r, 1.0, **(
-            {} if box_half_width is None else {"box_half_width": box_half_width}))
     if levels is None:
         levels = (25 * r * r, 50 * r * r)
     try:
@@ -897,21 +606,15 @@ def _failed(problem: Problem, law: FeedbackLaw, V: sp.Expr, levels: tuple[float,
 
 
 def _lo(x: Any) -> Any:
-    from mpmath import mpf
-
     return mpf(x.a)
 
 
 def _hi(x: Any) -> Any:
-    from mpmath import mpf
-
     return mpf(x.b)
 
 
 def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
     """Re-evaluate class, sup L_f V and sup |∂V/∂x̃| on the leaves ``idx`` with mpmath.iv."""
-    from mpmath import iv, mpf
-
     ff = feedback_field(cert.problem)
     d = derived_expressions(cert.V, ff)
     exprs = [d[k] for k in ("V", "Vx", "Vy", "a", "g", "Vxx", "Vxy", "Vyy", "ax", "ay", "gx", "gy")]
@@ -987,76 +690,3 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
             "slack_m": worst_m, "slack_G": worst_g, "slack_class": worst_cls}
 
 
-def certify_strict_lyapunov(problem: Problem, law: FeedbackLaw, level: float, psi: float, *,
-                            outer_level: float | None = None, outer_ratio: float | None = None,
-                            quick: bool = False, family: str = "auto", **cell_kw: Any
-                            ) -> CellLyapunovCertificate:
-    """Construct a strict W for (9) (chosen for the smallest α₀) and certify it on D_{k+1} \\ D_k.
-
-    ``family``: ``"beta"`` (W = V₀ + μ(ρȳ − βx̄ȳ), μ, β by Nelder–Mead on a proxy),
-    ``"harmonic"`` (W = ρ²(1 + h(φ)), h a trigonometric polynomial of order 4 from a linear
-    program, :func:`choose_harmonic`; it contains the β family) or ``"auto"`` (both; the one with
-    the smaller proxy α₀ is certified).
-
-    ``level`` = c: D_k = {W ≤ c_in} with c_in = c(1 + h⁺) ⊇ the disc {x̄² + ȳ² ≤ c} (h⁺ a rigorous
-    upper bound of h); D_{k+1} = {W ≤ c_out} with c_out = ``outer_level`` (in W units) if given,
-    else q·c_in with q = ``outer_ratio`` or the optimized ratio.
-    """
-    c = float(level)
-    if not (math.isfinite(c) and c > 0):
-        raise ValueError(f"level must be a positive number; got level={level!r}")
-    p = float(psi)
-    if not (math.isfinite(p) and p > 0):
-        raise ValueError(f"psi must be a positive number; got psi={psi!r}")
-    if family not in ("auto", "beta", "harmonic"):
-        raise ValueError(f"family must be 'auto', 'beta' or 'harmonic'; got {family!r}")
-    t0 = time.perf_counter()
-    q_fixed = outer_ratio
-    choice: dict[str, Any] = {}
-    if family in ("auto", "beta"):
-        prm = choose_strict_parameters(problem, law, c, p, outer_ratio=q_fixed,
-                                       n_rho=24 if quick else 48, n_phi=96 if quick else 192)
-        choice["beta"] = prm
-    if family in ("auto", "harmonic"):
-        hp_ = choose_harmonic(problem, law, c, p, outer_ratio=q_fixed,
-                              n_rho=8 if quick else 12, n_phi=128 if quick else 256)
-        if math.isfinite(hp_["proxy_alpha0"]):
-            choice["harmonic"] = hp_
-    if not choice:
-        raise ValueError("no strict candidate found")  # pragma: no cover - beta always returns
-    kind = min(choice, key=lambda k: choice[k]["proxy_alpha0"])
-    params = choice[kind]
-    if kind == "beta":
-        mu, beta = params["mu"], params["beta"]
-        coeffs = np.array([mu, 0.0, 0.0, -0.5 * mu * beta])
-        hm, hp = h_range(beta)
-        hm, hp = mu * hm, mu * hp
-    else:
-        coeffs = np.array(params["coeffs"])
-        hm, hp = harmonic_h_range(coeffs)
-    c_in = c * (1 + hp)
-    if outer_level is not None:
-        c_out = float(outer_level)
-        if not c_out > c_in:
-            raise ValueError(f"outer_level must exceed the inner W-level c_in = {c_in:.6g}; "
-                             f"got {outer_level!r}")
-    else:
-        c_out = params["q"] * c_in
-    if quick:
-        cell_kw.setdefault("n_initial", 32)
-        cell_kw.setdefault("max_cells", 40_000)
-        cell_kw.setdefault("max_depth", 6)
-    if kind == "beta":
-        cert = certify_lyapunov_cells(problem, law, None, (c_in, c_out), mu=mu, beta=beta, **cell_kw)
-        cert.data["harmonics"] = coeffs.tolist()  # the same W: a₁ = μ, b₂ = −μβ/2
-    else:
-        W = harmonic_lyapunov_candidate(problem, coeffs)
-        cell_kw.setdefault("box_half_width", math.sqrt(c_out / (1 + hm)) * 1.02 + 1e-9)
-        cert = certify_lyapunov_cells(problem, law, W, (c_in, c_out), sandwich=(1 + hm, 1 + hp),
-                                      **cell_kw)
-        cert.data.update({"construction": "W = rho^2 (1 + sum_j a_j cos(j phi) + b_j sin(j phi))",
-                          "harmonics": coeffs.tolist(), "h_range": [hm, hp]})
-    cert.data.update({"disc_level": c, "family": kind, "parameter_choice": choice,
-                      "inner_level_rule": "c_in = level·(1 + h⁺): W ≤ ρ²(1 + h⁺) ≤ c_in on the disc",
-                      "total_time_s": time.perf_counter() - t0})
-    return cert

@@ -54,7 +54,18 @@ class Interval:
 
     @staticmethod
     def point(x: Any) -> Interval:
-        """The degenerate interval [x, x] (x exactly representable: it is a float already)."""
+        """The degenerate interval [x, x] (x exactly representable: it is a float already).
+
+        Parameters
+        ----------
+        x : ndarray
+            The values.
+
+        Returns
+        -------
+        Interval
+            [x, x].
+        """
         a = np.asarray(x, dtype=float)
         return Interval(a, a)
 
@@ -122,7 +133,18 @@ class Interval:
         return Interval(np.maximum(_down(a.lo * a.lo), 0.0), _up(a.hi * a.hi))
 
     def ipow(self, n: int) -> Interval:
-        """Xⁿ for an integer n (repeated outward-rounded products; n < 0 via the reciprocal)."""
+        """Xⁿ for an integer n (repeated outward-rounded products; n < 0 via the reciprocal).
+
+        Parameters
+        ----------
+        n : int
+            The exponent.
+
+        Returns
+        -------
+        Interval
+            An enclosure of Xⁿ.
+        """
         if n == 0:
             return Interval.point(np.ones(np.broadcast(self.lo, self.hi).shape))
         if n < 0:
@@ -143,7 +165,18 @@ class Interval:
         return Interval(np.maximum(_down(np.sqrt(lo)), 0.0), _up(np.sqrt(hi)))
 
     def intersect(self, o: Interval) -> Interval:
-        """X ∩ Y where both are known to contain the same quantity."""
+        """X ∩ Y where both are known to contain the same quantity.
+
+        Parameters
+        ----------
+        o : Interval
+            Another enclosure of the same quantity.
+
+        Returns
+        -------
+        Interval
+            X ∩ Y, elementwise (max of the lower ends, min of the upper ends).
+        """
         return Interval(np.fmax(self.lo, o.lo), np.fmin(self.hi, o.hi))
 
     def scale_abs_max(self) -> np.ndarray:
@@ -178,7 +211,18 @@ def _pow_directed(x: np.ndarray, n: int, down: bool) -> np.ndarray:
 
 
 def const_interval(value: Any) -> Interval:
-    """A rigorous enclosure of a sympy number (a point when it is exactly a float)."""
+    """A rigorous enclosure of a sympy number (a point when it is exactly a float).
+
+    Parameters
+    ----------
+    value : sympy number
+        The constant.
+
+    Returns
+    -------
+    Interval
+        An enclosure of it.
+    """
     v = value if isinstance(value, sp.Basic) else sp.sympify(value)
     if isinstance(v, sp.Float):
         v = sp.Rational(v)  # the exact binary value the Float holds
@@ -259,6 +303,18 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
 
     Structurally equal subexpressions are evaluated once (the evaluation memo is keyed by the
     sympy node, which hashes structurally); the enclosure does not depend on that.
+
+    Parameters
+    ----------
+    exprs : sequence of sympy expressions
+        Built from +, ×, integer powers, √ and Abs.
+    symbols : sequence of symbols
+        The arguments, in order.
+
+    Returns
+    -------
+    callable
+        ``f(*intervals) -> list of Interval``.
     """
     exprs = [sp.sympify(e) for e in exprs]
     repl: list[tuple[sp.Symbol, sp.Expr]] = []
@@ -287,6 +343,18 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
     Arguments are ``mpmath.iv.mpf`` intervals; constants are entered exactly as rationals
     (``iv.mpf(p)/q``) so the enclosure is rigorous at the working precision ``iv.prec``.
     No CSE here, on purpose: the tree is walked as sympy stores it.
+
+    Parameters
+    ----------
+    exprs : sequence of sympy expressions
+        The expressions.
+    symbols : sequence of symbols
+        The arguments, in order.
+
+    Returns
+    -------
+    callable
+        ``f(*mpmath.iv.mpf) -> list of mpmath.iv.mpf``.
     """
     from mpmath import iv
 
@@ -345,7 +413,22 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
 
 
 def centered(f_center: Interval, grads: Sequence[Interval], deltas: Sequence[Interval]) -> Interval:
-    """Mean-value (centered) form: F(X) ⊂ F(c) + Σ ∂ᵢF(X)(Xᵢ − cᵢ)."""
+    """Mean-value (centered) form: F(X) ⊂ F(c) + Σ ∂ᵢF(X)(Xᵢ − cᵢ).
+
+    Parameters
+    ----------
+    f_center : Interval
+        An enclosure of F at the centre c.
+    grads : sequence of Interval
+        Enclosures of ∂ᵢF over X.
+    deltas : sequence of Interval
+        Xᵢ − cᵢ.
+
+    Returns
+    -------
+    Interval
+        The centered form.
+    """
     out = f_center
     for g, d in zip(grads, deltas, strict=True):
         out = out + g * d

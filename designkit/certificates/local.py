@@ -34,8 +34,10 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit.certificates.base import Verdict
+from designkit.certificates.base import Verdict, exact_gain
+from designkit.claims import timed_check
 from designkit.feedback.law import FeedbackLaw
+from designkit.observers.constant_gain import ConstantGainObserver
 from designkit.systems import Problem
 
 __all__ = ["LocalStabilityResult", "local_stability", "law_gradient_at_target",
@@ -55,6 +57,16 @@ def routh_hurwitz(poly: sp.Poly) -> tuple[bool | None, list[sp.Expr]]:
 
     Returns (decided, determinants); ``decided`` is None when a sign cannot be decided
     (symbolic coefficients without sign information).
+
+    Parameters
+    ----------
+    poly : sympy.Poly
+        The polynomial (its leading coefficient must be nonzero).
+
+    Returns
+    -------
+    (bool or None, list of sympy expressions)
+        Whether every Δᵢ > 0 (None when undecidable), and Δ₁ … Δₙ.
     """
     c = [sp.nsimplify(x) for x in poly.all_coeffs()]
     if c[0] == 0:
@@ -189,6 +201,16 @@ def generic_zhat_block(problem: Problem) -> dict[str, Any]:
     With u(ẑ*_F) = u₀ and ∇u(ẑ*_F) = (u_x, u_y) symbols: the equilibrium condition of (9) at ẑ*_F
     is solved for u₀ (drone: u₀ = 1/r = u_max); u ≤ u_max with equality at an interior point
     forces ∇u = 0, and the block's eigenvalues follow exactly.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (system (5), target z*, feedback coordinates F).
+
+    Returns
+    -------
+    dict
+        ``block`` (the ẑ-block with ∇u = 0), ``eigenvalues``, the solved u₀ and the method.
     """
     s = problem.system
     F = list(problem.feedback_indices)
@@ -306,16 +328,35 @@ class LocalStabilityResult:
 
 
 def local_stability(problem: Problem, law: FeedbackLaw, *, alpha: float = 1.0,
-                    K: np.ndarray | None = None) -> LocalStabilityResult:
+                    K: np.ndarray | None = None, observer: ConstantGainObserver | None = None
+                    ) -> LocalStabilityResult:
     """Jacobian of (8) at P* for ``law`` and the gain K (default the paper's, K = (αI + A')C').
 
-    Returns the blocks, exact ε-block characteristic polynomial and Routh–Hurwitz determinants,
-    the exact ẑ-block eigenvalues (±i u_max when ∇u(target) = 0), the observability rank of
-    (C, M(u*)) and the conclusion of Section 3.1.  Never raises: failures are a status.
+    Parameters
+    ----------
+    problem : Problem
+        The problem (system (5), target, feedback coordinates F).
+    law : FeedbackLaw
+        The feedback law u(ẑ_F).
+    alpha : float, optional
+        The observer's α > 0.
+    K : (n, p) array_like, optional
+        A fixed gain; overrides ``observer``.
+    observer : ConstantGainObserver, optional
+        The gain family K(α) = K₀ + αK₁ (default the paper's, :meth:`ConstantGainObserver.paper`);
+        the gain used is K(``alpha``).
+
+    Returns
+    -------
+    LocalStabilityResult
+        The blocks, exact ε-block characteristic polynomial and Routh–Hurwitz determinants, the
+        exact ẑ-block eigenvalues (±i u_max when ∇u(target) = 0), the observability rank of
+        (C, M(u*)) and the conclusion of Section 3.1.  Never raises: failures (a bad α included)
+        are a status.
     """
     t0 = time.perf_counter()
     try:
-        return _local_stability(problem, law, alpha, K, t0)
+        return _local_stability(problem, law, alpha, K, observer, t0)
     except Exception as exc:  # noqa: BLE001 - reported, not raised
         return LocalStabilityResult(
             law_name=law.name, alpha=float(alpha), jacobian=None, eps_block=None, zhat_block=None,
@@ -326,15 +367,16 @@ def local_stability(problem: Problem, law: FeedbackLaw, *, alpha: float = 1.0,
 
 
 def _local_stability(problem: Problem, law: FeedbackLaw, alpha: float, K: np.ndarray | None,
-                     t0: float) -> LocalStabilityResult:
-    from designkit.observers.gains import paper_gain
-
+                     observer: ConstantGainObserver | None, t0: float) -> LocalStabilityResult:
     s = problem.system
     n = s.n
     F = list(problem.feedback_indices)
     if len(F) != 2:
         raise ValueError(f"the law reads 2 coordinates; the problem feeds back {F}")
-    Kn = paper_gain(s, alpha) if K is None else np.asarray(K, float).reshape(n, s.p)
+    if K is None:
+        Kn = np.array((ConstantGainObserver.paper(s) if observer is None else observer).at(alpha))
+    else:
+        Kn = np.asarray(K, float).reshape(n, s.p)
     A, B, C, Kq = _qmat(s.A), _qmat(s.B), _qmat(s.C), _qmat(Kn)
     others = [j for j in range(n) if j not in F]
     if any(A[i, j] != 0 or B[i, j] != 0 for i in F for j in others):
@@ -429,9 +471,22 @@ LOCAL_STATEMENT = (
 
 
 def claim_local_stability(problem: Problem, law: FeedbackLaw, alpha: float = 1.0) -> Any:
-    """ClaimResult of Section 3.1 for ``law``: exact blocks, generic ẑ-block, symbolic α Hurwitz test."""
-    from designkit.claims import timed_check
+    """ClaimResult of Section 3.1 for ``law``: exact blocks, generic ẑ-block, symbolic α Hurwitz test.
 
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law.
+    alpha : float, optional
+        The α of the numeric Jacobian (the Hurwitz test is also done for a symbolic α > 0).
+
+    Returns
+    -------
+    ClaimResult
+        The claim ``local_stability_3_1`` with its evidence.
+    """
     def body() -> tuple[bool, dict[str, Any], float | None]:
         res = local_stability(problem, law, alpha=alpha)
         v = res.verify()
@@ -440,7 +495,7 @@ def claim_local_stability(problem: Problem, law: FeedbackLaw, alpha: float = 1.0
         a = sp.Symbol("alpha", positive=True)
         s = problem.system
         A, B, C = _qmat(s.A), _qmat(s.B), _qmat(s.C)
-        K = (a * sp.eye(s.n) + A.T) * C.T
+        K = exact_gain(ConstantGainObserver.paper(s), a)
         M = A + _q(problem.u_target) * B - K * C
         lam = sp.Symbol("s")
         hz, dets = routh_hurwitz(sp.Poly((lam * sp.eye(s.n) - M).det(), lam))

@@ -31,9 +31,11 @@ import numpy as np
 import sympy as sp
 from sympy import QQ
 
-from designkit.certificates.base import Verdict
+from designkit.certificates.base import Verdict, exact_gain
 from designkit.certificates.sos import exact_psd, qq_matrix, qq_to_float
-from designkit.observers.gains import observer_error_matrix, paper_gain
+from designkit.claims import timed_check
+from designkit.observers.constant_gain import ConstantGainObserver
+from designkit.observers.gains import observer_error_matrix
 from designkit.systems import StateAffineSystem
 
 __all__ = [
@@ -107,15 +109,29 @@ class ObserverIdentityCertificate:
 
 def paper_observer_certificate(system: StateAffineSystem,
                                alpha: float | sp.Expr | None = None) -> ObserverIdentityCertificate:
-    """The paper's observer certificate (10) for the gain K = (αI + A')C' of :func:`paper_gain`.
+    """The paper's observer certificate (10) for its gain family K(α) = (αI + A')C'.
 
-    With ``alpha=None`` α is a positive symbol; u is always a real symbol, so the identity is
-    proved for every input, including the unobservable u = 0.
+    The gain is :meth:`ConstantGainObserver.paper` of ``system`` (K₀ = A'C', K₁ = C'), made
+    exact by :func:`designkit.certificates.base.exact_gain`; ``verify()`` re-derives K from A
+    and C independently.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    alpha : float or sympy expression, optional
+        α; with ``None`` α is a positive symbol.  u is always a real symbol, so the identity is
+        proved for every input, including the unobservable u = 0.
+
+    Returns
+    -------
+    ObserverIdentityCertificate
+        ½(M + M') and the expected −α C'C, exact.
     """
     a = sp.Symbol("alpha", positive=True) if alpha is None else sp.nsimplify(alpha, rational=True)
     u = sp.Symbol("u", real=True)
     A, B, C = _sym_matrix(system.A), _sym_matrix(system.B), _sym_matrix(system.C)
-    K = (a * sp.eye(system.n) + A.T) * C.T
+    K = exact_gain(ConstantGainObserver.paper(system), a)
     M = A + u * B - K * C
     S = sp.simplify((M + M.T) / 2)
     return ObserverIdentityCertificate(
@@ -139,6 +155,18 @@ def certified_rate(P: np.ndarray, Ms: list[np.ndarray]) -> float:
 
     Uses a Cholesky factor P = LL' (congruent to the symmetric square root); −inf if P is not
     positive definite.
+
+    Parameters
+    ----------
+    P : (n, n) array_like
+        The candidate P (symmetrized).
+    Ms : list of (n, n) ndarray
+        The matrices Mᵢ = A + uᵢB − KC.
+
+    Returns
+    -------
+    float
+        The certified rate λ (−inf when P is not positive definite).
     """
     P = np.asarray(P, float)
     P = 0.5 * (P + P.T)
@@ -263,6 +291,26 @@ def decay_rate_lmi(system: StateAffineSystem, K: np.ndarray, inputs: list[float]
     P = I and the spectral bound minᵢ −max Re λ(M(uᵢ)); each step solves the bounded program of
     the module docstring (cond(P) ≤ ``cond_bound``), and the certified rate of every returned P
     is computed; the best one is returned.  Never raises on solver trouble: the status says.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    K : (n, p) array_like
+        The gain (e.g. ``ConstantGainObserver.paper(system).at(alpha)``).
+    inputs : sequence of float
+        The frozen inputs uᵢ (each checked against the input bounds).
+    cond_bound : float, optional
+        c: the bound I ⪯ P ⪯ cI.
+    rel_tol : float, optional
+        Relative tolerance of the bisection on λ.
+    max_iter : int, optional
+        Maximum number of bisection steps.
+
+    Returns
+    -------
+    DecayRateCertificate
+        The best P found, the rate it certifies and the spectral upper bound.
     """
     t0 = time.perf_counter()
     us = tuple(float(system.check_input(u)) for u in inputs)
@@ -391,6 +439,21 @@ def polytope_dual_certificate(system: StateAffineSystem, K: np.ndarray,
     s ≥ 0 means the strict primal is infeasible.  The numerical Zᵢ are rounded to rationals of
     growing denominator until the exact check of :meth:`PolytopeDualCertificate.verify` passes.
     If s < 0 the primal is (numerically) feasible and no dual certificate exists.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    K : (n, p) array_like
+        The gain.
+    inputs : sequence of float, optional
+        The polytope's vertices (default (u_min, u_max)).
+
+    Returns
+    -------
+    PolytopeDualCertificate
+        Status ``"infeasible"`` with an exactly verified rational dual, ``"feasible"`` when a common
+        P exists, or ``"not_strict"`` / ``"solver_error"`` with the reason.
     """
     import cvxpy as cp
 
@@ -499,13 +562,34 @@ def synthesize_gain(system: StateAffineSystem, u: float | None = None, *,
     κ defaults to the norm of the paper's best gain, K' = (α*, 2, 0) with α* of
     :func:`best_alpha`, for a comparison at equal gain size.  The synthesized K is then
     re-certified on its own by :func:`decay_rate_lmi`.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u : float, optional
+        The frozen input (default u_max).
+    gain_bound : float, optional
+        κ (default the norm of the paper's best gain).
+    cond_bound : float, optional
+        c: the bound I ⪯ P ⪯ cI.
+    rel_tol : float, optional
+        Relative tolerance of the bisection on λ.
+    max_iter : int, optional
+        Maximum number of bisection steps.
+
+    Returns
+    -------
+    GainSynthesisResult
+        K, its re-certified rate and the paper's gain for comparison; a failure is a status.
     """
     import cvxpy as cp
 
     t0 = time.perf_counter()
     uu = float(system.check_input(system.u_max if u is None else u))
-    a_star, rate_star = best_alpha(system, uu)
-    K_paper = paper_gain(system, a_star)
+    family = ConstantGainObserver.paper(system)
+    a_star, rate_star = best_alpha(system, uu, observer=family)
+    K_paper = family.at(a_star)
     kappa = float(np.linalg.norm(K_paper, 2)) if gain_bound is None else float(gain_bound)
     paper = {"alpha_star": a_star, "K": K_paper.ravel().tolist(), "spectral_rate": rate_star,
              "norm_K": float(np.linalg.norm(K_paper, 2))}
@@ -566,18 +650,36 @@ def synthesize_gain(system: StateAffineSystem, u: float | None = None, *,
 
 
 def best_alpha(system: StateAffineSystem, u: float | None = None,
-               bounds: tuple[float, float] = (1e-3, 100.0)) -> tuple[float, float]:
-    """α* maximizing the exact decay rate −max Re λ(A + uB − K(α)C) of the paper's family.
+               bounds: tuple[float, float] = (1e-3, 100.0), *,
+               observer: ConstantGainObserver | None = None) -> tuple[float, float]:
+    """α* maximizing the exact decay rate −max Re λ(A + uB − K(α)C) of a gain family.
 
     Golden-section search (scipy ``minimize_scalar``, bounded) on the spectral rate, which is
-    unimodal in α for the drone; returns (α*, rate).
+    unimodal in α for the drone, after a coarse log grid of 200 points.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    u : float, optional
+        The frozen input (default u_max).
+    bounds : (float, float), optional
+        The α interval searched.
+    observer : ConstantGainObserver, optional
+        The gain family K(α) = K₀ + αK₁ (default the paper's, K' = (α, 2, 0) for the drone).
+
+    Returns
+    -------
+    (float, float)
+        (α*, rate).
     """
     from scipy.optimize import minimize_scalar
 
     uu = system.u_max if u is None else float(u)
+    family = ConstantGainObserver.paper(system) if observer is None else observer
 
     def neg(a: float) -> float:
-        return -spectral_rate(observer_error_matrix(system, paper_gain(system, a), uu))
+        return -spectral_rate(family.error_matrix(uu, a))
 
     # coarse log grid first (the rate is a max of branches, non-smooth at its peak)
     grid = np.geomspace(bounds[0], bounds[1], 200)
@@ -589,12 +691,35 @@ def best_alpha(system: StateAffineSystem, u: float | None = None,
 
 
 def decay_rate_curve(system: StateAffineSystem, alphas: np.ndarray | list[float], u: float | None = None,
-                     *, cond_bound: float = 1e4, rel_tol: float = 1e-7) -> dict[str, Any]:
-    """λ(α) at input u (default u_max): LMI-certified rate and spectral rate for each α."""
+                     *, cond_bound: float = 1e4, rel_tol: float = 1e-7,
+                     observer: ConstantGainObserver | None = None) -> dict[str, Any]:
+    """λ(α) at input u (default u_max): LMI-certified rate and spectral rate for each α.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    alphas : array_like
+        The α values.
+    u : float, optional
+        The frozen input (default u_max).
+    cond_bound : float, optional
+        Bound on cond(P) in :func:`decay_rate_lmi`.
+    rel_tol : float, optional
+        Relative tolerance of the bisection in :func:`decay_rate_lmi`.
+    observer : ConstantGainObserver, optional
+        The gain family K(α) = K₀ + αK₁ (default the paper's).
+
+    Returns
+    -------
+    dict
+        Lists ``alpha``, ``lmi_rate``, ``spectral_rate``, ``status``.
+    """
     uu = system.u_max if u is None else float(u)
+    family = ConstantGainObserver.paper(system) if observer is None else observer
     out: dict[str, list[Any]] = {"alpha": [], "lmi_rate": [], "spectral_rate": [], "status": []}
     for a in alphas:
-        c = decay_rate_lmi(system, paper_gain(system, float(a)), [uu], cond_bound=cond_bound,
+        c = decay_rate_lmi(system, family.at(float(a)), [uu], cond_bound=cond_bound,
                            rel_tol=rel_tol)
         out["alpha"].append(float(a))
         out["lmi_rate"].append(c.decay_rate)
@@ -615,8 +740,18 @@ POLYTOPE_STATEMENT = ("No P ≻ 0 gives (A + uB − KC)'P + P(A + uB − KC) ≺
 
 
 def claim_observer_identity(system: StateAffineSystem) -> Any:
-    """ClaimResult: identity (10), exact, α and u symbolic; compared with an independent −α e₁₁."""
-    from designkit.claims import timed_check
+    """ClaimResult: identity (10), exact, α and u symbolic; compared with an independent −α e₁₁.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+
+    Returns
+    -------
+    ClaimResult
+        The claim ``observer_identity_10``.
+    """
 
     def body() -> tuple[bool, dict[str, Any], float | None]:
         cert = paper_observer_certificate(system)
@@ -625,7 +760,7 @@ def claim_observer_identity(system: StateAffineSystem) -> Any:
         e11 = sp.zeros(system.n, system.n)
         e11[0, 0] = 1
         matches_paper = sp.simplify(cert.symmetric_part + a * e11) == sp.zeros(system.n, system.n)
-        K = (a * sp.eye(system.n) + cert.A.T) * cert.C.T
+        K = exact_gain(ConstantGainObserver.paper(system), a)
         return (v.verified and bool(matches_paper),
                 {"symmetric_part": str(cert.symmetric_part.tolist()), "K'": str(K.T.tolist()),
                  "equals_minus_alpha_e11": bool(matches_paper), "verdict": v.to_dict()},
@@ -638,14 +773,27 @@ def claim_observer_identity(system: StateAffineSystem) -> Any:
 
 def claim_polytope_singular(system: StateAffineSystem,
                             alphas: tuple[float, ...] = (0.5, 1.0, 3.0, 30.0)) -> Any:
-    """ClaimResult: the ±u_max common-P program is infeasible for each α, by an exact dual."""
-    from designkit.claims import timed_check
+    """ClaimResult: the ±u_max common-P program is infeasible for each α, by an exact dual.
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5).
+    alphas : tuple of float, optional
+        The α of the paper's family K' = (α, 2, 0) to check.
+
+    Returns
+    -------
+    ClaimResult
+        The claim ``observer_polytope_singular``.
+    """
+    family = ConstantGainObserver.paper(system)
 
     def body() -> tuple[bool, dict[str, Any], float | None]:
         ev: dict[str, Any] = {}
         ok = True
         for a in alphas:
-            c = polytope_dual_certificate(system, paper_gain(system, a))
+            c = polytope_dual_certificate(system, family.at(a))
             v = c.verify()
             ev[f"alpha={a:g}"] = {"status": c.status, "dual_verified": v.verified,
                                   "Z": c.to_dict()["Z"], "eig_S": v.details.get("eig_S")}
@@ -677,7 +825,7 @@ def _report_observer(problem: Any, alpha: float, quick: bool) -> Any:
     s = problem.system
     um = problem.u_target
     ident = paper_observer_certificate(s)
-    K = paper_gain(s, alpha)
+    K = ConstantGainObserver.paper(s).at(alpha)
     rate = decay_rate_lmi(s, K, [um])
     poly = polytope_dual_certificate(s, K)
     a_star, r_star = best_alpha(s, um)

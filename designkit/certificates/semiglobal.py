@@ -43,19 +43,22 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit.certificates.base import LyapunovCertificate, Verdict
+from designkit.certificates.base import LyapunovCertificate, Verdict, exact_gain
 from designkit.certificates.cells import (
     CLASS_ANNULUS,
     CLASS_OUTSIDE,
-    XT,
-    YT,
     CellLyapunovCertificate,
     certify_lyapunov_cells,
-    certify_strict_lyapunov,
-    feedback_field,
 )
+from designkit.certificates.feedback_field import XT, YT, feedback_field
 from designkit.certificates.intervals import Interval, compile_interval
+from designkit.certificates.lemma1 import alpha_threshold, lemma1_bound
+from designkit.certificates.lemma1 import lemma1_bound_iv as _lemma1_bound_iv  # the name report_data uses
+from designkit.certificates.local import local_stability
+from designkit.certificates.strict_search import certify_strict_lyapunov
 from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.recommended import recommended_law
+from designkit.observers.constant_gain import ConstantGainObserver
 from designkit.systems import Problem
 
 __all__ = [
@@ -70,65 +73,11 @@ __all__ = [
 
 
 # ---------------------------------------------------------------------------------------------
-# Lemma 1 and the threshold
-# ---------------------------------------------------------------------------------------------
-
-
-def lemma1_bound(alpha: float, tau: float, c1: float = 2.0) -> float:
-    """sup_{t>τ} [e^{−αt} + c₁(1 − e^{−αt})/α]: Lemma 1's bound on |ε₁(t)|/ψ after τ.
-
-    c₁ = 2 for the drone (ε̇₁ = −αε₁ + 2ε₂).  For α ≤ c₁ the bracket increases to c₁/α.
-    """
-    if not (alpha > 0 and tau >= 0):
-        raise ValueError(f"alpha must be > 0 and tau >= 0; got alpha={alpha!r}, tau={tau!r}")
-    if alpha <= c1:
-        return c1 / alpha
-    return math.exp(-alpha * tau) * (1 - c1 / alpha) + c1 / alpha
-
-
-def alpha_threshold(*, m: float, G: float, psi: float, tau: float, k1: float = 2.0, c1: float = 2.0
-                    ) -> float:
-    """The smallest α₀ with k₁ G ψ · lemma1_bound(α, τ) ≤ m for all α > α₀ (k₁ = 2 for (8)).
-
-    With θ = m/(k₁Gψ): if θ ≥ 1, α₀ = c₁/θ (closed form, the α ≤ c₁ branch); else the root of
-    lemma1_bound(α, τ) = θ on (c₁, ∞) by Brent's method to 1e−12 relative, then moved up by
-    1e−9 relative so that the inequality holds strictly at the returned value.  ∞ if m ≤ 0.
-    """
-    from scipy.optimize import brentq
-
-    if not (m > 0 and G > 0 and psi > 0 and tau > 0) or not all(
-            math.isfinite(v) for v in (m, G, psi, tau)):
-        return math.inf
-    theta = m / (k1 * G * psi)
-    if theta >= 1:
-        return c1 / theta * (1 + 1e-9)
-
-    def f(a: float) -> float:
-        return lemma1_bound(a, tau, c1) - theta
-
-    hi = 2 * c1
-    while f(hi) > 0:
-        hi *= 2
-        if hi > 1e15:
-            return math.inf
-    return brentq(f, c1, hi, xtol=1e-14, rtol=1e-13) * (1 + 1e-9)
-
-
-def _lemma1_bound_iv(alpha: float, tau: float, c1: float) -> Any:
-    from mpmath import iv
-
-    a = iv.mpf(alpha)
-    if alpha <= c1:
-        return iv.mpf(c1) / a
-    return iv.exp(-a * iv.mpf(tau)) * (1 - iv.mpf(c1) / a) + iv.mpf(c1) / a
-
-
-# ---------------------------------------------------------------------------------------------
 # The parts of Sections 3.1–3.2 the conclusion needs
 # ---------------------------------------------------------------------------------------------
 
 
-def error_structure(problem: Problem) -> dict[str, Any]:
+def error_structure(problem: Problem, observer: ConstantGainObserver | None = None) -> dict[str, Any]:
     """Identity (10), the ε₁-equation constants and observability at ±u_max, exactly (sympy).
 
     * sym(A + uB − KC) = −α C'C for u = ±u_max (affine in u, so on the whole segment): (10).
@@ -136,6 +85,20 @@ def error_structure(problem: Problem) -> dict[str, Any]:
       c₁ = max_{u=±u_max} ‖c‖ (drone: 2).
     * det of the observability matrix of (C, M(u)) as a polynomial in (α, u), and its value at
       u = ±u_max: nonzero for every α > 0 means observable (Sections 3.1, 3.2).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its system (5)).
+    observer : ConstantGainObserver, optional
+        The gain family K(α) = K₀ + αK₁; default the paper's, K = (αI + A')C'.
+
+    Returns
+    -------
+    dict
+        ``identity_10``, ``row1_diag_is_minus_alpha``, ``row1_offdiag_alpha_free`` (bools), ``c1``,
+        ``observability_det`` and per bound u = ±u_max ``observability`` (the determinant and
+        whether it is nonzero for every α > 0), ``method``.
     """
     s = problem.system
     n = s.n
@@ -143,7 +106,7 @@ def error_structure(problem: Problem) -> dict[str, Any]:
     A = sp.Matrix(s.A).applyfunc(sp.nsimplify)
     B = sp.Matrix(s.B).applyfunc(sp.nsimplify)
     C = sp.Matrix(s.C).applyfunc(sp.nsimplify)
-    K = (al * sp.eye(n) + A.T) * C.T
+    K = exact_gain(ConstantGainObserver.paper(s) if observer is None else observer, al)
     M = A + u * B - K * C
     sym = sp.simplify((M + M.T) / 2 + al * C.T * C)
     identity_10 = all(sp.simplify(sym.subs(u, v)) == sp.zeros(n, n) for v in (s.u_min, s.u_max))
@@ -253,6 +216,18 @@ class SemiGlobalCertificate:
             return Verdict(False, None, method, f"verification error: {type(exc).__name__}: {exc}")
 
     def to_dict(self, verdict: Verdict | None = None) -> dict[str, Any]:
+        """JSON-ready description of the chain and its verification.
+
+        Parameters
+        ----------
+        verdict : Verdict, optional
+            A verdict already computed (default: :meth:`verify` runs now).
+
+        Returns
+        -------
+        dict
+            α₀ and every ingredient, the guarantee, the checks and the verification.
+        """
         v = self.verify() if verdict is None else verdict
         return {
             "alpha_0": self.alpha_0, "R": self.R, "tau": self.tau, "dist": self.dist, "m": self.m,
@@ -319,16 +294,24 @@ def _R_mp_check(sg: SemiGlobalCertificate, full: bool = False, n: int = 32) -> d
 
 
 def default_law(problem: Problem) -> FeedbackLaw:
-    """designkit.feedback.recommended_law(problem) if it exists, else the paper's law."""
-    import designkit.feedback as fb
+    """The law the semi-global certificate uses by default: designkit's recommended law.
 
-    fn = getattr(fb, "recommended_law", None)
-    if fn is not None:
-        try:
-            return fn(problem)
-        except Exception:  # noqa: BLE001 - fall back to the paper's law
-            pass
-    return fb.maillot_law(problem)
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    FeedbackLaw
+        :func:`designkit.feedback.recommended_law` of ``problem``.
+
+    Raises
+    ------
+    ValueError
+        If the recommended law cannot be built for ``problem`` (no silent switch to another law).
+    """
+    return recommended_law(problem)
 
 
 def semiglobal_certificate(
@@ -352,6 +335,37 @@ def semiglobal_certificate(
     "harmonic"; see :func:`certify_strict_lyapunov`).  Bad arguments raise ValueError naming
     them; numerical failure
     gives ``status="failed"`` with the reason.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law.
+    psi : float
+        ψ > 0: ‖ẑ(0) − z(0)‖ ≤ ψ in B.
+    level : float, optional
+        c: the disc {x̄² + ȳ² ≤ c} inside D_k (constructed W).
+    certificate : LyapunovCertificate, optional
+        A given Lyapunov certificate instead of the constructed W.
+    outer_level : float, optional
+        c_out in W units.
+    outer_ratio : float, optional
+        q = c_out/c_in.
+    quick : bool, optional
+        Coarser construction, and the local-stability check skipped.
+    family : {"auto", "beta", "harmonic"}, optional
+        The strict construction.
+
+    Returns
+    -------
+    SemiGlobalCertificate
+        Status ``"ok"`` with α₀ and every ingredient, or ``"failed"`` with the reason.
+
+    Raises
+    ------
+    ValueError
+        If ``psi``, ``law``, ``level``/``certificate`` or the problem's injection is invalid.
     """
     t0 = time.perf_counter()
     try:
@@ -384,8 +398,6 @@ def semiglobal_certificate(
     try:
         if quick:
             raise RuntimeError("skipped in quick mode")
-        from designkit.certificates.local import local_stability
-
         loc = local_stability(problem, law, alpha=1.0)
         checks["local"] = {"status": loc.status, "conclusion": loc.conclusion,
                            "source": "designkit.certificates.local.local_stability"}

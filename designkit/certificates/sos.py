@@ -20,7 +20,20 @@ __all__ = ["to_qq", "qq_matrix", "exact_psd", "ExactPSD", "qq_to_float"]
 
 
 def to_qq(x: Any, max_den: int | None = None) -> Any:
-    """The rational ``x`` as an element of sympy's QQ (floats exactly, or limited denominator)."""
+    """The rational ``x`` as an element of sympy's QQ (floats exactly, or limited denominator).
+
+    Parameters
+    ----------
+    x : number
+        A float, int, Fraction or anything QQ converts.
+    max_den : int, optional
+        Limit the denominator (``Fraction.limit_denominator``).
+
+    Returns
+    -------
+    element of QQ
+        The rational.
+    """
     if isinstance(x, Fraction):
         f = x
     elif isinstance(x, (int, np.integer)):
@@ -42,12 +55,38 @@ def to_qq(x: Any, max_den: int | None = None) -> Any:
 
 
 def qq_to_float(x: Any) -> float:
-    """Nearest float of a QQ element."""
+    """Nearest float of a QQ element.
+
+    Parameters
+    ----------
+    x : element of QQ
+        The rational.
+
+    Returns
+    -------
+    float
+        Its nearest float.
+    """
     return float(QQ.to_sympy(x))
 
 
 def qq_matrix(a: Any, max_den: int | None = None, symmetrize: bool = False) -> list[list[Any]]:
-    """A nested list of QQ elements from a 2-D array; optionally the exact symmetric part."""
+    """A nested list of QQ elements from a 2-D array; optionally the exact symmetric part.
+
+    Parameters
+    ----------
+    a : 2-D array_like
+        The matrix.
+    max_den : int, optional
+        Limit the denominators.
+    symmetrize : bool, optional
+        Return the exact symmetric part ½(Q + Q').
+
+    Returns
+    -------
+    list of lists
+        The QQ entries.
+    """
     arr = np.asarray(a, dtype=float)
     m = [[to_qq(v, max_den) for v in row] for row in arr]
     if symmetrize:
@@ -84,6 +123,16 @@ def exact_pd_bareiss(q: Sequence[Sequence[Any]]) -> ExactPSD | None:
     z_ij ← (z_kk z_ij − z_ik z_kj) / z_{k−1,k−1} (exact division) yields the leading principal
     minors Δ_k as its pivots; Q ≻ 0 ⇔ Δ_k > 0 for all k.  Returns None when some Δ_k ≤ 0 (the
     caller then decides semidefiniteness by :func:`exact_psd`'s rational LDLᵀ).
+
+    Parameters
+    ----------
+    q : square nested sequence
+        The symmetric rational matrix.
+
+    Returns
+    -------
+    ExactPSD or None
+        The outcome when Q is positive definite, None when it is not (then use :func:`exact_psd`).
     """
     n = len(q)
     den = 1
@@ -118,6 +167,16 @@ def exact_psd(q: Sequence[Sequence[Any]]) -> ExactPSD:
     decided fast by :func:`exact_pd_bareiss` (integer arithmetic); otherwise rational LDLᵀ.
     Returns the smallest positive pivot (a float, for the margin); ``psd=False`` with the reason
     otherwise.
+
+    Parameters
+    ----------
+    q : square nested sequence
+        The symmetric rational matrix.
+
+    Returns
+    -------
+    ExactPSD
+        ``psd``, the smallest positive pivot, the rank and, if not PSD, why.
     """
     n = len(q)
     for i in range(n):
@@ -182,12 +241,38 @@ def qpoly_add(*ps: QPoly) -> QPoly:
 
 
 def qpoly_scale(p: QPoly, s: Any) -> QPoly:
-    """s · p, exactly."""
+    """s · p, exactly.
+
+    Parameters
+    ----------
+    p : QPoly
+        The polynomial.
+    s : element of QQ
+        The factor.
+
+    Returns
+    -------
+    QPoly
+        s · p.
+    """
     return {m: c * s for m, c in p.items() if c * s != 0}
 
 
 def qpoly_mul(p: QPoly, q: QPoly) -> QPoly:
-    """p · q, exactly."""
+    """p · q, exactly.
+
+    Parameters
+    ----------
+    p : QPoly
+        First factor.
+    q : QPoly
+        Second factor.
+
+    Returns
+    -------
+    QPoly
+        p · q.
+    """
     out: QPoly = {}
     for m1, c1 in p.items():
         for m2, c2 in q.items():
@@ -197,7 +282,20 @@ def qpoly_mul(p: QPoly, q: QPoly) -> QPoly:
 
 
 def qpoly_diff(p: QPoly, var: int) -> QPoly:
-    """∂p/∂x_var, exactly."""
+    """∂p/∂x_var, exactly.
+
+    Parameters
+    ----------
+    p : QPoly
+        The polynomial.
+    var : int
+        Index of the variable.
+
+    Returns
+    -------
+    QPoly
+        ∂p/∂x_var.
+    """
     out: QPoly = {}
     for m, c in p.items():
         if m[var] > 0:
@@ -208,7 +306,20 @@ def qpoly_diff(p: QPoly, var: int) -> QPoly:
 
 
 def qpoly_gram(basis: Sequence[Mono], Q: Sequence[Sequence[Any]]) -> QPoly:
-    """m(x)' Q m(x) for the monomial vector ``basis``, exactly."""
+    """m(x)' Q m(x) for the monomial vector ``basis``, exactly.
+
+    Parameters
+    ----------
+    basis : sequence of monomials
+        The monomial vector m(x).
+    Q : square nested sequence
+        The rational Gram matrix.
+
+    Returns
+    -------
+    QPoly
+        m(x)' Q m(x).
+    """
     out: QPoly = {}
     n = len(basis)
     for a in range(n):
@@ -221,7 +332,20 @@ def qpoly_gram(basis: Sequence[Mono], Q: Sequence[Sequence[Any]]) -> QPoly:
 
 
 def qpoly_from_sympy(expr: Any, gens: Sequence[Any]) -> QPoly:
-    """Exact QPoly of a sympy polynomial expression with rational coefficients."""
+    """Exact QPoly of a sympy polynomial expression with rational coefficients.
+
+    Parameters
+    ----------
+    expr : sympy expression
+        A polynomial with rational coefficients.
+    gens : sequence of symbols
+        The variables, in order.
+
+    Returns
+    -------
+    QPoly
+        Its exact coefficients.
+    """
     import sympy as sp
 
     P = sp.Poly(sp.expand(expr), *gens, domain="QQ")
@@ -229,7 +353,20 @@ def qpoly_from_sympy(expr: Any, gens: Sequence[Any]) -> QPoly:
 
 
 def qpoly_to_sympy(p: QPoly, gens: Sequence[Any]) -> Any:
-    """The sympy expression of a QPoly."""
+    """The sympy expression of a QPoly.
+
+    Parameters
+    ----------
+    p : QPoly
+        The polynomial.
+    gens : sequence of sympy expressions
+        What to substitute for the variables.
+
+    Returns
+    -------
+    sympy expression
+        The polynomial.
+    """
     import sympy as sp
 
     return sp.Add(*[QQ.to_sympy(c) * sp.Mul(*[g**e for g, e in zip(gens, m, strict=True)])
@@ -237,7 +374,20 @@ def qpoly_to_sympy(p: QPoly, gens: Sequence[Any]) -> Any:
 
 
 def qpoly_abs_bound(p: QPoly, radius: float) -> float:
-    """Σ |c_α| radius^{|α|} ≥ sup over the box |xᵢ| ≤ radius of |p| (a rigorous float bound)."""
+    """Σ |c_α| radius^{|α|} ≥ sup over the box |xᵢ| ≤ radius of |p| (a rigorous float bound).
+
+    Parameters
+    ----------
+    p : QPoly
+        The polynomial.
+    radius : float
+        Half-width of the box.
+
+    Returns
+    -------
+    float
+        The bound.
+    """
     return float(sum(abs(qq_to_float(c)) * radius ** sum(m) for m, c in p.items())) * (1 + 1e-12)
 
 
@@ -248,6 +398,20 @@ def project_gram(basis: Sequence[Mono], Q: Sequence[Sequence[Any]], target: QPol
     Every entry (a, b) with m_a + m_b = α moves by (target_α − Σ_{m_c+m_d=α} Q_cd) / #α, which
     keeps Q symmetric and makes the identity exact.  Fails (None) when ``target`` has a monomial
     that no product m_a m_b produces.
+
+    Parameters
+    ----------
+    basis : sequence of monomials
+        The monomial vector m.
+    Q : square nested sequence
+        The rational Gram matrix to project.
+    target : QPoly
+        The polynomial m'Q'm must equal.
+
+    Returns
+    -------
+    (list of lists or None, str)
+        The projected Gram matrix (None if the target has a monomial outside m m') and the reason.
     """
     n = len(basis)
     groups: dict[Mono, list[tuple[int, int]]] = {}
@@ -274,7 +438,22 @@ def project_gram(basis: Sequence[Mono], Q: Sequence[Sequence[Any]], target: QPol
 
 
 def monomials(nvars: int, dmin: int, dmax: int) -> list[Mono]:
-    """All exponent tuples with dmin ≤ |α| ≤ dmax, graded lexicographic."""
+    """All exponent tuples with dmin ≤ |α| ≤ dmax, graded lexicographic.
+
+    Parameters
+    ----------
+    nvars : int
+        Number of variables.
+    dmin : int
+        Smallest total degree.
+    dmax : int
+        Largest total degree.
+
+    Returns
+    -------
+    list of tuples
+        The exponent tuples.
+    """
     import itertools
 
     out: list[Mono] = []
@@ -438,7 +617,20 @@ class SOSProgram:
         self._eq: list[tuple[str, Any]] = []
 
     def gram(self, name: str, basis: Sequence[Mono]) -> AffPoly:
-        """A new SOS polynomial m'Qm, Q ⪰ 0, on the monomial ``basis``."""
+        """A new SOS polynomial m'Qm, Q ⪰ 0, on the monomial ``basis``.
+
+        Parameters
+        ----------
+        name : str
+            Name of the Gram block.
+        basis : list of monomials
+            The monomial vector m.
+
+        Returns
+        -------
+        AffPoly
+            m'Qm with a new PSD variable Q.
+        """
         import cvxpy as cp
 
         n = len(basis)
@@ -449,7 +641,20 @@ class SOSProgram:
         return AffPoly(self.space, {name: [(None, self.space.gram_matrix(basis))]})
 
     def scalar(self, name: str, poly: dict[Mono, float] | None = None) -> AffPoly:
-        """A new free scalar s, as the polynomial s · poly (poly defaults to 1)."""
+        """A new free scalar s, as the polynomial s · poly (poly defaults to 1).
+
+        Parameters
+        ----------
+        name : str
+            Name of the scalar.
+        poly : dict, optional
+            The float polynomial it multiplies (default 1).
+
+        Returns
+        -------
+        AffPoly
+            s · poly.
+        """
         import cvxpy as cp
         import scipy.sparse as sps
 
@@ -468,7 +673,20 @@ class SOSProgram:
         return cp.vec(b, order="F") if b.ndim == 2 else cp.reshape(b, (1,), order="F")
 
     def identity(self, name: str, expr: AffPoly) -> None:
-        """Impose expr ≡ 0 (all coefficients)."""
+        """Impose expr ≡ 0 (all coefficients).
+
+        Parameters
+        ----------
+        name : str
+            Name of the identity.
+        expr : AffPoly
+            The affine polynomial that must vanish.
+
+        Returns
+        -------
+        None
+            The equality constraints are recorded.
+        """
         import scipy.sparse as sps
 
         rows = set(np.nonzero(expr.const)[0].tolist())
@@ -500,7 +718,18 @@ class SOSProgram:
         self._problem = cp.Problem(objective, self.constraints + [c for _, c in self._eq])
 
     def solve(self, solvers: Sequence[str] = ("CLARABEL", "SCS")) -> SolveRecord:
-        """Solve; fall back along ``solvers``; never raise.  Residuals measured from the values."""
+        """Solve; fall back along ``solvers``; never raise.  Residuals measured from the values.
+
+        Parameters
+        ----------
+        solvers : tuple of str, optional
+            The cvxpy solvers tried in turn.
+
+        Returns
+        -------
+        SolveRecord
+            Status, objective, time, residuals and which solver answered.
+        """
         import time as _time
         import warnings
 
