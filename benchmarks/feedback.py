@@ -20,14 +20,12 @@ import time
 
 import numpy as np
 
+from designkit.analysis.law_evaluation import evaluate_law, evaluation_states, time_optimal_times
 from designkit.feedback import (
-    evaluate_law,
-    evaluation_states,
     maillot_law,
     recommended_law,
     smooth_step_law,
     synthesize,
-    time_optimal_times,
 )
 from designkit.problems import drone
 

@@ -21,10 +21,9 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
 from designkit.feedback import (
     FeedbackLaw,
-    evaluate_law,
-    evaluation_states,
     half_plane_gas_certificate,
     recommended_law,
     smooth_step_law,

@@ -10,10 +10,10 @@ import pytest
 from typer.testing import CliRunner
 
 from designkit import Problem, StateAffineSystem
+from designkit.analysis.law_evaluation import evaluate_law
 from designkit.cli.main import app
 from designkit.feedback import (
     FeedbackLaw,
-    evaluate_law,
     recommended_law,
     report_data,
     synthesize,

@@ -5,8 +5,9 @@ import pytest
 from scipy.integrate import quad_vec, solve_ivp
 from scipy.linalg import expm
 
+from designkit.analysis.loop_input import closed_loop_input
 from designkit.feedback import smooth_step_law
-from designkit.observability import closed_loop_input, observability_gramian, sliding_gramian
+from designkit.observability import observability_gramian, sliding_gramian
 from designkit.problems import drone
 
 

@@ -7,8 +7,9 @@ reach it; and the time-optimal reference (:mod:`designkit.feedback.time_optimal`
 
 The state-feedback loop (9) is integrated by the shared simulator
 (:func:`designkit.simulation.simulate_feedback_batch`, compiled fast path); ``engine="scipy"``
-(or a missing simulator) uses scipy's LSODA, which copes with the stiffness of the laws'
-transition bands.
+uses scipy's LSODA instead (an independent reference that copes with the stiffness of the laws'
+transition bands).  This module lives in ``analysis`` because it runs the simulator, which sits
+above ``feedback`` in the pipeline.
 """
 
 from __future__ import annotations
@@ -19,9 +20,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.subsystem import feedback_subsystem
+from designkit.feedback.time_optimal import time_optimal
+from designkit.simulation import simulate_feedback_batch
 from designkit.systems import Problem
 
 __all__ = ["LawEvaluation", "evaluation_states", "evaluate_law", "time_optimal_times"]
@@ -49,6 +53,7 @@ class LawEvaluation:
         return float(np.median(self.final_distance)) if self.final_distance.size else math.nan
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready statistics (non-finite times as None)."""
         def num(v: float) -> float | None:
             return v if math.isfinite(v) else None
 
@@ -60,7 +65,29 @@ class LawEvaluation:
 
 
 def evaluation_states(problem: Problem, n: int = 200, seed: int = 0, half_width: float = 10.0) -> np.ndarray:
-    """n states (x̃, ỹ) uniform in [−w r, w r]², w = ``half_width``, from ``default_rng(seed)``."""
+    """n states (x̃, ỹ) uniform in [−w r, w r]², w = ``half_width``, from ``default_rng(seed)``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its radius r).
+    n : int, optional
+        Number of states.
+    seed : int, optional
+        Seed of ``numpy.random.default_rng``.
+    half_width : float, optional
+        w: the square is [−w r, w r]².
+
+    Returns
+    -------
+    ndarray
+        (n, 2) states.
+
+    Raises
+    ------
+    ValueError
+        If ``n`` is not a positive integer.
+    """
     if int(n) != n or n < 1:
         raise ValueError(f"n must be a positive integer; got {n!r}")
     r = problem.r
@@ -69,8 +96,6 @@ def evaluation_states(problem: Problem, n: int = 200, seed: int = 0, half_width:
 
 def _scipy_times(problem: Problem, law: FeedbackLaw, states: np.ndarray, horizon: float,
                  tol_abs: float) -> tuple[np.ndarray, np.ndarray]:
-    from scipy.integrate import solve_ivp
-
     fs = feedback_subsystem(problem)
     tx, ty = fs.target
 
@@ -103,11 +128,36 @@ def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, hori
                  method: str = "auto") -> LawEvaluation:
     """Fraction reaching ‖(x̃, ỹ) − (0, −r)‖ < tol·r within ``horizon``, median and max time.
 
-    ``states`` defaults to :func:`evaluation_states` (200, seed 0).  ``engine``: "auto" (the
-    shared simulator, scipy when it is not installed), "simulator" or "scipy";
-    ``simulator_engine`` is passed to the simulator ("auto"/"compiled": numba kernel of the law,
-    compiled once per law; "numpy": no compilation, slower per step), and ``method`` (the
-    Runge–Kutta pair, :func:`designkit.simulation.choose_method`) too.
+    Parameters
+    ----------
+    problem : Problem
+        The problem; its feedback loop (9) is integrated.
+    law : FeedbackLaw
+        The law u(x̃, ỹ).
+    states : (N, 2) array_like, optional
+        Initial states (x̃, ỹ); default :func:`evaluation_states` (200, seed 0).
+    horizon : float, optional
+        The horizon t_f > 0.
+    tol : float, optional
+        Radius of the target neighbourhood in units of r.
+    engine : {"auto", "simulator", "scipy"}, optional
+        "auto" or "simulator": the shared simulator; "scipy": scipy's LSODA (reference).
+    simulator_engine : str, optional
+        Passed to the simulator ("auto"/"compiled": numba kernel of the law, compiled once per
+        law; "numpy": no compilation, slower per step).
+    method : str, optional
+        The Runge–Kutta pair, passed to the simulator (:func:`designkit.simulation.choose_method`).
+
+    Returns
+    -------
+    LawEvaluation
+        The reach statistics and the per-state times.
+
+    Raises
+    ------
+    ValueError
+        If ``engine`` is unknown, ``horizon`` or ``tol`` is not positive and finite, or ``states``
+        is not a finite (N, 2) array.
     """
     if engine not in ("auto", "simulator", "scipy"):
         raise ValueError(f"engine must be 'auto', 'simulator' or 'scipy'; got {engine!r}")
@@ -123,19 +173,12 @@ def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, hori
     used = engine
     times = None
     if engine in ("auto", "simulator"):
-        try:
-            from designkit.simulation import simulate_feedback_batch
-        except ImportError:
-            if engine == "simulator":
-                raise
-            used = "scipy"
-        else:
-            res = simulate_feedback_batch(problem, law, X, t_final=horizon, target_tol=tol_abs,
-                                          engine=simulator_engine, method=method)
-            times = np.asarray(res.time_to_target, dtype=float)
-            final = np.asarray(res.final_z, dtype=float)[:, list(problem.feedback_indices)]
-            used = f"simulator/{res.engine}"
-    if times is None:
+        res = simulate_feedback_batch(problem, law, X, t_final=horizon, target_tol=tol_abs,
+                                      engine=simulator_engine, method=method)
+        times = np.asarray(res.time_to_target, dtype=float)
+        final = np.asarray(res.final_z, dtype=float)[:, list(problem.feedback_indices)]
+        used = f"simulator/{res.engine}"
+    else:
         times, final = _scipy_times(problem, law, X, horizon, tol_abs)
         used = "scipy/LSODA"
     final_distance = np.hypot(*(final - problem.feedback_target).T) / problem.r
@@ -150,9 +193,22 @@ def evaluate_law(problem: Problem, law: FeedbackLaw, states: Any = None, *, hori
 
 
 def time_optimal_times(problem: Problem, states: Any, **kw: Any) -> tuple[np.ndarray, list[str]]:
-    """Minimum times (CasADi OCP, brute-force initial guess) for each state; NaN where it failed."""
-    from designkit.feedback.time_optimal import time_optimal
+    """Minimum times (CasADi OCP, brute-force initial guess) for each state; NaN where it failed.
 
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    states : (N, 2) array_like
+        Initial states (x̃, ỹ).
+    **kw : Any
+        Passed to :func:`designkit.feedback.time_optimal.time_optimal`.
+
+    Returns
+    -------
+    (ndarray, list of str)
+        The minimum times (NaN where the OCP failed) and the OCP statuses.
+    """
     X = np.asarray(states, dtype=float)
     T = np.full(X.shape[0], np.nan)
     statuses = []

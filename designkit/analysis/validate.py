@@ -27,8 +27,11 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit.certificates.cells import XT, YT, CellLyapunovCertificate
+from designkit.certificates.cells import CellLyapunovCertificate
+from designkit.certificates.feedback_field import XT, YT
 from designkit.feedback.law import FeedbackLaw
+from designkit.observers.constant_gain import ConstantGainObserver, validate_alpha
+from designkit.simulation import simulate_batch
 from designkit.systems import Problem
 
 __all__ = ["monitor_for", "sample_B", "run_checks", "validate", "find_threshold", "default_horizon",
@@ -72,6 +75,16 @@ def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
 
     For the constructed W the source is fixed and (x*, y*, μ, β) are parameters (the compiled
     kernel is reused across certificates); any other V is printed by ``sympy.pycode``.
+
+    Parameters
+    ----------
+    cert : CellLyapunovCertificate
+        The certificate whose V is monitored.
+
+    Returns
+    -------
+    (str, list of float)
+        The monitor's source and its parameter vector p.
     """
     d = cert.data
     if "harmonics" in d and len(d["harmonics"]) <= 8 and cert.problem is not None:
@@ -103,7 +116,31 @@ def _V_numpy(cert: CellLyapunovCertificate) -> Callable[[np.ndarray, np.ndarray]
 
 def sample_B(problem: Problem, cert: CellLyapunovCertificate, psi: float, n: int, seed: int = 0
              ) -> tuple[np.ndarray, np.ndarray]:
-    """(z0, zhat0), each (n, 3), uniform on B in the coordinates (Π(ẑ(0)), ε(0)) (module doc)."""
+    """(z0, zhat0), each (n, 3), uniform on B in the coordinates (Π(ẑ(0)), ε(0)) (module doc).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    cert : CellLyapunovCertificate
+        The cell certificate of V on the annulus (its V, levels and grid).
+    psi : float
+        ψ > 0, the radius of the initial errors.
+    n : int
+        Number of samples.
+    seed : int, optional
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        z(0) and ẑ(0), each (n, 3).
+
+    Raises
+    ------
+    ValueError
+        If ``n`` is not a positive integer, ψ is not positive, or the embedding is not drone-shaped.
+    """
     if int(n) != n or n < 1:
         raise ValueError(f"samples must be a positive integer; got {n!r}")
     if not (psi > 0 and math.isfinite(psi)):
@@ -145,10 +182,35 @@ def run_checks(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificate
                t_eval: np.ndarray | None = None, engine: str = "auto") -> dict[str, Any]:
     """Simulate (7) at α from (z0, zh0) and apply the three checks (module docstring).
 
-    ``engine`` is passed to ``simulate_batch`` ("auto": the compiled kernel).
-    """
-    from designkit.simulation import simulate_batch
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law.
+    cert : CellLyapunovCertificate
+        The cell certificate (its V is the monitor, its c_out the bound of D_{k+1}).
+    alpha : float
+        The observer's α > 0.
+    z0, zh0 : (N, n) ndarray
+        Initial plant and observer states.
+    t_final : float
+        The horizon.
+    target_tol : float
+        Radius of the target neighbourhood ‖Π(ẑ) − target‖.
+    eps_tol : float
+        Bound on ‖ε‖ at convergence.
+    t_eval : ndarray, optional
+        Sample times passed to the simulator.
+    engine : str, optional
+        Passed to ``simulate_batch`` ("auto": the compiled kernel).
 
+    Returns
+    -------
+    dict
+        ``result`` (the batch result) and boolean arrays ``bounded``, ``eps_ok``, ``converged``,
+        ``ok``.
+    """
     res = simulate_batch(problem, law, float(alpha), z0, zh0, t_final, target_tol=target_tol,
                          eps_tol=eps_tol, monitor=monitor_for(cert), t_eval=t_eval, engine=engine)
     c_out = cert.levels[1]
@@ -171,10 +233,50 @@ def validate(problem: Problem, law: FeedbackLaw, *, alpha: float, psi: float,
     0.25 r, ``eps_tol`` = 0.1 (the paper's law is infinitely flat at x̄ = 0 and approaches the
     target very slowly, so the neighbourhood is not small).  Returns JSON-ready numbers and the
     failing initial states.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law.
+    alpha : float
+        The α validated (normally α₀), > 0.
+    psi : float
+        ψ, the radius of the initial errors in B.
+    cert : CellLyapunovCertificate
+        The cell certificate of V on the annulus (its V, levels and grid).
+    samples : int, optional
+        Number of draws of B.
+    seed : int, optional
+        Seed of the draws.
+    t_final : float, optional
+        The horizon (default :func:`default_horizon`).
+    target_tol : float, optional
+        Radius of the target neighbourhood (default 0.25 r).
+    eps_tol : float, optional
+        Bound on ‖ε‖ at convergence.
+    find_threshold_flag : bool, optional
+        Also bisect the empirical threshold (:func:`find_threshold`).
+    progress : callable, optional
+        ``progress(message, fraction)`` callback.
+    threshold_samples : int, optional
+        Number of the samples used for the bisection (default all).
+    engine : str, optional
+        Passed to the simulator.
+
+    Returns
+    -------
+    dict
+        The counts of each check, the failures (at most 5), the criteria, and with
+        ``find_threshold_flag`` the keys of :func:`find_threshold`.
+
+    Raises
+    ------
+    ValueError
+        If α is not a positive finite number (or the samples cannot be drawn).
     """
-    a = float(alpha)
-    if not (math.isfinite(a) and a > 0):
-        raise ValueError(f"alpha must be a positive number; got alpha={alpha!r}")
+    a = validate_alpha(alpha)
     r = problem.r
     T = default_horizon(problem, a, psi, eps_tol) if t_final is None else float(t_final)
     tt = 0.25 * r if target_tol is None else float(target_tol)
@@ -213,11 +315,24 @@ def default_horizon(problem: Problem, alpha: float, psi: float, eps_tol: float) 
 
     Near the target u = u_max and ε decays like e^{−λ(α)t}; λ(α) ≈ 4/α for large α (the slow
     mode ε₂ ≈ −(4/α)ε₂), so a large certified α₀ needs a long horizon to reach ‖ε‖ < ε_tol.
-    """
-    from designkit.observers.gains import observer_error_matrix, paper_gain
 
-    s = problem.system
-    M = observer_error_matrix(s, paper_gain(s, alpha), problem.u_target)
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    alpha : float
+        The observer's α > 0.
+    psi : float
+        ψ ≥ ‖ε(0)‖.
+    eps_tol : float
+        The error bound that counts as converged.
+
+    Returns
+    -------
+    float
+        The horizon T.
+    """
+    M = ConstantGainObserver.paper(problem.system).error_matrix(problem.u_target, alpha)
     lam = -float(np.max(np.linalg.eigvals(M).real))
     base = 200.0 * problem.r
     if not lam > 0:
@@ -247,6 +362,39 @@ def find_threshold(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertifi
     Starts from ``hi`` (must pass; else it is doubled up to 8 times) and ``lo`` (default hi/256;
     halved while it passes).  Stops when hi/lo < 1 + rel_tol.  Returns ``alpha_empirical`` (the
     smallest passing α found), the largest failing α, the sample count and the failures there.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law.
+    cert : CellLyapunovCertificate
+        The cell certificate of V on the annulus (its V, levels and grid).
+    z0, zh0 : (N, n) ndarray
+        The initial plant and observer states.
+    hi : float
+        An α at which every sample should pass.
+    t_final : float
+        The horizon.
+    target_tol : float
+        Radius of the target neighbourhood.
+    eps_tol : float
+        Bound on ‖ε‖ at convergence.
+    rel_tol : float, optional
+        Stop when hi/lo < 1 + rel_tol.
+    lo : float, optional
+        Starting failing α (default hi/256).
+    progress : callable, optional
+        ``progress(message, fraction)`` callback.
+    engine : str, optional
+        Passed to the simulator.
+
+    Returns
+    -------
+    dict
+        ``alpha_empirical`` (None when the samples still fail at the largest α tried), ``alpha_failing``,
+        the sample count, the iterations and the failures below the threshold.
     """
     def ok_at(a: float) -> tuple[bool, dict[str, Any]]:
         c = run_checks(problem, law, cert, a, z0, zh0, t_final=t_final, target_tol=target_tol,
@@ -297,6 +445,32 @@ def basin_slice(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertificat
 
     Outcome codes: 0 bounded and converged, 1 left D_{k+1} (converged or not), 2 stayed in
     D_{k+1} but did not converge within the horizon; NaN outside D_k.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The feedback law.
+    cert : CellLyapunovCertificate
+        The cell certificate of V on the annulus (its V, levels and grid).
+    alphas : list of float
+        The α values.
+    psi : float
+        ψ: the slice has ε(0) = (−ψ, 0, 0).
+    n_grid : int, optional
+        Grid points per axis over the certificate's box.
+    t_final : float, optional
+        The horizon (default :func:`default_horizon` at the largest α).
+    target_tol : float, optional
+        Radius of the target neighbourhood (default 0.25 r).
+    eps_tol : float, optional
+        Bound on ‖ε‖ at convergence.
+
+    Returns
+    -------
+    dict
+        The horizon, the grid, the α values and per α an outcome array (codes above).
     """
     r = problem.r
     T = default_horizon(problem, max(alphas), psi, eps_tol) if t_final is None else float(t_final)
@@ -353,8 +527,6 @@ def _failure_figure(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertif
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from designkit.simulation import simulate_batch
 
     z0 = np.array([state["z0"]])
     zh0 = np.array([state["zhat0"]])

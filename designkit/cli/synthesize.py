@@ -27,7 +27,8 @@ def synthesize_cmd(
 ) -> None:
     """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
     evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed."""
-    from designkit.feedback import evaluate_law, evaluation_states, save_law, smooth_step_law, synthesize
+    from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
+    from designkit.feedback import save_law, smooth_step_law, synthesize
     from designkit.problems import load_problem
 
     out = Path(out_file) if out_file else None

@@ -2,7 +2,6 @@
 structured C² family and its IPOPT synthesis, the recommended law, the time-optimal benchmark,
 the evaluation set and the report section."""
 
-from designkit.feedback.evaluation import LawEvaluation, evaluate_law, evaluation_states, time_optimal_times
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw, LawCheck, law_from_dict, load_law, register_law_kind, save_law
 from designkit.feedback.laws import maillot_law, smooth_step_law
@@ -15,12 +14,9 @@ from designkit.feedback.time_optimal import TimeOptimalResult, brute_force_min_t
 __all__ = [
     "FeedbackLaw",
     "LawCheck",
-    "LawEvaluation",
     "SynthesisResult",
     "TimeOptimalResult",
     "brute_force_min_time",
-    "evaluate_law",
-    "evaluation_states",
     "half_plane_gas_certificate",
     "law_from_dict",
     "load_law",
@@ -33,5 +29,4 @@ __all__ = [
     "structured_law",
     "synthesize",
     "time_optimal",
-    "time_optimal_times",
 ]

@@ -95,7 +95,7 @@ def report_data(problem: Problem, law: FeedbackLaw | None = None, *, alpha: floa
     """
     title = "Feedback law for (9)"
     try:
-        from designkit.feedback.evaluation import evaluate_law, evaluation_states
+        from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
         from designkit.feedback.gas import half_plane_gas_certificate
         from designkit.feedback.recommended import recommended_law
 

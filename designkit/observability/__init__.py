@@ -7,7 +7,8 @@
 * indistinguishable pairs (Figure 1): :func:`symmetry_inputs`, :func:`simulate_pair`,
   :func:`figure1_pairs`;
 * Gramians along a trajectory: :func:`observability_gramian`, :func:`sliding_gramian`, with the
-  closed-loop input :func:`closed_loop_input`;
+  closed-loop input as data :class:`ClosedLoopInput` (computed by
+  :func:`designkit.analysis.loop_input.closed_loop_input`);
 * the error pair of Section 3.1: :func:`error_pair_observability`;
 * the report section: :func:`report_data`.
 """
@@ -28,7 +29,7 @@ from designkit.observability.gramian import (
     observability_gramian,
     sliding_gramian,
 )
-from designkit.observability.loop import ClosedLoopInput, closed_loop_input
+from designkit.observability.loop import ClosedLoopInput
 from designkit.observability.nonlinear import NonlinearRank, nonlinear_rank
 from designkit.observability.pairs import (
     IndistinguishablePair,
@@ -53,7 +54,6 @@ __all__ = [
     "SingularInputs",
     "SlidingGramian",
     "SymmetryCheck",
-    "closed_loop_input",
     "error_pair_observability",
     "figure1_pairs",
     "frozen_observability",

@@ -1,31 +1,25 @@
-"""The input u(t) = u(ẑ₂(t), ẑ₃(t)) along a closed-loop trajectory of the coupled system (7).
+"""The input u(t) = u(ẑ₂(t), ẑ₃(t)) along a closed-loop trajectory of (7), as data.
 
-Uses the shared simulator :func:`designkit.simulation.simulate` when it is available
-(``engine="auto"`` or ``"designkit"``); otherwise (or with ``engine="scipy"``) integrates (7)
-itself with scipy's DOP853,
-
-    ẑ̂ = A ẑ + u(ẑ) B ẑ + b − K C (ẑ − z),   ż = A z + u(ẑ) B z + b,   K = (αI + A')C',
-
-which is only the reference path of this module (not a second simulator for the library).
+:class:`ClosedLoopInput` holds the samples of one trajectory of the coupled system (7) and turns
+them into the :class:`~designkit.observability.gramian.InputSignal` that the Gramian along the loop
+needs; :func:`z0_from_original_state` maps an original-frame state by (3).  The trajectory itself
+is computed above the simulator, by :func:`designkit.analysis.loop_input.closed_loop_input`
+(observability sits below simulation in the pipeline, so it never runs the loop itself).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
 
 import numpy as np
 import sympy as sp
-from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from designkit.feedback.law import FeedbackLaw
 from designkit.observability.gramian import InputSignal
-from designkit.observers.gains import paper_gain
 from designkit.systems import Problem
 
-__all__ = ["ClosedLoopInput", "closed_loop_input", "z0_from_original_state", "PAPER_X0", "PAPER_ZHAT0"]
+__all__ = ["ClosedLoopInput", "z0_from_original_state", "PAPER_X0", "PAPER_ZHAT0"]
 
 PAPER_X0 = (3.0, 5.0, float(np.pi / 4))
 """Initial state (x₀, y₀, θ₀) = (3, 5, π/4) of the paper's Figure 2 (Section 4)."""
@@ -75,7 +69,25 @@ class ClosedLoopInput:
 
 
 def z0_from_original_state(problem: Problem, x0: Sequence[float]) -> np.ndarray:
-    """z(0) from an original-frame state (x, y, θ): (x̃, ỹ) = R(θ)(x, y) by (3), z = z(x̃, ỹ)."""
+    """z(0) from an original-frame state (x, y, θ): (x̃, ỹ) = R(θ)(x, y) by (3), z = z(x̃, ỹ).
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with an original planar model (x, y, θ) and the embedding z(x̃, ỹ).
+    x0 : sequence of 3 floats
+        The original-frame state (x, y, θ).
+
+    Returns
+    -------
+    ndarray
+        z(0), shape (n,).
+
+    Raises
+    ------
+    ValueError
+        If the problem has no original model or ``x0`` is not three finite numbers.
+    """
     if problem.reduced is None or problem.coordinates is None or problem.original is None:
         raise ValueError(f"problem {problem.name!r} has no original model; give z0 instead of x0")
     x = np.asarray(x0, dtype=float).reshape(-1)
@@ -85,117 +97,3 @@ def z0_from_original_state(problem: Problem, x0: Sequence[float]) -> np.ndarray:
     w = (c * x[0] + s * x[1], -s * x[0] + c * x[1])
     f = sp.lambdify(problem.reduced.states, list(problem.coordinates), "math")
     return np.array(f(*w), dtype=float)
-
-
-def _scipy_loop(problem: Problem, law: FeedbackLaw, alpha: float, z0: np.ndarray,
-                zhat0: np.ndarray, t_final: float, n_samples: int) -> ClosedLoopInput:
-    sysm = problem.system
-    n = sysm.n
-    K = paper_gain(sysm, alpha)
-    KC = K @ sysm.C
-    i, j = problem.feedback_indices[:2]
-    A, B, b = sysm.A, sysm.B, sysm.b
-
-    def rhs(t: float, w: np.ndarray) -> np.ndarray:
-        z, zh = w[:n], w[n:]
-        u = float(law(zh[i], zh[j]))
-        dz = A @ z + u * (B @ z) + b
-        dzh = A @ zh + u * (B @ zh) + b - KC @ (zh - z)
-        return np.concatenate([dz, dzh])
-
-    ts = np.linspace(0.0, t_final, n_samples)
-    sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([z0, zhat0]), method="DOP853",
-                    t_eval=ts, rtol=1e-10, atol=1e-10, dense_output=True, max_step=0.05)
-    z, zh = sol.y[:n].T, sol.y[n:].T
-    u = np.asarray(law(zh[:, i], zh[:, j]), dtype=float)
-
-    def dense_u(s: np.ndarray) -> np.ndarray:
-        s = np.asarray(s, dtype=float)
-        y = sol.sol(np.clip(s.ravel(), 0.0, t_final))
-        return np.asarray(law(y[n + i], y[n + j]), dtype=float).reshape(s.shape)
-
-    return ClosedLoopInput(t=sol.t, u=u, z=z, zhat=zh, engine="scipy",
-                           status="ok" if sol.success else f"failed: {sol.message}",
-                           dense_u=dense_u if sol.success else None)
-
-
-def closed_loop_input(
-    problem: Problem,
-    law: FeedbackLaw,
-    alpha: float,
-    *,
-    x0: Sequence[float] | None = PAPER_X0,
-    z0: Sequence[float] | None = None,
-    zhat0: Sequence[float] = PAPER_ZHAT0,
-    t_final: float = 40.0,
-    n_samples: int = 4001,
-    engine: Literal["auto", "designkit", "scipy"] = "auto",
-    simulator_options: dict[str, Any] | None = None,
-) -> ClosedLoopInput:
-    """Simulate (7) from (z(0), ẑ(0)) and return u(t) = u(ẑ₂, ẑ₃) with the states.
-
-    ``z0`` takes precedence over ``x0``; the default is the paper's Figure-2 start
-    (x₀, y₀, θ₀) = (3, 5, π/4), ẑ₀ = (−7, 5, 4).  ``engine``: "designkit" = the shared
-    simulator (``simulator_options`` are passed to it, e.g. ``{"engine": "numpy"}``), "scipy" =
-    this module's DOP853 reference path (rtol = atol = 1e−10, dense output), "auto" = the shared
-    simulator when importable, falling back to scipy (with the reason in ``engine``) if it fails.
-    """
-    if not isinstance(problem, Problem):
-        raise ValueError(f"problem must be a Problem; got {type(problem).__name__}")
-    if not isinstance(law, FeedbackLaw):
-        raise ValueError(f"law must be a FeedbackLaw; got {type(law).__name__}")
-    a = float(alpha)
-    if not np.isfinite(a) or a <= 0:
-        raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
-    tf = float(t_final)
-    if not np.isfinite(tf) or tf <= 0:
-        raise ValueError(f"t_final must be a positive finite number; got t_final={t_final!r}")
-    if int(n_samples) < 2:
-        raise ValueError(f"n_samples must be ≥ 2; got {n_samples!r}")
-    if engine not in ("auto", "designkit", "scipy"):
-        raise ValueError(f"engine must be 'auto', 'designkit' or 'scipy'; got {engine!r}")
-    n = problem.system.n
-    if z0 is not None:
-        z0v = np.asarray(z0, dtype=float).reshape(-1)
-    elif x0 is not None:
-        z0v = z0_from_original_state(problem, x0)
-    else:
-        raise ValueError("give x0 (original-frame state) or z0")
-    zh = np.asarray(zhat0, dtype=float).reshape(-1)
-    for nm, v in (("z0", z0v), ("zhat0", zh)):
-        if v.shape != (n,) or not np.all(np.isfinite(v)):
-            raise ValueError(f"{nm} must be {n} finite numbers; got {v.tolist()}")
-    if engine in ("auto", "designkit"):
-        try:
-            from designkit.simulation import simulate  # the shared engine (issue 4)
-        except ImportError:
-            if engine == "designkit":
-                raise ValueError("engine='designkit' but designkit.simulation.simulate is not "
-                                 "available; use engine='scipy'") from None
-        else:
-            if engine == "designkit":
-                return _designkit_loop(simulate, problem, law, a, z0v, zh, tf, int(n_samples),
-                                       simulator_options or {})
-            try:
-                return _designkit_loop(simulate, problem, law, a, z0v, zh, tf, int(n_samples),
-                                       simulator_options or {})
-            except Exception as exc:  # the reference path still answers; say why
-                res = _scipy_loop(problem, law, a, z0v, zh, tf, int(n_samples))
-                return ClosedLoopInput(t=res.t, u=res.u, z=res.z, zhat=res.zhat,
-                                       engine=f"scipy (shared simulator failed: {exc})",
-                                       status=res.status, dense_u=res.dense_u)
-    return _scipy_loop(problem, law, a, z0v, zh, tf, int(n_samples))
-
-
-def _designkit_loop(simulate: Any, problem: Problem, law: FeedbackLaw, alpha: float,
-                    z0: np.ndarray, zhat0: np.ndarray, t_final: float,
-                    n_samples: int, options: dict[str, Any]) -> ClosedLoopInput:
-    traj = simulate(problem, law, alpha, z0=z0, zhat0=zhat0, t_final=t_final,
-                    t_eval=np.linspace(0.0, t_final, n_samples), **options)
-    t = np.asarray(traj.t, dtype=float)
-    zh = np.asarray(traj.zhat, dtype=float)
-    i, j = problem.feedback_indices[:2]
-    u = np.asarray(getattr(traj, "u", None) if getattr(traj, "u", None) is not None
-                   else law(zh[:, i], zh[:, j]), dtype=float)
-    return ClosedLoopInput(t=t, u=u, z=np.asarray(traj.z, dtype=float), zhat=zh,
-                           engine="designkit", status=str(getattr(traj, "status", "ok")))

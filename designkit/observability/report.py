@@ -78,8 +78,9 @@ def gramian_along_loop(
     must be short against the time u spends near 0 (a window that also covers |u| ≈ u_max does
     not see the crossing), hence the default T = 0.5 for u_max = 1.
     """
+    from designkit.analysis.loop_input import closed_loop_input
     from designkit.observability.gramian import sliding_gramian
-    from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0, closed_loop_input
+    from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0
 
     loop = closed_loop_input(problem, law, alpha, t_final=t_final, engine=engine,  # type: ignore[arg-type]
                              n_samples=int(round(t_final / (step / 10))) + 1)
