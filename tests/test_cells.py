@@ -171,3 +171,19 @@ def test_bad_input_is_a_clear_error():
         strict_lyapunov_candidate(p, 0.1, 1.5)
     assert isinstance(certify_lyapunov_cells(p, law, XT**2 + (YT + 1) ** 2, (1.0, 2.0)),
                       CellLyapunovCertificate)
+
+
+def test_feedback_field_reads_the_injection_from_the_observer():
+    # (9) for the drone: f₀ = (1, 0), f₁ = (ỹ, −x̃); the injection (K)_idx = (2, 0) of K' = (α, 2, 0)
+    from designkit.certificates.feedback_field import feedback_field
+    from designkit.observers import ConstantGainObserver
+
+    p = drone(1.0)
+    ff = feedback_field(p)
+    assert ff.f0 == (1, 0) and ff.f1 == (YT, -XT) and ff.inj == (2.0, 0.0)
+    s = p.system
+    assert feedback_field(p, ConstantGainObserver.fixed(s, [[4.0], [3.0], [0.0]])).inj == (3.0, 0.0)
+    # an α-dependent injection into the feedback coordinates is refused (Section 3.3 needs k₁ fixed)
+    bad = ConstantGainObserver(s, K0=[[0.0], [2.0], [0.0]], K1=[[1.0], [1.0], [0.0]])
+    with pytest.raises(ValueError, match="depends on α"):
+        feedback_field(p, bad)

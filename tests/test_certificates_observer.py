@@ -139,3 +139,20 @@ def test_gain_synthesis_rate_is_real(sys1):
     assert g.certificate.decay_rate <= spec * (1 + 1e-9)
     assert g.certificate.decay_rate > 1.0  # beats the paper's best rate 1 (α = 3) with ‖K‖ ≤ 10
     assert np.linalg.norm(g.K, 2) <= 10.0 * (1 + 1e-6)
+
+
+def test_exact_gain_is_the_observer_gain_and_the_papers_k():
+    # the sympy gain used by the exact certificates equals the numeric ConstantGainObserver at any α,
+    # and for the drone it is K' = (α, 2, 0) of Section 2.2 (typed here, independently of the code)
+    from designkit.certificates.base import exact_gain
+    from designkit.observers import ConstantGainObserver
+
+    s = drone(1.0).system
+    obs = ConstantGainObserver.paper(s)
+    a = sp.Symbol("alpha", positive=True)
+    K = exact_gain(obs, a)
+    assert K == sp.Matrix([a, 2, 0])
+    for av in (0.3, 1.0, 7.25):
+        np.testing.assert_array_equal(np.array(K.subs(a, av), dtype=float), obs.at(av))
+    fixed = ConstantGainObserver.fixed(s, [[1.5], [-2.0], [0.25]])
+    assert exact_gain(fixed, a) == sp.Matrix([sp.Rational(3, 2), -2, sp.Rational(1, 4)])

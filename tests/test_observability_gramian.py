@@ -122,6 +122,9 @@ def test_closed_loop_input_scipy_path_is_consistent():
         closed_loop_input(prob, law, 0.0)
     with pytest.raises(ValueError, match="engine"):
         closed_loop_input(prob, law, 1.0, engine="matlab")
+    # a simulator that refuses its input is an error, not a silent switch to the scipy path
+    with pytest.raises(ValueError, match="engine"):
+        closed_loop_input(prob, law, 1.0, t_final=1.0, simulator_options={"engine": "bogus"})
 
 
 @pytest.mark.parametrize("scale", [1e-3, 0.2, 5.0])

@@ -211,3 +211,34 @@ def test_cli_validate_json_keys_numpy_engine():
     assert d["samples"] == 4 and d["stayed_bounded"] == 4  # α = α₀: the certificate's claim
     r = CliRunner().invoke(app, ["validate", "--psi", "1", "--level", "9", "--samples", "0", "--json"])
     assert r.exit_code == 2
+
+
+def test_default_law_does_not_hide_a_recommended_law_failure(monkeypatch):
+    # the recommended law is the default; when it cannot be built the caller is told, it is not
+    # silently replaced by the paper's law
+    from designkit.certificates import semiglobal
+
+    p = drone(1.0)
+    assert semiglobal.default_law(p).name != maillot_law(p).name
+
+    def broken(problem):
+        raise ValueError("recommended law: synthesis failed")
+
+    monkeypatch.setattr(semiglobal, "recommended_law", broken)
+    with pytest.raises(ValueError, match="synthesis failed"):
+        semiglobal.default_law(p)
+
+
+def test_alpha_threshold_is_the_root_of_lemma1_for_another_c1():
+    # α₀ for c₁ = 3 (not the drone's 2): k₁Gψ·bound(α₀) = m to 1e-8, and just below α₀ it exceeds m
+    from designkit.certificates.lemma1 import alpha_threshold, lemma1_bound, lemma1_bound_iv
+
+    m, G, psi, tau, k1, c1 = 0.3, 2.0, 1.5, 0.4, 2.0, 3.0
+    a0 = alpha_threshold(m=m, G=G, psi=psi, tau=tau, k1=k1, c1=c1)
+    assert a0 > c1
+    assert math.isclose(k1 * G * psi * lemma1_bound(a0, tau, c1), m, rel_tol=1e-8)
+    assert k1 * G * psi * lemma1_bound(a0 * (1 - 1e-6), tau, c1) > m
+    # the interval version encloses the float one; closed form e^{−ατ}(1 − c₁/α) + c₁/α by hand
+    enc = lemma1_bound_iv(a0, tau, c1)
+    exact = math.exp(-a0 * tau) * (1 - c1 / a0) + c1 / a0
+    assert float(enc.a) <= exact <= float(enc.b)
