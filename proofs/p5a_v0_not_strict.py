@@ -22,7 +22,8 @@ SECTION = "Section 3.3"
 def _body() -> tuple[bool, dict[str, Any], float | None]:
     import sympy as sp
 
-    from designkit.certificates.cells import XT, YT, certify_lyapunov_cells, feedback_field
+    from designkit.certificates.cells import certify_lyapunov_cells
+    from designkit.certificates.feedback_field import XT, YT, feedback_field
     from designkit.feedback import maillot_law
     from designkit.problems import drone
 

@@ -23,7 +23,8 @@ SECTION = "Section 3.3"
 def _body() -> tuple[bool, dict[str, Any], float | None]:
     import sympy as sp
 
-    from designkit.certificates.cells import XT, YT, certify_strict_lyapunov, feedback_field
+    from designkit.certificates.feedback_field import XT, YT, feedback_field
+    from designkit.certificates.strict_search import certify_strict_lyapunov
     from designkit.feedback import maillot_law
     from designkit.problems import drone
 

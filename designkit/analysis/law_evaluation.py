@@ -54,13 +54,13 @@ class LawEvaluation:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready statistics (non-finite times as None)."""
-        def num(v: float) -> float | None:
+        def _num(v: float) -> float | None:
             return v if math.isfinite(v) else None
 
         return {"law": self.law_name, "n": self.n, "fraction_reached": self.fraction_reached,
-                "median_time": num(self.median_time), "max_time": num(self.max_time),
+                "median_time": _num(self.median_time), "max_time": _num(self.max_time),
                 "horizon": self.horizon, "tol_r": self.tol, "engine": self.engine,
-                "median_final_distance_r": num(self.median_final_distance_r),
+                "median_final_distance_r": _num(self.median_final_distance_r),
                 "wall_time_s": self.wall_time_s}
 
 
@@ -99,24 +99,24 @@ def _scipy_times(problem: Problem, law: FeedbackLaw, states: np.ndarray, horizon
     fs = feedback_subsystem(problem)
     tx, ty = fs.target
 
-    def rhs(_t: float, s: np.ndarray) -> list[float]:
+    def _rhs(_t: float, s: np.ndarray) -> list[float]:
         u = float(law(s[0], s[1]))
         fx, fy = fs.field(s[0], s[1], u)
         return [fx, fy]
 
-    def reached(_t: float, s: np.ndarray) -> float:
+    def _reached(_t: float, s: np.ndarray) -> float:
         return math.hypot(s[0] - tx, s[1] - ty) - tol_abs
 
-    reached.terminal = True  # type: ignore[attr-defined]
-    reached.direction = -1  # type: ignore[attr-defined]
+    _reached.terminal = True  # type: ignore[attr-defined]
+    _reached.direction = -1  # type: ignore[attr-defined]
     out = np.full(states.shape[0], np.nan)
     final = np.empty((states.shape[0], 2))
     for i, s0 in enumerate(states):
         final[i] = s0
-        if reached(0.0, s0) < 0:
+        if _reached(0.0, s0) < 0:
             out[i] = 0.0
             continue
-        sol = solve_ivp(rhs, (0.0, horizon), s0, method="LSODA", events=reached, rtol=1e-8, atol=1e-10)
+        sol = solve_ivp(_rhs, (0.0, horizon), s0, method="LSODA", events=_reached, rtol=1e-8, atol=1e-10)
         final[i] = sol.y[:, -1]
         if sol.t_events[0].size:
             out[i] = float(sol.t_events[0][0])

@@ -41,7 +41,7 @@ def _scipy_loop(loop: ClosedLoop, z0: np.ndarray, zhat0: np.ndarray, t_final: fl
     i, j = problem.feedback_indices[:2]
     A, B, b = sysm.A, sysm.B, sysm.b
 
-    def rhs(t: float, w: np.ndarray) -> np.ndarray:
+    def _rhs(t: float, w: np.ndarray) -> np.ndarray:
         z, zh = w[:n], w[n:]
         u = float(law(zh[i], zh[j]))
         dz = A @ z + u * (B @ z) + b
@@ -49,19 +49,19 @@ def _scipy_loop(loop: ClosedLoop, z0: np.ndarray, zhat0: np.ndarray, t_final: fl
         return np.concatenate([dz, dzh])
 
     ts = np.linspace(0.0, t_final, n_samples)
-    sol = solve_ivp(rhs, (0.0, t_final), np.concatenate([z0, zhat0]), method="DOP853",
+    sol = solve_ivp(_rhs, (0.0, t_final), np.concatenate([z0, zhat0]), method="DOP853",
                     t_eval=ts, rtol=1e-10, atol=1e-10, dense_output=True, max_step=0.05)
     z, zh = sol.y[:n].T, sol.y[n:].T
     u = np.asarray(law(zh[:, i], zh[:, j]), dtype=float)
 
-    def dense_u(s: np.ndarray) -> np.ndarray:
+    def _dense_u(s: np.ndarray) -> np.ndarray:
         s = np.asarray(s, dtype=float)
         y = sol.sol(np.clip(s.ravel(), 0.0, t_final))
         return np.asarray(law(y[n + i], y[n + j]), dtype=float).reshape(s.shape)
 
     return ClosedLoopInput(t=sol.t, u=u, z=z, zhat=zh, engine="scipy",
                            status="ok" if sol.success else f"failed: {sol.message}",
-                           dense_u=dense_u if sol.success else None)
+                           dense_u=_dense_u if sol.success else None)
 
 
 def _designkit_loop(loop: ClosedLoop, z0: np.ndarray, zhat0: np.ndarray, t_final: float,

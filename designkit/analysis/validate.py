@@ -396,30 +396,30 @@ def find_threshold(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertifi
         ``alpha_empirical`` (None when the samples still fail at the largest α tried), ``alpha_failing``,
         the sample count, the iterations and the failures below the threshold.
     """
-    def ok_at(a: float) -> tuple[bool, dict[str, Any]]:
+    def _ok_at(a: float) -> tuple[bool, dict[str, Any]]:
         c = run_checks(problem, law, cert, a, z0, zh0, t_final=t_final, target_tol=target_tol,
                        eps_tol=eps_tol, engine=engine)
         return bool(c["ok"].all()), c
 
     steps = 0
-    good, _ = ok_at(hi)
+    good, _ = _ok_at(hi)
     while not good and steps < 8:
         hi *= 2
-        good, _ = ok_at(hi)
+        good, _ = _ok_at(hi)
         steps += 1
     if not good:
         return {"alpha_empirical": None, "threshold_samples": int(len(z0)),
                 "threshold_message": f"samples still fail at α = {hi:g}"}
     lo = hi / 256 if lo is None else lo
-    bad, cbad = ok_at(lo)
+    bad, cbad = _ok_at(lo)
     while bad and lo > 1e-3:
         hi = lo
         lo /= 4
-        bad, cbad = ok_at(lo)
+        bad, cbad = _ok_at(lo)
     n_iter = 0
     while hi / lo > 1 + rel_tol and n_iter < 30:
         mid = math.sqrt(hi * lo)
-        g, c = ok_at(mid)
+        g, c = _ok_at(mid)
         if g:
             hi = mid
         else:

@@ -82,11 +82,20 @@ def _cond_ineqs(cond: Any) -> list[sp.Expr] | None:
 
 
 def has_piecewise_rational_view(law: FeedbackLaw) -> bool:
-    """True when ``law.sympy()`` is a rational function or a Piecewise of rational branches."""
-    try:
-        expr = law.sympy()
-    except Exception:  # noqa: BLE001
-        return False
+    """True when ``law.sympy()`` is a rational function or a Piecewise of rational branches.
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law; ``law.sympy()`` is None when it has no closed form (then False).  An exception
+        raised by a broken sympy view propagates (it is not read as "no view").
+
+    Returns
+    -------
+    bool
+        Whether the SOS engine applies.
+    """
+    expr = law.sympy()
     if expr is None:
         return False
     xt, yt = sp.Symbol("xt", real=True), sp.Symbol("yt", real=True)

@@ -404,7 +404,7 @@ def semiglobal_certificate(
     except Exception as exc:  # noqa: BLE001 - reported
         checks["local"] = {"status": "not available", "message": f"{type(exc).__name__}: {exc}"}
 
-    def fail(msg: str) -> SemiGlobalCertificate:
+    def _fail(msg: str) -> SemiGlobalCertificate:
         return SemiGlobalCertificate(
             problem=problem, law=law, lyapunov=cert, psi=p, level=level, levels=cert.levels,
             R=math.nan, dist=math.nan, tau=math.nan, m=cert.m, G=cert.G, k1=k1, c1=c1,
@@ -412,9 +412,9 @@ def semiglobal_certificate(
             solve_time_s=time.perf_counter() - t0)
 
     if cert.status != "verified_bound" or not cert.m > 0:
-        return fail(f"no strict Lyapunov bound on the annulus ({cert.status}): {cert.message}")
+        return _fail(f"no strict Lyapunov bound on the annulus ({cert.status}): {cert.message}")
     if cert.leaves is None:
-        return fail("the Lyapunov certificate has no cells")
+        return _fail("the Lyapunov certificate has no cells")
     Rb, idx = _R_cells(cert, p, (k1, 0.0))
     R = float(np.max(Rb))
     R_cell = int(idx[int(np.argmax(Rb))])

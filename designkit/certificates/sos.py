@@ -479,6 +479,8 @@ class SolveRecord:
     message: str = ""
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready record of the solve (solver, status, times, objective, residuals).
+        """
         return {"solver": self.solver, "status": self.status, "solve_time_s": self.solve_time_s,
                 "setup_time_s": self.setup_time_s, "objective": self.objective,
                 "eq_residual": self.eq_residual, "min_gram_eig": self.min_gram_eig,
@@ -511,7 +513,20 @@ class AffPoly:
         return self + (-other)
 
     def scale(self, s: float, param: Any = None) -> AffPoly:
-        """s · self, or param · s · self for a cvxpy parameter (the constant must then be 0)."""
+        """s · self, or param · s · self for a cvxpy parameter (the constant must then be 0).
+
+        Parameters
+        ----------
+        s : float
+            The factor.
+        param : cvxpy.Parameter, optional
+            A parameter multiplying the polynomial.
+
+        Returns
+        -------
+        AffPoly
+            The scaled polynomial.
+        """
         terms = {}
         for k, v in self.terms.items():
             new = []
@@ -525,12 +540,35 @@ class AffPoly:
         return AffPoly(self.space, terms, self.const * s if param is None else self.const * 0)
 
     def mul(self, poly: dict[Mono, float]) -> AffPoly:
-        """self · poly for a fixed float polynomial."""
+        """self · poly for a fixed float polynomial.
+
+        Parameters
+        ----------
+        poly : dict of monomial to float
+            The factor.
+
+        Returns
+        -------
+        AffPoly
+            The product.
+        """
         L = self.space.mul_matrix(poly)
         return AffPoly(self.space, {k: [(p, L @ S) for p, S in v] for k, v in self.terms.items()},
                        L @ self.const)
 
     def diff(self, var: int) -> AffPoly:
+        """∂(self)/∂x_var, as an affine polynomial in the same unknowns.
+
+        Parameters
+        ----------
+        var : int
+            Index of the variable.
+
+        Returns
+        -------
+        AffPoly
+            The derivative.
+        """
         D = self.space.diff_matrix(var)
         return AffPoly(self.space, {k: [(p, D @ S) for p, S in v] for k, v in self.terms.items()},
                        D @ self.const)
@@ -548,6 +586,18 @@ class MonomialSpace:
         self._diff: dict[int, Any] = {}
 
     def vec(self, poly: dict[Mono, float]) -> np.ndarray:
+        """Coefficient vector of a fixed float polynomial in this space's monomial order.
+
+        Parameters
+        ----------
+        poly : dict of monomial to float
+            The polynomial.
+
+        Returns
+        -------
+        ndarray
+            Its coefficients.
+        """
         v = np.zeros(self.size)
         for m, c in poly.items():
             if m not in self.index:
@@ -556,6 +606,18 @@ class MonomialSpace:
         return v
 
     def mul_matrix(self, poly: dict[Mono, float]) -> Any:
+        """Sparse matrix of the multiplication by a fixed polynomial, coefficients to coefficients.
+
+        Parameters
+        ----------
+        poly : dict of monomial to float
+            The factor.
+
+        Returns
+        -------
+        scipy.sparse matrix
+            L with coeffs(p · poly) = L coeffs(p).
+        """
         import scipy.sparse as sps
 
         rows, cols, vals = [], [], []
@@ -571,6 +633,18 @@ class MonomialSpace:
         return sps.csr_matrix((vals, (rows, cols)), shape=(self.size, self.size))
 
     def diff_matrix(self, var: int) -> Any:
+        """Sparse matrix of ∂/∂x_var, coefficients to coefficients.
+
+        Parameters
+        ----------
+        var : int
+            Index of the variable.
+
+        Returns
+        -------
+        scipy.sparse matrix
+            D with coeffs(∂p/∂x_var) = D coeffs(p).
+        """
         import scipy.sparse as sps
 
         if var not in self._diff:
@@ -586,7 +660,18 @@ class MonomialSpace:
         return self._diff[var]
 
     def gram_matrix(self, basis: Sequence[Mono]) -> Any:
-        """Sparse map vec_F(Q) ↦ coefficients of m'Qm (column-major vec, as cvxpy's vec)."""
+        """Sparse map vec_F(Q) ↦ coefficients of m'Qm (column-major vec, as cvxpy's vec).
+
+        Parameters
+        ----------
+        basis : sequence of monomials
+            The monomial vector m.
+
+        Returns
+        -------
+        scipy.sparse matrix
+            The map.
+        """
         import scipy.sparse as sps
 
         n = len(basis)
@@ -664,6 +749,18 @@ class SOSProgram:
         return AffPoly(self.space, {name: [(None, sps.csr_matrix(v.reshape(-1, 1)))]})
 
     def const(self, poly: dict[Mono, float]) -> AffPoly:
+        """A fixed float polynomial as an affine polynomial of the program.
+
+        Parameters
+        ----------
+        poly : dict of monomial to float
+            The polynomial.
+
+        Returns
+        -------
+        AffPoly
+            It, with no unknowns.
+        """
         return AffPoly(self.space, {}, self.space.vec(poly))
 
     def _vec(self, name: str) -> Any:
@@ -707,12 +804,31 @@ class SOSProgram:
         self._eq.append((name, lhs + total == 0))
 
     def value(self, name: str) -> np.ndarray | float | None:
+        """The solved value of a block (None before a solve).
+
+        Parameters
+        ----------
+        name : str
+            The block's name.
+
+        Returns
+        -------
+        ndarray, float or None
+            Its value.
+        """
         v = self.blocks[name].value
         if v is None:
             return None
         return np.array(v) if np.ndim(v) else float(v)
 
     def build(self, objective: Any) -> None:
+        """Assemble the cvxpy problem with ``objective`` and every recorded constraint.
+
+        Parameters
+        ----------
+        objective : cvxpy objective
+            ``cp.Maximize(...)`` or ``cp.Minimize(...)``.
+        """
         import cvxpy as cp
 
         self._problem = cp.Problem(objective, self.constraints + [c for _, c in self._eq])

@@ -89,12 +89,12 @@ class _AnnulusSDP:
         import cvxpy as cp
 
         self.pf, self.degree, self.rho_in, self.eps_v = pf, degree, rho_in, eps_v
-        def id_degree(r: Region) -> int:
+        def _id_degree(r: Region) -> int:
             dj = degree - 1 + max((sum(m) for p in r.Df for m in p), default=0)
             dj = max(dj, max((sum(m) for m in r.D), default=0))
             return dj + dj % 2
 
-        self.deg_ids = [id_degree(r) for r in pf.regions]
+        self.deg_ids = [_id_degree(r) for r in pf.regions]
         dmax = max(max(self.deg_ids), 2 * degree) + 2
         P = SOSProgram(2, dmax)
         self.P = P
@@ -340,7 +340,7 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
     ring_out = qpoly_add({_ONE: ro2}, qpoly_scale(rho2, QQ(-1)))
     Vx, Vy = qpoly_diff(V, 0), qpoly_diff(V, 1)
 
-    def sos_part(name: str) -> tuple[QPoly, float]:
+    def _sos_part(name: str) -> tuple[QPoly, float]:
         basis, Q = d["grams"][name]
         Qq = _round_multiplier(Q)
         c = exact_psd(Qq)
@@ -348,7 +348,7 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
             raise _NotVerified(f"multiplier {name} not PSD after rounding: {c.reason}")
         return qpoly_gram(basis, Qq), c.min_pivot
 
-    def close(name: str, slack: QPoly) -> float:
+    def _close(name: str, slack: QPoly) -> float:
         basis, Q = d["grams"][name]
         Qp, why = project_gram(basis, _round_gram(Q), slack)
         if Qp is None:
@@ -363,20 +363,20 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
             LfV = qpoly_add(qpoly_mul(Vx, reg.Df[0]), qpoly_mul(Vy, reg.Df[1]))
             slack = qpoly_add(qpoly_scale(LfV, QQ(-1)), qpoly_scale(reg.D, -m))
             if "s_ann" in entry:
-                s_ann, p1 = sos_part(entry["s_ann"])
+                s_ann, p1 = _sos_part(entry["s_ann"])
                 slack = qpoly_add(slack, qpoly_scale(qpoly_mul(s_ann, qpoly_mul(ring_in, ring_out)), QQ(-1)))
                 pivs = [p1]
             else:
-                s_in, p1 = sos_part(entry["s_in"])
-                s_out, p2 = sos_part(entry["s_out"])
+                s_in, p1 = _sos_part(entry["s_in"])
+                s_out, p2 = _sos_part(entry["s_out"])
                 slack = qpoly_add(slack, qpoly_scale(qpoly_mul(s_in, ring_in), QQ(-1)),
                                   qpoly_scale(qpoly_mul(s_out, ring_out), QQ(-1)))
                 pivs = [p1, p2]
             for name, g in zip(entry["s_g"], reg.ineqs, strict=True):
-                sg, pg = sos_part(name)
+                sg, pg = _sos_part(name)
                 slack = qpoly_add(slack, qpoly_scale(qpoly_mul(sg, g), QQ(-1)))
                 pivs.append(pg)
-            pivs.append(close(entry["s0"], slack))
+            pivs.append(_close(entry["s0"], slack))
             checks[f"decrease_{j}"] = True
             if entry["den"] is not None:
                 de = entry["den"]
@@ -384,20 +384,20 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
                 if not delta > 0:
                     raise _NotVerified(f"denominator bound δ_{j} = {delta} is not positive")
                 sl = qpoly_add(reg.D, {_ONE: -delta})
-                t_out, q1 = sos_part(de["t_out"])
+                t_out, q1 = _sos_part(de["t_out"])
                 sl = qpoly_add(sl, qpoly_scale(qpoly_mul(t_out, ring_out), QQ(-1)))
                 for name, g in zip(de["t_g"], reg.ineqs, strict=True):
-                    tg, _ = sos_part(name)
+                    tg, _ = _sos_part(name)
                     sl = qpoly_add(sl, qpoly_scale(qpoly_mul(tg, g), QQ(-1)))
-                close(de["t0"], sl)
+                _close(de["t0"], sl)
                 checks[f"denominator_{j}"] = True
             min_piv = min(min_piv, *pivs)
         for sgn, tag in ((QQ(1), "p"), (QQ(-1), "m")):
             G = d["G_exact"]
             sl = qpoly_add({_ONE: G}, qpoly_scale(Vx, -sgn))
-            p1, _ = sos_part(f"pi{tag}_out")
+            p1, _ = _sos_part(f"pi{tag}_out")
             sl = qpoly_add(sl, qpoly_scale(qpoly_mul(p1, ring_out), QQ(-1)))
-            close(f"pi{tag}_0", sl)
+            _close(f"pi{tag}_0", sl)
             checks[f"gradient_{tag}"] = True
         # levels
         c_out, c_in = d["c_out_exact"], d["c_in_exact"]
@@ -577,7 +577,7 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
         return _fail(law, "solver_error", f"could not build the SOS program: {exc}", t0)
     setup_s = time.perf_counter() - t0
 
-    def attempt(rho: float) -> tuple[bool, SolveRecord]:
+    def _attempt(rho: float) -> tuple[bool, SolveRecord]:
         rec = sdp.solve(rho / sf)
         d = rec.to_dict()
         d["rho_out"] = rho
@@ -587,7 +587,7 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
         return ok, rec
 
     lo, hi = rmin, rmax
-    ok_hi, rec = attempt(hi)
+    ok_hi, rec = _attempt(hi)
     warm = None
     if ok_hi:
         best = (hi, rec.objective)
@@ -599,7 +599,7 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
             warm = {"degree4_status": c4.status, "degree4_rho_out": c4.data.get("rho_out")}
             if c4.data.get("rho_out") is not None and c4.status in ("optimal", "optimal_inaccurate"):
                 lo = float(c4.data["rho_out"])
-        ok_lo, rec = attempt(lo)
+        ok_lo, rec = _attempt(lo)
         if not ok_lo:
             return _fail(law, "infeasible",
                          f"no degree-{degree} V decreases on the annulus ρ ∈ [{rin:.3g}, {lo:.3g}] "
@@ -608,7 +608,7 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
         best = (lo, rec.objective)
         for _ in range(bisection_steps):
             mid = 0.5 * (lo + hi)
-            ok, rec = attempt(mid)
+            ok, rec = _attempt(mid)
             if ok:
                 lo, best = mid, (mid, rec.objective)
             else:
@@ -625,7 +625,7 @@ def sos_lyapunov(problem: Problem, law: FeedbackLaw, *, degree: int = 6, rho_in:
                 rho_try = rmin
             if rho_try >= rho_out:
                 break
-            ok, rec = attempt(rho_try)
+            ok, rec = _attempt(rho_try)
             if not ok:
                 break
             rho_out, m_opt = rho_try, rec.objective

@@ -89,7 +89,7 @@ def choose_strict_parameters(problem: Problem, law: FeedbackLaw, level: float, p
     phi = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
     k1 = abs(ff.inj[0])
 
-    def proxy(mu: float, beta: float, q: float) -> float:
+    def _proxy(mu: float, beta: float, q: float) -> float:
         if not (0.02 < beta < 0.98 and mu > 0 and mu * (1 + beta / 2) < 0.95 and q > 1.01):
             return 1e12
         hm, hp = h_range(beta, 2001)
@@ -123,7 +123,7 @@ def choose_strict_parameters(problem: Problem, law: FeedbackLaw, level: float, p
             mu = mr / (rho0 * math.sqrt(2)) if rho0 > 0 else 0.1
             mu = min(mu, 0.9 / (1 + beta / 2))
             for q in qs:
-                v = proxy(mu, beta, q)
+                v = _proxy(mu, beta, q)
                 if v < best[0]:
                     best = (v, mu, beta, q)
     if not math.isfinite(best[0]) or best[0] >= 1e9:
@@ -131,15 +131,15 @@ def choose_strict_parameters(problem: Problem, law: FeedbackLaw, level: float, p
                 "proxy_alpha0": math.inf}
     x0 = np.array([math.log(best[1]), best[2], math.log(best[3] - 1.0)])
     if outer_ratio is not None:
-        def obj(x: np.ndarray) -> float:
-            return proxy(math.exp(x[0]), x[1], outer_ratio)
-        res = minimize(obj, x0[:2], method="Nelder-Mead",
+        def _obj(x: np.ndarray) -> float:
+            return _proxy(math.exp(x[0]), x[1], outer_ratio)
+        res = minimize(_obj, x0[:2], method="Nelder-Mead",
                        options={"maxfev": 80, "xatol": 1e-3, "fatol": 1e-3})
         mu, beta, q = math.exp(res.x[0]), float(res.x[1]), float(outer_ratio)
     else:
-        def obj3(x: np.ndarray) -> float:
-            return proxy(math.exp(x[0]), x[1], 1.0 + math.exp(x[2]))
-        res = minimize(obj3, x0, method="Nelder-Mead", options={"maxfev": 120, "xatol": 1e-3, "fatol": 1e-3})
+        def _obj3(x: np.ndarray) -> float:
+            return _proxy(math.exp(x[0]), x[1], 1.0 + math.exp(x[2]))
+        res = minimize(_obj3, x0, method="Nelder-Mead", options={"maxfev": 120, "xatol": 1e-3, "fatol": 1e-3})
         mu, beta, q = math.exp(res.x[0]), float(res.x[1]), 1.0 + math.exp(res.x[2])
     val = float(res.fun)
     if val > best[0]:
