@@ -32,10 +32,10 @@ def exact_gain(observer: ConstantGainObserver, alpha: sp.Expr) -> sp.Matrix:
     sympy.Matrix
         K(α), shape (n, p).
     """
-    def q(a: np.ndarray) -> sp.Matrix:
+    def _q(a: np.ndarray) -> sp.Matrix:
         return sp.Matrix([[sp.nsimplify(float(v), rational=True) for v in row] for row in np.atleast_2d(a)])
 
-    return q(observer.K0) + alpha * q(observer.K1)
+    return _q(observer.K0) + alpha * _q(observer.K1)
 
 SolveStatus = Literal["optimal", "optimal_inaccurate", "infeasible", "solver_error", "not_strict",
                       "failed", "verified_bound"]

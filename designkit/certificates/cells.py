@@ -302,6 +302,18 @@ class _Engine:
         self.fn_V = compile_interval([self.exprs[k] for k in ("V", "Vx", "Vy")], [XT, YT])
 
     def enclose_V(self, xlo, xhi, ylo, yhi) -> Interval:
+        """Enclosure of V on the cells [xlo, xhi] × [ylo, yhi] (naive ∩ centered ∩ sandwich).
+
+        Parameters
+        ----------
+        xlo, xhi, ylo, yhi : ndarray
+            The cells' corners (exact dyadic floats).
+
+        Returns
+        -------
+        Interval
+            V(X) per cell.
+        """
         X, Y = Interval(xlo, xhi), Interval(ylo, yhi)
         cx, cy = 0.5 * (xlo + xhi), 0.5 * (ylo + yhi)  # exact for dyadic cells
         V, Vx, Vy = self.fn_V(X, Y)
@@ -319,6 +331,21 @@ class _Engine:
         return out
 
     def enclose_all(self, xlo, xhi, ylo, yhi, ulo, uhi) -> dict[str, Interval]:
+        """Enclosures of V, ∇V, L_f V = a + u g and |∇V| on cells, with u ∈ [ulo, uhi].
+
+        Parameters
+        ----------
+        xlo, xhi, ylo, yhi : ndarray
+            The cells' corners (exact dyadic floats).
+        ulo, uhi : ndarray
+            The law's enclosure of u on each cell.
+
+        Returns
+        -------
+        dict
+            ``V``, ``Vx``, ``Vy``, ``lfv``, ``grad`` (Interval) and the float values at the centres
+            (``centre``).
+        """
         X, Y = Interval(xlo, xhi), Interval(ylo, yhi)
         cx, cy = 0.5 * (xlo + xhi), 0.5 * (ylo + yhi)
         e = dict(zip(self.names, self.fn(X, Y), strict=True))
@@ -630,7 +657,7 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
     sw = cert.data.get("sandwich")
     t1, t2 = ff.target
 
-    def ivsq(a: Any) -> Any:
+    def _ivsq(a: Any) -> Any:
         lo, hi = _lo(a), _hi(a)
         mn = 0 if lo <= 0 <= hi else min(abs(lo), abs(hi))
         mx = max(abs(lo), abs(hi))
@@ -652,16 +679,16 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
             e = fk(X, Y)
             c = fk(cx, cy)
 
-            def meet(p: Any, q: Any) -> Any:
+            def _meet(p: Any, q: Any) -> Any:
                 lo = max(_lo(p), _lo(q))
                 hi = min(_hi(p), _hi(q))
                 return iv.mpf([lo, hi]) if lo <= hi else p
 
-            Vi = meet(e[0], c[0] + e[1] * dx + e[2] * dy)
+            Vi = _meet(e[0], c[0] + e[1] * dx + e[2] * dy)
             if sw is not None:
                 bx, by = X - iv.mpf(t1), Y - iv.mpf(t2)
-                r2 = ivsq(bx) + ivsq(by)
-                Vi = meet(Vi, iv.mpf([_lo(r2 * sw[0]), _hi(r2 * sw[1])]))
+                r2 = _ivsq(bx) + _ivsq(by)
+                Vi = _meet(Vi, iv.mpf([_lo(r2 * sw[0]), _hi(r2 * sw[1])]))
             cls = cert.classes[idx[k]]
             if cls == CLASS_OUTSIDE:
                 worst_cls = min(worst_cls, float((_lo(Vi) - c_out) / c_out))
@@ -669,11 +696,12 @@ def _mp_check(cert: CellLyapunovCertificate, idx: np.ndarray) -> dict[str, Any]:
             if cls == CLASS_INNER:
                 worst_cls = min(worst_cls, float((c_in - _hi(Vi)) / c_in))
                 continue
-            Vxi = meet(e[1], c[1] + e[5] * dx + e[6] * dy)
-            gi = meet(e[4], c[4] + e[10] * dx + e[11] * dy)
+            Vxi = _meet(e[1], c[1] + e[5] * dx + e[6] * dy)
+            gi = _meet(e[4], c[4] + e[10] * dx + e[11] * dy)
             uc = iv.mpf((mpf(float(ulo[k])) + mpf(float(uhi[k]))) / 2)
             U = iv.mpf([mpf(float(ulo[k])), mpf(float(uhi[k]))])
-            E = meet(e[3] + uc * gi, (c[3] + uc * c[4]) + (e[8] + uc * e[10]) * dx + (e[9] + uc * e[11]) * dy)
+            E = _meet(e[3] + uc * gi,
+                      (c[3] + uc * c[4]) + (e[8] + uc * e[10]) * dx + (e[9] + uc * e[11]) * dy)
             lfv = E + (U - uc) * gi
             if cert.status != "not_strict" and cert.m > 0:
                 worst_m = min(worst_m, float((-_hi(lfv) - cert.m) / cert.m))

@@ -71,6 +71,23 @@ class Interval:
 
     @staticmethod
     def make(lo: Any, hi: Any) -> Interval:
+        """The interval [lo, hi], checked.
+
+        Parameters
+        ----------
+        lo, hi : array_like
+            Lower and upper ends (lo ≤ hi elementwise).
+
+        Returns
+        -------
+        Interval
+            [lo, hi].
+
+        Raises
+        ------
+        ValueError
+            If some lo > hi.
+        """
         lo_a = np.asarray(lo, dtype=float)
         hi_a = np.asarray(hi, dtype=float)
         if np.any(lo_a > hi_a):
@@ -325,7 +342,7 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
         if extra:
             raise ValueError(f"expression {e} has symbols {extra} outside {syms}")
 
-    def f(*args: Interval) -> list[Interval]:
+    def _evaluate(*args: Interval) -> list[Interval]:
         if len(args) != len(syms):
             raise ValueError(f"expected {len(syms)} interval arguments, got {len(args)}")
         env: dict[sp.Basic, Any] = dict(zip(syms, args, strict=True))
@@ -333,7 +350,7 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
             env[s] = _tree_eval(e, env, _NUMPY_OPS)
         return [_tree_eval(e, env, _NUMPY_OPS) for e in reduced]
 
-    return f
+    return _evaluate
 
 
 def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
@@ -360,7 +377,7 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
 
     cache: dict[sp.Expr, Any] = {}
 
-    def const(v: sp.Expr) -> Any:
+    def _cached_const(v: sp.Expr) -> Any:
         if v in cache:
             return cache[v]
         cache[v] = out = _const(v)
@@ -373,11 +390,11 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
             return iv.mpf(sp.Rational(v).p) / int(sp.Rational(v).q)
         return iv.mpf([str(sp.N(v, 40, rounding=None))]) + iv.mpf([-1e-30, 1e-30])
 
-    def ipow(a: Any, n: int) -> Any:
+    def _ipow(a: Any, n: int) -> Any:
         if n == 0:
             return iv.mpf(1)
         if n < 0:
-            return 1 / ipow(a, -n)
+            return 1 / _ipow(a, -n)
         if n % 2 == 0:
             # even power of an interval containing 0 is [0, max²]
             lo, hi = a.a, a.b
@@ -393,23 +410,23 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
             out = out * a
         return out
 
-    def ivsqrt(a: Any) -> Any:
+    def _ivsqrt(a: Any) -> Any:
         lo = a.a if a.a > 0 else 0
         return iv.sqrt(iv.mpf([lo, a.b]))
 
-    def ivabs(a: Any) -> Any:
+    def _ivabs(a: Any) -> Any:
         return abs(a)
 
-    ops = {"const": const, "add": lambda a, b: a + b, "mul": lambda a, b: a * b,
-           "ipow": ipow, "sqrt": ivsqrt, "abs": ivabs}
+    ops = {"const": _cached_const, "add": lambda a, b: a + b, "mul": lambda a, b: a * b,
+           "ipow": _ipow, "sqrt": _ivsqrt, "abs": _ivabs}
     exprs = [sp.sympify(e) for e in exprs]
     syms = tuple(symbols)
 
-    def f(*args: Any) -> list[Any]:
+    def _evaluate(*args: Any) -> list[Any]:
         env: dict[sp.Basic, Any] = dict(zip(syms, args, strict=True))
         return [_tree_eval(e, env, ops) for e in exprs]
 
-    return f
+    return _evaluate
 
 
 def centered(f_center: Interval, grads: Sequence[Interval], deltas: Sequence[Interval]) -> Interval:

@@ -119,12 +119,12 @@ def alpha_threshold(*, m: float, G: float, psi: float, tau: float, k1: float = 2
     if theta >= 1:
         return c1 / theta * (1 + 1e-9)
 
-    def f(a: float) -> float:
+    def _gap(a: float) -> float:
         return lemma1_bound(a, tau, c1) - theta
 
     hi = 2 * c1
-    while f(hi) > 0:
+    while _gap(hi) > 0:
         hi *= 2
         if hi > 1e15:
             return math.inf
-    return brentq(f, c1, hi, xtol=1e-14, rtol=1e-13) * (1 + 1e-9)
+    return brentq(_gap, c1, hi, xtol=1e-14, rtol=1e-13) * (1 + 1e-9)

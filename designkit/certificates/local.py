@@ -74,10 +74,10 @@ def routh_hurwitz(poly: sp.Poly) -> tuple[bool | None, list[sp.Expr]]:
     c = [sp.simplify(x / c[0]) for x in c]
     n = len(c) - 1
 
-    def a(k: int) -> sp.Expr:
+    def _a(k: int) -> sp.Expr:
         return c[k] if 0 <= k <= n else sp.Integer(0)
 
-    H = sp.Matrix(n, n, lambda i, j: a(2 * j - i + 1))
+    H = sp.Matrix(n, n, lambda i, j: _a(2 * j - i + 1))
     dets = [sp.factor(H[:k, :k].det()) for k in range(1, n + 1)]
     signs = [d.is_positive for d in dets]
     if all(s is True for s in signs):
@@ -106,7 +106,7 @@ def law_gradient_at_target(law: FeedbackLaw, point: tuple[float, float]) -> dict
     else:
         branches = [(expr, sp.true)]
 
-    def branch_at(px: float, py: float) -> int:
+    def _branch_at(px: float, py: float) -> int:
         for i, (_, c) in enumerate(branches):
             val = c.subs({xt: _q(px), yt: _q(py)}) if c is not sp.true else sp.true
             if bool(val):
@@ -114,12 +114,12 @@ def law_gradient_at_target(law: FeedbackLaw, point: tuple[float, float]) -> dict
         return -1
 
     d = 1e-6
-    touching = {branch_at(float(point[0]), float(point[1]))}
+    touching = {_branch_at(float(point[0]), float(point[1]))}
     sides: dict[int, set[str]] = {}
     for k in range(16):
         th = 2 * math.pi * (k + 0.5) / 16
         px, py = float(point[0]) + d * math.cos(th), float(point[1]) + d * math.sin(th)
-        i = branch_at(px, py)
+        i = _branch_at(px, py)
         touching.add(i)
         sides.setdefault(i, set()).add("+" if px > float(point[0]) else "-")
     touching.discard(-1)
@@ -437,7 +437,7 @@ def _local_stability(problem: Problem, law: FeedbackLaw, alpha: float, K: np.nda
     # numeric field of (8) for the independent verification
     An, Bn, bn, Cn = s.A, s.B, s.b, s.C
 
-    def field_fn(x: np.ndarray) -> np.ndarray:
+    def _field_fn(x: np.ndarray) -> np.ndarray:
         e = x[:n]
         zF_ = x[n:]
         zfull = np.array(problem.z_target, float).copy()
@@ -459,7 +459,7 @@ def _local_stability(problem: Problem, law: FeedbackLaw, alpha: float, K: np.nda
               "generic_block": str(generic.get("block")),
               "generic_eigenvalues": [str(e) for e in generic.get("eigenvalues", [])],
               "target_P_star": [0.0] * n + [float(v) for v in zF]},
-        _numeric={"field": field_fn, "point": point},
+        _numeric={"field": _field_fn, "point": point},
     )
 
 

@@ -262,6 +262,18 @@ class _BoundedRateProgram:
 
         An "optimal_inaccurate" answer is kept: its t decides the bisection step and its P is
         judged only by the rate it certifies (:func:`certified_rate`).
+
+        Parameters
+        ----------
+        lam : float
+            The rate λ tested.
+        log : dict of str to int
+            Solver outcome counts, updated in place.
+
+        Returns
+        -------
+        (float or None, ndarray or None)
+            t and P, or (None, None) when no solver returned a point.
         """
         import warnings
 
@@ -678,15 +690,15 @@ def best_alpha(system: StateAffineSystem, u: float | None = None,
     uu = system.u_max if u is None else float(u)
     family = ConstantGainObserver.paper(system) if observer is None else observer
 
-    def neg(a: float) -> float:
+    def _neg(a: float) -> float:
         return -spectral_rate(family.error_matrix(uu, a))
 
     # coarse log grid first (the rate is a max of branches, non-smooth at its peak)
     grid = np.geomspace(bounds[0], bounds[1], 200)
-    vals = np.array([neg(a) for a in grid])
+    vals = np.array([_neg(a) for a in grid])
     i = int(np.argmin(vals))
     lo_b, hi_b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-    res = minimize_scalar(neg, bounds=(lo_b, hi_b), method="bounded", options={"xatol": 1e-10})
+    res = minimize_scalar(_neg, bounds=(lo_b, hi_b), method="bounded", options={"xatol": 1e-10})
     return float(res.x), float(-res.fun)
 
 

@@ -232,7 +232,18 @@ QPoly = dict[Mono, Any]
 
 
 def qpoly_add(*ps: QPoly) -> QPoly:
-    """Exact sum of polynomials (zero coefficients dropped)."""
+    """Exact sum of polynomials (zero coefficients dropped).
+
+    Parameters
+    ----------
+    *ps : QPoly
+        The polynomials.
+
+    Returns
+    -------
+    QPoly
+        Their sum.
+    """
     out: QPoly = {}
     for p in ps:
         for m, c in p.items():

@@ -170,6 +170,18 @@ class _AnnulusSDP:
                                + [self.m_var >= self.m_fix, self.tau <= 1] + extra)
 
     def solve(self, rho_out: float) -> SolveRecord:
+        """Solve the max-m program at the outer radius ``rho_out`` (scaled coordinates).
+
+        Parameters
+        ----------
+        rho_out : float
+            ρ_out.
+
+        Returns
+        -------
+        SolveRecord
+            The solve's status and objective m.
+        """
         self.rho2.value = float(rho_out) ** 2
         return self.P.solve()
 
