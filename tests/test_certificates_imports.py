@@ -54,3 +54,19 @@ def test_lemma1_is_the_bottom_of_the_semiglobal_chain():
 def test_moved_code_left_no_upward_import_behind(path):
     mods = [m for _, m in _module_level_imports(ROOT / path)]
     assert not [m for m in mods if _unit(m) in ("simulation", "analysis")], mods
+
+
+def test_certificate_modules_import_only_later_modules_of_the_documented_order():
+    # the order stated in designkit/certificates/__init__.py's docstring, as data
+    order = ["semiglobal", "lyapunov", "strict_search", "cells", "strict", "feedback_field", "lemma1",
+             "sos_annulus", "piecewise", "observer", "local", "sos", "intervals", "base"]
+    files = {f.stem for f in (ROOT / "certificates").glob("*.py")} - {"__init__"}
+    assert files == set(order), files ^ set(order)
+    bad = []
+    for i, name in enumerate(order):
+        for node in ast.walk(ast.parse((ROOT / "certificates" / f"{name}.py").read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("designkit.certificates."):
+                dep = node.module.split(".")[2]
+                if order.index(dep) <= i:
+                    bad.append(f"{name} imports {dep}")
+    assert not bad, bad

@@ -1,5 +1,12 @@
 """Certificates: observer-error LMIs, local stability, Lyapunov/SOS and cell bounds, Theorem 2's α₀.
 
+One concept per module; each imports only modules later in this list:
+``semiglobal`` (Theorem 2's α₀), ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
+the smallest α₀), ``cells`` (interval cell certificates), ``strict`` (the W families),
+``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
+certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error LMIs), ``local``
+(Section 3.1), ``sos`` (exact ℚ arithmetic), ``intervals`` (outward-rounded intervals), ``base``.
+
 Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
 independently of the solver that found it, and ``to_dict()`` for the report.
 
