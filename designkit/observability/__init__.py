@@ -9,11 +9,15 @@
 * Gramians along a trajectory: :func:`observability_gramian`, :func:`sliding_gramian`, with the
   closed-loop input as data :class:`ClosedLoopInput` (computed by
   :func:`designkit.analysis.loop_input.closed_loop_input`);
-* the error pair of Section 3.1: :func:`error_pair_observability`;
+* the error pair of Section 3.1: :func:`error_pair_observability` (of an observer object);
 * the report section: :func:`report_data`.
 """
 
-from designkit.observability.error_pair import ErrorPairObservability, error_pair_observability
+from designkit.observability.error_pair import (
+    ErrorMatrixFamily,
+    ErrorPairObservability,
+    error_pair_observability,
+)
 from designkit.observability.frozen import (
     PairObservability,
     RankScan,
@@ -44,6 +48,7 @@ from designkit.observability.singular import SingularInputs, singular_inputs
 
 __all__ = [
     "ClosedLoopInput",
+    "ErrorMatrixFamily",
     "ErrorPairObservability",
     "IndistinguishablePair",
     "InputSignal",

@@ -4,21 +4,41 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from designkit.problems.drone import drone
+from designkit.problems.toml_problem import load_toml_problem
 from designkit.systems import Problem
 
 __all__ = ["load_problem"]
 
 
 def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Problem:
-    """Return the problem named ``spec`` ("drone") or loaded from the TOML file at ``spec``."""
-    from designkit.problems.drone import drone
+    """Resolve a ``--problem`` argument: the built-in ``"drone"`` or the path of a TOML file.
 
+    Parameters
+    ----------
+    spec : str or Path, optional
+        ``"drone"`` (the paper's problem) or the path of a ``.toml`` problem file.
+    u_max : float, optional
+        The drone's turning-rate bound u_max > 0 (default 1); ignored for a problem file, whose
+        bounds are in the file.
+
+    Returns
+    -------
+    Problem
+        The resolved problem.
+
+    Raises
+    ------
+    ValueError
+        If ``spec`` is neither ``"drone"`` nor a ``.toml`` path, if ``u_max`` is not a positive
+        finite number, or if the file is malformed (see :func:`load_toml_problem`).
+    FileNotFoundError
+        If the problem file does not exist.
+    """
     s = str(spec)
     if s == "drone":
         return drone(1.0 if u_max is None else u_max)
     path = Path(s)
     if path.suffix == ".toml":
-        from designkit.problems.toml_problem import load_toml_problem
-
         return load_toml_problem(path)
     raise ValueError(f"unknown problem {s!r}: use 'drone' or the path of a .toml problem file")
