@@ -33,7 +33,33 @@ __all__ = ["LawEvaluation", "evaluation_states", "evaluate_law", "time_optimal_t
 
 @dataclass(frozen=True)
 class LawEvaluation:
-    """Reach statistics of one law on an evaluation set."""
+    """Reach statistics of one law on an evaluation set.
+
+    Attributes
+    ----------
+    law_name : str
+        Name of the law.
+    n : int
+        Number of initial states.
+    fraction_reached : float
+        Fraction reaching the target neighbourhood within the horizon.
+    median_time : float
+        Median time to reach it (∞ when fewer than half reach it).
+    max_time : float
+        Maximum time (∞ unless all reach it).
+    horizon : float
+        The horizon t_f.
+    tol : float
+        Neighbourhood radius in units of r.
+    engine : str
+        The integrator used.
+    wall_time_s : float
+        Wall time of the evaluation.
+    times : ndarray
+        Per-state time to target (NaN: not reached).
+    final_distance : ndarray
+        Per-state final ‖(x̃, ỹ) − target‖/r.
+    """
 
     law_name: str
     n: int

@@ -43,7 +43,21 @@ SolveStatus = Literal["optimal", "optimal_inaccurate", "infeasible", "solver_err
 
 @dataclass(frozen=True)
 class Verdict:
-    """Outcome of an independent re-check: ``verified``, a numeric ``margin`` and the method."""
+    """Outcome of an independent re-check: ``verified``, a numeric ``margin`` and the method.
+
+    Attributes
+    ----------
+    verified : bool
+        Whether the re-check passed.
+    margin : float or None
+        By how much it holds (None when it could not run).
+    method : str
+        How it was re-checked.
+    message : str
+        Why not, when it failed.
+    details : dict
+        Intermediate numbers of the check.
+    """
 
     verified: bool
     margin: float | None
@@ -65,6 +79,29 @@ class LyapunovCertificate:
     expression in the symbols ``xt``, ``yt`` (x̃, ỹ).
 
     Subclasses (SOS certificates, cell certificates) implement :meth:`verify`.
+
+    Attributes
+    ----------
+    V : sympy expression
+        V in the symbols ``xt``, ``yt``.
+    levels : (float, float)
+        (c_in, c_out).
+    m : float
+        Certified inf −L_f V on the annulus.
+    G : float
+        Certified sup |∂V/∂x̃| on the annulus.
+    status : str
+        Outcome (``SolveStatus``).
+    message : str
+        What the certificate states, or why it failed.
+    method : str
+        How it was obtained.
+    solve_time_s : float
+        Wall time of the construction.
+    law_name : str
+        Name of the law.
+    data : dict
+        Engine-specific data (exact ingredients, solver records).
     """
 
     V: sp.Expr

@@ -69,6 +69,53 @@ class CellLyapunovCertificate(LyapunovCertificate):
     Extra data: the grid (origin, cell side ``h0`` of level 0, counts), the leaves as integer
     triples (level, i, j), their class (0 outside D_{c_out}, 1 inside D_{c_in}, 2 meeting the
     annulus) and per annulus leaf the certified sup L_f V and sup |∂V/∂x̃|.
+
+    Attributes
+    ----------
+    V : sympy expression
+        V in the symbols ``xt``, ``yt``.
+    levels : (float, float)
+        (c_in, c_out).
+    m : float
+        Certified inf −L_f V on the annulus.
+    G : float
+        Certified sup |∂V/∂x̃| on the annulus.
+    status : str
+        Outcome (``SolveStatus``).
+    message : str
+        What the certificate states, or why it failed.
+    method : str
+        How it was obtained.
+    solve_time_s : float
+        Wall time of the construction.
+    law_name : str
+        Name of the law.
+    data : dict
+        Engine-specific data (exact ingredients, solver records).
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The law.
+    grid : dict
+        Level-0 grid: origin x0, y0, side h0, counts nx, ny.
+    leaves : (N, 3) int ndarray
+        Leaves as (level, i, j).
+    classes : (N,) int8 ndarray
+        0 outside D_{c_out}, 1 inside D_{c_in}, 2 meeting the annulus.
+    lfv_hi : (N,) ndarray
+        Certified sup L_f V per annulus leaf (NaN elsewhere).
+    vx_abs : (N,) ndarray
+        Certified sup |∂V/∂x̃| per annulus leaf.
+    grad_hi : (N,) ndarray
+        Certified sup |∇V| per annulus leaf.
+    m_sampled : float
+        Sampled min −L_f V at cell centres (an upper bound of the true m).
+    G_sampled : float
+        Sampled max |∂V/∂x̃| (a lower bound of the true G).
+    grad_sup : float
+        Certified sup |∇V| on the annulus.
+    witness : (float, float) or None
+        The sampled point realizing m_sampled.
     """
 
     problem: Problem | None = None
@@ -203,7 +250,18 @@ class CellLyapunovCertificate(LyapunovCertificate):
         }
 
     def to_dict(self, verdict: Verdict | None = None) -> dict[str, Any]:
-        """:meth:`summary` plus the verification (run now unless ``verdict`` is given)."""
+        """:meth:`summary` plus the verification (run now unless ``verdict`` is given).
+
+        Parameters
+        ----------
+        verdict : Verdict, optional
+            A verdict already computed (default: ``verify()`` runs now).
+
+        Returns
+        -------
+        dict
+            :meth:`summary` with ``verified`` and ``verification``.
+        """
         v = self.verify() if verdict is None else verdict
         d = self.summary()
         d.update({"verified": v.verified, "verification": v.to_dict()})

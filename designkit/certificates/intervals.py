@@ -47,7 +47,15 @@ def _clean(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True, eq=False)
 class Interval:
-    """Arrays of closed intervals [lo, hi] (vectorized, outward-rounded arithmetic)."""
+    """Arrays of closed intervals [lo, hi] (vectorized, outward-rounded arithmetic).
+
+    Attributes
+    ----------
+    lo : ndarray
+        Lower ends.
+    hi : ndarray
+        Upper ends.
+    """
 
     lo: np.ndarray
     hi: np.ndarray

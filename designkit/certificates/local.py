@@ -94,6 +94,18 @@ def law_gradient_at_target(law: FeedbackLaw, point: tuple[float, float]) -> dict
     branch conditions at 16 points on a circle of radius 10⁻⁶) contributes its one-sided
     gradient limit (substitution, or sympy ``limit`` when substitution is singular, e.g. the
     flat exp branch of the paper's law); the gradient exists when they agree exactly.
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law.
+    point : (float, float)
+        The target ẑ*_F.
+
+    Returns
+    -------
+    dict
+        ``gradient``, ``u_at_target``, ``differentiable``, ``method``, ``branches``, ``message``.
     """
     xt, yt = sp.Symbol("xt", real=True), sp.Symbol("yt", real=True)
     x0, y0 = _q(point[0]), _q(point[1])
@@ -232,7 +244,49 @@ def generic_zhat_block(problem: Problem) -> dict[str, Any]:
 
 @dataclass(frozen=True, eq=False)
 class LocalStabilityResult:
-    """Section 3.1 at P*: the Jacobian of (8), its blocks, their eigenvalues and the conclusion."""
+    """Section 3.1 at P*: the Jacobian of (8), its blocks, their eigenvalues and the conclusion.
+
+    Attributes
+    ----------
+    law_name : str
+        Name of the law.
+    alpha : float
+        The α of the gain.
+    jacobian : sympy.Matrix or None
+        The exact Jacobian J of (8) at P*.
+    eps_block : sympy.Matrix or None
+        M(u*) = A + u*B − KC.
+    zhat_block : sympy.Matrix or None
+        J_ẑẑ.
+    coupling_block_zero : bool
+        Whether the upper-right block ∂ε̇/∂ẑ is 0.
+    eps_charpoly : str
+        Characteristic polynomial of M(u*).
+    eps_hurwitz : bool or None
+        Routh–Hurwitz verdict (None: undecided).
+    hurwitz_determinants : list of str
+        Δ₁ … Δₙ.
+    eps_eigenvalues : list of complex
+        Eigenvalues of M(u*).
+    zhat_eigenvalues : list
+        Exact eigenvalues of J_ẑẑ.
+    gradient : dict
+        ∇u at the target and how it was obtained.
+    observable_at_target : bool
+        Whether (C, M(u*)) is observable.
+    conclusion : str
+        The Section 3.1 conclusion.
+    status : str
+        ``ok`` or ``failed``.
+    message : str
+        Why it failed.
+    duration_s : float
+        Wall time.
+    data : dict
+        Extra JSON-ready facts.
+    _numeric : dict
+        The numeric field of (8) and P*, for ``verify()``.
+    """
 
     law_name: str
     alpha: float

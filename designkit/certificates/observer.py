@@ -69,6 +69,25 @@ class ObserverIdentityCertificate:
     """Sym(A + uB − KC) = −α C'C for all u, with K = (αI + A')C'  (Sections 2.2 and 3.1, (10)).
 
     ``symmetric_part`` is the exact sympy matrix ½(M + M') in the symbols ``alpha`` and ``u``.
+
+    Attributes
+    ----------
+    system_name : str
+        Name of the system.
+    symmetric_part : sympy.Matrix
+        ½(M + M'), exact.
+    expected : sympy.Matrix
+        −α C'C.
+    alpha : sympy expression
+        α (a symbol or a number).
+    u : sympy.Symbol
+        The input symbol.
+    A : sympy.Matrix
+        A, exact.
+    B : sympy.Matrix
+        B, exact.
+    C : sympy.Matrix
+        C, exact.
     """
 
     system_name: str
@@ -146,7 +165,18 @@ def paper_observer_certificate(system: StateAffineSystem,
 
 
 def spectral_rate(M: np.ndarray) -> float:
-    """−(spectral abscissa) = −max Re λ(M): the exact decay rate of ε̇ = Mε (numpy eigenvalues)."""
+    """−(spectral abscissa) = −max Re λ(M): the exact decay rate of ε̇ = Mε (numpy eigenvalues).
+
+    Parameters
+    ----------
+    M : (n, n) array_like
+        The matrix.
+
+    Returns
+    -------
+    float
+        −max Re λ(M).
+    """
     return float(-np.max(np.linalg.eigvals(np.asarray(M, float)).real))
 
 
@@ -189,6 +219,35 @@ class DecayRateCertificate:
 
     ``decay_rate`` is the rate P certifies (computed from P, not taken from the solver);
     ``upper_bound`` = minᵢ −max Re λ(M(uᵢ)) bounds every common-P rate from above.
+
+    Attributes
+    ----------
+    inputs : tuple of float
+        The inputs uᵢ.
+    K : ndarray
+        The gain.
+    P : ndarray or None
+        The common P.
+    decay_rate : float
+        The rate P certifies.
+    upper_bound : float
+        minᵢ −max Re λ(M(uᵢ)).
+    spectral_rates : tuple of float
+        Per-input spectral rates.
+    status : str
+        Solver outcome.
+    message : str
+        Summary.
+    solve_time_s : float
+        Wall time.
+    n_solves : int
+        Number of SDP solves.
+    cond_bound : float
+        The bound c on cond(P).
+    solver_log : dict
+        Solver outcome counts.
+    Ms : tuple of ndarray
+        The matrices M(uᵢ).
     """
 
     inputs: tuple[float, ...]
@@ -386,6 +445,25 @@ class PolytopeDualCertificate:
     Zᵢ ⪰ 0 (exact rationals), Σᵢ tr Zᵢ = 1, S = Σᵢ (MᵢZᵢ + ZᵢMᵢ') ⪰ 0.  For any P ≻ 0 with
     Mᵢ'P + PMᵢ ⪯ −2λP this gives 0 ≤ ⟨P, S⟩ ≤ −2λ Σ ⟨P, Zᵢ⟩, so λ ≤ 0: no common quadratic
     decay on the polytope.
+
+    Attributes
+    ----------
+    inputs : tuple of float
+        The vertices uᵢ.
+    K : ndarray
+        The gain.
+    Z : tuple of rational matrices or None
+        The dual Zᵢ (exact).
+    status : str
+        ``infeasible``, ``feasible``, ``not_strict`` or ``solver_error``.
+    message : str
+        Summary.
+    solve_time_s : float
+        Wall time.
+    Ms : tuple of ndarray
+        The matrices M(uᵢ).
+    primal_feasible : bool
+        Whether a common P with strict decrease was found instead.
     """
 
     inputs: tuple[float, ...]
@@ -527,7 +605,27 @@ def polytope_dual_certificate(system: StateAffineSystem, K: np.ndarray,
 
 @dataclass(frozen=True, eq=False)
 class GainSynthesisResult:
-    """K = P⁻¹Y maximizing the common-P decay rate at ``u`` under ‖K‖₂ ≤ ``gain_bound``."""
+    """K = P⁻¹Y maximizing the common-P decay rate at ``u`` under ‖K‖₂ ≤ ``gain_bound``.
+
+    Attributes
+    ----------
+    u : float
+        The input of the design.
+    gain_bound : float
+        κ.
+    K : ndarray or None
+        The gain.
+    certificate : DecayRateCertificate or None
+        Its independent rate certificate.
+    status : str
+        Outcome.
+    message : str
+        Summary.
+    solve_time_s : float
+        Wall time.
+    paper : dict
+        The paper's best gain for comparison.
+    """
 
     u: float
     gain_bound: float

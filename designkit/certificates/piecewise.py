@@ -28,7 +28,19 @@ XB, YB = sp.symbols("xbar ybar", real=True)
 
 @dataclass(frozen=True)
 class Region:
-    """One piece: the closure {g_l ≥ 0 ∀l} and the polynomial field D·f there (exact QPoly)."""
+    """One piece: the closure {g_l ≥ 0 ∀l} and the polynomial field D·f there (exact QPoly).
+
+    Attributes
+    ----------
+    ineqs : tuple of QPoly
+        The region {g_l ≥ 0}.
+    Df : (QPoly, QPoly)
+        D·f on the region.
+    D : QPoly
+        The denominator D (> 0 on the region).
+    description : str
+        Human-readable region and branch.
+    """
 
     ineqs: tuple[QPoly, ...]
     Df: tuple[QPoly, QPoly]
@@ -42,7 +54,19 @@ class Region:
 
 @dataclass(frozen=True)
 class PiecewisePolyField:
-    """The feedback system (9) of a piecewise-rational law in centred coordinates (x̄, ȳ)."""
+    """The feedback system (9) of a piecewise-rational law in centred coordinates (x̄, ȳ).
+
+    Attributes
+    ----------
+    regions : tuple of Region
+        The pieces.
+    center : (float, float)
+        The target (x̃*, ỹ*).
+    law_name : str
+        Name of the law.
+    scale : sympy Rational
+        s: the polynomials are in q = (x̄, ȳ)/s.
+    """
 
     regions: tuple[Region, ...]
     center: tuple[float, float]

@@ -140,6 +140,49 @@ class SemiGlobalCertificate:
 
     B = {(ẑ(0), z(0)) : z(0) ∈ 𝒵, Π(ẑ(0)) ∈ D_k, ‖ẑ(0) − z(0)‖ ≤ ψ} with D_k = {V ≤ c_in}
     (it contains the disc x̄² + ȳ² ≤ ``level`` when V is the constructed W).
+
+    Attributes
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The law.
+    lyapunov : CellLyapunovCertificate
+        The annulus certificate (m, G).
+    psi : float
+        ψ.
+    level : float or None
+        The disc level c (constructed W).
+    levels : (float, float)
+        (c_in, c_out).
+    R : float
+        Bound of the field of (8) on D_{k+1} × {|ε₁| ≤ ψ}.
+    dist : float
+        Lower bound of dist(D_k, ∁D_{k+1}).
+    tau : float
+        τ = dist/(R + 1).
+    m : float
+        inf −L_f V.
+    G : float
+        sup |∂V/∂x̃|.
+    k1 : float
+        Injection gain k₁.
+    c1 : float
+        Lemma 1's c₁.
+    alpha_0 : float
+        The certified threshold α₀.
+    status : str
+        ``ok`` or ``failed``.
+    message : str
+        Why it failed.
+    ingredients : dict
+        Every number with method and tolerance.
+    checks : dict
+        Exact structure checks and Section 3.1.
+    solve_time_s : float
+        Wall time.
+    R_cell : int
+        Index of the cell realizing R.
     """
 
     problem: Problem
@@ -181,6 +224,16 @@ class SemiGlobalCertificate:
         (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_α(t)/ψ ≤ m at α = α₀ re-evaluated in
             ``mpmath.iv`` arithmetic (exp enclosed by mpmath's interval exp).
         Margin: (m − k₁Gψ·bound(α₀))/m (≥ 0 when the chain holds; ≈ 1e−9 by construction of α₀).
+
+        Parameters
+        ----------
+        full : bool, optional
+            Re-check every cell (of the Lyapunov certificate and of R) instead of a sample.
+
+        Returns
+        -------
+        Verdict
+            The chain's verdict; an error during the check is a failed verdict.
         """
         method = "Lyapunov cell verify + mpmath.iv re-evaluation of R, dist, τ and the α₀ inequality"
         if self.status != "ok":

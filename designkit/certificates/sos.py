@@ -102,7 +102,19 @@ def qq_matrix(a: Any, max_den: int | None = None, symmetrize: bool = False) -> l
 
 @dataclass(frozen=True)
 class ExactPSD:
-    """Outcome of an exact PSD test: ``psd``, the smallest positive pivot, the rank and why not."""
+    """Outcome of an exact PSD test: ``psd``, the smallest positive pivot, the rank and why not.
+
+    Attributes
+    ----------
+    psd : bool
+        Whether Q ⪰ 0.
+    min_pivot : float
+        The smallest positive pivot of the elimination.
+    rank : int
+        The rank of Q.
+    reason : str
+        Why Q is not PSD (empty when it is).
+    """
 
     psd: bool
     min_pivot: float

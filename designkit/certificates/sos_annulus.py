@@ -261,7 +261,20 @@ def _level_sdp(V_basis: list[Mono], V: QPoly, rho: float, outer: bool) -> tuple[
 
 
 def qpoly_rescale(p: QPoly, R: Any) -> QPoly:
-    """p(R·q) as a polynomial in q, exactly."""
+    """p(R·q) as a polynomial in q, exactly.
+
+    Parameters
+    ----------
+    p : QPoly
+        The polynomial.
+    R : element of QQ
+        The factor R.
+
+    Returns
+    -------
+    QPoly
+        p(R q) in q.
+    """
     return {m: c * R ** sum(m) for m, c in p.items()}
 
 
@@ -312,6 +325,29 @@ class SOSLyapunovCertificate(LyapunovCertificate):
     ``data`` holds the exact ingredients: ``field`` (PiecewisePolyField), ``V_gram``
     (basis, rational Gram), ``eps_v``, ``m_exact`` (QQ), the radii and, per identity, the
     numerical Gram matrices of the multipliers.
+
+    Attributes
+    ----------
+    V : sympy expression
+        V in the symbols ``xt``, ``yt``.
+    levels : (float, float)
+        (c_in, c_out), exact dyadic rationals as floats.
+    m : float
+        Certified inf −L_f V on the annulus.
+    G : float
+        Certified sup |∂V/∂x̃| there (1/scale: G is normalized to 1 in the program).
+    status : str
+        Solver/verification outcome.
+    message : str
+        What it states, or why it failed.
+    method : str
+        How it was obtained.
+    solve_time_s : float
+        Wall time of the whole search.
+    law_name : str
+        Name of the law.
+    data : dict
+        The exact ingredients listed above.
     """
 
     def verify(self) -> Verdict:
