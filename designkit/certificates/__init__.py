@@ -8,16 +8,14 @@ certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error L
 (Section 3.1), ``sos`` (exact ℚ arithmetic), ``intervals`` (outward-rounded intervals), ``base``.
 
 Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
-independently of the solver that found it, and ``to_dict()`` for the report.
-
-Report hand-offs (each returns a :class:`designkit.sections.SectionResult`, never raises):
-``report_data_observer`` (key "observer"), ``report_data_local`` (key "local_stability"),
-``report_data_lyapunov`` (key "lyapunov").
+independently of the solver that found it, and ``to_dict()`` for the report.  The report's
+sections on them live in
+:mod:`designkit.report.sections`.
 """
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
-from designkit.certificates.local import LocalStabilityResult, local_stability, report_data_local
-from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary, report_data_lyapunov
+from designkit.certificates.local import LocalStabilityResult, local_stability
+from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 from designkit.certificates.observer import (
     DecayRateCertificate,
     GainSynthesisResult,
@@ -28,7 +26,6 @@ from designkit.certificates.observer import (
     decay_rate_lmi,
     paper_observer_certificate,
     polytope_dual_certificate,
-    report_data_observer,
     synthesize_gain,
 )
 from designkit.certificates.sos_annulus import SOSLyapunovCertificate, sos_lyapunov
@@ -46,13 +43,10 @@ __all__ = [
     "synthesize_gain",
     "decay_rate_curve",
     "best_alpha",
-    "report_data_observer",
     "LocalStabilityResult",
     "local_stability",
-    "report_data_local",
     "SOSLyapunovCertificate",
     "sos_lyapunov",
     "certify_lyapunov",
     "lyapunov_summary",
-    "report_data_lyapunov",
 ]
