@@ -1,5 +1,12 @@
 """Certificates: observer-error LMIs, local stability, Lyapunov/SOS and cell bounds, Theorem 2's α₀.
 
+One concept per module; each imports only modules later in this list:
+``semiglobal`` (Theorem 2's α₀), ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
+the smallest α₀), ``cells`` (interval cell certificates), ``strict`` (the W families),
+``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
+certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error LMIs), ``local``
+(Section 3.1), ``sos`` (exact ℚ arithmetic), ``intervals`` (outward-rounded intervals), ``base``.
+
 Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
 independently of the solver that found it, and ``to_dict()`` for the report.  The report's
 sections on them live in
@@ -8,12 +15,7 @@ sections on them live in
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
 from designkit.certificates.local import LocalStabilityResult, local_stability
-from designkit.certificates.lyapunov import (
-    SOSLyapunovCertificate,
-    certify_lyapunov,
-    lyapunov_summary,
-    sos_lyapunov,
-)
+from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 from designkit.certificates.observer import (
     DecayRateCertificate,
     GainSynthesisResult,
@@ -26,6 +28,7 @@ from designkit.certificates.observer import (
     polytope_dual_certificate,
     synthesize_gain,
 )
+from designkit.certificates.sos_annulus import SOSLyapunovCertificate, sos_lyapunov
 
 __all__ = [
     "LyapunovCertificate",

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from designkit.analysis.loop_input import closed_loop_input
 from designkit.claims import timed_check
 from designkit.feedback.law import FeedbackLaw
 from designkit.observability.diagnostics import summary
@@ -20,12 +21,7 @@ from designkit.observability.error_pair import error_pair_observability
 from designkit.observability.figures import figure1, gramian_figure
 from designkit.observability.frozen import rank_scan
 from designkit.observability.gramian import sliding_gramian
-from designkit.observability.loop import (
-    PAPER_X0,
-    PAPER_ZHAT0,
-    closed_loop_input,
-    z0_from_original_state,
-)
+from designkit.observability.loop import PAPER_X0, PAPER_ZHAT0, z0_from_original_state
 from designkit.observability.pairs import figure1_pairs
 from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
@@ -34,8 +30,8 @@ from designkit.systems import Problem
 __all__ = ["section", "observability_section", "gramian_along_loop", "DEFAULT_ENGINE"]
 
 DEFAULT_ENGINE = "auto"
-"""Closed-loop engine for the report: "auto" = the shared simulator (issue 4) when importable, else
-(or if it fails) this package's scipy reference integration of (7); "scipy" forces the latter."""
+"""Closed-loop engine for the report: "auto" = the shared simulator; "scipy" = the DOP853 reference
+integration of (7) in :mod:`designkit.analysis.loop_input` (never a silent fallback)."""
 
 
 def gramian_along_loop(
