@@ -488,8 +488,17 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
             dual = _dual(A, B, C, us)
             msg = (f"no constant gain with ‖PK‖ ≤ {gain_bound:g}, cond(P) ≤ {cond:g} makes ‖ε‖_P "
                    f"non-increasing on [{us[0]:g}, {us[1]:g}] (LMI {st})")
-            return ObserverDesign(status="infeasible", message=msg, dual=dual, way_out=WAY_OUT,
-                                  solve_time_s=time.perf_counter() - t0, solves=solves, **base)
+            res = ObserverDesign(status="infeasible", message=msg, dual=dual, way_out=WAY_OUT,
+                                 solve_time_s=time.perf_counter() - t0, solves=solves + 1, **base)
+            if res.verify()["verified"]:
+                return res
+            # the bounds, not the system, may be the obstacle: no certificate, so no "infeasible"
+            smin = None if dual is None else dual["S_min_eigenvalue"]
+            return ObserverDesign(
+                status="failed", dual=dual, solve_time_s=time.perf_counter() - t0, solves=solves + 1,
+                message=(msg + f"; the dual of the strict LMI does not certify that no gain exists "
+                         f"(λ_min(S) = {smin if smin is None else f'{smin:.3g}'} < 0): raise "
+                         "gain_bound or cond"), **base)
         return ObserverDesign(status="failed", message=f"the LMI solver did not decide: {st}",
                               solve_time_s=time.perf_counter() - t0, solves=solves, **base)
     g_max = float(gamma.value)
@@ -555,7 +564,9 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
     ver = design.verify()
     if not ver["verified"]:
         return ObserverDesign(status="failed", K=Kv, P=Pv, gamma=gv, decay_rate=rate, Q=Qv,
-                              message=f"the solver's gain does not re-check outside the solver: {ver}",
+                              message=("the solver's gain does not re-check outside the solver: "
+                                       f"LMI λ_max {ver['lmi_max_eigenvalue']}, spectral abscissa "
+                                       f"{ver['spectral_abscissa']:.3g}, rate {ver['certified_rate']:.3g}"),
                               solve_time_s=time.perf_counter() - t0, solves=solves, **base)
     return ObserverDesign(status="certified",
                           message=(f"K = {np.round(Kv.ravel(), 6).tolist()}: ‖ε‖_P non-increasing on "
