@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import typer
 from rich.table import Table
 
@@ -15,16 +17,70 @@ LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a regis
             "path of a law .json file.")
 
 
+_VECTOR_OPTIONS = ("z0", "zhat0")
+
+
+def _remember(ctx: typer.Context, param: typer.CallbackParam, value: Any) -> Any:
+    """Record the command-line order of --z0/--zhat0 (their further numbers arrive as extra args)."""
+    if value is not None:
+        ctx.meta.setdefault("designkit_vector_order", []).append(param.name)
+    return value
+
+
+def _states_from(first: str, extras: list[str], n: int, name: str) -> np.ndarray:
+    """The states of ``--name``: a .json/.npy file ((n,) or (m, n)), "a,b,…", or n numbers."""
+    flag = f"--{name}"
+    if first.endswith((".json", ".npy")):
+        path = Path(first)
+        if not path.is_file():
+            raise ValueError(f"{flag}: file not found: {first}")
+        try:
+            data = np.load(path, allow_pickle=False) if first.endswith(".npy") else \
+                np.array(json.loads(path.read_text()), dtype=float)
+        except (OSError, ValueError, TypeError) as exc:
+            raise ValueError(f"{flag}: cannot read {first} as an array of numbers: {exc}") from None
+        arr = np.asarray(data, dtype=float)
+    elif "," in first or " " in first.strip():
+        try:
+            arr = np.array([float(v) for v in first.replace(",", " ").split()])
+        except ValueError:
+            raise ValueError(f"{flag}: {first!r} is not a list of numbers") from None
+    else:
+        if len(extras) < n - 1:
+            raise ValueError(f"{flag} needs {n} numbers (the problem has n = {n} states); got "
+                             f"{1 + len(extras)}")
+        tokens = [first] + [extras.pop(0) for _ in range(n - 1)]
+        try:
+            arr = np.array([float(v) for v in tokens])
+        except ValueError:
+            raise ValueError(f"{flag}: {' '.join(tokens)!r} are not {n} numbers") from None
+    if arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ValueError(f"{flag} must give {n} numbers per state (the problem has n = {n}); got shape "
+                         f"{tuple(np.asarray(arr).shape)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{flag} has non-finite entries")
+    return arr
+
+
 def simulate_cmd(
-    alpha: float = typer.Option(..., "--alpha", help="Observer parameter α > 0 (K' = (α, 2, 0))."),
+    ctx: typer.Context,
+    alpha: float = typer.Option(
+        None, "--alpha",
+        help="Observer parameter α > 0 of K = (αI + A')C' (required for the drone; other problems "
+             "default to the gain designed by LMI, `designkit certify observer`)."),
     x0: tuple[float, float, float] = typer.Option(
-        (3.0, 5.0, math.pi / 4), "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's)."
+        None, "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's)."
     ),
-    z0: tuple[float, float, float] = typer.Option(
-        None, "--z0", help="Initial z = (z₁, z₂, z₃) on 𝒵 instead of --x0."
+    z0: str = typer.Option(
+        None, "--z0", callback=_remember,
+        help="Initial z: n numbers (as many as the problem has states), \"a,b,…\", or a .json/.npy "
+             "file of one state or of several (one per row); instead of --x0.",
     ),
-    zhat0: tuple[float, float, float] = typer.Option(
-        (-7.0, 5.0, 4.0), "--zhat0", help="Initial observer state ẑ(0) (default: Figure 2's -7 5 4)."
+    zhat0: str = typer.Option(
+        None, "--zhat0", callback=_remember,
+        help="Initial observer state ẑ(0), given like --z0 (drone default: Figure 2's -7 5 4).",
     ),
     t_final: float = typer.Option(60.0, "--t-final", help="Horizon T."),
     law: str = typer.Option(None, "--law", help=LAW_HELP),
@@ -34,24 +90,87 @@ def simulate_cmd(
     noise_sigma: float = typer.Option(0.0, "--noise-sigma", help="σ of the measurement noise on ρ²."),
     bias: float = typer.Option(0.0, "--bias", help="Constant bias on the measured ρ²."),
     seed: int = typer.Option(0, "--seed", help="Noise seed."),
-    plot: str = typer.Option(None, "--plot", help="Write the figure (both frames) to a PNG/SVG/PDF file."),
+    plot: str = typer.Option(None, "--plot", help="Write the figure to a PNG/SVG/PDF file (both frames "
+                                                  "for the drone, the feedback coordinates otherwise)."),
     method: str = typer.Option(
         "auto", "--method", help="Runge–Kutta pair: auto (DOP853 unless stiff), dop853 or dopri5."
     ),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃)."""
-    # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
+    """Simulate (7): system (5), observer (6), feedback u(ẑ_i, ẑ_j), for any problem.
+
+    The drone's observer is the paper's K' = (α, 2, 0); another problem's is the gain designed by
+    :func:`designkit.observers.design_observer` (or the paper's family K = (αI + A')C' when
+    ``--alpha`` is given, with a warning when its error pair is unstable).
+    """
+    # lazy (all three): the simulator, the LMI design and the figures import numba, cvxpy and
+    # matplotlib, off `designkit --help`
+    from designkit.observers import ConstantGainObserver, design_observer
     from designkit.report.sections.simulations import draw_figure2
     from designkit.simulation import simulate
+    from designkit.simulation.engine import planar_frame
+    from designkit.simulation.figures import draw_feedback_coordinates
 
+    warn = ""
     with user_errors():
         if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
             raise ValueError(f"--plot must end in .png, .svg or .pdf; got {plot!r}")
         prob, lw, _ = resolve_inputs(problem, law)
-        zh = [float(v) for v in zhat0]
+        n = prob.system.n
+        extras = list(ctx.args)
+        given: dict[str, np.ndarray] = {}
+        singles = [nm for nm in ctx.meta.get("designkit_vector_order", [])
+                   if not ({"z0": z0, "zhat0": zhat0}[nm].endswith((".json", ".npy"))
+                           or "," in {"z0": z0, "zhat0": zhat0}[nm]
+                           or " " in {"z0": z0, "zhat0": zhat0}[nm].strip())]
+        if len(extras) != (n - 1) * len(singles):
+            raise ValueError(f"{' and '.join('--' + nm for nm in singles) or 'the options'} take {n} "
+                             f"numbers each for {prob.name!r} (n = {n}); got "
+                             f"{len(singles) + len(extras)} numbers in all")
+        for nm in ctx.meta.get("designkit_vector_order", []):
+            given[nm] = _states_from({"z0": z0, "zhat0": zhat0}[nm], extras, n, nm)
+        if extras:
+            raise ValueError(f"unexpected argument(s) {' '.join(extras)!r} (--z0 and --zhat0 take "
+                             f"{n} numbers each for {prob.name})")
+        is_drone = prob.name == "drone"
+        if "zhat0" not in given:
+            if not is_drone:
+                raise ValueError(f"--zhat0 is required for {prob.name!r} ({n} numbers)")
+            given["zhat0"] = np.array([[-7.0, 5.0, 4.0]])
+        if "z0" in given and x0 is not None:
+            raise ValueError("give --x0 or --z0, not both")
+        if "z0" not in given and x0 is None and not is_drone and planar_frame(prob) is None:
+            raise ValueError(f"--z0 is required for {prob.name!r} ({n} numbers; it has no planar "
+                             "frame (x, y, θ) for --x0)")
+        starts = given.get("z0")
+        m = 1 if starts is None else starts.shape[0]
+        zh_all = given["zhat0"]
+        if zh_all.shape[0] not in (1, m):
+            raise ValueError(f"--zhat0 gives {zh_all.shape[0]} states for {m} initial states")
+        gain: dict[str, Any] = {}
+        observer_note = f"K = (αI + A')C', α = {alpha:g}" if alpha is not None else ""
+        if is_drone:
+            if alpha is None:
+                raise ValueError("--alpha is required for the drone (K' = (α, 2, 0))")
+        elif alpha is None:
+            with console.status("designing the observer gain by LMI", spinner="dots"):
+                d = design_observer(prob)
+            if d.status != "certified":
+                console.print(f"[bold red]no observer[/] for {prob.name}: {d.message}")
+                if d.way_out:
+                    console.print(f"way out: {d.way_out}")
+                console.print("(give --alpha to simulate the paper's gain K = (αI + A')C' anyway)")
+                raise typer.Exit(code=1)
+            gain = {"K": d.K}
+            observer_note = f"K designed by LMI, decay rate {d.decay_rate:.4g} at u*"
+        else:
+            obs = ConstantGainObserver.paper(prob.system)
+            worst = max(float(np.max(np.linalg.eigvals(obs.error_matrix(u, alpha)).real))
+                        for u in (prob.system.u_min, prob.system.u_max))
+            if worst > 0:
+                warn = (f"warning: the error pair A + uB − KC of K = (αI + A')C' is unstable at an "
+                        f"input bound (max Re λ = {worst:+.3g}): ẑ need not converge")
         kw: dict[str, Any] = dict(
-            zhat0=zh,
             t_final=t_final,
             target_tol=target_tol,
             eps_tol=eps_tol,
@@ -59,39 +178,52 @@ def simulate_cmd(
             bias=bias,
             seed=seed,
             method=method,
+            **gain,
         )
+        a = None if gain else alpha
         msg = "simulating (the first run compiles the kernel; it is cached)"
+        trs = []
         with console.status(msg, spinner="dots"):
-            if z0 is not None:
-                tr = simulate(prob, lw, alpha, z0=[float(v) for v in z0], **kw)
-            else:
-                tr = simulate(prob, lw, alpha, x0=x0, **kw)
-    out = tr.to_dict()
+            for k in range(m):
+                zh = [float(v) for v in zh_all[min(k, zh_all.shape[0] - 1)]]
+                if starts is not None:
+                    trs.append(simulate(prob, lw, a, z0=[float(v) for v in starts[k]], zhat0=zh, **kw))
+                else:
+                    trs.append(simulate(prob, lw, a, x0=x0 or (3.0, 5.0, math.pi / 4), zhat0=zh, **kw))
+    if warn:
+        err_console.print(warn)
+    tr = trs[0]
+    out = tr.to_dict() if m == 1 else {"trajectories": [t_.to_dict() for t_ in trs]}
     out["law"] = lw.name
     out["problem"] = prob.name
+    out["observer"] = observer_note
     if plot is not None:
-        fig = draw_figure2([tr], prob, (alpha,))
+        fig = draw_figure2([tr], prob, (alpha,)) if planar_frame(prob) is not None and alpha is not None \
+            else draw_feedback_coordinates(tr, prob)
         fig.savefig(plot, dpi=120)
         out["plot"] = str(plot)
     if json_out:
         print_json(out)
         return
-    t = Table(title=f"(7) with α = {alpha:g}, {lw.name}, {prob.name}")
-    t.add_column("quantity")
-    t.add_column("value")
     fmt = lambda v: "[" + ", ".join(f"{x:.6g}" for x in v) + "]"  # noqa: E731
-    t.add_row("status", out["status"])
-    t.add_row("t_final", f"{out['t_final']:g}")
-    t.add_row("final z", fmt(out["final_z"]))
-    t.add_row("final ẑ", fmt(out["final_zhat"]))
-    t.add_row("max ‖ε‖", f"{out['max_eps']:.6g}")
-    ttt = out["time_to_target"]
-    t.add_row("time to target", "not reached" if ttt is None else f"{ttt:.6g}")
-    t.add_row("sign changes of u", str(out["n_sign_changes"]))
-    t.add_row("accepted steps", f"{out['n_accepted']} ({tr.method})")
-    if tr.x is not None:
-        t.add_row("final (x, y, θ)", fmt([tr.x[-1], tr.y[-1], tr.theta[-1]]))
-    console.print(t)
+    for k, tr in enumerate(trs):
+        d_ = tr.to_dict()
+        title = f"(7), {observer_note}, {lw.name}, {prob.name}" + (f" — start {k + 1}/{m}" if m > 1 else "")
+        t = Table(title=title)
+        t.add_column("quantity")
+        t.add_column("value")
+        t.add_row("status", d_["status"])
+        t.add_row("t_final", f"{d_['t_final']:g}")
+        t.add_row("final z", fmt(d_["final_z"]))
+        t.add_row("final ẑ", fmt(d_["final_zhat"]))
+        t.add_row("max ‖ε‖", f"{d_['max_eps']:.6g}")
+        ttt = d_["time_to_target"]
+        t.add_row("time to target", "not reached" if ttt is None else f"{ttt:.6g}")
+        t.add_row("sign changes of u", str(d_["n_sign_changes"]))
+        t.add_row("accepted steps", f"{d_['n_accepted']} ({tr.method})")
+        if tr.x is not None:
+            t.add_row("final (x, y, θ)", fmt([tr.x[-1], tr.y[-1], tr.theta[-1]]))
+        console.print(t)
     if plot is not None:
         err_console.print(f"figure written to {plot}")
 
@@ -104,4 +236,6 @@ def register(app: typer.Typer) -> None:
     app : typer.Typer
         The ``designkit`` application.
     """
-    app.command("simulate")(simulate_cmd)
+    # extra args: the 2nd … nth numbers of --z0 / --zhat0 (n depends on the problem)
+    app.command("simulate", context_settings={"allow_extra_args": True,
+                                              "ignore_unknown_options": True})(simulate_cmd)
