@@ -229,9 +229,10 @@ def generic_zhat_block(problem: Problem) -> dict[str, Any]:
     u0, ux, uy = sp.symbols("u0 u_x u_y", real=True)
     zs = _qmat(problem.z_target.reshape(1, -1)).T
     A, B, b = _qmat(s.A), _qmat(s.B), _qmat(s.b.reshape(1, -1)).T
-    eq = ((A + u0 * B) * zs + b).extract(F, [0])
+    bu = _qmat(s.b_u.reshape(1, -1)).T
+    eq = ((A + u0 * B) * zs + u0 * bu + b).extract(F, [0])
     sols = sp.solve(list(eq), u0, dict=True)
-    Bz = (B * zs).extract(F, [0])
+    Bz = (B * zs + bu).extract(F, [0])  # ∂/∂u of the field at z*: B z* + b_u
     J = (A + u0 * B).extract(F, F) + Bz * sp.Matrix([[ux, uy]])
     out: dict[str, Any] = {"block_general": J, "u0_solutions": sols}
     if len(sols) == 1:
@@ -443,7 +444,7 @@ def _local_stability(problem: Problem, law: FeedbackLaw, alpha: float, K: np.nda
     M_star = A + u_star * B - Kq * C
     gx, gy = grad["gradient"] if grad["differentiable"] else (sp.nan, sp.nan)
     # The Jacobian, block by block (the law enters only through u(ẑ*_F) and ∇u(ẑ*_F)).
-    Bz = (B * zs).extract(F, [0])
+    Bz = (B * zs + _qmat(s.b_u.reshape(1, -1)).T).extract(F, [0])  # B z* + b_u
     J_zz = (A + u_star * B).extract(F, F) + Bz * sp.Matrix([[gx, gy]])
     J_ze = -(Kq * C).extract(F, list(range(n)))
     J_ez = sp.zeros(n, 2)  # ∂/∂ẑ of M(u(ẑ))ε is (∂u/∂ẑ) Bε = 0 at ε = 0

@@ -91,10 +91,11 @@ def rotation_invariant_set_check(problem: Problem) -> dict[str, Any]:
     A = sp.Matrix(fs.A.tolist()).applyfunc(sp.nsimplify)
     B = sp.Matrix(fs.B.tolist()).applyfunc(sp.nsimplify)
     b = sp.Matrix(fs.b.tolist()).applyfunc(sp.nsimplify)
+    bu = sp.Matrix(fs.b_u.tolist()).applyfunc(sp.nsimplify)
     zs = sp.Matrix([sp.nsimplify(v) for v in fs.target])
     um = sp.nsimplify(fs.u_max)
     M = A + um * B
-    eq = (M * zs + b).applyfunc(sp.simplify)
+    eq = (M * zs + um * bu + b).applyfunc(sp.simplify)
     skew = (M + M.T).applyfunc(sp.simplify)
     det = sp.simplify(M.det())
     e1 = sp.Matrix([[1, 0]])

@@ -4,7 +4,7 @@ For a :class:`~designkit.systems.Problem` whose feedback coordinates z_F = z[fee
 evolve on their own under (5), i.e. the rows F of A, B only involve the columns F, the state
 feedback loop (9) is
 
-    ż_F = A_FF z_F + u(z_F) B_FF z_F + b_F,
+    ż_F = A_FF z_F + u(z_F) (B_FF z_F + b_u,F) + b_F,
 
 and for the drone (z_F = (z₂, z₃) = (x̃, ỹ)) this is exactly (9): ẋ̃ = u ỹ + 1, ẏ̃ = −u x̃.
 """
@@ -23,7 +23,7 @@ __all__ = ["FeedbackSubsystem", "feedback_subsystem"]
 
 @dataclass(frozen=True, eq=False)
 class FeedbackSubsystem:
-    """ż_F = A z_F + u B z_F + b (the closed loop (9) once u = u(z_F)), with target z_F*."""
+    """ż_F = A z_F + u (B z_F + b_u) + b (the closed loop (9) once u = u(z_F)), with target z_F*."""
 
     A: np.ndarray
     B: np.ndarray
@@ -32,6 +32,11 @@ class FeedbackSubsystem:
     u_max: float
     u_min: float
     r: float
+    b_u: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.b_u is None:
+            object.__setattr__(self, "b_u", np.zeros(2))
 
     def field(self, xt: np.ndarray, yt: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The planar vector field (9) at (x̃, ỹ) for input u (vectorized).
@@ -48,9 +53,9 @@ class FeedbackSubsystem:
         (ndarray, ndarray)
             (dx̃/dt, dỹ/dt).
         """
-        A, B, b = self.A, self.B, self.b
-        fx = A[0, 0] * xt + A[0, 1] * yt + u * (B[0, 0] * xt + B[0, 1] * yt) + b[0]
-        fy = A[1, 0] * xt + A[1, 1] * yt + u * (B[1, 0] * xt + B[1, 1] * yt) + b[1]
+        A, B, b, bu = self.A, self.B, self.b, self.b_u
+        fx = A[0, 0] * xt + A[0, 1] * yt + u * (B[0, 0] * xt + B[0, 1] * yt + bu[0]) + b[0]
+        fy = A[1, 0] * xt + A[1, 1] * yt + u * (B[1, 0] * xt + B[1, 1] * yt + bu[1]) + b[1]
         return fx, fy
 
     def sympy_field(self, xt: sp.Expr, yt: sp.Expr, u: sp.Expr) -> sp.Matrix:
@@ -70,8 +75,9 @@ class FeedbackSubsystem:
         A = sp.Matrix(self.A.tolist()).applyfunc(sp.nsimplify)
         B = sp.Matrix(self.B.tolist()).applyfunc(sp.nsimplify)
         b = sp.Matrix(self.b.tolist()).applyfunc(sp.nsimplify)
+        bu = sp.Matrix(self.b_u.tolist()).applyfunc(sp.nsimplify)
         z = sp.Matrix([xt, yt])
-        return A * z + u * (B * z) + b
+        return A * z + u * (B * z + bu) + b
 
 
 def feedback_subsystem(problem: Problem) -> FeedbackSubsystem:
@@ -110,5 +116,5 @@ def feedback_subsystem(problem: Problem) -> FeedbackSubsystem:
     return FeedbackSubsystem(
         A=sysm.A[np.ix_(idx, idx)].copy(), B=sysm.B[np.ix_(idx, idx)].copy(),
         b=sysm.b[idx].copy(), target=problem.feedback_target.copy(), u_max=problem.u_max,
-        u_min=sysm.u_min, r=problem.r,
+        u_min=sysm.u_min, r=problem.r, b_u=sysm.b_u[idx].copy(),
     )

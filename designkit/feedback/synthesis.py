@@ -219,13 +219,13 @@ def synthesize(
     xs = ca.SX.sym("x", 3)
     ts = ca.SX.sym("t0")
     th = ca.SX.sym("theta", THETA_DIM)
-    A, B, b = ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b)
+    A, B, b, bu = ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b), ca.DM(fs.b_u)
 
     def f(x: Any, t: Any) -> Any:
         """The field (9) and the running cost at state ``x`` and time ``t`` (CasADi)."""
         p = x[:2]
         u = um * structured_casadi((p[0] - tx) / r, (p[1] - ty) / r, th)
-        dp = ca.mtimes(A, p) + u * ca.mtimes(B, p) + b
+        dp = ca.mtimes(A, p) + u * (ca.mtimes(B, p) + bu) + b
         dist = ca.sqrt((p[0] - tx) ** 2 + (p[1] - ty) ** 2 + (delta * r) ** 2)
         return ca.vertcat(dp, (t / T_h) * dist / (r * T_h))
 

@@ -361,11 +361,11 @@ def time_optimal(problem: Problem, x0: Any, n_intervals: int = 60, n_substeps: i
         X0 = np.linspace(x0, target, N + 1)
     # -- NLP -------------------------------------------------------------------------------------
     xs, us, hs = ca.SX.sym("x", 2), ca.SX.sym("u"), ca.SX.sym("h")
-    A, B, b = (ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b))
+    A, B, b, bu = (ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b), ca.DM(fs.b_u))
 
     def f(x: Any, u: Any) -> Any:
         """The vector field (4) at state ``x`` and input ``u`` (CasADi)."""
-        return ca.mtimes(A, x) + u * ca.mtimes(B, x) + b
+        return ca.mtimes(A, x) + u * (ca.mtimes(B, x) + bu) + b
 
     xk = xs
     dt = hs / n_substeps
