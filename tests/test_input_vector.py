@@ -226,3 +226,10 @@ def test_simulator_integrates_the_input_vector(engine: str) -> None:
                         rtol=1e-12, atol=1e-12)
         got = np.concatenate([res.final_z[k], res.final_zhat[k]])
         assert np.max(np.abs(got - sol.y[:4, -1])) <= 1e-6
+
+
+def test_the_drone_keeps_its_json_and_a_zero_input_vector() -> None:
+    s = drone(1.0).system
+    assert not s.has_input_vector and s.b_u.tolist() == [0.0, 0.0, 0.0]
+    assert "b_u" not in s.to_dict()  # certificate.json of the drone is unchanged
+    assert rotor().system.to_dict()["b_u"] == [1.0, 0.0]

@@ -38,7 +38,8 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
         Keys ``problem``, ``n``, ``rank_at``, ``sigma_min_at``, ``singular_inputs``,
         ``singular_inputs_exact``, ``singular_inputs_in_bounds``, ``never_observable``,
         ``generic_rank``, ``gcd_of_maximal_minors``, ``nonlinear``, ``nonlinear_original``,
-        ``error_pair``, ``error_pair_unstable_at`` (the inputs where that pair has Re λ > 0).
+        ``error_pair``, and ``error_pair_unstable_at`` (the inputs where that pair has Re λ > 0)
+        only when there are such inputs.
 
     Raises
     ------
@@ -64,7 +65,7 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
     if problem.original is not None and problem.original is not problem.reduced:
         nl_orig = nonlinear_rank(problem.original)
     pairs = [e.to_dict() for e in error_pair_observability(sysm, alpha)]
-    return {
+    out: dict[str, Any] = {
         "problem": problem.name,
         "n": sysm.n,
         "rank_at": {_key(f.u): f.rank for f in frozen},
@@ -78,7 +79,11 @@ def summary(problem: Problem, *, alpha: float = 3.0) -> dict[str, Any]:
         "nonlinear": nl.to_dict() if nl is not None else None,
         "nonlinear_original": nl_orig.to_dict() if nl_orig is not None else None,
         "error_pair": pairs,
-        # inputs where the error pair of the paper's gain has an eigenvalue with Re λ > 0: the
-        # observer (6) with K = (αI + A')C' diverges there (the CLI warns; no silent success)
-        "error_pair_unstable_at": [row["u"] for row in pairs if row["max_real_eigenvalue"] > 1e-12],
     }
+    # inputs where the error pair of the paper's gain has an eigenvalue with Re λ > 0: the observer
+    # (6) with K = (αI + A')C' diverges there (the CLI warns; no silent success).  The key exists
+    # only then, so the drone's data (and certificate.json) are unchanged
+    unstable = [row["u"] for row in pairs if row["max_real_eigenvalue"] > 1e-12]
+    if unstable:
+        out["error_pair_unstable_at"] = unstable
+    return out

@@ -215,6 +215,8 @@ class ObserverDesign:
         Wall time of the design.
     solves : int
         Number of conic programs solved.
+    details : dict, optional
+        Further facts of the search (free-form, JSON-ready).
     """
 
     problem_name: str
