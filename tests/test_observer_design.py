@@ -136,3 +136,17 @@ def test_cli_certify_observer_for_problems() -> None:
     r = subprocess.run([env_py, "-m", "designkit.cli.main", "certify", "observer"], capture_output=True,
                        text=True, cwd=ROOT, timeout=300)
     assert r.returncode == 2 and "--alpha is required" in (r.stderr + r.stdout)
+
+
+def test_exact_hurwitz_test_against_numpy() -> None:
+    import sympy as sp
+
+    from designkit.observers.design import _hurwitz_exact
+
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        M = rng.integers(-3, 4, size=(3, 3)).astype(float)
+        ab = float(np.max(np.linalg.eigvals(M).real))
+        if abs(ab) < 1e-9:
+            continue
+        assert _hurwitz_exact(sp.Matrix(M.astype(int).tolist())) == (ab < 0)

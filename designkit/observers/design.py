@@ -160,7 +160,8 @@ def unobservable_growth(system: StateAffineSystem, inputs: list[float] | None = 
                 reasons.append(f"eigenvalue {lam} on the imaginary axis with a Jordan block of size "
                                f"{alg - geo + 1}")
         if reasons:
-            pairs = [f"{' + '.join(f'{c}·z{i + 1}' for i, c in enumerate(col) if c != 0)}"
+            names = [str(sym) for sym in system.symbols]
+            pairs = [" + ".join(f"{c}·{names[i]}" for i, c in enumerate(col) if c != 0)
                      for col in N.T.tolist()]
             return {
                 "u": str(u0),
