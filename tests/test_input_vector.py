@@ -233,3 +233,19 @@ def test_the_drone_keeps_its_json_and_a_zero_input_vector() -> None:
     assert not s.has_input_vector and s.b_u.tolist() == [0.0, 0.0, 0.0]
     assert "b_u" not in s.to_dict()  # certificate.json of the drone is unchanged
     assert rotor().system.to_dict()["b_u"] == [1.0, 0.0]
+
+
+def test_derive_shows_the_input_vector() -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    runner = CliRunner()
+    out = runner.invoke(app, ["derive", "--problem", "rotor", "--json"])
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.stdout)
+    assert data["b_u"] == [1.0, 0.0] and data["A"] == [[0.0, 1.0], [-1.0, 0.0]]
+    drone_out = json.loads(runner.invoke(app, ["derive", "--json"]).stdout)
+    assert "b_u" not in drone_out

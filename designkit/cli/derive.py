@@ -42,11 +42,16 @@ def _show(data: dict[str, Any]) -> None:
     for c in data["coordinates"]:
         t.add_row(c["symbol"], c["expression"])
     console.print(t)
-    m = Table(title="ż = A z + u B z + b,  s = C z")
-    for k in ("A", "B", "b", "C"):
+    has_bu = "b_u" in data
+    m = Table(title="ż = A z + u (B z + b_u) + b,  s = C z" if has_bu else "ż = A z + u B z + b,  s = C z")
+    keys = ("A", "B", "b_u", "b", "C") if has_bu else ("A", "B", "b", "C")
+    for k in keys:
         m.add_column(k)
-    m.add_row(_matrix_text(data["A"]), _matrix_text(data["B"]),
-              _matrix_text([[v] for v in data["b"]]), _matrix_text(data["C"]))
+    cells = [_matrix_text(data["A"]), _matrix_text(data["B"])]
+    if has_bu:
+        cells.append(_matrix_text([[v] for v in data["b_u"]]))
+    cells += [_matrix_text([[v] for v in data["b"]]), _matrix_text(data["C"])]
+    m.add_row(*cells)
     console.print(m)
     if data["relations"]:
         console.print("[bold]invariant relations[/] (vanish on the image of z): "
@@ -74,7 +79,8 @@ def derive(
     """Derive the moving-frame form (4) and the state-affine embedding (5) of a problem.
 
     JSON keys: moving_frame (null for a problem file without an original planar model),
-    coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max.
+    coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max, and b_u
+    (the input vector of ż = A z + u (B z + b_u) + b) when it is not zero.
     """
     # lazy: the report layer imports casadi, cvxpy and matplotlib, kept off `designkit --help`
     from designkit.report.sections.embedding import derivation_data
@@ -82,6 +88,8 @@ def derive(
     with user_errors(), _markup_safe():
         prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         data = derivation_data(prob)
+        if prob.system.has_input_vector:  # the key only then: the drone's JSON is unchanged
+            data["b_u"] = prob.system.b_u.tolist()
     if json_out:
         print_json(data)
     else:
