@@ -15,6 +15,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
+from designkit import observers
 from designkit.cli import certify_semiglobal
 from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
 
@@ -117,9 +118,7 @@ def observer(
 
 def _designed_observer(prob: Any, json_out: bool) -> None:
     """``certify observer`` for a problem other than the drone: the LMI design and its check."""
-    from designkit.observers import design_observer
-
-    d = design_observer(prob)
+    d = observers.design_observer(prob)  # loads cvxpy on first use (observers.__getattr__)
     out = d.to_dict()
     out["verified"] = bool(d.status == "certified" and out["verification"]["verified"])
     if json_out:

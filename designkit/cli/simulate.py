@@ -11,6 +11,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
+from designkit import observers
 from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
 
 LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
@@ -103,13 +104,10 @@ def simulate_cmd(
     :func:`designkit.observers.design_observer` (or the paper's family K = (αI + A')C' when
     ``--alpha`` is given, with a warning when its error pair is unstable).
     """
-    # lazy (all three): the simulator, the LMI design and the figures import numba, cvxpy and
-    # matplotlib, off `designkit --help`
-    from designkit.observers import ConstantGainObserver, design_observer
+    # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
+    # (observers.design_observer loads cvxpy on first use by itself)
     from designkit.report.sections.simulations import draw_figure2
-    from designkit.simulation import simulate
-    from designkit.simulation.engine import planar_frame
-    from designkit.simulation.figures import draw_feedback_coordinates
+    from designkit.simulation import draw_feedback_coordinates, planar_frame, simulate
 
     warn = ""
     with user_errors():
@@ -154,7 +152,7 @@ def simulate_cmd(
                 raise ValueError("--alpha is required for the drone (K' = (α, 2, 0))")
         elif alpha is None:
             with console.status("designing the observer gain by LMI", spinner="dots"):
-                d = design_observer(prob)
+                d = observers.design_observer(prob)
             if d.status != "certified":
                 console.print(f"[bold red]no observer[/] for {prob.name}: {d.message}")
                 if d.way_out:
@@ -164,7 +162,7 @@ def simulate_cmd(
             gain = {"K": d.K}
             observer_note = f"K designed by LMI, decay rate {d.decay_rate:.4g} at u*"
         else:
-            obs = ConstantGainObserver.paper(prob.system)
+            obs = observers.ConstantGainObserver.paper(prob.system)
             worst = max(float(np.max(np.linalg.eigvals(obs.error_matrix(u, alpha)).real))
                         for u in (prob.system.u_min, prob.system.u_max))
             if worst > 0:

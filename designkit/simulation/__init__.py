@@ -30,6 +30,7 @@ from designkit.simulation.engine import (
     simulate_loop,
     z_from_reduced,
 )
+from designkit.simulation.figures import draw_feedback_coordinates
 from designkit.simulation.spec import STATUS_NAMES
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
     "BatchResult",
     "Trajectory",
     "planar_frame",
+    "draw_feedback_coordinates",
     "simulate",
     "simulate_batch",
     "simulate_feedback_batch",
