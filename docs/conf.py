@@ -106,7 +106,13 @@ html_theme_options = {
     "footer_end": ["sphinx-version"],
     "check_switcher": False,
 }
+# without a stored choice the theme needs a default mode, else it logs a console error
+html_context = {"default_mode": "auto"}
 html_css_files = ["designkit.css"]
+# the user-guide pages have no sub-pages: no empty section navigation beside them
+html_sidebars = {p: [] for p in ("index", "install", "tutorial", "own_system", "report", "theory",
+                                 "benchmarks", "generated/cli")}
+smartquotes = False  # keep "--option" and quotes in commands as typed
 html_last_updated_fmt = None
 copybutton_prompt_text = r">>> |\.\.\. |\$ "
 copybutton_prompt_is_regexp = True

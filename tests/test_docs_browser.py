@@ -76,9 +76,11 @@ def _math_boxes(page) -> tuple[int, list[list[float]]]:  # noqa: ANN001
                            timeout=30_000)
     page.evaluate("() => MathJax.startup.promise")
     n_math = page.evaluate("() => document.querySelectorAll('span.math, div.math').length")
+    # each math element holds the SVG MathJax typeset for it (its first, outermost one)
     boxes = page.eval_on_selector_all(
-        "mjx-container svg",
-        "els => els.map(e => { const r = e.getBoundingClientRect(); return [r.width, r.height]; })")
+        "span.math, div.math",
+        "els => els.map(e => { const s = e.querySelector('mjx-container svg');"
+        " if (!s) return [0, 0]; const r = s.getBoundingClientRect(); return [r.width, r.height]; })")
     return n_math, boxes
 
 

@@ -134,9 +134,10 @@ def _layer_key(name: str) -> tuple[int, str]:
 def _page(m: ApiModule) -> str:
     title = f"``{m.name}``"
     lines = [title, "=" * len(title), "", f".. automodule:: {m.name}", "   :no-members:", ""]
-    if m.home:
+    if any(kind != "data" for _, kind in m.home):
         lines += [".. rubric:: Contents", "", ".. autosummary::", "   :nosignatures:", ""]
-        lines += [f"   {n}" for n, _ in m.home]
+        # module constants and type aliases are listed below, not summarised (no signature)
+        lines += [f"   {n}" for n, kind in m.home if kind != "data"]
         lines.append("")
     if m.reexports:
         # full paths to other modules' pages: autosummary wants no current module for them

@@ -13,6 +13,7 @@ pyplot.  A script that raises fails the build (``abort_on_example_error``).
 
 from __future__ import annotations
 
+import ast
 import shutil
 from pathlib import Path
 from typing import Any
@@ -108,10 +109,20 @@ def _with_title(source: str, name: str) -> str:
 
 
 class ResetArgv:
-    """``reset_argv`` for sphinx-gallery: each script's command line from :data:`QUICK_ARGS`."""
+    """``reset_argv`` for sphinx-gallery: each script's command line from :data:`QUICK_ARGS`.
+
+    It also gives the script its own ``__doc__`` back, as ``python examples/<script>`` would:
+    sphinx-gallery runs the code without the docstring (which it renders as text) and sets
+    ``__doc__ = ""``, and the scripts build their ``--help`` from their docstring.
+    """
 
     def __call__(self, gallery_conf: dict[str, Any], script_vars: dict[str, Any]) -> list[str]:
-        return list(QUICK_ARGS[Path(script_vars["src_file"]).name])
+        src = Path(script_vars["src_file"])
+        doc = ast.get_docstring(ast.parse(src.read_text(encoding="utf-8")), clean=False) or ""
+        title, _, rest = doc.partition("\n")
+        rest = rest.split("\n", 1)[1] if rest.startswith("=") else rest  # the underline we added
+        script_vars["example_globals"]["__doc__"] = f"{title}\n{rest}" if rest else title
+        return list(QUICK_ARGS[src.name])
 
     def __repr__(self) -> str:  # sphinx-gallery hashes the configuration by repr
         return f"ResetArgv({QUICK_ARGS!r})"
