@@ -136,6 +136,7 @@ sphinx_gallery_conf = {
     "show_signature": False,
     "min_reported_time": 0,
     "matplotlib_animations": False,
+    "write_computation_times": False,  # that page loads DataTables from a CDN
 }
 
 # ---- myst (benchmarks/RESULTS.md is included as it is) ----------------------------------------

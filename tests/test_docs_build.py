@@ -175,7 +175,9 @@ def test_gallery_shows_every_example_and_its_figures(site: Path) -> None:
 def test_pages_reference_only_the_site(site: Path) -> None:
     """No page loads anything from the network or from outside the site (offline by construction)."""
     bad = []
-    for page in site.rglob("*.html"):
+    pages = [p for p in site.rglob("*.html") if not {"_static", "_sources"} & set(p.relative_to(site).parts)]
+    assert len(pages) > 50
+    for page in pages:
         html = page.read_text(encoding="utf-8")
         for m in re.finditer(r'<(?:script|link|img)[^>]+(?:src|href)="([^"]+)"', html):
             url = m.group(1)

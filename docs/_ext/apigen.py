@@ -147,13 +147,16 @@ def _page(m: ApiModule) -> str:
         lines += ["", f".. py:currentmodule:: {m.name}", ""]
     for n, kind in m.home:
         if kind == "data":
-            # a module constant: its type and value, not the docstring of its type (an ndarray's)
+            # a module constant: its type and (when short and plain) its value, not the docstring
+            # of its type (an ndarray's or a Console's); the name is relative to the module
             obj = getattr(m.module, n)
+            t = type(obj)
+            lines.append(f".. py:data:: {n}")
+            lines.append(f"   :type: {t.__name__}" if t.__module__ == "builtins"
+                         else f"   :type: {t.__module__}.{t.__qualname__}")
             value = repr(obj)
-            lines.append(f".. py:data:: {m.name}.{n}")
-            lines.append(f"   :type: {type(obj).__module__}.{type(obj).__qualname__}"
-                         if type(obj).__module__ != "builtins" else f"   :type: {type(obj).__name__}")
-            if len(value) <= 80 and "\n" not in value:
+            plain = isinstance(obj, (int, float, str, tuple, frozenset))
+            if plain and len(value) <= 80 and "\n" not in value:
                 lines.append(f"   :value: {value}")
         else:
             lines.append(f".. {_DIRECTIVE[kind]}:: {m.name}.{n}")
