@@ -4,7 +4,8 @@ The reference (``docs/_ext/cligen.py``) reads each command's top-level JSON keys
 ``JSON keys:`` paragraph of its docstring.  Here the commands that finish in seconds are run with
 ``--json`` (in-process, typer's runner) and the keys of what they print must be exactly the
 documented ones — a key added to the output without documenting it, or documented and gone,
-fails.  Every command with a ``--json`` option must document its keys.
+fails (a key documented "only with …"/"only when …" may be absent).  Every command with a
+``--json`` option must document its keys.
 """
 
 from __future__ import annotations
@@ -24,6 +25,12 @@ import cligen  # noqa: E402
 def _documented() -> dict[str, list[str] | None]:
     return {c.path: ([k for k, _ in c.json_keys] if c.json_keys is not None else None)
             for c in cligen.cli_commands() if c.has_json}
+
+
+def _optional() -> dict[str, set[str]]:
+    """Keys documented as conditional ("only with --plot", "only when …")."""
+    return {c.path: {k for k, note in c.json_keys if "only with" in note or "only when" in note}
+            for c in cligen.cli_commands() if c.has_json and c.json_keys is not None}
 
 
 def test_every_json_command_documents_its_keys() -> None:
@@ -48,6 +55,9 @@ CHEAP = [
     ["certify", "observer", "--alpha", "3"],
     ["certify", "local", "--law", "paper"],
     ["simulate", "--alpha", "3", "--t-final", "5"],
+    ["prove", "--only", "identity_10"],
+    ["certify", "lyapunov", "--degree", "2"],
+    ["certify", "semiglobal", "--psi", "1", "--level", "25", "--quick"],
 ]
 
 
@@ -65,8 +75,9 @@ def test_json_output_has_exactly_the_documented_keys(args: list[str],
     result = CliRunner().invoke(app, [*args, "--json"])
     assert result.exit_code in (0, 1), result.output
     data = json.loads(result.stdout)
-    assert sorted(data) == sorted(documented), (f"`{path}`: printed {sorted(data)}, "
-                                                f"documented {sorted(documented)}")
+    optional = _optional().get(path, set())
+    assert set(documented) - optional <= set(data) <= set(documented), (
+        f"`{path}`: printed {sorted(data)}, documented {sorted(documented)} (optional {sorted(optional)})")
 
 
 def _is_value(args: list[str], a: str) -> bool:
