@@ -593,12 +593,12 @@ def lemma1_bound() -> Identity:
 
     (i) The first row of A + uB − KC is (−α, 2, 0) for every u, so ε̇₁ = −αε₁ + 2ε₂.
     (ii) ε₁(t) = e^{−αt}ε₁(0) + 2∫₀ᵗ e^{−α(t−s)}ε₂(s) ds solves it for an arbitrary function ε₂
-        (Leibniz rule; residual 0) with the right initial value — the unique solution.
+         (Leibniz rule; residual 0) with the right initial value — the unique solution.
     (iii) ∫₀ᵗ e^{−α(t−s)} ds = (1 − e^{−αt})/α, and |ε₂(s)| ≤ ‖ε(s)‖ ≤ ‖ε(0)‖ by (10), so
-        |ε₁(t)| ≤ e^{−αt}|ε₁(0)| + 2‖ε(0)‖(1 − e^{−αt})/α.
+          |ε₁(t)| ≤ e^{−αt}|ε₁(0)| + 2‖ε(0)‖(1 − e^{−αt})/α.
     (iv) Lemma 1: with α_τ = max(4ψ/η, ln(2ψ/η)/τ) both ψe^{−ατ} and 2ψ/α equal η/2 at α = α_τ
-        (from the respective terms of the max) and decrease strictly in α, so α > α_τ gives
-        |ε₁(t)| < η for all t > τ.
+         (from the respective terms of the max) and decrease strictly in α, so α > α_τ gives
+         |ε₁(t)| < η for all t > τ.
 
     Returns
     -------
