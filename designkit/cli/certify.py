@@ -41,6 +41,10 @@ def observer(
     ``verified`` is the library's verdict :meth:`ObserverCertificates.verify
     <designkit.certificates.observer.ObserverCertificates.verify>`: all three re-verify (the
     report's observer section uses the same one).
+
+    JSON keys: alpha, inputs, decay_rate, spectral_abscissa, P, polytope (the ±u_max dual),
+    identity_10, status, message, solve_time_s, verified, verdict, verification, gain_synthesis
+    (only with --synthesize).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.observer import observer_certificates, synthesize_gain
@@ -109,7 +113,14 @@ def local(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1."""
+    """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1.
+
+    JSON keys: law, law_source, alpha, status, message, jacobian, coupling_block_zero, eps_block,
+    eps_charpoly, eps_hurwitz, hurwitz_determinants, eps_eigenvalues, zhat_block, zhat_eigenvalues,
+    zhat_eigenvalues_numeric, zhat_on_imaginary_axis, generic_block, generic_eigenvalues,
+    gradient_at_target, gradient_method, gradient_branches, observable_at_target, u_star,
+    target_P_star, conclusion, duration_s, verified, verification.
+    """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.local import local_stability
 
@@ -147,7 +158,11 @@ def lyapunov(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells)."""
+    """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells).
+
+    JSON keys: V, levels, m, G, status, message, method, degree, rho_in, warm_start, solves,
+    fallbacks, solve_time_s, law, law_source, verified, verification.
+    """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 

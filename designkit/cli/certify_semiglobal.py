@@ -23,7 +23,11 @@ def semiglobal(
     quick: bool = typer.Option(False, "--quick", help="Coarser cells (faster, larger α₀)."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Certify α₀: for α > α₀ every solution of (7) from B stays bounded (Section 3.3)."""
+    """Certify α₀: for α > α₀ every solution of (7) from B stays bounded (Section 3.3).
+
+    JSON keys: alpha_0, psi, level, levels, m, G, R, dist, tau, V, guarantee, ingredients (method
+    and tolerance of each number), status, message, law, law_source, verified, verification.
+    """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.semiglobal import semiglobal_certificate
 

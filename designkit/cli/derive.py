@@ -73,8 +73,8 @@ def derive(
 ) -> None:
     """Derive the moving-frame form (4) and the state-affine embedding (5) of a problem.
 
-    JSON keys: moving_frame (null for a problem file without an original planar model),
-    coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max.
+    JSON keys: problem (its name), moving_frame (null for a problem file without an original planar
+    model), coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max.
     """
     # lazy: the report layer imports casadi, cvxpy and matplotlib, kept off `designkit --help`
     from designkit.report.sections.embedding import derivation_data

@@ -53,10 +53,10 @@ def observability(
     """Observability of a problem: rank and σ_min of obsv(A + uB, C) at u_min, 0, u_max, the
     exact singular input set, the nonlinear rank condition and the error pair of Section 3.1.
 
-    JSON keys: rank_at (input → rank; keys are the input values as strings), singular_inputs
-    (floats), never_observable, nonlinear (object, or null without a symbolic model), and
-    sigma_min_at, singular_inputs_exact, singular_inputs_in_bounds, generic_rank,
-    nonlinear_original, error_pair.
+    JSON keys: problem (its name), n, rank_at (input → rank; keys are the input values as
+    strings), singular_inputs (floats), never_observable, nonlinear (object, or null without a
+    symbolic model), and sigma_min_at, singular_inputs_exact, singular_inputs_in_bounds,
+    generic_rank, gcd_of_maximal_minors, nonlinear_original, error_pair.
     """
     # lazy: designkit.observability imports python-control and matplotlib, off `designkit --help`
     from designkit.observability.diagnostics import summary

@@ -16,7 +16,11 @@ def prove(
     only: str = typer.Option("", "--only", help="Run only claims whose id contains this text."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Show each claim's statement and method."),
 ) -> None:
-    """Run one check per claim of the paper (proofs/); exit 1 on any FAIL or NOT VERIFIED."""
+    """Run one check per claim of the paper (proofs/); exit 1 on any FAIL or NOT VERIFIED.
+
+    JSON keys: claims (one object per claim: id, statement, method, status, margin, evidence),
+    all_passed.
+    """
     import proofs
 
     mods = [m for m in proofs.claim_modules() if only in m.CLAIM_ID]

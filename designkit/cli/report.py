@@ -36,6 +36,10 @@ def report(
     Exit status 0 when every required claim verified, 1 when some claim failed or could not be
     verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
+
+    JSON keys: verified, exit_code, report (path of report.html), certificate (path of
+    certificate.json), alpha (value and source), sections (key → status), claims (id, status,
+    margin, required, sources), not_verified_because.
     """
     # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
     from designkit.report.build import ProgressHooks, build_report

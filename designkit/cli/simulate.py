@@ -40,7 +40,12 @@ def simulate_cmd(
     ),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃)."""
+    """Simulate (7): drone (5), observer (6) with K' = (α, 2, 0), feedback u(ẑ₂, ẑ₃).
+
+    JSON keys: status, t_final, final_z, final_zhat, max_eps (max ‖ε‖), time_to_target (null if not
+    reached), n_sign_changes (of u), method, n_accepted (steps), alpha, law, problem, plot (only
+    with --plot).
+    """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     from designkit.report.sections.simulations import draw_figure2
     from designkit.simulation import simulate

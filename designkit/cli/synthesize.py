@@ -26,7 +26,11 @@ def synthesize_cmd(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
-    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed."""
+    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed.
+
+    JSON keys: status, message, theta, theta_start, cost_start, cost, iterations, solve_time_s,
+    training, law, evaluation (null with --n-eval 0), out, certified (the GAS certificate).
+    """
     # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
     from designkit.feedback import evaluate_law, evaluation_states, save_law, smooth_step_law, synthesize
 

@@ -27,7 +27,12 @@ def validate_cmd(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Simulate (7) from samples of B and check what Section 3.3 claims at α."""
+    """Simulate (7) from samples of B and check what Section 3.3 claims at α.
+
+    JSON keys: alpha, alpha_0, samples, seed, psi, levels, t_final, t_final_rule, target_tol,
+    eps_tol, stayed_bounded, eps_nonincreasing, converged (counts), all_ok, max_V_over_c_out,
+    median_time_to_target, failures, n_failures, engine, criteria, duration_s.
+    """
     # lazy (both): the validation and the certificates import numba and cvxpy
     from designkit.analysis.validate import validate
     from designkit.certificates.semiglobal import semiglobal_certificate

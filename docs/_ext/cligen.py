@@ -136,6 +136,12 @@ def cli_commands() -> list[CliCommand]:
     return out
 
 
+def _help_rst(s: str) -> str:
+    """A command's docstring as rst (the house's docstrings are rst); |x| is an absolute value."""
+    parts = re.split(r"(``.+?``|:[\w:.-]+:`[^`]*`|`[^`]*`_{0,2})", s)
+    return "".join(p if i % 2 else re.sub(r"(?<!\\)\|", r"\\|", p) for i, p in enumerate(parts))
+
+
 def _rst_text(s: str) -> str:
     """Help text as rst: literal for the characters that rst would read as markup."""
     s = s.replace("\\", "\\\\")
@@ -184,7 +190,7 @@ def write_cli_page(path: Path) -> list[str]:
         lines += [".. code-block:: text", "", f"   {c.usage}", ""]
         if c.help:
             for para in re.split(r"\n\s*\n", c.help):
-                lines += [_rst_text(" ".join(x.strip() for x in para.splitlines())), ""]
+                lines += [_help_rst(" ".join(x.strip() for x in para.splitlines())), ""]
         if c.subcommands:
             lines += ["Subcommands: " + ", ".join(f":ref:`{s} <cli-{c.path.replace(' ', '-')}-{s}>`"
                                                   for s in c.subcommands) + ".", ""]
