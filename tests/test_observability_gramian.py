@@ -5,8 +5,9 @@ import pytest
 from scipy.integrate import quad_vec, solve_ivp
 from scipy.linalg import expm
 
+from designkit.analysis.loop_input import closed_loop_input
 from designkit.feedback import smooth_step_law
-from designkit.observability import closed_loop_input, observability_gramian, sliding_gramian
+from designkit.observability import observability_gramian, sliding_gramian
 from designkit.problems import drone
 
 
@@ -121,6 +122,9 @@ def test_closed_loop_input_scipy_path_is_consistent():
         closed_loop_input(prob, law, 0.0)
     with pytest.raises(ValueError, match="engine"):
         closed_loop_input(prob, law, 1.0, engine="matlab")
+    # a simulator that refuses its input is an error, not a silent switch to the scipy path
+    with pytest.raises(ValueError, match="engine"):
+        closed_loop_input(prob, law, 1.0, t_final=1.0, simulator_options={"engine": "bogus"})
 
 
 @pytest.mark.parametrize("scale", [1e-3, 0.2, 5.0])

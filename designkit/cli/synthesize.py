@@ -32,7 +32,8 @@ def synthesize_cmd(
     training, law, evaluation (null with --n-eval 0), out, certified (the GAS certificate).
     """
     # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
-    from designkit.feedback import evaluate_law, evaluation_states, save_law, smooth_step_law, synthesize
+    from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
+    from designkit.feedback import save_law, smooth_step_law, synthesize
 
     out = Path(out_file) if out_file else None
     with user_errors():
