@@ -324,7 +324,7 @@ _NUMPY_OPS: dict[str, Callable[..., Any]] = {
 
 def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
                      ) -> Callable[..., list[Interval]]:
-    """f(*intervals) -> [enclosure of each expr] with numpy :class:`Interval` arithmetic.
+    """``f(*intervals) -> [enclosure of each expr]`` with numpy :class:`Interval` arithmetic.
 
     Structurally equal subexpressions are evaluated once (the evaluation memo is keyed by the
     sympy node, which hashes structurally); the enclosure does not depend on that.

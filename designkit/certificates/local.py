@@ -6,7 +6,7 @@ System (8), for a state-affine problem with gain K and a law u reading the coord
     ε̇   = (A + u(ẑ_F) B − KC) ε,
     ẑ̇_F = [(A + u(ẑ_F) B) ẑ + b − KCε]_F .
 
-Its Jacobian at P* is block lower triangular,
+Its Jacobian at P* is block lower triangular::
 
     J = [[ M(u*),            0     ],
          [ −(KC)_F,      J_ẑẑ      ]],    M(u*) = A + u* B − KC,

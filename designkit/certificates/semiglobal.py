@@ -222,6 +222,7 @@ class SemiGlobalCertificate:
             re-evaluated with ``mpmath.iv`` (all cells with ``full=True``), must not exceed R;
         (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_α(t)/ψ ≤ m at α = α₀ re-evaluated in
             ``mpmath.iv`` arithmetic (exp enclosed by mpmath's interval exp).
+
         Margin: (m − k₁Gψ·bound(α₀))/m (≥ 0 when the chain holds; ≈ 1e−9 by construction of α₀).
 
         Parameters
