@@ -58,7 +58,10 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "_gallery_src", "_ext", "Thumbs.db", ".DS_Store"]
+# sg_execution_times: sphinx-gallery's timing pages are not written (they load a CDN); a stale
+# one left by an older build is not a page of this site
+exclude_patterns = ["_build", "_gallery_src", "_ext", "Thumbs.db", ".DS_Store",
+                    "sg_execution_times.rst", "gallery/sg_execution_times.rst"]
 templates_path: list[str] = []
 default_role = "py:obj"  # `name` links to the object when it exists (numpydoc style), else shows as code
 nitpicky = False
