@@ -41,6 +41,7 @@ _COMMAND_MODULES = (
     "certify",
     "validate",
     "report",
+    "sweep",
 )
 
 for _name in _COMMAND_MODULES:

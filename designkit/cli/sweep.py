@@ -1,0 +1,109 @@
+"""``designkit sweep``: run a design study on Dask distributed into a Zarr store; plot a store.
+
+``designkit sweep STUDY.toml --out STORE.zarr [--scheduler tcp://HOST:PORT | --workers N] [--json]``
+runs (or resumes) the study; ``designkit sweep plot STORE [--x alpha --y psi] [--out FIG.png]``
+draws the heat maps of converged / bounded fraction and median time.
+
+Exit status: 0 complete, 2 bad input (a one-line message; also when the ``[distributed]`` extra
+is missing), 1 failed, 130 interrupted (rerun the same command to resume).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from designkit.cli.common import console, err_console, print_json, user_errors
+
+_HELP = ("Run a design study (STUDY.toml: grid axes, initial-state sets, what to record) on Dask "
+         "distributed into an xarray/Zarr store, resumably; or 'plot STORE' for its heat maps.")
+
+
+_SELECT = typer.Option(None, "--select", help="plot: AXIS=VALUE fixing another axis (repeatable; "
+                       "unselected axes are pooled).")
+
+
+def _select(items: list[str] | None) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for it in items or []:
+        if "=" not in it:
+            raise ValueError(f"--select takes AXIS=VALUE; got {it!r}")
+        k, v = it.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def sweep_cmd(
+    target: str = typer.Argument(..., help="The study file (STUDY.toml), or 'plot'."),
+    store: str = typer.Argument(None, help="With 'plot': the store to draw."),
+    out: str = typer.Option(None, "--out", help="The Zarr store to write (run; required), or the figure "
+                            "file (plot; default STORE_heatmap.png next to the store)."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Address tcp://HOST:PORT of a running Dask "
+                                  "scheduler (default: a LocalCluster, one worker per core)."),
+    workers: int = typer.Option(None, "--workers", help="Worker processes of the LocalCluster; 0 runs "
+                                "the blocks in this process (no cluster)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Delete an existing store first."),
+    x: str = typer.Option("alpha", "--x", help="plot: the axis of the columns."),
+    y: str = typer.Option("psi", "--y", help="plot: the axis of the rows."),
+    select: list[str] = _SELECT,
+    json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Run a design study on Dask distributed (results in xarray/Zarr, resumable), or plot a store."""
+    if target == "plot":
+        _plot(store, out, x, y, select, json_out)
+        return
+    from designkit.analysis.sweep import sweep
+
+    with user_errors():
+        if store is not None:
+            raise ValueError(f"unexpected argument {store!r}: the store is given with --out")
+        if out is None:
+            raise ValueError("--out STORE.zarr is required (the Zarr store to write)")
+        res = sweep(target, out, scheduler=scheduler, workers=workers, overwrite=overwrite,
+                    progress=not json_out)
+    if json_out:
+        print_json(res.to_dict())
+    else:
+        t = Table(title=f"sweep → {res.store}")
+        t.add_column("quantity")
+        t.add_column("value")
+        t.add_row("status", res.status)
+        t.add_row("blocks done / total", f"{res.blocks_done} / {res.blocks_total}")
+        t.add_row("blocks run now / already on disk", f"{res.blocks_run} / {res.blocks_skipped}")
+        t.add_row("trajectories run", f"{res.trajectories_run:,}")
+        if res.trajectories_run:
+            where = f"{res.workers} worker threads" if res.workers else "in-process"
+            t.add_row("throughput", f"{res.trajectories_per_second:,.0f} trajectories/s ({where})")
+        t.add_row("variables", ", ".join(res.variables))
+        if res.dashboard:
+            t.add_row("dashboard", res.dashboard)
+        console.print(t)
+        if res.message:
+            err_console.print(res.message)
+    if res.status == "interrupted":
+        err_console.print("interrupted: rerun the same command to complete the missing blocks")
+        raise typer.Exit(code=130)
+    if res.status != "complete":
+        raise typer.Exit(code=1)
+
+
+def _plot(store: str | None, out: str | None, x: str, y: str, select: list[str] | None,
+          json_out: bool) -> None:
+    from designkit.analysis.sweep_plot import plot_heatmaps
+
+    with user_errors():
+        if store is None:
+            raise ValueError("usage: designkit sweep plot STORE [--x AXIS --y AXIS] [--out FIG.png]")
+        fig = out if out is not None else str(Path(store).with_suffix("")) + "_heatmap.png"
+        res = plot_heatmaps(store, fig, x=x, y=y, select=_select(select))
+    if json_out:
+        print_json(res)
+        return
+    err_console.print(f"heat maps ({res['x']} × {res['y']}, {res['blocks_done']}/{res['blocks_total']} "
+                      f"blocks) written to {res['figure']}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("sweep", help=_HELP)(sweep_cmd)
