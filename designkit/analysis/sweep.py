@@ -27,12 +27,15 @@ runs: ``import designkit`` does not import dask.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import shutil
+import signal
+import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -125,6 +128,23 @@ def _worker_setup(study: Study) -> float:
     study's kernels."""
     os.environ.setdefault("DESIGNKIT_SIM_THREADS", "1")
     return warm_up(study)
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[None]:
+    """Hold SIGINT while the body runs and deliver it (as KeyboardInterrupt) afterwards; a no-op
+    outside the main thread, where Python delivers no signals anyway."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list[int] = []
+    old = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+    if got:
+        raise KeyboardInterrupt
 
 
 def _progress(enabled: bool, total: int, done0: int) -> tuple[Any, Callable[[int, int, float], None]]:
@@ -226,12 +246,17 @@ def sweep(
                       len(blocks) - len(pending), variables=variables)
     if not pending:
         return res
-    res.warmup_seconds = warm_up(st)  # compile before any worker starts (numba cache races)
+    try:
+        res.warmup_seconds = warm_up(st)  # compile before any worker starts (numba cache races)
+    except KeyboardInterrupt:
+        res.status = "interrupted"
+        return res
     prog, update = _progress(progress, len(blocks), res.blocks_done)
     writer = StoreWriter(st, out)
 
     def record(r: dict[str, Any], t_start: float) -> None:
-        writer.write(r)
+        with _sigint_deferred():  # a block and its flag are written whole, or not at all
+            writer.write(r)
         res.blocks_run += 1
         res.blocks_done += 1
         res.trajectories_run += int(r["trajectories"])
@@ -293,6 +318,7 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
             cluster.close()
         raise
     futures: dict[Any, tuple[int, ...]] = {}
+    t0: float | None = None
     try:
         res.dashboard = _dashboard(client)
         if progress and res.dashboard:
@@ -319,48 +345,50 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
             if len(futures) >= window:
                 break
         last_worker = time.monotonic()
-        try:
-            while futures:
-                try:
-                    fin = distributed.wait(list(futures), timeout=2.0, return_when="FIRST_COMPLETED").done
-                except TimeoutError:
-                    fin = set()
-                if not fin:
-                    if client.scheduler_info().get("workers"):
-                        last_worker = time.monotonic()
-                    elif time.monotonic() - last_worker > no_worker_timeout:
-                        res.status = "failed"
-                        res.message = f"the cluster has had no worker for {no_worker_timeout:g} s"
-                        break
-                    continue
-                for f in fin:
-                    b = futures.pop(f)
-                    if f.status != "finished":
-                        exc = f.exception()
-                        res.status = "failed"
-                        res.message = f"block {b}: {type(exc).__name__}: {exc}"
-                        break
-                    record(f.result(), t0)
-                    f.release()
-                    nxt = next(todo, None)
-                    if nxt is not None:
-                        submit(nxt)
-                if res.status == "failed":
+        while futures:
+            try:
+                fin = distributed.wait(list(futures), timeout=2.0, return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                fin = set()
+            if not fin:
+                if client.scheduler_info().get("workers"):
+                    last_worker = time.monotonic()
+                elif time.monotonic() - last_worker > no_worker_timeout:
+                    res.status = "failed"
+                    res.message = f"the cluster has had no worker for {no_worker_timeout:g} s"
                     break
-        except KeyboardInterrupt:
-            res.status = "interrupted"
+                continue
+            for f in fin:
+                b = futures.pop(f)
+                if f.status != "finished":
+                    exc = f.exception()
+                    res.status = "failed"
+                    res.message = f"block {b}: {type(exc).__name__}: {exc}"
+                    break
+                record(f.result(), t0)
+                f.release()
+                nxt = next(todo, None)
+                if nxt is not None:
+                    submit(nxt)
+            if res.status == "failed":
+                break
         res.seconds = time.perf_counter() - t0
+    except KeyboardInterrupt:
+        res.status = "interrupted"
+        if t0 is not None:
+            res.seconds = time.perf_counter() - t0
     except TimeoutError as exc:
         res.status, res.message = "failed", f"no Dask worker joined within {no_worker_timeout:g} s ({exc})"
     finally:
-        if futures:
-            try:
-                client.cancel(list(futures))
-            except Exception:  # noqa: BLE001 - shutting down after an interrupt: best effort
-                pass
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with _sigint_deferred():  # a second Ctrl-C must not leave the cluster half shut down
+            if futures:
+                try:
+                    client.cancel(list(futures))
+                except Exception:  # noqa: BLE001 - shutting down after an interrupt: best effort
+                    pass
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 def summarize_store(path: str | Path) -> dict[str, Any]:

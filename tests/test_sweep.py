@@ -1,0 +1,247 @@
+"""Sweeps in one process: the study grammar, values against direct simulator calls, resume, plots,
+and that everything else works without the [distributed] extra."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from designkit.analysis.sweep_study import STATUS_CODES, load_study, study_from_dict
+
+xr = pytest.importorskip("xarray")
+pytest.importorskip("zarr")
+pytest.importorskip("distributed")
+
+from designkit.analysis.sweep import sweep  # noqa: E402 - after the extra's importorskip
+from designkit.analysis.sweep_plot import heatmap_data, plot_heatmaps  # noqa: E402
+
+STUDY = """
+[study]
+name = "unit"
+t_final = 30.0
+
+[axes]
+alpha = [1.0, 3.0, 8.0]
+psi = [0.5, 2.0]
+
+[[initial_states]]
+name = "disk"
+samples = 24
+radius = 4.0
+seed = 11
+
+[record]
+variables = ["status", "time_to_target", "max_eps", "max_W", "t_end", "final_z", "final_zhat",
+             "initial_z", "initial_zhat", "n_accepted"]
+W = { mu = 0.05, beta = 0.5, level = 60.0 }
+
+[run]
+chunks = { alpha = 2, psi = 2 }
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "unit_sweep.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text), encoding="utf-8")
+    return p
+
+
+def _values(store: Path) -> dict[str, np.ndarray]:
+    ds = xr.open_zarr(store)
+    return {v: np.asarray(ds[v].values) for v in ds.data_vars if v != "block_seconds"}
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    study = _write(tmp, STUDY)
+    res = sweep(study, tmp / "full.zarr", workers=0)
+    return study, tmp / "full.zarr", res
+
+
+def test_values_equal_direct_simulator_calls(full_run):
+    """Every stored value equals simulate_batch called on that grid point alone (the block groups
+    two ψ values into one call: the grouping must not change a single number), and the initial
+    states satisfy their definition: z(0) on 𝒵, ‖ẑ(0) − z(0)‖ ≤ ψ, |(z₂, z₃)(0) − target| ≤ R."""
+    from designkit import feedback
+    from designkit.problems import drone
+    from designkit.simulation import simulate_batch
+
+    study, store, res = full_run
+    assert res.status == "complete" and res.blocks_done == res.blocks_total == 2
+    ds = xr.open_zarr(store)
+    prob = drone(1.0)
+    law = feedback.recommended_law(prob)
+    tgt = np.array(prob.feedback_target)
+    for a in ds.alpha.values:
+        for psi in ds.psi.values:
+            pt = ds.sel(alpha=a, psi=psi)
+            z0 = pt.initial_z.values
+            zh0 = pt.initial_zhat.values
+            assert np.max(np.abs(z0[:, 0] - z0[:, 1] ** 2 - z0[:, 2] ** 2)) < 1e-12
+            assert np.all(np.linalg.norm(zh0 - z0, axis=1) <= psi * (1 + 1e-12))
+            assert np.all(np.linalg.norm(z0[:, 1:] - tgt, axis=1) <= 4.0 * (1 + 1e-12))
+            t1, t2 = (float(v) for v in tgt)
+            from designkit.analysis.validate import _W_MONITOR
+
+            ref = simulate_batch(prob, law, float(a), z0, zh0, 30.0, monitor=(_W_MONITOR, [t1, t2, 0.05, 0.5]))
+            codes = np.array([STATUS_CODES[s] for s in ref.status])
+            np.testing.assert_array_equal(pt.status.values, codes)
+            np.testing.assert_array_equal(pt.final_z.values, ref.final_z)
+            np.testing.assert_array_equal(pt.final_zhat.values, ref.final_zhat)
+            np.testing.assert_array_equal(pt.time_to_target.values, ref.time_to_target)
+            np.testing.assert_array_equal(pt.max_eps.values, ref.max_eps)
+            np.testing.assert_array_equal(pt.max_W.values, ref.max_monitor)
+            np.testing.assert_array_equal(pt.n_accepted.values, ref.n_accepted)
+            # max W is a maximum over t ≥ 0, so it bounds W at t = 0 (computed here in numpy)
+            xb, yb = zh0[:, 1] - t1, zh0[:, 2] - t2
+            W0 = xb**2 + yb**2 + 0.05 * (np.hypot(xb, yb) * yb - 0.5 * xb * yb)
+            assert np.all(pt.max_W.values >= W0 - 1e-12)
+            # identity (10): ‖ε‖ never grows, so max ‖ε‖ = ‖ε(0)‖ up to the integration error
+            np.testing.assert_allclose(pt.max_eps.values, np.linalg.norm(zh0 - z0, axis=1), rtol=1e-6)
+
+
+def test_blocking_does_not_change_values(full_run, tmp_path):
+    """The same study cut into 6 one-point blocks instead of 2 gives bit-identical values."""
+    study, store, _ = full_run
+    fine = _write(tmp_path, STUDY.replace("chunks = { alpha = 2, psi = 2 }", "chunks = { alpha = 1, psi = 1 }"))
+    res = sweep(fine, tmp_path / "fine.zarr", workers=0)
+    assert res.blocks_total == 6 and res.status == "complete"
+    a, b = _values(store), _values(tmp_path / "fine.zarr")
+    for v in a:
+        if v != "done":
+            np.testing.assert_array_equal(a[v], b[v], err_msg=v)
+
+
+def test_interrupt_resume_and_noop(full_run, tmp_path):
+    """An interrupt after one block leaves that block and its flag on disk and nothing else; the
+    rerun computes exactly the missing block, the result equals the uninterrupted run, and a
+    third run does nothing."""
+    study, store, _ = full_run
+    calls = []
+
+    def stop_after_first(r):
+        calls.append(r["block"])
+        raise KeyboardInterrupt
+
+    part = tmp_path / "part.zarr"
+    r1 = sweep(study, part, workers=0, on_block=stop_after_first)
+    assert r1.status == "interrupted" and r1.blocks_done == 1 and calls == [(0, 0)]
+    ds = xr.open_zarr(part)
+    assert (ds.done.values == 1).tolist() == [[True], [False]]  # unwritten flag: the fill value
+    assert np.all(np.isnan(ds.status.sel(alpha=8.0).values))  # never written: fill value, not data
+    assert np.all(np.isnan(ds.final_z.sel(alpha=8.0).values))
+    r2 = sweep(study, part, workers=0)
+    assert (r2.status, r2.blocks_run, r2.blocks_skipped) == ("complete", 1, 1)
+    a, b = _values(store), _values(part)
+    for v in a:
+        np.testing.assert_array_equal(a[v], b[v], err_msg=v)
+    r3 = sweep(study, part, workers=0)
+    assert (r3.status, r3.blocks_run, r3.trajectories_run) == ("complete", 0, 0)
+
+
+def test_store_of_another_study_is_refused(full_run, tmp_path):
+    _, store, _ = full_run
+    other = _write(tmp_path, STUDY.replace("t_final = 30.0", "t_final = 20.0"))
+    with pytest.raises(ValueError, match="holds another study"):
+        sweep(other, store, workers=0)
+
+
+def test_heatmaps_count_the_statuses(full_run, tmp_path):
+    """Converged and bounded fractions are the status counts per (α, ψ) divided by the samples;
+    the median time is the median over converged trajectories."""
+    _, store, _ = full_run
+    d = heatmap_data(store, "alpha", "psi")
+    ds = xr.open_zarr(store)
+    for i, psi in enumerate(ds.psi.values):
+        for j, a in enumerate(ds.alpha.values):
+            st = ds.status.sel(alpha=a, psi=psi).values
+            mw = ds.max_W.sel(alpha=a, psi=psi).values
+            conv = st == STATUS_CODES["converged"]
+            assert d["converged_fraction"][i, j] == conv.sum() / 24
+            bnd = (conv | (st == STATUS_CODES["horizon"])) & (mw <= 60.0)
+            assert d["bounded_fraction"][i, j] == bnd.sum() / 24
+            t = ds.time_to_target.sel(alpha=a, psi=psi).values[conv]
+            if t.size:
+                assert d["median_time"][i, j] == np.median(t)
+            else:
+                assert np.isnan(d["median_time"][i, j])
+    out = plot_heatmaps(store, tmp_path / "maps.png")
+    assert Path(out["figure"]).stat().st_size > 10_000
+    with pytest.raises(ValueError, match="not an axis"):
+        heatmap_data(store, "alpha", "beta")
+    with pytest.raises(ValueError, match=r"\.png, \.svg or \.pdf"):
+        plot_heatmaps(store, tmp_path / "maps.txt")
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        ({"axes": {"alpha": [1.0, -2.0]}}, "alpha must be a positive finite number"),
+        ({"axes": {"alpha": [1.0], "beta": [1.0]}}, "unknown axis 'beta'"),
+        ({"study": {"t_final": "long"}}, "study.t_final must be a number"),
+        ({"study": {"exec": "import os"}}, r"\[study\] has unknown keys \['exec'\]"),
+        ({"record": {"variables": ["status", "max_W"]}}, "max_W but no"),
+        ({"initial_states": []}, "at least one"),
+        ({"initial_states": [{"samples": 0}]}, "samples must be an integer"),
+        ({"run": {"chunks": {"psi": 2}}}, "not an axis"),
+        ({"study": {"observer": "kalman"}}, "study.observer must be 'paper'"),
+    ],
+)
+def test_bad_studies_are_one_line_errors(edit, message):
+    base = {"axes": {"alpha": [1.0]}, "initial_states": [{"samples": 4}]}
+    base.update(edit)
+    with pytest.raises(ValueError, match=message):
+        study_from_dict(base)
+
+
+def test_cli_exit_codes_and_json(full_run, tmp_path):
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    study, store, _ = full_run
+    r = CliRunner().invoke(app, ["sweep", str(study), "--out", str(store), "--workers", "0", "--json"])
+    assert r.exit_code == 0, r.output
+    import json
+
+    data = json.loads(r.stdout)
+    assert (data["blocks_done"], data["blocks_total"], data["blocks_run"]) == (2, 2, 0)
+    assert {"status", "max_W", "final_z", "done"} <= set(data["variables"])
+    bad = _write(tmp_path, "[axes]\nalpha = [0]\n", "bad_sweep.toml")
+    r = CliRunner().invoke(app, ["sweep", str(bad), "--out", str(tmp_path / "x.zarr")])
+    assert r.exit_code == 2 and "alpha" in r.output and "Traceback" not in r.output
+    r = CliRunner().invoke(app, ["sweep", "plot", str(store), "--x", "alpha", "--y", "alpha"])
+    assert r.exit_code == 2 and "two different axes" in r.output
+
+
+def test_without_the_extra_a_sweep_is_one_line_error(full_run, monkeypatch):
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    study, _, _ = full_run
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed → ImportError
+    with pytest.raises(ValueError, match=r"designkit\[distributed\]"):
+        sweep(study, Path(study).with_suffix(".zarr"), workers=0)
+    r = CliRunner().invoke(app, ["sweep", str(study), "--out", "never.zarr"])
+    assert r.exit_code == 2 and "designkit[distributed]" in r.output
+
+
+def test_import_designkit_does_not_import_dask():
+    code = ("import sys, designkit, designkit.cli.main, designkit.analysis.sweep_study; "
+            "print(sorted(m for m in ('dask', 'distributed', 'xarray', 'zarr') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+def test_example_study_parses():
+    st = load_study(Path(__file__).parents[1] / "examples" / "alpha_psi_sweep.toml")
+    assert st.dims == ("alpha", "psi") and st.shape == (9, 5) and st.samples == 256
+    assert st.n_trajectories == 11520 and st.W == {"mu": 0.05, "beta": 0.5, "level": 100.0}
