@@ -360,12 +360,21 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
                 continue
             for f in fin:
                 b = futures.pop(f)
-                if f.status != "finished":
-                    exc = f.exception()
+                if f.status in ("error", "cancelled"):
+                    exc = f.exception() if f.status == "error" else "cancelled by the scheduler"
                     res.status = "failed"
-                    res.message = f"block {b}: {type(exc).__name__}: {exc}"
+                    res.message = f"block {b}: {type(exc).__name__}: {exc}" if f.status == "error" \
+                        else f"block {b}: {exc}"
                     break
-                record(f.result(), t0)
+                if f.status != "finished":  # its result was on a worker that died since: recomputed
+                    futures[f] = b
+                    continue
+                try:
+                    r = f.result(timeout=60)
+                except (TimeoutError, OSError):  # lost again between the check and the fetch
+                    futures[f] = b
+                    continue
+                record(r, t0)
                 f.release()
                 nxt = next(todo, None)
                 if nxt is not None:
