@@ -245,3 +245,60 @@ def test_example_study_parses():
     st = load_study(Path(__file__).parents[1] / "examples" / "alpha_psi_sweep.toml")
     assert st.dims == ("alpha", "psi") and st.shape == (9, 5) and st.samples == 256
     assert st.n_trajectories == 11520 and st.W == {"mu": 0.05, "beta": 0.5, "level": 100.0}
+
+
+NOISY = """
+[study]
+name = "laws"
+t_final = 20.0
+noise_sigma = 0.02
+noise_seed = 5
+
+[axes]
+law = ["paper", "baseline"]
+u_max = [1.0, 2.0]
+alpha = [2.0, 6.0]
+
+[[initial_states]]
+name = "given"
+kind = "points"
+z0 = [[34.0, 3.0, 5.0], [4.0, 0.0, -2.0], [1.25, 1.0, 0.5]]
+zhat0 = [[-7.0, 5.0, 4.0], [4.5, 0.2, -1.5], [1.0, 1.0, 1.0]]
+
+[record]
+variables = ["status", "final_z", "final_zhat", "max_eps"]
+
+[run]
+chunks = { law = 2, u_max = 1, alpha = 2 }
+"""
+
+
+def test_law_and_u_max_axes_with_noise_match_direct_calls(tmp_path):
+    """Each (law, u_max, α) point equals simulate_batch on that loop alone, with the noise seed
+    SeedSequence([noise_seed, flat index of the point]) and the given initial rows."""
+    from designkit.feedback import maillot_law, smooth_step_law
+    from designkit.problems import drone
+    from designkit.simulation import simulate_batch
+
+    study = _write(tmp_path, NOISY)
+    res = sweep(study, tmp_path / "laws.zarr", workers=0)
+    assert res.status == "complete" and res.blocks_total == 2
+    ds = xr.open_zarr(tmp_path / "laws.zarr")
+    z0 = np.array([[34.0, 3.0, 5.0], [4.0, 0.0, -2.0], [1.25, 1.0, 0.5]])
+    zh0 = np.array([[-7.0, 5.0, 4.0], [4.5, 0.2, -1.5], [1.0, 1.0, 1.0]])
+    make = {"paper": maillot_law, "baseline": smooth_step_law}
+    differs = 0
+    for i, lname in enumerate(["paper", "baseline"]):
+        for j, u in enumerate([1.0, 2.0]):
+            prob = drone(u)
+            law = make[lname](prob)
+            for k, a in enumerate([2.0, 6.0]):
+                flat = (i * 2 + j) * 2 + k
+                seed = int(np.random.SeedSequence([5, flat]).generate_state(1, np.uint64)[0] & 0x7FFFFFFFFFFFFFFF)
+                ref = simulate_batch(prob, law, a, z0, zh0, 20.0, noise_sigma=0.02, seed=seed)
+                pt = ds.sel(law=lname, u_max=u, alpha=a)
+                np.testing.assert_array_equal(pt.final_z.values, ref.final_z)
+                np.testing.assert_array_equal(pt.max_eps.values, ref.max_eps)
+                clean = simulate_batch(prob, law, a, z0, zh0, 20.0)
+                differs += int(not np.array_equal(clean.final_z, ref.final_z))
+    assert differs == 8  # the noise reaches every loop (else the seed test above would be empty)
