@@ -156,7 +156,8 @@ def main() -> None:
     t2 = rows[3][1]
     print(f"\nspeed-up, 2 workers vs the 1-thread engine: {t_eng1 / t2:.2f}x (target >= 1.7)")
     print(f"overhead, 1 worker vs the 1-thread engine: {100 * (t1 / t_eng1 - 1):+.1f} % (target <= 5 %)")
-    print(f"per-task overhead at 1 worker (run time - task compute) / blocks: {1e3 * overhead_per_task:.2f} ms "
+    print("per-task overhead at 1 worker (run time - task compute) / blocks: "
+          f"{1e3 * overhead_per_task:.2f} ms "
           f"per task of {1e3 * rows[2][3] / study.n_blocks:.0f} ms")
     print(f"no-op task round trip (200 tasks, 1 worker): {1e3 * noop_round_trip(1):.2f} ms")
     print(f"load average after: {os.getloadavg()}")

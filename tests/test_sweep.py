@@ -89,7 +89,8 @@ def test_values_equal_direct_simulator_calls(full_run):
             t1, t2 = (float(v) for v in tgt)
             from designkit.analysis.validate import _W_MONITOR
 
-            ref = simulate_batch(prob, law, float(a), z0, zh0, 30.0, monitor=(_W_MONITOR, [t1, t2, 0.05, 0.5]))
+            ref = simulate_batch(prob, law, float(a), z0, zh0, 30.0,
+                                 monitor=(_W_MONITOR, [t1, t2, 0.05, 0.5]))
             codes = np.array([STATUS_CODES[s] for s in ref.status])
             np.testing.assert_array_equal(pt.status.values, codes)
             np.testing.assert_array_equal(pt.final_z.values, ref.final_z)
@@ -109,7 +110,8 @@ def test_values_equal_direct_simulator_calls(full_run):
 def test_blocking_does_not_change_values(full_run, tmp_path):
     """The same study cut into 6 one-point blocks instead of 2 gives bit-identical values."""
     study, store, _ = full_run
-    fine = _write(tmp_path, STUDY.replace("chunks = { alpha = 2, psi = 2 }", "chunks = { alpha = 1, psi = 1 }"))
+    fine = _write(tmp_path, STUDY.replace("chunks = { alpha = 2, psi = 2 }",
+                                          "chunks = { alpha = 1, psi = 1 }"))
     res = sweep(fine, tmp_path / "fine.zarr", workers=0)
     assert res.blocks_total == 6 and res.status == "complete"
     a, b = _values(store), _values(tmp_path / "fine.zarr")
@@ -294,7 +296,8 @@ def test_law_and_u_max_axes_with_noise_match_direct_calls(tmp_path):
             law = make[lname](prob)
             for k, a in enumerate([2.0, 6.0]):
                 flat = (i * 2 + j) * 2 + k
-                seed = int(np.random.SeedSequence([5, flat]).generate_state(1, np.uint64)[0] & 0x7FFFFFFFFFFFFFFF)
+                state = np.random.SeedSequence([5, flat]).generate_state(1, np.uint64)[0]
+                seed = int(state & 0x7FFFFFFFFFFFFFFF)
                 ref = simulate_batch(prob, law, a, z0, zh0, 20.0, noise_sigma=0.02, seed=seed)
                 pt = ds.sel(law=lname, u_max=u, alpha=a)
                 np.testing.assert_array_equal(pt.final_z.values, ref.final_z)

@@ -120,9 +120,9 @@ def cluster(tmp_path_factory):
     try:
         _wait_port(port, procs[0])
         for i in range(2):
-            w = subprocess.Popen([str(DASK), "worker", addr, "--nthreads", "1", "--no-nanny", "--no-dashboard",
-                                  "--memory-limit", "0", "--name", f"w{i}", "--local-directory",
-                                  str(tmp / f"w{i}")], env=env, stdout=log, stderr=log)
+            w = subprocess.Popen([str(DASK), "worker", addr, "--nthreads", "1", "--no-nanny",
+                                  "--no-dashboard", "--memory-limit", "0", "--name", f"w{i}",
+                                  "--local-directory", str(tmp / f"w{i}")], env=env, stdout=log, stderr=log)
             procs.append(w)
             workers.append(w)
         from distributed import Client
@@ -150,7 +150,8 @@ def cluster(tmp_path_factory):
 def _client(cluster, store: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "designkit.cli.main", "sweep", str(cluster["study"]), "--out", str(store),
            "--scheduler", cluster["addr"], "--json"]
-    return subprocess.Popen(cmd, env=cluster["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(cmd, env=cluster["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
 
 
 def _assert_equal_reference(cluster, store: Path) -> None:
