@@ -74,7 +74,7 @@ STATUS_CODES = {name: i for i, name in enumerate(STATUS_NAMES)}
 
 _LAW_ALIASES = {"paper": "maillot", "baseline": "smooth_step"}  # as ``--law`` accepts them
 _STUDY_KEYS = {"name", "problem", "u_max", "law", "observer", "t_final", "method", "target_tol",
-               "eps_tol", "box", "max_steps", "noise_sigma", "noise_seed"}
+               "eps_tol", "box", "max_steps", "noise_sigma", "noise_seed", "alpha", "psi"}
 _SET_KEYS = {"name", "kind", "samples", "radius", "center", "seed", "z0", "zhat0"}
 _RECORD_KEYS = {"variables", "W", "t_eval"}
 _RUN_KEYS = {"block_trajectories", "chunks"}
@@ -129,7 +129,8 @@ class Study:
     base : dict
         Loop settings shared by every grid point (``problem``, ``u_max``, ``law``, ``observer``,
         ``t_final``, ``method``, ``target_tol``, ``eps_tol``, ``box``, ``max_steps``,
-        ``noise_sigma``, ``noise_seed``).
+        ``noise_sigma``, ``noise_seed``, and ``alpha``, ``psi`` where they are not axes; ψ
+        defaults to 1).
     axes : dict
         Axis name → tuple of values, in the file's order (``set`` last when present).
     sets : tuple of InitialSet
@@ -377,8 +378,8 @@ def study_from_dict(data: dict[str, Any], source: str = "", root: str | Path = "
         "max_steps": _int(st.get("max_steps", 1_000_000), "study.max_steps", 1),
         "noise_sigma": _num(st.get("noise_sigma", 0.0), "study.noise_sigma", allow_zero=True),
         "noise_seed": _int(st.get("noise_seed", 0), "study.noise_seed"),
-        "alpha": 3.0,
-        "psi": 1.0,
+        "alpha": validate_alpha(st["alpha"]) if "alpha" in st else None,
+        "psi": _num(st.get("psi", 1.0), "study.psi", allow_zero=True),
     }
     ax = data.get("axes", {})
     if not isinstance(ax, dict) or not ax:
@@ -388,8 +389,8 @@ def study_from_dict(data: dict[str, Any], source: str = "", root: str | Path = "
         if k not in AXES or k == "set":
             raise ValueError(f"unknown axis {k!r}; allowed: {[a for a in AXES if a != 'set']}")
         axes[k] = _axis_values(k, v)
-    if "alpha" not in axes and "alpha" not in st:
-        raise ValueError("the study needs an alpha axis (the observer's α of (6))")
+    if "alpha" not in axes and base["alpha"] is None:
+        raise ValueError("the study needs an alpha axis or study.alpha (the observer's α of (6))")
     raw_sets = data.get("initial_states")
     if not isinstance(raw_sets, list) or not raw_sets:
         raise ValueError("the study needs at least one [[initial_states]] table")
@@ -445,8 +446,6 @@ def study_from_dict(data: dict[str, Any], source: str = "", root: str | Path = "
             raise ValueError(f"run.chunks names {k!r}, which is not an axis of the study")
     chunks = _choose_chunks(axes, sets[0].samples, target,
                             {k: _int(v, f"run.chunks.{k}", 1) for k, v in given.items()})
-    if "alpha" not in axes:
-        base["alpha"] = validate_alpha(st["alpha"])
     return Study(name=name, base=base, axes=axes, sets=sets, record=tuple(record), W=W,
                  t_eval=t_eval, chunks=chunks, source=source, root=str(root))
 
