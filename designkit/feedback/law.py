@@ -17,9 +17,12 @@ round-trip (``to_dict``/``from_dict``).
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -35,9 +38,20 @@ def register_law_kind(kind: str) -> Callable[[Callable[..., FeedbackLaw]], Calla
 
     ``FeedbackLaw.from_dict`` rebuilds a law by calling the factory of its ``kind`` with the
     stored parameters.
+
+    Parameters
+    ----------
+    kind : str
+        The family name stored in ``to_dict()["kind"]``.
+
+    Returns
+    -------
+    callable
+        The decorator.
     """
 
     def deco(f: Callable[..., FeedbackLaw]) -> Callable[..., FeedbackLaw]:
+        """Register ``f`` (the factory) under ``kind`` and return it unchanged."""
         _FACTORIES[kind] = f
         return f
 
@@ -130,13 +144,38 @@ class FeedbackLaw:
         return np.asarray(self.numpy_fn(xt_a, yt_a), dtype=float)
 
     def casadi(self, xt: Any, yt: Any) -> Any:
-        """CasADi expression of u(x̃, ỹ) (SX or MX, as the arguments)."""
+        """CasADi expression of u(x̃, ỹ) (SX or MX, as the arguments).
+
+        Parameters
+        ----------
+        xt, yt : casadi.SX or casadi.MX
+            x̃, ỹ.
+
+        Returns
+        -------
+        casadi expression
+
+        Raises
+        ------
+        NotImplementedError
+            If the law has no CasADi view.
+        """
         if self.casadi_fn is None:
             raise NotImplementedError(f"law {self.name!r} has no CasADi view")
         return self.casadi_fn(xt, yt)
 
     def sympy(self, xt: sp.Expr | None = None, yt: sp.Expr | None = None) -> sp.Expr | None:
-        """Sympy expression of u(x̃, ỹ), or None when the law has no closed form."""
+        """Sympy expression of u(x̃, ỹ), or None when the law has no closed form.
+
+        Parameters
+        ----------
+        xt, yt : sympy.Expr or None
+            x̃, ỹ (default: the symbols ``xt``, ``yt``).
+
+        Returns
+        -------
+        sympy.Expr or None
+        """
         if self.sympy_fn is None:
             return None
         xt = sp.Symbol("xt", real=True) if xt is None else xt
@@ -164,6 +203,21 @@ class FeedbackLaw:
 
         The grid covers [−L, L]² around the target with L = ``half_width`` (default 10 r) and
         includes the lines x̄ = 0 and ỹ = −r where piecewise laws switch.
+
+        Parameters
+        ----------
+        half_width : float or None
+            L (default 10 r).
+        n_grid : int
+            Grid points per axis.
+        n_random : int
+            Random points.
+        seed : int
+            Seed of the random points.
+
+        Returns
+        -------
+        LawCheck
         """
         L = 10.0 * self.r if half_width is None else float(half_width)
         x0, y0 = self.target
@@ -228,7 +282,8 @@ class FeedbackLaw:
         x0, y0 = self.target
 
         def jumps(x: float, yy: float, step: float) -> list[tuple[float, float]]:
-            """(raw jump, relative jump) of each derivative order across x̄ = x at ỹ = yy."""
+            """(raw jump, relative jump) of each derivative order across x̄ = x at ỹ = yy, from
+            the derivatives at x̄ = x ± ``step``."""
             left = F(ca.DM([x - step, yy]))
             right = F(ca.DM([x + step, yy]))
             left = left if isinstance(left, (list, tuple)) else [left]
@@ -274,7 +329,17 @@ class FeedbackLaw:
 
     @staticmethod
     def from_dict(data: dict[str, Any]) -> FeedbackLaw:
-        """Rebuild a law saved by :meth:`to_dict`."""
+        """Rebuild a law saved by :meth:`to_dict`.
+
+        Parameters
+        ----------
+        data : dict
+            A law description (see :func:`law_from_dict`).
+
+        Returns
+        -------
+        FeedbackLaw
+        """
         return law_from_dict(data)
 
     def __repr__(self) -> str:
@@ -293,16 +358,30 @@ def _jsonable(v: Any) -> Any:
 
 
 def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
-    """Rebuild a :class:`FeedbackLaw` from ``to_dict`` output; clear errors on bad data."""
+    """Rebuild a :class:`FeedbackLaw` from ``to_dict`` output; clear errors on bad data.
+
+    Parameters
+    ----------
+    data : dict
+        A law description: ``kind`` (a registered family), ``u_max``, ``params`` and optionally
+        ``certificate``.
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    ValueError
+        If a key is missing, the kind is unknown, or the parameters do not fit the family.
+    """
     if not isinstance(data, dict):
         raise ValueError(f"a law description must be a JSON object; got {type(data).__name__}")
     for key in ("kind", "u_max", "params"):
         if key not in data:
             raise ValueError(f"law description lacks the key {key!r}; keys present: {sorted(data)}")
-    # make sure the built-in families are registered
-    import designkit.feedback.laws  # noqa: F401
-    import designkit.feedback.structured  # noqa: F401
-
+    # the built-in families (feedback/laws.py, feedback/structured.py) registered themselves when
+    # the package was imported: designkit/feedback/__init__.py imports them (tested in a fresh process)
     kind = data["kind"]
     if kind not in _FACTORIES:
         raise ValueError(f"unknown law kind {kind!r}; known kinds: {sorted(_FACTORIES)}")
@@ -314,23 +393,42 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
     except TypeError as exc:
         raise ValueError(f"bad parameters for law kind {kind!r}: {exc}") from exc
     if data.get("certificate") is not None:
-        object.__setattr__(law, "certificate", data["certificate"])
+        law = dataclasses.replace(law, certificate=data["certificate"])
     return law
 
 
 def save_law(law: FeedbackLaw, path: Any) -> None:
-    """Write ``law.to_dict()`` as JSON to ``path`` (the format ``load_law`` and the CLI read)."""
-    import json
-    from pathlib import Path
+    """Write ``law.to_dict()`` as JSON to ``path`` (the format ``load_law`` and the CLI read).
 
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law.
+    path : str or path-like
+        The file to write.
+    """
     Path(path).write_text(json.dumps(law.to_dict(), indent=2, default=str) + "\n", encoding="utf-8")
 
 
 def load_law(path: Any) -> FeedbackLaw:
-    """Read a law saved by :func:`save_law`; ValueError naming the file when it does not parse."""
-    import json
-    from pathlib import Path
+    """Read a law saved by :func:`save_law` (data only: the file is parsed as JSON, never executed).
 
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+
+    Returns
+    -------
+    FeedbackLaw
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` is not a file.
+    ValueError
+        Naming the file, when it is not valid JSON or not a law description.
+    """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"law file {str(p)!r} does not exist")
