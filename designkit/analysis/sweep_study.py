@@ -26,7 +26,7 @@ runs.
 Blocks.  The grid is tiled into rectangular blocks (the Zarr chunks of the result store); one
 block is one task of the distributed run (:func:`run_block`): a few thousand trajectories, so the
 scheduler's per-task overhead (≈ 1 ms) stays below a few per cent.  Inside a block one
-:func:`~designkit.simulation.simulate_batch` call integrates all initial states of one loop
+:func:`~designkit.simulation.simulate_loop` call integrates all initial states of one loop
 (α, law, u_max, problem): ψ, R and the set only change the initial states.
 """
 
@@ -47,7 +47,7 @@ import numpy as np
 
 from designkit.analysis.validate import _W_MONITOR
 from designkit.observers.constant_gain import ClosedLoop, validate_alpha
-from designkit.simulation import STATUS_NAMES, simulate_batch, z_from_reduced
+from designkit.simulation import STATUS_NAMES, simulate_loop, z_from_reduced
 from designkit.systems import Problem
 
 __all__ = [
@@ -638,7 +638,7 @@ def _empty(study: Study, gshape: tuple[int, ...], n: int) -> dict[str, np.ndarra
 def run_block(study: Study, block: tuple[int, ...]) -> dict[str, Any]:
     """Integrate every trajectory of block ``block`` of the study.
 
-    One :func:`~designkit.simulation.simulate_batch` call per loop (α, law, u_max, problem,
+    One :func:`~designkit.simulation.simulate_loop` call per loop (α, law, u_max, problem,
     noise σ) of the block covers all its initial states (the values of ψ, R and the set in the
     block); with measurement noise each grid point is its own call, seeded from its flat index.
 
@@ -694,8 +694,8 @@ def run_block(study: Study, block: tuple[int, ...]) -> dict[str, Any]:
             Z0, ZH0 = zip(*(initial_states(study, prob, v) for v in vals), strict=True)
             z0 = np.concatenate(Z0)
             zh0 = np.concatenate(ZH0)
-            res = simulate_batch(
-                loop.problem, loop.law, loop.alpha, z0, zh0, study.base["t_final"],
+            res = simulate_loop(
+                loop, z0, zh0, study.base["t_final"],
                 target_tol=study.base["target_tol"], eps_tol=study.base["eps_tol"],
                 box=study.base["box"], max_steps=study.base["max_steps"],
                 noise_sigma=float(v0["noise_sigma"]),
@@ -722,7 +722,7 @@ def run_block(study: Study, block: tuple[int, ...]) -> dict[str, Any]:
 def warm_up(study: Study) -> float:
     """Compile (or load from numba's on-disk cache) every kernel the study needs, in this process.
 
-    One tiny :func:`~designkit.simulation.simulate_batch` per distinct loop structure (problem,
+    One tiny :func:`~designkit.simulation.simulate_loop` per distinct loop structure (problem,
     law, u_max, monitor, method resolved at the largest α of that loop): the simulator compiles
     under a file lock, so calling this in the client before any worker starts means the workers
     only load finished cache files (numba's cache is not safe under concurrent first compiles).
@@ -753,7 +753,7 @@ def warm_up(study: Study) -> float:
         prob, law = _loop_parts(study, v)
         for a in sorted(set(alphas)):
             z0, zh0 = initial_states(study, prob, v)
-            simulate_batch(prob, law, a, z0[:1], zh0[:1], 1e-3, monitor=_monitor(study, prob),
-                           method=study.base["method"],
-                           t_eval=None if study.t_eval is None else [0.0])
+            simulate_loop(ClosedLoop.paper(prob, law, a), z0[:1], zh0[:1], 1e-3,
+                          monitor=_monitor(study, prob), method=study.base["method"],
+                          t_eval=None if study.t_eval is None else [0.0])
     return time.perf_counter() - t0
