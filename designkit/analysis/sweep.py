@@ -159,11 +159,11 @@ def _progress(enabled: bool, total: int, done0: int) -> tuple[Any, Callable[[int
                     console=Console(stderr=True), transient=False)
     task = prog.add_task("sweep", total=total, completed=done0, rate="")
 
-    def update(blocks: int, traj: int, secs: float) -> None:
+    def _update(blocks: int, traj: int, secs: float) -> None:
         rate = f"{traj / secs:,.0f} traj/s" if secs > 0 else ""
         prog.update(task, advance=blocks, rate=rate)
 
-    return prog, update
+    return prog, _update
 
 
 def _dashboard(client: Any) -> str | None:
@@ -254,7 +254,7 @@ def sweep(
     prog, update = _progress(progress, len(blocks), res.blocks_done)
     writer = StoreWriter(st, out)
 
-    def record(r: dict[str, Any], t_start: float) -> None:
+    def _record(r: dict[str, Any], t_start: float) -> None:
         with _sigint_deferred():  # a block and its flag are written whole, or not at all
             writer.write(r)
         res.blocks_run += 1
@@ -273,12 +273,12 @@ def sweep(
             t0 = time.perf_counter()
             try:
                 for b in pending:
-                    record(run_block(st, b), t0)
+                    _record(run_block(st, b), t0)
             except KeyboardInterrupt:
                 res.status = "interrupted"
             res.seconds = time.perf_counter() - t0
         else:
-            _run_dask(mods["distributed"], st, pending, res, record, scheduler, workers,
+            _run_dask(mods["distributed"], st, pending, res, _record, scheduler, workers,
                       max_in_flight, no_worker_timeout, progress)
     finally:
         if prog is not None:
@@ -335,13 +335,13 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
         t0 = time.perf_counter()
         run_id = uuid.uuid4().hex[:8]  # a resumed run on the same scheduler gets fresh task keys
 
-        def submit(b: tuple[int, ...]) -> None:
+        def _submit(b: tuple[int, ...]) -> None:
             f = client.submit(run_block, st, b, pure=False,
                               key=f"sweep-{st.digest[:8]}-{run_id}-{'-'.join(map(str, b))}")
             futures[f] = b
 
         for b in todo:
-            submit(b)
+            _submit(b)
             if len(futures) >= window:
                 break
         last_worker = time.monotonic()
@@ -378,7 +378,7 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
                 f.release()
                 nxt = next(todo, None)
                 if nxt is not None:
-                    submit(nxt)
+                    _submit(nxt)
             if res.status == "failed":
                 break
         res.seconds = time.perf_counter() - t0

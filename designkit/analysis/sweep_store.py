@@ -25,9 +25,12 @@ import platform
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
 
+import designkit
 from designkit.analysis.sweep_study import STATUS_CODES, Study, _loop_parts
+from designkit.observers.constant_gain import ConstantGainObserver
 
 __all__ = ["EXTRA_MESSAGE", "require_extra", "open_store", "create_store", "write_block", "StoreWriter",
            "done_mask", "variable_dims", "STORE_FORMAT"]
@@ -65,7 +68,19 @@ def require_extra(*names: str) -> dict[str, Any]:
 
 
 def variable_dims(study: Study, name: str) -> tuple[str, ...]:
-    """Dimensions of recorded variable ``name``: grid axes, ``sample`` and its own trailing dims."""
+    """Dimensions of a recorded variable: the grid axes, ``sample`` and its own trailing dims.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    name : str
+        A recorded quantity (:data:`~designkit.analysis.sweep_study.RECORDABLE`).
+
+    Returns
+    -------
+    tuple of str
+    """
     tail = {"final_z": ("state",), "final_zhat": ("state",), "initial_z": ("state",),
             "initial_zhat": ("state",), "samples": ("time", "state")}.get(name, ())
     return (*study.dims, "sample", *tail)
@@ -80,10 +95,6 @@ def _dtype(name: str) -> tuple[Any, Any]:
 
 
 def _versions(mods: dict[str, Any]) -> dict[str, str]:
-    import numba
-
-    import designkit
-
     v = {"designkit": designkit.__version__, "numpy": np.__version__, "numba": numba.__version__,
          "python": platform.python_version()}
     for nm, m in mods.items():
@@ -93,8 +104,6 @@ def _versions(mods: dict[str, Any]) -> dict[str, str]:
 
 def _attrs(study: Study, mods: dict[str, Any]) -> dict[str, Any]:
     """JSON-encoded descriptions of the problems, laws and observer of the grid, and versions."""
-    from designkit.observers.constant_gain import ConstantGainObserver
-
     laws: dict[str, Any] = {}
     probs: dict[str, Any] = {}
     obs: dict[str, Any] = {}

@@ -45,8 +45,11 @@ from typing import Any
 
 import numpy as np
 
+from designkit import feedback
 from designkit.analysis.validate import _W_MONITOR
+from designkit.feedback.law import law_from_dict
 from designkit.observers.constant_gain import ClosedLoop, validate_alpha
+from designkit.problems import load_problem
 from designkit.simulation import STATUS_NAMES, simulate_loop, z_from_reduced
 from designkit.systems import Problem
 
@@ -146,6 +149,9 @@ class Study:
         Axis name → block length along that axis.
     source : str
         The study file's text (stored in the dataset's attributes).
+    root : str
+        Directory that relative problem and law paths are resolved against (not part of the
+        study's identity).
     """
 
     name: str
@@ -195,7 +201,18 @@ class Study:
         return list(itertools.product(*(range(b) for b in self.block_grid)))
 
     def block_slices(self, block: tuple[int, ...]) -> dict[str, slice]:
-        """The grid region ``{dim: slice}`` of block ``block``."""
+        """The grid region ``{dim: slice}`` of a block.
+
+        Parameters
+        ----------
+        block : tuple of int
+            The block index, one entry per axis.
+
+        Returns
+        -------
+        dict
+            Axis name → slice of grid indices.
+        """
         out = {}
         for d, b, n in zip(self.dims, block, self.shape, strict=True):
             c = self.chunks[d]
@@ -208,7 +225,18 @@ class Study:
         return _loop_parts(self, self.value_at(tuple(0 for _ in self.dims)))[0].system.n
 
     def value_at(self, index: tuple[int, ...]) -> dict[str, Any]:
-        """The settings of grid point ``index``: ``base`` overridden by the axes' values."""
+        """The settings of a grid point: ``base`` overridden by the axes' values there.
+
+        Parameters
+        ----------
+        index : tuple of int
+            The grid point, one index per axis.
+
+        Returns
+        -------
+        dict
+            Setting name → value (``set`` is the first set's name when it is not an axis).
+        """
         v = dict(self.base)
         for d, i in zip(self.dims, index, strict=True):
             v[d] = self.axes[d][i]
@@ -515,10 +543,6 @@ def _resolve(root: str, spec: str) -> str:
 @functools.lru_cache(maxsize=64)
 def _problem_and_law(root: str, problem: str, u_max: float, law: str) -> tuple[Problem, Any]:
     """(Problem, FeedbackLaw) of one grid point, memoized per process (a worker builds each once)."""
-    from designkit import feedback
-    from designkit.feedback.law import law_from_dict
-    from designkit.problems import load_problem
-
     prob_spec = _resolve(root, problem)
     if prob_spec != "drone" and not prob_spec.endswith(".toml"):
         raise ValueError(f"unknown problem {problem!r}: use 'drone' or the path of a .toml problem file")
@@ -614,7 +638,20 @@ def _monitor(study: Study, problem: Problem) -> tuple[str, list[float]] | None:
 
 
 def block_arrays_shape(study: Study, block: tuple[int, ...]) -> tuple[int, ...]:
-    """Grid shape of block ``block`` (the last block along an axis may be shorter)."""
+    """Grid shape of a block (the last block along an axis may be shorter).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    block : tuple of int
+        The block index.
+
+    Returns
+    -------
+    tuple of int
+        Its extent along each axis.
+    """
     return tuple(s.stop - s.start for s in study.block_slices(block).values())
 
 

@@ -50,11 +50,33 @@ def sweep_cmd(
     select: list[str] = _SELECT,
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Run a design study on Dask distributed (results in xarray/Zarr, resumable), or plot a store."""
+    """Run a design study on Dask distributed (results in xarray/Zarr, resumable), or plot a store.
+
+    Parameters
+    ----------
+    target : str
+        The study file, or ``plot``.
+    store : str
+        With ``plot``: the store to draw.
+    out : str
+        The Zarr store to write (run), or the figure file (plot).
+    scheduler : str
+        Address of a running Dask scheduler (run).
+    workers : int
+        Worker processes of a LocalCluster; 0: in-process (run).
+    overwrite : bool
+        Delete an existing store first (run).
+    x, y : str
+        Axes of the columns and rows (plot).
+    select : list of str
+        ``AXIS=VALUE`` fixing other axes (plot).
+    json_out : bool
+        Machine-readable output.
+    """
     if target == "plot":
         _plot(store, out, x, y, select, json_out)
         return
-    from designkit.analysis.sweep import sweep
+    from designkit.analysis.sweep import sweep  # lazy: keeps the simulator off `designkit --help`
 
     with user_errors():
         if store is not None:
@@ -91,7 +113,7 @@ def sweep_cmd(
 
 def _plot(store: str | None, out: str | None, x: str, y: str, select: list[str] | None,
           json_out: bool) -> None:
-    from designkit.analysis.sweep_plot import plot_heatmaps
+    from designkit.analysis.sweep_plot import plot_heatmaps  # lazy: as above
 
     with user_errors():
         if store is None:
@@ -106,4 +128,11 @@ def _plot(store: str | None, out: str | None, x: str, y: str, select: list[str] 
 
 
 def register(app: typer.Typer) -> None:
+    """Add ``designkit sweep`` to the CLI.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("sweep", help=_HELP)(sweep_cmd)
