@@ -47,19 +47,55 @@ def _clean(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True, eq=False)
 class Interval:
-    """Arrays of closed intervals [lo, hi] (vectorized, outward-rounded arithmetic)."""
+    """Arrays of closed intervals [lo, hi] (vectorized, outward-rounded arithmetic).
+
+    Attributes
+    ----------
+    lo : ndarray
+        Lower ends.
+    hi : ndarray
+        Upper ends.
+    """
 
     lo: np.ndarray
     hi: np.ndarray
 
     @staticmethod
     def point(x: Any) -> Interval:
-        """The degenerate interval [x, x] (x exactly representable: it is a float already)."""
+        """The degenerate interval [x, x] (x exactly representable: it is a float already).
+
+        Parameters
+        ----------
+        x : ndarray
+            The values.
+
+        Returns
+        -------
+        Interval
+            [x, x].
+        """
         a = np.asarray(x, dtype=float)
         return Interval(a, a)
 
     @staticmethod
     def make(lo: Any, hi: Any) -> Interval:
+        """The interval [lo, hi], checked.
+
+        Parameters
+        ----------
+        lo, hi : array_like
+            Lower and upper ends (lo ≤ hi elementwise).
+
+        Returns
+        -------
+        Interval
+            [lo, hi].
+
+        Raises
+        ------
+        ValueError
+            If some lo > hi.
+        """
         lo_a = np.asarray(lo, dtype=float)
         hi_a = np.asarray(hi, dtype=float)
         if np.any(lo_a > hi_a):
@@ -122,7 +158,18 @@ class Interval:
         return Interval(np.maximum(_down(a.lo * a.lo), 0.0), _up(a.hi * a.hi))
 
     def ipow(self, n: int) -> Interval:
-        """Xⁿ for an integer n (repeated outward-rounded products; n < 0 via the reciprocal)."""
+        """Xⁿ for an integer n (repeated outward-rounded products; n < 0 via the reciprocal).
+
+        Parameters
+        ----------
+        n : int
+            The exponent.
+
+        Returns
+        -------
+        Interval
+            An enclosure of Xⁿ.
+        """
         if n == 0:
             return Interval.point(np.ones(np.broadcast(self.lo, self.hi).shape))
         if n < 0:
@@ -143,7 +190,18 @@ class Interval:
         return Interval(np.maximum(_down(np.sqrt(lo)), 0.0), _up(np.sqrt(hi)))
 
     def intersect(self, o: Interval) -> Interval:
-        """X ∩ Y where both are known to contain the same quantity."""
+        """X ∩ Y where both are known to contain the same quantity.
+
+        Parameters
+        ----------
+        o : Interval
+            Another enclosure of the same quantity.
+
+        Returns
+        -------
+        Interval
+            X ∩ Y, elementwise (max of the lower ends, min of the upper ends).
+        """
         return Interval(np.fmax(self.lo, o.lo), np.fmin(self.hi, o.hi))
 
     def scale_abs_max(self) -> np.ndarray:
@@ -178,7 +236,18 @@ def _pow_directed(x: np.ndarray, n: int, down: bool) -> np.ndarray:
 
 
 def const_interval(value: Any) -> Interval:
-    """A rigorous enclosure of a sympy number (a point when it is exactly a float)."""
+    """A rigorous enclosure of a sympy number (a point when it is exactly a float).
+
+    Parameters
+    ----------
+    value : sympy number
+        The constant.
+
+    Returns
+    -------
+    Interval
+        An enclosure of it.
+    """
     v = value if isinstance(value, sp.Basic) else sp.sympify(value)
     if isinstance(v, sp.Float):
         v = sp.Rational(v)  # the exact binary value the Float holds
@@ -259,6 +328,18 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
 
     Structurally equal subexpressions are evaluated once (the evaluation memo is keyed by the
     sympy node, which hashes structurally); the enclosure does not depend on that.
+
+    Parameters
+    ----------
+    exprs : sequence of sympy expressions
+        Built from +, ×, integer powers, √ and Abs.
+    symbols : sequence of symbols
+        The arguments, in order.
+
+    Returns
+    -------
+    callable
+        ``f(*intervals) -> list of Interval``.
     """
     exprs = [sp.sympify(e) for e in exprs]
     repl: list[tuple[sp.Symbol, sp.Expr]] = []
@@ -269,7 +350,7 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
         if extra:
             raise ValueError(f"expression {e} has symbols {extra} outside {syms}")
 
-    def f(*args: Interval) -> list[Interval]:
+    def _evaluate(*args: Interval) -> list[Interval]:
         if len(args) != len(syms):
             raise ValueError(f"expected {len(syms)} interval arguments, got {len(args)}")
         env: dict[sp.Basic, Any] = dict(zip(syms, args, strict=True))
@@ -277,7 +358,7 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
             env[s] = _tree_eval(e, env, _NUMPY_OPS)
         return [_tree_eval(e, env, _NUMPY_OPS) for e in reduced]
 
-    return f
+    return _evaluate
 
 
 def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
@@ -287,12 +368,24 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
     Arguments are ``mpmath.iv.mpf`` intervals; constants are entered exactly as rationals
     (``iv.mpf(p)/q``) so the enclosure is rigorous at the working precision ``iv.prec``.
     No CSE here, on purpose: the tree is walked as sympy stores it.
+
+    Parameters
+    ----------
+    exprs : sequence of sympy expressions
+        The expressions.
+    symbols : sequence of symbols
+        The arguments, in order.
+
+    Returns
+    -------
+    callable
+        ``f(*mpmath.iv.mpf) -> list of mpmath.iv.mpf``.
     """
     from mpmath import iv
 
     cache: dict[sp.Expr, Any] = {}
 
-    def const(v: sp.Expr) -> Any:
+    def _cached_const(v: sp.Expr) -> Any:
         if v in cache:
             return cache[v]
         cache[v] = out = _const(v)
@@ -305,11 +398,11 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
             return iv.mpf(sp.Rational(v).p) / int(sp.Rational(v).q)
         return iv.mpf([str(sp.N(v, 40, rounding=None))]) + iv.mpf([-1e-30, 1e-30])
 
-    def ipow(a: Any, n: int) -> Any:
+    def _ipow(a: Any, n: int) -> Any:
         if n == 0:
             return iv.mpf(1)
         if n < 0:
-            return 1 / ipow(a, -n)
+            return 1 / _ipow(a, -n)
         if n % 2 == 0:
             # even power of an interval containing 0 is [0, max²]
             lo, hi = a.a, a.b
@@ -325,27 +418,42 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
             out = out * a
         return out
 
-    def ivsqrt(a: Any) -> Any:
+    def _ivsqrt(a: Any) -> Any:
         lo = a.a if a.a > 0 else 0
         return iv.sqrt(iv.mpf([lo, a.b]))
 
-    def ivabs(a: Any) -> Any:
+    def _ivabs(a: Any) -> Any:
         return abs(a)
 
-    ops = {"const": const, "add": lambda a, b: a + b, "mul": lambda a, b: a * b,
-           "ipow": ipow, "sqrt": ivsqrt, "abs": ivabs}
+    ops = {"const": _cached_const, "add": lambda a, b: a + b, "mul": lambda a, b: a * b,
+           "ipow": _ipow, "sqrt": _ivsqrt, "abs": _ivabs}
     exprs = [sp.sympify(e) for e in exprs]
     syms = tuple(symbols)
 
-    def f(*args: Any) -> list[Any]:
+    def _evaluate(*args: Any) -> list[Any]:
         env: dict[sp.Basic, Any] = dict(zip(syms, args, strict=True))
         return [_tree_eval(e, env, ops) for e in exprs]
 
-    return f
+    return _evaluate
 
 
 def centered(f_center: Interval, grads: Sequence[Interval], deltas: Sequence[Interval]) -> Interval:
-    """Mean-value (centered) form: F(X) ⊂ F(c) + Σ ∂ᵢF(X)(Xᵢ − cᵢ)."""
+    """Mean-value (centered) form: F(X) ⊂ F(c) + Σ ∂ᵢF(X)(Xᵢ − cᵢ).
+
+    Parameters
+    ----------
+    f_center : Interval
+        An enclosure of F at the centre c.
+    grads : sequence of Interval
+        Enclosures of ∂ᵢF over X.
+    deltas : sequence of Interval
+        Xᵢ − cᵢ.
+
+    Returns
+    -------
+    Interval
+        The centered form.
+    """
     out = f_center
     for g, d in zip(grads, deltas, strict=True):
         out = out + g * d

@@ -76,7 +76,8 @@ def sweep_cmd(
     if target == "plot":
         _plot(store, out, x, y, select, json_out)
         return
-    from designkit.analysis.sweep import sweep  # lazy: keeps the simulator off `designkit --help`
+    # lazy: the sweep imports the simulator (numba) and the extra (dask), off `designkit --help`
+    from designkit.analysis.sweep import sweep
 
     with user_errors():
         if store is not None:
@@ -113,7 +114,7 @@ def sweep_cmd(
 
 def _plot(store: str | None, out: str | None, x: str, y: str, select: list[str] | None,
           json_out: bool) -> None:
-    from designkit.analysis.sweep_plot import plot_heatmaps  # lazy: as above
+    from designkit.analysis.sweep_plot import plot_heatmaps  # lazy: xarray and matplotlib
 
     with user_errors():
         if store is None:

@@ -23,16 +23,25 @@ import datetime as _dt
 import hashlib
 import json
 import math
+import multiprocessing as mp
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import designkit
+import proofs
 from designkit.claims import ClaimResult
+from designkit.report.context import ReportContext
+from designkit.report.definitions import definitions, lyapunov_formula, z_target_note
 from designkit.report.figures import RenderedFigure, file_stem, render_figure
 from designkit.report.inputs import AlphaChoice, resolve_alpha, resolve_law, resolve_problem
 from designkit.report.jsonout import canonical, dumps, versions
+from designkit.report.mathml import math_block, to_mathml
+from designkit.report.render import render_html
 from designkit.report.stages import (
     REQUIRED_RULE,
     REQUIRED_SECTIONS,
@@ -62,7 +71,31 @@ class ProgressHooks:
 
 @dataclass
 class RenderedSection:
-    """A stage's result made ready for the page and the JSON: figures and formulas rendered."""
+    """A stage's result made ready for the page and the JSON: figures and formulas rendered.
+
+    Parameters
+    ----------
+    key, title, status, message, text : str
+        As in :class:`~designkit.sections.SectionResult`.
+    data : dict
+        The section's data, JSON-ready.
+    claims : list of ClaimResult
+        The section's claims.
+    figures : list of RenderedFigure
+        Its figures, rendered.
+    math : list of (str, str)
+        Its formulas as (label, MathML block).
+    entry_point : str
+        The dotted name of the section function.
+    duration_s : float
+        Its wall-clock time.
+    required : bool
+        Whether it gates the verdict.
+    cached : bool, optional
+        Whether it came from the cache.
+    notes : list of str, optional
+        What could not be rendered, and tracebacks.
+    """
 
     key: str
     title: str
@@ -81,6 +114,13 @@ class RenderedSection:
 
     # -- cache round trip (JSON, no pickle) --------------------------------------------------
     def to_cache(self) -> dict[str, Any]:
+        """This section as JSON for the cache.
+
+        Returns
+        -------
+        dict
+            JSON-ready; figures' PNG as base64.
+        """
         return {
             "key": self.key, "title": self.title, "status": self.status, "message": self.message,
             "text": self.text, "data": self.data, "entry_point": self.entry_point,
@@ -94,6 +134,20 @@ class RenderedSection:
 
     @staticmethod
     def from_cache(d: dict[str, Any], required: bool) -> RenderedSection:
+        """A section back from what :meth:`to_cache` stored.
+
+        Parameters
+        ----------
+        d : dict
+            The cached JSON.
+        required : bool
+            Whether the section gates the verdict.
+
+        Returns
+        -------
+        RenderedSection
+            Marked ``cached``.
+        """
         return RenderedSection(
             key=d["key"], title=d["title"], status=d["status"], message=d["message"], text=d["text"],
             data=d["data"], entry_point=d["entry_point"], duration_s=float(d["duration_s"]),
@@ -124,7 +178,25 @@ def _claim_from_cache(d: dict[str, Any]) -> ClaimResult:
 
 @dataclass
 class ReportResult:
-    """What ``build_report`` produced."""
+    """What ``build_report`` produced.
+
+    Parameters
+    ----------
+    out_dir, html_path, json_path : Path
+        The output directory, ``report.html`` and ``certificate.json``.
+    verified : bool
+        The verdict (:data:`~designkit.report.stages.REQUIRED_RULE`).
+    sections : list of RenderedSection
+        The sections, in stage order.
+    claims : list of MergedClaim
+        The merged claims.
+    alpha : AlphaChoice
+        The report's α and why.
+    certificate : dict
+        ``certificate.json`` as loaded back.
+    timings : dict
+        Wall-clock seconds per stage.
+    """
 
     out_dir: Path
     html_path: Path
@@ -147,8 +219,6 @@ class ReportResult:
 
 def _render_math(section: SectionResult) -> tuple[list[tuple[str, str]], list[str]]:
     """Section formulas → MathML blocks; unparseable ones are reported in notes."""
-    from designkit.report.mathml import math_block, to_mathml
-
     out: list[tuple[str, str]] = []
     notes: list[str] = []
     for name, value in (section.math or {}).items():
@@ -164,7 +234,22 @@ def _render_math(section: SectionResult) -> tuple[list[tuple[str, str]], list[st
 
 
 def render_section(stage: Stage, section: SectionResult, duration_s: float) -> RenderedSection:
-    """Render the figures and formulas of a stage's SectionResult."""
+    """Render the figures and formulas of a stage's SectionResult.
+
+    Parameters
+    ----------
+    stage : Stage
+        The stage that produced it.
+    section : SectionResult
+        Its result.
+    duration_s : float
+        Its wall-clock time.
+
+    Returns
+    -------
+    RenderedSection
+        Figures as SVG/PNG, formulas as MathML, data made JSON-ready; problems in ``notes``.
+    """
     figs: list[RenderedFigure] = []
     notes: list[str] = []
     for name, fig in (section.figures or {}).items():
@@ -189,10 +274,13 @@ def render_section(stage: Stage, section: SectionResult, duration_s: float) -> R
 
 
 def source_hash() -> str:
-    """sha256 over the source files of designkit and proofs (the cache's code fingerprint)."""
-    import designkit
-    import proofs
+    """sha256 over the source files of designkit and proofs (the cache's code fingerprint).
 
+    Returns
+    -------
+    str
+        The hex digest over every ``.py``, ``.json``, ``.toml`` and ``.html`` file, path included.
+    """
     h = hashlib.sha256()
     for pkg in (designkit, proofs):
         root = Path(pkg.__file__).parent
@@ -251,10 +339,6 @@ def _start_claims_worker() -> tuple[Any, Any] | None:
     interpreter computes exactly what a serial run in a new process computes.
     ``DESIGNKIT_REPORT_JOBS=1`` (or a single usable core) keeps everything in this process.
     """
-    import multiprocessing as mp
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
     if os.environ.get("DESIGNKIT_REPORT_JOBS", "").strip() == "1":
         return None
     try:
@@ -284,7 +368,7 @@ def _section_json(s: RenderedSection) -> dict[str, Any]:
     }
 
 
-def _run_stages(context: dict[str, Any], store: _Cache, hooks: ProgressHooks,
+def _run_stages(ctx: ReportContext, store: _Cache, hooks: ProgressHooks,
                 timings: dict[str, float]) -> list[RenderedSection]:
     """Run (or take from the cache) every stage of :data:`STAGES`, in order."""
     sections: list[RenderedSection] = []
@@ -294,7 +378,7 @@ def _run_stages(context: dict[str, Any], store: _Cache, hooks: ProgressHooks,
         if hit is not None:
             rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
         else:
-            run = run_stage(stage, context)
+            run = run_stage(stage, ctx)
             rs = render_section(stage, run.section, run.duration_s)
             if run.traceback:
                 rs.notes.append("traceback (last lines): "
@@ -327,6 +411,37 @@ def build_report(
 
     Raises ``ValueError`` (one-line message) on bad input: unknown problem or missing file, bad
     law name or file, α ≤ 0, an output path that is not a directory.
+
+    Parameters
+    ----------
+    problem : str
+        ``--problem``: ``"drone"`` or a TOML file.
+    law : str or None
+        ``--law`` (None: the recommended law).
+    alpha : float or None
+        ``--alpha`` (None: the observer certificates' recommendation).
+    out : str or Path
+        The output directory.
+    quick : bool
+        Quick mode (coarser, a smoke run).
+    cache : str, Path or None
+        A directory to cache ok sections in, keyed by inputs and source hash.
+    hooks : ProgressHooks or None
+        Progress callbacks.
+    generated_at : str or None
+        The timestamp to write (default: now, UTC).
+    jobs : int or None
+        See above.
+
+    Returns
+    -------
+    ReportResult
+        Paths, verdict, sections, claims, the certificate and the timings.
+
+    Raises
+    ------
+    ValueError
+        On bad input, with a one-line message.
     """
     hooks = hooks or ProgressHooks()
     t_all = time.perf_counter()
@@ -357,10 +472,8 @@ def build_report(
     inputs = {"problem": canonical(prob.to_dict()), "law": canonical(the_law.to_dict()),
               "alpha": alpha_choice.value, "quick": bool(quick)}
     store = _Cache(Path(cache) if cache is not None else None, inputs)
-    context: dict[str, Any] = {"problem": prob, "law": the_law, "alpha": alpha_choice.value,
-                               "quick": bool(quick)}
-    if cache is not None:
-        context["cache_dir"] = Path(cache)
+    ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
+                              cache_dir=Path(cache) if cache is not None else None)
 
     t_claims0 = time.perf_counter()
     claims_worker = (None if jobs == 1 or store.get(CLAIMS_KEY) is not None
@@ -369,7 +482,7 @@ def build_report(
         hooks.start(CLAIMS_KEY, "The paper's claims (proofs/), in a worker process")
 
     try:
-        sections = _run_stages(context, store, hooks, timings)
+        sections = _run_stages(ctx, store, hooks, timings)
     except BaseException:  # interrupted: do not leave the claims worker behind
         if claims_worker is not None:
             claims_worker[0].shutdown(wait=False, cancel_futures=True)
@@ -456,9 +569,6 @@ def build_report(
             (fig_dir / f"{stem}.png").write_bytes(f.png)
     json_path = out_dir / "certificate.json"
     json_path.write_text(cert_text, encoding="utf-8")
-
-    from designkit.report.definitions import definitions, lyapunov_formula, z_target_note
-    from designkit.report.render import render_html
 
     defs = definitions(prob, the_law, alpha_choice.value)
     lyap = next((s for s in sections if s.key == "lyapunov"), None)
