@@ -305,3 +305,16 @@ def test_law_and_u_max_axes_with_noise_match_direct_calls(tmp_path):
                 clean = simulate_batch(prob, law, a, z0, zh0, 20.0)
                 differs += int(not np.array_equal(clean.final_z, ref.final_z))
     assert differs == 8  # the noise reaches every loop (else the seed test above would be empty)
+
+
+def test_cell_engine_executor_arguments_are_checked():
+    from designkit.certificates.cells import certify_lyapunov_cells
+    from designkit.feedback import recommended_law
+    from designkit.problems import drone
+
+    p = drone(1.0)
+    law = recommended_law(p)
+    with pytest.raises(ValueError, match="executor must have a map"):
+        certify_lyapunov_cells(p, law, levels=(25.0, 50.0), executor=object())
+    with pytest.raises(ValueError, match="batch_cells must be a positive integer"):
+        certify_lyapunov_cells(p, law, levels=(25.0, 50.0), batch_cells=0)

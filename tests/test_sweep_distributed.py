@@ -4,7 +4,9 @@
 * one worker is killed (SIGKILL) in the middle of a sweep: the sweep completes, every block is
   on disk and every value equals the single-process run of the same study (same seeds);
 * SIGINT to the client stops it with status 130 and some blocks on disk; the rerun computes
-  exactly the missing blocks, and the values again equal the single-process run.
+  exactly the missing blocks, and the values again equal the single-process run;
+* the cell certificate with its refinement levels handed to the same cluster in batches is the
+  single-process certificate, cell by cell.
 
 The subprocesses get their own ``DESIGNKIT_CACHE_DIR``: a copy of this process's warmed kernel
 cache, so no worker compiles (and none races another on numba's cache).  Every wait is bounded.
@@ -129,6 +131,7 @@ def cluster(tmp_path_factory):
 
         with Client(addr, timeout=30) as c:
             c.wait_for_workers(2, timeout=60)
+            c.run(warm_up, study)  # the copied cache is warm: loading it in parallel is safe
         # the reference: the same study, single process, no cluster
         ref = tmp / "ref.zarr"
         assert sweep(study, ref, workers=0).status == "complete"
@@ -205,3 +208,31 @@ def test_sigint_then_rerun_completes_only_missing_blocks(cluster):
     assert (second["blocks_skipped"], second["blocks_run"]) == (k, cluster["n_blocks"] - k)
     assert second["blocks_done"] == cluster["n_blocks"]
     _assert_equal_reference(cluster, store)
+
+
+def test_cell_certificate_on_the_cluster_is_the_single_process_one(cluster):
+    """The cell engine hands its refinement levels to the cluster in batches of 150 cells; the
+    certificate is the same, cell by cell: leaves, classes, bounds, m, G, verdict."""
+    from distributed import Client
+
+    from designkit.analysis.sweep_cells import DaskCellExecutor
+    from designkit.certificates.cells import certify_lyapunov_cells
+    from designkit.feedback import recommended_law
+    from designkit.problems import drone
+
+    p = drone(1.0)
+    law = recommended_law(p)
+    kw = {"levels": (25.445116261503404, 27.48203057084519), "mu": 0.015143248252570629,
+          "beta": 0.7022185921669006, "n_initial": 32, "max_cells": 40_000, "max_depth": 6}
+    a = certify_lyapunov_cells(p, law, **kw)
+    with Client(cluster["addr"], timeout=30) as c:
+        ex = DaskCellExecutor(c)
+        b = certify_lyapunov_cells(p, law, executor=ex, batch_cells=150, **kw)
+    assert ex.n_tasks >= 10  # the levels really went out in batches
+    assert a.status == b.status == "verified_bound" and a.data["depth"] >= 3
+    for f in ("leaves", "classes", "lfv_hi", "vx_abs", "grad_hi"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    da, db = a.to_dict(), b.to_dict()
+    assert {k for k in da if da[k] != db[k]} <= {"solve_time_s"}
+    assert (a.m, a.G, a.m_sampled, a.witness, a.message) == (b.m, b.G, b.m_sampled, b.witness, b.message)
+    assert b.verify().verified

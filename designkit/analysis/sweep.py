@@ -7,10 +7,12 @@ into the store (:mod:`designkit.analysis.sweep_store`) as its future completes. 
 keeps a bounded window of tasks in flight (≤ 4 per worker thread), so a study of 10⁶ blocks does
 not flood the scheduler; a task whose worker dies is re-run by the scheduler on another worker.
 
-Numba kernels: :func:`~designkit.analysis.sweep_study.warm_up` compiles every kernel of the study
-in the client process *before* the workers are asked for anything (the simulator compiles under a
-file lock into ``$DESIGNKIT_CACHE_DIR``), then every worker loads them once (``client.run``), so
-no two processes compile the same kernel at the same time (numba#4807).  Workers integrate with
+Numba kernels: for a ``LocalCluster`` :func:`~designkit.analysis.sweep_study.warm_up` compiles
+every kernel of the study in the client process *before* the workers start (the simulator
+compiles under a file lock into ``$DESIGNKIT_CACHE_DIR``), then every worker loads them once
+(``client.run``); on an existing cluster one worker compiles (or loads) them first and then the
+others load them.  Either way no two processes compile the same kernel at the same time
+(numba#4807), and the client of a remote cluster compiles nothing.  Workers integrate with
 one kernel thread (``DESIGNKIT_SIM_THREADS=1`` unless set): the worker's own threads are the
 parallelism.
 
@@ -76,7 +78,8 @@ class SweepResult:
     compute_seconds : float
         Sum over the blocks run of the workers' integration time.
     warmup_seconds : float
-        Kernel compilation / cache loading in the client.
+        Kernel compilation / cache loading before the first task (in the client, or on the
+        workers of an existing cluster).
     variables : list of str
         The variables of the store.
     workers : int
@@ -247,7 +250,8 @@ def sweep(
     if not pending:
         return res
     try:
-        res.warmup_seconds = warm_up(st)  # compile before any worker starts (numba cache races)
+        if scheduler is None:  # in-process, or a LocalCluster: compile before any worker starts
+            res.warmup_seconds = warm_up(st)
     except KeyboardInterrupt:
         res.status = "interrupted"
         return res
@@ -327,7 +331,17 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
             Console(stderr=True).print(f"Dask dashboard: {res.dashboard}")
         if cluster is None:  # an existing cluster: wait (bounded) for a first worker
             client.wait_for_workers(1, timeout=no_worker_timeout)
-        client.run(_worker_setup, st)
+        if cluster is None:
+            # an existing cluster: its workers started without us.  One worker compiles (or loads)
+            # the kernels first, then the others load them — from the same on-disk cache where
+            # they share it; never two first compiles of one kernel at the same time
+            t_w = time.perf_counter()
+            first = sorted(client.scheduler_info()["workers"])[:1]
+            client.run(_worker_setup, st, workers=first)
+            client.run(_worker_setup, st)
+            res.warmup_seconds = time.perf_counter() - t_w
+        else:
+            client.run(_worker_setup, st)  # loads what the client compiled
         nthreads = sum(client.nthreads().values()) or 1
         res.workers = nthreads
         window = max_in_flight or max(8, 4 * nthreads)

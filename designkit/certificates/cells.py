@@ -450,6 +450,8 @@ def certify_lyapunov_cells(
     mu: float | None = None,
     beta: float | None = None,
     sandwich: tuple[float, float] | None = None,
+    executor: Any = None,
+    batch_cells: int = 20_000,
 ) -> CellLyapunovCertificate:
     """Certify L_f V ≤ −m < 0 and |∂V/∂x̃| ≤ G on the annulus {c_in ≤ V ≤ c_out} by interval cells.
 
@@ -485,6 +487,16 @@ def certify_lyapunov_cells(
         (k⁻, k⁺) with k⁻ρ² ≤ V ≤ k⁺ρ² everywhere (ρ the distance to the target), proved by the
         caller (the harmonic family: k± = 1 + h±); intersected with the enclosure of V, which
         keeps it finite where the formula of V is 0/0 at the target.
+    executor : object, optional
+        Anything whose ``map(fn, items)`` returns the results in the order of ``items`` (a
+        :class:`concurrent.futures.Executor`, or
+        :class:`designkit.analysis.sweep_cells.DaskCellExecutor` for a Dask client): each
+        refinement level with more than ``batch_cells`` cells is evaluated there in batches.
+        Every cell's enclosures are computed elementwise and the level's reductions (the
+        sampled m and G, the refinement decisions) are taken here over all its cells in order,
+        so the certificate is identical to the single-process one (same cells, bounds, verdict).
+    batch_cells : int, optional
+        Cells per batch when an ``executor`` is given.
 
     Returns
     -------
@@ -502,6 +514,10 @@ def certify_lyapunov_cells(
         system (9).
     """
     t0 = time.perf_counter()
+    if executor is not None and not callable(getattr(executor, "map", None)):
+        raise ValueError(f"executor must have a map(fn, items) method; got {type(executor).__name__}")
+    if isinstance(batch_cells, bool) or not isinstance(batch_cells, int) or batch_cells < 1:
+        raise ValueError(f"batch_cells must be a positive integer; got batch_cells={batch_cells!r}")
     ff = feedback_field(problem)
     if not isinstance(law, FeedbackLaw):
         raise ValueError(f"law must be a FeedbackLaw; got {type(law).__name__}")
@@ -573,38 +589,20 @@ def certify_lyapunov_cells(
     n_total = len(active)
     depth = 0
     while len(active):
-        xlo, xhi, ylo, yhi = _leaf_boxes(grid, active)
-        Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
-        cls = np.full(len(active), CLASS_ANNULUS, np.int8)
-        cls[Vi.lo > c_out] = CLASS_OUTSIDE
-        cls[Vi.hi < c_in] = CLASS_INNER
+        ev = _evaluate_level(eng, law, grid, active, c_in, c_out, executor, batch_cells)
+        cls, lfv_hi, vx_abs, grad_hi = ev["cls"], ev["lfv_hi"], ev["vx_abs"], ev["grad_hi"]
         ann = cls == CLASS_ANNULUS
-        lfv_hi = np.full(len(active), np.nan)
-        vx_abs = np.full(len(active), np.nan)
-        grad_hi = np.full(len(active), np.nan)
         split = np.zeros(len(active), bool)
         if np.any(ann):
-            a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
-            with np.errstate(all="ignore"):
-                ulo, uhi = law.interval(*a_x)
-                enc = eng.enclose_all(*a_x, ulo, uhi)
-            lfv_hi[ann] = enc["lfv"].hi
-            vx_abs[ann] = enc["Vx"].scale_abs_max()
-            grad_hi[ann] = enc["grad"].hi
-            # sampled values at the centres that lie in the annulus
-            cx, cy = 0.5 * (a_x[0] + a_x[1]), 0.5 * (a_x[2] + a_x[3])
-            with np.errstate(all="ignore"):
-                pv = enc["centre"]
-                uc = law(cx, cy)
-            lf_c = pv["a"] + uc * pv["g"]
-            inside = (pv["V"] >= c_in) & (pv["V"] <= c_out) & np.isfinite(lf_c)
-            scale = max(scale, float(np.nanmax(np.abs(pv["a"]) + np.abs(pv["g"]) * law.u_max)))
+            # sampled values at the centres of the annulus cells (in the order of the cells)
+            cx, cy, lf_c, inside = ev["cx"], ev["cy"], ev["lf_c"], ev["inside"]
+            scale = max(scale, float(np.nanmax(ev["scale"])))
             if np.any(inside):
                 k = int(np.argmax(np.where(inside, lf_c, -np.inf)))
                 if -lf_c[k] < m_est:
                     m_est = float(-lf_c[k])
                     witness = (float(cx[k]), float(cy[k]))
-                G_est = max(G_est, float(np.max(np.abs(pv["Vx"][inside]))))
+                G_est = max(G_est, float(np.max(ev["vx_c"][inside])))
             if m_est <= 1e-9 * max(scale, 1.0):
                 status = "not_strict"
                 message = (f"L_f V = {-m_est:.3g} ≥ 0 (up to 1e-9·scale) at the annulus point "
@@ -671,6 +669,58 @@ def certify_lyapunov_cells(
         vx_abs=vxa, grad_hi=grd, m_sampled=m_est if math.isfinite(m_est) else math.nan,
         G_sampled=G_est, grad_sup=grad_sup, witness=witness,
     )
+
+
+def _evaluate_cells(task: tuple[Any, ...]) -> dict[str, np.ndarray]:
+    """Enclosures of one batch of cells (elementwise: independent of how the level is batched).
+
+    ``task`` = (engine, law, grid, cells (k, 3) int64, c_in, c_out).  Returns per cell the class,
+    sup L_f V, sup |∂V/∂x̃|, sup |∇V| (NaN outside the annulus) and, per annulus cell in order,
+    the centre (cx, cy), L_f V at the centre, whether the centre lies in the annulus, |∂V/∂x̃| at
+    the centre and |a| + |g| u_max there (the scale of L_f V).
+    """
+    eng, law, grid, cells, c_in, c_out = task
+    n = len(cells)
+    xlo, xhi, ylo, yhi = _leaf_boxes(grid, cells)
+    Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
+    cls = np.full(n, CLASS_ANNULUS, np.int8)
+    cls[Vi.lo > c_out] = CLASS_OUTSIDE
+    cls[Vi.hi < c_in] = CLASS_INNER
+    ann = cls == CLASS_ANNULUS
+    out = {"cls": cls, "lfv_hi": np.full(n, np.nan), "vx_abs": np.full(n, np.nan),
+           "grad_hi": np.full(n, np.nan)}
+    empty = np.zeros(0)
+    out.update({"cx": empty, "cy": empty, "lf_c": empty, "inside": np.zeros(0, bool), "vx_c": empty,
+                "scale": empty})
+    if np.any(ann):
+        a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+        with np.errstate(all="ignore"):
+            ulo, uhi = law.interval(*a_x)
+            enc = eng.enclose_all(*a_x, ulo, uhi)
+        out["lfv_hi"][ann] = enc["lfv"].hi
+        out["vx_abs"][ann] = enc["Vx"].scale_abs_max()
+        out["grad_hi"][ann] = enc["grad"].hi
+        cx, cy = 0.5 * (a_x[0] + a_x[1]), 0.5 * (a_x[2] + a_x[3])
+        with np.errstate(all="ignore"):
+            pv = enc["centre"]
+            uc = law(cx, cy)
+        lf_c = pv["a"] + uc * pv["g"]
+        out.update({"cx": cx, "cy": cy, "lf_c": lf_c,
+                    "inside": (pv["V"] >= c_in) & (pv["V"] <= c_out) & np.isfinite(lf_c),
+                    "vx_c": np.abs(pv["Vx"]), "scale": np.abs(pv["a"]) + np.abs(pv["g"]) * law.u_max})
+    return out
+
+
+def _evaluate_level(eng: _Engine, law: FeedbackLaw, grid: dict[str, Any], active: np.ndarray,
+                    c_in: float, c_out: float, executor: Any, batch_cells: int) -> dict[str, np.ndarray]:
+    """:func:`_evaluate_cells` on the whole level, here or on ``executor`` in batches (concatenated
+    in the order of the cells)."""
+    if executor is None or len(active) <= batch_cells:
+        return _evaluate_cells((eng, law, grid, active, c_in, c_out))
+    n_b = -(-len(active) // batch_cells)
+    parts = list(executor.map(_evaluate_cells, [(eng, law, grid, a, c_in, c_out)
+                                                for a in np.array_split(active, n_b)]))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def _boundary_outside(eng: _Engine, grid: dict[str, Any], c_out: float) -> bool:
