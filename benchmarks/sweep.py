@@ -11,16 +11,18 @@ What is compared, like with like (one kernel thread everywhere, ``DESIGNKIT_SIM_
 * **engine, 1 thread**: one ``simulate_batch`` call over all the study's trajectories at once
   (α per trajectory), in this process — the single-process engine with no sweep machinery;
 * **sweep, 1 worker / 2 workers**: ``designkit.analysis.sweep`` on a ``LocalCluster`` with 1 or 2
-  single-threaded worker processes, results written to a fresh Zarr store; the time is the
-  sweep's run time (submission → last block written), excluding the cluster's start and the
-  kernel load, which are printed separately;
+  single-threaded worker processes (started once, passed as ``scheduler=``), results written to a
+  fresh Zarr store; the time is the sweep's run time (first submission → last block written),
+  excluding the cluster's start and the workers' kernel load, which are printed separately;
 * for context, the engine with 2 kernel threads in one process.
 
 Derived: speed-up = throughput(sweep, 2 workers) / throughput(engine, 1 thread) (target ≥ 1.7 on
 2 cores); overhead at 1 worker = time(sweep, 1 worker) / time(engine, 1 thread) − 1 (target
 ≤ 5 %); per-task overhead = (sweep run time − Σ worker integration time) / blocks at 1 worker,
-and the round trip of a no-op task on the same cluster.  Every sweep's values are checked equal
-to the engine's (same seeds, same trajectories).  Each timing is the best of ``--repeat``.
+and the round trip of a no-op task.  Every sweep's values are checked equal to the engine's
+(same seeds, same trajectories).  Each timing is the best of ``--repeat`` repeats taken
+interleaved (engine, 1 worker, 2 workers, engine with 2 threads, again), so that load from other
+jobs on a shared machine does not favour one variant.
 
     python benchmarks/sweep.py [--alphas 24] [--samples 512] [--repeat 2]
 
@@ -35,10 +37,12 @@ import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ["DESIGNKIT_SIM_THREADS"] = "1"  # before any kernel runs: the 1-thread engine
 
 import numpy as np  # noqa: E402
+from distributed import LocalCluster  # noqa: E402
 
 from designkit.analysis.sweep import sweep  # noqa: E402
 from designkit.analysis.sweep_study import (  # noqa: E402
@@ -125,32 +129,51 @@ def main() -> None:
     print(f"kernel warm-up in this process: {warm_up(study):.2f} s")
     inputs = engine_inputs(study)
     run_engine(study, (inputs[0], inputs[1], inputs[2][:64], inputs[3][:64], inputs[4][:64]), 1)
-    t_eng1, res = min((run_engine(study, inputs, 1) for _ in range(args.repeat)), key=lambda x: x[0])
-    t_eng2 = min(run_engine(study, inputs, 2)[0] for _ in range(args.repeat))
-    rows = [("engine, 1 thread (one simulate_batch)", t_eng1, None, None),
-            ("engine, 2 threads (context)", t_eng2, None, None)]
-    overhead_per_task = None
+    best: dict[str, Any] = {}
+
+    def keep(name: str, t: float, extra: Any = None) -> None:
+        if name not in best or t < best[name][0]:
+            best[name] = (t, extra)
+
+    # the clusters live across the repeats (their start is not the sweep's cost; it is printed)
+    t0 = time.perf_counter()
+    clusters = {nw: LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                 dashboard_address=None, silence_logs=40,
+                                 env={"DESIGNKIT_SIM_THREADS": "1"}) for nw in (1, 2)}
+    t_start = time.perf_counter() - t0
+    res = None
     with tempfile.TemporaryDirectory() as tmp:
-        for nw in (1, 2):
-            best = None
+        try:
+            for nw, cl in clusters.items():  # first sweep on each: workers load the kernels
+                r = sweep(study, Path(tmp) / f"warm{nw}.zarr", scheduler=cl.scheduler_address)
+                print(f"first sweep on {nw} worker(s), kernel load on the workers: {r.warmup_seconds:.2f} s")
+            # interleaved repeats: a burst of load from other jobs hits every variant alike
             for k in range(args.repeat):
-                store = Path(tmp) / f"w{nw}_{k}.zarr"
-                t0 = time.perf_counter()
-                r = sweep(study, store, workers=nw)
-                total = time.perf_counter() - t0
-                if r.status != "complete":
-                    raise SystemExit(f"sweep with {nw} workers: {r.status} {r.message}")
-                check_equal(store, study, res)
-                if best is None or r.seconds < best[0].seconds:
-                    best = (r, total)
-            r, total = best
-            rows.append((f"sweep, {nw} worker{'s' if nw > 1 else ''} (LocalCluster)", r.seconds,
-                         total - r.seconds, r.compute_seconds))
-            if nw == 1:
-                overhead_per_task = (r.seconds - r.compute_seconds) / r.blocks_run
-    print(f"\n{'run':44s} {'time s':>8s} {'traj/s':>10s} {'vs engine':>9s}  notes")
-    for name, t, startup, comp in rows:
-        note = "" if startup is None else f"start+warm-up {startup:.1f} s, Σ task compute {comp:.2f} s"
+                t, res = run_engine(study, inputs, 1)
+                keep("engine1", t)
+                for nw, cl in clusters.items():
+                    store = Path(tmp) / f"w{nw}_{k}.zarr"
+                    r = sweep(study, store, scheduler=cl.scheduler_address)
+                    if r.status != "complete":
+                        raise SystemExit(f"sweep with {nw} workers: {r.status} {r.message}")
+                    check_equal(store, study, res)
+                    keep(f"sweep{nw}", r.seconds, r)
+                keep("engine2", run_engine(study, inputs, 2)[0])
+        finally:
+            for cl in clusters.values():
+                cl.close()
+    t_eng1, t_eng2 = best["engine1"][0], best["engine2"][0]
+    r1, r2 = best["sweep1"][1], best["sweep2"][1]
+    rows = [("engine, 1 thread (one simulate_batch)", t_eng1, None),
+            ("engine, 2 threads (context)", t_eng2, None),
+            ("sweep, 1 worker (LocalCluster)", r1.seconds, r1.compute_seconds),
+            ("sweep, 2 workers (LocalCluster)", r2.seconds, r2.compute_seconds)]
+    overhead_per_task = (r1.seconds - r1.compute_seconds) / r1.blocks_run
+    print(f"LocalCluster start (1 and 2 workers): {t_start:.1f} s")
+    head = f"run (best of {args.repeat})"
+    print(f"\n{head:44s} {'time s':>8s} {'traj/s':>10s} {'vs engine':>9s}  notes")
+    for name, t, comp in rows:
+        note = "" if comp is None else f"Σ task compute {comp:.2f} s"
         print(f"{name:44s} {t:8.3f} {N / t:10,.0f} {t_eng1 / t:9.3f}  {note}")
     t1 = rows[2][1]
     t2 = rows[3][1]
@@ -158,7 +181,10 @@ def main() -> None:
     print(f"overhead, 1 worker vs the 1-thread engine: {100 * (t1 / t_eng1 - 1):+.1f} % (target <= 5 %)")
     print("per-task overhead at 1 worker (run time - task compute) / blocks: "
           f"{1e3 * overhead_per_task:.2f} ms "
-          f"per task of {1e3 * rows[2][3] / study.n_blocks:.0f} ms")
+          f"per task of {1e3 * rows[2][2] / study.n_blocks:.0f} ms")
+    print(f"workers busy (Σ task compute / (run time × workers)): 1 worker {r1.compute_seconds / r1.seconds:.0%}, "
+          f"2 workers {r2.compute_seconds / (2 * r2.seconds):.0%}; task compute, 2 workers / 1 worker: "
+          f"{r2.compute_seconds / r1.compute_seconds:.2f} (1.00 on idle cores; above it the cores are shared)")
     print(f"no-op task round trip (200 tasks, 1 worker): {1e3 * noop_round_trip(1):.2f} ms")
     print(f"load average after: {os.getloadavg()}")
 
