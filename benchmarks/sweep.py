@@ -184,7 +184,8 @@ def main() -> None:
           f"per task of {1e3 * rows[2][2] / study.n_blocks:.0f} ms")
     busy1 = r1.compute_seconds / r1.seconds
     busy2 = r2.compute_seconds / (2 * r2.seconds)
-    print(f"workers busy (Σ task compute / (run time × workers)): 1 worker {busy1:.0%}, 2 workers {busy2:.0%}; "
+    print(f"workers busy (Σ task compute / (run time × workers)): 1 worker {busy1:.0%}, "
+          f"2 workers {busy2:.0%}; "
           f"task compute, 2 workers / 1 worker: {r2.compute_seconds / r1.compute_seconds:.2f} "
           "(1.00 on idle cores; above it the cores are shared)")
     print(f"no-op task round trip (200 tasks, 1 worker): {1e3 * noop_round_trip(1):.2f} ms")
