@@ -318,3 +318,13 @@ def test_cell_engine_executor_arguments_are_checked():
         certify_lyapunov_cells(p, law, levels=(25.0, 50.0), executor=object())
     with pytest.raises(ValueError, match="batch_cells must be a positive integer"):
         certify_lyapunov_cells(p, law, levels=(25.0, 50.0), batch_cells=0)
+
+
+def test_overwrite_deletes_only_sweep_stores(full_run, tmp_path):
+    study, _, _ = full_run
+    precious = tmp_path / "not_a_store"
+    precious.mkdir()
+    (precious / "thesis.tex").write_text("keep me", encoding="utf-8")
+    with pytest.raises(ValueError, match="not a"):
+        sweep(study, precious, workers=0, overwrite=True)
+    assert (precious / "thesis.tex").read_text(encoding="utf-8") == "keep me"

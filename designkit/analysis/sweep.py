@@ -207,7 +207,8 @@ def sweep(
     progress : bool, optional
         Show a progress bar on stderr (blocks done / total, trajectories per second, ETA).
     overwrite : bool, optional
-        Delete an existing store first.
+        Delete an existing store first (only a designkit sweep store: any other path is an
+        error, never deleted).
     max_in_flight : int, optional
         Tasks submitted ahead of the results (default 4 per worker thread, at least 8).
     no_worker_timeout : float, optional
@@ -233,6 +234,7 @@ def sweep(
         raise ValueError("give either scheduler (an existing cluster) or workers (a local one), not both")
     out = Path(out)
     if out.exists() and overwrite:
+        open_store(out)  # raises unless it is a sweep store: --overwrite never deletes anything else
         shutil.rmtree(out)
     if out.exists():
         ds = open_store(out)
@@ -259,12 +261,13 @@ def sweep(
     writer = StoreWriter(st, out)
 
     def _record(r: dict[str, Any], t_start: float) -> None:
-        with _sigint_deferred():  # a block and its flag are written whole, or not at all
+        # a block, its flag and its count are written whole, or not at all: Ctrl-C waits for them
+        with _sigint_deferred():
             writer.write(r)
-        res.blocks_run += 1
-        res.blocks_done += 1
-        res.trajectories_run += int(r["trajectories"])
-        res.compute_seconds += float(r["seconds"])
+            res.blocks_run += 1
+            res.blocks_done += 1
+            res.trajectories_run += int(r["trajectories"])
+            res.compute_seconds += float(r["seconds"])
         update(1, res.trajectories_run, time.perf_counter() - t_start)
         if on_block is not None:
             on_block(r)

@@ -11,6 +11,8 @@ is missing), 1 failed, 130 interrupted (rerun the same command to resume).
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
 
 import typer
 from rich.table import Table
@@ -23,6 +25,14 @@ _HELP = ("Run a design study (STUDY.toml: grid axes, initial-state sets, what to
 
 _SELECT = typer.Option(None, "--select", help="plot: AXIS=VALUE fixing another axis (repeatable; "
                        "unselected axes are pooled).")
+
+
+def _library() -> Any:
+    """The library functions this command runs, imported when it runs."""
+    # lazy: the sweep imports the simulator (numba), xarray and dask, off `designkit --help`
+    from designkit.analysis import sweep, sweep_plot
+
+    return SimpleNamespace(sweep=sweep.sweep, plot_heatmaps=sweep_plot.plot_heatmaps)
 
 
 def _select(items: list[str] | None) -> dict[str, str]:
@@ -76,8 +86,7 @@ def sweep_cmd(
     if target == "plot":
         _plot(store, out, x, y, select, json_out)
         return
-    # lazy: the sweep imports the simulator (numba) and the extra (dask), off `designkit --help`
-    from designkit.analysis.sweep import sweep
+    sweep = _library().sweep
 
     with user_errors():
         if store is not None:
@@ -114,7 +123,7 @@ def sweep_cmd(
 
 def _plot(store: str | None, out: str | None, x: str, y: str, select: list[str] | None,
           json_out: bool) -> None:
-    from designkit.analysis.sweep_plot import plot_heatmaps  # lazy: xarray and matplotlib
+    plot_heatmaps = _library().plot_heatmaps
 
     with user_errors():
         if store is None:
