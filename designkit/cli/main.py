@@ -11,7 +11,7 @@ from __future__ import annotations
 import typer
 
 from designkit import __version__
-from designkit.cli import certify, derive, observability, prove, report, simulate, synthesize, validate
+from designkit.cli import certify, derive, observability, prove, report, simulate, sweep, synthesize, validate
 
 app = typer.Typer(
     name="designkit",
@@ -32,7 +32,7 @@ def _main(
         raise typer.Exit()
 
 
-for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report):
+for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report, sweep):
     _module.register(app)
 
 
