@@ -103,6 +103,11 @@ def simulate_cmd(
     The drone's observer is the paper's K' = (α, 2, 0); another problem's is the gain designed by
     :func:`designkit.observers.design_observer` (or the paper's family K = (αI + A')C' when
     ``--alpha`` is given, with a warning when its error pair is unstable).
+
+    JSON keys: status, t_final, final_z, final_zhat, max_eps (max ‖ε‖), time_to_target (null if not
+    reached), n_sign_changes (of u), method, n_accepted (steps), alpha, law, problem, observer,
+    plot (only with --plot); with several initial states (a file), ``trajectories`` (one object
+    of the keys above per state) instead of the per-trajectory keys.
     """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)
