@@ -123,7 +123,7 @@ def observer(
 
 def _designed_observer(prob: Any, json_out: bool) -> None:
     """``certify observer`` for a problem other than the drone: the LMI design and its check."""
-    d = observers.design_observer(prob)  # loads cvxpy on first use (observers.__getattr__)
+    d = observers.design_observer(prob)  # cvxpy is imported on its first solve
     out = d.to_dict()
     out["verified"] = bool(d.status == "certified" and out["verification"]["verified"])
     if json_out:

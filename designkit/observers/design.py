@@ -37,7 +37,6 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
-import cvxpy as cp
 import numpy as np
 import sympy as sp
 
@@ -51,6 +50,13 @@ WAY_OUT = ("no constant-gain observer has a non-increasing error norm on the who
            "the input range so that it excludes the singular input")
 
 _SOLVER = "CLARABEL"
+
+
+def _cvxpy() -> Any:
+    """The cvxpy module, imported on first use."""
+    import cvxpy  # lazy: cvxpy (~1 s to import) only when an LMI is solved, off the simulator's path
+
+    return cvxpy
 
 
 def _sym(M: np.ndarray) -> np.ndarray:
@@ -345,7 +351,8 @@ class ObserverDesign:
         }
 
 
-def _solve(prob: cp.Problem) -> str:
+def _solve(prob: Any) -> str:
+    cp = _cvxpy()
     try:
         with warnings.catch_warnings():  # "optimal_inaccurate" is a status, re-checked by verify()
             warnings.simplefilter("ignore", UserWarning)
@@ -358,6 +365,7 @@ def _solve(prob: cp.Problem) -> str:
 def _decay_certificate(M: np.ndarray, cond: float = 1e4,
                        iters: int = 40) -> tuple[float, np.ndarray | None, int]:
     """Largest λ with Q ≻ 0, QM + M'Q ⪯ −2λQ (bisection, bounded form I ⪯ Q ⪯ cond·I)."""
+    cp = _cvxpy()
     n = M.shape[0]
     abscissa = float(np.max(np.linalg.eigvals(M).real))
     if abscissa >= 0:
@@ -392,6 +400,7 @@ def _decay_certificate(M: np.ndarray, cond: float = 1e4,
 
 def _dual(A: np.ndarray, B: np.ndarray, C: np.ndarray, us: tuple[float, float]) -> dict[str, Any] | None:
     """Z₁, Z₂ ⪰ 0, C(Z₁ + Z₂) = 0 exactly (Zᵢ = N Wᵢ N'), tr = 1, maximizing λ_min(S)."""
+    cp = _cvxpy()
     n = A.shape[0]
     Cq = sp.Matrix([[_rational(v) for v in row] for row in C])
     ns = Cq.nullspace()
@@ -470,6 +479,7 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
                               dual=dual, way_out=WAY_OUT, solve_time_s=time.perf_counter() - t0,
                               solves=1, **base)
 
+    cp = _cvxpy()
     P = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((n, p))
     gamma = cp.Variable(nonneg=True)
