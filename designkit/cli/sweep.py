@@ -20,7 +20,12 @@ from rich.table import Table
 from designkit.cli.common import console, err_console, print_json, user_errors
 
 _HELP = ("Run a design study (STUDY.toml: grid axes, initial-state sets, what to record) on Dask "
-         "distributed into an xarray/Zarr store, resumably; or 'plot STORE' for its heat maps.")
+         "distributed into an xarray/Zarr store, resumably; or 'plot STORE' for its heat maps "
+         "(its --json prints the plotted arrays: x, y, x_values, y_values, converged_fraction, "
+         "bounded_fraction, median_time, figure).\n\n"
+         "JSON keys: store, status (complete, interrupted or failed), blocks_done, blocks_total, "
+         "blocks_run, blocks_skipped, trajectories_run, seconds, compute_seconds, warmup_seconds, "
+         "trajectories_per_second, variables, workers, dashboard, message.")
 
 
 _SELECT = typer.Option(None, "--select", help="plot: AXIS=VALUE fixing another axis (repeatable; "
