@@ -50,6 +50,9 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit import limits as _limits
+from designkit.expressions import is_identifier, parse_expression
+from designkit.limits import check_limit, json_depth, read_user_text
 from designkit.systems import Problem, StateAffineSystem, SymbolicModel, as_matrix
 
 __all__ = ["load_toml_problem", "problem_from_dict"]
@@ -78,14 +81,15 @@ def load_toml_problem(path: str | Path) -> Problem:
     offending key (and shape) for every malformed or inconsistent entry.
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"problem file not found: {p}")
+    text = read_user_text(p, "problem file")
+    label = _short_repr(str(p))[1:-1]
     try:
-        with p.open("rb") as fh:
-            raw = tomllib.load(fh)
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{p}: not valid TOML: {exc}") from None
-    return problem_from_dict(raw, source=str(p))
+        raise ValueError(f"{label}: not valid TOML: {str(exc).splitlines()[0]}") from None
+    except RecursionError:
+        raise ValueError(f"{label}: not valid TOML: nested too deeply") from None
+    return problem_from_dict(raw, source=label)
 
 
 def _table(raw: dict[str, Any], key: str, w: _Where, allowed: set[str], required: bool) -> dict[str, Any]:
@@ -106,9 +110,47 @@ def _number(tab: dict[str, Any], key: str, table: str, w: _Where) -> float:
     if key not in tab:
         raise w.error(table, f"missing key '{key}'")
     v = tab[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
-        raise w.error(table, f"'{key}' must be a finite number; got {v!r}")
+    if not _is_number(v):
+        raise w.error(table, f"'{key}' must be a finite number of magnitude below 1e{_max_exp()}; "
+                             f"got {_short_repr(v)}")
     return float(v)
+
+
+def _max_exp() -> int:
+    return _limits.LIMITS.max_integer_digits
+
+
+def _is_number(v: Any) -> bool:
+    """An int or float (not a bool), finite, |v| < 10**max_integer_digits (no OverflowError later)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    if isinstance(v, int):
+        return v == 0 or math.log10(abs(v)) < _max_exp()
+    return math.isfinite(v) and abs(v) < 10.0 ** _max_exp()
+
+
+def _array(value: Any, key: str, ndim: int, table: str, w: _Where) -> np.ndarray:
+    """A numeric array of the file: nested lists of finite numbers (checked before numpy sees them)."""
+    rows = value if ndim == 2 else [value]
+    if ndim == 2 and isinstance(value, list) and value and all(_is_number(e) for e in value):
+        rows = [value]  # one row given flat (C = [1, 0, 0])
+    if not isinstance(rows, list) or not rows or not all(isinstance(r, list) and r for r in rows):
+        shape = "list of lists" if ndim == 2 else "list"
+        raise w.error(table, f"{key} must be a numeric array (a non-empty {shape} of numbers); got "
+                             f"{_short_repr(value)}")
+    n_max = max(_limits.LIMITS.max_dimension, _limits.LIMITS.max_outputs)
+    if len(rows) > n_max or any(len(r) > n_max for r in rows):
+        check_limit("max_dimension", max(len(rows), *(len(r) for r in rows)),
+                    f"{w.source}: [{table}]: the size of '{key}'")
+    for r in rows:
+        for e in r:
+            if not _is_number(e):
+                raise w.error(table, f"{key} must be a numeric array of finite numbers of magnitude "
+                                     f"below 1e{_max_exp()}; got the entry {_short_repr(e)}")
+    try:
+        return as_matrix(value, key, ndim)
+    except ValueError as exc:
+        raise w.error(table, str(exc)[:300]) from None
 
 
 def _string_list(tab: dict[str, Any], key: str, table: str, w: _Where) -> list[str]:
@@ -116,21 +158,68 @@ def _string_list(tab: dict[str, Any], key: str, table: str, w: _Where) -> list[s
     if isinstance(v, str):
         v = [v]
     if not isinstance(v, list) or not all(isinstance(e, str) for e in v):
-        raise w.error(table, f"'{key}' must be a list of strings; got {v!r}")
+        raise w.error(table, f"'{key}' must be a list of strings; got {_short_repr(v)}")
     return v
 
 
-def _parse(text: str, names: dict[str, sp.Symbol], label: str, table: str, w: _Where) -> sp.Expr:
-    try:
-        # decimals become exact rationals so that invariance checks are exact
-        expr = sp.nsimplify(sp.parse_expr(text, local_dict=dict(names), evaluate=True), rational=True)
-    except Exception as exc:  # sympy raises many types on bad syntax
-        raise w.error(table, f"{label} = {text!r} is not a valid sympy expression: {exc}") from None
-    extra = {str(s) for s in expr.free_symbols} - set(names)
-    if extra:
-        raise w.error(table, f"{label} = {text!r} uses unknown names {sorted(extra)}; "
-                             f"known: {sorted(names)}")
-    return expr
+def _parse(text: str, names: dict[str, sp.Symbol], label: str, table: str, w: _Where,
+           polynomial: bool = False) -> sp.Expr:
+    """One expression string of the file, by the whitelist grammar of :mod:`designkit.expressions`.
+
+    Parameters
+    ----------
+    text : str
+        The string (never evaluated: parsed to a syntax tree and rebuilt node by node).
+    names : dict of str to sympy.Symbol
+        The declared names it may use.
+    label : str
+        The key and index (``"relations[0]"``), for messages.
+    table : str
+        The TOML table of the key, for messages.
+    w : _Where
+        The file, for messages.
+    polynomial : bool
+        Require a polynomial in ``names`` (relations are polynomials, Section 2.2).
+
+    Returns
+    -------
+    sympy.Expr
+        The expression; decimals become exact rationals so that invariance checks are exact.
+
+    Raises
+    ------
+    ExpressionError
+        A ``ValueError`` naming the file, the table, the key and the offending token.
+    """
+    where = f"{w.source}: [{table}]: {label}"
+    return parse_expression(text, names, where=where, polynomial=polynomial)
+
+
+def _names(values: list[str], key: str, table: str, w: _Where) -> list[str]:
+    """Declared names (coordinates, states): distinct identifiers outside the grammar's own words."""
+    bad = [v for v in values if not is_identifier(v)]
+    if bad:
+        raise w.error(table, f"'{key}' must be identifiers (letters, digits, _; not a function or "
+                             f"constant name such as sin, pi, E, I); got {_short_repr(bad[0])}")
+    if len(set(values)) != len(values):
+        raise w.error(table, f"'{key}' must be distinct; got {_short_repr(values)}")
+    return values
+
+
+_SYMBOLIC_ERRORS = (ValueError, TypeError, ArithmeticError, NotImplementedError, RecursionError,
+                    sp.polys.polyerrors.BasePolynomialError)
+"""What sympy raises on an input it cannot handle; each becomes a one-line error of the file."""
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    msg = text[0] if text else type(exc).__name__
+    return msg if len(msg) <= 200 else msg[:185] + "…"
+
+
+def _short_repr(v: Any, n: int = 80) -> str:
+    r = repr(v)
+    return r if len(r) <= n else r[: n - 12] + "…" + r[-11:]
 
 
 def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
@@ -138,18 +227,25 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
     w = _Where(source)
     if not isinstance(raw, dict):
         raise w.error("", "a problem file must be a TOML table")
+    if json_depth(raw, limit=8) > 8:
+        raise w.error("", "nested deeper than a problem file can be (tables of arrays of arrays)")
     unknown = set(raw) - _TOP_KEYS
     if unknown:
         raise w.error("", f"unknown key(s) {sorted(unknown)}; allowed: {sorted(_TOP_KEYS)}")
     name = raw.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise w.error("", f"'name' must be a non-empty string; got {name!r}")
+    if not isinstance(name, str) or not name.strip() or len(name) > 200:
+        raise w.error("", f"'name' must be a non-empty string of at most 200 characters; got "
+                          f"{_short_repr(name)}")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise w.error("", f"'description' must be a string; got {_short_repr(description)}")
     system_tab = _table(raw, "system", w, _SYSTEM_KEYS, required=True)
     target_tab = _table(raw, "target", w, _TARGET_KEYS, required=True)
     model_tab = _table(raw, "model", w, _MODEL_KEYS, required=False)
     params_tab = raw.get("parameters", {})
     if not isinstance(params_tab, dict):
         raise w.error("", "'parameters' must be a table [parameters]")
+    check_limit("max_expression_nodes", len(params_tab), f"{source}: the number of [parameters]")
     parameters = {k: _number(params_tab, k, "parameters", w) for k in params_tab}
 
     u_min = _number(system_tab, "u_min", "system", w)
@@ -158,10 +254,7 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
     matrices: dict[str, np.ndarray] = {}
     for key, ndim in (("A", 2), ("B", 2), ("b", 1), ("C", 2)):
         if key in system_tab:
-            try:
-                matrices[key] = as_matrix(system_tab[key], key, ndim)
-            except ValueError as exc:
-                raise w.error("system", str(exc)) from None
+            matrices[key] = _array(system_tab[key], key, ndim, "system", w)
     missing = [k for k in ("A", "B", "b", "C") if k not in matrices]
 
     model, coordinates, embedding = None, None, None
@@ -183,14 +276,13 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
         raise w.error("system", f"missing key(s) {missing} (give the matrices, or a [model] to embed)")
 
     n = matrices["A"].shape[0] if matrices["A"].ndim == 2 else 0
+    check_limit("max_dimension", n, f"{source}: the state dimension n (rows of A)")
+    check_limit("max_outputs", matrices["C"].shape[0], f"{source}: the output count p (rows of C)")
     if "coordinates" in system_tab:
-        names = _string_list(system_tab, "coordinates", "system", w)
-        if len(names) != n or len(set(names)) != n:
-            raise w.error("system", f"'coordinates' must be {n} distinct names; got {names}")
-        try:
-            symbols = tuple(sp.Symbol(s, real=True) for s in names)
-        except Exception as exc:
-            raise w.error("system", f"bad coordinate names {names}: {exc}") from None
+        names = _names(_string_list(system_tab, "coordinates", "system", w), "coordinates", "system", w)
+        if len(names) != n:
+            raise w.error("system", f"'coordinates' must be {n} distinct names; got {_short_repr(names)}")
+        symbols = tuple(sp.Symbol(s, real=True) for s in names)
     elif embedding is not None:
         symbols = tuple(embedding.system.symbols)
     else:
@@ -199,10 +291,12 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
     if "relations" in system_tab:
         texts = _string_list(system_tab, "relations", "system", w)
         names_map = {str(s): s for s in symbols}
-        relations = tuple(_parse(t, names_map, f"relations[{i}]", "system", w) for i, t in enumerate(texts))
+        check_limit("max_expression_nodes", len(texts), f"{source}: the number of relations")
+        relations = tuple(_parse(t, names_map, f"relations[{i}]", "system", w, polynomial=True)
+                          for i, t in enumerate(texts))
     elif embedding is not None:
         rename = dict(zip(embedding.system.symbols, symbols, strict=True))
-        relations = tuple(sp.sympify(r).xreplace(rename) for r in embedding.relations)
+        relations = tuple(r.xreplace(rename) for r in embedding.relations)  # sympy objects, not text
     else:
         relations = ()
 
@@ -211,14 +305,18 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
                                    u_min=u_min, u_max=u_max, relations=relations, symbols=symbols,
                                    name=name)
     except ValueError as exc:
-        raise w.error("system", str(exc)) from None
+        raise w.error("system", _one_line(exc)) from None
 
     if model is not None and coordinates is not None and embedding is None:
         _check_given_embedding(system, model, coordinates, w)
     if relations:
         from designkit.symbolic.identities import manifold_invariance
 
-        inv = manifold_invariance(system)
+        try:
+            inv = manifold_invariance(system)
+        except _SYMBOLIC_ERRORS as exc:
+            raise w.error("system", "cannot check that the relations are invariant: "
+                                    f"{_one_line(exc)}") from None
         bad = [(g, r) for g, r in zip(relations, inv.residual, strict=True) if sp.expand(r) != 0]
         if bad:
             g, r = bad[0]
@@ -227,17 +325,15 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
 
     if "z" not in target_tab:
         raise w.error("target", "missing key 'z' (the target equilibrium z*)")
-    try:
-        z_target = as_matrix(target_tab["z"], "z", 1)
-    except ValueError as exc:
-        raise w.error("target", str(exc)) from None
+    z_target = _array(target_tab["z"], "z", 1, "target", w)
     u_target = _number(target_tab, "u", "target", w)
     if "feedback_indices" not in target_tab:
         raise w.error("target", "missing key 'feedback_indices' (0-based indices of ẑ the feedback reads)")
     fi = target_tab["feedback_indices"]
     if (not isinstance(fi, list) or not fi
             or not all(isinstance(i, int) and not isinstance(i, bool) for i in fi)):
-        raise w.error("target", f"'feedback_indices' must be a non-empty list of integers; got {fi!r}")
+        raise w.error("target", f"'feedback_indices' must be a non-empty list of integers; got "
+                                f"{_short_repr(fi)}")
     if relations and z_target.shape == (system.n,):
         res = system.relation_residuals(z_target)
         tol = 1e-9 * max(1.0, float(np.max(np.abs(z_target))))
@@ -250,7 +346,7 @@ def problem_from_dict(raw: dict[str, Any], source: str = "problem") -> Problem:
                        feedback_indices=tuple(fi), original=None, reduced=model,
                        coordinates=coordinates, parameters=parameters)
     except ValueError as exc:
-        raise w.error("target", str(exc)) from None
+        raise w.error("target", _one_line(exc)) from None
 
 
 def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableMatrix | None, Any]:
@@ -258,12 +354,12 @@ def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableM
     for key in ("states", "drift", "control_field", "output"):
         if key not in tab:
             raise w.error("model", f"missing key '{key}'")
-    state_names = _string_list(tab, "states", "model", w)
-    if len(set(state_names)) != len(state_names):
-        raise w.error("model", f"'states' must be distinct; got {state_names}")
+    state_names = _names(_string_list(tab, "states", "model", w), "states", "model", w)
+    check_limit("max_dimension", len(state_names), f"{w.source}: [model]: the number of states")
     input_name = tab.get("input", "u")
-    if not isinstance(input_name, str) or input_name in state_names:
-        raise w.error("model", f"'input' must be a name different from the states; got {input_name!r}")
+    if not is_identifier(input_name) or input_name in state_names:
+        raise w.error("model", f"'input' must be an identifier different from the states; got "
+                               f"{_short_repr(input_name)}")
     states = tuple(sp.Symbol(s, real=True) for s in state_names)
     names = {str(s): s for s in states}
     d = len(states)
@@ -273,20 +369,25 @@ def _model(tab: dict[str, Any], w: _Where) -> tuple[SymbolicModel, sp.ImmutableM
         if len(texts) != d:
             raise w.error("model", f"'{key}' must have {d} entries (one per state); got {len(texts)}")
         fields[key] = sp.Matrix([_parse(t, names, f"{key}[{i}]", "model", w) for i, t in enumerate(texts)])
-    outputs = [_parse(t, names, "output", "model", w) for t in _string_list(tab, "output", "model", w)]
+    out_texts = _string_list(tab, "output", "model", w)
+    check_limit("max_outputs", len(out_texts), f"{w.source}: [model]: the number of outputs")
+    outputs = [_parse(t, names, f"output[{i}]" if len(out_texts) > 1 else "output", "model", w)
+               for i, t in enumerate(out_texts)]
     model = SymbolicModel(states=states, drift=fields["drift"], control_field=fields["control_field"],
                           output=outputs[0] if len(outputs) == 1 else sp.ImmutableMatrix(outputs),
                           input_symbol=sp.Symbol(input_name, real=True), name="model of the problem file")
     if "coordinates" in tab:
+        texts = _string_list(tab, "coordinates", "model", w)
+        check_limit("max_dimension", len(texts), f"{w.source}: [model]: the number of coordinates")
         coords = sp.ImmutableMatrix([_parse(t, names, f"coordinates[{i}]", "model", w)
-                                     for i, t in enumerate(_string_list(tab, "coordinates", "model", w))])
+                                     for i, t in enumerate(texts)])
         return model, coords, None
     from designkit.symbolic.embedding import embed
 
     try:
         emb = embed(fields["drift"], fields["control_field"], outputs, states)
-    except ValueError as exc:
-        raise w.error("model", f"cannot embed the model: {exc}") from None
+    except _SYMBOLIC_ERRORS as exc:
+        raise w.error("model", f"cannot embed the model: {_one_line(exc)}") from None
     return model, emb.coordinates, emb
 
 
@@ -310,8 +411,8 @@ def _check_given_embedding(system: StateAffineSystem, model: SymbolicModel, coor
                     control_field=sp.ImmutableMatrix(model.control_field), outputs=outputs)
     try:
         r_f, r_h = emb.identity_residuals()
-    except ValueError as exc:
-        raise w.error("model", f"cannot check the embedding: {exc}") from None
+    except _SYMBOLIC_ERRORS as exc:
+        raise w.error("model", f"cannot check the embedding: {_one_line(exc)}") from None
     n = system.n
     for i in range(n):
         for part, label in ((r_f[i], "drift (u⁰) part"), (r_f[n + i], "u¹ part")):
