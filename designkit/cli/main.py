@@ -41,6 +41,7 @@ _COMMAND_MODULES = (
     "certify",
     "validate",
     "report",
+    "check",
 )
 
 for _name in _COMMAND_MODULES:
