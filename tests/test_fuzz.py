@@ -317,7 +317,8 @@ def bad_law_files(draw: Any) -> Any:
         d["kind"] = draw(st.one_of(st.text(max_size=20), st.sampled_from(["__import__('os')", None, 3, [],
                                                                             "maillot.__class__"])))
     elif kind == "params":
-        d["params"] = draw(st.one_of(st.dictionaries(st.sampled_from(["a", "eps", "w", "theta", "x", "__init__"]),
+        names = st.sampled_from(["a", "eps", "w", "theta", "x", "__init__"])
+        d["params"] = draw(st.one_of(st.dictionaries(names,
                                                      st.one_of(bad_numbers, hostile_text), max_size=3),
                                      st.sampled_from([[], "a", 1, None])))
     elif kind == "deep":
@@ -345,7 +346,9 @@ def classify_expression(text: str, sentinel: Path) -> str:
     except _Timeout:
         return "hang"
     except ExpressionError as exc:
-        return "code_executed" if sentinel.exists() else ("clean" if _one_line(str(exc)) else "unclear_message")
+        if sentinel.exists():
+            return "code_executed"
+        return "clean" if _one_line(str(exc)) else "unclear_message"
     except BaseException:  # noqa: BLE001
         return "traceback"
     if sentinel.exists():
@@ -440,7 +443,8 @@ def test_code_in_any_expression_key_never_runs(tmp_path: Path, i: int, where: tu
     assert classify_problem_file(d, tmp_path) == "clean"
 
 
-@pytest.mark.parametrize("cmd", [["derive"], ["observability"], ["certify", "observer", "--alpha", "1"], ["certify", "local"]])
+@pytest.mark.parametrize("cmd", [["derive"], ["observability"], ["certify", "observer", "--alpha", "1"],
+                                 ["certify", "local"]])
 def test_code_in_a_relation_never_runs_from_the_cli(tmp_path: Path, cmd: list[str]) -> None:
     sentinel = tmp_path / "SENTINEL"
     d = _copy(DRONE)
@@ -507,7 +511,8 @@ def test_a_200x200_problem_fails_fast_under_a_memory_cap(tmp_path: Path) -> None
     del d["model"]
     f = tmp_path / "big.toml"
     f.write_text(toml_text(d), encoding="utf-8")
-    code, out, secs = run_limited(["certify", "observer", "--alpha", "1", "--problem", str(f)], mem_gib=2.0, cpu_s=60)
+    code, out, secs = run_limited(["certify", "observer", "--alpha", "1", "--problem", str(f)], mem_gib=2.0,
+                                  cpu_s=60)
     assert code == 2, out[-2000:]
     assert "max_dimension" in out and "Traceback" not in out and secs < 60
 
@@ -560,7 +565,8 @@ BAD_OPTIONS: list[list[str]] = [
     ["certify", "semiglobal", "--outer-ratio", "0"], ["certify", "semiglobal", "--outer-ratio", "nan"],
     ["certify", "semiglobal", "--outer-ratio", "2", "--outer-level", "3"],
     ["certify", "semiglobal", "--outer-level", "-1"],
-    ["certify", "observer", "--alpha", "1", "--u", "nan"], ["certify", "observer", "--alpha", "1", "--u", "5"],
+    ["certify", "observer", "--alpha", "1", "--u", "nan"],
+    ["certify", "observer", "--alpha", "1", "--u", "5"],
     ["validate", "--threshold-samples", "-1"], ["validate", "--samples", "-5"],
     ["validate", "--samples", "0"], ["validate", "--seed", "12345678901234567890123"],
     ["validate", "--alpha", "nan"], ["validate", "--t-final", "-1"], ["validate", "--target-tol", "inf"],
@@ -591,7 +597,8 @@ def test_version_exits_0() -> None:
     assert res.exit_code == 0 and res.stdout.strip()
 
 
-@pytest.mark.parametrize("where", ["missing/dir/f.svg", "DIR", "FILE/f.svg", "/proc/f.svg", "L" * 5000 + ".svg"])
+@pytest.mark.parametrize("where", ["missing/dir/f.svg", "DIR", "FILE/f.svg", "/proc/f.svg",
+                                   "L" * 5000 + ".svg"])
 def test_output_paths_are_checked_before_the_computation(tmp_path: Path, where: str) -> None:
     (tmp_path / "DIR").mkdir()
     (tmp_path / "FILE").write_text("x")

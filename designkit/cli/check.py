@@ -376,7 +376,7 @@ def _check_lyapunov(d: dict[str, Any], problem: Any, law: Any) -> CheckResult:
                                          f"{cc.G:.6g} ≤ G on {{{levels[0]:.6g} ≤ V ≤ {levels[1]:.6g}}}", rec)
 
 
-def _check_semiglobal(d: dict[str, Any], problem: Any, law: Any) -> CheckResult:
+def _check_semiglobal(d: dict[str, Any], problem: Any, law: Any, full: bool = True) -> CheckResult:
     from designkit.certificates.semiglobal import SemiGlobalCertificate, alpha_threshold, error_structure
 
     if _get(d, "status") != "ok":
@@ -407,7 +407,7 @@ def _check_semiglobal(d: dict[str, Any], problem: Any, law: Any) -> CheckResult:
         level=float(level) if isinstance(level, int | float) and not isinstance(level, bool) else None,
         levels=levels, R=nums["R"] * up, dist=nums["dist"] * down, tau=tau, m=cc.m, G=cc.G,
         k1=2.0, c1=c1, alpha_0=nums["alpha_0"] * up, status="ok", message="")
-    v = sg.verify(full=True)
+    v = sg.verify(full=full)
     rec["alpha_0_from_proven_m_G"] = alpha_threshold(m=cc.m, G=cc.G, psi=nums["psi"], tau=tau, k1=2.0, c1=c1)
     if not v.verified:
         return CheckResult("semiglobal", False, f"the chain does not verify: {v.message}", rec)
@@ -423,7 +423,7 @@ def _check_gas(problem: Any, law: Any) -> CheckResult:
     return CheckResult("feedback.gas", bool(g.get("ok")), str(g.get("message"))[:300])
 
 
-def check_certificate(cert: Any, problem: Any) -> list[CheckResult]:
+def check_certificate(cert: Any, problem: Any, *, full: bool = True) -> list[CheckResult]:
     """Re-verify every certificate of a parsed ``certificate.json`` against ``problem``.
 
     Parameters
@@ -432,6 +432,9 @@ def check_certificate(cert: Any, problem: Any) -> list[CheckResult]:
         The parsed file (untrusted: every field is checked before use).
     problem : designkit.systems.Problem
         The problem the certificate is about.
+    full : bool
+        Re-evaluate R of the semi-global chain on every cell (the default, the command's
+        behaviour); False samples 64 cells (tests).
 
     Returns
     -------
@@ -491,7 +494,7 @@ def check_certificate(cert: Any, problem: Any) -> list[CheckResult]:
     sg = cert.get("semiglobal", {})
     if (isinstance(sg, dict) and isinstance(sg.get("data"), dict)
             and isinstance(sg["data"].get("certificate"), dict)):
-        run("semiglobal", _check_semiglobal, sg["data"]["certificate"], problem, law)
+        run("semiglobal", _check_semiglobal, sg["data"]["certificate"], problem, law, full)
     fb = cert.get("feedback", {})
     if isinstance(fb, dict) and isinstance(fb.get("data"), dict) and "gas" in fb["data"]:
         run("feedback.gas", _check_gas, problem, law)
