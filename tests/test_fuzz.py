@@ -7,7 +7,7 @@ Each case states what must hold for *every* input of its class:
   returns a result; no exception type from deep inside a dependency escapes;
 * no hang and no runaway memory: each case runs under a time limit (SIGALRM in-process; for the
   heavy reproducers a subprocess with ``resource.setrlimit`` on address space and CPU time);
-* no exit 0 on bad input.
+* no exit 0 on bad input, and exit 2 (not 1, which means "not verified") for it.
 
 The hypothesis strategies (expressions, problem files, law files, CLI options, API arguments) run
 few examples in CI (profile ``ci``, the default) and many in ``benchmarks/fuzz.py``, which calls
@@ -48,7 +48,7 @@ settings.register_profile("fuzz", max_examples=400, deadline=None,
                           suppress_health_check=list(HealthCheck))
 settings.load_profile(os.environ.get("DESIGNKIT_FUZZ_PROFILE", "ci"))
 
-OUTCOMES = ("clean", "traceback", "hang", "exit0_on_bad", "code_executed", "unclear_message")
+OUTCOMES = ("clean", "traceback", "hang", "exit0_on_bad", "code_executed", "unclear_message", "wrong_exit")
 
 # ---------------------------------------------------------------------------------------------
 # the valid base files every mutation starts from
@@ -183,8 +183,27 @@ def classify_call(fn: Callable[[], Any], sentinel: Path, *, bad: bool, seconds: 
     return "exit0_on_bad" if bad else "clean"
 
 
+REQUIRED: dict[tuple[str, ...], dict[str, list[str]]] = {
+    ("simulate",): {"--alpha": ["1"]},
+    ("validate",): {"--psi": ["1"], "--level": ["25"]},
+    ("certify", "semiglobal"): {"--psi": ["1"], "--level": ["25"]},
+    ("certify", "observer"): {"--alpha": ["1"]},
+}
+
+
+def with_required(args: list[str]) -> list[str]:
+    """``args`` plus valid values of the command's required options it does not give itself, so that
+    the case tests the option it is about (not typer's "Missing option")."""
+    for cmd, opts in REQUIRED.items():
+        if tuple(args[:len(cmd)]) == cmd:
+            extra = [x for o, v in opts.items() if o not in args for x in (o, *v)]
+            return [*args[:len(cmd)], *extra, *args[len(cmd):]]
+    return args
+
+
 def classify_cli(args: list[str], sentinel: Path, *, bad: bool, seconds: float = 60.0) -> str:
     """Outcome class of an in-process ``designkit`` invocation (typer's CliRunner)."""
+    args = with_required(args)
     try:
         with time_limit(seconds):
             res = runner.invoke(app, args)
@@ -200,7 +219,7 @@ def classify_cli(args: list[str], sentinel: Path, *, bad: bool, seconds: float =
         if res.exit_code == 0:
             return "exit0_on_bad"
         if res.exit_code != 2:
-            return "traceback"  # exit 1 (or an abort) where 2, a usage error, is due
+            return "wrong_exit"  # exit 1 (or an abort) where 2, a usage error, is due
         err = res.stderr if res.stderr_bytes is not None else res.output
         return "clean" if _one_line(err) else "unclear_message"
     return "clean" if res.exit_code in (0, 1, 2) else "traceback"
@@ -627,7 +646,7 @@ _OPTION_STRATEGY = st.tuples(
                      ["certify", "semiglobal", "--outer-ratio"], ["simulate", "--seed"]]),
     st.one_of(st.sampled_from(["nan", "inf", "-inf", "-1", "0", "", "abc", "1e400", "--json", "0x10",
                                "1" * 30, "-0", "\u00e9"]),
-              st.floats(max_value=0, allow_nan=True)
+              st.floats(max_value=0, allow_nan=False, allow_infinity=True)
               .map(repr)))
 
 
