@@ -23,16 +23,25 @@ exponential, and the cost above rewards making it fast down to the 0.05 r neighb
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
+from designkit.feedback.gas import half_plane_gas_certificate, lyapunov_identity
 from designkit.feedback.law import FeedbackLaw
-from designkit.feedback.structured import THETA_DIM, THETA_NAMES, THETA_START, structured_law
+from designkit.feedback.structured import (
+    THETA_DIM,
+    THETA_NAMES,
+    THETA_START,
+    structured_casadi,
+    structured_law,
+)
 from designkit.feedback.subsystem import feedback_subsystem
 from designkit.systems import Problem
 
@@ -80,7 +89,24 @@ class SynthesisResult:
 
 
 def training_states(problem: Problem, n: int, seed: int = 1, half_width: float = 10.0) -> np.ndarray:
-    """n initial states (x̃, ỹ) uniform in [−w r, w r]² (numpy ``default_rng(seed)``)."""
+    """n initial states (x̃, ỹ) uniform in [−w r, w r]² (numpy ``default_rng(seed)``).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (r = 1/u_max scales the square).
+    n : int
+        Number of states.
+    seed : int
+        Seed of ``default_rng``.
+    half_width : float
+        w, in units of r.
+
+    Returns
+    -------
+    ndarray
+        Shape (n, 2).
+    """
     if int(n) != n or n < 1:
         raise ValueError(f"n_train must be a positive integer; got {n!r}")
     r = problem.r
@@ -94,6 +120,7 @@ def _rk4_numpy(law: FeedbackLaw, fs: Any, S0: np.ndarray, h: float, n_steps: int
     x, y = S0[:, 0].copy(), S0[:, 1].copy()
 
     def f(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The planar field (9) at (x̃, ỹ) = (``x``, ``y``) under the law."""
         return fs.field(x, y, law(x, y))
 
     for k in range(n_steps):
@@ -126,18 +153,44 @@ def synthesize(
     n_train·(T_h/(K h) + 1) node states plus θ.  ``on_iteration(k, J)`` is called after every
     IPOPT iteration (progress display).  Never raises on a solver failure: the result carries
     ``status`` "failed" and the starting law.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (needs u_target = u_max and the Lyapunov structure of :func:`lyapunov_identity`).
+    n_train : int
+        Number of training states.
+    horizon : float
+        Horizon of each training trajectory, in units of r.
+    step : float
+        RK4 step, in units of r.
+    steps_per_interval : int
+        K, RK4 steps per multiple-shooting interval.
+    delta : float
+        Smoothing δ of the distance in the cost.
+    seed : int
+        Seed of the training states.
+    theta_start : sequence of float
+        θ₀, the starting point.
+    max_iter : int
+        IPOPT's iteration limit.
+    on_iteration : callable (k, J) or None
+        Progress callback.
+
+    Returns
+    -------
+    SynthesisResult
+
+    Raises
+    ------
+    ValueError
+        If the problem lacks the structure or an option is out of range (a solver failure is a
+        ``failed`` status, not an exception).
     """
-    import casadi as ca
-
-    from designkit.feedback.gas import half_plane_gas_certificate
-    from designkit.feedback.structured import structured_casadi
-
     fs = feedback_subsystem(problem)
     if not math.isclose(problem.u_target, problem.u_max):
         raise ValueError(f"synthesize needs u_target = u_max (the target is travelled at full input); "
                          f"got u_target={problem.u_target}, u_max={problem.u_max}")
-    from designkit.feedback.gas import lyapunov_identity
-
     if not lyapunov_identity(problem)["ok"]:
         raise ValueError("synthesize needs V̇ = κ x̄ (u_max − u) along (9) for V = x̄² + ȳ² (the structure "
                          "that makes every structured law GAS); it does not hold for this problem")
@@ -169,6 +222,7 @@ def synthesize(
     A, B, b = ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b)
 
     def f(x: Any, t: Any) -> Any:
+        """The field (9) and the running cost at state ``x`` and time ``t`` (CasADi)."""
         p = x[:2]
         u = um * structured_casadi((p[0] - tx) / r, (p[1] - ty) / r, th)
         dp = ca.mtimes(A, p) + u * ca.mtimes(B, p) + b
@@ -217,6 +271,7 @@ def synthesize(
     history: list[float] = []
 
     def callback(k: int) -> None:
+        """IPOPT's per-iteration hook: report iteration ``k`` and its cost."""
         try:
             val = float(opti.debug.value(J))
         except Exception:  # pragma: no cover - debug values unavailable
@@ -265,8 +320,7 @@ def synthesize(
         message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
         status, theta_opt, cost = "failed", th0, cost_start
     law = structured_law(um, theta_opt, trained_on=training, center=center)
-    cert = half_plane_gas_certificate(problem, law)
-    object.__setattr__(law, "certificate", cert)
+    law = dataclasses.replace(law, certificate=half_plane_gas_certificate(problem, law))
     # discretization check: the NLP's RK4 step h against h/4 on the training set (end states)
     coarse = _rk4_numpy(law, fs, xi, h, n_int * K)[-1]
     fine = _rk4_numpy(law, fs, xi, h / 4, 4 * n_int * K)[-1]
