@@ -304,6 +304,10 @@ def test_recommended_law_is_a_new_frozen_object_with_its_certificate():
     plain = law_from_dict(data)
     assert plain.certificate is None and plain.name != law.name
     assert plain.params["theta"] == law.params["theta"]
-    # the certificate travels through to_dict / law_from_dict (dataclasses.replace, not setattr)
+    # a certificate read from a file is never believed (issue 17): law_from_dict drops it, and
+    # re-deriving it for the problem gives the same verdict
     back = law_from_dict(json.loads(json.dumps(law.to_dict(), default=str)))
-    assert back.certificate is not None and back.certificate["ok"]
+    assert back.certificate is None
+    from designkit.feedback.gas import half_plane_gas_certificate
+
+    assert half_plane_gas_certificate(drone(1.0), back) == law.certificate

@@ -17,7 +17,6 @@ round-trip (``to_dict``/``from_dict``).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from collections.abc import Callable
@@ -27,6 +26,8 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+
+from designkit import limits as _limits
 
 __all__ = ["FeedbackLaw", "LawCheck", "register_law_kind", "law_from_dict", "save_law", "load_law"]
 
@@ -357,14 +358,48 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
+_METADATA_PARAMS = {"trained_on"}
+"""Parameters that record provenance and are stored, never computed with (any JSON-ready value)."""
+
+
+def _check_param(kind: str, key: Any, value: Any) -> None:
+    """A law parameter from a file: a finite number or a flat list of at most 64 of them."""
+    lim = _limits.LIMITS
+
+    def number(v: Any) -> bool:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            return False
+        if isinstance(v, int):
+            return v == 0 or math.log10(abs(v)) < lim.max_integer_digits
+        return math.isfinite(v) and abs(v) < 10.0 ** lim.max_integer_digits
+
+    if not isinstance(key, str) or not key.isidentifier() or key.startswith("_"):
+        raise ValueError(f"law kind {kind!r}: parameter name {str(key)[:40]!r} is not a plain identifier")
+    if key in _METADATA_PARAMS:
+        return
+    if number(value):
+        return
+    if isinstance(value, list) and 0 < len(value) <= 64 and all(number(v) for v in value):
+        return
+    raise ValueError(f"law kind {kind!r}: parameter {key!r} must be a finite number or a list of at most 64 "
+                     f"finite numbers; got {type(value).__name__} {str(value)[:40]!r}")
+
+
 def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
     """Rebuild a :class:`FeedbackLaw` from ``to_dict`` output; clear errors on bad data.
+
+    The description is data from a file: ``kind`` must be a registered family, ``u_max`` a positive
+    finite number, every parameter a finite number or a list of numbers (``trained_on`` is stored
+    provenance).  A stored ``certificate`` is **not** believed: the law comes back with
+    ``certificate=None``, and whoever needs the GAS certificate re-derives it for its problem with
+    :func:`designkit.feedback.gas.half_plane_gas_certificate` (a file's ``{"ok": true}`` proves
+    nothing).
 
     Parameters
     ----------
     data : dict
         A law description: ``kind`` (a registered family), ``u_max``, ``params`` and optionally
-        ``certificate``.
+        ``name``, ``smoothness``, ``certificate`` (ignored, see above).
 
     Returns
     -------
@@ -379,21 +414,26 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
         raise ValueError(f"a law description must be a JSON object; got {type(data).__name__}")
     for key in ("kind", "u_max", "params"):
         if key not in data:
-            raise ValueError(f"law description lacks the key {key!r}; keys present: {sorted(data)}")
+            present = sorted(map(str, data))[:10]
+            raise ValueError(f"law description lacks the key {key!r}; keys present: {present}")
     # the built-in families (feedback/laws.py, feedback/structured.py) registered themselves when
     # the package was imported: designkit/feedback/__init__.py imports them (tested in a fresh process)
     kind = data["kind"]
-    if kind not in _FACTORIES:
-        raise ValueError(f"unknown law kind {kind!r}; known kinds: {sorted(_FACTORIES)}")
+    if not isinstance(kind, str) or kind not in _FACTORIES:
+        raise ValueError(f"unknown law kind {str(kind)[:40]!r}; known kinds: {sorted(_FACTORIES)}")
+    u_max = data["u_max"]
+    if isinstance(u_max, bool) or not isinstance(u_max, int | float) or not (
+            math.isfinite(float(u_max)) and 0 < float(u_max) < 1e12):
+        raise ValueError(f"law 'u_max' must be a positive finite number; got {str(u_max)[:40]!r}")
     params = data["params"]
     if not isinstance(params, dict):
-        raise ValueError(f"law 'params' must be an object; got {params!r}")
+        raise ValueError(f"law 'params' must be an object; got {str(params)[:40]!r}")
+    for key, value in params.items():
+        _check_param(kind, key, value)
     try:
-        law = _FACTORIES[kind](u_max=float(data["u_max"]), **params)
-    except TypeError as exc:
-        raise ValueError(f"bad parameters for law kind {kind!r}: {exc}") from exc
-    if data.get("certificate") is not None:
-        law = dataclasses.replace(law, certificate=data["certificate"])
+        law = _FACTORIES[kind](u_max=float(u_max), **params)
+    except (TypeError, ArithmeticError) as exc:
+        raise ValueError(f"bad parameters for law kind {kind!r}: {str(exc)[:200]}") from None
     return law
 
 
@@ -430,13 +470,8 @@ def load_law(path: Any) -> FeedbackLaw:
         Naming the file, when it is not valid JSON or not a law description.
     """
     p = Path(path)
-    if not p.is_file():
-        raise FileNotFoundError(f"law file {str(p)!r} does not exist")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"law file {str(p)!r} is not valid JSON: {exc}") from exc
+    data = _limits.parse_json(_limits.read_user_text(p, "law file"), f"law file {str(p)[:200]!r}")
     try:
         return law_from_dict(data)
     except ValueError as exc:
-        raise ValueError(f"law file {str(p)!r}: {exc}") from exc
+        raise ValueError(f"law file {str(p)[:200]!r}: {exc}") from None
