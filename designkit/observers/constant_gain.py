@@ -57,8 +57,11 @@ def validate_alpha(alpha: Any) -> float:
         If ``alpha`` is not a real number (booleans and strings included), or is not finite and > 0.
     """
     if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.integer | np.floating):
-        raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
-    a = float(alpha)
+        raise ValueError(f"alpha must be a positive finite number; got alpha={str(alpha)[:40]!r}")
+    try:
+        a = float(alpha)
+    except OverflowError:  # an int too large for a float
+        raise ValueError(f"alpha must be a positive finite number; got alpha={str(alpha)[:40]}…") from None
     if not math.isfinite(a) or a <= 0:
         raise ValueError(f"alpha must be a positive finite number; got alpha={alpha!r}")
     return a

@@ -494,10 +494,63 @@ def _parse_monitor(monitor: Any) -> tuple[str, np.ndarray] | None:
     fns = [nd for nd in tree.body if isinstance(nd, ast.FunctionDef) and nd.name == "monitor"]
     if not fns or len(fns[0].args.args) != 3:
         raise ValueError("monitor source must define def monitor(xt, yt, p) with three arguments")
-    pa = np.array(list(params), dtype=float).reshape(-1)
+    _check_monitor_source(tree)
+    try:
+        pa = np.array(list(params), dtype=float).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError("monitor params must be a sequence of finite numbers") from None
     if not np.all(np.isfinite(pa)):
         raise ValueError("monitor params must be finite numbers")
     return src, (pa if pa.size else np.zeros(1))
+
+
+_MONITOR_NODES = (
+    ast.Module, ast.FunctionDef, ast.arguments, ast.arg, ast.Return, ast.Assign, ast.AugAssign,
+    ast.If, ast.IfExp, ast.Compare, ast.BoolOp, ast.BinOp, ast.UnaryOp, ast.Name, ast.Load, ast.Store,
+    ast.Constant, ast.Call, ast.Attribute, ast.Subscript, ast.Expr, ast.Pass,
+    ast.operator, ast.unaryop, ast.cmpop, ast.boolop, ast.expr_context,
+)
+_MONITOR_CALLS = {"abs", "min", "max", "float"}
+
+
+def _check_monitor_source(tree: ast.Module) -> None:
+    """The monitor's grammar (compiled by numba, run by Python on the numpy path): one
+    ``def monitor(xt, yt, p)`` of assignments, ``if``/``return`` and arithmetic on floats, ``p[i]``
+    with an integer literal, ``math.<name>`` and the calls abs, min, max, float.  Anything else —
+    imports, other modules, attribute access, loops, strings, nested functions — is a ValueError
+    naming the construct, before numba or ``exec`` see the source."""
+    if len(tree.body) != 1:
+        raise ValueError("monitor source must hold only def monitor(xt, yt, p)")
+    fn = tree.body[0]
+    known = {a.arg for a in fn.args.args} | {"math"} | _MONITOR_CALLS | {
+        t.id for node in ast.walk(tree) if isinstance(node, ast.Assign | ast.AugAssign)
+        for t in (node.targets if isinstance(node, ast.Assign) else [node.target]) if isinstance(t, ast.Name)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name) and node.id not in known:
+            raise ValueError(f"monitor source: unknown name {node.id[:40]!r} (the arguments, assigned "
+                             "locals, math, abs, min, max, float)")
+        if not isinstance(node, _MONITOR_NODES):
+            raise ValueError(f"monitor source: {type(node).__name__} is not allowed (arithmetic, if/return, "
+                             "p[i], math.<function> only)")
+        if isinstance(node, ast.FunctionDef) and (node is not tree.body[0] or node.decorator_list):
+            raise ValueError("monitor source: only one undecorated def monitor(xt, yt, p)")
+        if isinstance(node, ast.Attribute) and not (
+                isinstance(node.value, ast.Name) and node.value.id == "math"
+                and not node.attr.startswith("_")):
+            raise ValueError("monitor source: attribute access other than math.<function> is not allowed")
+        if isinstance(node, ast.Name) and node.id.startswith("__"):
+            raise ValueError(f"monitor source: the name {node.id!r} is not allowed")
+        if isinstance(node, ast.Call) and not (
+                (isinstance(node.func, ast.Name) and node.func.id in _MONITOR_CALLS)
+                or isinstance(node.func, ast.Attribute)) or isinstance(node, ast.Call) and node.keywords:
+            raise ValueError("monitor source: only math.<function>, abs, min, max and float may be called")
+        if isinstance(node, ast.Subscript) and not (
+                isinstance(node.value, ast.Name) and node.value.id == "p"
+                and isinstance(node.slice, ast.Constant) and isinstance(node.slice.value, int)
+                and not isinstance(node.slice.value, bool)):
+            raise ValueError("monitor source: only p[i] with an integer literal i may be subscripted")
+        if isinstance(node, ast.Constant) and not (isinstance(node.value, int | float) or node.value is None):
+            raise ValueError("monitor source: only numeric constants are allowed")
 
 
 def _python_monitor(src: str):
@@ -527,7 +580,13 @@ def _integrate(
     if use_compiled:
         try:
             return integrate_compiled(spec, opts, Y0, alpha, monitor), "compiled"
-        except ImportError as exc:  # the generated module cannot import numba: say so, get slower
+        except Exception as exc:
+            if type(exc).__module__.startswith("numba") and monitor is not None:
+                first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+                raise ValueError(f"the monitor cannot be compiled by numba: {first}") from None
+            if not isinstance(exc, ImportError):
+                raise
+            # the generated module cannot import numba: say so, get slower
             if engine == "compiled":
                 raise ValueError(f"the compiled engine is unavailable: {exc}") from exc
             warnings.warn(f"compiled simulator unavailable ({exc}); using the numpy path", stacklevel=3)
