@@ -37,10 +37,10 @@ from typing import Any
 
 import sympy as sp
 
-from designkit import limits as _limits
+import designkit.limits as _limits
 
-__all__ = ["CONSTANTS", "FUNCTIONS", "ExpressionError", "is_identifier", "parse_expression",
-           "parse_number", "polynomial_degree"]
+__all__ = ["CONSTANTS", "FUNCTIONS", "ExpressionError", "as_expression", "as_expressions", "is_identifier",
+           "parse_expression", "parse_number", "polynomial_degree"]
 
 FUNCTIONS: dict[str, tuple[Callable[..., sp.Expr], int]] = {
     "sin": (sp.sin, 1), "cos": (sp.cos, 1), "tan": (sp.tan, 1),
@@ -275,6 +275,100 @@ def _degree_bound(node: ast.AST) -> int:
     if isinstance(node, ast.Call):
         return max((_degree_bound(a) for a in node.args), default=0)
     return 0
+
+
+def as_expression(
+    value: Any,
+    symbols: Mapping[str, sp.Symbol] | Iterable[sp.Symbol],
+    *,
+    where: str = "expression",
+    polynomial: bool = False,
+) -> sp.Expr:
+    """An API argument as a sympy expression: never ``sympify`` on user text.
+
+    Parameters
+    ----------
+    value : sympy.Expr, str, int or float
+        A sympy expression is taken as it is (it is already an object, not text); a string is
+        parsed by :func:`parse_expression`; a number becomes an exact rational
+        (:func:`parse_number`).  Anything else (booleans, relations such as ``Eq``, ``True``,
+        matrices, ``None``) is refused.
+    symbols : mapping name → sympy.Symbol, or iterable of sympy.Symbol
+        The names a string may use and the symbols an expression may contain.
+    where : str
+        Where the value comes from, prefixed to messages.
+    polynomial : bool
+        Require a polynomial in ``symbols`` of degree ≤ ``max_degree``.
+
+    Returns
+    -------
+    sympy.Expr
+        The expression (finite: no ``nan``, ``zoo``, ``oo``).
+
+    Raises
+    ------
+    ExpressionError
+        One line naming ``where``.
+    """
+    names = dict(symbols) if isinstance(symbols, Mapping) else {str(s): s for s in symbols}
+    if isinstance(value, str):
+        return parse_expression(value, names, where=where, polynomial=polynomial)
+    if isinstance(value, bool) or (isinstance(value, sp.logic.boolalg.Boolean)
+                                   and not isinstance(value, sp.Expr)):  # True, Eq(...), z1 > 0
+        raise ExpressionError(f"{where}: a relation or boolean is not an expression; got "
+                              f"{_short(str(value))!r}")
+    if isinstance(value, int | float):
+        return parse_number(value, where)
+    if not isinstance(value, sp.Expr):
+        raise ExpressionError(f"{where}: must be a sympy expression or a string; got {type(value).__name__}")
+    if value.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
+        raise ExpressionError(f"{where}: {_short(str(value))!r} is not finite")
+    extra = value.free_symbols - set(names.values())
+    if extra:
+        raise ExpressionError(f"{where}: uses symbols {sorted(map(str, extra))} that are not states or "
+                              f"coordinates {sorted(names)[:12]}")
+    if polynomial:
+        deg = polynomial_degree(value, tuple(names.values()))
+        if deg > _limits.LIMITS.max_degree:
+            raise ExpressionError(f"{where}: the polynomial has degree {deg}, above the limit "
+                                  f"max_degree = {_limits.LIMITS.max_degree}")
+    return value
+
+
+def as_expressions(values: Any, symbols: Mapping[str, sp.Symbol] | Iterable[sp.Symbol], *, where: str,
+                   polynomial: bool = False) -> list[sp.Expr]:
+    """:func:`as_expression` for each entry of a vector (a list, tuple or sympy column/row matrix).
+
+    Parameters
+    ----------
+    values : sequence or sympy.MatrixBase
+        The entries.
+    symbols : mapping name → sympy.Symbol, or iterable of sympy.Symbol
+        As for :func:`as_expression`.
+    where : str
+        Where the vector comes from; entries are named ``where[i]``.
+    polynomial : bool
+        As for :func:`as_expression`.
+
+    Returns
+    -------
+    list of sympy.Expr
+
+    Raises
+    ------
+    ExpressionError
+        For a value that is not a vector or for any bad entry.
+    """
+    if isinstance(values, sp.MatrixBase):
+        if 1 not in values.shape:
+            raise ExpressionError(f"{where}: must be a vector; got shape {values.shape}")
+        items = list(values)
+    elif isinstance(values, list | tuple):
+        items = list(values)
+    else:
+        raise ExpressionError(f"{where}: must be a list of expressions; got {type(values).__name__}")
+    syms = dict(symbols) if isinstance(symbols, Mapping) else {str(s): s for s in symbols}
+    return [as_expression(v, syms, where=f"{where}[{i}]", polynomial=polynomial) for i, v in enumerate(items)]
 
 
 class _Builder:

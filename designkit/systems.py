@@ -17,6 +17,9 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.expressions import as_expression, as_expressions
+from designkit.limits import check_limit
+
 __all__ = ["StateAffineSystem", "SymbolicModel", "Problem", "as_matrix"]
 
 
@@ -128,11 +131,13 @@ class StateAffineSystem:
         syms = tuple(self.symbols) or tuple(sp.symbols(f"z1:{n + 1}", real=True))
         if len(syms) != n:
             raise ValueError(f"symbols must name the {n} coordinates; got {len(syms)}")
-        rels = tuple(sp.sympify(r) for r in self.relations)
-        for r in rels:
-            extra = r.free_symbols - set(syms)
-            if extra:
-                raise ValueError(f"relation {r} uses symbols {extra} that are not coordinates")
+        if isinstance(self.relations, str | sp.Basic) or not isinstance(self.relations, list | tuple):
+            raise ValueError(f"relations must be a sequence of polynomials in the coordinates; got "
+                             f"{type(self.relations).__name__}")
+        check_limit("max_expression_nodes", len(self.relations), "the number of relations")
+        # never sympify: a string is parsed by the whitelist grammar (designkit.expressions)
+        rels = tuple(as_expression(r, syms, where=f"relations[{i}]", polynomial=True)
+                     for i, r in enumerate(self.relations))
         for nm, val in (("A", A), ("B", B), ("b", b), ("C", C)):
             object.__setattr__(self, nm, val)
         object.__setattr__(self, "symbols", syms)
@@ -313,8 +318,12 @@ class SymbolicModel:
 
     def __post_init__(self) -> None:
         n = len(self.states)
-        f0 = sp.Matrix(self.drift)
-        f1 = sp.Matrix(self.control_field)
+        states = tuple(self.states)
+        if not all(isinstance(s, sp.Symbol) for s in states):
+            raise ValueError("states must be sympy Symbols")
+        # entries are converted before sp.Matrix sees them (it would sympify a string)
+        f0 = sp.Matrix(as_expressions(self.drift, states, where="drift"))
+        f1 = sp.Matrix(as_expressions(self.control_field, states, where="control_field"))
         if f0.shape != (n, 1) or f1.shape != (n, 1):
             raise ValueError(
                 f"drift and control_field must be column vectors of length {n}; "
@@ -322,7 +331,12 @@ class SymbolicModel:
             )
         object.__setattr__(self, "drift", f0)
         object.__setattr__(self, "control_field", f1)
-        object.__setattr__(self, "output", sp.sympify(self.output))
+        out = self.output
+        if isinstance(out, sp.MatrixBase | list | tuple):
+            out = sp.ImmutableMatrix(as_expressions(out, states, where="output"))
+        else:
+            out = as_expression(out, states, where="output")
+        object.__setattr__(self, "output", out)
         object.__setattr__(self, "states", tuple(self.states))
 
     @property

@@ -314,7 +314,8 @@ def _designkit_imports(path: Path) -> set[str]:
     return out
 
 
-BASE = ("designkit.systems", "designkit.claims", "designkit.sections", "designkit.expressions")
+BASE = ("designkit.systems", "designkit.claims", "designkit.sections", "designkit.expressions",
+        "designkit.limits")
 
 
 @pytest.mark.parametrize("subpackage, allowed, skip", [

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit import limits as _limits
+import designkit.limits as _limits
 
 __all__ = ["FeedbackLaw", "LawCheck", "register_law_kind", "law_from_dict", "save_law", "load_law"]
 

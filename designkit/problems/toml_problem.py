@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from designkit import limits as _limits
+import designkit.limits as _limits
 from designkit.expressions import is_identifier, parse_expression
 from designkit.limits import check_limit, json_depth, read_user_text
 from designkit.symbolic.embedding import Embedding, embed

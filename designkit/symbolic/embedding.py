@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.expressions import as_expression, as_expressions
 from designkit.systems import StateAffineSystem
 
 __all__ = [
@@ -151,7 +152,8 @@ class Embedding:
         C = self.C_exact * Ti
         zs = self.system.symbols
         back = dict(zip(zs, list(Ti * sp.Matrix(zs)), strict=True))
-        rels = [sp.expand(sp.sympify(r).xreplace(back)) for r in self.relations]
+        rels = [sp.expand(r.xreplace(back)) if isinstance(r, sp.Basic) else
+                sp.expand(as_expression(r, zs, where="relation").xreplace(back)) for r in self.relations]
         system = StateAffineSystem(
             A=np.array(A.tolist(), dtype=float), B=np.array(B.tolist(), dtype=float),
             b=np.array(bvec.tolist(), dtype=float).reshape(-1), C=np.array(C.tolist(), dtype=float),
@@ -204,7 +206,8 @@ class _Canon:
 
     def poly(self, expr: sp.Expr) -> sp.Poly:
         """``expr`` as a polynomial in the generators, reduced modulo sin² + cos² − 1."""
-        e = sp.expand(sp.expand_trig(sp.sympify(expr)))
+        e = sp.expand(sp.expand_trig(expr if isinstance(expr, sp.Basic) else
+                                     as_expression(expr, self.states, where="expression")))
         rep = {}
         for s in self.states:
             rep[sp.sin(s)] = self.sin[s]
@@ -331,11 +334,9 @@ def embed(
         raise ValueError(f"states must be a non-empty sequence of sympy Symbols; got {states!r}")
     if len(set(states)) != len(states):
         raise ValueError(f"states must be distinct; got {states!r}")
-    try:
-        f0 = sp.Matrix(drift)
-        f1 = sp.Matrix(control_field)
-    except (TypeError, ValueError, sp.SympifyError) as exc:
-        raise ValueError(f"drift and control_field must be vectors of sympy expressions: {exc}") from exc
+    # entries are converted before sp.Matrix sees them (it would sympify a string, i.e. eval it)
+    f0 = sp.Matrix(as_expressions(drift, states, where="drift"))
+    f1 = sp.Matrix(as_expressions(control_field, states, where="control_field"))
     if f0.shape != (len(states), 1) or f1.shape != (len(states), 1):
         raise ValueError(
             f"drift and control_field must be column vectors of length {len(states)}; "
@@ -344,9 +345,9 @@ def embed(
     outputs = list(output) if isinstance(output, (list, tuple, sp.MatrixBase)) else [output]
     if not outputs:
         raise ValueError("output must contain at least one function h(x)")
-    outputs = [sp.sympify(h) for h in outputs]
+    outputs = as_expressions(list(outputs), states, where="output")
     for nm, exprs in (("drift", list(f0)), ("control_field", list(f1)), ("output", outputs)):
-        extra = set().union(*(sp.sympify(e).free_symbols for e in exprs)) - set(states)
+        extra = set().union(*(e.free_symbols for e in exprs)) - set(states)
         if extra:
             raise ValueError(
                 f"{nm} uses symbols {sorted(map(str, extra))} that are not states; substitute "
@@ -475,7 +476,7 @@ def linear_equivalence(
         or T is singular.
     """
     sub = substitution or {}
-    z1 = [sp.sympify(e).subs(sub, simultaneous=True) for e in first.coordinates]
+    z1 = [e.subs(sub, simultaneous=True) for e in first.coordinates]  # sympy objects (Embedding)
     z2 = list(second.coordinates)
     if len(z1) != len(z2):
         return None
