@@ -24,7 +24,7 @@ import pytest
 import sympy as sp
 from typer.testing import CliRunner
 
-import designkit.cli.check as chk
+import designkit.analysis.recheck as chk
 from designkit.cli.main import app
 from designkit.problems import drone
 

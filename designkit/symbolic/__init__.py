@@ -20,7 +20,6 @@ from designkit.symbolic.embedding import (
 )
 from designkit.symbolic.identities import ExactSystem, Identity, exact_system, gain_family, observer_gain
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
-from designkit.symbolic.report import problem_report_data, report_data
 
 __all__ = [
     "Embedding",
@@ -35,7 +34,5 @@ __all__ = [
     "linear_equivalence",
     "moving_frame_reduction",
     "observer_gain",
-    "problem_report_data",
-    "report_data",
     "rotation_matrix",
 ]
