@@ -50,7 +50,43 @@ class LimitError(ValueError):
 
 @dataclass(frozen=True)
 class Limits:
-    """The resource limits (see the module table; every field is a positive integer)."""
+    """The resource limits; every field is a positive integer (the module table says what it bounds).
+
+    Attributes
+    ----------
+    max_dimension : int
+        State dimension n of (5).
+    max_outputs : int
+        Output count p (rows of C).
+    max_symbolic_dimension : int
+        n for exact symbolic determinants and ranks (the singular input set).
+    max_degree : int
+        Total degree of a polynomial (relations, V).
+    max_sdp_size : int
+        Side of the largest PSD block of one SDP.
+    max_sdp_variables : int
+        Scalar decision variables of one SDP.
+    max_cells : int
+        Leaves of an interval cell subdivision.
+    max_expression_length : int
+        Characters of one expression string.
+    max_expression_nodes : int
+        Syntax-tree nodes of one expression (and entries of one list of expressions).
+    max_expression_depth : int
+        Nesting depth of one expression.
+    max_exponent : int
+        |k| of an integer power.
+    max_integer_digits : int
+        Digits of an integer literal, and the decimal exponent bound of any number read.
+    max_number_digits : int
+        Digits of an exact rational built while parsing.
+    max_file_bytes : int
+        Size of a problem, law, cache or certificate file.
+    max_json_depth : int
+        Nesting depth of a JSON document.
+    max_samples : int
+        Trajectories or samples requested by one command.
+    """
 
     max_dimension: int = 12
     max_outputs: int = 12

@@ -74,7 +74,19 @@ bound may differ from the proven one by this much relative and still be the same
 
 @dataclass
 class CheckResult:
-    """The verdict of one re-check: ``verified``, the reason, and the recomputed numbers."""
+    """The verdict of one re-check.
+
+    Attributes
+    ----------
+    name : str
+        The certificate (``"observer.decay_rate"``, ``"semiglobal"``, …).
+    verified : bool
+        Whether its statement was re-proven from the public fields.
+    reason : str
+        What was recomputed, or why it does not verify.
+    recomputed : dict
+        The recomputed numbers (certified rate, proven m and G, …).
+    """
 
     name: str
     verified: bool
@@ -82,6 +94,7 @@ class CheckResult:
     recomputed: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (``designkit check --json``)."""
         return {"name": self.name, "verified": self.verified, "reason": self.reason,
                 "recomputed": self.recomputed}
 
@@ -519,8 +532,8 @@ def load_certificate(path: str | Path, problem: str | None = None) -> tuple[dict
     recorded = inputs.get("problem") if isinstance(inputs, dict) else None
     if problem is None:
         if recorded != "drone":
-            raise ValueError(f"{str(p)[:200]}: the certificate is about problem {str(recorded)[:80]!r}, which "
-                             "is not built in: give its file with --problem")
+            raise ValueError(f"{str(p)[:200]}: the certificate is about problem {str(recorded)[:80]!r}, "
+                             "which is not built in: give its file with --problem")
         problem = "drone"
     prob = load_problem(problem)
     if problem == "drone":

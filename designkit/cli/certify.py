@@ -7,7 +7,6 @@ library's own verdict, printed as it is — 1 when it does not, 2 on bad input.
 
 from __future__ import annotations
 
-import math
 from contextlib import nullcontext
 from typing import Any
 
@@ -15,7 +14,7 @@ import typer
 from rich.table import Table
 
 from designkit.cli import certify_semiglobal
-from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import PROBLEM_HELP, check_number, console, print_json, resolve_inputs, user_errors
 
 certify_app = typer.Typer(name="certify", no_args_is_help=True,
                           help="Certificates: observer LMIs, local stability, Lyapunov/SOS, α₀.")
@@ -46,10 +45,11 @@ def observer(
     from designkit.certificates.observer import observer_certificates, synthesize_gain
 
     with user_errors():
+        check_number("--alpha", alpha, positive=True)
+        for ui in u or []:
+            check_number("--u", ui)
         prob, _, _ = resolve_inputs(problem, with_law=False)
         s = prob.system
-        if not (alpha > 0 and math.isfinite(alpha)):
-            raise ValueError(f"--alpha must be a positive finite number; got {alpha}")
         inputs = list(u) if u else [prob.u_target]
         for ui in inputs:
             s.check_input(ui)
@@ -114,9 +114,8 @@ def local(
     from designkit.certificates.local import local_stability
 
     with user_errors():
+        check_number("--alpha", alpha, positive=True)
         prob, lw, src = resolve_inputs(problem, law)
-        if not alpha > 0:
-            raise ValueError(f"--alpha must be positive; got {alpha}")
         res = local_stability(prob, lw, alpha=alpha)
     d = res.to_dict()
     d["law_source"] = src
@@ -152,9 +151,13 @@ def lyapunov(
     from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 
     with user_errors():
-        prob, lw, src = resolve_inputs(problem, law)
         if degree not in (2, 4, 6, 8):
             raise ValueError(f"--degree must be 2, 4, 6 or 8; got {degree}")
+        check_number("--rho-in", rho_in, positive=True)
+        check_number("--rho-max", rho_max, positive=True)
+        if rho_in is not None and rho_max is not None and not rho_in < rho_max:
+            raise ValueError(f"--rho-in must be < --rho-max; got {rho_in} and {rho_max}")
+        prob, lw, src = resolve_inputs(problem, law)
         kw = {k: v for k, v in (("rho_in", rho_in), ("rho_max", rho_max)) if v is not None}
         with console.status("certifying", spinner="dots") if not json_out else nullcontext():
             cert = certify_lyapunov(prob, lw, degree=degree, **kw)

@@ -7,7 +7,15 @@ from contextlib import nullcontext
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    console,
+    exclusive,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def semiglobal(
@@ -28,6 +36,13 @@ def semiglobal(
     from designkit.certificates.semiglobal import semiglobal_certificate
 
     with user_errors():
+        check_number("--psi", psi, positive=True)
+        check_number("--level", level, positive=True)
+        check_number("--outer-level", outer_level, positive=True)
+        check_number("--outer-ratio", outer_ratio, positive=True, minimum=1.0 + 1e-12)
+        exclusive(**{"--outer-level": outer_level, "--outer-ratio": outer_ratio})
+        if outer_level is not None and not outer_level > level:
+            raise ValueError(f"--outer-level must be > --level; got {outer_level} and {level}")
         prob, lw, src = resolve_inputs(problem, law)
         with console.status("certifying the strict Lyapunov function by interval cells",
                             spinner="dots") if not json_out else nullcontext():

@@ -20,7 +20,8 @@ __all__ = ["check", "register"]
 def check(
     certificate: Path = typer.Argument(..., help="The certificate.json to re-verify."),  # noqa: B008
     problem: str = typer.Option(None, "--problem",
-                                help=PROBLEM_HELP + " Needed when the certificate's problem is not built in."),
+                                help=PROBLEM_HELP + " Needed when the certificate's problem is not "
+                                "built in."),
     json_out: bool = typer.Option(False, "--json", help="Print the verdicts as JSON."),
 ) -> None:
     """Re-verify a written certificate.json from its public fields (exit 0 only if all verify).
@@ -42,7 +43,8 @@ def check(
     results = check_certificate(cert, prob)
     ok = bool(results) and all(r.verified for r in results)
     if json_out:
-        print_json({"certificate": str(certificate), "verified": ok, "checks": [r.to_dict() for r in results]})
+        print_json({"certificate": str(certificate), "verified": ok,
+                    "checks": [r.to_dict() for r in results]})
     else:
         for r in results:
             mark = "[green]verified[/]" if r.verified else "[red]not verified[/]"

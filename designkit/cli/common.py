@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,6 +53,7 @@ def resolve_inputs(problem: str, law: str | None = None, *, u_max: float | None 
     # lazy: the resolvers import the feedback laws, and with them casadi, off `designkit --help`
     from designkit.report.inputs import resolve_law, resolve_problem
 
+    check_number("--u-max", u_max, positive=True)
     prob = resolve_problem(problem, u_max=u_max)
     if not with_law:
         return prob, None, ""
@@ -119,9 +122,159 @@ def user_errors() -> Iterator[None]:
     """
     try:
         yield
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        err_console.print(f"[bold red]error:[/] {escape(str(exc))}")
+    except (ValueError, KeyError, OSError, OverflowError, RecursionError) as exc:
+        err_console.print(f"[bold red]error:[/] {escape(one_line(exc))}", soft_wrap=True, highlight=False)
         raise typer.Exit(code=2) from None
+
+
+def one_line(exc: BaseException, limit: int = 400) -> str:
+    """An exception as one line of at most ``limit`` characters (never the input echoed back whole).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+    limit : int
+        The longest message printed.
+
+    Returns
+    -------
+    str
+        Its message with line breaks joined, cut in the middle when longer than ``limit``.
+    """
+    if isinstance(exc, RecursionError):
+        return "the input is nested too deeply"
+    if isinstance(exc, OSError) and not isinstance(exc, FileNotFoundError) and exc.strerror:
+        name = str(exc.filename)[:120] if exc.filename else ""
+        return f"{name}: {exc.strerror}" if name else exc.strerror
+    text = " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
+    if isinstance(exc, KeyError) and text.startswith(("'", '"')):
+        text = f"missing key {text}"
+    text = text or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 40] + " … " + text[-37:]
+
+
+def check_number(name: str, value: Any, *, positive: bool = False, nonneg: bool = False,
+                 finite: bool = True, integer: bool = False, minimum: float | None = None,
+                 maximum: float | None = None) -> None:
+    """Refuse a numeric option outside its domain, before any computation (a ValueError: exit 2).
+
+    Parameters
+    ----------
+    name : str
+        The option, e.g. ``"--rho-in"``.
+    value : int, float or None
+        Its value; None (not given) passes.
+    positive, nonneg : bool
+        Require value > 0, resp. ≥ 0.
+    finite : bool
+        Require a finite value (no nan, inf).
+    integer : bool
+        Require an integer.
+    minimum, maximum : float, optional
+        Inclusive bounds.
+
+    Raises
+    ------
+    ValueError
+        ``"<name> must be ...; got <value>"``.
+    """
+    if value is None:
+        return
+    if isinstance(value, float) and math.isnan(value):
+        raise ValueError(f"{name} must be a number; got nan")
+    if finite and isinstance(value, float) and math.isinf(value):
+        raise ValueError(f"{name} must be finite; got {value}")
+    if integer and not isinstance(value, int):
+        raise ValueError(f"{name} must be an integer; got {value!r}")
+    if positive and not value > 0:
+        raise ValueError(f"{name} must be > 0; got {value}")
+    if nonneg and not value >= 0:
+        raise ValueError(f"{name} must be ≥ 0; got {value}")
+    if minimum is not None and value < minimum:
+        raise ValueError(f"{name} must be ≥ {minimum:g}; got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be ≤ {maximum:g}; got {str(value)[:40]}")
+
+
+def check_seed(name: str, value: int | None) -> None:
+    """A random seed: an integer in [0, 2⁶³) (numpy's generators refuse others deep inside).
+
+    Parameters
+    ----------
+    name : str
+        The option.
+    value : int or None
+        The seed.
+
+    Raises
+    ------
+    ValueError
+        Outside [0, 2⁶³).
+    """
+    if value is not None and not 0 <= value < 2**63:
+        raise ValueError(f"{name} must be an integer in [0, 2**63); got {str(value)[:40]}")
+
+
+def exclusive(**given: Any) -> None:
+    """Refuse mutually exclusive options given together (``exclusive(**{"--x0": x0, "--z0": z0})``).
+
+    Parameters
+    ----------
+    **given : Any
+        Option name → value; None means "not given".
+
+    Raises
+    ------
+    ValueError
+        When more than one is given.
+    """
+    names = [k for k, v in given.items() if v is not None]
+    if len(names) > 1:
+        raise ValueError(f"{' and '.join(names)} are mutually exclusive: give one")
+
+
+def check_output_path(name: str, path: str | None, suffixes: tuple[str, ...] | None = None) -> None:
+    """Check a file the command will write, before the computation (not after minutes of work).
+
+    Parameters
+    ----------
+    name : str
+        The option (``"--plot"``).
+    path : str or None
+        The file; None passes.
+    suffixes : tuple of str, optional
+        Allowed suffixes (lower case, with the dot).
+
+    Raises
+    ------
+    ValueError
+        An empty or over-long path, a wrong suffix, a directory, a parent that does not exist or is
+        not a writable directory, or a path under /proc, /sys, /dev.
+    """
+    if path is None:
+        return
+    if not path or len(path) > 1024 or "\x00" in path:
+        raise ValueError(f"{name} must be a file path of at most 1024 characters; got {path[:60]!r}…")
+    p = Path(path)
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        raise ValueError(f"{name} must end in {', '.join(suffixes)}; got {path[:120]!r}")
+    try:
+        resolved = p.expanduser().resolve(strict=False)
+    except (OSError, RuntimeError) as exc:
+        raise ValueError(f"{name}: {path[:120]!r} cannot be resolved ({exc.__class__.__name__})") from None
+    if any(part in ("proc", "sys", "dev") for part in resolved.parts[1:2]):
+        raise ValueError(f"{name}: {path[:120]!r} is under /{resolved.parts[1]}, not a place for output "
+                         "files")
+    if any(len(part) > 255 for part in resolved.parts):
+        raise ValueError(f"{name}: a path component of {path[:60]!r}… is longer than 255 characters")
+    if resolved.is_dir():
+        raise ValueError(f"{name}: {path[:120]!r} is a directory; give a file name")
+    parent = resolved.parent
+    if not parent.is_dir():
+        raise ValueError(f"{name}: the directory {str(parent)[:120]!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"{name}: the directory {str(parent)[:120]!r} is not writable")
 
 
 def run_with_json(json_flag: bool, compute: Callable[[], dict[str, Any]],
@@ -149,3 +302,40 @@ def run_with_json(json_flag: bool, compute: Callable[[], dict[str, Any]],
     else:
         show(data)
     return data
+
+
+def check_output_dir(name: str, path: Path | str) -> None:
+    """Check a directory the command will create or fill, before the computation.
+
+    Parameters
+    ----------
+    name : str
+        The option (``"--out"``).
+    path : Path or str
+        The directory (it may not exist yet; its nearest existing ancestor must be a writable
+        directory).
+
+    Raises
+    ------
+    ValueError
+        An over-long path, an existing file in its place, a path under /proc, /sys, /dev, or no
+        writable existing ancestor.
+    """
+    text = str(path)
+    if not text or len(text) > 1024 or "\x00" in text:
+        raise ValueError(f"{name} must be a directory path of at most 1024 characters; got {text[:60]!r}")
+    try:
+        resolved = Path(text).expanduser().resolve(strict=False)
+    except (OSError, RuntimeError) as exc:
+        raise ValueError(f"{name}: {text[:120]!r} cannot be resolved ({exc.__class__.__name__})") from None
+    if resolved.parts[1:2] and resolved.parts[1] in ("proc", "sys", "dev"):
+        raise ValueError(f"{name}: {text[:120]!r} is under /{resolved.parts[1]}, not a place for output")
+    if any(len(part) > 255 for part in resolved.parts):
+        raise ValueError(f"{name}: a path component of {text[:60]!r}… is longer than 255 characters")
+    if resolved.exists() and not resolved.is_dir():
+        raise ValueError(f"{name}: {text[:120]!r} exists and is not a directory")
+    anc = resolved
+    while not anc.exists():
+        anc = anc.parent
+    if not anc.is_dir() or not os.access(anc, os.W_OK):
+        raise ValueError(f"{name}: {str(anc)[:120]!r} is not a writable directory")

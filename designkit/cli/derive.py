@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from contextlib import contextmanager
 from typing import Any
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 
 from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
@@ -56,15 +53,6 @@ def _show(data: dict[str, Any]) -> None:
     console.print(f"u ∈ [{data['u_min']:g}, {data['u_max']:g}]")
 
 
-@contextmanager
-def _markup_safe() -> Iterator[None]:
-    """Escape rich markup in error messages: '[system]' in a message must print as text."""
-    try:
-        yield
-    except (ValueError, FileNotFoundError, KeyError) as exc:
-        raise type(exc)(escape(str(exc))) from None
-
-
 def derive(
     problem: str = typer.Option("drone", "--problem", "-p", help=PROBLEM_HELP),
     u_max: float = typer.Option(None, "--u-max",
@@ -79,7 +67,7 @@ def derive(
     # lazy: the report layer imports casadi, cvxpy and matplotlib, kept off `designkit --help`
     from designkit.report.sections.embedding import derivation_data
 
-    with user_errors(), _markup_safe():
+    with user_errors():
         prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         data = derivation_data(prob)
     if json_out:

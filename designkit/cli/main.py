@@ -22,14 +22,18 @@ app = typer.Typer(
 )
 
 
-@app.callback()
-def _main(
-    version: bool = typer.Option(False, "--version", help="Print the designkit version and exit."),
-) -> None:
-    """designkit: every step of the paper, executable."""
-    if version:
+def _version(value: bool) -> None:
+    if value:
         typer.echo(__version__)
         raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_version,
+                                 help="Print the designkit version and exit."),
+) -> None:
+    """designkit: every step of the paper, executable."""
 
 
 for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report, check):

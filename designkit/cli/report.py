@@ -10,7 +10,14 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    check_output_dir,
+    console,
+    print_json,
+    user_errors,
+)
 
 STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow",
                 "ok": "green", "failed": "bold red", "not built": "yellow"}
@@ -58,6 +65,11 @@ def report(
         if t is not None:
             progress.update(t, total=n, completed=i, status=f"{name}")
 
+    with user_errors():
+        check_number("--alpha", alpha, positive=True)
+        check_output_dir("--out", out)
+        if cache is not None:
+            check_output_dir("--cache", cache)
     try:
         with progress:
             res = build_report(problem=problem, law=None if law == "recommended" else law,

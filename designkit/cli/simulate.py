@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    check_output_path,
+    check_seed,
+    console,
+    err_console,
+    exclusive,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
             "path of a law .json file.")
@@ -18,7 +28,7 @@ LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a regis
 def simulate_cmd(
     alpha: float = typer.Option(..., "--alpha", help="Observer parameter α > 0 (K' = (α, 2, 0))."),
     x0: tuple[float, float, float] = typer.Option(
-        (3.0, 5.0, math.pi / 4), "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's)."
+        None, "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's 3 5 π/4)."
     ),
     z0: tuple[float, float, float] = typer.Option(
         None, "--z0", help="Initial z = (z₁, z₂, z₃) on 𝒵 instead of --x0."
@@ -46,8 +56,22 @@ def simulate_cmd(
     from designkit.simulation import simulate
 
     with user_errors():
-        if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
-            raise ValueError(f"--plot must end in .png, .svg or .pdf; got {plot!r}")
+        check_output_path("--plot", plot, (".png", ".svg", ".pdf"))
+        check_number("--alpha", alpha, positive=True)
+        check_number("--t-final", t_final, positive=True)
+        check_number("--target-tol", target_tol, positive=True)
+        check_number("--eps-tol", eps_tol, positive=True)
+        check_number("--noise-sigma", noise_sigma, nonneg=True)
+        check_number("--bias", bias)
+        check_seed("--seed", seed)
+        for name, vec in (("--x0", x0), ("--z0", z0), ("--zhat0", zhat0)):
+            for v in vec or ():
+                check_number(name, v)
+        if method not in ("auto", "dop853", "dopri5"):
+            raise ValueError(f"--method must be auto, dop853 or dopri5; got {method[:40]!r}")
+        exclusive(**{"--x0": x0, "--z0": z0})
+        if x0 is None:
+            x0 = (3.0, 5.0, math.pi / 4)  # Figure 2's
         prob, lw, _ = resolve_inputs(problem, law)
         zh = [float(v) for v in zhat0]
         kw: dict[str, Any] = dict(

@@ -9,7 +9,17 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
+import designkit.limits as _limits
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    check_output_path,
+    console,
+    err_console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def synthesize_cmd(
@@ -32,6 +42,14 @@ def synthesize_cmd(
 
     out = Path(out_file) if out_file else None
     with user_errors():
+        check_output_path("--out", out_file or None, (".json",))
+        check_number("--n-train", n_train, minimum=1, maximum=10_000)
+        check_number("--max-iter", max_iter, minimum=0, maximum=100_000)
+        check_number("--horizon", horizon, positive=True)
+        check_number("--n-eval", n_eval, minimum=0, maximum=_limits.LIMITS.max_samples)
+        check_number("--eval-horizon", eval_horizon, positive=True)
+        if engine not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"--engine must be auto, compiled or numpy; got {engine[:40]!r}")
         prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         if n_train < 1:
             raise ValueError(f"--n-train must be positive; got {n_train}")

@@ -6,7 +6,16 @@ import typer
 from rich.progress import Progress
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
+import designkit.limits as _limits
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    check_seed,
+    console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def validate_cmd(
@@ -35,10 +44,17 @@ def validate_cmd(
     with user_errors():
         if engine not in ("auto", "compiled", "numpy"):
             raise ValueError(f"--engine must be auto, compiled or numpy; got {engine!r}")
-        if samples < 1:
-            raise ValueError(f"--samples must be a positive integer; got {samples}")
-        if alpha is not None and not alpha > 0:
-            raise ValueError(f"--alpha must be positive; got {alpha}")
+        check_number("--samples", samples, minimum=1, maximum=_limits.LIMITS.max_samples)
+        check_number("--threshold-samples", threshold_samples, minimum=1, maximum=_limits.LIMITS.max_samples)
+        check_seed("--seed", seed)
+        check_number("--alpha", alpha, positive=True)
+        check_number("--psi", psi, positive=True)
+        check_number("--level", level, positive=True)
+        check_number("--outer-level", outer_level, positive=True)
+        check_number("--t-final", t_final, positive=True)
+        check_number("--target-tol", target_tol, positive=True)
+        if outer_level is not None and not outer_level > level:
+            raise ValueError(f"--outer-level must be > --level; got {outer_level} and {level}")
         prob, lw, _ = resolve_inputs(problem, law)
         with Progress(console=console, transient=True, disable=json_out) as prog:
             task = prog.add_task("certifying α₀", total=1.0)
