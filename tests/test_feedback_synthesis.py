@@ -10,9 +10,9 @@ import pytest
 from typer.testing import CliRunner
 
 from designkit import Problem, StateAffineSystem
+from designkit.analysis.law_evaluation import evaluate_law
 from designkit.cli.main import app
 from designkit.feedback import (
-    evaluate_law,
     recommended_law,
     synthesize,
 )

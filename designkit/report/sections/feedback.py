@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from designkit.feedback.evaluation import evaluate_law, evaluation_states
+from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.recommended import shipped_law_data
