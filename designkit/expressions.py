@@ -171,7 +171,7 @@ def _literal(value: int | float, where: str, token: str) -> sp.Rational:
 
 def parse_expression(
     text: Any,
-    symbols: Mapping[str, sp.Symbol] | Iterable[sp.Symbol],
+    symbols: Mapping[str, sp.Symbol] | Iterable[sp.Symbol] | None,
     *,
     where: str = "expression",
     polynomial: bool = False,
@@ -183,9 +183,10 @@ def parse_expression(
     ----------
     text : str
         The expression, e.g. ``"z1 - z2**2 - z3**2"`` or ``"sin(theta)"``.
-    symbols : mapping name → sympy.Symbol, or iterable of sympy.Symbol
+    symbols : mapping name → sympy.Symbol, iterable of sympy.Symbol, or None
         The declared names; a name that is neither declared nor in :data:`CONSTANTS` or
-        :data:`FUNCTIONS` is an error.
+        :data:`FUNCTIONS` is an error.  None: every identifier (:func:`is_identifier`) becomes a
+        real symbol of that name (for display only, e.g. a formula printed in a report).
     where : str
         The file and key of the text (``"p.toml: [system]: relations[0]"``), prefixed to every
         message.
@@ -205,7 +206,8 @@ def parse_expression(
     ExpressionError
         One line ``"<where>: ...: '<token>'"`` for anything outside the grammar or a limit.
     """
-    names = dict(symbols) if isinstance(symbols, Mapping) else {str(s): s for s in symbols}
+    free = symbols is None
+    names = {} if free else dict(symbols) if isinstance(symbols, Mapping) else {str(s): s for s in symbols}
     names = {unicodedata.normalize("NFKC", k): v for k, v in names.items()}
     lim = _limits.LIMITS
     if not isinstance(text, str):
@@ -239,6 +241,13 @@ def parse_expression(
     if deg > lim.max_degree:
         raise ExpressionError(f"{where}: {_short(text)!r} has degree up to {deg}, above the limit "
                               f"max_degree = {lim.max_degree}")
+    if free:
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name) and is_identifier(node.id) and node.id not in names:
+                names[node.id] = sp.Symbol(node.id, real=True)
+        called = {n.func.id for n in ast.walk(tree)
+                  if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+        names = {k: v for k, v in names.items() if k not in called}
     b = _Builder(text.strip(), names, where, polynomial, functions and not polynomial)
     expr = b.build(tree.body)
     if expr.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
@@ -279,7 +288,7 @@ def _degree_bound(node: ast.AST) -> int:
 
 def as_expression(
     value: Any,
-    symbols: Mapping[str, sp.Symbol] | Iterable[sp.Symbol],
+    symbols: Mapping[str, sp.Symbol] | Iterable[sp.Symbol] | None,
     *,
     where: str = "expression",
     polynomial: bool = False,
@@ -293,8 +302,9 @@ def as_expression(
         parsed by :func:`parse_expression`; a number becomes an exact rational
         (:func:`parse_number`).  Anything else (booleans, relations such as ``Eq``, ``True``,
         matrices, ``None``) is refused.
-    symbols : mapping name → sympy.Symbol, or iterable of sympy.Symbol
-        The names a string may use and the symbols an expression may contain.
+    symbols : mapping name → sympy.Symbol, iterable of sympy.Symbol, or None
+        The names a string may use and the symbols an expression may contain (None: any
+        identifier, see :func:`parse_expression`).
     where : str
         Where the value comes from, prefixed to messages.
     polynomial : bool
@@ -310,9 +320,10 @@ def as_expression(
     ExpressionError
         One line naming ``where``.
     """
-    names = dict(symbols) if isinstance(symbols, Mapping) else {str(s): s for s in symbols}
     if isinstance(value, str):
-        return parse_expression(value, names, where=where, polynomial=polynomial)
+        return parse_expression(value, symbols, where=where, polynomial=polynomial)
+    names = {} if symbols is None else dict(symbols) if isinstance(symbols, Mapping) else {
+        str(s): s for s in symbols}
     if isinstance(value, bool) or (isinstance(value, sp.logic.boolalg.Boolean)
                                    and not isinstance(value, sp.Expr)):  # True, Eq(...), z1 > 0
         raise ExpressionError(f"{where}: a relation or boolean is not an expression; got "
@@ -323,12 +334,12 @@ def as_expression(
         raise ExpressionError(f"{where}: must be a sympy expression or a string; got {type(value).__name__}")
     if value.has(sp.nan, sp.zoo, sp.oo, -sp.oo):
         raise ExpressionError(f"{where}: {_short(str(value))!r} is not finite")
-    extra = value.free_symbols - set(names.values())
+    extra = set() if symbols is None else value.free_symbols - set(names.values())
     if extra:
         raise ExpressionError(f"{where}: uses symbols {sorted(map(str, extra))} that are not states or "
                               f"coordinates {sorted(names)[:12]}")
     if polynomial:
-        deg = polynomial_degree(value, tuple(names.values()))
+        deg = polynomial_degree(value, tuple(names.values()) if names else tuple(value.free_symbols))
         if deg > _limits.LIMITS.max_degree:
             raise ExpressionError(f"{where}: the polynomial has degree {deg}, above the limit "
                                   f"max_degree = {_limits.LIMITS.max_degree}")

@@ -29,6 +29,7 @@ import sympy as sp
 
 from designkit.certificates.cells import CellLyapunovCertificate
 from designkit.certificates.feedback_field import XT, YT
+from designkit.expressions import as_expression
 from designkit.feedback.law import FeedbackLaw
 from designkit.observers.constant_gain import ConstantGainObserver, validate_alpha
 from designkit.simulation import simulate_batch
@@ -94,8 +95,8 @@ def monitor_for(cert: CellLyapunovCertificate) -> tuple[str, list[float]]:
     if "mu" in d and "beta" in d and cert.problem is not None:
         t1, t2 = (float(v) for v in cert.problem.feedback_target)
         return _W_MONITOR, [t1, t2, float(d["mu"]), float(d["beta"])]
-    body = sp.pycode(sp.sympify(cert.V).subs({XT: sp.Symbol("xt"), YT: sp.Symbol("yt")}),
-                     fully_qualified_modules=True)
+    V = as_expression(cert.V, (XT, YT), where="V")
+    body = sp.pycode(V.subs({XT: sp.Symbol("xt"), YT: sp.Symbol("yt")}), fully_qualified_modules=True)
     return f"def monitor(xt, yt, p):\n    return {body}\n", []
 
 

@@ -43,6 +43,7 @@ from designkit.certificates.base import LyapunovCertificate, Verdict
 from designkit.certificates.feedback_field import XT, YT, FeedbackField, feedback_field
 from designkit.certificates.intervals import Interval, compile_interval, compile_mpmath_iv
 from designkit.certificates.strict import h_range, strict_lyapunov_candidate
+from designkit.expressions import as_expression
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
@@ -528,7 +529,7 @@ def certify_lyapunov_cells(
         sandwich = (1 + mu * hm, 1 + mu * hp)
         if box_half_width is None:
             box_half_width = math.sqrt(c_out / (1 + mu * hm)) * 1.02 + 1e-9
-    V = sp.sympify(V)
+    V = as_expression(V, (XT, YT), where="V")  # a string is parsed by the whitelist grammar
     extra = V.free_symbols - {XT, YT}
     if extra:
         raise ValueError("V must be an expression in the symbols xt, yt; "

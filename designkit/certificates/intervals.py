@@ -26,10 +26,28 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.expressions import as_expression
+
 __all__ = ["Interval", "compile_interval", "compile_mpmath_iv", "const_interval", "centered"]
 
 _INF = np.inf
 
+
+
+def _number(value: object) -> sp.Expr:
+    """A numeric constant (int, float, numpy scalar) as sympy; never sympify text."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"expected a number; got {type(value).__name__}")
+    return sp.Integer(int(value)) if isinstance(value, int | np.integer) else sp.Float(float(value))
+
+
+def _expr(e: object) -> sp.Expr:
+    """An expression to compile: a sympy object, a number, or a formula string (whitelist parser)."""
+    if isinstance(e, sp.Basic):
+        return e
+    if isinstance(e, str):
+        return as_expression(e, None, where="expression")
+    return _number(e)
 
 def _down(x: np.ndarray) -> np.ndarray:
     return np.nextafter(x, -_INF)
@@ -248,7 +266,7 @@ def const_interval(value: Any) -> Interval:
     Interval
         An enclosure of it.
     """
-    v = value if isinstance(value, sp.Basic) else sp.sympify(value)
+    v = value if isinstance(value, sp.Basic) else _number(value)
     if isinstance(v, sp.Float):
         v = sp.Rational(v)  # the exact binary value the Float holds
     if isinstance(v, (sp.Rational, sp.Integer)):
@@ -341,7 +359,7 @@ def compile_interval(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
     callable
         ``f(*intervals) -> list of Interval``.
     """
-    exprs = [sp.sympify(e) for e in exprs]
+    exprs = [_expr(e) for e in exprs]
     repl: list[tuple[sp.Symbol, sp.Expr]] = []
     reduced = exprs
     syms = tuple(symbols)
@@ -427,7 +445,7 @@ def compile_mpmath_iv(exprs: Sequence[sp.Expr], symbols: Sequence[sp.Symbol]
 
     ops = {"const": _cached_const, "add": lambda a, b: a + b, "mul": lambda a, b: a * b,
            "ipow": _ipow, "sqrt": _ivsqrt, "abs": _ivabs}
-    exprs = [sp.sympify(e) for e in exprs]
+    exprs = [_expr(e) for e in exprs]
     syms = tuple(symbols)
 
     def _evaluate(*args: Any) -> list[Any]:

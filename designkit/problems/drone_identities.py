@@ -308,7 +308,7 @@ def target_equilibrium(system: SystemSource | None = None) -> Identity:
     r = 1 / U_MAX
     eqs = list(es.A * z + U_MAX * es.B * z + es.b) + list(es.relations)
     sols = sp.solve(eqs, list(es.symbols), dict=True)
-    sols = [s for s in sols if all(sp.sympify(v).is_real is not False for v in s.values())]
+    sols = [s for s in sols if all(sp.S(v).is_real is not False for v in s.values())]
     designkit_target = sp.Matrix([r**2, 0, -r])
     paper_target = sp.Matrix([r**2, -r, 0])
     at_paper = sp.simplify((es.A + U_MAX * es.B) * paper_target + es.b)

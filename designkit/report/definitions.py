@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.expressions import ExpressionError, parse_expression
 from designkit.report.mathml import dot, equation, math_block, matrix_equations, system_block, to_mathml
 from designkit.systems import Problem
 
@@ -203,9 +204,10 @@ def lyapunov_formula(V: Any) -> list[Formula]:
     if V is None:
         return []
     xt, yt = sp.symbols("xt yt", real=True)
-    try:
-        expr = V if isinstance(V, sp.Basic) else sp.sympify(str(V), locals={"xt": xt, "yt": yt})
-    except (sp.SympifyError, SyntaxError, TypeError):
+    try:  # a V string (e.g. from the report cache) is data: the whitelist parser, never sympify
+        expr = V if isinstance(V, sp.Basic) else parse_expression(str(V), {"xt": xt, "yt": yt},
+                                                                   where="Lyapunov function V")
+    except ExpressionError:
         return []
     return [("Lyapunov function of (9)", equation(sp.Function("V")(xt, yt), _short(expr)))]
 

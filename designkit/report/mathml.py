@@ -18,6 +18,8 @@ from typing import Any
 import sympy as sp
 from sympy.printing.mathml import MathMLPresentationPrinter
 
+from designkit.expressions import parse_expression
+
 __all__ = [
     "MATHML_NS", "display_symbol", "dot", "equation", "math_block", "matrix_equations", "system_block",
     "to_mathml",
@@ -119,7 +121,8 @@ def to_mathml(expr: Any) -> str:
     Parameters
     ----------
     expr : Any
-        A sympy object or a string sympify accepts.
+        A sympy object, or a formula string read by the whitelist parser of
+        :mod:`designkit.expressions` (any identifier a symbol; never ``sympify``).
 
     Returns
     -------
@@ -128,10 +131,15 @@ def to_mathml(expr: Any) -> str:
 
     Raises
     ------
-    sympy.SympifyError
-        If ``expr`` is a string sympy cannot parse.
+    ExpressionError
+        If ``expr`` is a string outside the grammar.
     """
-    obj = expr if isinstance(expr, sp.Basic | sp.MatrixBase) else sp.sympify(expr)
+    if isinstance(expr, sp.Basic | sp.MatrixBase):
+        obj = expr
+    elif isinstance(expr, int | float) and not isinstance(expr, bool):
+        obj = sp.Float(expr) if isinstance(expr, float) else sp.Integer(expr)
+    else:
+        obj = parse_expression(str(expr), None, where="formula")
     out = _Printer({"order": "none"}).doprint(obj)
     out = _ENTITY.sub(lambda m: _NAMED.get(m.group(1), m.group(0)), out)
     # a true minus sign (U+2212), also in negative numbers

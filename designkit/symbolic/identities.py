@@ -666,7 +666,7 @@ def reflection_symmetry(reduced: SymbolicModel, reflected: int = 1) -> Identity:
         init[reflected] = sign * init[reflected]
         drift = reduced.drift
         # (4) at u = 0 is ẋ = f₀ with f₀ constant (1, 0): integrate symbolically
-        if any(sp.sympify(e).free_symbols for e in drift):
+        if any(e.free_symbols for e in drift):  # entries of a sympy Matrix
             raise ValueError("reflection_symmetry expects a constant drift f₀ (as in (4))")
         traj = [init[i] + drift[i] * T for i in range(len(init))]
         sol[sign] = sp.expand(reduced.output.subs(dict(zip(reduced.states, traj, strict=True)),
