@@ -21,10 +21,12 @@ from __future__ import annotations
 import base64
 import datetime as _dt
 import hashlib
+import hmac
 import json
 import math
 import multiprocessing as mp
 import os
+import secrets
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -291,38 +293,99 @@ def source_hash() -> str:
     return h.hexdigest()
 
 
+def cache_key_file() -> Path:
+    """Where the report cache's HMAC key lives: outside every cache directory.
+
+    ``$DESIGNKIT_CACHE_KEY_FILE`` when set, else ``$XDG_CONFIG_HOME/designkit/cache.key``
+    (``~/.config/designkit/cache.key``).  Created on first use with 32 random bytes, mode 0600.
+
+    Returns
+    -------
+    Path
+        The key file.
+    """
+    env = os.environ.get("DESIGNKIT_CACHE_KEY_FILE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CONFIG_HOME") or str(Path.home() / ".config")
+    return Path(base) / "designkit" / "cache.key"
+
+
+def _cache_key() -> bytes | None:
+    """The HMAC key (created if absent); None when it cannot be read or created."""
+    p = cache_key_file()
+    try:
+        if not p.is_file():
+            p.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(secrets.token_bytes(32))
+        key = p.read_bytes()
+    except OSError:
+        return None
+    return key if len(key) >= 16 else None
+
+
 class _Cache:
-    """Per-stage JSON cache in a directory, keyed by inputs and source hash."""
+    """Per-stage JSON cache in a directory, keyed by a hash of the inputs and the source code.
+
+    Every entry carries an HMAC-SHA256 of its content under a key kept outside the cache
+    (:func:`cache_key_file`): an entry edited by hand (a forged α₀), truncated, malformed or written
+    under another key is a cache miss, never believed.  Without a usable key the cache is off
+    (``enabled`` False) and every stage runs.
+    """
 
     def __init__(self, root: Path | None, inputs: dict[str, Any]) -> None:
         self.root = root
         self.inputs = inputs
         self._src = source_hash() if root is not None else ""
+        self._key = _cache_key() if root is not None else None
         if root is not None:
             root.mkdir(parents=True, exist_ok=True)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether entries are read and written (a directory and an HMAC key)."""
+        return self.root is not None and self._key is not None
 
     def _path(self, key: str) -> Path:
         assert self.root is not None
         blob = json.dumps({"stage": key, "inputs": self.inputs, "source": self._src}, sort_keys=True)
         return self.root / f"{key}-{hashlib.sha256(blob.encode()).hexdigest()[:24]}.json"
 
+    def _mac(self, stage: str, payload: str) -> str:
+        assert self._key is not None
+        msg = json.dumps({"stage": stage, "inputs": self.inputs, "source": self._src}, sort_keys=True)
+        return hmac.new(self._key, (msg + "\n" + payload).encode(), hashlib.sha256).hexdigest()
+
     def get(self, key: str) -> dict[str, Any] | None:
-        if self.root is None:
+        if not self.enabled:
             return None
         p = self._path(key)
-        if not p.is_file():
+        try:
+            if not p.is_file() or p.stat().st_size > 200_000_000:
+                return None
+            entry = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            return None
+        if not (isinstance(entry, dict) and isinstance(entry.get("mac"), str)
+                and isinstance(entry.get("payload"), str)):
+            return None
+        if not hmac.compare_digest(entry["mac"], self._mac(key, entry["payload"])):
             return None
         try:
-            return json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+            value = json.loads(entry["payload"])
+        except (ValueError, RecursionError):
             return None
+        return value if isinstance(value, dict) else None
 
     def put(self, key: str, value: dict[str, Any]) -> None:
-        if self.root is None:
+        if not self.enabled:
             return
         p = self._path(key)
+        payload = json.dumps(value, sort_keys=True)
         tmp = p.with_suffix(".tmp")
-        tmp.write_text(json.dumps(value), encoding="utf-8")
+        tmp.write_text(json.dumps({"mac": self._mac(key, payload), "payload": payload}), encoding="utf-8")
         tmp.replace(p)
 
 
@@ -375,9 +438,15 @@ def _run_stages(ctx: ReportContext, store: _Cache, hooks: ProgressHooks,
     for stage in STAGES:
         hooks.start(stage.key, stage.title)
         hit = store.get(stage.key)
+        rs = None
         if hit is not None:
-            rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
-        else:
+            try:
+                rs = RenderedSection.from_cache(hit, stage.key in REQUIRED_SECTIONS)
+            except (KeyError, TypeError, ValueError, IndexError):  # a malformed entry is a miss
+                rs = None
+            if rs is not None and rs.key != stage.key:
+                rs = None
+        if rs is None:
             run = run_stage(stage, ctx)
             rs = render_section(stage, run.section, run.duration_s)
             if run.traceback:
@@ -494,10 +563,13 @@ def build_report(
         hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
     t0 = time.perf_counter()
     hit = store.get(CLAIMS_KEY)
+    paper = None
     if hit is not None:
-        paper = [_claim_from_cache(c) for c in hit["claims"]]
-    else:
-        paper = None
+        try:
+            paper = [_claim_from_cache(c) for c in hit["claims"]]
+        except (KeyError, TypeError, ValueError):  # a malformed entry is a miss
+            paper = None
+    if paper is None:
         if claims_worker is not None:
             try:
                 paper = [_claim_from_cache(c) for c in claims_worker[1].result()]
