@@ -175,7 +175,13 @@ class StateAffineSystem:
         ValueError
             If ``u`` is not finite or lies outside [u_min, u_max].
         """
-        uf = float(u)
+        if u is None or isinstance(u, bool | np.bool_ | str | bytes):
+            raise ValueError(f"{name} must be a real number; got {type(u).__name__} {str(u)[:40]!r}")
+        try:
+            uf = float(u)
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"{name} must be a finite real number; got {type(u).__name__} "
+                             f"{str(u)[:40]!r}") from None
         if not np.isfinite(uf):
             raise ValueError(f"{name} must be finite; got {u!r}")
         tol = 1e-12 * max(1.0, abs(self.u_min), abs(self.u_max))

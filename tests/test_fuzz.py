@@ -688,3 +688,25 @@ def test_api_arguments_of_the_wrong_type_or_range_are_value_errors(i: int, v: An
     if name == "system.check_input" and v in (-1.0, 0.0) and not isinstance(v, bool):
         return  # inside [u_min, u_max]: a valid input
     assert classify_call(lambda: fn(v), Path("/nonexistent/SENTINEL"), bad=True) == "clean", (name, v)
+
+
+def test_singular_inputs_on_a_6x6_system_with_6_outputs_fails_fast() -> None:
+    """The exact det of O(u)'O(u) for a 36 × 6 O(u) ran for minutes: a LimitError before it starts."""
+    import numpy as np
+
+    from designkit.limits import LimitError
+    from designkit.observability.singular import singular_inputs
+    from designkit.systems import StateAffineSystem
+
+    rng = np.random.default_rng(0)
+    s = StateAffineSystem(A=rng.normal(size=(6, 6)), B=rng.normal(size=(6, 6)), b=np.zeros(6),
+                          C=rng.normal(size=(6, 6)), u_min=-1, u_max=1)
+    t0 = time.perf_counter()
+    with time_limit(20), pytest.raises(LimitError, match="max_symbolic_dimension"):
+        singular_inputs(s)
+    assert time.perf_counter() - t0 < 5
+    # one output: the single 6 × 6 minor is cheap and is computed (finish fast)
+    s1 = StateAffineSystem(A=s.A, B=s.B, b=s.b, C=s.C[:1], u_min=-1, u_max=1)
+    with time_limit(60):
+        r = singular_inputs(s1)
+    assert r.generic_rank == 6 or r.never_observable

@@ -529,7 +529,8 @@ def certify_lyapunov_cells(
         sandwich = (1 + mu * hm, 1 + mu * hp)
         if box_half_width is None:
             box_half_width = math.sqrt(c_out / (1 + mu * hm)) * 1.02 + 1e-9
-    V = as_expression(V, (XT, YT), where="V")  # a string is parsed by the whitelist grammar
+    # a string is parsed by the whitelist grammar; the message names the symbols V may use
+    V = as_expression(V, (XT, YT), where="V must be an expression in the symbols xt, yt")
     extra = V.free_symbols - {XT, YT}
     if extra:
         raise ValueError("V must be an expression in the symbols xt, yt; "

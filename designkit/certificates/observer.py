@@ -34,6 +34,7 @@ from sympy import QQ
 from designkit.certificates.base import Verdict, exact_gain
 from designkit.certificates.sos import exact_psd, qq_matrix, qq_to_float
 from designkit.claims import timed_check
+from designkit.limits import check_limit
 from designkit.observers.constant_gain import ConstantGainObserver
 from designkit.observers.gains import observer_error_matrix
 from designkit.systems import StateAffineSystem
@@ -249,7 +250,10 @@ class DecayRateCertificate:
     solver_log : dict
         Solver outcome counts.
     Ms : tuple of ndarray
-        The matrices M(uᵢ).
+        The matrices M(uᵢ) the solver saw (not trusted by :meth:`verify`).
+    system : StateAffineSystem or None
+        The system (5): :meth:`verify` recomputes M(uᵢ) = A + uᵢB − KC from it and the public
+        fields K, inputs (None only for certificates built by hand without it).
     """
 
     inputs: tuple[float, ...]
@@ -265,21 +269,52 @@ class DecayRateCertificate:
     cond_bound: float
     solver_log: dict[str, int] = field(default_factory=dict)
     Ms: tuple[np.ndarray, ...] = ()
+    system: StateAffineSystem | None = None
 
     def verify(self) -> Verdict:
         """Re-derive the rate from P alone (Cholesky, numpy eigenvalues), independent of the SDP."""
+        method = ("M(uᵢ) = A + uᵢB − KC recomputed from the system and the public K, uᵢ; Cholesky of P "
+                  "and eigenvalues of L⁻¹(M'P + PM)L⁻ᵀ (numpy), per input")
         if self.P is None:
             return Verdict(False, None, "no P", self.message)
-        rate = certified_rate(self.P, list(self.Ms))
-        ok = math.isfinite(rate) and rate >= self.decay_rate - 1e-9 * max(1.0, abs(self.decay_rate))
-        gap = self.upper_bound - rate
+        if self.status in ("solver_error", "failed"):
+            return Verdict(False, None, method, f"status {self.status}: {self.message}")
+        if self.system is not None:
+            s = self.system
+            try:
+                K = np.asarray(self.K, float).reshape(s.n, s.p)
+                Ms = [observer_error_matrix(s, K, float(u)) for u in self.inputs]
+            except (TypeError, ValueError) as exc:
+                return Verdict(False, None, method, f"K or the inputs do not fit the system: {exc}")
+        else:
+            Ms = list(self.Ms)
+        if not Ms:
+            return Verdict(False, None, method, "no inputs")
+        if self.Ms and (len(self.Ms) != len(Ms) or any(
+                np.shape(a) != np.shape(b) or not np.allclose(a, b, rtol=1e-12, atol=1e-12)
+                for a, b in zip(self.Ms, Ms, strict=False))):
+            return Verdict(False, None, method, "the stored M(uᵢ) are not A + uᵢB − KC")
+        P = np.asarray(self.P, float)
+        if P.shape != Ms[0].shape:
+            return Verdict(False, None, method, f"P has shape {P.shape}, not {Ms[0].shape}")
+        rate = certified_rate(P, Ms)
+        spec = [spectral_rate(M) for M in Ms]
+        tol = 1e-9 * max(1.0, abs(self.decay_rate))
+        ok = math.isfinite(rate) and rate >= self.decay_rate - tol
+        msg = "" if ok else f"P certifies only {rate:.6g} < claimed {self.decay_rate:.6g}"
+        if ok and (len(self.spectral_rates) != len(spec)
+                   or not np.allclose(self.spectral_rates, spec, rtol=1e-9, atol=1e-12)
+                   or not math.isclose(self.upper_bound, min(spec), rel_tol=1e-9, abs_tol=1e-12)):
+            ok, msg = False, (f"reported spectral rates {list(self.spectral_rates)} / bound "
+                              f"{self.upper_bound} are not those of M(uᵢ): {spec}")
+        gap = min(spec) - rate
         return Verdict(
             verified=bool(ok),
             margin=rate,
-            method="Cholesky of P and eigenvalues of L⁻¹(M'P + PM)L⁻ᵀ (numpy), per input",
-            message="" if ok else f"P certifies only {rate:.6g} < claimed {self.decay_rate:.6g}",
+            method=method,
+            message=msg,
             details={"certified_rate": rate, "gap_to_spectral_bound": gap,
-                     "cond_P": float(np.linalg.cond(self.P))},
+                     "cond_P": float(np.linalg.cond(P)) if math.isfinite(rate) else math.inf},
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -386,8 +421,21 @@ def decay_rate_lmi(system: StateAffineSystem, K: np.ndarray, inputs: list[float]
         The best P found, the rate it certifies and the spectral upper bound.
     """
     t0 = time.perf_counter()
+    if isinstance(cond_bound, bool) or not isinstance(cond_bound, int | float) or not (
+            math.isfinite(cond_bound) and cond_bound > 1):
+        raise ValueError(f"cond_bound must be a finite number > 1 (I ⪯ P ⪯ cI); got {cond_bound!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 0:
+        raise ValueError(f"max_iter must be an integer ≥ 0; got {max_iter!r}")
+    if isinstance(rel_tol, bool) or not isinstance(rel_tol, int | float) or not (
+            math.isfinite(rel_tol) and rel_tol > 0):
+        raise ValueError(f"rel_tol must be a finite number > 0; got {rel_tol!r}")
     us = tuple(float(system.check_input(u)) for u in inputs)
+    if not us:
+        raise ValueError("inputs must name at least one input u")
     K = np.asarray(K, float).reshape(system.n, system.p)
+    check_limit("max_dimension", system.n, "the state dimension n of the decay-rate LMI")
+    check_limit("max_sdp_size", system.n * (len(us) + 2),
+                "the PSD block size n·(inputs + 2) of the decay-rate LMI")
     Ms = [observer_error_matrix(system, K, u) for u in us]
     spec = tuple(spectral_rate(M) for M in Ms)
     hi = min(spec)
@@ -402,7 +450,7 @@ def decay_rate_lmi(system: StateAffineSystem, K: np.ndarray, inputs: list[float]
         except Exception as exc:  # noqa: BLE001
             return DecayRateCertificate(us, K, P_best, lo, hi, spec, "solver_error",
                                         f"could not build the LMI: {exc}", time.perf_counter() - t0,
-                                        0, cond_bound, log, tuple(Ms))
+                                        0, cond_bound, log, tuple(Ms), system)
         b_lo, b_hi = lo, hi
         failures = 0
         for _ in range(max_iter):
@@ -422,7 +470,11 @@ def decay_rate_lmi(system: StateAffineSystem, K: np.ndarray, inputs: list[float]
                 b_lo = max(mid, min(rate, b_hi)) if rate > mid else mid
             else:
                 b_hi = mid
-        if failures:
+        if failures and failures == n_solves:
+            status = "solver_error"
+            message = (f"every one of the {n_solves} SDP solves failed (Clarabel and SCS): no LMI result; "
+                       f"P = I certifies only {lo:.6g}")
+        elif failures:
             status = "optimal_inaccurate"
             message = f"{failures} undecided bisection steps (both Clarabel and SCS failed)"
     gap = hi - lo
@@ -431,7 +483,7 @@ def decay_rate_lmi(system: StateAffineSystem, K: np.ndarray, inputs: list[float]
     return DecayRateCertificate(
         inputs=us, K=K, P=P_best, decay_rate=lo, upper_bound=hi, spectral_rates=spec,
         status=status, message=message, solve_time_s=time.perf_counter() - t0, n_solves=n_solves,
-        cond_bound=cond_bound, solver_log=log, Ms=tuple(Ms),
+        cond_bound=cond_bound, solver_log=log, Ms=tuple(Ms), system=system,
     )
 
 
@@ -553,6 +605,9 @@ def polytope_dual_certificate(system: StateAffineSystem, K: np.ndarray,
     us = tuple(float(system.check_input(u)) for u in
                (inputs if inputs is not None else (system.u_min, system.u_max)))
     K = np.asarray(K, float).reshape(system.n, system.p)
+    check_limit("max_dimension", system.n, "the state dimension n of the polytope dual SDP")
+    check_limit("max_sdp_size", system.n * (len(us) + 1),
+                "the PSD block size n·(inputs + 1) of the polytope dual")
     Ms = tuple(observer_error_matrix(system, K, u) for u in us)
     n = system.n
     Z = [cp.Variable((n, n), symmetric=True) for _ in Ms]
@@ -698,6 +753,9 @@ def synthesize_gain(system: StateAffineSystem, u: float | None = None, *,
     import cvxpy as cp
 
     t0 = time.perf_counter()
+    check_limit("max_dimension", system.n, "the state dimension n of the gain-synthesis LMI")
+    check_limit("max_sdp_size", 2 * system.n + system.p,
+                "the PSD block size 2n + p of the gain-synthesis LMI")
     uu = float(system.check_input(system.u_max if u is None else u))
     family = ConstantGainObserver.paper(system)
     a_star, rate_star = best_alpha(system, uu, observer=family)

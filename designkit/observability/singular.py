@@ -30,6 +30,7 @@ import numpy as np
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
 
+from designkit.limits import check_limit
 from designkit.systems import StateAffineSystem
 
 __all__ = ["SingularInputs", "singular_inputs", "symbolic_observability_matrix"]
@@ -198,10 +199,21 @@ def singular_inputs(system: StateAffineSystem, *, method: str = "auto",
     """
     if method not in ("auto", "minors", "gram"):
         raise ValueError(f"method must be 'auto', 'minors' or 'gram'; got {method!r}")
-    O = symbolic_observability_matrix(system)
-    n = system.n
-    n_minors = math.comb(O.shape[0], n)
+    if not isinstance(system, StateAffineSystem):
+        raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
+    if isinstance(max_minors, bool) or not isinstance(max_minors, int) or max_minors < 1:
+        raise ValueError(f"max_minors must be a positive integer; got {max_minors!r}")
+    n, p = system.n, system.p
+    # the exact work is bounded before it starts: the determinant of O'O (the "gram" path, taken
+    # when O(u) has more than max_minors maximal minors) grows fast with n (6 × 6 with p = 6 ran
+    # for minutes), so that path is limited to n ≤ max_symbolic_dimension
+    check_limit("max_dimension", n, "the state dimension n of the singular-input computation")
+    n_minors = math.comb(p * n, n)
     use = method if method != "auto" else ("minors" if n_minors <= max_minors else "gram")
+    if use == "gram" or n_minors > max_minors:
+        check_limit("max_symbolic_dimension", n, f"n for the exact determinant of O(u)'O(u) ({p * n} × {n} "
+                    f"observability matrix, {n_minors} maximal minors)")
+    O = symbolic_observability_matrix(system)
     if use == "minors":
         g, count = _minors_gcd(O, n)
     else:

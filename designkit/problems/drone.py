@@ -91,10 +91,13 @@ def drone(u_max: float = 1.0) -> Problem:
     ValueError
         If ``u_max`` is not a positive finite number.
     """
+    if isinstance(u_max, bool) or not isinstance(u_max, int | float | np.integer | np.floating):
+        raise ValueError(f"u_max must be a positive real number; got {type(u_max).__name__} "
+                         f"{str(u_max)[:40]!r}")
     try:
         um = float(u_max)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"u_max must be a positive real number; got {u_max!r}") from exc
+    except OverflowError:
+        raise ValueError(f"u_max must be a positive finite number; got {str(u_max)[:40]}…") from None
     if not math.isfinite(um) or um <= 0:
         raise ValueError(f"u_max must be a positive finite number; got u_max={u_max!r}")
     original, reduced, emb = drone_derivation()
