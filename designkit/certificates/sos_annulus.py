@@ -475,6 +475,11 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
                        {"checks": checks, "duration_s": time.perf_counter() - t0})
     mf = qq_to_float(m)
     ok = m > 0
+    bound = _bind_public(cert, V, m, d)
+    if bound:
+        return Verdict(False, None, "exact rational SOS re-verification", bound,
+                       {"checks": checks, "duration_s": time.perf_counter() - t0})
+    checks["public_fields_bound"] = True
     return Verdict(
         verified=bool(ok),
         margin=mf,
@@ -489,6 +494,41 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
 
 class _NotVerified(Exception):
     pass
+
+
+def _bind_public(cert: SOSLyapunovCertificate, V: QPoly, m: Any, d: dict[str, Any]) -> str:
+    """"" when the public V, m, G, levels are what the exact identities prove, else the reason.
+
+    The identities are checked in the program's coordinates q = (x − c)/S; the public V is
+    V(q(x)) (exactly equal as sympy polynomials), the public m may not exceed the exact m, the
+    public G may not be below G_exact/S (∂/∂x̃ = (1/S)∂/∂q), and the public annulus must lie inside
+    the proven one.  A V scaled by 2, a flipped sign or widened levels fail here.
+    """
+    pf: PiecewisePolyField = d["field"]
+    xt, yt = sp.symbols("xt yt", real=True)
+    cx, cy = (sp.nsimplify(c, rational=True) for c in pf.center)
+    S = pf.scale
+    V_exact = qpoly_to_sympy(V, ((xt - cx) / S, (yt - cy) / S))
+    try:
+        V_pub = cert.V if isinstance(cert.V, sp.Basic) else None
+    except (TypeError, ValueError):
+        V_pub = None
+    if V_pub is None or sp.expand(V_pub - V_exact) != 0:
+        return "the reported V is not the V of the verified Gram identities"
+    tol = 1e-12
+    if not (isinstance(cert.m, int | float) and math.isfinite(cert.m)) or cert.m > qq_to_float(m) * (1 + tol):
+        return f"the reported m = {cert.m} exceeds the exact m = {qq_to_float(m):.12g}"
+    g_exact = qq_to_float(d["G_exact"]) / float(S)
+    if not (isinstance(cert.G, int | float) and math.isfinite(cert.G)) or cert.G < g_exact * (1 - tol):
+        return f"the reported G = {cert.G} is below the exact bound {g_exact:.12g}"
+    try:
+        c_in, c_out = (float(v) for v in cert.levels)
+    except (TypeError, ValueError):
+        return "the reported levels are not two numbers"
+    lo, hi = qq_to_float(d["c_in_exact"]), qq_to_float(d["c_out_exact"])
+    if not (lo * (1 - tol) <= c_in < c_out <= hi * (1 + tol)):
+        return f"the reported levels ({c_in}, {c_out}) are not inside the proven ({lo:.12g}, {hi:.12g})"
+    return ""
 
 
 def _sos_from(entry: tuple[list[Mono], np.ndarray]) -> tuple[QPoly, float]:
