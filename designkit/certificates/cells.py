@@ -210,14 +210,20 @@ class CellLyapunovCertificate(LyapunovCertificate):
             if not ok_tile:
                 return Verdict(False, -1.0, method, f"tiling check failed: {msg}")
             N = len(self.leaves)
-            ann = np.flatnonzero(self.classes == CLASS_ANNULUS)
             pick: set[int] = set()
             if full:
                 pick = set(range(N))
             else:
+                # the stored per-leaf bounds are not believed: every leaf is re-enclosed with the
+                # numpy outward-rounded engine (seconds), the reported m, G must hold on all of
+                # them, and the critical leaves are chosen from these recomputed bounds
+                why, re_cls, re_lfv, re_vx = self._recompute_all()
+                if why:
+                    return Verdict(False, -1.0, method, why)
+                ann = np.flatnonzero(re_cls == CLASS_ANNULUS)
                 if self.status != "not_strict" and ann.size:
-                    order_m = ann[np.argsort(self.lfv_hi[ann])[::-1]][:n_critical]
-                    order_g = ann[np.argsort(self.vx_abs[ann])[::-1]][:n_critical]
+                    order_m = ann[np.argsort(re_lfv[ann])[::-1]][:n_critical]
+                    order_g = ann[np.argsort(re_vx[ann])[::-1]][:n_critical]
                     pick |= set(order_m.tolist()) | set(order_g.tolist())
                 bidx = np.flatnonzero(_boundary_mask(self.grid, self.leaves))
                 rngb = np.random.default_rng(seed + 1)
@@ -235,6 +241,43 @@ class CellLyapunovCertificate(LyapunovCertificate):
                            f"tiling exact over {N} leaves; {len(idx)} leaves re-checked with mpmath.iv", res)
         except Exception as exc:  # a verification that cannot run is a failed verification
             return Verdict(False, None, method, f"verification error: {type(exc).__name__}: {exc}")
+
+    def _recompute_all(self) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+        """Re-enclose every leaf (numpy intervals): ("" when the reported m, G hold on all of them,
+        else the reason; the recomputed classes, sup L_f V and sup |∂V/∂x̃| per leaf)."""
+        sw = self.data.get("sandwich")
+        eng = _Engine(self.V, feedback_field(self.problem),
+                      None if sw is None else (float(sw[0]), float(sw[1])))
+        c_in, c_out = (float(v) for v in self.levels)
+        xlo, xhi, ylo, yhi = _leaf_boxes(self.grid, self.leaves)
+        with np.errstate(all="ignore"):
+            Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
+        cls = np.full(len(self.leaves), CLASS_ANNULUS, np.int8)
+        cls[Vi.lo > c_out] = CLASS_OUTSIDE
+        cls[Vi.hi < c_in] = CLASS_INNER
+        if np.any((cls == CLASS_ANNULUS) & (self.classes != CLASS_ANNULUS)):
+            return "a leaf stored as outside the annulus meets it", cls, cls, cls
+        ann = cls == CLASS_ANNULUS
+        lfv = np.full(len(cls), -np.inf)
+        vx = np.zeros(len(cls))
+        if np.any(ann):
+            a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+            with np.errstate(all="ignore"):
+                ulo, uhi = self.law.interval(*a_x)
+                enc = eng.enclose_all(*a_x, ulo, uhi)
+            lfv[ann] = enc["lfv"].hi
+            vx[ann] = enc["Vx"].scale_abs_max()
+        if self.status == "verified_bound":
+            tol = 1e-12
+            worst = float(np.max(lfv[ann])) if np.any(ann) else -np.inf
+            if not worst <= -self.m * (1 - tol):
+                return (f"a leaf has sup L_f V = {worst:.9g} > −m = {-self.m:.9g} (recomputed for every "
+                        "leaf)", cls, lfv, vx)
+            gmax = float(np.max(vx[ann])) if np.any(ann) else 0.0
+            if not gmax <= self.G * (1 + tol):
+                return (f"a leaf has sup |∂V/∂x̃| = {gmax:.9g} > G = {self.G:.9g} (recomputed for every "
+                        "leaf)", cls, lfv, vx)
+        return "", cls, lfv, vx
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready description without running ``verify()``."""

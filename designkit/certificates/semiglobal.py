@@ -240,6 +240,22 @@ class SemiGlobalCertificate:
         try:
             from mpmath import iv, mpf
 
+            # the chain's own m, G, k₁, c₁ are not believed: m, G must be what the Lyapunov
+            # certificate proves, k₁ = 2 is (8)'s, c₁ is recomputed from the problem
+            lm, lg = self.lyapunov.m, self.lyapunov.G
+            if not (math.isfinite(self.m) and self.m <= lm * (1 + 1e-12)):
+                return Verdict(False, -1.0, method,
+                               f"m = {self.m} exceeds the Lyapunov certificate's m = {lm}")
+            if not (math.isfinite(self.G) and self.G >= lg * (1 - 1e-12)):
+                return Verdict(False, -1.0, method,
+                               f"G = {self.G} is below the Lyapunov certificate's G = {lg}")
+            if self.k1 != 2.0:
+                return Verdict(False, -1.0, method, f"k₁ = {self.k1}, but (8) gives k₁ = 2")
+            c1 = float(error_structure(self.problem)["c1"])
+            if not math.isclose(self.c1, c1, rel_tol=1e-12, abs_tol=1e-15):
+                return Verdict(False, -1.0, method, f"c₁ = {self.c1}, but the problem gives c₁ = {c1}")
+            if tuple(self.levels) != tuple(self.lyapunov.levels):
+                return Verdict(False, -1.0, method, "the chain's levels are not the Lyapunov certificate's")
             vl = self.lyapunov.verify(full=full)
             if not vl.verified:
                 return Verdict(False, vl.margin, method, f"Lyapunov certificate: {vl.message}",
