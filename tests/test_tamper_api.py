@@ -71,7 +71,8 @@ def sos_cert():
     return cert
 
 
-@pytest.mark.parametrize("name", ["V scaled by 2", "V sign flipped", "levels widened", "m raised", "G lowered"])
+@pytest.mark.parametrize("name", ["V scaled by 2", "V sign flipped", "levels widened", "m raised",
+                                  "G lowered"])
 def test_sos_tampering(sos_cert, name: str) -> None:
     c = sos_cert
     t = {
@@ -103,8 +104,8 @@ def sg_cert():
     return sg
 
 
-@pytest.mark.parametrize("key, factor", [("m", 1.01), ("G", 0.99), ("k1", 0.5), ("c1", 0.5), ("alpha_0", 0.9),
-                                         ("R", 0.9), ("tau", 1.1)])
+@pytest.mark.parametrize("key, factor", [("m", 1.01), ("G", 0.99), ("k1", 0.5), ("c1", 0.5),
+                                         ("alpha_0", 0.9), ("R", 0.9), ("tau", 1.1)])
 def test_semiglobal_tampering(sg_cert, key: str, factor: float) -> None:
     t = dataclasses.replace(sg_cert, **{key: getattr(sg_cert, key) * factor})
     assert not t.verify().verified, key
