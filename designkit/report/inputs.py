@@ -7,7 +7,6 @@ resolved and validated.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+import designkit.limits as _limits
 from designkit.certificates.observer import best_alpha
 from designkit.feedback.law import law_from_dict
 from designkit.feedback.recommended import recommended_law
@@ -109,12 +109,10 @@ def resolve_law(spec: str | None, problem: Problem) -> tuple[Any, str]:
     s = str(spec).strip()
     if s.endswith(".json"):
         path = Path(s)
-        if not path.is_file():
-            raise ValueError(f"law file not found: {s}")
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ValueError(f"law file {s} is not valid JSON: {exc}") from None
+        try:  # bounded size and nesting, UTF-8, no NaN: a file is data (designkit.limits)
+            data = _limits.parse_json(_limits.read_user_text(path, "law file"), f"law file {s[:200]}")
+        except FileNotFoundError:
+            raise ValueError(f"law file not found: {s[:200]}") from None
         try:
             law = law_from_dict(data)
         except (TypeError, KeyError) as exc:
