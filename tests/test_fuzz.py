@@ -163,6 +163,15 @@ def _one_line(msg: str) -> bool:
     return len(lines) <= 2 and len(msg) < 2000  # rich may wrap one message once
 
 
+def _typer_usage_error(err: str) -> bool:
+    """typer's usage error: "Usage: …", "Try '… --help'", then one boxed message (≤ 3 lines)."""
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    if len(lines) < 4 or not lines[0].startswith("Usage:") or not lines[1].startswith("Try "):
+        return False
+    box = [ln for ln in lines[2:] if ln.startswith("│")]
+    return lines[2].startswith("╭") and lines[-1].startswith("╰") and 1 <= len(box) <= 3
+
+
 def classify_call(fn: Callable[[], Any], sentinel: Path, *, bad: bool, seconds: float = 20.0) -> str:
     """Outcome class of an in-process API call on input that is ``bad`` (or arguably fine)."""
     try:
@@ -221,6 +230,8 @@ def classify_cli(args: list[str], sentinel: Path, *, bad: bool, seconds: float =
         if res.exit_code != 2:
             return "wrong_exit"  # exit 1 (or an abort) where 2, a usage error, is due
         err = res.stderr if res.stderr_bytes is not None else res.output
+        if _typer_usage_error(err):
+            return "clean"  # the framework's own usage error: one message in its standard panel
         return "clean" if _one_line(err) else "unclear_message"
     return "clean" if res.exit_code in (0, 1, 2) else "traceback"
 
@@ -653,7 +664,7 @@ _OPTION_STRATEGY = st.tuples(
 @given(opt=_OPTION_STRATEGY)
 def test_hypothesis_bad_option_values_exit_2(tmp_path_factory: Any, opt: tuple[list[str], str]) -> None:
     cmd, value = opt
-    if cmd[-1] == "--seed" and value in ("-0", "0.0", "-0.0"):
+    if cmd[-1] == "--seed" and value in ("0", "-0"):
         return  # seed 0 is valid
     tmp = tmp_path_factory.mktemp("o")
     assert classify_cli([*cmd, value], tmp / "SENTINEL", bad=True) == "clean", opt

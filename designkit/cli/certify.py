@@ -153,8 +153,8 @@ def lyapunov(
     with user_errors():
         if degree not in (2, 4, 6, 8):
             raise ValueError(f"--degree must be 2, 4, 6 or 8; got {degree}")
-        check_number("--rho-in", rho_in, positive=True)
-        check_number("--rho-max", rho_max, positive=True)
+        check_number("--rho-in", rho_in, positive=True, maximum=1e6)
+        check_number("--rho-max", rho_max, positive=True, maximum=1e6)
         if rho_in is not None and rho_max is not None and not rho_in < rho_max:
             raise ValueError(f"--rho-in must be < --rho-max; got {rho_in} and {rho_max}")
         prob, lw, src = resolve_inputs(problem, law)
