@@ -272,9 +272,19 @@ class DecayRateCertificate:
     system: StateAffineSystem | None = None
 
     def verify(self) -> Verdict:
-        """Re-derive the rate from P alone (Cholesky, numpy eigenvalues), independent of the SDP."""
-        method = ("M(uᵢ) = A + uᵢB − KC recomputed from the system and the public K, uᵢ; Cholesky of P "
-                  "and eigenvalues of L⁻¹(M'P + PM)L⁻ᵀ (numpy), per input")
+        """Re-derive the rate from P and the public fields, independent of the SDP.
+
+        M(uᵢ) = A + uᵢB − KC is recomputed from the system and the public K, uᵢ (the stored Ms must
+        equal it), the rate P certifies is recomputed (Cholesky, numpy eigenvalues) and must reach
+        ``decay_rate``, the spectral rates and ``upper_bound`` are recomputed, and a run whose every
+        SDP solve failed (status ``solver_error``) is not verified.
+
+        Returns
+        -------
+        Verdict
+            The certified rate as margin.
+        """
+        method = "Cholesky of P and eigenvalues of L⁻¹(M'P + PM)L⁻ᵀ (numpy), per input"
         if self.P is None:
             return Verdict(False, None, "no P", self.message)
         if self.status in ("solver_error", "failed"):

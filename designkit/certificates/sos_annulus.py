@@ -479,7 +479,6 @@ def _verify_sos(cert: SOSLyapunovCertificate) -> Verdict:
     if bound:
         return Verdict(False, None, "exact rational SOS re-verification", bound,
                        {"checks": checks, "duration_s": time.perf_counter() - t0})
-    checks["public_fields_bound"] = True
     return Verdict(
         verified=bool(ok),
         margin=mf,
