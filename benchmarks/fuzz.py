@@ -91,7 +91,7 @@ def main() -> int:
     @given(opt=tf._OPTION_STRATEGY)
     def options(opt: tuple[list[str], str]) -> None:
         cmd, value = opt
-        if cmd[-1] == "--seed" and value in ("0", "-0"):
+        if cmd[-1] == "--seed" and value in ("0", "-0", "0.0", "-0.0"):
             return
         tmp = fresh()
         record("cli option", tf.classify_cli([*cmd, value], tmp / "SENTINEL", bad=True), opt)

@@ -238,7 +238,7 @@ def read_user_text(path: Any, what: str = "file") -> str:
     from pathlib import Path
 
     p = Path(path)
-    label = _short(str(p))
+    label = _short(str(p), 1024)
     try:
         is_file = p.is_file()
         size = p.stat().st_size if is_file else 0

@@ -664,7 +664,7 @@ _OPTION_STRATEGY = st.tuples(
 @given(opt=_OPTION_STRATEGY)
 def test_hypothesis_bad_option_values_exit_2(tmp_path_factory: Any, opt: tuple[list[str], str]) -> None:
     cmd, value = opt
-    if cmd[-1] == "--seed" and value in ("0", "-0"):
+    if cmd[-1] == "--seed" and value in ("0", "-0", "0.0", "-0.0"):
         return  # seed 0 is valid
     tmp = tmp_path_factory.mktemp("o")
     assert classify_cli([*cmd, value], tmp / "SENTINEL", bad=True) == "clean", opt

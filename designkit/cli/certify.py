@@ -14,7 +14,15 @@ import typer
 from rich.table import Table
 
 from designkit.cli import certify_semiglobal
-from designkit.cli.common import PROBLEM_HELP, check_number, console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    ALPHA_MAX,
+    PROBLEM_HELP,
+    check_number,
+    console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 certify_app = typer.Typer(name="certify", no_args_is_help=True,
                           help="Certificates: observer LMIs, local stability, Lyapunov/SOS, α₀.")
@@ -45,7 +53,7 @@ def observer(
     from designkit.certificates.observer import observer_certificates, synthesize_gain
 
     with user_errors():
-        check_number("--alpha", alpha, positive=True)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         for ui in u or []:
             check_number("--u", ui)
         prob, _, _ = resolve_inputs(problem, with_law=False)
@@ -114,7 +122,7 @@ def local(
     from designkit.certificates.local import local_stability
 
     with user_errors():
-        check_number("--alpha", alpha, positive=True)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         prob, lw, src = resolve_inputs(problem, law)
         res = local_stability(prob, lw, alpha=alpha)
     d = res.to_dict()

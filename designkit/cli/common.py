@@ -16,7 +16,8 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-__all__ = ["console", "err_console", "to_jsonable", "print_json", "user_errors", "PROBLEM_HELP",
+__all__ = ["ALPHA_MAX", "NUMBER_MAX", "console", "err_console", "to_jsonable", "print_json", "user_errors",
+           "PROBLEM_HELP",
            "resolve_inputs", "run_with_json"]
 
 console = Console()
@@ -154,6 +155,16 @@ def one_line(exc: BaseException, limit: int = 400) -> str:
     return text if len(text) <= limit else text[: limit - 40] + " … " + text[-37:]
 
 
+ALPHA_MAX = 1e6
+"""The largest observer gain α an option accepts (beyond it the error dynamics are stiff past
+float64 and every certificate fails for numerical reasons, not for the mathematics)."""
+
+
+NUMBER_MAX = 1e7
+"""The largest magnitude a real-valued option accepts (horizons, radii, levels, tolerances, initial
+states): beyond it a computation is meaningless in float64 or runs for hours."""
+
+
 def check_number(name: str, value: Any, *, positive: bool = False, nonneg: bool = False,
                  finite: bool = True, integer: bool = False, minimum: float | None = None,
                  maximum: float | None = None) -> None:
@@ -193,6 +204,8 @@ def check_number(name: str, value: Any, *, positive: bool = False, nonneg: bool 
         raise ValueError(f"{name} must be ≥ 0; got {value}")
     if minimum is not None and value < minimum:
         raise ValueError(f"{name} must be ≥ {minimum:g}; got {value}")
+    if maximum is None and not integer and abs(value) > NUMBER_MAX:
+        raise ValueError(f"{name} must have magnitude ≤ {NUMBER_MAX:g}; got {str(value)[:40]}")
     if maximum is not None and value > maximum:
         raise ValueError(f"{name} must be ≤ {maximum:g}; got {str(value)[:40]}")
 

@@ -7,7 +7,15 @@ from typing import Any
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, check_number, console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    ALPHA_MAX,
+    PROBLEM_HELP,
+    check_number,
+    console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def _show(data: dict[str, Any]) -> None:
@@ -62,7 +70,7 @@ def observability(
     from designkit.observability.diagnostics import summary
 
     with user_errors():
-        check_number("--alpha", alpha, positive=True)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         data = summary(prob, alpha=alpha)
     if json_out:

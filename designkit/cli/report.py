@@ -11,6 +11,7 @@ from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeEl
 from rich.table import Table
 
 from designkit.cli.common import (
+    ALPHA_MAX,
     PROBLEM_HELP,
     check_number,
     check_output_dir,
@@ -66,7 +67,7 @@ def report(
             progress.update(t, total=n, completed=i, status=f"{name}")
 
     with user_errors():
-        check_number("--alpha", alpha, positive=True)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         check_output_dir("--out", out)
         if cache is not None:
             check_output_dir("--cache", cache)

@@ -9,6 +9,7 @@ import typer
 from rich.table import Table
 
 from designkit.cli.common import (
+    ALPHA_MAX,
     PROBLEM_HELP,
     check_number,
     check_output_path,
@@ -57,7 +58,7 @@ def simulate_cmd(
 
     with user_errors():
         check_output_path("--plot", plot, (".png", ".svg", ".pdf"))
-        check_number("--alpha", alpha, positive=True)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         check_number("--t-final", t_final, positive=True)
         check_number("--target-tol", target_tol, positive=True)
         check_number("--eps-tol", eps_tol, positive=True)

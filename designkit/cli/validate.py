@@ -8,6 +8,7 @@ from rich.table import Table
 
 import designkit.limits as _limits
 from designkit.cli.common import (
+    ALPHA_MAX,
     PROBLEM_HELP,
     check_number,
     check_seed,
@@ -47,7 +48,7 @@ def validate_cmd(
         check_number("--samples", samples, minimum=1, maximum=_limits.LIMITS.max_samples)
         check_number("--threshold-samples", threshold_samples, minimum=1, maximum=_limits.LIMITS.max_samples)
         check_seed("--seed", seed)
-        check_number("--alpha", alpha, positive=True)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         check_number("--psi", psi, positive=True)
         check_number("--level", level, positive=True)
         check_number("--outer-level", outer_level, positive=True)

@@ -104,7 +104,7 @@ def load_toml_problem(path: str | Path) -> Problem:
     """
     p = Path(path)
     text = read_user_text(p, "problem file")
-    label = _short_repr(str(p))[1:-1]
+    label = str(p) if len(str(p)) <= 1024 else str(p)[:1000] + "…"  # never echo a huge path whole
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
