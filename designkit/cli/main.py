@@ -11,7 +11,18 @@ from __future__ import annotations
 import typer
 
 from designkit import __version__
-from designkit.cli import certify, check, derive, observability, prove, report, simulate, synthesize, validate
+from designkit.cli import (
+    certify,
+    check,
+    derive,
+    observability,
+    prove,
+    report,
+    simulate,
+    sweep,
+    synthesize,
+    validate,
+)
 
 app = typer.Typer(
     name="designkit",
@@ -36,7 +47,7 @@ def _main(
     """designkit: every step of the paper, executable."""
 
 
-for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report, check):
+for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report, sweep, check):
     _module.register(app)
 
 

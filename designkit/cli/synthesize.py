@@ -36,7 +36,11 @@ def synthesize_cmd(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
-    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed."""
+    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed.
+
+    JSON keys: status, message, theta, theta_start, cost_start, cost, iterations, solve_time_s,
+    training, law, evaluation (null with --n-eval 0), out, certified (the GAS certificate).
+    """
     # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
     from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
     from designkit.feedback import save_law, smooth_step_law, synthesize
