@@ -44,7 +44,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("limits",),        # the resource limits and bounded readers of user files (issue 17)
 )
 
-MAX_LOCAL_IMPORTS = 15
+MAX_LOCAL_IMPORTS = 16  # the CLI commands' lazy imports (one more for `designkit check`, issue 17)
 
 _RANK = {name: i for i, layer in enumerate(LAYERS) for name in layer}
 
