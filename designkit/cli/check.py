@@ -26,6 +26,9 @@ def check(
 ) -> None:
     """Re-verify a written certificate.json from its public fields (exit 0 only if all verify).
 
+    JSON keys: certificate (the file), verified (every check verified), checks (one object per
+    certificate: name, verified, reason, recomputed).
+
     Parameters
     ----------
     certificate : Path
