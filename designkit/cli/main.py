@@ -11,7 +11,18 @@ from __future__ import annotations
 import typer
 
 from designkit import __version__
-from designkit.cli import certify, derive, observability, prove, report, simulate, sweep, synthesize, validate
+from designkit.cli import (
+    certify,
+    check,
+    derive,
+    observability,
+    prove,
+    report,
+    simulate,
+    sweep,
+    synthesize,
+    validate,
+)
 
 app = typer.Typer(
     name="designkit",
@@ -22,17 +33,21 @@ app = typer.Typer(
 )
 
 
-@app.callback()
-def _main(
-    version: bool = typer.Option(False, "--version", help="Print the designkit version and exit."),
-) -> None:
-    """designkit: every step of the paper, executable."""
-    if version:
+def _version(value: bool) -> None:
+    if value:
         typer.echo(__version__)
         raise typer.Exit()
 
 
-for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report, sweep):
+@app.callback()
+def _main(
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_version,
+                                 help="Print the designkit version and exit."),
+) -> None:
+    """designkit: every step of the paper, executable."""
+
+
+for _module in (derive, prove, observability, simulate, synthesize, certify, validate, report, sweep, check):
     _module.register(app)
 
 

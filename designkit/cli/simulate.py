@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -11,8 +10,22 @@ import numpy as np
 import typer
 from rich.table import Table
 
+import designkit.limits as _limits
 from designkit import observers
-from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    ALPHA_MAX,
+    PROBLEM_HELP,
+    check_number,
+    check_output_path,
+    check_seed,
+    console,
+    err_console,
+    exclusive,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
+from designkit.limits import parse_json, read_user_text
 
 LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
             "path of a law .json file.")
@@ -35,9 +48,12 @@ def _states_from(first: str, extras: list[str], n: int, name: str) -> np.ndarray
         path = Path(first)
         if not path.is_file():
             raise ValueError(f"{flag}: file not found: {first}")
-        try:
+        if path.stat().st_size > _limits.LIMITS.max_file_bytes:
+            raise ValueError(f"{flag}: {first} is larger than max_file_bytes = "
+                             f"{_limits.LIMITS.max_file_bytes}")
+        try:  # data, never code: no pickles, JSON through the bounded parser
             data = np.load(path, allow_pickle=False) if first.endswith(".npy") else \
-                np.array(json.loads(path.read_text()), dtype=float)
+                np.array(parse_json(read_user_text(path, "initial-state file"), first), dtype=float)
         except (OSError, ValueError, TypeError) as exc:
             raise ValueError(f"{flag}: cannot read {first} as an array of numbers: {exc}") from None
         arr = np.asarray(data, dtype=float)
@@ -72,7 +88,7 @@ def simulate_cmd(
         help="Observer parameter α > 0 of K = (αI + A')C' (required for the drone; other problems "
              "default to the gain designed by LMI, `designkit certify observer`)."),
     x0: tuple[float, float, float] = typer.Option(
-        None, "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's)."
+        None, "--x0", help="Initial (x, y, θ) of the drone (default: Figure 2's 3 5 π/4)."
     ),
     z0: str = typer.Option(
         None, "--z0", callback=_remember,
@@ -116,8 +132,19 @@ def simulate_cmd(
 
     warn = ""
     with user_errors():
-        if plot is not None and Path(plot).suffix.lower() not in (".png", ".svg", ".pdf"):
-            raise ValueError(f"--plot must end in .png, .svg or .pdf; got {plot!r}")
+        check_output_path("--plot", plot, (".png", ".svg", ".pdf"))
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
+        check_number("--t-final", t_final, positive=True)
+        check_number("--target-tol", target_tol, positive=True)
+        check_number("--eps-tol", eps_tol, positive=True)
+        check_number("--noise-sigma", noise_sigma, nonneg=True)
+        check_number("--bias", bias)
+        check_seed("--seed", seed)
+        for v in x0 or ():
+            check_number("--x0", v)
+        if method not in ("auto", "dop853", "dopri5"):
+            raise ValueError(f"--method must be auto, dop853 or dopri5; got {method[:40]!r}")
+        exclusive(**{"--x0": x0, "--z0": z0})
         prob, lw, _ = resolve_inputs(problem, law)
         n = prob.system.n
         extras = list(ctx.args)
@@ -140,8 +167,6 @@ def simulate_cmd(
             if not is_drone:
                 raise ValueError(f"--zhat0 is required for {prob.name!r} ({n} numbers)")
             given["zhat0"] = np.array([[-7.0, 5.0, 4.0]])
-        if "z0" in given and x0 is not None:
-            raise ValueError("give --x0 or --z0, not both")
         if "z0" not in given and x0 is None and not is_drone and planar_frame(prob) is None:
             raise ValueError(f"--z0 is required for {prob.name!r} ({n} numbers; it has no planar "
                              "frame (x, y, θ) for --x0)")
