@@ -9,29 +9,29 @@ such inputs into a one-line :class:`LimitError` (a ``ValueError``, so the CLI ex
 The limits are module-level defaults collected in :data:`LIMITS`.  Raise one for a session with
 :func:`set_limits` (``set_limits(max_dimension=40)``) or for a process with the environment
 variable ``DESIGNKIT_LIMIT_<NAME>`` (``DESIGNKIT_LIMIT_MAX_DIMENSION=40``), read when this module
-is first imported.  The defaults are sized so that every check passes on the 2-core, 8 GiB
+is first imported.  The defaults are sized so that every check passes on the 2-core, 24 GiB
 machine designkit is benchmarked on within about a minute (README, "Security and limits").
 
-==========================  =======  =======================================================
-name                        default  what it bounds
-==========================  =======  =======================================================
-``max_dimension``           12       n, the state dimension of (5)
-``max_outputs``             12       p, the rows of C
-``max_symbolic_dimension``  5        n for the symbolic det / rank computations (singular set)
-``max_degree``              16       total degree of a polynomial (relations, SOS V, cell ρ)
-``max_sdp_size``            400      side of the largest PSD block of one SDP (n·vertices ...)
-``max_sdp_variables``       20000    scalar decision variables of one SDP
-``max_cells``               200000   leaves of an interval cell subdivision
-``max_expression_length``   2000     characters of one expression string
-``max_expression_nodes``    500      nodes of its Python syntax tree
-``max_expression_depth``    40       nesting depth of that tree
-``max_exponent``            32       |k| of an integer power ``e**k``
-``max_integer_digits``      30       digits of an integer literal (and of a number's value)
-``max_number_digits``       2000     digits of an exact rational produced while building
-``max_file_bytes``          1000000  size of a problem, law, cache or certificate file
-``max_json_depth``          32       nesting depth of a JSON or TOML document
-``max_samples``             10000000 trajectories / samples requested from one command
-==========================  =======  =======================================================
+==========================  ========  =======================================================
+name                        default   what it bounds
+==========================  ========  =======================================================
+``max_dimension``           12        n, the state dimension of (5)
+``max_outputs``             12        p, the rows of C
+``max_symbolic_dimension``  5         n for the symbolic det / rank computations (singular set)
+``max_degree``              16        total degree of a polynomial (relations, SOS V, cell ρ)
+``max_sdp_size``            400       side of the largest PSD block of one SDP (n·vertices ...)
+``max_sdp_variables``       20000     scalar decision variables of one SDP
+``max_cells``               200000    leaves of an interval cell subdivision
+``max_expression_length``   2000      characters of one expression string
+``max_expression_nodes``    500       nodes of its Python syntax tree
+``max_expression_depth``    40        nesting depth of that tree
+``max_exponent``            32        |k| of an integer power ``e**k``
+``max_integer_digits``      30        digits of an integer literal (and of a number's value)
+``max_number_digits``       2000      digits of an exact rational produced while building
+``max_file_bytes``          1000000   size of a problem, law, cache or certificate file
+``max_json_depth``          32        nesting depth of a JSON or TOML document
+``max_samples``             10000000  trajectories / samples requested from one command
+==========================  ========  =======================================================
 """
 
 from __future__ import annotations
