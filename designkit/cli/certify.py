@@ -55,10 +55,12 @@ def observer(
     is designed by :func:`designkit.observers.design_observer` (exit 1 when none exists; the
     certificate of why is printed).
 
-    JSON keys (the drone): alpha, inputs, decay_rate, spectral_abscissa, P, polytope (the ±u_max
-    dual), identity_10, status, message, solve_time_s, verified, verdict, verification,
-    gain_synthesis (only with --synthesize).  Another problem: the keys of
-    :meth:`designkit.observers.ObserverDesign.to_dict` and verified.
+    For a problem other than the drone the JSON has the keys of
+    :meth:`designkit.observers.ObserverDesign.to_dict` and ``verified``; for the drone:
+
+    JSON keys: alpha, inputs, decay_rate, spectral_abscissa, P, polytope (the ±u_max dual),
+    identity_10, status, message, solve_time_s, verified, verdict, verification, gain_synthesis
+    (only with --synthesize).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.observer import observer_certificates, synthesize_gain
