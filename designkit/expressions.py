@@ -205,6 +205,20 @@ def parse_expression(
     ------
     ExpressionError
         One line ``"<where>: ...: '<token>'"`` for anything outside the grammar or a limit.
+
+    Examples
+    --------
+    Decimals become exact rationals; a call outside the whitelist is refused before anything runs:
+
+    >>> import sympy as sp
+    >>> from designkit.expressions import parse_expression
+    >>> z1, z2, z3 = sp.symbols("z1 z2 z3")
+    >>> parse_expression("z1 - z2**2 - 0.5*z3", [z1, z2, z3], polynomial=True)
+    z1 - z2**2 - z3/2
+    >>> parse_expression("__import__('os').system('true')", [z1], where="p.toml: relations[0]")
+    Traceback (most recent call last):
+    ...
+    designkit.expressions.ExpressionError: p.toml: relations[0]: only calls of the functions ...
     """
     free = symbols is None
     names = {} if free else dict(symbols) if isinstance(symbols, Mapping) else {str(s): s for s in symbols}

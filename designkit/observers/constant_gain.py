@@ -55,6 +55,16 @@ def validate_alpha(alpha: Any) -> float:
     ------
     ValueError
         If ``alpha`` is not a real number (booleans and strings included), or is not finite and > 0.
+
+    Examples
+    --------
+    >>> from designkit.observers import validate_alpha
+    >>> validate_alpha(3)
+    3.0
+    >>> validate_alpha("3")
+    Traceback (most recent call last):
+    ...
+    ValueError: alpha must be a positive finite number; got alpha='3'
     """
     if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.integer | np.floating):
         raise ValueError(f"alpha must be a positive finite number; got alpha={str(alpha)[:40]!r}")
@@ -153,6 +163,22 @@ class ConstantGainObserver:
         -------
         ConstantGainObserver
             The family, named ``"paper"``.
+
+        Examples
+        --------
+        The drone's gain at α = 3 is K' = (3, 2, 0), and the symmetric part of A + uB − KC is
+        −α e₁₁ for every u (identity (10)):
+
+        >>> from designkit.observers import ConstantGainObserver
+        >>> from designkit.problems import drone
+        >>> obs = ConstantGainObserver.paper(drone().system)
+        >>> obs.at(3.0).ravel()
+        array([3., 2., 0.])
+        >>> M = obs.error_matrix(0.0, 3.0)
+        >>> (M + M.T) / 2
+        array([[-3.,  0.,  0.],
+               [ 0.,  0.,  0.],
+               [ 0.,  0.,  0.]])
         """
         return cls(system, system.A.T @ system.C.T, system.C.T.copy(), name="paper")
 
