@@ -20,7 +20,6 @@ name                        default   what it bounds
 ``max_symbolic_dimension``  5         n for the symbolic det / rank computations (singular set)
 ``max_degree``              16        total degree of a polynomial (relations, SOS V, cell ρ)
 ``max_sdp_size``            400       side of the largest PSD block of one SDP (n·vertices ...)
-``max_sdp_variables``       20000     scalar decision variables of one SDP
 ``max_cells``               200000    leaves of an interval cell subdivision
 ``max_expression_length``   2000      characters of one expression string
 ``max_expression_nodes``    500       nodes of its Python syntax tree
@@ -64,8 +63,6 @@ class Limits:
         Total degree of a polynomial (relations, V).
     max_sdp_size : int
         Side of the largest PSD block of one SDP.
-    max_sdp_variables : int
-        Scalar decision variables of one SDP.
     max_cells : int
         Leaves of an interval cell subdivision.
     max_expression_length : int
@@ -93,7 +90,6 @@ class Limits:
     max_symbolic_dimension: int = 5
     max_degree: int = 16
     max_sdp_size: int = 400
-    max_sdp_variables: int = 20_000
     max_cells: int = 200_000
     max_expression_length: int = 2_000
     max_expression_nodes: int = 500

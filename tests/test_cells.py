@@ -187,3 +187,15 @@ def test_feedback_field_reads_the_injection_from_the_observer():
     bad = ConstantGainObserver(s, K0=[[0.0], [2.0], [0.0]], K1=[[1.0], [1.0], [0.0]])
     with pytest.raises(ValueError, match="depends on α"):
         feedback_field(p, bad)
+
+
+def test_cell_budget_above_the_limit_is_refused_before_any_work() -> None:
+    import designkit.limits as limits
+    from designkit.feedback import recommended_law
+    from designkit.problems import drone
+
+    prob = drone()
+    with pytest.raises(limits.LimitError, match="max_cells"):
+        certify_lyapunov_cells(prob, recommended_law(prob), max_cells=limits.LIMITS.max_cells + 1)
+    with pytest.raises(ValueError, match="max_cells"):
+        certify_lyapunov_cells(prob, recommended_law(prob), max_cells=0)

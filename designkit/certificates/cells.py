@@ -45,6 +45,7 @@ from designkit.certificates.intervals import Interval, compile_interval, compile
 from designkit.certificates.strict import h_range, strict_lyapunov_candidate
 from designkit.expressions import as_expression
 from designkit.feedback.law import FeedbackLaw
+from designkit.limits import check_limit
 from designkit.systems import Problem
 
 __all__ = [
@@ -556,12 +557,17 @@ def certify_lyapunov_cells(
         If the law is not a FeedbackLaw or has no interval enclosure, the levels are not
         0 < c_in < c_out, V has symbols other than xt, yt, or the problem has no feedback
         system (9).
+    LimitError
+        If ``max_cells`` exceeds the limit ``max_cells`` of :mod:`designkit.limits`.
     """
     t0 = time.perf_counter()
     if executor is not None and not callable(getattr(executor, "map", None)):
         raise ValueError(f"executor must have a map(fn, items) method; got {type(executor).__name__}")
     if isinstance(batch_cells, bool) or not isinstance(batch_cells, int) or batch_cells < 1:
         raise ValueError(f"batch_cells must be a positive integer; got batch_cells={batch_cells!r}")
+    if isinstance(max_cells, bool) or not isinstance(max_cells, int) or max_cells < 1:
+        raise ValueError(f"max_cells must be a positive integer; got max_cells={max_cells!r}")
+    check_limit("max_cells", max_cells, "the cell budget max_cells")
     ff = feedback_field(problem)
     if not isinstance(law, FeedbackLaw):
         raise ValueError(f"law must be a FeedbackLaw; got {type(law).__name__}")
