@@ -68,6 +68,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import sympy as sp
 
 from designkit.certificates.base import Verdict
 from designkit.certificates.cells import (
@@ -79,9 +80,12 @@ from designkit.certificates.cells import (
     CellLyapunovCertificate,
     _Engine,
     _leaf_boxes,
+    certify_lyapunov_cells,
     certify_strict_lyapunov,
     derived_expressions,
     feedback_field,
+    harmonic_h_range,
+    harmonic_lyapunov_candidate,
 )
 from designkit.certificates.intervals import Interval, compile_mpmath_iv
 from designkit.certificates.semiglobal import error_structure
@@ -89,12 +93,36 @@ from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
 __all__ = [
+    "ARGUMENT",
     "kappa_psi",
     "kappa_upper",
     "band_alpha0",
     "DissipationCertificate",
+    "choose_kappa_harmonic",
+    "certify_kappa_lyapunov",
     "dissipation_certificate",
 ]
+
+
+#: The argument of the module docstring as (step, inequality, what it rests on, tolerance) — the
+#: page prints it as a table.
+ARGUMENT: tuple[tuple[str, str, str, str], ...] = (
+    ("(i) dissipation", "d‖ε‖²/dt = −2αε₁²  ⇒  ‖ε(t)‖ ≤ ψ and ∫_{t₀}^∞ ε₁² dt ≤ ψ²/(2α)",
+     "identity (10): sym(A + uB − KC) = −αC'C for every u ∈ [u_min, u_max]",
+     "exact (sympy, affine in u, checked at both ends)"),
+    ("(ii) pointwise growth", "dW/dt = −ℓ − k₁ε₁g ≤ κ_ψ(g, ℓ) ε₁² for |ε₁| ≤ ψ, ℓ > 0",
+     "AM–GM k₁|g||e| ≤ ℓ + (k₁g)²e²/(4ℓ); the edge |e| = ψ when k₁|g|ψ < 2ℓ",
+     "exact inequality; κ_ψ is the sharp constant (brute-force test)"),
+    ("(ii') cell bound", "κ_ψ ≤ κ_ψ(sup|g|, inf ℓ) on a cell",
+     "κ_ψ increases with |g|, decreases with ℓ",
+     "outward-rounded numpy intervals, re-evaluated in mpmath.iv; true κ_j ∈ [κ̂_j, κ_j]"),
+    ("(iii) band crossing", "δ_j ≤ κ_j ∫_{s_j}^{s'_j} ε₁² dt,  Σ_j δ_j/κ_j ≤ ∫_0^∞ ε₁² dt",
+     "continuity of W(ẑ(t)); the crossings of the bands are disjoint; W(Π(ẑ(0))) ≤ c_in",
+     "exact"),
+    ("(iv) threshold", "α > α₀ = ψ²/(2Φ), Φ = Σ δ_j/κ_j  ⇒  Π(ẑ(t)) ∈ D_{k+1} for all t ≥ 0",
+     "(i) + (iii); convergence then by Sections 3.2 and 3.1",
+     "Φ rounded down, α₀ rounded up and moved up by 1e−9 relative (α = α₀ is covered)"),
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -702,6 +730,144 @@ def _band_max(edges: np.ndarray, w_lo: np.ndarray, w_hi: np.ndarray, kap: np.nda
 # ---------------------------------------------------------------------------------------------
 
 
+def choose_kappa_harmonic(problem: Problem, law: FeedbackLaw, level: float, outer_ratio: float, *,
+                          order: int = 4, h_bound: float = 0.6, n_rho: int = 12, n_phi: int = 256
+                          ) -> dict[str, Any]:
+    """Choose W = ρ²(1 + h(φ)) (h of order J) for the smallest κ by a second-order cone program.
+
+    On samples of the ρ-annulus [√level, √(q·level(1 + h_b)/(1 − h_b))] (it contains the
+    W-annulus for every |h| ≤ h_b), ℓ_i = −L_f W and g_i = ∂W/∂x̃ are affine in the coefficients
+    of h, so max_i g_i²/ℓ_i (the hint's κ, step (ii) without the ψ cap) is a convex function of
+    them (quadratic over linear).  The program minimizes s subject to g_i² ≤ s ℓ_i (rotated cones),
+    ℓ_i ≥ 10⁻³ and |h| ≤ h_b on a φ grid (cvxpy + Clarabel).  Used only to choose: the numbers the
+    bound rests on are certified afterwards by cells.
+
+    Parameters
+    ----------
+    problem, law : Problem, FeedbackLaw
+        The feedback system (9).
+    level : float
+        The disc x̄² + ȳ² ≤ level inside D_k.
+    outer_ratio : float
+        q = c_out/c_in.
+    order : int
+        J, the order of the trigonometric polynomial h (≤ 4: the simulator's monitor of W).
+    h_bound : float
+        h_b < 1 (W > 0 off the target).
+    n_rho, n_phi : int
+        Sample grid of the ρ-annulus.
+
+    Returns
+    -------
+    dict
+        ``status`` (the solver's), ``coeffs`` (a₁, b₁, …, rounded to float32, exact in W),
+        ``kappa_sampled`` (s at the optimum), ``solve_time_s``.
+
+    Raises
+    ------
+    ValueError
+        If ``order`` is not in 1..4 or ``h_bound`` not in (0, 1).
+    """
+    import cvxpy as cp  # heavy: only when a W is chosen here
+
+    if int(order) != order or not 1 <= order <= 4:
+        raise ValueError(f"order must be an integer in 1..4; got {order!r}")
+    if not 0 < h_bound < 1:
+        raise ValueError(f"h_bound must lie in (0, 1); got {h_bound!r}")
+    t0 = time.perf_counter()
+    ff = feedback_field(problem)
+    t1, t2 = ff.target
+    f0 = sp.lambdify([XT, YT], list(ff.f0), "numpy")
+    f1 = sp.lambdify([XT, YT], list(ff.f1), "numpy")
+    phi = np.linspace(0, 2 * np.pi, n_phi, endpoint=False)
+    rr = np.linspace(math.sqrt(level), math.sqrt(outer_ratio * level * (1 + h_bound) / (1 - h_bound)),
+                     n_rho)
+    R_, P_ = np.meshgrid(rr, phi)
+    xb, yb, ph = (R_ * np.sin(P_)).ravel(), (R_ * np.cos(P_)).ravel(), P_.ravel()
+    xt, yt = xb + t1, yb + t2
+    u = law(xt, yt)
+    a0, a1 = f0(xt, yt), f1(xt, yt)
+    fx = np.broadcast_to(a0[0], xt.shape) + u * np.broadcast_to(a1[0], xt.shape)
+    fy = np.broadcast_to(a0[1], xt.shape) + u * np.broadcast_to(a1[1], xt.shape)
+    rrd = xb * fx + yb * fy      # ρρ̇
+    r2p = yb * fx - xb * fy      # ρ²φ̇
+    J = int(order)
+    Hc = np.column_stack([f(j * ph) for j in range(1, J + 1) for f in (np.cos, np.sin)])
+    Hp = np.column_stack([d for j in range(1, J + 1)
+                          for d in (-j * np.sin(j * ph), j * np.cos(j * ph))])
+    c = cp.Variable(2 * J)
+    s = cp.Variable()
+    h = Hc @ c
+    hp = Hp @ c
+    ell = -(cp.multiply(2 * rrd, 1 + h) + cp.multiply(hp, r2p))
+    g = cp.multiply(2 * xb, 1 + h) + cp.multiply(hp, yb)   # ∂W/∂x̄ = 2x̄(1 + h) + h'ȳ
+    phg = np.linspace(0, 2 * np.pi, 512, endpoint=False)
+    Hg = np.column_stack([f(j * phg) for j in range(1, J + 1) for f in (np.cos, np.sin)])
+    cons = [cp.SOC(s + ell, cp.vstack([2 * g, s - ell])), Hg @ c <= h_bound, Hg @ c >= -h_bound,
+            ell >= 1e-3]
+    prob = cp.Problem(cp.Minimize(s), cons)
+    try:
+        prob.solve(solver="CLARABEL")
+        status = str(prob.status)
+    except cp.error.SolverError as exc:
+        status = f"solver_error: {exc}"
+    if c.value is None or status not in ("optimal", "optimal_inaccurate"):
+        return {"status": status, "coeffs": None, "kappa_sampled": math.inf,
+                "solve_time_s": time.perf_counter() - t0}
+    coeffs = [float(np.float32(v)) for v in c.value]
+    return {"status": status, "coeffs": coeffs, "kappa_sampled": float(s.value),
+            "solve_time_s": time.perf_counter() - t0, "order": J, "h_bound": h_bound,
+            "samples": int(len(xb)), "method": "SOCP min max g²/ℓ (cvxpy + Clarabel)"}
+
+
+def certify_kappa_lyapunov(problem: Problem, law: FeedbackLaw, level: float, outer_ratio: float, *,
+                           quick: bool = False) -> CellLyapunovCertificate:
+    """W chosen by :func:`choose_kappa_harmonic`, certified on its annulus by interval cells.
+
+    D_k = {W ≤ c_in}, c_in = level·(1 + h⁺) ⊇ the disc x̄² + ȳ² ≤ level (h⁺ a rigorous upper
+    bound of h), D_{k+1} = {W ≤ q c_in}.  When the program fails, the linear-program family of
+    :func:`certify_strict_lyapunov` is used and the certificate's data say so
+    (``data["w_choice"]``).
+
+    Parameters
+    ----------
+    problem, law : Problem, FeedbackLaw
+        The feedback system (9).
+    level : float
+        The disc level.
+    outer_ratio : float
+        q = c_out/c_in.
+    quick : bool
+        Coarser cells.
+
+    Returns
+    -------
+    CellLyapunovCertificate
+        Its ``data`` holds ``harmonics``, ``family`` ("kappa-harmonic" or the fallback's) and
+        ``w_choice`` (the program's record).
+    """
+    choice = choose_kappa_harmonic(problem, law, level, outer_ratio)
+    if choice["coeffs"] is None:
+        cert = certify_strict_lyapunov(problem, law, level, 1.0, outer_ratio=outer_ratio,
+                                       quick=quick, family="harmonic")
+        cert.data["w_choice"] = {**choice, "fallback": "the LP harmonic family (the SOCP failed)"}
+        return cert
+    coeffs = np.array(choice["coeffs"])
+    hm, hp = harmonic_h_range(coeffs)
+    W = harmonic_lyapunov_candidate(problem, coeffs)
+    c_in = level * (1 + hp)
+    c_out = outer_ratio * c_in
+    kw: dict[str, Any] = {"box_half_width": math.sqrt(c_out / (1 + hm)) * 1.02 + 1e-9}
+    if quick:
+        kw.update(n_initial=32, max_cells=40_000, max_depth=6)
+    cert = certify_lyapunov_cells(problem, law, W, (c_in, c_out), sandwich=(1 + hm, 1 + hp), **kw)
+    cert.data.update({"construction": "W = rho^2 (1 + sum_j a_j cos(j phi) + b_j sin(j phi))",
+                      "harmonics": coeffs.tolist(), "h_range": [hm, hp], "family": "kappa-harmonic",
+                      "disc_level": level, "w_choice": choice,
+                      "inner_level_rule": "c_in = level·(1 + h⁺): W ≤ ρ²(1 + h⁺) ≤ c_in on the disc"})
+    return cert
+
+
 def dissipation_certificate(
     problem: Problem,
     law: FeedbackLaw,
@@ -715,7 +881,7 @@ def dissipation_certificate(
     max_cells: int = 60_000,
     theta: float = 0.9,
     quick: bool = False,
-    family: str = "harmonic",
+    family: str = "kappa",
 ) -> DissipationCertificate:
     """Certify α₀ by steps (i)–(iv) of the module docstring for B = {Π(ẑ(0)) ∈ D_k, ‖ε(0)‖ ≤ ψ}.
 
@@ -745,7 +911,9 @@ def dissipation_certificate(
     quick : bool
         Coarser parent cells and one refinement level (a few seconds).
     family : str
-        Strict-W family passed to :func:`certify_strict_lyapunov` ("harmonic", "beta", "auto").
+        How W is chosen when it is constructed here: "kappa" (default,
+        :func:`certify_kappa_lyapunov`: the harmonic W minimizing the sampled κ) or a family of
+        :func:`certify_strict_lyapunov` ("harmonic", "beta", "auto": chosen for the paper's bound).
 
     Returns
     -------
@@ -766,6 +934,8 @@ def dissipation_certificate(
         raise ValueError(f"n_bands must be a positive integer; got {n_bands!r}")
     if not (0 < theta < 1):
         raise ValueError(f"theta must lie in (0, 1); got {theta!r}")
+    if family not in ("kappa", "harmonic", "beta", "auto"):
+        raise ValueError(f"family must be 'kappa', 'harmonic', 'beta' or 'auto'; got {family!r}")
     if outer_ratio is not None and not (math.isfinite(float(outer_ratio)) and outer_ratio > 1):
         raise ValueError(f"outer_ratio must be a number > 1; got {outer_ratio!r}")
     ff = feedback_field(problem)
@@ -777,8 +947,13 @@ def dissipation_certificate(
     if lyapunov is None:
         if level is None:
             raise ValueError("give level (the disc x̄² + ȳ² ≤ level inside D_k) or lyapunov")
-        lyapunov = certify_strict_lyapunov(problem, law, float(level), p, outer_ratio=outer_ratio,
-                                           quick=quick, family=family)
+        if family == "kappa":
+            lyapunov = certify_kappa_lyapunov(problem, law, float(level),
+                                              2.0 if outer_ratio is None else float(outer_ratio),
+                                              quick=quick)
+        else:
+            lyapunov = certify_strict_lyapunov(problem, law, float(level), p,
+                                               outer_ratio=outer_ratio, quick=quick, family=family)
     elif not isinstance(lyapunov, CellLyapunovCertificate):
         raise ValueError(f"lyapunov must be a CellLyapunovCertificate; got {type(lyapunov).__name__}")
     cert = lyapunov
