@@ -71,15 +71,18 @@ def paper_alpha0_curve(cert: CellLyapunovCertificate, psis: Any, k1: float = 2.0
     return out
 
 
-def certified_curves(dc: DissipationCertificate, psis: Any) -> dict[str, list[float | None]]:
-    """Both certified α₀(ψ) on the certificate's W and levels.
+def certified_curves(dc: DissipationCertificate, psis: Any,
+                     paper: CellLyapunovCertificate | None = None) -> dict[str, list[float | None]]:
+    """Both certified α₀(ψ): the dissipation bound on dc's W, the paper's on ``paper``'s W.
 
     Parameters
     ----------
     dc : DissipationCertificate
-        The sharper bound (its parent certificate gives the paper's).
+        The sharper bound.
     psis : array_like
         Values of ψ > 0.
+    paper : CellLyapunovCertificate or None
+        The W of the paper's proof (its own choice, for its own bound); default dc's W.
 
     Returns
     -------
@@ -88,12 +91,13 @@ def certified_curves(dc: DissipationCertificate, psis: Any) -> dict[str, list[fl
     """
     ps = np.atleast_1d(np.asarray(psis, float))
     sharp = [dc.alpha_0_for(float(p)) for p in ps]
-    paper = paper_alpha0_curve(dc.lyapunov, ps, dc.k1)
+    pap = paper_alpha0_curve(dc.lyapunov if paper is None else paper, ps, dc.k1)
     return {"psi": ps.tolist(), "alpha_0": [float(a) for a in sharp],
-            "alpha_0_paper": [float(a) if math.isfinite(a) else None for a in paper]}
+            "alpha_0_paper": [float(a) if math.isfinite(a) else None for a in pap]}
 
 
 def certified_vs_observed(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, *,
+                          paper: CellLyapunovCertificate | None = None,
                           psis_empirical: Any = (0.5, 1.0, 2.0, 5.0, 10.0),
                           psis_certified: Any | None = None, search: dict[str, Any] | None = None,
                           alpha_min: float = 1e-3, alpha_min_converged: float = 1e-2,
@@ -107,6 +111,8 @@ def certified_vs_observed(problem: Problem, law: FeedbackLaw, dc: DissipationCer
         The closed loop (7).
     dc : DissipationCertificate
         For the default B: its W, levels and cells are reused for every ψ.
+    paper : CellLyapunovCertificate or None
+        The paper's proof's W (default dc's W).
     psis_empirical : sequence of float
         ψ at which both empirical thresholds are searched adversarially.
     psis_certified : sequence of float or None
@@ -132,12 +138,12 @@ def certified_vs_observed(problem: Problem, law: FeedbackLaw, dc: DissipationCer
     if psis_certified is None:
         lo, hi = min(pe + [dc.psi]) / 2, max(pe + [dc.psi]) * 2
         psis_certified = np.geomspace(lo, hi, 41)
-    cur = certified_curves(dc, psis_certified)
+    cur = certified_curves(dc, psis_certified, paper)
     emp = []
     for i, psi in enumerate(pe):
         d = dc if psi == dc.psi else dissipation_certificate(problem, law, psi=psi, lyapunov=dc.lyapunov,
                                                              level=dc.level)
-        a0p = float(paper_alpha0_curve(dc.lyapunov, [psi], dc.k1)[0])
+        a0p = float(paper_alpha0_curve(dc.lyapunov if paper is None else paper, [psi], dc.k1)[0])
         th = thresholds(problem, law, d, alpha_hi=max(d.alpha_0, 1.0), alpha_min=alpha_min,
                         alpha_min_converged=alpha_min_converged, search=search, engine=engine)
         ab, ac = th["alpha_bounded"], th["alpha_converged"]
