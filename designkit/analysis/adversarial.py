@@ -537,10 +537,24 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
         hi *= 2
         good = run(hi)
         n_up += 1
+    def horizons() -> list[dict[str, float]]:
+        out = []
+        for a, d in details.items():
+            h = {"alpha": a, "t_final": d["t_final"]}
+            if "tail" in d:
+                h["longest_tail_horizon"] = d["tail"]["longest_horizon"]
+            out.append(h)
+        return out
+
     base = {"property": prop, "tried": tried, "search": details[hi]["method"],
-            "samples": skw.get("samples", 256), "alpha_min": float(alpha_min)}
+            "samples": skw.get("samples", 256), "alpha_min": float(alpha_min),
+            "horizon_rule": ("60 r simulated, then decided by the dissipation tail ‖ε(T)‖² < "
+                             "2αΦ_rem(W(T)) on doubled horizons up to tail_horizon(α)"
+                             if prop == "bounded" else
+                             "T_c(α) = 200 r + 3 ln(ψ/eps_tol)/λ(α) (default_horizon)")}
     if not good:
-        return {**base, "alpha": None, "alpha_failing": hi, "worst_failing": details[hi],
+        return {**base, "horizons": horizons(), "alpha": None, "alpha_failing": hi,
+                "worst_failing": details[hi],
                 "duration_s": time.perf_counter() - t0,
                 "message": f"{prop} fails even at α = {hi:g}"}
     lo = hi / factor
@@ -552,7 +566,8 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
         hi = lo
         lo /= factor
     if failing is None:
-        return {**base, "alpha": 0.0, "alpha_failing": None, "alpha_smallest_tried": hi,
+        return {**base, "horizons": horizons(), "alpha": 0.0, "alpha_failing": None,
+                "alpha_smallest_tried": hi,
                 "duration_s": time.perf_counter() - t0,
                 "worst_at_smallest": details[hi],
                 "message": f"{prop} held at every α tried (down to {hi:.3g})"}
@@ -563,7 +578,8 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
             hi = mid
         else:
             lo = mid
-    return {**base, "alpha": hi, "alpha_failing": lo, "worst_failing": details[lo],
+    return {**base, "horizons": horizons(), "alpha": hi, "alpha_failing": lo,
+            "worst_failing": details[lo],
             "duration_s": time.perf_counter() - t0,
             "message": f"{prop} fails at α = {lo:.4g} and holds at α = {hi:.4g}"}
 
