@@ -8,7 +8,9 @@ noise sequence — so that the two paths check each other; the independent accur
 against scipy's DOP853 (tests).
 
 Step-size control (Hairer–Nørsett–Wanner II.4, the PI controller of dopri5.f / dop853.f; the
-constants of each pair are in :class:`~designkit.simulation.tableau.RungeKuttaPair`).  DOPRI5: with
+constants of each pair, the safety factor 0.9 and the floor 1e-4 of err_prev included, are in
+:class:`~designkit.simulation.tableau.RungeKuttaPair`; the noise in :mod:`~designkit.simulation.noise`).
+DOPRI5: with
 err = ‖(y₅ − y₄)/(atol + rtol·max(|y₀|, |y₁|))‖_RMS over z and ẑ,
 
     fac = clip(err^{11/64} / err_prev^{5/128} / 0.9, 1/10, 5),   h_new = h / fac,
@@ -30,53 +32,16 @@ output with three extra stages on the steps that need it.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from designkit.simulation import tableau as tb
+from designkit.simulation.noise import gauss_noise
 from designkit.simulation.spec import LoopSpec, Options
 
-__all__ = ["integrate_numpy", "initial_steps", "dense_coefficients", "dense_states", "gauss_noise", "SAFE"]
-
-SAFE = 0.9
-FACOLD_MIN = 1e-4
-# the other controller constants belong to each pair: ``tableau.RungeKuttaPair``
-
-_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
-_G1 = np.uint64(0x9E3779B97F4A7C15)
-_G2 = np.uint64(0xD1B54A32D192ED03)
-_G3 = np.uint64(0x8CB92BA72F3D8DD7)
-_G4 = np.uint64(0xF1357AEA2E62A9C5)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-
-
-def _mix(x: np.ndarray) -> np.ndarray:
-    x = (x ^ (x >> np.uint64(30))) * _M1
-    x = (x ^ (x >> np.uint64(27))) * _M2
-    return x ^ (x >> np.uint64(31))
-
-
-def gauss_noise(seed: int, traj: Any, idx: Any, comp: Any) -> np.ndarray:
-    """Standard normal sample number ``idx`` of output ``comp`` of trajectory ``traj``.
-
-    Counter-based (splitmix64 hash of (seed, traj, idx, comp), Box–Muller), so the noise seen by
-    trajectory number ``traj`` does not depend on the other trajectories or on the integration path.
-    """
-    with np.errstate(over="ignore"):
-        s = np.uint64(seed & 0xFFFFFFFFFFFFFFFF)
-        key = (
-            (s * _G1)
-            ^ (np.asarray(traj).astype(np.uint64) * _G2)
-            ^ (np.asarray(idx).astype(np.uint64) * _G3)
-            ^ (np.asarray(comp).astype(np.uint64) * _G4)
-        )
-        a = _mix(key)
-        bb = _mix(a ^ _G1)
-    u1 = ((a >> np.uint64(11)).astype(np.float64) + 0.5) * (1.0 / 9007199254740992.0)
-    u2 = (bb >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
-    return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+# gauss_noise lives in simulation/noise.py (shared with the compiled kernel); re-exported here for
+# callers of the numpy path
+__all__ = ["integrate_numpy", "initial_steps", "dense_coefficients", "dense_states", "gauss_noise"]
 
 
 def _rhs(spec: LoopSpec, Y: np.ndarray, alpha: np.ndarray, nz: np.ndarray) -> np.ndarray:
@@ -126,6 +91,30 @@ def dense_coefficients(
     DOPRI5: Shampine's 4th-order extension, F_r = h Σ_j P_{j,r} k_j, y(θ) = y₀ + Σ_r F_r θ^{r+1}.
     DOP853: the 7th-order extension of dop853.f; three more stages k₁₄..k₁₆ are evaluated here
     (only for steps that need it), F₀ = Δy, F₁ = h k₁ − Δy, F₂ = 2Δy − h(k₁₃ + k₁), F₃..₆ = h D k.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop (its vector field gives DOP853's extra stages).
+    method : RungeKuttaPair
+        The pair of the steps.
+    y : (R, ns) ndarray
+        States at the start of the steps.
+    ynew : (R, ns) ndarray
+        States at the end of the steps.
+    ks : list of (R, ns) ndarray
+        The stages k₁..k_{s+1} of the steps.
+    h : (R,) ndarray
+        Step sizes.
+    alpha : (R,) ndarray
+        α of each row's trajectory.
+    nz : (R, p) ndarray
+        Bias plus noise of the measurement held over each step.
+
+    Returns
+    -------
+    ndarray
+        F, shape (4, R, ns) for DOPRI5 or (7, R, ns) for DOP853.
     """
     if method.name == "dopri5":
         return np.stack([h[:, None] * sum(tb.P[j, r] * ks[j] for j in range(7)) for r in range(4)])
@@ -141,7 +130,24 @@ def dense_coefficients(
 
 
 def dense_states(method: tb.RungeKuttaPair, y: np.ndarray, F: np.ndarray, th: np.ndarray) -> np.ndarray:
-    """The continuous extension at t₀ + θh (θ per row) from :func:`dense_coefficients`."""
+    """The continuous extension at t₀ + θh (θ per row) from :func:`dense_coefficients`.
+
+    Parameters
+    ----------
+    method : RungeKuttaPair
+        The pair of the steps.
+    y : (R, ns) ndarray
+        States at the start of the steps.
+    F : ndarray
+        Coefficients from :func:`dense_coefficients`.
+    th : (R,) ndarray
+        θ ∈ [0, 1] per row.
+
+    Returns
+    -------
+    ndarray
+        y(t₀ + θh), shape (R, ns).
+    """
     x = th[:, None]
     if method.name == "dopri5":
         acc = F[3]
@@ -171,6 +177,26 @@ def locate_entry(
     bracket to |Δθ| ≤ 1e-13; θ* is the inside end (g ≤ 0).  The same algorithm as the compiled
     kernel's ``_locate``; the crossing time is accurate to the dense output (order 4 for DOPRI5,
     7 for DOP853, so to the integration tolerance).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop.
+    opts : Options
+        The run's options (target_tol, eps_tol).
+    method : RungeKuttaPair
+        The pair of the steps.
+    y : (R, ns) ndarray
+        States at the start of the steps.
+    F : ndarray
+        Their dense coefficients.
+
+    Returns
+    -------
+    theta : (R,) ndarray
+        θ* per row.
+    state : (R, ns) ndarray
+        The state at t₀ + θ*h.
     """
     m = y.shape[0]
     a = np.zeros(m)
@@ -227,6 +253,26 @@ def initial_steps(
     h = min(100 h₀, (0.01/max(d₁, d₂))^{1/q}, t_final) with q the order of the pair (5 or 8), so
     that the first step's error is about the tolerance instead of far below it.  ``nz`` (N, p):
     the measurement's bias and noise at t = 0; ``f0``: the field at Y0 if the caller has it.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop.
+    opts : Options
+        The run's options (rtol, atol, t_final, method).
+    Y0 : (N, ns) ndarray
+        Initial states.
+    alpha : (N,) ndarray
+        α per trajectory.
+    nz : (N, p) ndarray
+        Bias plus noise at t = 0.
+    f0 : (N, ns) ndarray or None
+        The field at Y0, if known.
+
+    Returns
+    -------
+    ndarray
+        The starting step per trajectory, shape (N,).
     """
     M = tb.METHODS[opts.method]
     nc = spec.n_controlled
@@ -274,7 +320,29 @@ def integrate_numpy(
     monitor: Callable[[float, float, np.ndarray], float] | None = None,
     mparams: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """Integrate the batch Y0 (N, ns); returns the raw result arrays (see ``engine.BatchResult``)."""
+    """Integrate the batch Y0 (N, ns); returns the raw result arrays (see ``engine.BatchResult``).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop; the gain K(α) = K₀ + α K₁ is read from ``spec.K0``, ``spec.K1`` (the observer's).
+    opts : Options
+        Integration and event options.
+    Y0 : (N, ns) ndarray
+        Initial states (z, ẑ, θ) or (z, θ).
+    alpha : (N,) ndarray
+        α per trajectory.
+    monitor : callable (xt, yt, p) -> float, or None
+        Evaluated at (ẑ_i, ẑ_j) at t = 0 and after every accepted step.
+    mparams : ndarray or None
+        The monitor's ``p``.
+
+    Returns
+    -------
+    dict
+        Raw arrays ``Y``, ``t``, ``status``, ``time_to_target``, ``max_eps``, ``max_monitor``,
+        ``n_accepted``, ``n_rejected``, ``n_stiff``, ``n_sign_changes``, ``samples``.
+    """
     N, ns = Y0.shape
     M = tb.METHODS[opts.method]
     S = M.s
@@ -299,7 +367,7 @@ def integrate_numpy(
     k1 = _rhs(spec, Y, alpha, nz)
     h0 = initial_steps(spec, opts, Y, alpha, nz, k1) if opts.h0 is None else np.full(N, float(opts.h0))
     h = np.minimum(h0, tf)
-    facold_b = np.full(N, FACOLD_MIN**M.beta)
+    facold_b = np.full(N, M.facold_min**M.beta)
     lastrej = np.zeros(N, dtype=bool)
     nacc = np.zeros(N, dtype=np.int64)
     nrej = np.zeros(N, dtype=np.int64)
@@ -355,10 +423,10 @@ def integrate_numpy(
         ok = (err <= 1.0) & ~bad
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             fac11 = err**M.expo
-            fac = np.clip(fac11 / facold_b[idx] / SAFE, 1.0 / M.grow, M.shrink)
+            fac = np.clip(fac11 / facold_b[idx] / M.safe, 1.0 / M.grow, M.shrink)
             hacc = hh / fac
             hacc = np.where(lastrej[idx], np.minimum(hacc, hh), hacc)
-            hrej = hh / np.minimum(M.shrink, fac11 / SAFE)
+            hrej = hh / np.minimum(M.shrink, fac11 / M.safe)
         t_old = t[idx]
         tn = t_old + hh
         tbi = tbd[idx]
@@ -393,7 +461,7 @@ def integrate_numpy(
         t[a_idx] = tn[ok]
         nacc[a_idx] += 1
         nrej[idx[~ok & ~bad]] += 1
-        facold_b[a_idx] = np.maximum(err[ok] ** M.beta, FACOLD_MIN**M.beta)
+        facold_b[a_idx] = np.maximum(err[ok] ** M.beta, M.facold_min**M.beta)
         lastrej[idx] = ~ok
         hn = np.where(ok, hacc, hrej)
         h[idx] = hn
