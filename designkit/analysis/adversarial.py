@@ -394,7 +394,7 @@ def search_worst(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate,
         mon = monitor_for(dc.lyapunov)
         c_out = dc.levels[1]
 
-        def evaluate(x: np.ndarray) -> np.ndarray:
+        def _evaluate(x: np.ndarray) -> np.ndarray:
             z0, zh0 = states_from_params(problem, dc.lyapunov, psi, x)
             res = simulate_batch(problem, law, a, z0, zh0, T, monitor=mon, stop_on_target=False,
                                  engine=engine)
@@ -403,7 +403,7 @@ def search_worst(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate,
     else:
         T = default_horizon(problem, a, psi, eps_tol) if t_final is None else float(t_final)
 
-        def evaluate(x: np.ndarray) -> np.ndarray:
+        def _evaluate(x: np.ndarray) -> np.ndarray:
             z0, zh0 = states_from_params(problem, dc.lyapunov, psi, x)
             return _converge_values(problem, law, a, z0, zh0, T, tt, eps_tol, engine)
 
@@ -411,7 +411,7 @@ def search_worst(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate,
     X = random_params(samples, seed)
     if extra is not None and len(extra):
         X = np.vstack([X, np.atleast_2d(np.asarray(extra, float))])
-    vals = evaluate(X)
+    vals = _evaluate(X)
     n_eval = len(X)
     random_worst = float(np.max(vals))
     k = min(int(starts), len(X))
@@ -427,7 +427,7 @@ def search_worst(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate,
         mask = rng.random((k * lam, N_PARAMS)) < 0.5  # mutate a random subset of coordinates
         mask[np.arange(k * lam), rng.integers(0, N_PARAMS, k * lam)] = True
         kids = np.repeat(P, lam, axis=0) + np.where(mask, step, 0.0)
-        kv = evaluate(kids).reshape(k, lam)
+        kv = _evaluate(kids).reshape(k, lam)
         n_eval += k * lam
         best = np.argmax(kv, axis=1)
         bv = kv[np.arange(k), best]
@@ -520,7 +520,7 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
     extra: list[list[float]] = []
     details: dict[float, dict[str, Any]] = {}
 
-    def run(a: float) -> bool:
+    def _run(a: float) -> bool:
         ex = np.array(extra[-12:]) if extra else None
         ok, sw = _holds(problem, law, dc, a, prop, skw, ex, engine)
         tried.append((a, sw["worst_value"], ok))
@@ -531,13 +531,13 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
         return ok
 
     hi = float(alpha_hi)
-    good = run(hi)
+    good = _run(hi)
     n_up = 0
     while not good and n_up < 4:
         hi *= 2
-        good = run(hi)
+        good = _run(hi)
         n_up += 1
-    def horizons() -> list[dict[str, float]]:
+    def _horizons() -> list[dict[str, float]]:
         out = []
         for a, d in details.items():
             h = {"alpha": a, "t_final": d["t_final"]}
@@ -553,20 +553,20 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
                              if prop == "bounded" else
                              "T_c(α) = 200 r + 3 ln(ψ/eps_tol)/λ(α) (default_horizon)")}
     if not good:
-        return {**base, "horizons": horizons(), "alpha": None, "alpha_failing": hi,
+        return {**base, "horizons": _horizons(), "alpha": None, "alpha_failing": hi,
                 "worst_failing": details[hi],
                 "duration_s": time.perf_counter() - t0,
                 "message": f"{prop} fails even at α = {hi:g}"}
     lo = hi / factor
     failing = None
     while lo >= alpha_min:
-        if not run(lo):
+        if not _run(lo):
             failing = lo
             break
         hi = lo
         lo /= factor
     if failing is None:
-        return {**base, "horizons": horizons(), "alpha": 0.0, "alpha_failing": None,
+        return {**base, "horizons": _horizons(), "alpha": 0.0, "alpha_failing": None,
                 "alpha_smallest_tried": hi,
                 "duration_s": time.perf_counter() - t0,
                 "worst_at_smallest": details[hi],
@@ -574,11 +574,11 @@ def threshold(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, pr
     lo = failing
     while hi / lo > 1 + rel_tol:
         mid = math.sqrt(hi * lo)
-        if run(mid):
+        if _run(mid):
             hi = mid
         else:
             lo = mid
-    return {**base, "horizons": horizons(), "alpha": hi, "alpha_failing": lo,
+    return {**base, "horizons": _horizons(), "alpha": hi, "alpha_failing": lo,
             "worst_failing": details[lo],
             "duration_s": time.perf_counter() - t0,
             "message": f"{prop} fails at α = {lo:.4g} and holds at α = {hi:.4g}"}

@@ -179,7 +179,7 @@ def frontier_figure(data: dict[str, Any], design: tuple[float, float] | None = N
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib
+    import matplotlib  # lazy: matplotlib only when a figure is drawn
 
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure

@@ -49,6 +49,16 @@ class DesignVerdict:
         name → {"ok": bool, "detail": str}.
     largest_psi : float or None
         Largest ψ certified at this α for the same D_k (None when none is).
+    law : str
+        The law's name.
+    observer : dict
+        The observer (kind, gain, α).
+    message : str
+        The verdict in words (what is certified instead when not certified).
+    choice : str
+        Why this design is the report's default (empty otherwise).
+    extra : dict
+        Further JSON entries (e.g. the empirical thresholds).
     """
 
     certified: bool

@@ -69,6 +69,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from mpmath import iv, mpf
 
 from designkit.certificates.base import Verdict
 from designkit.certificates.cells import (
@@ -277,8 +278,20 @@ class DissipationCertificate:
 
     Attributes
     ----------
+    problem : Problem
+        The problem (its feedback system (9) and error dynamics (8)).
+    law : FeedbackLaw
+        The feedback law u(ẑ₂, ẑ₃).
     lyapunov : CellLyapunovCertificate
         W, its levels and the parent cover (its own ``verify()`` checks the tiling of the box).
+    psi : float
+        ψ ≥ ‖ε(0)‖ (Euclidean norm).
+    level : float or None
+        The disc x̄² + ȳ² ≤ ``level`` inside D_k (None when W was given without one).
+    levels : tuple of float
+        (c_in, c_out): D_k = {W ≤ c_in}, D_{k+1} = {W ≤ c_out}.
+    k1 : float
+        Injection gain of (8) into ẑ₂ (2 for the drone).
     leaves : numpy.ndarray
         (M, 3) integer (level, i, j) cells of the parent grid refining the parent's annulus cells.
     classes, w_lo, w_hi, g_sup, ell_inf, kappa_cell : numpy.ndarray
@@ -288,6 +301,14 @@ class DissipationCertificate:
         Band levels and per band κ_j (certified) and κ̂_j (at sampled centres, ≤ true sup ≤ κ_j).
     phi, alpha_0 : float
         Φ = Σ δ_j/κ_j and α₀ = ψ²/(2Φ) (0: bounded for every α > 0).
+    status, message : str
+        "ok" or "failed", and what happened.
+    checks : dict
+        The exact error structure (identity (10), observability) it rests on.
+    data : dict
+        Construction settings (bands, refinement, the single-band α₀ for comparison).
+    solve_time_s : float
+        Construction wall time.
     """
 
     problem: Problem
@@ -533,7 +554,6 @@ class DissipationCertificate:
         return np.array(sorted(pick), dtype=int)
 
     def _mp_check(self, idx: np.ndarray) -> dict[str, Any]:
-        from mpmath import iv, mpf
 
         ff = feedback_field(self.problem)
         d = derived_expressions(self.lyapunov.V, ff)
@@ -549,11 +569,11 @@ class DissipationCertificate:
         worst = math.inf
         msg = ""
 
-        def meet(p: Any, q: Any) -> Any:
+        def _meet(p: Any, q: Any) -> Any:
             lo, hi = max(mpf(p.a), mpf(q.a)), min(mpf(p.b), mpf(q.b))
             return iv.mpf([lo, hi]) if lo <= hi else p
 
-        def sq(a: Any) -> Any:
+        def _sq(a: Any) -> Any:
             lo, hi = mpf(a.a), mpf(a.b)
             mn = 0 if lo <= 0 <= hi else min(abs(lo), abs(hi))
             mx = max(abs(lo), abs(hi))
@@ -568,10 +588,10 @@ class DissipationCertificate:
                 dx, dy = X - cx, Y - cy
                 e = f(X, Y)
                 c = f(cx, cy)
-                Vi = meet(e[0], c[0] + e[1] * dx + e[2] * dy)
+                Vi = _meet(e[0], c[0] + e[1] * dx + e[2] * dy)
                 if sw is not None:
-                    r2 = sq(X - iv.mpf(t1)) + sq(Y - iv.mpf(t2))
-                    Vi = meet(Vi, iv.mpf([mpf((r2 * sw[0]).a), mpf((r2 * sw[1]).b)]))
+                    r2 = _sq(X - iv.mpf(t1)) + _sq(Y - iv.mpf(t2))
+                    Vi = _meet(Vi, iv.mpf([mpf((r2 * sw[0]).a), mpf((r2 * sw[1]).b)]))
                 vlo, vhi = mpf(Vi.a), mpf(Vi.b)
                 cls = self.classes[li]
                 if cls == CLASS_OUTSIDE:
@@ -586,11 +606,11 @@ class DissipationCertificate:
                         msg = f"leaf {self.leaves[li].tolist()} marked inner meets the annulus"
                         break
                     continue
-                Vx = meet(e[1], c[1] + e[5] * dx + e[6] * dy)
-                gi = meet(e[4], c[4] + e[10] * dx + e[11] * dy)
+                Vx = _meet(e[1], c[1] + e[5] * dx + e[6] * dy)
+                gi = _meet(e[4], c[4] + e[10] * dx + e[11] * dy)
                 uc = iv.mpf((mpf(float(ulo[k])) + mpf(float(uhi[k]))) / 2)
                 U = iv.mpf([mpf(float(ulo[k])), mpf(float(uhi[k]))])
-                E = meet(e[3] + uc * gi, (c[3] + uc * c[4]) + (e[8] + uc * e[10]) * dx
+                E = _meet(e[3] + uc * gi, (c[3] + uc * c[4]) + (e[8] + uc * e[10]) * dx
                          + (e[9] + uc * e[11]) * dy)
                 lfv = E + (U - uc) * gi
                 gabs = max(abs(mpf(Vx.a)), abs(mpf(Vx.b)))
@@ -626,7 +646,6 @@ class DissipationCertificate:
                 "checked_leaves": int(len(idx))}
 
     def _mp_alpha(self) -> dict[str, Any]:
-        from mpmath import iv, mpf
 
         k = self.kappas
         if np.any(k <= 0):
@@ -692,7 +711,6 @@ def _jsonable(a: np.ndarray) -> list[float | None]:
 
 def _kappa_mp(gabs: Any, ell: Any, psi: float, k1: float) -> Any:
     """Upper bound of κ_ψ(g, ℓ) in mpmath.iv (step (ii))."""
-    from mpmath import iv, mpf
 
     if not ell > 0:
         return mpf("inf")
@@ -961,7 +979,7 @@ def dissipation_certificate(
     empty = np.zeros((0, 3), np.int64)
     nan0 = np.zeros(0)
 
-    def fail(msg: str) -> DissipationCertificate:
+    def _fail(msg: str) -> DissipationCertificate:
         return DissipationCertificate(
             problem=problem, law=law, lyapunov=cert, psi=p, level=level, levels=cert.levels,
             k1=k1, leaves=empty, classes=np.zeros(0, np.int8), w_lo=nan0, w_hi=nan0, g_sup=nan0,
@@ -970,9 +988,9 @@ def dissipation_certificate(
             status="failed", message=msg, checks=checks, solve_time_s=time.perf_counter() - t0)
 
     if not (es["identity_10"] and es["row1_diag_is_minus_alpha"]):
-        return fail("the error dynamics do not satisfy identity (10)")
+        return _fail("the error dynamics do not satisfy identity (10)")
     if cert.leaves is None:
-        return fail(f"the Lyapunov certificate has no cells ({cert.status}): {cert.message}")
+        return _fail(f"the Lyapunov certificate has no cells ({cert.status}): {cert.message}")
     c_in, c_out = cert.levels
     edges = np.linspace(c_in, c_out, int(n_bands) + 1)
     edges[0], edges[-1] = c_in, c_out
