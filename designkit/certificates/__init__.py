@@ -1,22 +1,21 @@
 """Certificates: observer-error LMIs, local stability, Lyapunov/SOS and cell bounds, Theorem 2's α₀.
 
-Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
-independently of the solver that found it, and ``to_dict()`` for the report.
+One concept per module; each imports only modules later in this list:
+``semiglobal`` (Theorem 2's α₀), ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
+the smallest α₀), ``cells`` (interval cell certificates), ``strict`` (the W families),
+``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
+certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error LMIs), ``local``
+(Section 3.1), ``sos`` (exact ℚ arithmetic), ``intervals`` (outward-rounded intervals), ``base``.
 
-Report hand-offs (each returns a :class:`designkit.sections.SectionResult`, never raises):
-``report_data_observer`` (key "observer"), ``report_data_local`` (key "local_stability"),
-``report_data_lyapunov`` (key "lyapunov").
+Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
+independently of the solver that found it, and ``to_dict()`` for the report.  The report's
+sections on them live in
+:mod:`designkit.report.sections`.
 """
 
 from designkit.certificates.base import LyapunovCertificate, Verdict
-from designkit.certificates.local import LocalStabilityResult, local_stability, report_data_local
-from designkit.certificates.lyapunov import (
-    SOSLyapunovCertificate,
-    certify_lyapunov,
-    lyapunov_summary,
-    report_data_lyapunov,
-    sos_lyapunov,
-)
+from designkit.certificates.local import LocalStabilityResult, local_stability
+from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 from designkit.certificates.observer import (
     DecayRateCertificate,
     GainSynthesisResult,
@@ -27,9 +26,9 @@ from designkit.certificates.observer import (
     decay_rate_lmi,
     paper_observer_certificate,
     polytope_dual_certificate,
-    report_data_observer,
     synthesize_gain,
 )
+from designkit.certificates.sos_annulus import SOSLyapunovCertificate, sos_lyapunov
 
 __all__ = [
     "LyapunovCertificate",
@@ -44,13 +43,10 @@ __all__ = [
     "synthesize_gain",
     "decay_rate_curve",
     "best_alpha",
-    "report_data_observer",
     "LocalStabilityResult",
     "local_stability",
-    "report_data_local",
     "SOSLyapunovCertificate",
     "sos_lyapunov",
     "certify_lyapunov",
     "lyapunov_summary",
-    "report_data_lyapunov",
 ]

@@ -37,7 +37,8 @@ def report(
     verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
     """
-    from designkit.report import ProgressHooks, build_report
+    # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
+    from designkit.report.build import ProgressHooks, build_report
 
     t_start = time.perf_counter()
     progress = Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
@@ -108,4 +109,11 @@ def report(
 
 
 def register(app: typer.Typer) -> None:
+    """Add this command to the ``designkit`` application.
+
+    Parameters
+    ----------
+    app : typer.Typer
+        The ``designkit`` application.
+    """
     app.command("report")(report)

@@ -7,11 +7,13 @@
 * indistinguishable pairs (Figure 1): :func:`symmetry_inputs`, :func:`simulate_pair`,
   :func:`figure1_pairs`;
 * Gramians along a trajectory: :func:`observability_gramian`, :func:`sliding_gramian`, with the
-  closed-loop input :func:`closed_loop_input`;
+  closed-loop input as data :class:`ClosedLoopInput` (computed by
+  :func:`designkit.analysis.loop_input.closed_loop_input`);
 * the error pair of Section 3.1: :func:`error_pair_observability` (of an observer object);
-* the report section: :func:`report_data`.
+* the diagnostics summary behind ``designkit observability``: :func:`summary`.
 """
 
+from designkit.observability.diagnostics import summary
 from designkit.observability.error_pair import (
     ErrorMatrixFamily,
     ErrorPairObservability,
@@ -32,7 +34,7 @@ from designkit.observability.gramian import (
     observability_gramian,
     sliding_gramian,
 )
-from designkit.observability.loop import ClosedLoopInput, closed_loop_input
+from designkit.observability.loop import ClosedLoopInput
 from designkit.observability.nonlinear import NonlinearRank, nonlinear_rank
 from designkit.observability.pairs import (
     IndistinguishablePair,
@@ -42,7 +44,6 @@ from designkit.observability.pairs import (
     simulate_pair,
     symmetry_inputs,
 )
-from designkit.observability.report import report_data, summary
 from designkit.observability.singular import SingularInputs, singular_inputs
 
 __all__ = [
@@ -58,7 +59,6 @@ __all__ = [
     "SingularInputs",
     "SlidingGramian",
     "SymmetryCheck",
-    "closed_loop_input",
     "error_pair_observability",
     "figure1_pairs",
     "frozen_observability",
@@ -68,7 +68,6 @@ __all__ = [
     "observability_gramian",
     "pair_observability",
     "rank_scan",
-    "report_data",
     "simulate_pair",
     "singular_inputs",
     "sliding_gramian",
