@@ -24,8 +24,8 @@ from designkit.analysis.adversarial import (
     states_from_params,
     threshold,
 )
-from designkit.certificates.cells import XT, YT
 from designkit.certificates.dissipation import dissipation_certificate
+from designkit.certificates.feedback_field import XT, YT
 from designkit.feedback import recommended_law
 from designkit.problems import drone
 

@@ -23,13 +23,13 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from designkit.certificates.cells import XT, YT, feedback_field
 from designkit.certificates.dissipation import (
     band_alpha0,
     dissipation_certificate,
     kappa_psi,
     kappa_upper,
 )
+from designkit.certificates.feedback_field import XT, YT, feedback_field
 from designkit.feedback import recommended_law
 from designkit.problems import drone
 

@@ -45,7 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from designkit.analysis.validate import _V_numpy, default_horizon, monitor_for
+from designkit.analysis.validate import V_numpy, default_horizon, monitor_for
 from designkit.certificates.cells import CellLyapunovCertificate
 from designkit.certificates.dissipation import DissipationCertificate
 from designkit.feedback.law import FeedbackLaw
@@ -77,7 +77,7 @@ def _ray_radius(cert: CellLyapunovCertificate, phi: np.ndarray, level: float) ->
     """First ρ along the ray target + ρ(sin φ, cos φ) with W = level (bisection, 60 steps).
 
     The search interval ends at the corner of the certificate's box, outside D_{c_out}."""
-    Vf = _V_numpy(cert)
+    Vf = V_numpy(cert)
     t1, t2 = (float(v) for v in cert.problem.feedback_target)
     g = cert.grid
     L = math.hypot(g["nx"] * g["h0"], g["ny"] * g["h0"])
@@ -132,7 +132,7 @@ def states_from_params(problem: Problem, cert: CellLyapunovCertificate, psi: flo
     c_in = cert.levels[0]
     rk = _ray_radius(cert, phi, c_in)
     t1, t2 = (float(v) for v in problem.feedback_target)
-    Vf = _V_numpy(cert)
+    Vf = V_numpy(cert)
     rad = s * rk
     for _ in range(40):  # not star-shaped: shrink until inside
         w = np.column_stack([t1 + rad * np.sin(phi), t2 + rad * np.cos(phi)])
@@ -293,7 +293,7 @@ def bounded_check(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate
     horizon = np.full(n, T)
     eps_ok = np.ones(n, bool)
     e0 = np.linalg.norm(zh0 - z0, axis=1)
-    Vf = _V_numpy(dc.lyapunov)
+    Vf = V_numpy(dc.lyapunov)
     mon = monitor_for(dc.lyapunov)
     open_ = np.arange(n)
     while open_.size:

@@ -27,7 +27,8 @@ from designkit.analysis.adversarial import thresholds
 from designkit.certificates.cells import CellLyapunovCertificate
 from designkit.certificates.dissipation import DissipationCertificate, dissipation_certificate
 from designkit.certificates.intervals import Interval
-from designkit.certificates.semiglobal import _R_cells, alpha_threshold, error_structure
+from designkit.certificates.lemma1 import alpha_threshold
+from designkit.certificates.semiglobal import _R_cells, error_structure
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 

@@ -76,20 +76,17 @@ from designkit.certificates.cells import (
     CLASS_ANNULUS,
     CLASS_INNER,
     CLASS_OUTSIDE,
-    XT,
-    YT,
     CellLyapunovCertificate,
     _Engine,
     _leaf_boxes,
     certify_lyapunov_cells,
-    certify_strict_lyapunov,
     derived_expressions,
-    feedback_field,
-    harmonic_h_range,
-    harmonic_lyapunov_candidate,
 )
+from designkit.certificates.feedback_field import XT, YT, feedback_field
 from designkit.certificates.intervals import Interval, compile_mpmath_iv
 from designkit.certificates.semiglobal import error_structure
+from designkit.certificates.strict import harmonic_h_range, harmonic_lyapunov_candidate
+from designkit.certificates.strict_search import certify_strict_lyapunov
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
