@@ -217,7 +217,8 @@ class SemiGlobalCertificate:
     def verify(self, full: bool = False) -> Verdict:
         """Independent re-check of the chain.
 
-        (a) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells);
+        (a) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells),
+            and the chain's m ≤ its certified m, G ≥ its certified G;
         (b) R on the 32 cells of D_{k+1} with the largest numpy bound and 32 random ones,
             re-evaluated with ``mpmath.iv`` (all cells with ``full=True``), must not exceed R;
         (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_α(t)/ψ ≤ m at α = α₀ re-evaluated in
@@ -243,6 +244,12 @@ class SemiGlobalCertificate:
             vl = self.lyapunov.verify(full=full)
             if not vl.verified:
                 return Verdict(False, vl.margin, method, f"Lyapunov certificate: {vl.message}",
+                               {"lyapunov": vl.to_dict()})
+            # the chain's m and G must be the ones the cells certify (m no larger, G no smaller)
+            if not (self.m <= self.lyapunov.m and self.G >= self.lyapunov.G):
+                return Verdict(False, -1.0, method,
+                               f"m = {self.m:.6g}, G = {self.G:.6g} are not the certified m = "
+                               f"{self.lyapunov.m:.6g}, G = {self.lyapunov.G:.6g} of the cells",
                                {"lyapunov": vl.to_dict()})
             Rchk = _R_mp_check(self, full=full)
             if not Rchk["ok"]:
