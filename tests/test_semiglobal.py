@@ -166,9 +166,11 @@ def test_cli_certify_semiglobal_json_keys_and_bad_input():
     import json
 
     d = json.loads(r.output)
-    for k in ("alpha_0", "R", "tau", "m", "G", "levels", "psi", "verified"):
+    for k in ("alpha_0", "alpha_0_paper", "R", "tau", "m", "G", "levels", "psi", "verified"):
         assert k in d
     assert d["verified"] is True
+    # the dissipation bound is the sharper one; the paper's chain is kept beside it
+    assert 0 <= d["alpha_0"] < d["alpha_0_paper"] == d["paper"]["alpha_0"]
     r = CliRunner().invoke(app, ["certify", "semiglobal", "--psi", "-1", "--level", "9", "--json"])
     assert r.exit_code == 2
 
@@ -191,9 +193,12 @@ def test_cli_validate_json_keys_numpy_engine():
                                  "--law", "paper", "--engine", "numpy", "--t-final", "20", "--json"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
-    for k in ("alpha", "samples", "stayed_bounded", "converged", "failures"):
+    for k in ("alpha", "samples", "stayed_bounded", "converged", "failures", "alpha_bounded",
+              "alpha_converged", "alpha_empirical", "bounded_for_all_t"):
         assert k in d
     assert d["samples"] == 4 and d["stayed_bounded"] == 4  # α = α₀: the certificate's claim
+    assert d["bounded_for_all_t"]["left_D_k+1"] == 0
+    assert d["alpha_bounded"] is None and not d["thresholds_searched"]  # no --find-threshold
     r = CliRunner().invoke(app, ["validate", "--psi", "1", "--level", "9", "--samples", "0", "--json"])
     assert r.exit_code == 2
 

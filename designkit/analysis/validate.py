@@ -359,6 +359,12 @@ def find_threshold(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertifi
                    ) -> dict[str, Any]:
     """Bisection (geometric) on α for the smallest α at which every sample passes every check.
 
+    This joint threshold (bounded *and* converged on one horizon ``t_final``) mixes the two
+    properties; below it the failures are typically "not converged within the horizon" while
+    every sample stays in D_{k+1}.  The separated, adversarial thresholds ``alpha_bounded`` and
+    ``alpha_converged`` are :func:`designkit.analysis.adversarial.thresholds` (what the CLI and
+    the report show).
+
     Starts from ``hi`` (must pass; else it is doubled up to 8 times) and ``lo`` (default hi/256;
     halved while it passes).  Stops when hi/lo < 1 + rel_tol.  Returns ``alpha_empirical`` (the
     smallest passing α found), the largest failing α, the sample count and the failures there.

@@ -13,33 +13,61 @@ from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inpu
 def semiglobal(
     psi: float = typer.Option(..., "--psi", help="ψ ≥ ‖ẑ(0) − z(0)‖ on B."),
     level: float = typer.Option(..., "--level", help="c: D_k contains the disc x̄² + ȳ² ≤ c "
-                                "(D_k = {W ≤ c(1 + μh⁺)} for the constructed W)."),
+                                "(D_k = {W ≤ c(1 + h⁺)} for the constructed W)."),
     outer_level: float = typer.Option(None, "--outer-level", help="Level c_out of D_{k+1} in W "
-                                      "units (default: ratio c_out/c_in optimized for α₀)."),
-    outer_ratio: float = typer.Option(None, "--outer-ratio", help="Fixed ratio c_out/c_in."),
+                                      "units of the paper's chain (then both bounds use its W; "
+                                      "default: ratio c_out/c_in optimized for α₀)."),
+    outer_ratio: float = typer.Option(None, "--outer-ratio", help="Fixed ratio c_out/c_in (both "
+                                      "bounds; default: the paper's chain optimizes it, the "
+                                      "dissipation bound takes 2)."),
     law: str = typer.Option(None, "--law", help="recommended (default), paper, baseline, a kind or "
                             "a law .json file."),
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     quick: bool = typer.Option(False, "--quick", help="Coarser cells (faster, larger α₀)."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Certify α₀: for α > α₀ every solution of (7) from B stays bounded (Section 3.3)."""
+    """Certify α₀: for α ≥ α₀ every solution of (7) from B stays bounded (Section 3.3).
+
+    Two proofs: the dissipation bound (identity (10) + band crossing, ``alpha_0``, with its own
+    W, ``levels`` and ``guarantee``) and the paper's Lemma 1 chain (``alpha_0_paper``; R, τ, m, G,
+    dist are its ingredients).  Exit 1 unless both certificates verify.
+    """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
+    from designkit.certificates.dissipation import dissipation_certificate
     from designkit.certificates.semiglobal import semiglobal_certificate
 
     with user_errors():
         prob, lw, src = resolve_inputs(problem, law)
-        with console.status("certifying the strict Lyapunov function by interval cells",
+        with console.status("certifying the strict Lyapunov functions by interval cells",
                             spinner="dots") if not json_out else nullcontext():
             sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
                                         outer_ratio=outer_ratio, quick=quick)
             v = sg.verify()
+            if outer_level is not None:
+                dc = dissipation_certificate(prob, lw, psi=psi, level=level, lyapunov=sg.lyapunov,
+                                             quick=quick)
+            else:
+                dc = dissipation_certificate(prob, lw, psi=psi, level=level, quick=quick,
+                                             outer_ratio=2.0 if outer_ratio is None else outer_ratio)
+            vd = dc.verify()
     d = sg.to_dict(v)
-    out = {"alpha_0": sg.alpha_0, "R": sg.R, "tau": sg.tau, "m": sg.m, "G": sg.G,
-           "levels": list(sg.levels), "psi": sg.psi, "verified": v.verified, "level": level,
-           "dist": sg.dist, "status": sg.status, "message": sg.message, "law": lw.name,
-           "law_source": src, "V": d["V"], "guarantee": sg.guarantee,
-           "ingredients": sg.ingredients, "verification": v.to_dict()}
+    dd = dc.to_dict(vd)
+    ok = sg.status == "ok" and v.verified and dc.status == "ok" and vd.verified
+    out = {"alpha_0": dc.alpha_0, "alpha_0_paper": sg.alpha_0, "R": sg.R, "tau": sg.tau, "m": sg.m,
+           "G": sg.G, "levels": list(dc.levels), "psi": sg.psi, "verified": bool(ok),
+           "level": level, "dist": sg.dist, "status": "ok" if sg.status == dc.status == "ok" else
+           "failed", "message": "; ".join(m for m in (dc.message, sg.message) if m),
+           "law": lw.name, "law_source": src, "V": str(dc.lyapunov.V), "guarantee": dc.guarantee,
+           "ingredients": {**sg.ingredients, "alpha_0_paper": sg.ingredients.get("alpha_0", {}),
+                           "alpha_0": {"value": dc.alpha_0, "method": dd["method"],
+                                       "tolerance": "upper bound: Φ rounded down, α₀ up (+1e−9)"}},
+           "verification": vd.to_dict(),
+           "paper": {"alpha_0": sg.alpha_0, "levels": list(sg.levels), "V": d["V"],
+                     "guarantee": sg.guarantee, "verified": v.verified,
+                     "verification": v.to_dict()},
+           "dissipation": {k: dd[k] for k in ("phi", "bands", "kappa_max", "n_annulus_leaves",
+                                              "status", "message", "method", "verified", "data")},
+           "improvement": (sg.alpha_0 / dc.alpha_0) if dc.alpha_0 > 0 else None}
     if json_out:
         print_json(out)
     else:
@@ -47,16 +75,20 @@ def semiglobal(
         t.add_column("quantity")
         t.add_column("value")
         t.add_column("method")
-        for k in ("m", "G", "R", "dist", "tau", "alpha_0"):
+        for k in ("m", "G", "R", "dist", "tau"):
             ing = sg.ingredients.get(k, {})
             t.add_row(k, f"{getattr(sg, k):.6g}", str(ing.get("method", "")))
+        t.add_row("alpha_0_paper", f"{sg.alpha_0:.6g}", "Lemma 1 chain (the paper's proof)")
+        t.add_row("Φ", f"{dc.phi:.6g}", "Σ δ_j/κ_j over the bands of the dissipation bound")
+        t.add_row("alpha_0", f"{dc.alpha_0:.6g}", "ψ²/(2Φ): dissipation (10) + band crossing")
         console.print(t)
-        console.print(f"V = {d['V']}\nlevels (c_in, c_out) = {sg.levels}")
-        console.print(f"verified: {'[green]yes' if v.verified else '[red]no'}[/] — {v.message}")
-        console.print(sg.guarantee if sg.status == "ok" else f"[red]{sg.status}[/]: {sg.message}")
-    if sg.status != "ok" or not v.verified:
+        console.print(f"dissipation bound: W = {dd['data'].get('family')} W, levels (c_in, c_out) "
+                      f"= {dc.levels}; paper's chain: levels {sg.levels}")
+        console.print(f"verified: {'[green]yes' if ok else '[red]no'}[/] — dissipation: "
+                      f"{vd.message}; paper's chain: {v.message}")
+        console.print(dc.guarantee if dc.status == "ok" else f"[red]{dc.status}[/]: {dc.message}")
+    if not ok:
         raise typer.Exit(code=1)
-
 
 
 def register(certify_app: typer.Typer) -> None:

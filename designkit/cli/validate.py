@@ -16,20 +16,31 @@ def validate_cmd(
     samples: int = typer.Option(1000, "--samples", help="Number of seeded uniform samples of B."),
     seed: int = typer.Option(0, "--seed", help="Sampling seed."),
     find_threshold: bool = typer.Option(False, "--find-threshold",
-                                        help="Bisect α for the empirical threshold."),
-    threshold_samples: int = typer.Option(200, "--threshold-samples",
-                                          help="Samples used by the bisection (the first ones)."),
-    outer_level: float = typer.Option(None, "--outer-level", help="c_out of D_{k+1} (W units)."),
-    t_final: float = typer.Option(None, "--t-final", help="Horizon (default 200 r)."),
+                                        help="Search the empirical thresholds α_bounded and "
+                                        "α_converged adversarially."),
+    threshold_samples: int = typer.Option(256, "--threshold-samples",
+                                          help="Random states per α before the evolution strategy."),
+    outer_level: float = typer.Option(None, "--outer-level", help="c_out of D_{k+1} (W units of "
+                                      "the paper's chain; then its W is used)."),
+    t_final: float = typer.Option(None, "--t-final", help="Horizon (default T_c(α) from the decay "
+                                  "rate λ(α))."),
     target_tol: float = typer.Option(None, "--target-tol", help="Neighbourhood radius (default 0.25 r)."),
     law: str = typer.Option(None, "--law", help="recommended (default), paper, baseline, kind or .json."),
     engine: str = typer.Option("auto", "--engine", help="Simulator engine: auto (compiled) or numpy."),
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Simulate (7) from samples of B and check what Section 3.3 claims at α."""
-    # lazy (both): the validation and the certificates import numba and cvxpy
-    from designkit.analysis.validate import validate
+    """Simulate (7) from samples of B and check what Section 3.3 claims at α.
+
+    The certificate is the dissipation bound (``certify semiglobal``'s ``alpha_0``).  JSON keys
+    ``alpha_bounded`` and ``alpha_converged`` are the empirical thresholds of the two properties
+    (adversarial search; null without ``--find-threshold``); ``alpha_empirical`` is an alias of
+    ``alpha_bounded`` (the property α₀ certifies).
+    """
+    # lazy (all): the validation and the certificates import numba and cvxpy
+    from designkit.analysis.adversarial import bounded_check, thresholds
+    from designkit.analysis.validate import sample_B, validate
+    from designkit.certificates.dissipation import dissipation_certificate
     from designkit.certificates.semiglobal import semiglobal_certificate
 
     with user_errors():
@@ -37,39 +48,70 @@ def validate_cmd(
             raise ValueError(f"--engine must be auto, compiled or numpy; got {engine!r}")
         if samples < 1:
             raise ValueError(f"--samples must be a positive integer; got {samples}")
+        if threshold_samples < 1:
+            raise ValueError(f"--threshold-samples must be a positive integer; got {threshold_samples}")
         if alpha is not None and not alpha > 0:
             raise ValueError(f"--alpha must be positive; got {alpha}")
         prob, lw, _ = resolve_inputs(problem, law)
         with Progress(console=console, transient=True, disable=json_out) as prog:
             task = prog.add_task("certifying α₀", total=1.0)
-            sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level)
-            if sg.status != "ok":
-                raise ValueError(f"no certificate for this B: {sg.message}")
+            if outer_level is not None:
+                sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level)
+                dc = dissipation_certificate(prob, lw, psi=psi, level=level, lyapunov=sg.lyapunov)
+            else:
+                dc = dissipation_certificate(prob, lw, psi=psi, level=level)
+            if dc.status != "ok":
+                raise ValueError(f"no certificate for this B: {dc.message}")
 
             def progress(msg: str, frac: float) -> None:
                 prog.update(task, description=msg, completed=min(frac, 1.0))
 
-            a = sg.alpha_0 if alpha is None else alpha
-            out = validate(prob, lw, alpha=a, psi=psi, cert=sg.lyapunov, samples=samples, seed=seed,
-                           t_final=t_final, target_tol=target_tol, find_threshold_flag=find_threshold,
-                           threshold_samples=threshold_samples, progress=progress, engine=engine)
-    out["alpha_0"] = sg.alpha_0
-    if find_threshold and out.get("alpha_empirical"):
-        out["ratio_alpha0_over_empirical"] = sg.alpha_0 / out["alpha_empirical"]
+            # α₀ = 0 certifies every α > 0: validate at α = 1 then
+            a = (dc.alpha_0 if dc.alpha_0 > 0 else 1.0) if alpha is None else alpha
+            out = validate(prob, lw, alpha=a, psi=psi, cert=dc.lyapunov, samples=samples, seed=seed,
+                           t_final=t_final, target_tol=target_tol, progress=progress, engine=engine)
+            z0, zh0 = sample_B(prob, dc.lyapunov, psi, samples, seed)
+            bc = bounded_check(prob, lw, dc, a, z0, zh0, engine=engine)
+            out["bounded_for_all_t"] = {
+                "bounded": int((bc["code"] == 1).sum()), "left_D_k+1": int((bc["code"] == 0).sum()),
+                "undecided": int((bc["code"] == -1).sum()), "t_max": bc["t_max"],
+                "rule": "peak of W ≤ c_out on [0, T], then the dissipation tail ‖ε(T)‖² < "
+                        "2αΦ_rem(W(T)) (no exit possible after T)"}
+            th = None
+            if find_threshold:
+                th = thresholds(prob, lw, dc, alpha_hi=max(dc.alpha_0, 1.0), engine=engine,
+                                search={"samples": threshold_samples, "seed": seed},
+                                progress=progress)
+    out["alpha_0"] = dc.alpha_0
+    out["alpha_bounded"] = None if th is None else th["alpha_bounded"]
+    out["alpha_converged"] = None if th is None else th["alpha_converged"]
+    out["alpha_empirical"] = out["alpha_bounded"]  # alias: the property α₀ certifies
+    out["thresholds_searched"] = th is not None
+    if th is not None:
+        out["thresholds"] = {p: {k: th[p][k] for k in ("alpha", "alpha_failing", "message", "search",
+                                                      "samples", "horizon_rule", "tried", "horizons")
+                                 if k in th[p]} for p in ("bounded", "converged")}
+        ab = th["alpha_bounded"]
+        out["ratio_alpha0_over_bounded"] = dc.alpha_0 / ab if ab else None
+        out["ratio_alpha0_over_empirical"] = out["ratio_alpha0_over_bounded"]
     if json_out:
         print_json(out)
         return
-    t = Table(title=f"validation at α = {out['alpha']:.4g} (α₀ = {sg.alpha_0:.4g}), {lw.name}")
+    t = Table(title=f"validation at α = {out['alpha']:.4g} (α₀ = {dc.alpha_0:.4g}), {lw.name}")
     t.add_column("check")
     t.add_column("passed")
     for k in ("stayed_bounded", "eps_nonincreasing", "converged"):
         t.add_row(k, f"{out[k]} / {out['samples']}")
+    bt = out["bounded_for_all_t"]
+    t.add_row("bounded for all t (dissipation tail)", f"{bt['bounded']} / {out['samples']} "
+              f"({bt['undecided']} undecided)")
     console.print(t)
     console.print(f"criteria: {out['criteria']}")
-    if find_threshold:
-        console.print(f"empirical threshold α ≈ {out.get('alpha_empirical')} on "
-                      f"{out.get('threshold_samples')} samples; α₀/α_emp = "
-                      f"{out.get('ratio_alpha0_over_empirical')}")
+    if th is not None:
+        for p in ("bounded", "converged"):
+            console.print(f"α_{p} = {th['alpha_' + p]}: {th[p]['message']} ({th[p]['search']}; "
+                          f"horizon {th[p]['horizon_rule']})")
+        console.print(f"α₀/α_bounded = {out['ratio_alpha0_over_bounded']}")
     for f in out["failures"]:
         console.print(f"failure: {f}")
 
