@@ -2,7 +2,8 @@
 
 One concept per module; each imports only modules later in this list:
 ``design`` (the verdict on one design: law, observer, α, B), ``dissipation`` (the sharper α₀
-from identity (10)), ``semiglobal`` (Theorem 2's α₀ by the paper's Lemma 1 chain), ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
+from identity (10)), ``semiglobal`` (Theorem 2's α₀ by the paper's Lemma 1 chain),
+``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
 the smallest α₀), ``cells`` (interval cell certificates), ``strict`` (the W families),
 ``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
 certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error LMIs), ``local``

@@ -33,8 +33,9 @@ def report(
 ) -> None:
     """Run every stage and write DIR/report.html, DIR/certificate.json and DIR/figures/.
 
-    Exit status 0 when every required claim verified, 1 when some claim failed or could not be
-    verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
+    Exit status 0 when the design (law, observer, α, the set B and ψ) is certified and every
+    required claim verified, 1 when the design is not certified or some claim failed or could not
+    be verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
     """
     # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
@@ -78,6 +79,7 @@ def report(
             "claims": [{k: mc.to_dict()[k] for k in ("id", "status", "margin", "required", "sources")}
                        for mc in res.claims],
             "not_verified_because": res.certificate["not_verified_because"],
+            "design": res.certificate.get("design"),
         })
         raise typer.Exit(code=res.exit_code)
 
@@ -99,6 +101,11 @@ def report(
                     f"{s.duration_s:.1f}s" + (" (cached)" if s.cached else ""))
     console.print(sec)
     console.print(f"α = {res.alpha.value:g} ({res.alpha.source})")
+    design = res.certificate.get("design") or {}
+    if res.design_certified:
+        console.print(f"[bold green]DESIGN CERTIFIED[/]: {design.get('message', '')}")
+    else:
+        console.print(f"[bold red]DESIGN NOT CERTIFIED[/]: {design.get('message', 'no verdict')}")
     if res.verified:
         console.print("[bold green]VERIFIED[/]: every required claim passed.")
     else:

@@ -54,7 +54,7 @@ from designkit.report.stages import (
 )
 from designkit.sections import SectionResult
 
-__all__ = ["RenderedSection", "ReportResult", "ProgressHooks", "build_report", "CLAIMS_KEY"]
+__all__ = ["RenderedSection", "ReportResult", "ProgressHooks", "build_report", "design_block", "CLAIMS_KEY"]
 
 CLAIMS_KEY = "claims"
 SCHEMA_VERSION = 1
@@ -196,6 +196,8 @@ class ReportResult:
         ``certificate.json`` as loaded back.
     timings : dict
         Wall-clock seconds per stage.
+    design_certified : bool
+        The verdict on the design (``certificate.json``'s ``design.certified``).
     """
 
     out_dir: Path
@@ -207,11 +209,38 @@ class ReportResult:
     alpha: AlphaChoice
     certificate: dict[str, Any]
     timings: dict[str, float]
+    design_certified: bool = False
 
     @property
     def exit_code(self) -> int:
-        """0 when verified, 1 otherwise (bad input never gets this far: it raises ValueError)."""
-        return 0 if self.verified else 1
+        """0 when the design is certified and every required claim holds, 1 otherwise (bad
+        input never gets this far: it raises ValueError)."""
+        return 0 if (self.verified and self.design_certified) else 1
+
+
+def design_block(sections: list[Any]) -> dict[str, Any]:
+    """``certificate.json``'s ``design``: the semiglobal section's verdict on the design.
+
+    Parameters
+    ----------
+    sections : list
+        The report's sections (their ``key``, ``status`` and ``data``).
+
+    Returns
+    -------
+    dict
+        The section's ``data["design"]`` when it ran, else ``{"certified": False, "message":
+        why there is no verdict}`` (a design without a verdict is not certified).
+    """
+    sg = next((s for s in sections if s.key == "semiglobal"), None)
+    if sg is None:
+        return {"certified": False, "message": "no semiglobal section: no verdict on the design"}
+    d = (sg.data or {}).get("design")
+    if sg.status != "ok" or not isinstance(d, dict) or "certified" not in d:
+        msg = (d or {}).get("message") if isinstance(d, dict) else None
+        return {"certified": False, "message": msg or f"the semiglobal section is {sg.status}: "
+                f"{sg.message or 'no design verdict'}"}
+    return dict(d)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -530,6 +559,9 @@ def build_report(
             st = next(s for s in sections if s.key == key)
             reasons.append(f"required section {key}: {st.status}")
 
+    design = design_block(sections)
+    design_ok = bool(design.get("certified") is True)
+
     hooks.start("write", "Writing report.html, certificate.json, figures/")
     t0 = time.perf_counter()
     gen = generated_at or _dt.datetime.now(_dt.UTC).replace(microsecond=0).isoformat()
@@ -545,6 +577,7 @@ def build_report(
         CLAIMS_KEY: [c.to_dict() for c in merged],
         "required": {"rule": REQUIRED_RULE, "sections": list(REQUIRED_SECTIONS),
                      "claims": [c.claim.id for c in required_claims]},
+        "design": design,
         "verified": verified,
         "not_verified_because": reasons,
         "versions": versions(),
@@ -591,4 +624,4 @@ def build_report(
     hooks.done("write", "ok", timings["write"])
     return ReportResult(out_dir=out_dir, html_path=html_path, json_path=json_path, verified=verified,
                         sections=sections, claims=merged, alpha=alpha_choice, certificate=cert_loaded,
-                        timings=timings)
+                        timings=timings, design_certified=design_ok)

@@ -1,10 +1,21 @@
-"""Report section ``"semiglobal"``: Theorem 2 made constructive — R, τ, m, G and the certified α₀,
-validated by Monte Carlo.
+"""Report section ``"semiglobal"``: Theorem 2 made constructive — the design's verdict, two
+certified α₀ (the paper's Lemma 1 chain and the dissipation bound), the empirical thresholds and
+the picture of certified vs observed.
 
-The certificate is :func:`designkit.certificates.semiglobal.semiglobal_certificate`; the
-validation is :mod:`designkit.analysis.validate`.  This section needs both the certificates and
-the analysis above them, which is why it lives in the report layer (and why the former
-``certificates.semiglobal.report_data`` made a cycle certificates ⇄ analysis).
+The certificates are :func:`designkit.certificates.semiglobal.semiglobal_certificate` (the
+paper's proof) and :func:`designkit.certificates.dissipation.dissipation_certificate` (the
+sharper bound); the verdict on the design is :func:`designkit.certificates.design.design_verdict`;
+the validation and the thresholds are :mod:`designkit.analysis.validate` and
+:mod:`designkit.analysis.adversarial`.  This section needs both the certificates and the analysis
+above them, which is why it lives in the report layer.
+
+**The default design** (what ``designkit report`` ships): the recommended law, the paper's
+observer at the report's α (default 3, the decay-rate maximizer of the observer section: the
+error decays at rate 1 at the target), and B = {Π(ẑ(0)) ∈ D_k ⊇ disc x̄² + ȳ² ≤ 25 r²,
+‖ε(0)‖ ≤ ψ = 2}.  α is kept at the decay-rate optimum and the set is chosen inside what the
+dissipation bound certifies there (α₀(ψ = 2) ≈ 1.0 < 3, the largest ψ certified at α = 3 is ≈ 3.4),
+so the design is certified with a factor ≈ 3 of margin in α; the page reports the largest
+certified ψ at the report's α and the smallest certified α for this B.
 """
 
 from __future__ import annotations
@@ -15,9 +26,13 @@ from typing import Any
 import numpy as np
 from mpmath import iv
 
-from designkit.analysis.validate import V_numpy, basin_slice, validate
+from designkit.analysis.adversarial import bounded_check, thresholds
+from designkit.analysis.frontier import certified_vs_observed, frontier_figure
+from designkit.analysis.validate import V_numpy, basin_slice, sample_B, validate
 from designkit.certificates.base import Verdict
 from designkit.certificates.cells import CellLyapunovCertificate
+from designkit.certificates.design import design_verdict
+from designkit.certificates.dissipation import ARGUMENT, DissipationCertificate, dissipation_certificate
 from designkit.certificates.semiglobal import _lemma1_bound_iv, semiglobal_certificate
 from designkit.claims import ClaimResult
 from designkit.feedback.law import FeedbackLaw
@@ -26,11 +41,23 @@ from designkit.sections import SectionResult
 from designkit.simulation import simulate_batch
 from designkit.systems import Problem
 
-__all__ = ["section", "semiglobal_section", "validation_section"]
+__all__ = ["section", "semiglobal_section", "validation_section", "DEFAULT_PSI", "DEFAULT_LEVEL_R2",
+           "DESIGN_CHOICE"]
+
+#: The default set B: ψ and the disc level in units of r² (module docstring).
+DEFAULT_PSI = 2.0
+DEFAULT_LEVEL_R2 = 25.0
+#: Adversarial search settings of the report (lighter than the benchmark's defaults).
+REPORT_SEARCH = {"samples": 128, "starts": 4, "generations": 5, "population": 6}
+DESIGN_CHOICE = (
+    "α is the observer section's decay-rate maximizer (the error decays at rate 1 at the target); "
+    "B is the disc x̄² + ȳ² ≤ 25 r² inside D_k with ψ = 2, inside what the dissipation bound "
+    "certifies at that α (the largest certified ψ there is reported below), so the shipped design "
+    "is certified with margin; the paper's proof alone would need α ≥ α₀_paper for this B.")
 
 
 def section(ctx: ReportContext) -> SectionResult:
-    """Section ``"semiglobal"`` with the report's settings (ψ = 5, D_k ⊇ {x̄² + ȳ² ≤ 25 r²}).
+    """Section ``"semiglobal"`` with the report's settings (ψ = 2, D_k ⊇ {x̄² + ȳ² ≤ 25 r²}).
 
     Parameters
     ----------
@@ -45,16 +72,25 @@ def section(ctx: ReportContext) -> SectionResult:
     return semiglobal_section(ctx)
 
 
-def semiglobal_section(ctx: ReportContext, *, psi: float = 5.0, level: float | None = None,
+def _paper_quick_verdict(sg: Any) -> Verdict:
+    verdict = sg.lyapunov.verify(n_critical=16, n_random=16)
+    lhs = iv.mpf(sg.k1) * iv.mpf(sg.G) * iv.mpf(sg.psi) * _lemma1_bound_iv(
+        sg.alpha_0, sg.tau, sg.c1) if sg.status == "ok" else None
+    ok = verdict.verified and lhs is not None and lhs.b <= sg.m
+    return Verdict(bool(ok), verdict.margin, verdict.method + " + mpmath α₀ inequality "
+                   "(quick: R not re-checked)", verdict.message)
+
+
+def semiglobal_section(ctx: ReportContext, *, psi: float = DEFAULT_PSI, level: float | None = None,
                        samples: int | None = None, seed: int = 0) -> SectionResult:
-    """The "semiglobal" section: α₀ with every ingredient, validation, threshold, figures.
+    """The "semiglobal" section: the design verdict, both α₀, validation, thresholds, figures.
 
     Parameters
     ----------
     ctx : ReportContext
-        The report's inputs; ``ctx.quick``: coarser cells, 6 validation samples and no threshold
-        bisection (a few seconds), the certificate re-verified on 16 + 16 cells and the α₀
-        inequality in mpmath interval arithmetic (R not re-checked).
+        The report's inputs; ``ctx.quick``: coarser cells, 6 validation samples, no adversarial
+        search (the picture shows the certified curves only), the paper's chain re-verified on
+        16 + 16 cells and its α₀ inequality in mpmath interval arithmetic (R not re-checked).
     psi : float, optional
         ψ ≥ ‖ε(0)‖ of the set B.
     level : float or None, optional
@@ -67,50 +103,84 @@ def semiglobal_section(ctx: ReportContext, *, psi: float = 5.0, level: float | N
     Returns
     -------
     SectionResult
-        Key ``"semiglobal"``; a failure (bad ψ included) is status ``"failed"`` with the message,
-        never an exception.
+        Key ``"semiglobal"``; ``data["design"]`` is the verdict on the design (law, observer, α,
+        B, ψ) that ``certificate.json`` carries as ``design``.  A failure (bad ψ included) is
+        status ``"failed"`` with the message, never an exception.
     """
     problem, law, alpha, quick = ctx.problem, ctx.law, ctx.alpha, ctx.quick
     t0 = time.perf_counter()
     try:
-        lev = 25.0 * problem.r**2 if level is None else float(level)
+        lev = DEFAULT_LEVEL_R2 * problem.r**2 if level is None else float(level)
         sg = semiglobal_certificate(problem, law, psi=psi, level=lev, quick=quick)
-        verdict = sg.lyapunov.verify(n_critical=16, n_random=16) if quick else None
-        if quick:
-            lhs = iv.mpf(sg.k1) * iv.mpf(sg.G) * iv.mpf(sg.psi) * _lemma1_bound_iv(
-                sg.alpha_0, sg.tau, sg.c1) if sg.status == "ok" else None
-            ok = verdict.verified and lhs is not None and lhs.b <= sg.m
-            verdict = Verdict(bool(ok), verdict.margin, verdict.method + " + mpmath α₀ inequality "
-                              "(quick: R not re-checked)", verdict.message)
+        verdict = _paper_quick_verdict(sg) if quick else sg.verify()
+        dc = dissipation_certificate(problem, law, psi=psi, level=lev, quick=quick)
+        vd = dc.verify()
         data: dict[str, Any] = {"certificate": sg.to_dict(verdict)}
+        data["certificate"]["alpha_0_paper"] = sg.alpha_0
+        data["dissipation"] = dc.to_dict(vd)
+        data["argument"] = [{"step": a, "inequality": b, "rests_on": c, "tolerance": d}
+                            for a, b, c, d in ARGUMENT]
+        design = design_verdict(dc, alpha, verdict=vd, alpha_0_paper=sg.alpha_0,
+                                choice=DESIGN_CHOICE)
+        data["design"] = design.to_dict()
         figures: dict[str, Any] = {}
         claims = []
         data["alpha"] = float(alpha)
-        data["alpha_above_alpha_0"] = bool(sg.status == "ok" and float(alpha) > sg.alpha_0)
-        if sg.status == "ok":
-            vs = validation_section(problem, law, sg, quick=quick, samples=samples, seed=seed)
+        data["alpha_0"] = dc.alpha_0
+        data["alpha_0_paper"] = sg.alpha_0
+        data["alpha_above_alpha_0"] = bool(dc.status == "ok" and float(alpha) >= dc.alpha_0)
+        data["alpha_above_alpha_0_paper"] = bool(sg.status == "ok" and float(alpha) > sg.alpha_0)
+        if dc.status == "ok":
+            vs = validation_section(problem, law, dc, alpha=float(alpha), quick=quick,
+                                    samples=samples, seed=seed, paper=sg.lyapunov)
             data["validation"] = vs["data"]
             figures.update(vs["figures"])
-            a_emp = vs["data"].get("alpha_empirical")
-            if a_emp:
-                data["ratio_alpha0_over_empirical"] = sg.alpha_0 / a_emp
+            emp = vs["data"].get("empirical") or {}
+            for k in ("alpha_bounded", "alpha_converged", "ratio_alpha0_over_bounded",
+                      "ratio_alpha0_paper_over_bounded"):
+                if k in emp:
+                    data["design"][k] = emp[k]
+            fr = vs.get("frontier")
+            if fr is not None:
+                data["frontier"] = fr
+                figures["certified_vs_observed"] = frontier_figure(fr, design=(dc.psi, float(alpha)))
         claims.append(ClaimResult(
-            id="semiglobal_alpha0", statement="Theorem 2 / Section 3.3: " + sg.guarantee,
+            id="semiglobal_alpha0", statement="Theorem 2 / Section 3.3 (the paper's proof): "
+            + sg.guarantee,
             method="interval cells + Lemma 1 closed form; verify() by mpmath.iv",
             status="PASS" if (sg.status == "ok" and data["certificate"]["verified"]) else "FAIL",
             evidence={"alpha_0": sg.alpha_0, "m": sg.m, "G": sg.G, "tau": sg.tau, "R": sg.R},
             margin=data["certificate"]["verification"].get("margin"), section="3.3",
             duration_s=time.perf_counter() - t0))
+        claims.append(ClaimResult(
+            id="semiglobal_alpha0_dissipation", statement="Theorem 2 / Section 3.3 (dissipation "
+            "bound): " + dc.guarantee,
+            method=("identity (10) ∫ε₁² ≤ ψ²/(2α) + band crossing, κ_ψ on interval cells; "
+                    "verify() by exact cover + mpmath.iv"),
+            status="PASS" if (dc.status == "ok" and vd.verified) else "FAIL",
+            evidence={"alpha_0": dc.alpha_0, "phi": dc.phi, "kappa_max": float(np.max(dc.kappas)),
+                      "levels": list(dc.levels)},
+            margin=vd.margin, section="3.3", duration_s=time.perf_counter() - t0))
+        ok = sg.status == "ok" and dc.status == "ok"
         return SectionResult(
-            key="semiglobal", title="Theorem 2 made constructive: a certified α₀", data=data,
-            figures=figures, claims=claims, status="ok" if sg.status == "ok" else "failed",
-            message=sg.message,
-            text=("V₀ = x̄² + ȳ² is not strict for laws with u = u_max on {x̄ ≥ 0} (L_f V₀ = 0 there), "
-                  "so designkit constructs W = V₀ + μ(ρȳ − βx̄ȳ), certifies m and G on the annulus "
-                  "by interval cells and solves Lemma 1 for α₀. " + sg.guarantee))
+            key="semiglobal", title="Theorem 2 made constructive: the design, a certified α₀",
+            data=data, figures=figures, claims=claims, status="ok" if ok else "failed",
+            message="; ".join(m for m in (sg.message if sg.status != "ok" else "",
+                                          dc.message if dc.status != "ok" else "") if m),
+            text=(design.message + ". " + DESIGN_CHOICE + " The paper's proof (Lemma 1: the "
+                  "pointwise bound |ε₁| ≤ ψ after a time τ) certifies α₀_paper = "
+                  f"{sg.alpha_0:.4g} for this B; the dissipation bound — identity (10) gives "
+                  "∫ε₁² dt ≤ ψ²/(2α), and only ẑ₂ is perturbed (by −2ε₁), so each band of W "
+                  "between D_k and D_(k+1) costs δ_j/κ_j of that integral with κ_j = sup of the "
+                  "growth constant g²/ℓ (capped at |ε₁| ≤ ψ) over the band — certifies α₀ = "
+                  f"{dc.alpha_0:.4g}, no τ and no velocity bound R needed (the steps and their "
+                  "tolerances are in the table 'argument'). " + dc.guarantee + "."))
     except Exception as exc:  # noqa: BLE001 - a section reports its failure, never raises
-        return SectionResult(key="semiglobal", title="Theorem 2 made constructive: a certified α₀",
-                             status="failed", message=f"{type(exc).__name__}: {exc}")
+        return SectionResult(key="semiglobal",
+                             title="Theorem 2 made constructive: the design, a certified α₀",
+                             status="failed", message=f"{type(exc).__name__}: {exc}",
+                             data={"design": {"certified": False,
+                                              "message": f"no verdict: {type(exc).__name__}: {exc}"}})
 
 
 def _basin_figure(bs: dict[str, Any], cert: CellLyapunovCertificate) -> Any:
@@ -175,9 +245,10 @@ def _failure_figure(problem: Problem, law: FeedbackLaw, cert: CellLyapunovCertif
     return fig
 
 
-def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bool = False,
-                       samples: int | None = None, seed: int = 0) -> dict[str, Any]:
-    """The Monte Carlo validation of α₀ (:func:`designkit.analysis.validate.validate`) and its figures.
+def validation_section(problem: Problem, law: FeedbackLaw, dc: DissipationCertificate, *,
+                       alpha: float | None = None, quick: bool = False, samples: int | None = None,
+                       seed: int = 0, paper: CellLyapunovCertificate | None = None) -> dict[str, Any]:
+    """Validation of the certified α₀, the empirical thresholds and the figures.
 
     Parameters
     ----------
@@ -185,41 +256,83 @@ def validation_section(problem: Problem, law: FeedbackLaw, sg: Any, *, quick: bo
         The problem.
     law : FeedbackLaw
         The feedback law.
-    sg : SemiGlobalCertificate
-        The certificate whose α₀, ψ and Lyapunov cells are validated.
+    dc : DissipationCertificate
+        The certificate whose α₀, ψ and W are validated.
+    alpha : float or None, optional
+        The design's α (drawn in the basin slice; default α₀).
     quick : bool, optional
-        6 samples on the numpy path, horizon 30 r, no threshold bisection, no figures.
+        6 samples on the numpy path, horizon 30 r, no adversarial search, no basin slice.
     samples : int or None, optional
         Number of samples of B (default 6 quick, 1000 full).
     seed : int, optional
         The sampling seed.
+    paper : CellLyapunovCertificate or None, optional
+        The paper's chain's W (for its curve in the picture; default dc's W).
 
     Returns
     -------
     dict
-        ``{"data": the validation's JSON, "figures": {name: Figure}}``.
+        ``{"data": the validation's JSON (with ``empirical``: α_bounded, α_converged and their
+        search records), "figures": {name: Figure}, "frontier": the picture's data}``.
     """
-    cert = sg.lyapunov
+    cert = dc.lyapunov
     n = samples if samples is not None else (6 if quick else 1000)
+    a0 = dc.alpha_0 if dc.alpha_0 > 0 else 1.0  # α₀ = 0 certifies every α > 0: validate at 1
+    eng = "numpy" if quick else "auto"
     # quick: the numpy path (no kernel compilation), 6 samples on [0, 30 r]; full: the compiled
-    # kernel, 1000 samples on the default horizon, threshold bisection on 200 of them
-    data = validate(problem, law, alpha=sg.alpha_0, psi=sg.psi, cert=cert, samples=n, seed=seed,
-                    find_threshold_flag=not quick, threshold_samples=200,
-                    engine="numpy" if quick else "auto", t_final=30.0 * problem.r if quick else None)
+    # kernel, 1000 samples on T_c(α₀)
+    data = validate(problem, law, alpha=a0, psi=dc.psi, cert=cert, samples=n, seed=seed,
+                    engine=eng, t_final=30.0 * problem.r if quick else None)
+    z0, zh0 = sample_B(problem, cert, dc.psi, n, seed)
+    bc = bounded_check(problem, law, dc, a0, z0, zh0, engine=eng,
+                       t_max=30.0 * problem.r if quick else None)
+    data["bounded_for_all_t"] = {
+        "bounded": int((bc["code"] == 1).sum()), "left_D_k+1": int((bc["code"] == 0).sum()),
+        "undecided": int((bc["code"] == -1).sum()), "t_max": bc["t_max"],
+        "rule": "peak of W ≤ c_out on [0, T], then the dissipation tail ‖ε(T)‖² < 2αΦ_rem(W(T))"}
     figures: dict[str, Any] = {}
-    if not quick:
-        a_emp = data.get("alpha_empirical")
-        fl = data.get("failures_below_threshold") or []
-        if fl and data.get("alpha_failing"):
-            figures["semiglobal_failure"] = _failure_figure(problem, law, cert, data["alpha_failing"],
-                                                            fl[0], data["t_final"])
-        base = a_emp if a_emp else sg.alpha_0
-        alphas = sorted({base / 8, base / 2, base, sg.alpha_0})
-        bs = basin_slice(problem, law, cert, alphas, psi=sg.psi, n_grid=31)
-        figures["semiglobal_basin"] = _basin_figure(bs, cert)
-        data["basin"] = {"alphas": alphas,
-                         "fraction_ok": [float(np.sum(g == 0) / max(np.sum(np.isfinite(g)), 1))
-                                         for g in bs["outcomes"]],
-                         "points": int(np.sum(np.isfinite(bs["outcomes"][0]))),
-                         "t_final": bs["t_final"]}
-    return {"data": data, "figures": figures}
+    out: dict[str, Any] = {"data": data, "figures": figures}
+    if quick:
+        out["frontier"] = certified_vs_observed(problem, law, dc, paper=paper, psis_empirical=(),
+                                                psis_certified=np.geomspace(0.25, 20, 41))
+        out["frontier"]["note"] = "quick mode: certified curves only, no adversarial search"
+        return out
+    th = thresholds(problem, law, dc, alpha_hi=max(dc.alpha_0, 1.0), search=REPORT_SEARCH)
+    ab, ac = th["alpha_bounded"], th["alpha_converged"]
+    data["empirical"] = {
+        "alpha_bounded": ab, "alpha_converged": ac,
+        "alpha_empirical": ab,
+        "ratio_alpha0_over_bounded": dc.alpha_0 / ab if ab else None,
+        "bounded": {k: th["bounded"][k] for k in ("message", "search", "horizon_rule", "tried",
+                                                  "horizons", "alpha_failing") if k in th["bounded"]},
+        "converged": {k: th["converged"][k] for k in ("message", "search", "horizon_rule", "tried",
+                                                      "horizons", "alpha_failing")
+                      if k in th["converged"]},
+        "note": ("adversarial search (random states of B, half on its boundary, then an evolution "
+                 "strategy from the worst): a lower estimate of the worst case; 0 means the "
+                 "property held at every α tried"),
+    }
+    wf = th["bounded"].get("worst_failing")
+    if wf and th["bounded"].get("alpha_failing"):
+        figures["semiglobal_failure"] = _failure_figure(
+            problem, law, cert, th["bounded"]["alpha_failing"],
+            {"z0": wf["worst_z0"], "zhat0": wf["worst_zhat0"]}, 80.0 * problem.r)
+    fr = certified_vs_observed(problem, law, dc, paper=paper, psis_empirical=(1.0, 5.0),
+                               search=REPORT_SEARCH,
+                               psis_certified=np.geomspace(0.25, 20, 41))
+    fr["empirical"].append({"psi": dc.psi, "alpha_0": dc.alpha_0, "alpha_bounded": ab,
+                            "alpha_converged": ac, "tried_bounded": th["bounded"]["tried"],
+                            "tried_converged": th["converged"]["tried"],
+                            "search": th["bounded"]["search"]})
+    fr["empirical"].sort(key=lambda e: e["psi"])
+    out["frontier"] = fr
+    design_alpha = a0 if alpha is None else float(alpha)
+    alphas = sorted({a0 / 8, a0 / 2, a0, design_alpha})
+    bs = basin_slice(problem, law, cert, alphas, psi=dc.psi, n_grid=31)
+    figures["semiglobal_basin"] = _basin_figure(bs, cert)
+    data["basin"] = {"alphas": alphas,
+                     "fraction_ok": [float(np.sum(g == 0) / max(np.sum(np.isfinite(g)), 1))
+                                     for g in bs["outcomes"]],
+                     "points": int(np.sum(np.isfinite(bs["outcomes"][0]))),
+                     "t_final": bs["t_final"]}
+    return out

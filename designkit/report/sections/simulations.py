@@ -17,10 +17,12 @@ from typing import Any
 import numpy as np
 
 from designkit.claims import ClaimResult, timed_check
+from designkit.feedback import maillot_law
 from designkit.feedback.law import FeedbackLaw
 from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
 from designkit.simulation.basin import estimate_basin
+from designkit.simulation.crossings import figure2_crossings
 from designkit.simulation.engine import Trajectory, planar_frame, simulate
 from designkit.systems import Problem
 
@@ -250,6 +252,28 @@ def section(ctx: ReportContext) -> SectionResult:
                 " (the paper's remark on inflexion points needs a law with u < 0 somewhere)."
             )
         claims = [_identity10_claim(trajs)]
+        figures = {"figure2": fig}
+        # Figure 2's u = 0 crossings: which law has them, and at which α (the paper gives no
+        # parameters for the law of its reference [18]; a = 0.1, ε = 2 are designkit's)
+        cross_laws = {"this report's law": law,
+                      "law of [18], a = 0.1, ε = 2 (designkit's default)": maillot_law(problem),
+                      "law of [18], a = −1, ε = 2": maillot_law(problem, a=-1.0)}
+        if quick:
+            cross_laws = {k: v for k, v in cross_laws.items() if "−1" in k}
+        rec = figure2_crossings(problem, cross_laws, alphas=(0.5,) if quick else (30.0, 10.0, 3.0,
+                                                                                  1.0, 0.5),
+                                t_final=t_final, n_points=1201 if quick else 6001,
+                                engine="numpy" if quick else "auto")
+        data["u_zero_crossings"] = {
+            "x0": list(PAPER_X0), "zhat0": list(PAPER_ZHAT0), "t_final": t_final,
+            "records": [{k: r[k] for k in ("law", "alpha", "n_sign_changes", "u_zero_times", "u_min",
+                                            "crosses")} for r in rec],
+            "crossing_alphas": {lbl: [r["alpha"] for r in rec if r["law"] == lbl and r["crosses"]]
+                                for lbl in cross_laws},
+        }
+        if not quick:
+            fig_c, _ = figure2(problem, maillot_law(problem, a=-1.0), t_final=t_final, n_points=3001)
+            figures["figure2_law_with_crossings"] = fig_c
         nb = 256 if quick else 2048
         # DOPRI5 like the figure above (one compiled kernel per loop on a cold start; see
         # designkit.report.sections.feedback)
@@ -272,14 +296,19 @@ def section(ctx: ReportContext) -> SectionResult:
             key="simulations",
             title=title,
             data=data,
-            figures={"figure2": fig},
+            figures=figures,
             claims=claims,
             status=status,
             message="" if status == "ok" else "identity (10) check failed",
             text=(
                 "Figure 2 of the paper reproduced with designkit's simulator (DOPRI5, "
                 "per-trajectory step control, dense output). Plain: the drone; dashed: the "
-                "observer. Crosses mark sign changes of u."
+                "observer. Crosses mark sign changes of u. The paper says u = 0 is crossed at "
+                "inflexion points, with the law of its reference [18], whose parameters it does "
+                "not give: with a > 0 (designkit's default a = 0.1, ε = 2) that law keeps "
+                "u ∈ [a, u_max] and can never cross u = 0; the same family with a = −1 crosses it "
+                "from Figure 2's initial state for the α listed in u_zero_crossings (the second "
+                "figure: α = 30 without, α = 0.5 with crossings)."
             ),
         )
     except Exception as exc:  # the report stage never raises
