@@ -40,7 +40,7 @@ from designkit.sections import SectionResult  # noqa: E402
 
 TOP_KEYS = ("problem", "embedding", "observability", "feedback", "observer", "local_stability",
             "lyapunov", "semiglobal", "simulations", "claims", "verified", "versions",
-            "generated_at")
+            "generated_at", "design")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -90,8 +90,28 @@ def _ok(key: str, claims: list[ClaimResult] | None = None, **kw: object) -> Sect
                          **kw)  # type: ignore[arg-type]
 
 
-def _all_ok() -> dict[str, object]:
-    return {k: _ok(k) for k in REQUIRED_SECTIONS}
+def _all_ok(design_certified: bool = True) -> dict[str, object]:
+    d: dict[str, object] = {k: _ok(k) for k in REQUIRED_SECTIONS}
+    d["semiglobal"] = _ok("semiglobal", data={"value": 1.5, "design": {
+        "certified": design_certified, "message": "fake design verdict"}})
+    return d
+
+
+@pytest.mark.parametrize("case", ["not certified", "no verdict"])
+def test_exit_status_needs_a_certified_design(case: str, tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    # the paper's claims all pass, but the design is not certified (or has no verdict): the
+    # claims keep their own verdict (verified), the report's exit status is 1
+    beh = _all_ok(design_certified=False)
+    if case == "no verdict":
+        beh["semiglobal"] = _ok("semiglobal")
+    _install_fake(monkeypatch, beh, [_claim("paper_a")])
+    res = build_mod.build_report(alpha=2.0, out=tmp_path / "r", quick=True)
+    assert res.verified and not res.design_certified and res.exit_code == 1
+    cert = json.loads((tmp_path / "r" / "certificate.json").read_text())
+    assert cert["verified"] is True and cert["design"]["certified"] is False
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert "DESIGN NOT CERTIFIED" in html and ">VERIFIED<" in html
 
 
 def test_all_required_pass_is_verified(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
