@@ -7,9 +7,11 @@ changes of u (where the unobservable input u = 0 is crossed).
     python examples/figure2.py [OUT.png|OUT.svg] [--law maillot|smooth_step|recommended|law.json]
                                [--t-final T]
 
-The paper's law is the C∞ law of its reference [18] (``maillot``, the default here).  Note that
-with its default parameter a = 0.1 > 0 that law never makes u negative, so no crosses appear;
-``--law recommended`` or a law with a < 0 (e.g. ``maillot_law(problem, a=-1)``) does cross u = 0.
+The paper's law is the C∞ law of its reference [18] (``maillot``, the default here); the paper
+gives no parameters, a = 0.1, ε = 2 are designkit's.  With a > 0 that law keeps u ∈ [a, u_max], so
+no crosses appear; the same family with a = −1 (``maillot_law(problem, a=-1)``) crosses u = 0 from
+this initial state for α ≤ 3 (not at α = 30), ``--law recommended`` at every α tried
+(:func:`designkit.simulation.crossings.figure2_crossings`).
 """
 
 from __future__ import annotations
