@@ -205,7 +205,11 @@ def test_semiglobal_section_quick_never_raises() -> None:
     d = res.data
     assert d["certificate"]["verified"] is True
     assert d["validation"]["stayed_bounded"] == d["validation"]["samples"]
-    assert d["alpha_above_alpha_0"] == (30.0 > d["certificate"]["alpha_0"])
+    # α₀ is the dissipation bound's; the paper's chain keeps its own α₀ and flag
+    assert d["alpha_above_alpha_0"] == (30.0 >= d["alpha_0"])
+    assert d["alpha_above_alpha_0_paper"] == (30.0 > d["certificate"]["alpha_0"])
+    assert d["alpha_0"] <= d["alpha_0_paper"] == d["certificate"]["alpha_0"]
+    assert d["design"]["certified"] == (30.0 >= d["alpha_0"]) and d["dissipation"]["verified"]
     # bad input becomes a failed section, not an exception
     bad = semiglobal.semiglobal_section(ctx, psi=-1.0)
     assert bad.status == "failed" and "psi" in bad.message

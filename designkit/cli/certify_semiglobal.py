@@ -33,21 +33,20 @@ def semiglobal(
     dist are its ingredients).  Exit 1 unless both certificates verify.
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
-    from designkit.certificates.dissipation import dissipation_certificate
-    from designkit.certificates.semiglobal import semiglobal_certificate
+    from designkit.certificates import dissipation, semiglobal
 
     with user_errors():
         prob, lw, src = resolve_inputs(problem, law)
         with console.status("certifying the strict Lyapunov functions by interval cells",
                             spinner="dots") if not json_out else nullcontext():
-            sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
+            sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
                                         outer_ratio=outer_ratio, quick=quick)
             v = sg.verify()
             if outer_level is not None:
-                dc = dissipation_certificate(prob, lw, psi=psi, level=level, lyapunov=sg.lyapunov,
+                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level, lyapunov=sg.lyapunov,
                                              quick=quick)
             else:
-                dc = dissipation_certificate(prob, lw, psi=psi, level=level, quick=quick,
+                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level, quick=quick,
                                              outer_ratio=2.0 if outer_ratio is None else outer_ratio)
             vd = dc.verify()
     d = sg.to_dict(v)

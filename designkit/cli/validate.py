@@ -37,11 +37,9 @@ def validate_cmd(
     (adversarial search; null without ``--find-threshold``); ``alpha_empirical`` is an alias of
     ``alpha_bounded`` (the property α₀ certifies).
     """
-    # lazy (all): the validation and the certificates import numba and cvxpy
-    from designkit.analysis.adversarial import bounded_check, thresholds
-    from designkit.analysis.validate import sample_B, validate
-    from designkit.certificates.dissipation import dissipation_certificate
-    from designkit.certificates.semiglobal import semiglobal_certificate
+    # lazy (both): the validation and the certificates import numba and cvxpy
+    from designkit.analysis import adversarial, validate
+    from designkit.certificates import dissipation, semiglobal
 
     with user_errors():
         if engine not in ("auto", "compiled", "numpy"):
@@ -56,10 +54,12 @@ def validate_cmd(
         with Progress(console=console, transient=True, disable=json_out) as prog:
             task = prog.add_task("certifying α₀", total=1.0)
             if outer_level is not None:
-                sg = semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level)
-                dc = dissipation_certificate(prob, lw, psi=psi, level=level, lyapunov=sg.lyapunov)
+                sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level,
+                                                       outer_level=outer_level)
+                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level,
+                                                         lyapunov=sg.lyapunov)
             else:
-                dc = dissipation_certificate(prob, lw, psi=psi, level=level)
+                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level)
             if dc.status != "ok":
                 raise ValueError(f"no certificate for this B: {dc.message}")
 
@@ -68,10 +68,10 @@ def validate_cmd(
 
             # α₀ = 0 certifies every α > 0: validate at α = 1 then
             a = (dc.alpha_0 if dc.alpha_0 > 0 else 1.0) if alpha is None else alpha
-            out = validate(prob, lw, alpha=a, psi=psi, cert=dc.lyapunov, samples=samples, seed=seed,
+            out = validate.validate(prob, lw, alpha=a, psi=psi, cert=dc.lyapunov, samples=samples, seed=seed,
                            t_final=t_final, target_tol=target_tol, progress=progress, engine=engine)
-            z0, zh0 = sample_B(prob, dc.lyapunov, psi, samples, seed)
-            bc = bounded_check(prob, lw, dc, a, z0, zh0, engine=engine)
+            z0, zh0 = validate.sample_B(prob, dc.lyapunov, psi, samples, seed)
+            bc = adversarial.bounded_check(prob, lw, dc, a, z0, zh0, engine=engine)
             out["bounded_for_all_t"] = {
                 "bounded": int((bc["code"] == 1).sum()), "left_D_k+1": int((bc["code"] == 0).sum()),
                 "undecided": int((bc["code"] == -1).sum()), "t_max": bc["t_max"],
@@ -79,7 +79,7 @@ def validate_cmd(
                         "2αΦ_rem(W(T)) (no exit possible after T)"}
             th = None
             if find_threshold:
-                th = thresholds(prob, lw, dc, alpha_hi=max(dc.alpha_0, 1.0), engine=engine,
+                th = adversarial.thresholds(prob, lw, dc, alpha_hi=max(dc.alpha_0, 1.0), engine=engine,
                                 search={"samples": threshold_samples, "seed": seed},
                                 progress=progress)
     out["alpha_0"] = dc.alpha_0
