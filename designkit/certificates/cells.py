@@ -43,6 +43,7 @@ from designkit.certificates.base import LyapunovCertificate, Verdict
 from designkit.certificates.feedback_field import XT, YT, FeedbackField, feedback_field
 from designkit.certificates.intervals import Interval, compile_interval, compile_mpmath_iv
 from designkit.certificates.strict import h_range, strict_lyapunov_candidate
+from designkit.expressions import as_expression
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem
 
@@ -209,14 +210,20 @@ class CellLyapunovCertificate(LyapunovCertificate):
             if not ok_tile:
                 return Verdict(False, -1.0, method, f"tiling check failed: {msg}")
             N = len(self.leaves)
-            ann = np.flatnonzero(self.classes == CLASS_ANNULUS)
             pick: set[int] = set()
             if full:
                 pick = set(range(N))
             else:
+                # the stored per-leaf bounds are not believed: every leaf is re-enclosed with the
+                # numpy outward-rounded engine (seconds), the reported m, G must hold on all of
+                # them, and the critical leaves are chosen from these recomputed bounds
+                why, re_cls, re_lfv, re_vx = self._recompute_all()
+                if why:
+                    return Verdict(False, -1.0, method, why)
+                ann = np.flatnonzero(re_cls == CLASS_ANNULUS)
                 if self.status != "not_strict" and ann.size:
-                    order_m = ann[np.argsort(self.lfv_hi[ann])[::-1]][:n_critical]
-                    order_g = ann[np.argsort(self.vx_abs[ann])[::-1]][:n_critical]
+                    order_m = ann[np.argsort(re_lfv[ann])[::-1]][:n_critical]
+                    order_g = ann[np.argsort(re_vx[ann])[::-1]][:n_critical]
                     pick |= set(order_m.tolist()) | set(order_g.tolist())
                 bidx = np.flatnonzero(_boundary_mask(self.grid, self.leaves))
                 rngb = np.random.default_rng(seed + 1)
@@ -234,6 +241,43 @@ class CellLyapunovCertificate(LyapunovCertificate):
                            f"tiling exact over {N} leaves; {len(idx)} leaves re-checked with mpmath.iv", res)
         except Exception as exc:  # a verification that cannot run is a failed verification
             return Verdict(False, None, method, f"verification error: {type(exc).__name__}: {exc}")
+
+    def _recompute_all(self) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+        """Re-enclose every leaf (numpy intervals): ("" when the reported m, G hold on all of them,
+        else the reason; the recomputed classes, sup L_f V and sup |∂V/∂x̃| per leaf)."""
+        sw = self.data.get("sandwich")
+        eng = _Engine(self.V, feedback_field(self.problem),
+                      None if sw is None else (float(sw[0]), float(sw[1])))
+        c_in, c_out = (float(v) for v in self.levels)
+        xlo, xhi, ylo, yhi = _leaf_boxes(self.grid, self.leaves)
+        with np.errstate(all="ignore"):
+            Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
+        cls = np.full(len(self.leaves), CLASS_ANNULUS, np.int8)
+        cls[Vi.lo > c_out] = CLASS_OUTSIDE
+        cls[Vi.hi < c_in] = CLASS_INNER
+        if np.any((cls == CLASS_ANNULUS) & (self.classes != CLASS_ANNULUS)):
+            return "a leaf stored as outside the annulus meets it", cls, cls, cls
+        ann = cls == CLASS_ANNULUS
+        lfv = np.full(len(cls), -np.inf)
+        vx = np.zeros(len(cls))
+        if np.any(ann):
+            a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+            with np.errstate(all="ignore"):
+                ulo, uhi = self.law.interval(*a_x)
+                enc = eng.enclose_all(*a_x, ulo, uhi)
+            lfv[ann] = enc["lfv"].hi
+            vx[ann] = enc["Vx"].scale_abs_max()
+        if self.status == "verified_bound":
+            tol = 1e-12
+            worst = float(np.max(lfv[ann])) if np.any(ann) else -np.inf
+            if not worst <= -self.m * (1 - tol):
+                return (f"a leaf has sup L_f V = {worst:.9g} > −m = {-self.m:.9g} (recomputed for every "
+                        "leaf)", cls, lfv, vx)
+            gmax = float(np.max(vx[ann])) if np.any(ann) else 0.0
+            if not gmax <= self.G * (1 + tol):
+                return (f"a leaf has sup |∂V/∂x̃| = {gmax:.9g} > G = {self.G:.9g} (recomputed for every "
+                        "leaf)", cls, lfv, vx)
+        return "", cls, lfv, vx
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready description without running ``verify()``."""
@@ -450,6 +494,8 @@ def certify_lyapunov_cells(
     mu: float | None = None,
     beta: float | None = None,
     sandwich: tuple[float, float] | None = None,
+    executor: Any = None,
+    batch_cells: int = 20_000,
 ) -> CellLyapunovCertificate:
     """Certify L_f V ≤ −m < 0 and |∂V/∂x̃| ≤ G on the annulus {c_in ≤ V ≤ c_out} by interval cells.
 
@@ -485,6 +531,16 @@ def certify_lyapunov_cells(
         (k⁻, k⁺) with k⁻ρ² ≤ V ≤ k⁺ρ² everywhere (ρ the distance to the target), proved by the
         caller (the harmonic family: k± = 1 + h±); intersected with the enclosure of V, which
         keeps it finite where the formula of V is 0/0 at the target.
+    executor : object, optional
+        Anything whose ``map(fn, items)`` returns the results in the order of ``items`` (a
+        :class:`concurrent.futures.Executor`, or
+        :class:`designkit.analysis.sweep_cells.DaskCellExecutor` for a Dask client): each
+        refinement level with more than ``batch_cells`` cells is evaluated there in batches.
+        Every cell's enclosures are computed elementwise and the level's reductions (the
+        sampled m and G, the refinement decisions) are taken here over all its cells in order,
+        so the certificate is identical to the single-process one (same cells, bounds, verdict).
+    batch_cells : int, optional
+        Cells per batch when an ``executor`` is given.
 
     Returns
     -------
@@ -502,6 +558,10 @@ def certify_lyapunov_cells(
         system (9).
     """
     t0 = time.perf_counter()
+    if executor is not None and not callable(getattr(executor, "map", None)):
+        raise ValueError(f"executor must have a map(fn, items) method; got {type(executor).__name__}")
+    if isinstance(batch_cells, bool) or not isinstance(batch_cells, int) or batch_cells < 1:
+        raise ValueError(f"batch_cells must be a positive integer; got batch_cells={batch_cells!r}")
     ff = feedback_field(problem)
     if not isinstance(law, FeedbackLaw):
         raise ValueError(f"law must be a FeedbackLaw; got {type(law).__name__}")
@@ -528,7 +588,8 @@ def certify_lyapunov_cells(
         sandwich = (1 + mu * hm, 1 + mu * hp)
         if box_half_width is None:
             box_half_width = math.sqrt(c_out / (1 + mu * hm)) * 1.02 + 1e-9
-    V = sp.sympify(V)
+    # a string is parsed by the whitelist grammar; the message names the symbols V may use
+    V = as_expression(V, (XT, YT), where="V must be an expression in the symbols xt, yt")
     extra = V.free_symbols - {XT, YT}
     if extra:
         raise ValueError("V must be an expression in the symbols xt, yt; "
@@ -573,38 +634,20 @@ def certify_lyapunov_cells(
     n_total = len(active)
     depth = 0
     while len(active):
-        xlo, xhi, ylo, yhi = _leaf_boxes(grid, active)
-        Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
-        cls = np.full(len(active), CLASS_ANNULUS, np.int8)
-        cls[Vi.lo > c_out] = CLASS_OUTSIDE
-        cls[Vi.hi < c_in] = CLASS_INNER
+        ev = _evaluate_level(eng, law, grid, active, c_in, c_out, executor, batch_cells)
+        cls, lfv_hi, vx_abs, grad_hi = ev["cls"], ev["lfv_hi"], ev["vx_abs"], ev["grad_hi"]
         ann = cls == CLASS_ANNULUS
-        lfv_hi = np.full(len(active), np.nan)
-        vx_abs = np.full(len(active), np.nan)
-        grad_hi = np.full(len(active), np.nan)
         split = np.zeros(len(active), bool)
         if np.any(ann):
-            a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
-            with np.errstate(all="ignore"):
-                ulo, uhi = law.interval(*a_x)
-                enc = eng.enclose_all(*a_x, ulo, uhi)
-            lfv_hi[ann] = enc["lfv"].hi
-            vx_abs[ann] = enc["Vx"].scale_abs_max()
-            grad_hi[ann] = enc["grad"].hi
-            # sampled values at the centres that lie in the annulus
-            cx, cy = 0.5 * (a_x[0] + a_x[1]), 0.5 * (a_x[2] + a_x[3])
-            with np.errstate(all="ignore"):
-                pv = enc["centre"]
-                uc = law(cx, cy)
-            lf_c = pv["a"] + uc * pv["g"]
-            inside = (pv["V"] >= c_in) & (pv["V"] <= c_out) & np.isfinite(lf_c)
-            scale = max(scale, float(np.nanmax(np.abs(pv["a"]) + np.abs(pv["g"]) * law.u_max)))
+            # sampled values at the centres of the annulus cells (in the order of the cells)
+            cx, cy, lf_c, inside = ev["cx"], ev["cy"], ev["lf_c"], ev["inside"]
+            scale = max(scale, float(np.nanmax(ev["scale"])))
             if np.any(inside):
                 k = int(np.argmax(np.where(inside, lf_c, -np.inf)))
                 if -lf_c[k] < m_est:
                     m_est = float(-lf_c[k])
                     witness = (float(cx[k]), float(cy[k]))
-                G_est = max(G_est, float(np.max(np.abs(pv["Vx"][inside]))))
+                G_est = max(G_est, float(np.max(ev["vx_c"][inside])))
             if m_est <= 1e-9 * max(scale, 1.0):
                 status = "not_strict"
                 message = (f"L_f V = {-m_est:.3g} ≥ 0 (up to 1e-9·scale) at the annulus point "
@@ -671,6 +714,58 @@ def certify_lyapunov_cells(
         vx_abs=vxa, grad_hi=grd, m_sampled=m_est if math.isfinite(m_est) else math.nan,
         G_sampled=G_est, grad_sup=grad_sup, witness=witness,
     )
+
+
+def _evaluate_cells(task: tuple[Any, ...]) -> dict[str, np.ndarray]:
+    """Enclosures of one batch of cells (elementwise: independent of how the level is batched).
+
+    ``task`` = (engine, law, grid, cells (k, 3) int64, c_in, c_out).  Returns per cell the class,
+    sup L_f V, sup |∂V/∂x̃|, sup |∇V| (NaN outside the annulus) and, per annulus cell in order,
+    the centre (cx, cy), L_f V at the centre, whether the centre lies in the annulus, |∂V/∂x̃| at
+    the centre and |a| + |g| u_max there (the scale of L_f V).
+    """
+    eng, law, grid, cells, c_in, c_out = task
+    n = len(cells)
+    xlo, xhi, ylo, yhi = _leaf_boxes(grid, cells)
+    Vi = eng.enclose_V(xlo, xhi, ylo, yhi)
+    cls = np.full(n, CLASS_ANNULUS, np.int8)
+    cls[Vi.lo > c_out] = CLASS_OUTSIDE
+    cls[Vi.hi < c_in] = CLASS_INNER
+    ann = cls == CLASS_ANNULUS
+    out = {"cls": cls, "lfv_hi": np.full(n, np.nan), "vx_abs": np.full(n, np.nan),
+           "grad_hi": np.full(n, np.nan)}
+    empty = np.zeros(0)
+    out.update({"cx": empty, "cy": empty, "lf_c": empty, "inside": np.zeros(0, bool), "vx_c": empty,
+                "scale": empty})
+    if np.any(ann):
+        a_x = (xlo[ann], xhi[ann], ylo[ann], yhi[ann])
+        with np.errstate(all="ignore"):
+            ulo, uhi = law.interval(*a_x)
+            enc = eng.enclose_all(*a_x, ulo, uhi)
+        out["lfv_hi"][ann] = enc["lfv"].hi
+        out["vx_abs"][ann] = enc["Vx"].scale_abs_max()
+        out["grad_hi"][ann] = enc["grad"].hi
+        cx, cy = 0.5 * (a_x[0] + a_x[1]), 0.5 * (a_x[2] + a_x[3])
+        with np.errstate(all="ignore"):
+            pv = enc["centre"]
+            uc = law(cx, cy)
+        lf_c = pv["a"] + uc * pv["g"]
+        out.update({"cx": cx, "cy": cy, "lf_c": lf_c,
+                    "inside": (pv["V"] >= c_in) & (pv["V"] <= c_out) & np.isfinite(lf_c),
+                    "vx_c": np.abs(pv["Vx"]), "scale": np.abs(pv["a"]) + np.abs(pv["g"]) * law.u_max})
+    return out
+
+
+def _evaluate_level(eng: _Engine, law: FeedbackLaw, grid: dict[str, Any], active: np.ndarray,
+                    c_in: float, c_out: float, executor: Any, batch_cells: int) -> dict[str, np.ndarray]:
+    """:func:`_evaluate_cells` on the whole level, here or on ``executor`` in batches (concatenated
+    in the order of the cells)."""
+    if executor is None or len(active) <= batch_cells:
+        return _evaluate_cells((eng, law, grid, active, c_in, c_out))
+    n_b = -(-len(active) // batch_cells)
+    parts = list(executor.map(_evaluate_cells, [(eng, law, grid, a, c_in, c_out)
+                                                for a in np.array_split(active, n_b)]))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def _boundary_outside(eng: _Engine, grid: dict[str, Any], c_out: float) -> bool:

@@ -223,6 +223,7 @@ class SemiGlobalCertificate:
             re-evaluated with ``mpmath.iv`` (all cells with ``full=True``), must not exceed R;
         (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_α(t)/ψ ≤ m at α = α₀ re-evaluated in
             ``mpmath.iv`` arithmetic (exp enclosed by mpmath's interval exp).
+
         Margin: (m − k₁Gψ·bound(α₀))/m (≥ 0 when the chain holds; ≈ 1e−9 by construction of α₀).
 
         Parameters
@@ -241,15 +242,25 @@ class SemiGlobalCertificate:
         try:
             from mpmath import iv, mpf
 
+            # the chain's own m, G, k₁, c₁ are not believed: m, G must be what the Lyapunov
+            # certificate proves, k₁ = 2 is (8)'s, c₁ is recomputed from the problem
+            lm, lg = self.lyapunov.m, self.lyapunov.G
+            if not (math.isfinite(self.m) and self.m <= lm * (1 + 1e-12)):
+                return Verdict(False, -1.0, method,
+                               f"m = {self.m} exceeds the Lyapunov certificate's m = {lm}")
+            if not (math.isfinite(self.G) and self.G >= lg * (1 - 1e-12)):
+                return Verdict(False, -1.0, method,
+                               f"G = {self.G} is below the Lyapunov certificate's G = {lg}")
+            if self.k1 != 2.0:
+                return Verdict(False, -1.0, method, f"k₁ = {self.k1}, but (8) gives k₁ = 2")
+            c1 = float(error_structure(self.problem)["c1"])
+            if not math.isclose(self.c1, c1, rel_tol=1e-12, abs_tol=1e-15):
+                return Verdict(False, -1.0, method, f"c₁ = {self.c1}, but the problem gives c₁ = {c1}")
+            if tuple(self.levels) != tuple(self.lyapunov.levels):
+                return Verdict(False, -1.0, method, "the chain's levels are not the Lyapunov certificate's")
             vl = self.lyapunov.verify(full=full)
             if not vl.verified:
                 return Verdict(False, vl.margin, method, f"Lyapunov certificate: {vl.message}",
-                               {"lyapunov": vl.to_dict()})
-            # the chain's m and G must be the ones the cells certify (m no larger, G no smaller)
-            if not (self.m <= self.lyapunov.m and self.G >= self.lyapunov.G):
-                return Verdict(False, -1.0, method,
-                               f"m = {self.m:.6g}, G = {self.G:.6g} are not the certified m = "
-                               f"{self.lyapunov.m:.6g}, G = {self.lyapunov.G:.6g} of the cells",
                                {"lyapunov": vl.to_dict()})
             Rchk = _R_mp_check(self, full=full)
             if not Rchk["ok"]:

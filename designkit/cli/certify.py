@@ -7,7 +7,6 @@ library's own verdict, printed as it is — 1 when it does not, 2 on bad input.
 
 from __future__ import annotations
 
-import math
 from contextlib import nullcontext
 from typing import Any
 
@@ -15,7 +14,15 @@ import typer
 from rich.table import Table
 
 from designkit.cli import certify_semiglobal
-from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    ALPHA_MAX,
+    PROBLEM_HELP,
+    check_number,
+    console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 certify_app = typer.Typer(name="certify", no_args_is_help=True,
                           help="Certificates: observer LMIs, local stability, Lyapunov/SOS, α₀.")
@@ -41,15 +48,20 @@ def observer(
     ``verified`` is the library's verdict :meth:`ObserverCertificates.verify
     <designkit.certificates.observer.ObserverCertificates.verify>`: all three re-verify (the
     report's observer section uses the same one).
+
+    JSON keys: alpha, inputs, decay_rate, spectral_abscissa, P, polytope (the ±u_max dual),
+    identity_10, status, message, solve_time_s, verified, verdict, verification, gain_synthesis
+    (only with --synthesize).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.observer import observer_certificates, synthesize_gain
 
     with user_errors():
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
+        for ui in u or []:
+            check_number("--u", ui)
         prob, _, _ = resolve_inputs(problem, with_law=False)
         s = prob.system
-        if not (alpha > 0 and math.isfinite(alpha)):
-            raise ValueError(f"--alpha must be a positive finite number; got {alpha}")
         inputs = list(u) if u else [prob.u_target]
         for ui in inputs:
             s.check_input(ui)
@@ -109,14 +121,20 @@ def local(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1."""
+    """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1.
+
+    JSON keys: law, law_source, alpha, status, message, jacobian, coupling_block_zero, eps_block,
+    eps_charpoly, eps_hurwitz, hurwitz_determinants, eps_eigenvalues, zhat_block, zhat_eigenvalues,
+    zhat_eigenvalues_numeric, zhat_on_imaginary_axis, generic_block, generic_eigenvalues,
+    gradient_at_target, gradient_method, gradient_branches, observable_at_target, u_star,
+    target_P_star, conclusion, duration_s, verified, verification.
+    """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.local import local_stability
 
     with user_errors():
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         prob, lw, src = resolve_inputs(problem, law)
-        if not alpha > 0:
-            raise ValueError(f"--alpha must be positive; got {alpha}")
         res = local_stability(prob, lw, alpha=alpha)
     d = res.to_dict()
     d["law_source"] = src
@@ -147,14 +165,22 @@ def lyapunov(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells)."""
+    """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells).
+
+    JSON keys: V, levels, m, G, status, message, method, degree, rho_in, warm_start, solves,
+    fallbacks, solve_time_s, law, law_source, verified, verification.
+    """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
 
     with user_errors():
-        prob, lw, src = resolve_inputs(problem, law)
         if degree not in (2, 4, 6, 8):
             raise ValueError(f"--degree must be 2, 4, 6 or 8; got {degree}")
+        check_number("--rho-in", rho_in, positive=True, maximum=1e6)
+        check_number("--rho-max", rho_max, positive=True, maximum=1e6)
+        if rho_in is not None and rho_max is not None and not rho_in < rho_max:
+            raise ValueError(f"--rho-in must be < --rho-max; got {rho_in} and {rho_max}")
+        prob, lw, src = resolve_inputs(problem, law)
         kw = {k: v for k, v in (("rho_in", rho_in), ("rho_max", rho_max)) if v is not None}
         with console.status("certifying", spinner="dots") if not json_out else nullcontext():
             cert = certify_lyapunov(prob, lw, degree=degree, **kw)

@@ -7,7 +7,15 @@ from contextlib import nullcontext
 import typer
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    console,
+    exclusive,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def semiglobal(
@@ -31,23 +39,37 @@ def semiglobal(
     Two proofs: the dissipation bound (identity (10) + band crossing, ``alpha_0``, with its own
     W, ``levels`` and ``guarantee``) and the paper's Lemma 1 chain (``alpha_0_paper``; R, τ, m, G,
     dist are its ingredients).  Exit 1 unless both certificates verify.
+
+    JSON keys: alpha_0, alpha_0_paper, psi, level, levels, m, G, R, dist, tau, V, guarantee,
+    ingredients (method and tolerance of each number), status, message, law, law_source, verified,
+    verification, paper (the Lemma 1 chain's alpha_0, levels, V, guarantee, verification),
+    dissipation (phi, bands, kappa_max, …), improvement (alpha_0_paper / alpha_0).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates import dissipation, semiglobal
 
     with user_errors():
+        check_number("--psi", psi, positive=True)
+        check_number("--level", level, positive=True)
+        check_number("--outer-level", outer_level, positive=True)
+        check_number("--outer-ratio", outer_ratio, positive=True, minimum=1.0 + 1e-12)
+        exclusive(**{"--outer-level": outer_level, "--outer-ratio": outer_ratio})
+        if outer_level is not None and not outer_level > level:
+            raise ValueError(f"--outer-level must be > --level; got {outer_level} and {level}")
         prob, lw, src = resolve_inputs(problem, law)
         with console.status("certifying the strict Lyapunov functions by interval cells",
                             spinner="dots") if not json_out else nullcontext():
-            sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
-                                        outer_ratio=outer_ratio, quick=quick)
+            sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level,
+                                                   outer_level=outer_level,
+                                                   outer_ratio=outer_ratio, quick=quick)
             v = sg.verify()
             if outer_level is not None:
-                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level, lyapunov=sg.lyapunov,
-                                             quick=quick)
+                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level,
+                                                         lyapunov=sg.lyapunov, quick=quick)
             else:
-                dc = dissipation.dissipation_certificate(prob, lw, psi=psi, level=level, quick=quick,
-                                             outer_ratio=2.0 if outer_ratio is None else outer_ratio)
+                dc = dissipation.dissipation_certificate(
+                    prob, lw, psi=psi, level=level, quick=quick,
+                    outer_ratio=2.0 if outer_ratio is None else outer_ratio)
             vd = dc.verify()
     d = sg.to_dict(v)
     dd = dc.to_dict(vd)

@@ -10,7 +10,15 @@ import typer
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json
+from designkit.cli.common import (
+    ALPHA_MAX,
+    PROBLEM_HELP,
+    check_number,
+    check_output_dir,
+    console,
+    print_json,
+    user_errors,
+)
 
 STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow",
                 "ok": "green", "failed": "bold red", "not built": "yellow"}
@@ -37,6 +45,10 @@ def report(
     required claim verified, 1 when the design is not certified or some claim failed or could not
     be verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
+
+    JSON keys: verified, exit_code, report (path of report.html), certificate (path of
+    certificate.json), alpha (value and source), sections (key → status), claims (id, status,
+    margin, required, sources), not_verified_because.
     """
     # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
     from designkit.report.build import ProgressHooks, build_report
@@ -59,6 +71,11 @@ def report(
         if t is not None:
             progress.update(t, total=n, completed=i, status=f"{name}")
 
+    with user_errors():
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
+        check_output_dir("--out", out)
+        if cache is not None:
+            check_output_dir("--cache", cache)
     try:
         with progress:
             res = build_report(problem=problem, law=None if law == "recommended" else law,

@@ -9,7 +9,17 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, err_console, print_json, resolve_inputs, user_errors
+import designkit.limits as _limits
+from designkit.cli.common import (
+    PROBLEM_HELP,
+    check_number,
+    check_output_path,
+    console,
+    err_console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def synthesize_cmd(
@@ -26,13 +36,25 @@ def synthesize_cmd(
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
-    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed."""
+    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed.
+
+    JSON keys: status, message, theta, theta_start, cost_start, cost, iterations, solve_time_s,
+    training, law, evaluation (null with --n-eval 0), out, certified (the GAS certificate).
+    """
     # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
     from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
     from designkit.feedback import save_law, smooth_step_law, synthesize
 
     out = Path(out_file) if out_file else None
     with user_errors():
+        check_output_path("--out", out_file or None, (".json",))
+        check_number("--n-train", n_train, minimum=1, maximum=10_000)
+        check_number("--max-iter", max_iter, minimum=0, maximum=100_000)
+        check_number("--horizon", horizon, positive=True)
+        check_number("--n-eval", n_eval, minimum=0, maximum=_limits.LIMITS.max_samples)
+        check_number("--eval-horizon", eval_horizon, positive=True)
+        if engine not in ("auto", "compiled", "numpy"):
+            raise ValueError(f"--engine must be auto, compiled or numpy; got {engine[:40]!r}")
         prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         if n_train < 1:
             raise ValueError(f"--n-train must be positive; got {n_train}")

@@ -6,7 +6,17 @@ import typer
 from rich.progress import Progress
 from rich.table import Table
 
-from designkit.cli.common import PROBLEM_HELP, console, print_json, resolve_inputs, user_errors
+import designkit.limits as _limits
+from designkit.cli.common import (
+    ALPHA_MAX,
+    PROBLEM_HELP,
+    check_number,
+    check_seed,
+    console,
+    print_json,
+    resolve_inputs,
+    user_errors,
+)
 
 
 def validate_cmd(
@@ -36,6 +46,12 @@ def validate_cmd(
     ``alpha_bounded`` and ``alpha_converged`` are the empirical thresholds of the two properties
     (adversarial search; null without ``--find-threshold``); ``alpha_empirical`` is an alias of
     ``alpha_bounded`` (the property α₀ certifies).
+
+    JSON keys: alpha, alpha_0, samples, seed, psi, levels, t_final, t_final_rule, target_tol,
+    eps_tol, stayed_bounded, eps_nonincreasing, converged (counts), all_ok, max_V_over_c_out,
+    median_time_to_target, failures, n_failures, engine, criteria, duration_s, bounded_for_all_t,
+    alpha_bounded, alpha_converged, alpha_empirical, thresholds_searched (and with
+    --find-threshold: thresholds, ratio_alpha0_over_bounded, ratio_alpha0_over_empirical).
     """
     # lazy (both): the validation and the certificates import numba and cvxpy
     from designkit.analysis import adversarial, validate
@@ -44,12 +60,17 @@ def validate_cmd(
     with user_errors():
         if engine not in ("auto", "compiled", "numpy"):
             raise ValueError(f"--engine must be auto, compiled or numpy; got {engine!r}")
-        if samples < 1:
-            raise ValueError(f"--samples must be a positive integer; got {samples}")
-        if threshold_samples < 1:
-            raise ValueError(f"--threshold-samples must be a positive integer; got {threshold_samples}")
-        if alpha is not None and not alpha > 0:
-            raise ValueError(f"--alpha must be positive; got {alpha}")
+        check_number("--samples", samples, minimum=1, maximum=_limits.LIMITS.max_samples)
+        check_number("--threshold-samples", threshold_samples, minimum=1, maximum=_limits.LIMITS.max_samples)
+        check_seed("--seed", seed)
+        check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
+        check_number("--psi", psi, positive=True)
+        check_number("--level", level, positive=True)
+        check_number("--outer-level", outer_level, positive=True)
+        check_number("--t-final", t_final, positive=True)
+        check_number("--target-tol", target_tol, positive=True)
+        if outer_level is not None and not outer_level > level:
+            raise ValueError(f"--outer-level must be > --level; got {outer_level} and {level}")
         prob, lw, _ = resolve_inputs(problem, law)
         with Progress(console=console, transient=True, disable=json_out) as prog:
             task = prog.add_task("certifying α₀", total=1.0)
