@@ -8,46 +8,51 @@ coordinates, independent of α), and ε obeys ε̇ = (A + uB − KC)ε.  Let W b
 
 The argument, step by step, with what each step rests on:
 
-(i) **Dissipation.**  (10): ½ d‖ε‖²/dt = −α ε₁² for every input u (sym(A + uB − KC) = −αC'C is
-    affine in u and checked exactly on the segment [u_min, u_max] by
-    :func:`designkit.certificates.semiglobal.error_structure`).  Hence ‖ε(t)‖ ≤ ‖ε(0)‖ ≤ ψ and,
-    for every t₀ ≥ 0,  ∫_{t₀}^∞ ε₁² dt ≤ ‖ε(t₀)‖²/(2α) ≤ ψ²/(2α)  (exact identity on [t₀, T],
-    ‖ε(T)‖² ≥ 0 dropped).  ψ bounds the Euclidean norm ‖ε(0)‖ (Lemma 1's hypothesis); the
-    paper's K ⊂ [−ψ, ψ]³ × D_k only gives ‖ε(0)‖ ≤ √3 ψ, so for that set use √3 ψ here.
-(ii) **Pointwise growth.**  dW(w)/dt = −ℓ − k₁ε₁g ≤ −ℓ + k₁|g||ε₁|.  For ℓ > 0 and |ε₁| ≤ ψ
-    (from (i)), the best constant κ with −ℓ + k₁|g||e| ≤ κe² for all 0 < |e| ≤ ψ is
 
-        κ_ψ(g, ℓ) = (k₁g)²/(4ℓ)            if k₁|g|ψ ≥ 2ℓ   (AM–GM, equality at |e| = 2ℓ/(k₁|g|)),
-                    (k₁|g|ψ − ℓ)/ψ²         otherwise        (the maximum at |e| = ψ; ≤ 0 when
-                                                             ℓ ≥ k₁|g|ψ: W cannot grow at all).
+**(i)** **Dissipation.**  (10): ½ d‖ε‖²/dt = −α ε₁² for every input u (sym(A + uB − KC) = −αC'C is
+affine in u and checked exactly on the segment [u_min, u_max] by
+:func:`designkit.certificates.semiglobal.error_structure`).  Hence ‖ε(t)‖ ≤ ‖ε(0)‖ ≤ ψ and,
+for every t₀ ≥ 0,  ∫_{t₀}^∞ ε₁² dt ≤ ‖ε(t₀)‖²/(2α) ≤ ψ²/(2α)  (exact identity on [t₀, T],
+‖ε(T)‖² ≥ 0 dropped).  ψ bounds the Euclidean norm ‖ε(0)‖ (Lemma 1's hypothesis); the
+paper's K ⊂ [−ψ, ψ]³ × D_k only gives ‖ε(0)‖ ≤ √3 ψ, so for that set use √3 ψ here.
 
-    κ_ψ ≤ (k₁g)²/(4ℓ) = g²/ℓ for the drone (the hint's κ), it increases with |g| and decreases with
-    ℓ, so an upper bound of |g| and a lower bound of ℓ over a cell give an upper bound of κ_ψ.
-    Where ℓ ≤ 0 no finite κ exists (κ = +∞, the band then contributes nothing below).
-(iii) **Bands.**  Split [c_in, c_out] into bands c_in = c₀ < c₁ < … < c_N = c_out (δ_j = c_{j+1} −
-    c_j) and let κ_j ≥ sup κ_ψ over 𝒜 ∩ {c_j ≤ W ≤ c_{j+1}} (interval cells: every cell whose
-    enclosure of W meets the band counts).  Suppose a solution with w(0) ∈ D_k has W(w(t₁)) >
-    c_out.  Let s'_j be the first time in [0, t₁] with W = c_{j+1} and s_j the last time before
-    s'_j with W = c_j (both exist by continuity since W(w(0)) ≤ c_in = c₀; this is where the
-    inner boundary enters: the crossing of band j starts on its lower edge, whatever happened
-    inside D_k before).  On [s_j, s'_j] the estimate stays in band j, so δ_j ≤ κ_j ∫_{s_j}^{s'_j}
-    ε₁² dt.  The intervals [s_j, s'_j] are disjoint (s_{j+1} ≥ s'_j), so summing over the bands
-    with finite κ_j > 0,
+**(ii)** **Pointwise growth.**  dW(w)/dt = −ℓ − k₁ε₁g ≤ −ℓ + k₁|g||ε₁|.  For ℓ > 0 and |ε₁| ≤ ψ
+(from (i)), the best constant κ with −ℓ + k₁|g||e| ≤ κe² for all 0 < |e| ≤ ψ is::
 
-        Φ := Σ_j δ_j/κ_j ≤ ∫_0^∞ ε₁² dt ≤ ψ²/(2α).
+    κ_ψ(g, ℓ) = (k₁g)²/(4ℓ)            if k₁|g|ψ ≥ 2ℓ   (AM–GM, equality at |e| = 2ℓ/(k₁|g|)),
+                (k₁|g|ψ − ℓ)/ψ²         otherwise        (the maximum at |e| = ψ; ≤ 0 when
+                                                         ℓ ≥ k₁|g|ψ: W cannot grow at all).
 
-    A band with κ_j ≤ 0 cannot be crossed upwards at all (W is non-increasing there): then no
-    solution from B ever leaves D_{k+1}, for every α > 0.
-(iv) **Threshold.**  Therefore for every α > α₀ := ψ²/(2Φ) (and for every α > 0 when some
-    κ_j ≤ 0) every solution of (7) with z(0) ∈ 𝒵, Π(ẑ(0)) ∈ D_k and ‖ẑ(0) − z(0)‖ ≤ ψ keeps
-    Π(ẑ(t)) ∈ D_{k+1} and ‖ε(t)‖ ≤ ψ for all t ≥ 0 — it is bounded; convergence to P* then follows
-    from Sections 3.2 and 3.1 exactly as for the paper's bound.  With one band this is the hint's
-    α₀ = κψ²/(2δ); more bands give the harmonic mean of κ over the levels instead of its maximum
-    (a larger Φ, never a smaller one: splitting a band cannot raise either part's κ).  No τ, no
-    bound R on the velocity and no pointwise Lemma 1 are needed.
-(v) **Choice of levels.**  Φ only grows when c_out grows (bands are added), so a larger D_{k+1}
-    certifies a smaller α₀ for the same D_k — at the price of a weaker "bounded" statement.  The
-    levels are therefore an input (``outer_ratio`` = c_out/c_in, default 2 as the paper's chain).
+κ_ψ ≤ (k₁g)²/(4ℓ) = g²/ℓ for the drone (the hint's κ), it increases with |g| and decreases with
+ℓ, so an upper bound of |g| and a lower bound of ℓ over a cell give an upper bound of κ_ψ.
+Where ℓ ≤ 0 no finite κ exists (κ = +∞, the band then contributes nothing below).
+
+**(iii)** **Bands.**  Split [c_in, c_out] into bands c_in = c₀ < c₁ < … < c_N = c_out (δ_j = c_{j+1} −
+c_j) and let κ_j ≥ sup κ_ψ over 𝒜 ∩ {c_j ≤ W ≤ c_{j+1}} (interval cells: every cell whose
+enclosure of W meets the band counts).  Suppose a solution with w(0) ∈ D_k has W(w(t₁)) >
+c_out.  Let s'_j be the first time in [0, t₁] with W = c_{j+1} and s_j the last time before
+s'_j with W = c_j (both exist by continuity since W(w(0)) ≤ c_in = c₀; this is where the
+inner boundary enters: the crossing of band j starts on its lower edge, whatever happened
+inside D_k before).  On [s_j, s'_j] the estimate stays in band j, so δ_j ≤ κ_j ∫_{s_j}^{s'_j}
+ε₁² dt.  The intervals [s_j, s'_j] are disjoint (s_{j+1} ≥ s'_j), so summing over the bands
+with finite κ_j > 0::
+
+    Φ := Σ_j δ_j/κ_j ≤ ∫_0^∞ ε₁² dt ≤ ψ²/(2α).
+
+A band with κ_j ≤ 0 cannot be crossed upwards at all (W is non-increasing there): then no
+solution from B ever leaves D_{k+1}, for every α > 0.
+
+**(iv)** **Threshold.**  Therefore for every α > α₀ := ψ²/(2Φ) (and for every α > 0 when some
+κ_j ≤ 0) every solution of (7) with z(0) ∈ 𝒵, Π(ẑ(0)) ∈ D_k and ‖ẑ(0) − z(0)‖ ≤ ψ keeps
+Π(ẑ(t)) ∈ D_{k+1} and ‖ε(t)‖ ≤ ψ for all t ≥ 0 — it is bounded; convergence to P* then follows
+from Sections 3.2 and 3.1 exactly as for the paper's bound.  With one band this is the hint's
+α₀ = κψ²/(2δ); more bands give the harmonic mean of κ over the levels instead of its maximum
+(a larger Φ, never a smaller one: splitting a band cannot raise either part's κ).  No τ, no
+bound R on the velocity and no pointwise Lemma 1 are needed.
+
+**(v)** **Choice of levels.**  Φ only grows when c_out grows (bands are added), so a larger D_{k+1}
+certifies a smaller α₀ for the same D_k — at the price of a weaker "bounded" statement.  The
+levels are therefore an input (``outer_ratio`` = c_out/c_in, default 2 as the paper's chain).
 
 Tolerances.  Each per-cell number is an outward-rounded interval bound (numpy, ½ ulp per
 operation widened by one ulp) on the cells of :mod:`designkit.certificates.cells`, refined where a
