@@ -1,6 +1,7 @@
 """Observers of state-affine systems as objects, and the coupled closed loop (7)."""
 
 from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, Observer, validate_alpha
+from designkit.observers.design import ObserverDesign, design_observer
 from designkit.observers.gains import observer_error_matrix, paper_gain
 
 __all__ = [
@@ -10,4 +11,7 @@ __all__ = [
     "validate_alpha",
     "paper_gain",
     "observer_error_matrix",
+    "ObserverDesign",
+    "design_observer",
 ]
+

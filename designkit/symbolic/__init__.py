@@ -2,6 +2,7 @@
 
 * :func:`moving_frame_reduction` — (1) → (4) by the rotation (3);
 * :func:`embed` — the state-affine embedding (5) by closing the Lie derivatives of the output;
+  :func:`embed_coordinates` — the matrices of (5) that given coordinates z(x) satisfy;
 * :mod:`designkit.symbolic.identities` — exact identities of a system (5): invariance of the
   relations, (10), observability of the error pair, the symmetries, and the exact gain family
   K(α) = K₀ + αK₁ (:func:`gain_family`).
@@ -15,10 +16,18 @@ from designkit.symbolic.embedding import (
     EmbeddingError,
     canonical_zero,
     embed,
+    embed_coordinates,
     lie_derivative,
     linear_equivalence,
 )
-from designkit.symbolic.identities import ExactSystem, Identity, exact_system, gain_family, observer_gain
+from designkit.symbolic.identities import (
+    ExactSystem,
+    Identity,
+    exact_system,
+    gain_family,
+    observer_gain,
+    target_equilibrium,
+)
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
 
 __all__ = [
@@ -28,6 +37,7 @@ __all__ = [
     "Identity",
     "canonical_zero",
     "embed",
+    "embed_coordinates",
     "exact_system",
     "gain_family",
     "lie_derivative",
@@ -35,4 +45,5 @@ __all__ = [
     "moving_frame_reduction",
     "observer_gain",
     "rotation_matrix",
+    "target_equilibrium",
 ]
