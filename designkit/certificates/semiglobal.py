@@ -217,7 +217,8 @@ class SemiGlobalCertificate:
     def verify(self, full: bool = False) -> Verdict:
         """Independent re-check of the chain.
 
-        (a) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells);
+        (a) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells),
+            and the chain's m ≤ its certified m, G ≥ its certified G;
         (b) R on the 32 cells of D_{k+1} with the largest numpy bound and 32 random ones,
             re-evaluated with ``mpmath.iv`` (all cells with ``full=True``), must not exceed R;
         (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_α(t)/ψ ≤ m at α = α₀ re-evaluated in
