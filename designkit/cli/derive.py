@@ -67,8 +67,8 @@ def derive(
     """Derive the moving-frame form (4) and the state-affine embedding (5) of a problem.
 
     JSON keys: problem (its name), moving_frame (null for a problem file without an original planar
-    model), coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max, and
-    b_u (the input vector of ż = A z + u (B z + b_u) + b) when it is not zero.
+    model), coordinates, A, B, b, C (nested lists of numbers), relations, model, u_min, u_max,
+    b_u (only when the input vector of ż = A z + u (B z + b_u) + b is not zero).
     """
     # lazy: the report layer imports casadi, cvxpy and matplotlib, kept off `designkit --help`
     from designkit.report.sections.embedding import derivation_data

@@ -122,8 +122,8 @@ def simulate_cmd(
 
     JSON keys: status, t_final, final_z, final_zhat, max_eps (max ‖ε‖), time_to_target (null if not
     reached), n_sign_changes (of u), method, n_accepted (steps), alpha, law, problem, observer,
-    plot (only with --plot); with several initial states (a file), ``trajectories`` (one object
-    of the keys above per state) instead of the per-trajectory keys.
+    plot (only with --plot), trajectories (only with several initial states from a file: one object
+    of the keys above per state, in place of the per-trajectory keys).
     """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)
