@@ -21,7 +21,7 @@ from designkit.claims import ClaimResult
 
 __all__ = ["SectionResult", "SectionStatus"]
 
-SectionStatus = Literal["ok", "failed", "not built"]
+SectionStatus = Literal["ok", "failed", "not built", "not applicable"]
 
 
 @dataclass
@@ -40,9 +40,12 @@ class SectionResult:
         Named figures; the report writes each as inline SVG and as its own SVG/PNG file.
     claims : list[ClaimResult]
         Claims this stage checked (they go to the summary table).
-    status : "ok" | "failed" | "not built"
+    status : "ok" | "failed" | "not built" | "not applicable"
+        ``"not applicable"`` means the stage's mathematics does not apply to this problem (e.g.
+        the paper's moving frame for a system that has none); ``message`` then says why.  It is
+        not a failure: a required section that is not applicable does not gate the verdict.
     message : str
-        Why a stage failed or what it skipped.
+        Why a stage failed, what it skipped, or why it does not apply.
     math : dict[str, str]
         Named formulas as sympy-printable strings or LaTeX-free sympy ``srepr``-able objects for
         MathML rendering (e.g. {"A z + u B z + b": "..."}); optional.

@@ -443,7 +443,7 @@ def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) ->
         assert all(c["status"] == "PASS" for c in cert["claims"] if c["required"])
     assert cert["versions"]["designkit"] and cert["versions"]["sympy"]
     for key in TOP_KEYS[:9]:
-        assert cert[key]["status"] in ("ok", "failed", "not built")
+        assert cert[key]["status"] in ("ok", "failed", "not built", "not applicable")
         for fig in cert[key]["figures"]:
             root = ET.parse(a / fig).getroot()  # well-formed SVG
             assert root.tag == "{http://www.w3.org/2000/svg}svg"

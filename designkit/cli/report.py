@@ -21,7 +21,8 @@ from designkit.cli.common import (
 )
 
 STATUS_STYLE = {"PASS": "green", "FAIL": "bold red", "NOT VERIFIED": "yellow",
-                "ok": "green", "failed": "bold red", "not built": "yellow"}
+                "ok": "green", "failed": "bold red", "not built": "yellow",
+                "not applicable": "dim"}
 
 
 def report(

@@ -617,7 +617,7 @@ def build_report(
 
     merged = merge_claims([("proofs", paper)] + [(s.key, s.claims) for s in sections])
     required_claims = [c for c in merged if c.required]
-    sections_ok = {s.key: s.status == "ok" for s in sections if s.required}
+    sections_ok = {s.key: s.status in ("ok", "not applicable") for s in sections if s.required}
     verified = (bool(required_claims) and all(c.claim.status == "PASS" for c in required_claims)
                 and all(sections_ok.values()))
     reasons: list[str] = []

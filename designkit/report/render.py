@@ -19,7 +19,7 @@ from designkit.report.stages import REQUIRED_RULE, REQUIRED_SECTIONS
 __all__ = ["render_html", "data_html", "fmt_margin"]
 
 STATUS_CLASS = {"PASS": "pass", "FAIL": "fail", "NOT VERIFIED": "nv",
-                "ok": "pass", "failed": "fail", "not built": "nv"}
+                "ok": "pass", "failed": "fail", "not built": "nv", "not applicable": "na"}
 
 
 def fmt_margin(m: Any) -> str:

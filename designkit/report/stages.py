@@ -116,7 +116,8 @@ REQUIRED_RULE = (
     "returned by one of the sections Theorem 2's certificate rests on ("
     + ", ".join(REQUIRED_SECTIONS)
     + "). The report is verified only when every required claim has status PASS and every one "
-    "of those sections was built and ran (status ok). Claims of the other sections "
+    "of those sections was built and ran (status ok) or does not apply to the problem (status "
+    "'not applicable', with the reason shown). Claims of the other sections "
     "(observability diagnostics, simulations) are listed but do not gate the verdict."
 )
 
@@ -193,7 +194,7 @@ def run_stage(stage: Stage, ctx: ReportContext) -> StageRun:
         return StageRun(stage, SectionResult(
             key=stage.key, title=stage.title, status="failed",
             message=f"{stage.entry_point} returned {type(res).__name__}, not a SectionResult"), dt)
-    if res.status not in ("ok", "failed", "not built"):
+    if res.status not in ("ok", "failed", "not built", "not applicable"):
         res.message = f"unknown status {res.status!r} reported as failed. {res.message}".strip()
         res.status = "failed"
     if res.key != stage.key:
