@@ -47,14 +47,17 @@ __all__ = ["integrate_numpy", "initial_steps", "dense_coefficients", "dense_stat
 def _rhs(spec: LoopSpec, Y: np.ndarray, alpha: np.ndarray, nz: np.ndarray) -> np.ndarray:
     n = spec.n
     i0, i1 = spec.law_indices
-    u = np.asarray(spec.law(Y[:, i0], Y[:, i1]), dtype=float)
     z = Y[:, :n]
+    if spec.law_reads_output:  # the law also reads the measured output s = C₁ z + β₁ + w₁
+        u = np.asarray(spec.law.with_output(Y[:, i0], Y[:, i1], z @ spec.C[0] + nz[:, 0]), dtype=float)
+    else:
+        u = np.asarray(spec.law(Y[:, i0], Y[:, i1]), dtype=float)
     dz = z @ spec.A.T + u[:, None] * (z @ spec.B.T + spec.b_u) + spec.b
     if spec.mode == "feedback":
         return np.concatenate([dz, u[:, None]], axis=1)
     zh = Y[:, n : 2 * n]
     innov = (zh - z) @ spec.C.T - nz  # C ẑ − s with s = C z + β + w
-    Kx = spec.K0[None, :, :] + alpha[:, None, None] * spec.K1[None, :, :]
+    Kx = spec.K0[None, :, :] + (u if spec.gain_in_u else alpha)[:, None, None] * spec.K1[None, :, :]
     dzh = (zh @ spec.A.T + u[:, None] * (zh @ spec.B.T + spec.b_u) + spec.b
            - np.einsum("nij,nj->ni", Kx, innov))
     return np.concatenate([dz, dzh, u[:, None]], axis=1)

@@ -124,7 +124,14 @@ class LoopSpec:
     target : ndarray
         The feedback target (2,) in those coordinates ((0, −r) for the drone).
     observer : ConstantGainObserver
-        The observer (6) the gain comes from.
+        The observer (6) the gain comes from (an input-affine observer when ``gain_in_u``).
+    gain_in_u : bool
+        The gain is K(u) = K₀ + u K₁ with u the applied input
+        (:class:`~designkit.observers.input_affine.InputAffineObserver`) instead of K₀ + α K₁.
+    law_reads_output : bool
+        The law's kernel source is ``def law_u(xt, yt, p, s)`` and its numpy view
+        ``law.with_output(xt, yt, s)``: it also reads the measured first output
+        s = C₁ z + β₁ + w₁(t) (the switching design's observation input reads y).
     """
 
     problem: Problem
@@ -140,6 +147,8 @@ class LoopSpec:
     target: np.ndarray  # (2,) the feedback target (0, −r) for the drone
     observer: ConstantGainObserver
     b_u: np.ndarray | None = None
+    gain_in_u: bool = False
+    law_reads_output: bool = False
 
     def __post_init__(self) -> None:
         if self.b_u is None:

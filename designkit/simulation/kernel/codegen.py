@@ -3,7 +3,10 @@
 See :mod:`designkit.simulation.kernel` for the design; :func:`kernel_source_for` is the only entry.
 The system matrices A, B, b, C are literals of the source; the gain K(α) = K₀ + α K₁ of the
 observer (6) is *data* (the ``kp`` argument, and α per lane), so one module serves every α and
-every constant gain.
+every constant gain.  Two switches of the :class:`~designkit.simulation.spec.LoopSpec` (off for
+every loop of the paper, whose source they leave unchanged) serve the switching design:
+``gain_in_u`` multiplies K₁ by the applied input (K(u) = K₀ + u K₁) and ``law_reads_output``
+passes the measured output s₁ = C₁ z + β₁ + w₁ to ``law_u(xt, yt, p, s)``.
 """
 
 from __future__ import annotations
@@ -194,7 +197,11 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
         for off, cnt in extra:
             for i in range(cnt):
                 g.append(f"{ind}W[{off + i * LN} + l] = v{i}")
-        g.append(f"{ind}u = law_u(v{li0}, v{li1}, lp)")
+        if spec.law_reads_output:  # the measured output s = C₁ z + β₁ + w₁ as the law's 4th argument
+            g.append(f"{ind}sm = " + _expr(_lin(spec.C[0], zn), f"+ W[{ONZ} + l]"))
+            g.append(f"{ind}u = law_u(v{li0}, v{li1}, lp, sm)")
+        else:
+            g.append(f"{ind}u = law_u(v{li0}, v{li1}, lp)")
         for i in range(n):
             g.append(
                 f"{ind}{_out(i)} = "
@@ -208,7 +215,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
                 diff = [f"({zh[j]} - {zn[j]})" for j in range(n)]
                 g.append(f"{ind}q{kq} = " + _expr(_lin(spec.C[kq], diff), f"- W[{ONZ + kq * LN} + l]"))
             for i in range(n):
-                kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * a) * q{kq}" for kq in range(p)]
+                gv = "u" if spec.gain_in_u else "a"  # K(u) = K₀ + u K₁ or K(α) = K₀ + α K₁
+                kt = [f"- (k0_{i}_{kq} + k1_{i}_{kq} * {gv}) * q{kq}" for kq in range(p)]
                 g.append(
                     f"{ind}{_out(n + i)} = "
                     + _expr(_lin(spec.A[i], zh), _bu(spec.B[i], zh), _bu([spec.b_u[i]], ["1.0"]),
@@ -391,6 +399,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
             yl1=f"W[{OY + li1 * LN} + l]",
             fob=M.facold_min**M.beta,
             mon_call=mon_call,
+            law_s=(", " + _expr(_lin(spec.C[0], [f"W[{OY + i * LN} + l]" for i in range(n)]), f"+ W[{ONZ} + l]"))
+            if spec.law_reads_output else "",
         )
     )
     return "\n".join(L) + "\n"

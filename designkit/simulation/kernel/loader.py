@@ -97,6 +97,8 @@ def _module_for(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None, method: 
         spec.law.kernel_source,
         spec.law.kernel_params,
         msrc,
+        spec.gain_in_u,
+        spec.law_reads_output,
     )
     mod = _BY_STRUCTURE.get(key)
     if mod is None:  # generating the source costs ~ms: remember it per loop structure

@@ -242,7 +242,7 @@ def _load(l, k, W, Y0, alpha, cf, bias, seed, lp, kp, mp, t_eval, do_samples, o_
     W[R_H + l] = min(cf[3], tf) if cf[3] > 0.0 else _hinit(W, l, lp, kp, cf[1], cf[2], tf)
     if W[R_TB + l] < W[R_H + l]:
         W[R_H + l] = W[R_TB + l]
-    u0 = law_u({yl0}, {yl1}, lp)
+    u0 = law_u({yl0}, {yl1}, lp{law_s})
     W[R_SLAST + l] = 1.0 if u0 > 0.0 else (-1.0 if u0 < 0.0 else 0.0)
     tgx = cf[7]
     tgy = cf[8]
