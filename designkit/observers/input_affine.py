@@ -256,7 +256,8 @@ class InputAffineObserver:
                     "minor of −S₀ ≥ 0"),
             status="PASS" if d.holds else "FAIL",
             evidence=d.to_dict(),
-            margin=float("inf") if d.holds else float(d.min_principal_minor) if d.min_principal_minor < 0 else -1.0,
+            margin=(float("inf") if d.holds
+                    else float(d.min_principal_minor) if d.min_principal_minor < 0 else -1.0),
             section="Brivadis & Sacchelli, switching technique: the dissipative observer",
             duration_s=time.perf_counter() - t0,
         )

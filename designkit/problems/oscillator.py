@@ -63,7 +63,8 @@ def _rational_matrix(value: Any, shape: tuple[int, ...], name: str) -> sp.Matrix
     return sp.Matrix(arr.reshape(shape[0], -1).tolist()).applyfunc(sp.nsimplify)
 
 
-def oscillator_model(A: Any = None, B: Any = None, name: str = "Brivadis-Sacchelli oscillator") -> SymbolicModel:
+def oscillator_model(A: Any = None, B: Any = None,
+                     name: str = "Brivadis-Sacchelli oscillator") -> SymbolicModel:
     """The planar model ẋ = A x + B u with the norm output y = |x|²/2 (default A = J, B = (0, 1)).
 
     Parameters

@@ -53,4 +53,5 @@ def load_problem(spec: str | Path = "drone", u_max: float | None = None) -> Prob
     path = Path(s)
     if path.suffix == ".toml":
         return load_toml_problem(path)
-    raise ValueError(f"unknown problem {s!r}: use 'drone', 'rotor', 'oscillator' or the path of a .toml problem file")
+    raise ValueError(f"unknown problem {s!r}: use 'drone', 'rotor', 'oscillator' or the path of a .toml "
+                     "problem file")

@@ -267,10 +267,13 @@ class SwitchingResult:
     t : (m,) ndarray
         Sample times (phase ends included; t = 0 first).
     z, zhat : (N, m, n) ndarray
-        Plant and observer states at the samples (after the reset at a phase start time; NaN
-        after a trajectory stopped).
+        Plant and observer states at the samples (at a phase boundary the state at the end of the
+        phase before it, i.e. before a reset; at t = 0 after the first reset; NaN after a
+        trajectory stopped).
     u : (N, m) ndarray
-        The applied input at the samples (the phase's law; at a phase start, the new phase's).
+        The applied input at the samples (the law of the phase that ends there; at t = 0 u₁).
+    zhat_reset : (N, n_cycles, n) ndarray
+        ẑ just after the reset at the start of each observation phase (t = 2kT).
     phases : list of (float, str)
         Start time and kind of every phase.
     status : (N,) array of str
@@ -288,6 +291,7 @@ class SwitchingResult:
     z: np.ndarray
     zhat: np.ndarray
     u: np.ndarray
+    zhat_reset: np.ndarray
     phases: list[tuple[float, str]]
     status: np.ndarray
     n_accepted: np.ndarray
@@ -414,7 +418,8 @@ def simulate_switching(
     X0 = _states(x0, "x0", 2)
     XH0 = _states(xhat0, "xhat0", 2)
     if XH0.shape[0] != X0.shape[0]:
-        raise ValueError(f"x0 and xhat0 must have the same number of rows; got {X0.shape[0]} and {XH0.shape[0]}")
+        raise ValueError(f"x0 and xhat0 must have the same number of rows; got {X0.shape[0]} and "
+                         f"{XH0.shape[0]}")
     N = X0.shape[0]
     z0 = np.zeros((N, n))
     z0[:, i], z0[:, j] = X0[:, 0], X0[:, 1]
@@ -435,6 +440,7 @@ def simulate_switching(
     Zs = np.full((N, m, n), np.nan)
     ZHs = np.full((N, m, n), np.nan)
     Us = np.full((N, m), np.nan)
+    ZR = np.full((N, n_cycles, n), np.nan)
     Y = np.concatenate([z0, zh0, np.zeros((N, 1))], axis=1)
     status = np.full(N, "horizon", dtype=object)
     alive = np.ones(N, dtype=bool)
@@ -449,6 +455,7 @@ def simulate_switching(
         phases.append((t0, PHASE_KINDS[ph]))
         if ph == 0:
             Y[alive, n:2 * n] = _reset(Y[alive, n:2 * n], Y[alive, :n], C)
+            ZR[alive, k // 2] = Y[alive, n:2 * n]
         if k == 0:
             Zs[:, 0], ZHs[:, 0] = Y[:, :n], Y[:, n:2 * n]
             Us[:, 0] = laws[0].with_output(Y[:, n + i], Y[:, n + j], Y[:, :n] @ C[0])
@@ -471,8 +478,8 @@ def simulate_switching(
             status[r] = STATUS_NAMES[int(code)]
             alive[r] = False
         col += samples_per_phase
-    return SwitchingResult(t=t_all, z=Zs, zhat=ZHs, u=Us, phases=phases, status=status.astype(str),
-                           n_accepted=nacc, engine=eng, design=design)
+    return SwitchingResult(t=t_all, z=Zs, zhat=ZHs, u=Us, zhat_reset=ZR, phases=phases,
+                           status=status.astype(str), n_accepted=nacc, engine=eng, design=design)
 
 
 @dataclass(frozen=True)
@@ -499,6 +506,11 @@ class EnvelopeFit:
         One past the last fitted cycle.
     residual_max : float
         The largest |log₁₀ V_max − line| over the fitted cycles.
+    power_exponent : float
+        The slope of log₁₀ V_max against log₁₀ t over the same cycles (V_max ≈ c t^power_exponent):
+        the alternative to an exponential, for a decay that slows down.
+    power_residual_max : float
+        The largest |log₁₀ V_max − line| of that log-log fit.
     """
 
     slope: float
@@ -510,6 +522,8 @@ class EnvelopeFit:
     fitted_from: int
     fitted_to: int
     residual_max: float
+    power_exponent: float = math.nan
+    power_residual_max: float = math.nan
 
     def predict(self, t: Any) -> np.ndarray:
         """The fitted envelope 10^(intercept + slope t).
@@ -528,8 +542,10 @@ class EnvelopeFit:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
         return {"slope_log10_per_time": self.slope, "intercept_log10": self.intercept, "rate": self.rate,
-                "factor_per_unit_time": self.factor_per_unit_time, "fitted_cycles": [self.fitted_from, self.fitted_to],
-                "residual_max_log10": self.residual_max, "v_max_first": float(self.v_max[0]),
+                "factor_per_unit_time": self.factor_per_unit_time,
+                "fitted_cycles": [self.fitted_from, self.fitted_to],
+                "residual_max_log10": self.residual_max, "power_exponent": self.power_exponent,
+                "power_residual_max_log10": self.power_residual_max, "v_max_first": float(self.v_max[0]),
                 "v_max_last": float(self.v_max[-1]), "t_last": float(self.t_cycles[-1])}
 
 
@@ -581,6 +597,9 @@ def envelope_decay(result: SwitchingResult, row: int = 0, first: float = 0.5, la
         lv = np.log10(vmax[a:b])
     slope, icpt = np.polyfit(tc[a:b], lv, 1)
     res = float(np.max(np.abs(lv - (icpt + slope * tc[a:b]))))
+    lt = np.log10(tc[a:b])
+    pw, pc = np.polyfit(lt, lv, 1)
+    pres = float(np.max(np.abs(lv - (pc + pw * lt))))
     return EnvelopeFit(slope=float(slope), intercept=float(icpt), rate=float(-slope * math.log(10.0)),
                        factor_per_unit_time=float(10.0**slope), t_cycles=tc, v_max=vmax, fitted_from=a,
-                       fitted_to=b, residual_max=res)
+                       fitted_to=b, residual_max=res, power_exponent=float(pw), power_residual_max=pres)

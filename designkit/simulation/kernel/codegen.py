@@ -399,8 +399,8 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
             yl1=f"W[{OY + li1 * LN} + l]",
             fob=M.facold_min**M.beta,
             mon_call=mon_call,
-            law_s=(", " + _expr(_lin(spec.C[0], [f"W[{OY + i * LN} + l]" for i in range(n)]), f"+ W[{ONZ} + l]"))
-            if spec.law_reads_output else "",
+            law_s=(", " + _expr(_lin(spec.C[0], [f"W[{OY + i * LN} + l]" for i in range(n)]),
+                                f"+ W[{ONZ} + l]")) if spec.law_reads_output else "",
         )
     )
     return "\n".join(L) + "\n"
