@@ -60,6 +60,10 @@ __all__ = [
     "simulate_switching",
     "envelope_decay",
     "PHASE_KINDS",
+    "SwitchingStudy",
+    "switching_study",
+    "is_norm_output_problem",
+    "unit_disc_pairs",
 ]
 
 #: the two phases of a cycle, in order.
@@ -603,3 +607,196 @@ def envelope_decay(result: SwitchingResult, row: int = 0, first: float = 0.5, la
     return EnvelopeFit(slope=float(slope), intercept=float(icpt), rate=float(-slope * math.log(10.0)),
                        factor_per_unit_time=float(10.0**slope), t_cycles=tc, v_max=vmax, fitted_from=a,
                        fitted_to=b, residual_max=res, power_exponent=float(pw), power_residual_max=pres)
+
+
+def is_norm_output_problem(problem: Problem) -> bool:
+    """Whether ``problem`` is a planar plant with the norm output embedded as z = (x₁, x₂, |x|²/2).
+
+    That is the setting of the switching design (the built-in ``oscillator`` and
+    :func:`~designkit.problems.oscillator.norm_output_problem`): two reduced states, one output,
+    and the coordinates (x₁, x₂, (x₁² + x₂²)/2) read by the feedback on (ẑ₁, ẑ₂).
+
+    Parameters
+    ----------
+    problem : Problem
+        Any problem.
+
+    Returns
+    -------
+    bool
+    """
+    red, coords = problem.reduced, problem.coordinates
+    if (red is None or coords is None or len(red.states) != 2 or problem.system.n != 3
+            or problem.system.p != 1):
+        return False
+    x1, x2 = red.states
+    want = [x1, x2, (x1**2 + x2**2) / 2]
+    i, j = problem.feedback_indices
+    try:
+        got = [coords[i], coords[j], coords[3 - i - j]]
+    except (IndexError, TypeError):
+        return False
+    return all((g - w).expand() == 0 for g, w in zip(got, want, strict=True)) and bool(
+        np.all(np.abs(problem.system.C[0] - np.eye(3)[3 - i - j]) == 0))
+
+
+def unit_disc_pairs(n: int, radius: float = 1.0, seed: int = 15) -> tuple[np.ndarray, np.ndarray]:
+    """n pairs (x(0), x̂(0)) drawn independently and uniformly in the disc |·| ≤ radius (seeded).
+
+    Parameters
+    ----------
+    n : int
+        Number of pairs (≥ 1).
+    radius : float, optional
+        The disc's radius (default 1).
+    seed : int, optional
+        The generator's seed (numpy ``default_rng``).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        x(0) and x̂(0), each (n, 2).
+
+    Raises
+    ------
+    ValueError
+        If n < 1 or the radius is not positive and finite.
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"n must be a positive integer; got n={n!r}")
+    R = _pos(radius, "radius")
+    rng = np.random.default_rng(int(seed))
+    out = []
+    for _ in range(2):
+        r = R * np.sqrt(rng.random(n))
+        th = 2.0 * np.pi * rng.random(n)
+        out.append(np.stack([r * np.cos(th), r * np.sin(th)], axis=1))
+    return out[0], out[1]
+
+
+@dataclass(frozen=True, eq=False)
+class SwitchingStudy:
+    """The switching design run from the authors' state and from a stated random set.
+
+    Attributes
+    ----------
+    design : SwitchingDesign
+        The design.
+    authors : SwitchingResult
+        From x(0) = (1, 0), x̂(0) = (√2/2, √2/2) (same level set: zero initial output error).
+    authors_fit : EnvelopeFit
+        The envelope fit of V over the second half of the authors' run.
+    authors_fit_W : EnvelopeFit
+        The same for the authors' quantity W = |x|² + |ẑ|².
+    random : SwitchingResult
+        From the random set.
+    set_description : str
+        The stated set of initial states.
+    summary : dict
+        The numbers the report and the CLI print (JSON-ready).
+    """
+
+    design: SwitchingDesign
+    authors: SwitchingResult
+    authors_fit: EnvelopeFit
+    authors_fit_W: EnvelopeFit
+    random: SwitchingResult
+    set_description: str
+    summary: dict[str, Any]
+
+
+def switching_study(design: SwitchingDesign, n_cycles: int = 1000, n_random: int = 256,
+                    random_cycles: int = 400, radius: float = 1.0, seed: int = 15,
+                    engine: str = "auto") -> SwitchingStudy:
+    """Run the design from the authors' state and from ``n_random`` random states; summarize.
+
+    The random set: x(0) and x̂(0) independent and uniform in the disc of ``radius`` (ẑ's output
+    state starts at the measured y(0), as after every reset).  Per trajectory the summary records
+    whether it ran all cycles, the ratio of the largest cycle maximum of V = |x|² + |x̂|² over the
+    last quarter of the cycles to that over the second quarter (< 1: the envelope still
+    decreases), |ε| at the end against |ε(0)|, and the largest |u| (against u_max: saturation).
+    Over the set, the largest cycle maximum per cycle (the set's worst-case envelope) is fitted
+    by a power law c t^p and an exponential over its second half.
+
+    Parameters
+    ----------
+    design : SwitchingDesign
+        The design.
+    n_cycles : int, optional
+        Cycles of the authors' run (default 1000, as the authors' Fig. 1–3).
+    n_random : int, optional
+        Size of the random set (default 256).
+    random_cycles : int, optional
+        Cycles of the random runs (default 400).
+    radius : float, optional
+        Radius of the discs of x(0) and x̂(0) (default 1).
+    seed : int, optional
+        Seed of the random set.
+    engine : str, optional
+        ``"auto"``, ``"compiled"`` or ``"numpy"``.
+
+    Returns
+    -------
+    SwitchingStudy
+
+    Raises
+    ------
+    ValueError
+        If an argument is out of range.
+    """
+    a = math.sqrt(2.0) / 2.0
+    au = simulate_switching(design, [[1.0, 0.0]], [[a, a]], n_cycles, samples_per_phase=16,
+                            engine=engine)
+    fit = envelope_decay(au, first=0.5, last=1.0)
+    fitW = envelope_decay(au, first=0.5, last=1.0, quantity="W")
+    x0, xh0 = unit_disc_pairs(n_random, radius, seed)
+    rr = simulate_switching(design, x0, xh0, random_cycles, samples_per_phase=8, engine=engine)
+    V = rr.V
+    per = V[:, 1:].reshape(n_random, random_cycles, -1).max(axis=2)
+    q = max(1, random_cycles // 4)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.nanmax(per[:, 3 * q:], axis=1) / np.nanmax(per[:, q:2 * q], axis=1)
+    ran = rr.status == "horizon"
+    e = rr.eps_norm
+    eps_ok = e[:, -1] <= e[:, 0] * (1 + 1e-9) + 1e-12
+    worst = np.nanmax(per[ran], axis=0) if ran.any() else np.full(random_cycles, np.nan)
+    tc = rr.t[1:].reshape(random_cycles, -1)[:, -1]
+    h = random_cycles // 2
+    if ran.any() and np.all(worst[h:] > 0):
+        pw = float(np.polyfit(np.log10(tc[h:]), np.log10(worst[h:]), 1)[0])
+        sl = float(np.polyfit(tc[h:], np.log10(worst[h:]), 1)[0])
+    else:
+        pw = sl = math.nan
+    um = design.problem.system.u_max
+    desc = (f"x(0) and x̂(0) independent, uniform in the disc of radius {radius:g} (seed {seed}, "
+            f"{n_random} pairs), ẑ's output state = y(0); {random_cycles} cycles of "
+            f"2T = {2 * design.T:.6g}")
+    summary = {
+        "design": design.to_dict(),
+        "authors": {
+            "x0": [1.0, 0.0], "xhat0": [a, a], "n_cycles": n_cycles, "t_final": float(au.t[-1]),
+            "status": str(au.status[0]), "V0": float(au.V[0, 0]), "V_final": float(au.V[0, -1]),
+            "V_max_last_cycle": float(fit.v_max[-1]), "eps0": float(au.eps_norm[0, 0]),
+            "eps_final": float(au.eps_norm[0, -1]), "max_abs_u": au.max_abs_u,
+            "fit_V": fit.to_dict(), "fit_W": fitW.to_dict(),
+        },
+        "random": {
+            "set": desc, "n": n_random, "n_cycles": random_cycles, "t_final": float(rr.t[-1]),
+            "counts": {str(k): int(v)
+                       for k, v in zip(*np.unique(rr.status, return_counts=True), strict=True)},
+            "fraction_envelope_decreasing": float(np.mean(ran & (ratio < 1.0))),
+            "ratio_last_to_second_quarter": {"median": float(np.nanmedian(ratio)),
+                                             "max": float(np.nanmax(ratio))},
+            "fraction_eps_not_increased": float(np.mean(eps_ok)),
+            "eps_final": {"median": float(np.nanmedian(e[:, -1])), "max": float(np.nanmax(e[:, -1]))},
+            "V_max_last_cycle": {"median": float(np.nanmedian(per[:, -1])),
+                                 "max": float(np.nanmax(per[:, -1]))},
+            "max_abs_u": rr.max_abs_u, "saturation_reached": bool(rr.max_abs_u >= um * (1 - 1e-12)),
+            "worst_envelope": {"by_quarter": [float(np.nanmax(worst[k * q:(k + 1) * q]))
+                                              for k in range(4)],
+                               "power_exponent_second_half": float(pw),
+                               "log10_slope_second_half": float(sl)},
+        },
+    }
+    return SwitchingStudy(design=design, authors=au, authors_fit=fit, authors_fit_W=fitW, random=rr,
+                          set_description=desc, summary=summary)
