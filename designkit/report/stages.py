@@ -36,6 +36,7 @@ from designkit.report.sections import (
     problem,
     semiglobal,
     simulations,
+    switching,
 )
 from designkit.sections import SectionResult
 
@@ -102,6 +103,9 @@ STAGES: tuple[Stage, ...] = (
           "R, τ, m, G and the certified α₀, validated by Monte Carlo", semiglobal.section),
     Stage("simulations", "The paper's Figure 2, reproduced",
           "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", simulations.section),
+    Stage("switching", "Stabilization at an unobservable target by switching",
+          "the dissipative observer L(u) certified for every u; the switching loop's convergence "
+          "observed", switching.section),
 )
 
 #: Sections whose results Theorem 2's certificate rests on.  ``verified`` needs each of them to
@@ -109,6 +113,7 @@ STAGES: tuple[Stage, ...] = (
 #: (their claims are shown, but do not gate the verdict).
 REQUIRED_SECTIONS: tuple[str, ...] = (
     "problem", "embedding", "feedback", "observer", "local_stability", "lyapunov", "semiglobal",
+    "switching",
 )
 
 REQUIRED_RULE = (
