@@ -217,3 +217,28 @@ def test_bad_run_arguments_are_clear_errors() -> None:
         simulate_switching(d, [[1, 0], [0, 1]], [[0, 1]], 1)
     with pytest.raises(ValueError, match="u_max"):
         oscillator(u_max=-1)
+
+
+def test_cli_simulate_switching_json_phases_and_errors() -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["simulate", "--problem", "oscillator", "--observer", "switching",
+                              "--t-final", "5", "--period", "1.25", "--k", "0,2", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert out["observer"]["T"] == 1.25 and out["observer"]["K"] == [0.0, 2.0]
+    assert out["observer"]["observer"]["K1"] == [[0.0], [1.0], [0.0]]  # L(u) = (0, u, α)
+    # ⌈5 / 2.5⌉ = 2 cycles: phases at 0, T, 2T, 3T alternating, starting with observation
+    assert out["phases"] == [{"start": 0.0, "kind": "observation"}, {"start": 1.25, "kind": "stabilization"},
+                             {"start": 2.5, "kind": "observation"}, {"start": 3.75, "kind": "stabilization"}]
+    assert out["t_final"] == pytest.approx(5.0)
+    for bad in (["--period", "0"], ["--period", "nan"], ["--k", "1"], ["--alpha", "-1"]):
+        r2 = runner.invoke(app, ["simulate", "--problem", "oscillator", "--observer", "switching", *bad])
+        assert r2.exit_code == 2, (bad, r2.output)
+    r3 = runner.invoke(app, ["simulate", "--problem", "drone", "--observer", "switching"])
+    assert r3.exit_code == 2 and "norm output" in r3.output

@@ -25,6 +25,7 @@ from designkit.cli.common import (
     resolve_inputs,
     user_errors,
 )
+from designkit.cli.simulate_switching import parse_gain, run_switching
 from designkit.limits import parse_json, read_user_text
 
 LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
@@ -112,6 +113,15 @@ def simulate_cmd(
     method: str = typer.Option(
         "auto", "--method", help="Runge–Kutta pair: auto (DOP853 unless stiff), dop853 or dopri5."
     ),
+    observer: str = typer.Option(
+        None, "--observer",
+        help="constant (default: the constant gain K) or switching (Brivadis & Sacchelli's switching "
+             "design for the 'oscillator': gain L(u) = (0, u, α), phases of --period T)."),
+    period: float = typer.Option(
+        None, "--period", help="With --observer switching: the phase duration T > 0 (default √2/|B|)."),
+    k_gain: str = typer.Option(
+        None, "--k", help="With --observer switching: K of the stabilizing input u₂ = −K x̂, two numbers "
+                          "\"K1,K2\" (default 2B' = 0,2)."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Simulate (7): system (5), observer (6), feedback u(ẑ_i, ẑ_j), for any problem.
@@ -123,7 +133,9 @@ def simulate_cmd(
     JSON keys: status, t_final, final_z, final_zhat, max_eps (max ‖ε‖), time_to_target (null if not
     reached), n_sign_changes (of u), method, n_accepted (steps), alpha, law, problem, observer,
     plot (only with --plot), trajectories (only with several initial states from a file: one object
-    of the keys above per state, in place of the per-trajectory keys).
+    of the keys above per state, in place of the per-trajectory keys), phases (only with --observer
+    switching: the start time and kind of every phase; ``observer`` is then the design: T, K, α, the
+    gain L(u) = K₀ + uK₁), n_cycles, V_final and max_abs_u (only with --observer switching).
     """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)
@@ -145,7 +157,13 @@ def simulate_cmd(
         if method not in ("auto", "dop853", "dopri5"):
             raise ValueError(f"--method must be auto, dop853 or dopri5; got {method[:40]!r}")
         exclusive(**{"--x0": x0, "--z0": z0})
-        prob, lw, _ = resolve_inputs(problem, law)
+        if observer not in (None, "constant", "switching"):
+            raise ValueError(f"--observer must be constant or switching; got {observer[:40]!r}")
+        switching = observer == "switching"
+        if not switching and (period is not None or k_gain is not None):
+            raise ValueError("--period and --k apply only with --observer switching")
+        check_number("--period", period, positive=True)
+        prob, lw, _ = resolve_inputs(problem, None if switching else law, with_law=not switching)
         n = prob.system.n
         extras = list(ctx.args)
         given: dict[str, np.ndarray] = {}
@@ -162,6 +180,12 @@ def simulate_cmd(
         if extras:
             raise ValueError(f"unexpected argument(s) {' '.join(extras)!r} (--z0 and --zhat0 take "
                              f"{n} numbers each for {prob.name})")
+        if switching:
+            if x0 is not None:
+                raise ValueError("--observer switching takes --z0 (x₁, x₂, y), not --x0")
+            run_switching(prob, alpha=alpha, period=period, k=parse_gain(k_gain), z0=given.get("z0"),
+                          zhat0=given.get("zhat0"), t_final=t_final, method=method, json_out=json_out)
+            return
         is_drone = prob.name == "drone"
         if "zhat0" not in given:
             if not is_drone:
