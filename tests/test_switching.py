@@ -237,6 +237,17 @@ def test_cli_simulate_switching_json_phases_and_errors() -> None:
     assert out["phases"] == [{"start": 0.0, "kind": "observation"}, {"start": 1.25, "kind": "stabilization"},
                              {"start": 2.5, "kind": "observation"}, {"start": 3.75, "kind": "stabilization"}]
     assert out["t_final"] == pytest.approx(5.0)
+    # every printed key is documented in the command's "JSON keys:" paragraph
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs" / "_ext"))
+    import cligen
+
+    cmd = next(c for c in cligen.cli_commands() if c.path == "designkit simulate")
+    documented = {k for k, _ in cmd.json_keys}
+    assert set(out) <= documented, sorted(set(out) - documented)
+    assert {"phases", "n_cycles", "V_final", "max_abs_u"} <= {
+        k for k, note in cmd.json_keys if "only with --observer switching" in note}
     for bad in (["--period", "0"], ["--period", "nan"], ["--k", "1"], ["--alpha", "-1"]):
         r2 = runner.invoke(app, ["simulate", "--problem", "oscillator", "--observer", "switching", *bad])
         assert r2.exit_code == 2, (bad, r2.output)

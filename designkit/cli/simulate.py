@@ -135,7 +135,8 @@ def simulate_cmd(
     plot (only with --plot), trajectories (only with several initial states from a file: one object
     of the keys above per state, in place of the per-trajectory keys), phases (only with --observer
     switching: the start time and kind of every phase; ``observer`` is then the design: T, K, α, the
-    gain L(u) = K₀ + uK₁), n_cycles, V_final and max_abs_u (only with --observer switching).
+    gain L(u) = K₀ + uK₁), n_cycles (only with --observer switching), V_final (only with --observer
+    switching: |x|² + |x̂|² at the end), max_abs_u (only with --observer switching).
     """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)

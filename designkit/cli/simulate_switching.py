@@ -93,12 +93,17 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
         r = simulate_switching(design, x0, xh0, n_cycles, samples_per_phase=8,
                                method="dop853" if method == "auto" else method)
     e = r.eps_norm[0]
+    sg = np.sign(r.u[0][np.isfinite(r.u[0])])
+    sg = sg[sg != 0]
     out = {
         "status": str(r.status[0]),
         "t_final": float(r.t[-1]),
         "final_z": r.z[0, -1].tolist(),
         "final_zhat": r.zhat[0, -1].tolist(),
         "max_eps": float(np.nanmax(e)),
+        "time_to_target": None,  # the switching loop has no target event (it converges slowly)
+        "n_sign_changes": int(np.sum(sg[1:] != sg[:-1])),  # of u at the samples
+        "method": "dop853" if method == "auto" else method,
         "n_accepted": int(r.n_accepted[0]),
         "alpha": design.alpha,
         "law": "switched: u1 = (|x| + |xhat|)/sqrt(2) in observation, u2 = -K xhat in stabilization",
