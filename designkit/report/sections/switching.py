@@ -105,12 +105,13 @@ def draw_switching_figures(study: SwitchingStudy, n_plane_cycles: int = 20,
     tc, vm = fit.t_cycles, fit.v_max
     ax.loglog(tc, vm, ".", color="k", ms=2, label="authors' state: max of V over each cycle")
     sel = slice(fit.fitted_from, fit.fitted_to)
-    ax.loglog(tc[sel], fit.predict(tc[sel]), "-", color="C3", lw=1.2,
+    ax.loglog(tc[sel], fit.predict(tc[sel]), "-", color="C3", lw=2.2, zorder=4,
               label=f"exponential fit: 10^({fit.intercept:.3g}) · {fit.factor_per_unit_time:.6f}^t")
     pw = fit.power_exponent
     lt = np.log10(tc[sel])
     pc = float(np.mean(np.log10(vm[sel]) - pw * lt))
-    ax.loglog(tc[sel], 10 ** (pc + pw * lt), "--", color="C2", lw=1.2, label=f"power-law fit: t^{pw:.3f}")
+    ax.loglog(tc[sel], 10 ** (pc + pw * lt), "--", color="C2", lw=2.2, zorder=4,
+              label=f"power-law fit: t^{pw:.3f}")
     rr = study.random
     nr = len(rr.phases) // 2
     per = rr.V[:, 1:].reshape(rr.V.shape[0], nr, -1).max(axis=2)
