@@ -3,6 +3,7 @@
 from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, Observer, validate_alpha
 from designkit.observers.design import ObserverDesign, design_observer
 from designkit.observers.gains import observer_error_matrix, paper_gain
+from designkit.observers.kalman import KalmanLikeObserver
 
 __all__ = [
     "Observer",
@@ -13,5 +14,6 @@ __all__ = [
     "observer_error_matrix",
     "ObserverDesign",
     "design_observer",
+    "KalmanLikeObserver",
 ]
 

@@ -43,6 +43,7 @@ import sympy as sp
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.observers.constant_gain import ClosedLoop, Observer
+from designkit.observers.kalman import sym_to_vec, vec_to_sym
 from designkit.simulation.kernel import integrate_compiled
 from designkit.simulation.numpy_path import integrate_numpy
 from designkit.simulation.spec import (
@@ -129,6 +130,8 @@ class BatchResult:
         ``"compiled"`` or ``"numpy"``.
     mode : str
         ``"coupled"`` (loop (7)) or ``"feedback"`` (loop (9), ε ≡ 0).
+    final_S : (N, n, n) or None; samples_S : (N, m, n, n) or None
+        The Kalman-like observer's S (K2) at ``t_end`` and on the grid (None for a constant gain).
     """
 
     final_z: np.ndarray
@@ -152,6 +155,8 @@ class BatchResult:
     samples_zhat: np.ndarray | None = None
     samples_theta: np.ndarray | None = None
     options: dict[str, Any] = field(default_factory=dict)
+    final_S: np.ndarray | None = None
+    samples_S: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -202,7 +207,8 @@ class Trajectory:
     and for problems with a planar original model (the drone): ``x``, ``y`` (m,) from the inverse
     rotation (3), (x, y)' = R(θ)'(x̃, ỹ)', and ``xhat``, ``yhat`` (m,) the observer's estimate
     placed with the same θ.  ``u_zero_times`` are the sign changes of u located by linear
-    interpolation between samples.  Samples stop at ``t_end``.
+    interpolation between samples.  Samples stop at ``t_end``.  With a Kalman-like observer, ``S``
+    (m, n, n) is its matrix S(t) of (K2) at the samples (None otherwise).
     """
 
     t: np.ndarray
@@ -226,6 +232,7 @@ class Trajectory:
     yhat: np.ndarray | None = None
     engine: str = "compiled"
     method: str = "dop853"
+    S: np.ndarray | None = None
 
     @property
     def eps(self) -> np.ndarray:
@@ -423,6 +430,8 @@ def error_radius(spec: LoopSpec, alpha: np.ndarray) -> float:
     """
     sysm = spec.problem.system
     us = [sysm.u_min, sysm.u_max] + ([0.0] if sysm.u_min < 0.0 < sysm.u_max else [])
+    if spec.mode == "coupled" and spec.kalman:
+        raise ValueError("a Kalman-like observer has no frozen error matrix (its gain S⁻¹C' is a state)")
     if spec.mode == "coupled":
         amax = float(np.max(alpha)) if alpha.size else 0.0
         KC = spec.gain(amax) @ spec.C
@@ -474,6 +483,10 @@ def choose_method(
     if method != "auto":
         return method
     if monitor or samples:
+        return "dopri5"
+    if spec.mode == "coupled" and spec.kalman:
+        # the gain S⁻¹C' grows without a known bound where S loses rank: no frozen radius to
+        # compare, so the pair with the larger relative stability region per cost, as for stiff runs
         return "dopri5"
     return "dop853" if error_radius(spec, alpha) <= AUTO_STIFF_RADIUS else "dopri5"
 
@@ -611,8 +624,11 @@ def _batch_result(
     n = spec.n
     Y = raw["Y"]
     status = np.array([STATUS_NAMES[int(c)] for c in raw["status"]], dtype=object).astype(str)
+    fS = sS = None
     if spec.mode == "coupled":
-        fz, fzh, fth = Y[:, :n], Y[:, n : 2 * n], Y[:, 2 * n]
+        fz, fzh, fth = Y[:, :n], Y[:, n : 2 * n], Y[:, -1]
+        if spec.n_extra:
+            fS = vec_to_sym(Y[:, 2 * n : 2 * n + spec.n_extra], n)
     else:
         fz, fzh, fth = Y[:, :n], Y[:, :n].copy(), Y[:, n]
     sz = szh = sth = None
@@ -621,6 +637,8 @@ def _batch_result(
         sz = S[:, :, :n]
         szh = S[:, :, n : 2 * n] if spec.mode == "coupled" else S[:, :, :n]
         sth = S[:, :, -1]
+        if spec.n_extra:
+            sS = vec_to_sym(S[:, :, 2 * n : 2 * n + spec.n_extra], n)
     return BatchResult(
         final_z=fz.copy(),
         final_zhat=fzh.copy(),
@@ -653,6 +671,8 @@ def _batch_result(
             "stop_on_target": opts.stop_on_target,
             "method": opts.method,
         },
+        final_S=fS,
+        samples_S=sS,
     )
 
 
@@ -800,7 +820,10 @@ def simulate_batch(
     if not np.all(np.isfinite(th0)):
         raise ValueError("theta0 must be finite")
     mon = _parse_monitor(monitor)
-    Y0 = np.concatenate([Z0, ZH0, th0[:, None]], axis=1)
+    parts = [Z0, ZH0]
+    if spec.n_extra:  # the Kalman-like observer's S(0), the same for every row
+        parts.append(np.broadcast_to(sym_to_vec(spec.observer.S0), (N, spec.n_extra)))
+    Y0 = np.concatenate([*parts, th0[:, None]], axis=1)
     raw, eng = _integrate(spec, opts, Y0, alpha_run, mon, engine)
     return _batch_result(spec, opts, raw, a, eng, mon is not None)
 
@@ -1063,6 +1086,7 @@ def simulate(
     z = res.samples_z[0][keep]
     zhat = res.samples_zhat[0][keep]
     theta = res.samples_theta[0][keep]
+    S_samples = None if res.samples_S is None else res.samples_S[0][keep]
     i0, i1 = problem.feedback_indices
     u = np.asarray(law(zhat[:, i0], zhat[:, i1]), float)
     s = problem.system.output(z)
@@ -1098,4 +1122,5 @@ def simulate(
         yhat=yh,
         engine=res.engine,
         method=str(res.options["method"]),
+        S=S_samples,
     )

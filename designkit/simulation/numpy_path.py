@@ -35,6 +35,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from designkit.observers.kalman import sym_to_vec, vec_to_sym
 from designkit.simulation import tableau as tb
 from designkit.simulation.noise import gauss_noise
 from designkit.simulation.spec import LoopSpec, Options
@@ -54,6 +55,18 @@ def _rhs(spec: LoopSpec, Y: np.ndarray, alpha: np.ndarray, nz: np.ndarray) -> np
         return np.concatenate([dz, u[:, None]], axis=1)
     zh = Y[:, n : 2 * n]
     innov = (zh - z) @ spec.C.T - nz  # C ẑ − s with s = C z + β + w
+    if spec.kalman:  # (K1)–(K2): S from its upper triangle, w = S⁻¹C'(Cẑ − s) (NaN if not PD)
+        m = spec.n_extra
+        S = vec_to_sym(Y[:, 2 * n : 2 * n + m], n)
+        Au = spec.A[None, :, :] + u[:, None, None] * spec.B[None, :, :]
+        with np.errstate(invalid="ignore"):
+            ok = np.all(np.linalg.eigvalsh(S) > 0.0, axis=1)
+        w = np.full((Y.shape[0], n), np.nan)
+        if ok.any():
+            w[ok] = np.linalg.solve(S[ok], (innov[ok] @ spec.C)[:, :, None])[:, :, 0]
+        dzh = zh @ spec.A.T + u[:, None] * (zh @ spec.B.T + spec.b_u) + spec.b - w
+        dS = (-spec.observer.theta * S - np.swapaxes(Au, 1, 2) @ S - S @ Au + (spec.C.T @ spec.C)[None])
+        return np.concatenate([dz, dzh, sym_to_vec(dS), u[:, None]], axis=1)
     Kx = spec.K0[None, :, :] + alpha[:, None, None] * spec.K1[None, :, :]
     dzh = (zh @ spec.A.T + u[:, None] * (zh @ spec.B.T + spec.b_u) + spec.b
            - np.einsum("nij,nj->ni", Kx, innov))

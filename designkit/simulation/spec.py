@@ -22,8 +22,13 @@ approximately).
 
 The gain is *data* of the loop, not of its compiled code: :class:`LoopSpec` carries K₀ and K₁ from
 the observer object, both integrators evaluate K₀ + α K₁ per trajectory, and the generated kernel
-reads them from an array argument (one compiled kernel for every α and every constant gain).  A
-time-varying observer (Kalman-like K(t)) is the next consumer of that door.
+reads them from an array argument (one compiled kernel for every α and every constant gain).
+
+Kalman-like mode — the coupled loop with the observer (K1)–(K2) of
+:class:`~designkit.observers.KalmanLikeObserver` instead of (6): the gain S⁻¹C' is a state, and
+the integrated state is Y = (z, ẑ, S, θ) ∈ ℝ^{2n + n(n+1)/2 + 1}, S by its upper-triangle entries
+row-major (see :mod:`designkit.observers.kalman` for why S and not S⁻¹); θ of (K2) is the data
+``kp = (θ,)`` of the kernel, so one compiled kernel serves every θ and S(0).
 
 :class:`Options` is the integration and event configuration of one run, validated once by
 :meth:`Options.build`.
@@ -39,6 +44,7 @@ import numpy as np
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, Observer
+from designkit.observers.kalman import KalmanLikeObserver, n_sym
 from designkit.systems import Problem
 
 __all__ = [
@@ -123,8 +129,9 @@ class LoopSpec:
         ``problem.feedback_indices``: the coordinates (i, j) of ẑ the law reads.
     target : ndarray
         The feedback target (2,) in those coordinates ((0, −r) for the drone).
-    observer : ConstantGainObserver
-        The observer (6) the gain comes from.
+    observer : ConstantGainObserver or KalmanLikeObserver
+        The observer (6) the gain comes from, or the Kalman-like observer (K1)–(K2) (then K₀ = K₁ = 0
+        and S is integrated).
     """
 
     problem: Problem
@@ -138,7 +145,7 @@ class LoopSpec:
     K1: np.ndarray  # (n, p)
     fi: tuple[int, int]
     target: np.ndarray  # (2,) the feedback target (0, −r) for the drone
-    observer: ConstantGainObserver
+    observer: ConstantGainObserver | KalmanLikeObserver
     b_u: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -156,14 +163,31 @@ class LoopSpec:
         return self.C.shape[0]
 
     @property
+    def kalman(self) -> bool:
+        """Whether the observer is the Kalman-like (K1)–(K2) (S integrated next to z, ẑ)."""
+        return isinstance(self.observer, KalmanLikeObserver)
+
+    @property
+    def n_extra(self) -> int:
+        """Observer states beyond ẑ: n(n+1)/2 entries of S (Kalman-like), else 0."""
+        return n_sym(self.n) if (self.kalman and self.mode == "coupled") else 0
+
+    @property
     def ns(self) -> int:
-        """Number of integrated states: 2n + 1 (coupled) or n + 1 (feedback)."""
-        return (2 * self.n + 1) if self.mode == "coupled" else (self.n + 1)
+        """Number of integrated states: 2n + 1 (coupled), + n(n+1)/2 (Kalman-like), or n + 1 (feedback)."""
+        return (2 * self.n + self.n_extra + 1) if self.mode == "coupled" else (self.n + 1)
 
     @property
     def n_controlled(self) -> int:
-        """States in the error norm: z and ẑ (coupled) or z (feedback); θ is a quadrature of u."""
-        return 2 * self.n if self.mode == "coupled" else self.n
+        """States in the error norm: z, ẑ (and S) (coupled) or z (feedback); θ is a quadrature of u."""
+        return (2 * self.n + self.n_extra) if self.mode == "coupled" else self.n
+
+    @property
+    def kernel_data(self) -> np.ndarray:
+        """The observer's data array ``kp`` of the integrators: (K₀, K₁) flattened row-major, or (θ,)."""
+        if self.kalman:
+            return np.array([self.observer.theta], dtype=float)
+        return np.concatenate([self.K0.reshape(-1), self.K1.reshape(-1)]).astype(float)
 
     @property
     def law_indices(self) -> tuple[int, int]:
@@ -189,6 +213,8 @@ class LoopSpec:
         ValueError
             If K depends on α and ``alpha`` is not positive and finite.
         """
+        if self.kalman:
+            raise ValueError("a Kalman-like observer has no constant gain K(α)")
         return self.observer.at(alpha) if self.observer.depends_on_alpha else self.observer.K0
 
 
@@ -424,7 +450,8 @@ def build_spec(
     K : (n, p) array_like or None
         A fixed gain; None (and no ``observer``): the paper's family K(α) = (αI + A')C'.
     observer : Observer or None
-        The observer (6) whose K₀, K₁ the loop carries (see :func:`constant_gain`).
+        The observer (6) whose K₀, K₁ the loop carries (see :func:`constant_gain`), or a
+        :class:`~designkit.observers.KalmanLikeObserver` (coupled mode only).
 
     Returns
     -------
@@ -450,7 +477,16 @@ def build_spec(
         )
     if not math.isclose(law.u_max, sysm.u_max, rel_tol=1e-12):
         raise ValueError(f"law.u_max = {law.u_max:g} differs from the problem's u_max = {sysm.u_max:g}")
-    obs = constant_gain(problem, K, observer)
+    if isinstance(observer, KalmanLikeObserver):
+        if K is not None:
+            raise ValueError("give either a fixed gain K or an observer, not both")
+        if observer.system is not sysm:
+            raise ValueError("observer observes another system than the problem's")
+        obs: ConstantGainObserver | KalmanLikeObserver = observer
+        k0 = k1 = np.zeros((sysm.n, sysm.p))
+    else:
+        obs = constant_gain(problem, K, observer)
+        k0, k1 = obs.K0, obs.K1
     return LoopSpec(
         problem=problem,
         law=law,
@@ -459,8 +495,8 @@ def build_spec(
         B=np.array(sysm.B, float),
         b=np.array(sysm.b, float),
         C=np.array(sysm.C, float),
-        K0=np.array(obs.K0, float),
-        K1=np.array(obs.K1, float),
+        K0=np.array(k0, float),
+        K1=np.array(k1, float),
         fi=(int(problem.feedback_indices[0]), int(problem.feedback_indices[1])),
         target=np.array(problem.feedback_target, float),
         observer=obs,

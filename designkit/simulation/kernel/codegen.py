@@ -3,12 +3,14 @@
 See :mod:`designkit.simulation.kernel` for the design; :func:`kernel_source_for` is the only entry.
 The system matrices A, B, b, C are literals of the source; the gain K(α) = K₀ + α K₁ of the
 observer (6) is *data* (the ``kp`` argument, and α per lane), so one module serves every α and
-every constant gain.
+every constant gain.  With a Kalman-like observer (K1)–(K2) the module integrates S next to z, ẑ
+(``kp`` = (θ,)); the source of a constant-gain loop is unchanged by that branch.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -103,6 +105,7 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
     S = M.s
     n, p, ns = spec.n, spec.p, spec.ns
     coupled = spec.mode == "coupled"
+    kal = coupled and spec.kalman  # the Kalman-like observer (K1)–(K2): S integrated after ẑ
     nc = spec.n_controlled
     li0, li1 = spec.law_indices
     LN = LANES
@@ -176,7 +179,9 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
         else:
             sig = f"def {name}(W, lp, kp, nl):"
         g = ["@njit(cache=True, error_model='numpy', fastmath=FM)", sig]
-        if coupled:  # gain entries K = K0 + a K1 are runtime values (one kernel for every α and K)
+        if kal:  # the Kalman-like rate θ of (K2) is a runtime value (one kernel for every θ, S(0))
+            g.append("    thk = kp[0]")
+        elif coupled:  # gain entries K = K0 + a K1 are runtime values (one kernel for every α and K)
             for i in range(n):
                 for kq in range(p):
                     g.append(f"    k0_{i}_{kq} = kp[{i * p + kq}]")
@@ -201,7 +206,9 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
                 + _expr(_lin(spec.A[i], zn), _bu(spec.B[i], zn), _bu([spec.b_u[i]], ["1.0"]),
                         _lin([spec.b[i]], ["1.0"]))
             )
-        if coupled:
+        if kal:
+            g.extend(_kalman_lines(ind, _out))
+        elif coupled:
             zh = v[n : 2 * n]
             g.append(f"{ind}a = W[R_AL + l]")
             for kq in range(p):
@@ -216,6 +223,60 @@ def kernel_source_for(spec: LoopSpec, monitor_src: str | None = None, method: st
                 )
         g.append(f"{ind}{_out(ns - 1)} = u")
         return "\n".join(g) + "\n"
+
+    def _kalman_lines(ind: str, _out: Any) -> list[str]:
+        """The observer (K1)–(K2) of :mod:`designkit.observers.kalman`: S from its upper-triangle
+        states v_{2n+k}, its Cholesky factor S = L L' unrolled, w = S⁻¹ C'(Cẑ − s) by forward and
+        back substitution, ẑ' = A(u)ẑ + b(u) − w and Ṡ = −θS − A(u)'S − SA(u) + C'C (its upper
+        triangle).  A non-positive pivot gives NaN (status ``non_finite``)."""
+        zh = v[n : 2 * n]
+        sidx = {}
+        kk = 2 * n
+        for i in range(n):
+            for j in range(i, n):
+                sidx[(i, j)] = sidx[(j, i)] = f"v{kk}"
+                kk += 1
+        out = []
+        for kq in range(p):
+            diff = [f"({zh[j]} - {zn[j]})" for j in range(n)]
+            out.append(f"{ind}q{kq} = " + _expr(_lin(spec.C[kq], diff), f"- W[{ONZ + kq * LN} + l]"))
+        for i in range(n):  # r = C' q
+            out.append(f"{ind}r{i} = " + _expr(_lin(spec.C[:, i], [f"q{kq}" for kq in range(p)])))
+        for j in range(n):  # Cholesky, column by column
+            sq = " + ".join(f"c{j}_{k} * c{j}_{k}" for k in range(j))
+            out.append(f"{ind}c{j}_{j} = math.sqrt({sidx[(j, j)]}" + (f" - ({sq}))" if sq else ")"))
+            out.append(f"{ind}ic{j} = 1.0 / c{j}_{j}")
+            for i in range(j + 1, n):
+                sm = " + ".join(f"c{i}_{k} * c{j}_{k}" for k in range(j))
+                out.append(f"{ind}c{i}_{j} = ({sidx[(i, j)]}" + (f" - ({sm})" if sm else "") + f") * ic{j}")
+        for i in range(n):  # L y = r
+            sm = " + ".join(f"c{i}_{k} * y{k}" for k in range(i))
+            out.append(f"{ind}y{i} = (r{i}" + (f" - ({sm})" if sm else "") + f") * ic{i}")
+        for i in reversed(range(n)):  # L' w = y
+            sm = " + ".join(f"c{k}_{i} * w{k}" for k in range(i + 1, n))
+            out.append(f"{ind}w{i} = (y{i}" + (f" - ({sm})" if sm else "") + f") * ic{i}")
+        for i in range(n):
+            out.append(
+                f"{ind}{_out(n + i)} = "
+                + _expr(_lin(spec.A[i], zh), _bu(spec.B[i], zh), _bu([spec.b_u[i]], ["1.0"]),
+                        _lin([spec.b[i]], ["1.0"]), f"- w{i}")
+            )
+        CC = spec.C.T @ spec.C
+        kk = 2 * n
+        for i in range(n):
+            for j in range(i, n):
+                # (A(u)'S)_ij = Σ_k A(u)_ki S_kj, (S A(u))_ij = Σ_k S_ik A(u)_kj
+                colS_j = [sidx[(k, j)] for k in range(n)]
+                colS_i = [sidx[(i, k)] for k in range(n)]
+                terms = [
+                    f"- thk * {sidx[(i, j)]}",
+                    _lin(-spec.A[:, i], colS_j), _bu(-spec.B[:, i], colS_j),
+                    _lin(-spec.A[:, j], colS_i), _bu(-spec.B[:, j], colS_i),
+                    _lin([CC[i, j]], ["1.0"]),
+                ]
+                out.append(f"{ind}{_out(kk)} = " + _expr(*terms))
+                kk += 1
+        return out
 
     def _scalar_rhs_function() -> str:
         return _rhs_function("_rhs1", [f"yin[{i}]" for i in range(ns)], 0, [], scalar=True)

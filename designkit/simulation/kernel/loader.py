@@ -4,10 +4,11 @@ lock, and the worker threads that pull chunks of the batch.
 The gain of the observer reaches the kernel as data: ``kp`` = (K₀, K₁) flattened row-major, and
 α per trajectory, so the kernel evaluates K(α) = K₀ + α K₁ of (6) in its right-hand side.  The
 kernel is generated once per loop *structure* (:func:`_module_for` keys on A, B, b, C, the law and
-the monitor, not on the gain), so a new gain costs no compile.  This is the door for a
-time-varying (Kalman-like) observer: its gain would enter the same ``kp`` reads of the generated
-right-hand side (with a Riccati state appended to Y), without touching the step control, events
-or noise.
+the monitor, not on the gain), so a new gain costs no compile.  The Kalman-like
+observer (K1)–(K2) uses the same door: ``kp`` = (θ,), the n(n+1)/2 entries of S are states of Y
+after ẑ, and the generated right-hand side solves S w = C'(Cẑ − s) by an unrolled Cholesky
+factorization (:mod:`designkit.simulation.kernel.codegen`), without touching the step control,
+events or noise.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from designkit.observers.kalman import sym_to_vec
 from designkit.simulation.kernel.codegen import kernel_source_for
 from designkit.simulation.kernel.templates import LANES
 from designkit.simulation.kernel.templates import OUT as _OUT
@@ -97,6 +99,7 @@ def _module_for(spec: LoopSpec, monitor: tuple[str, np.ndarray] | None, method: 
         spec.law.kernel_source,
         spec.law.kernel_params,
         msrc,
+        spec.kalman,
     )
     mod = _BY_STRUCTURE.get(key)
     if mod is None:  # generating the source costs ~ms: remember it per loop structure
@@ -221,6 +224,8 @@ def _warm_up(mod: Any, spec: LoopSpec, monitor: tuple[str, np.ndarray] | None, m
     Y0[0, :n] = spec.problem.z_target
     if spec.mode == "coupled":
         Y0[0, n : 2 * n] = spec.problem.z_target
+    if spec.n_extra:  # the Kalman-like S(0) (a zero S has no Cholesky factor)
+        Y0[0, 2 * n : 2 * n + spec.n_extra] = sym_to_vec(spec.observer.S0)
     lock_path = Path(mod.__file__).with_suffix(".lock")
     try:
         import fcntl
@@ -278,7 +283,7 @@ def _run(
         np.ascontiguousarray(opts.bias, dtype=float),
         int(opts.seed) & 0x7FFFFFFFFFFFFFFF,
         lp,
-        np.concatenate([spec.K0.reshape(-1), spec.K1.reshape(-1)]).astype(float),
+        spec.kernel_data,
         mp,
         t_eval,
         do_s,
