@@ -132,7 +132,8 @@ class SwitchedKalmanDesign:
         object.__setattr__(self, "bounded", bool(self.bounded))
         s = self.problem.system
         if self.bounded and not (s.u_min <= self.u_obs <= s.u_max):
-            raise ValueError(f"u_obs = {self.u_obs:g} lies outside the input range [{s.u_min:g}, {s.u_max:g}]")
+            raise ValueError(f"u_obs = {self.u_obs:g} lies outside the input range "
+                             f"[{s.u_min:g}, {s.u_max:g}]")
 
     @property
     def u_bounds(self) -> tuple[float, float]:

@@ -442,7 +442,8 @@ def simulate_switched(design: SwitchedKalmanDesign, z0: Any, zhat0: Any, t_final
 
     Z0, ZH0 = _arr(z0, "z0"), _arr(zhat0, "zhat0")
     if ZH0.shape[0] != Z0.shape[0]:
-        raise ValueError(f"z0 and zhat0 must have the same number of rows; got {Z0.shape[0]} and {ZH0.shape[0]}")
+        raise ValueError(f"z0 and zhat0 must have the same number of rows; got {Z0.shape[0]} and "
+                         f"{ZH0.shape[0]}")
     for nm, v in (("t_final", t_final), ("tol_z", tol_z), ("tol_e", tol_e), ("box", box)):
         if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) \
                 or not math.isfinite(float(v)) or float(v) <= 0:
@@ -465,11 +466,11 @@ def simulate_switched(design: SwitchedKalmanDesign, z0: Any, zhat0: Any, t_final
     n_samp = (n_steps // sample_every + 1) if sample_every else 1
     o_samples = np.full((N, n_samp, 5 + 2 * n + n * n), np.nan)
     run = _kernel()
-    run(Z0, ZH0, np.array(design.observer.S0, float), np.array(sysm.A, float), np.array(sysm.B, float),
-        np.array(sysm.b, float), np.array(sysm.b_u, float), np.array(sysm.C, float), np.array(design.gain, float),
-        design.u_offset, design.u_obs, lo, hi, design.observer.theta, design.monitor.gamma, design.g_min, h, m,
-        n_steps, n_obs, n_stab, float(box), float(tol_z), float(tol_e), int(sample_every), o_final, o_info,
-        o_switch, o_samples)
+    mats = [np.array(v, float) for v in (design.observer.S0, sysm.A, sysm.B, sysm.b, sysm.b_u, sysm.C,
+                                         design.gain)]
+    run(Z0, ZH0, *mats, design.u_offset, design.u_obs, lo, hi, design.observer.theta, design.monitor.gamma,
+        design.g_min, h, m, n_steps, n_obs, n_stab, float(box), float(tol_z), float(tol_e), int(sample_every),
+        o_final, o_info, o_switch, o_samples)
     code = o_info[:, 0].astype(int)
     t_in = o_info[:, 1]
     status = np.array(["converged" if (c == 0 and np.isfinite(ti)) else SWITCHED_STATUS[c if c else 0]
