@@ -55,7 +55,8 @@ def drone_initial_states(problem: Problem, n: int, seed: int = 0, psi: float = D
     Parameters
     ----------
     problem : Problem
-        The drone (feedback coordinates (ẑ₂, ẑ₃), target (0, −r)).
+        The drone (feedback coordinates (ẑ₂, ẑ₃), target (0, −r)), or a problem whose feedback
+        coordinates are the states of its reduced model (z(0) is built by ``z_from_reduced``).
     n : int
         Number of draws.
     seed : int
@@ -68,12 +69,13 @@ def drone_initial_states(problem: Problem, n: int, seed: int = 0, psi: float = D
     Returns
     -------
     (ndarray, ndarray)
-        z(0), ẑ(0), each (n, 3).
+        z(0), ẑ(0), each (n, dim z).
 
     Raises
     ------
     ValueError
-        If n is not a positive integer or ψ, level_r2 are not positive.
+        If n is not a positive integer, ψ, level_r2 are not positive, or the problem's feedback
+        coordinates are not the states of its reduced model (the draws place Π(ẑ(0)) there).
     """
     if isinstance(n, bool) or int(n) != n or n < 1:
         raise ValueError(f"n must be a positive integer; got {n!r}")
@@ -86,13 +88,17 @@ def drone_initial_states(problem: Problem, n: int, seed: int = 0, psi: float = D
     ang = rng.uniform(0, 2 * np.pi, n)
     tgt = np.asarray(problem.feedback_target, float)
     pi_hat = np.stack([tgt[0] + rad * np.cos(ang), tgt[1] + rad * np.sin(ang)], axis=1)
-    d = rng.normal(size=(n, 3))
+    nz = problem.system.n
+    d = rng.normal(size=(n, nz))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
-    eps = d * (psi * rng.uniform(0, 1, n) ** (1 / 3))[:, None]
-    w = pi_hat - eps[:, 1:3]
+    eps = d * (psi * rng.uniform(0, 1, n) ** (1 / nz))[:, None]
+    fi = list(problem.feedback_indices)
+    w = pi_hat - eps[:, fi]
     z0 = z_from_reduced(problem, w)
+    if np.max(np.abs(z0[:, fi] - w)) > 1e-9:
+        raise ValueError(f"problem {problem.name!r}: its feedback coordinates are not the reduced model's "
+                         "states, so the draws cannot be placed")
     zh0 = z0 + eps
-    zh0[:, 1:3] = pi_hat
     return z0, zh0
 
 
@@ -116,7 +122,7 @@ def drone_comparison(problem: Problem, law: FeedbackLaw, *, n: int = 200, seed: 
     Parameters
     ----------
     problem : Problem
-        The drone.
+        The drone, or a problem whose feedback coordinates are its reduced model's states.
     law : FeedbackLaw
         The feedback law λ.
     n : int
@@ -124,7 +130,7 @@ def drone_comparison(problem: Problem, law: FeedbackLaw, *, n: int = 200, seed: 
     seed : int
         Seed of the draws.
     alphas : tuple of float
-        α of the constant gain K' = (α, 2, 0).
+        α of the drone's constant gain K' = (α, 2, 0).
     thetas : tuple of float
         θ of the Kalman-like observer (S(0) = I).
     t_final : float
@@ -137,21 +143,43 @@ def drone_comparison(problem: Problem, law: FeedbackLaw, *, n: int = 200, seed: 
     Returns
     -------
     dict
-        ``rows`` (constant rows first), ``best_constant`` (the row of the best α: the largest
-        fraction, then the smallest median time), ``set`` (the draws' description), ``t_final``.
+        ``rows`` (constant rows first), ``trace`` (λ_min(S) and u along the first draw's Kalman-like
+        trajectory at the first θ), ``best_constant`` (the row of the best α: the largest
+        fraction, then the smallest median time; None without a constant gain), ``constant_note``
+        (why there is no constant row), ``set`` (the draws' description), ``t_final``.
+
+    Notes
+    -----
+    For a problem other than the drone the constant-gain row is the gain designed by LMI
+    (:func:`~designkit.observers.design_observer`), when it is certified; otherwise
+    ``constant_note`` says why there is none (e.g. ``examples/custom_system.toml``: an unobservable
+    Jordan block at u = 0 leaves no dissipative constant gain).
     """
     z0, zh0 = drone_initial_states(problem, n, seed)
     r = problem.r
     tol = dict(target_tol=0.25 * r, eps_tol=0.1, method="dopri5", engine=engine)
     rows = []
-    for a in alphas:
-        t0 = time.perf_counter()
-        res = simulate_batch(problem, law, float(a), z0, zh0, t_final,
-                             observer=ConstantGainObserver.paper(problem.system), **tol)
-        rows.append(_summary(res.converged, res.time_to_target, "constant K' = (α, 2, 0)", f"α = {a:g}",
-                             time.perf_counter() - t0, alpha=float(a)))
+    constant_note = ""
+    if problem.name == "drone":
+        for a in alphas:
+            t0 = time.perf_counter()
+            res = simulate_batch(problem, law, float(a), z0, zh0, t_final,
+                                 observer=ConstantGainObserver.paper(problem.system), **tol)
+            rows.append(_summary(res.converged, res.time_to_target, "constant K' = (α, 2, 0)", f"α = {a:g}",
+                                 time.perf_counter() - t0, alpha=float(a)))
+    else:  # another problem: the gain designed by LMI, when there is one
+        d = design_observer(problem)
+        if d.status == "certified":
+            t0 = time.perf_counter()
+            res = simulate_batch(problem, law, None, z0, zh0, t_final, K=np.asarray(d.K, float), **tol)
+            rows.append(_summary(res.converged, res.time_to_target, "constant gain (LMI design)",
+                                 "K = " + str(np.round(np.asarray(d.K).ravel(), 3).tolist()),
+                                 time.perf_counter() - t0, alpha=math.nan))
+        else:
+            constant_note = f"no constant gain: design_observer says {d.status}: {d.message}"
     te = np.linspace(0.0, t_final, n_samples)
     i0, i1 = problem.feedback_indices
+    trace: dict[str, Any] = {}
     for th in thetas:
         t0 = time.perf_counter()
         obs = KalmanLikeObserver(problem.system, theta=th, S0=1.0)
@@ -162,7 +190,12 @@ def drone_comparison(problem: Problem, law: FeedbackLaw, *, n: int = 200, seed: 
         near0 = (np.abs(u) <= 0.1 * problem.system.u_max) & np.isfinite(lam)
         lam_near = np.where(near0, lam, np.nan)
         cond = lmax / np.where(lam > 0, lam, np.nan)
+        if not trace:  # one trajectory (the first draw) for the figure: λ_min(S) and u along the loop
+            keep = np.isfinite(lam[0])
+            trace = {"theta": float(th), "t": te[keep].tolist(), "lambda_min_S": lam[0][keep].tolist(),
+                     "u": np.asarray(u[0])[keep].tolist()}
         extra = {
+            "kalman": True,
             "theta": float(th),
             "min_lambda_S": float(np.nanmin(lam)),
             "median_min_lambda_S": float(np.nanmedian(np.nanmin(lam, axis=1))),
@@ -174,11 +207,12 @@ def drone_comparison(problem: Problem, law: FeedbackLaw, *, n: int = 200, seed: 
         rows.append(_summary(res.converged, res.time_to_target, "Kalman-like (K1)–(K2), S(0) = I",
                              f"θ = {th:g}", time.perf_counter() - t0, **extra))
     const = [rw for rw in rows if "alpha" in rw]
-    best = max(const, key=lambda rw: (rw["fraction"], -(rw["median_time"] or math.inf)))
-    return {"rows": rows, "best_constant": best, "t_final": t_final, "target_tol": 0.25 * r, "eps_tol": 0.1,
+    best = max(const, key=lambda rw: (rw["fraction"], -(rw["median_time"] or math.inf))) if const else None
+    return {"rows": rows, "best_constant": best, "constant_note": constant_note, "t_final": t_final,
+            "target_tol": 0.25 * r, "eps_tol": 0.1,
             "set": (f"Π(ẑ(0)) uniform in the disc x̄² + ȳ² ≤ {DRONE_LEVEL_R2:g} r² about the target, ε(0) "
                     f"uniform in ‖ε‖ ≤ ψ = {DRONE_PSI:g}, z(0) on 𝒵; n = {n}, seed = {seed}"),
-            "sample_times": te, "example": None}
+            "trace": trace}
 
 
 def rotor_initial_states(n: int, seed: int = 0, box: float = 10.0, err: float = 5.0
@@ -260,6 +294,7 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
                              "K = " + str(np.round(K.ravel(), 4).tolist()), time.perf_counter() - t0,
                              statuses=cg.counts()))
     return {"rows": rows, "K": None if K is None else K.tolist(), "bounded": bounded,
+            "constant_note": "" if K is not None else f"no constant gain: {d.status}: {d.message}",
             "set": f"z(0) uniform in [−10, 10]², ẑ(0) − z(0) uniform in [−5, 5]²; n = {n}, seed = {seed}",
             "t_final": t_final, "h": sw.h, "switched": sw}
 

@@ -29,6 +29,7 @@ from designkit.report.context import ReportContext
 from designkit.report.sections import (
     embedding,
     feedback,
+    kalman_comparison,
     local_stability,
     lyapunov,
     observability,
@@ -102,6 +103,9 @@ STAGES: tuple[Stage, ...] = (
           "R, τ, m, G and the certified α₀, validated by Monte Carlo", semiglobal.section),
     Stage("simulations", "The paper's Figure 2, reproduced",
           "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", simulations.section),
+    Stage("kalman_comparison", "Constant gain against the Kalman-like observer",
+          "fractions converged, median times, λ_min(S) along the loop (not required)",
+          kalman_comparison.section),
 )
 
 #: Sections whose results Theorem 2's certificate rests on.  ``verified`` needs each of them to
