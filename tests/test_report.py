@@ -39,7 +39,7 @@ from designkit.report.stages import REQUIRED_SECTIONS, Stage, merge_claims  # no
 from designkit.sections import SectionResult  # noqa: E402
 
 TOP_KEYS = ("problem", "embedding", "observability", "feedback", "observer", "local_stability",
-            "lyapunov", "semiglobal", "simulations", "claims", "verified", "versions",
+            "lyapunov", "semiglobal", "simulations", "kalman_comparison", "claims", "verified", "versions",
             "generated_at", "design")
 
 
@@ -442,7 +442,7 @@ def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) ->
     if cert["verified"]:
         assert all(c["status"] == "PASS" for c in cert["claims"] if c["required"])
     assert cert["versions"]["designkit"] and cert["versions"]["sympy"]
-    for key in TOP_KEYS[:9]:
+    for key in TOP_KEYS[:10]:
         assert cert[key]["status"] in ("ok", "failed", "not built", "not applicable")
         for fig in cert[key]["figures"]:
             root = ET.parse(a / fig).getroot()  # well-formed SVG
@@ -453,7 +453,7 @@ def test_quick_report_files_and_exit_status(reports: tuple[Path, Path, dict]) ->
     assert "https://" not in html
     for c in cert["claims"]:
         assert f'data-claim-id="{c["id"]}"' in html
-    n_figs = sum(len(cert[k]["figures"]) for k in TOP_KEYS[:9])
+    n_figs = sum(len(cert[k]["figures"]) for k in TOP_KEYS[:10])
     assert html.count('<svg class="figure"') == n_figs
     assert f"α = {cert['alpha']:g}" in html
 

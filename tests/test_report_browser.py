@@ -78,7 +78,7 @@ def test_report_renders_in_chromium(browser_page, tmp_path_factory: pytest.TempP
 
     n_figs = sum(len(cert[k]["figures"]) for k in
                  ("problem", "embedding", "observability", "feedback", "observer", "local_stability",
-                  "lyapunov", "semiglobal", "simulations"))
+                  "lyapunov", "semiglobal", "simulations", "kalman_comparison"))
     fig_boxes = page.eval_on_selector_all(
         "svg.figure", "els => els.map(e => { const r = e.getBoundingClientRect();"
                       " return [r.width, r.height]; })")

@@ -29,7 +29,7 @@ from designkit.report.sections import (
     semiglobal,
     simulations,
 )
-from designkit.report.stages import STAGES
+from designkit.report.stages import REQUIRED_SECTIONS, STAGES
 from designkit.symbolic.moving_frame import rotation_matrix
 
 EXAMPLE_TOML = str(Path(__file__).resolve().parents[1] / "examples" / "custom_system.toml")
@@ -92,10 +92,11 @@ def test_context_rejects_mismatched_inputs() -> None:
         ReportContext.paper(p, maillot_law(drone(2.0)), 1.0)
 
 
-def test_stages_are_the_nine_sections_in_order_imported_statically() -> None:
+def test_stages_are_the_ten_sections_in_order_imported_statically() -> None:
     keys = [s.key for s in STAGES]
     assert keys == ["problem", "embedding", "observability", "feedback", "observer",
-                    "local_stability", "lyapunov", "semiglobal", "simulations"]
+                    "local_stability", "lyapunov", "semiglobal", "simulations", "kalman_comparison"]
+    assert "kalman_comparison" not in REQUIRED_SECTIONS
     for s in STAGES:
         # each stage runs the function named section of its own module: no string lookup
         assert s.section.__name__ == "section"
