@@ -25,6 +25,7 @@ from designkit.cli.common import (
     resolve_inputs,
     user_errors,
 )
+from designkit.cli.observer_options import OBSERVER_HELP, build_observer
 from designkit.limits import parse_json, read_user_text
 
 LAW_HELP = ("recommended (default), paper/maillot, baseline/smooth_step, a registered law kind or the "
@@ -113,6 +114,20 @@ def simulate_cmd(
         "auto", "--method", help="Runge–Kutta pair: auto (DOP853 unless stiff), dop853 or dopri5."
     ),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+    observer_kind: str = typer.Option("constant", "--observer", help=OBSERVER_HELP),
+    theta: float = typer.Option(1.0, "--theta", help="θ > 0 of the Kalman-like observer's Ṡ = −θS − …"),
+    s0_scale: float = typer.Option(1.0, "--s0-scale", help="S(0) = s·I of the Kalman-like observer."),
+    window: float = typer.Option(1.0, "--window", help="ΔT of the window Gramian (switched-kalman)."),
+    gamma: float = typer.Option(10.0, "--gamma", help="Discount γ of the window Gramian (switched-kalman)."),
+    t_obs: float = typer.Option(2.0, "--t-obs", help="Observation phase length (switched-kalman)."),
+    t_stab: float = typer.Option(3.0, "--t-stab",
+                                 help="Minimal stabilization phase length (switched-kalman)."),
+    g_min: float = typer.Option(5e-4, "--g-min", help="Threshold on λ_min of the window Gramian."),
+    u_obs: float = typer.Option(0.0, "--u-obs", help="Observation input (switched-kalman)."),
+    feedback_gain: str = typer.Option(
+        None, "--feedback-gain",
+        help="k of λ(ẑ) = sat(−k'ẑ), \"k1,…,kn\" (switched-kalman; the rotor's default 1,0)."),
+    unbounded: bool = typer.Option(False, "--unbounded", help="Do not saturate λ (switched-kalman)."),
 ) -> None:
     """Simulate (7): system (5), observer (6), feedback u(ẑ_i, ẑ_j), for any problem.
 
@@ -120,10 +135,19 @@ def simulate_cmd(
     :func:`designkit.observers.design_observer` (or the paper's family K = (αI + A')C' when
     ``--alpha`` is given, with a warning when its error pair is unstable).
 
+    With ``--observer kalman`` the observer is the Kalman-like (K1)–(K2) of
+    :class:`designkit.observers.KalmanLikeObserver`; with ``--observer switched-kalman`` the loop is
+    Brivadis & Sacchelli's switched design (:mod:`designkit.observers.switched`), integrated by
+    :func:`designkit.simulation.switched.simulate_switched`.
+
     JSON keys: status, t_final, final_z, final_zhat, max_eps (max ‖ε‖), time_to_target (null if not
-    reached), n_sign_changes (of u), method, n_accepted (steps), alpha, law, problem, observer,
-    plot (only with --plot), trajectories (only with several initial states from a file: one object
-    of the keys above per state, in place of the per-trajectory keys).
+    reached), n_sign_changes (of u), method, n_accepted (steps), alpha, law, problem, observer (a
+    description; an object with kind and parameters with --observer kalman or switched-kalman),
+    min_lambda_S (only with --observer kalman or switched-kalman: min of λ_min(S) along the run),
+    phases (only with --observer switched-kalman: the phases' start times t and kinds),
+    min_lambda_G (only with --observer switched-kalman: min of λ_min of the window Gramian where it
+    was checked), plot (only with --plot), trajectories (only with several initial states from a
+    file: one object of the keys above per state, in place of the per-trajectory keys).
     """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)
@@ -145,7 +169,16 @@ def simulate_cmd(
         if method not in ("auto", "dop853", "dopri5"):
             raise ValueError(f"--method must be auto, dop853 or dopri5; got {method[:40]!r}")
         exclusive(**{"--x0": x0, "--z0": z0})
-        prob, lw, _ = resolve_inputs(problem, law)
+        # the law: --law, or the affine λ of --feedback-gain (the rotor's default) for the Kalman-like
+        # kinds, or none for switched-kalman (its λ is the design's)
+        prob, lw, _ = resolve_inputs(problem, law, with_law=observer_kind == "constant" or law is not None)
+        choice = build_observer(prob, observer_kind, theta=theta, s0_scale=s0_scale, window=window,
+                                gamma=gamma, t_obs=t_obs, t_stab=t_stab, g_min=g_min, u_obs=u_obs,
+                                feedback_gain=feedback_gain, unbounded=unbounded)
+        if lw is None and choice.kind == "kalman":
+            lw = choice.law if choice.law is not None else resolve_inputs(problem, None)[1]
+        elif choice.kind != "constant" and lw is not None and choice.law is not None:
+            raise ValueError("give either --law or --feedback-gain, not both")
         n = prob.system.n
         extras = list(ctx.args)
         given: dict[str, np.ndarray] = {}
@@ -177,7 +210,12 @@ def simulate_cmd(
             raise ValueError(f"--zhat0 gives {zh_all.shape[0]} states for {m} initial states")
         gain: dict[str, Any] = {}
         observer_note = f"K = (αI + A')C', α = {alpha:g}" if alpha is not None else ""
-        if is_drone:
+        if choice.kind != "constant":
+            if alpha is not None:
+                raise ValueError(f"--alpha belongs to the constant gain; --observer {choice.kind} has none")
+            gain = {"observer": choice.observer}
+            observer_note = f"{choice.kind} (θ = {theta:g}, S(0) = {s0_scale:g} I)"
+        elif is_drone:
             if alpha is None:
                 raise ValueError("--alpha is required for the drone (K' = (α, 2, 0))")
         elif alpha is None:
@@ -211,6 +249,9 @@ def simulate_cmd(
         a = None if gain else alpha
         msg = "simulating (the first run compiles the kernel; it is cached)"
         trs = []
+        if choice.kind == "switched-kalman":
+            _switched(prob, choice, starts, zh_all, m, x0, t_final, plot, json_out)
+            return
         with console.status(msg, spinner="dots"):
             for k in range(m):
                 zh = [float(v) for v in zh_all[min(k, zh_all.shape[0] - 1)]]
@@ -221,10 +262,17 @@ def simulate_cmd(
     if warn:
         err_console.print(warn)
     tr = trs[0]
-    out = tr.to_dict() if m == 1 else {"trajectories": [t_.to_dict() for t_ in trs]}
+
+    def _one(t_: Any) -> dict[str, Any]:
+        d_ = t_.to_dict()
+        if t_.S is not None:
+            d_["min_lambda_S"] = float(np.min(np.linalg.eigvalsh(t_.S)[:, 0]))
+        return d_
+
+    out = _one(tr) if m == 1 else {"trajectories": [_one(t_) for t_ in trs]}
     out["law"] = lw.name
     out["problem"] = prob.name
-    out["observer"] = observer_note
+    out["observer"] = observer_note if choice.kind == "constant" else choice.to_dict()
     if plot is not None:
         fig = draw_figure2([tr], prob, (alpha,)) if planar_frame(prob) is not None and alpha is not None \
             else draw_feedback_coordinates(tr, prob)
@@ -251,6 +299,66 @@ def simulate_cmd(
         t.add_row("accepted steps", f"{d_['n_accepted']} ({tr.method})")
         if tr.x is not None:
             t.add_row("final (x, y, θ)", fmt([tr.x[-1], tr.y[-1], tr.theta[-1]]))
+        console.print(t)
+    if plot is not None:
+        err_console.print(f"figure written to {plot}")
+
+
+def _switched(prob: Any, choice: Any, starts: np.ndarray | None, zh_all: np.ndarray, m: int, x0: Any,
+              t_final: float, plot: str | None, json_out: bool) -> None:
+    """``designkit simulate --observer switched-kalman``: run, print or write JSON, plot."""
+    # lazy: the switched integrator imports numba, the figure matplotlib
+    from designkit.simulation.switched import simulate_switched
+    from designkit.simulation.switched_figures import draw_switched
+
+    design = choice.design
+    with user_errors():
+        if starts is None:
+            raise ValueError(f"--z0 is required with --observer switched-kalman ({prob.system.n} numbers)")
+        zh = np.repeat(zh_all, m, axis=0) if zh_all.shape[0] == 1 else zh_all
+        with console.status("simulating the switched design (numba compiles it on first use)",
+                            spinner="dots"):
+            res = simulate_switched(design, starts, zh, t_final, sample_every=10)
+    sm = res.samples
+    recs = []
+    for k in range(m):
+        eps = sm["zhat"][k] - sm["z"][k]
+        ttt = float(res.time_to_target[k])
+        recs.append({
+            "status": str(res.status[k]), "t_final": float(res.t_final), "final_z": res.final_z[k].tolist(),
+            "final_zhat": res.final_zhat[k].tolist(),
+            "max_eps": float(np.nanmax(np.linalg.norm(eps, axis=1))),
+            "time_to_target": None if not math.isfinite(ttt) else ttt, "method": f"rk4, h = {res.h:g}",
+            "min_lambda_S": float(res.min_lambda_S[k]), "min_lambda_G": float(res.min_lambda_G[k])
+            if math.isfinite(res.min_lambda_G[k]) else None, "phases": res.phases_dict(k)})
+    out: dict[str, Any] = recs[0] if m == 1 else {"trajectories": recs}
+    lo, hi = design.u_bounds
+    out["law"] = (f"sat({design.u_offset:g} − k'ẑ), k = {design.gain.tolist()}"
+                  + ("" if math.isinf(hi) else f", u ∈ [{lo:g}, {hi:g}]"))
+    out["problem"] = prob.name
+    out["observer"] = choice.to_dict()
+    if plot is not None:
+        fig = draw_switched(res, design.g_min, title=f"switched Kalman-like design, {prob.name}")
+        fig.savefig(plot, dpi=120)
+        out["plot"] = str(plot)
+    if json_out:
+        print_json(out)
+        return
+    fmt = lambda v: "[" + ", ".join(f"{x:.6g}" for x in v) + "]"  # noqa: E731
+    for k, d_ in enumerate(recs):
+        t = Table(title=f"switched Kalman-like design, {prob.name}"
+                  + (f" — start {k + 1}/{m}" if m > 1 else ""))
+        t.add_column("quantity")
+        t.add_column("value")
+        t.add_row("status", d_["status"])
+        t.add_row("final z", fmt(d_["final_z"]))
+        t.add_row("final ẑ", fmt(d_["final_zhat"]))
+        ttt = d_["time_to_target"]
+        t.add_row("time to target", "not reached" if ttt is None else f"{ttt:.6g}")
+        t.add_row("min λ_min(S)", f"{d_['min_lambda_S']:.4g}")
+        t.add_row("phases", ", ".join(f"{p_['kind'][:3]}@{p_['t']:g}" for p_ in d_["phases"][:12])
+                  + (" …" if len(d_["phases"]) > 12 else ""))
+        t.add_row("integrator", d_["method"])
         console.print(t)
     if plot is not None:
         err_console.print(f"figure written to {plot}")
