@@ -287,3 +287,51 @@ def test_kalman_observer_rejects_gain_questions(ro, law):
         r = simulate_batch(ro, law, None, [[-1.0, 0.0]], [[-1.5, 0.5]], 1.0,
                            observer=KalmanLikeObserver(ro.system), engine="numpy")
     assert r.final_S is not None and np.isnan(r.alpha[0])
+
+
+# ---------------------------------------------------------------------------- the CLI
+
+
+def _cli(args):
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    return CliRunner().invoke(app, ["simulate", *args])
+
+
+def test_cli_switched_kalman_json_keys_and_phases():
+    """--observer switched-kalman on the rotor: the documented keys, the phases as in the API."""
+    import json
+
+    r = _cli(["--problem", "rotor", "--observer", "switched-kalman", "--z0", "-10", "0", "--zhat0", "-15",
+              "5", "--t-final", "12", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert {"status", "t_final", "final_z", "final_zhat", "max_eps", "time_to_target", "n_sign_changes",
+            "method", "n_accepted", "alpha", "law", "problem", "observer", "phases", "min_lambda_S",
+            "min_lambda_G"} == set(d)
+    assert d["observer"]["kind"] == "switched-kalman" and d["observer"]["t_obs"] == 2.0
+    assert [p["t"] for p in d["phases"]][:3] == [0.0, 2.0, 5.0]
+    assert [p["kind"] for p in d["phases"]][:2] == ["observation", "stabilization"]
+
+
+def test_cli_kalman_json_and_bad_options():
+    import json
+
+    r = _cli(["--problem", "rotor", "--observer", "kalman", "--theta", "0.5", "--z0", "-1", "0", "--zhat0",
+              "-1.5", "0.5", "--t-final", "5", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["observer"] == {"kind": "kalman", "name": "Kalman-like", "theta": 0.5,
+                             "S0": [[1.0, 0.0], [0.0, 1.0]]}
+    assert d["min_lambda_S"] > 0
+    for bad, name in ((["--theta", "0"], "--theta"), (["--s0-scale", "-1"], "--s0-scale"),
+                      (["--theta", "nan"], "--theta"), (["--observer", "nope"], "--observer")):
+        args = ["--problem", "rotor", "--observer", "kalman", "--z0", "-1", "0", "--zhat0", "-1.5", "0.5",
+                *bad]
+        r = _cli(args)
+        assert r.exit_code == 2 and name in r.output, r.output
+    r = _cli(["--problem", "rotor", "--observer", "switched-kalman", "--g-min", "-1", "--z0", "1", "0",
+              "--zhat0", "1", "0"])
+    assert r.exit_code == 2 and "--g-min" in r.output

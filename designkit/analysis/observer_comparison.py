@@ -241,7 +241,7 @@ def rotor_initial_states(n: int, seed: int = 0, box: float = 10.0, err: float = 
 
 
 def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded: bool = True,
-                     t_final: float = 50.0, steps_per_window: int = 200) -> dict[str, Any]:
+                     t_final: float = 50.0, steps_per_window: int = 200, K: Any = None) -> dict[str, Any]:
     """The rotor comparison (module docstring) on one set of draws.
 
     Parameters
@@ -259,6 +259,8 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
         Horizon (the authors': 50).
     steps_per_window : int
         RK4 steps per ΔT in the switched integrator.
+    K : (n, p) array_like or None
+        The constant gain; None: :func:`~designkit.observers.design_observer` of ``problem``.
 
     Returns
     -------
@@ -283,10 +285,15 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
     rows.append(_summary(ok_k, kl.time_to_target, "Kalman-like, no switching", "θ = 1",
                          time.perf_counter() - t0, statuses=kl.counts(),
                          min_lambda_S_final=float(np.nanmin(_eig_range(kl.final_S)[0]))))
-    d = design_observer(problem)
-    K = None
-    if d.status == "certified":
-        K = np.asarray(d.K, float)
+    note = ""
+    if K is None:
+        d = design_observer(problem)
+        if d.status == "certified":
+            K = np.asarray(d.K, float)
+        else:
+            note = f"no constant gain: {d.status}: {d.message}"
+    if K is not None:
+        K = np.asarray(K, float)
         t0 = time.perf_counter()
         cg = simulate_batch(problem, law, None, z0, zh0, t_final, K=K, **tol)
         ok_c = (np.linalg.norm(cg.final_z, axis=1) <= 0.05) & (np.linalg.norm(cg.final_eps, axis=1) <= 0.05)
@@ -294,7 +301,7 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
                              "K = " + str(np.round(K.ravel(), 4).tolist()), time.perf_counter() - t0,
                              statuses=cg.counts()))
     return {"rows": rows, "K": None if K is None else K.tolist(), "bounded": bounded,
-            "constant_note": "" if K is not None else f"no constant gain: {d.status}: {d.message}",
+            "constant_note": note,
             "set": f"z(0) uniform in [−10, 10]², ẑ(0) − z(0) uniform in [−5, 5]²; n = {n}, seed = {seed}",
             "t_final": t_final, "h": sw.h, "switched": sw}
 

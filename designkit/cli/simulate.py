@@ -328,7 +328,9 @@ def _switched(prob: Any, choice: Any, starts: np.ndarray | None, zh_all: np.ndar
             "status": str(res.status[k]), "t_final": float(res.t_final), "final_z": res.final_z[k].tolist(),
             "final_zhat": res.final_zhat[k].tolist(),
             "max_eps": float(np.nanmax(np.linalg.norm(eps, axis=1))),
-            "time_to_target": None if not math.isfinite(ttt) else ttt, "method": f"rk4, h = {res.h:g}",
+            "time_to_target": None if not math.isfinite(ttt) else ttt,
+            "n_sign_changes": int(np.sum(np.diff(np.sign(sm["u"][k][np.isfinite(sm["u"][k])])) != 0)),
+            "method": f"rk4, h = {res.h:g}", "n_accepted": int(round(res.t_final / res.h)), "alpha": None,
             "min_lambda_S": float(res.min_lambda_S[k]), "min_lambda_G": float(res.min_lambda_G[k])
             if math.isfinite(res.min_lambda_G[k]) else None, "phases": res.phases_dict(k)})
     out: dict[str, Any] = recs[0] if m == 1 else {"trajectories": recs}
