@@ -281,7 +281,9 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
     kl = simulate_batch(problem, law, None, z0, zh0, t_final,
                         observer=KalmanLikeObserver(problem.system, 1.0), **tol)
     # "converged" for a run to t_final: inside the neighbourhood at the end
+    # (and the simulator's target event on (ẑ, ε) was met: time_to_target is its first entry)
     ok_k = (np.linalg.norm(kl.final_z, axis=1) <= 0.05) & (np.linalg.norm(kl.final_eps, axis=1) <= 0.05)
+    ok_k &= np.isfinite(kl.time_to_target)
     rows.append(_summary(ok_k, kl.time_to_target, "Kalman-like, no switching", "θ = 1",
                          time.perf_counter() - t0, statuses=kl.counts(),
                          min_lambda_S_final=float(np.nanmin(_eig_range(kl.final_S)[0]))))
@@ -297,6 +299,7 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
         t0 = time.perf_counter()
         cg = simulate_batch(problem, law, None, z0, zh0, t_final, K=K, **tol)
         ok_c = (np.linalg.norm(cg.final_z, axis=1) <= 0.05) & (np.linalg.norm(cg.final_eps, axis=1) <= 0.05)
+        ok_c &= np.isfinite(cg.time_to_target)
         rows.append(_summary(ok_c, cg.time_to_target, "constant gain (LMI design)",
                              "K = " + str(np.round(K.ravel(), 4).tolist()), time.perf_counter() - t0,
                              statuses=cg.counts()))

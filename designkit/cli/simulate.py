@@ -152,7 +152,13 @@ def simulate_cmd(
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)
     from designkit.report.sections.simulations import draw_figure2
-    from designkit.simulation import draw_feedback_coordinates, planar_frame, simulate
+    from designkit.simulation import (
+        draw_feedback_coordinates,
+        draw_switched,
+        planar_frame,
+        simulate,
+        simulate_switched,
+    )
 
     warn = ""
     with user_errors():
@@ -250,7 +256,8 @@ def simulate_cmd(
         msg = "simulating (the first run compiles the kernel; it is cached)"
         trs = []
         if choice.kind == "switched-kalman":
-            _switched(prob, choice, starts, zh_all, m, x0, t_final, plot, json_out)
+            _switched(prob, choice, starts, zh_all, m, t_final, plot, json_out, simulate_switched,
+                      draw_switched)
             return
         with console.status(msg, spinner="dots"):
             for k in range(m):
@@ -304,13 +311,10 @@ def simulate_cmd(
         err_console.print(f"figure written to {plot}")
 
 
-def _switched(prob: Any, choice: Any, starts: np.ndarray | None, zh_all: np.ndarray, m: int, x0: Any,
-              t_final: float, plot: str | None, json_out: bool) -> None:
-    """``designkit simulate --observer switched-kalman``: run, print or write JSON, plot."""
-    # lazy: the switched integrator imports numba, the figure matplotlib
-    from designkit.simulation.switched import simulate_switched
-    from designkit.simulation.switched_figures import draw_switched
-
+def _switched(prob: Any, choice: Any, starts: np.ndarray | None, zh_all: np.ndarray, m: int, t_final: float,
+              plot: str | None, json_out: bool, simulate_switched: Any, draw_switched: Any) -> None:
+    """``designkit simulate --observer switched-kalman``: run, print or write JSON, plot (the two
+    functions come from the command's lazy import of designkit.simulation)."""
     design = choice.design
     with user_errors():
         if starts is None:

@@ -32,6 +32,8 @@ from designkit.simulation.engine import (
 )
 from designkit.simulation.figures import draw_feedback_coordinates
 from designkit.simulation.spec import STATUS_NAMES
+from designkit.simulation.switched import SwitchedResult, simulate_switched
+from designkit.simulation.switched_figures import draw_switched
 
 __all__ = [
     "basin_statistics",
@@ -53,4 +55,7 @@ __all__ = [
     "simulate_feedback_batch",
     "simulate_loop",
     "z_from_reduced",
+    "SwitchedResult",
+    "simulate_switched",
+    "draw_switched",
 ]
