@@ -335,3 +335,25 @@ def test_cli_kalman_json_and_bad_options():
     r = _cli(["--problem", "rotor", "--observer", "switched-kalman", "--g-min", "-1", "--z0", "1", "0",
               "--zhat0", "1", "0"])
     assert r.exit_code == 2 and "--g-min" in r.output
+
+
+# ---------------------------------------------------------------------------- the report section
+
+
+def test_report_section_rotor_quick(ro):
+    """The 'kalman_comparison' section on the rotor (quick): (K3) certified, the switched design
+    converges on all 40 draws, the rows name their observers; JSON-ready data."""
+    import json
+
+    from designkit.observers import ConstantGainObserver
+    from designkit.report.context import ReportContext
+    from designkit.report.sections.kalman_comparison import section
+
+    law = rotor_switched_design(ro).stabilizing_law()
+    sec = section(ReportContext(ro, law, ConstantGainObserver.fixed(ro.system, [[0.0], [2.0]]), 1.0, quick=True))
+    assert sec.status == "ok", sec.message
+    assert sec.data["identity_K3"]["holds"] is True
+    rows = {rw["observer"]: rw for rw in sec.data["rows"]}
+    assert rows["switched Kalman-like"]["converged"] == rows["switched Kalman-like"]["n"] == 40
+    assert sec.claims == []
+    json.dumps(sec.data)

@@ -30,6 +30,11 @@ QUICK_ARGS: dict[str, list[str]] = {
     "gramian_along_loop.py": [],
     "custom_feedback.py": [],
     "alpha_sweep.py": ["--psis", "1", "--samples", "40"],
+    # issue 15: the switched rotor design (both variants, ≈ 0.05 s a trajectory) on 40 draws instead
+    # of 1000; the drone and the custom system with a Kalman-like observer on 24 / 16 draws
+    "rotor_switched_kalman.py": ["--n", "40"],
+    "drone_kalman.py": ["--n", "24", "--t-final", "100"],
+    "custom_system_kalman.py": ["--n", "16", "--theta", "0.5"],
 }
 
 HEADER = """\
