@@ -350,7 +350,8 @@ def test_report_section_rotor_quick(ro):
     from designkit.report.sections.kalman_comparison import section
 
     law = rotor_switched_design(ro).stabilizing_law()
-    sec = section(ReportContext(ro, law, ConstantGainObserver.fixed(ro.system, [[0.0], [2.0]]), 1.0, quick=True))
+    obs = ConstantGainObserver.fixed(ro.system, [[0.0], [2.0]])
+    sec = section(ReportContext(ro, law, obs, 1.0, quick=True))
     assert sec.status == "ok", sec.message
     assert sec.data["identity_K3"]["holds"] is True
     rows = {rw["observer"]: rw for rw in sec.data["rows"]}
