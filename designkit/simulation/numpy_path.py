@@ -78,7 +78,7 @@ def _metrics(spec: LoopSpec, Y: np.ndarray, monitor: Callable | None, mparams: n
     i0, i1 = spec.law_indices
     if spec.mode == "coupled":
         eps = np.sqrt(np.sum((Y[:, n : 2 * n] - Y[:, :n]) ** 2, axis=1))
-        amax = np.max(np.abs(Y[:, : 2 * n]), axis=1)
+        amax = np.max(np.abs(Y[:, : spec.n_controlled]), axis=1)  # z, ẑ (and S), as the kernel
     else:
         eps = np.zeros(Y.shape[0])
         amax = np.max(np.abs(Y[:, :n]), axis=1)
