@@ -66,14 +66,15 @@ def main() -> None:
         res = rotor_comparison(prob, n=args.rotor_n, seed=args.seed, bounded=bounded, K=K)
         K = res["K"]
         sw = res["switched"]
-        print(f"\n-- {'bounded u ∈ [-2, 2]' if bounded else 'unbounded (u_max = 1e6 for the FeedbackLaw rows)'}; "
-              f"{res['set']}; t ≤ {res['t_final']:g}; converged = |z|, |ε| ≤ 0.05 (switched: from "
-              f"time_to_target on; others: at t = 50)  [{time.perf_counter() - t0:.1f} s]")
+        variant = "bounded u ∈ [-2, 2]" if bounded else "unbounded (u_max = 1e6 for the FeedbackLaw rows)"
+        print(f"\n-- {variant}; {res['set']}; t ≤ {res['t_final']:g}; converged = |z|, |ε| ≤ 0.05 "
+              f"(switched: from time_to_target on; others: at t = 50)  [{time.perf_counter() - t0:.1f} s]")
         print(comparison_table(res))
         tt = sw.time_to_target[sw.converged]
         if tt.size:
-            print(f"   switched: times to target (stays) quartiles {np.percentile(tt, [25, 50, 75]).round(2).tolist()}, "
-                  f"max {tt.max():.3g}; phases median {np.median(sw.n_switches):g}, max {sw.n_switches.max()}; "
+            q = np.percentile(tt, [25, 50, 75]).round(2).tolist()
+            print(f"   switched: times to target (stays) quartiles {q}, max {tt.max():.3g}; phases median "
+                  f"{np.median(sw.n_switches):g}, max {sw.n_switches.max()}; "
                   f"statuses {res['rows'][0]['statuses']}")
         if res["K"] is not None:
             print(f"   constant gain K = {np.round(np.ravel(res['K']), 5).tolist()} (design_observer)")
@@ -87,12 +88,14 @@ def main() -> None:
           f"‖ε‖ ≤ {res['eps_tol']:g}  [{time.perf_counter() - t0:.1f} s]")
     print(comparison_table(res))
     b = res["best_constant"]
-    print(f"   best constant gain: {b['parameter']} ({b['converged']}/{b['n']}, median {b['median_time']:.3g})")
+    print(f"   best constant gain: {b['parameter']} ({b['converged']}/{b['n']}, "
+          f"median {b['median_time']:.3g})")
     for rw in res["rows"]:
         if rw.get("kalman"):
             near = rw["min_lambda_S_near_u0"]
-            print(f"   Kalman-like {rw['parameter']}: min λ_min(S) {rw['min_lambda_S']:.3g} (median over draws "
-                  f"{rw['median_min_lambda_S']:.3g}); where |u| ≤ 0.1: {'—' if near is None else f'{near:.3g}'} "
+            nr = "—" if near is None else f"{near:.3g}"
+            print(f"   Kalman-like {rw['parameter']}: min λ_min(S) {rw['min_lambda_S']:.3g} (median over "
+                  f"draws {rw['median_min_lambda_S']:.3g}); where |u| ≤ 0.1: {nr} "
                   f"({100 * rw['fraction_near_u0']:.0f} % of the samples); max cond S {rw['max_cond_S']:.3g}")
 
 
