@@ -234,8 +234,8 @@ def test_cli_simulate_switching_json_phases_and_errors() -> None:
     assert out["observer"]["T"] == 1.25 and out["observer"]["K"] == [0.0, 2.0]
     assert out["observer"]["observer"]["K1"] == [[0.0], [1.0], [0.0]]  # L(u) = (0, u, α)
     # ⌈5 / 2.5⌉ = 2 cycles: phases at 0, T, 2T, 3T alternating, starting with observation
-    assert out["phases"] == [{"start": 0.0, "kind": "observation"}, {"start": 1.25, "kind": "stabilization"},
-                             {"start": 2.5, "kind": "observation"}, {"start": 3.75, "kind": "stabilization"}]
+    assert out["phases"] == [{"t": 0.0, "kind": "observation"}, {"t": 1.25, "kind": "stabilization"},
+                             {"t": 2.5, "kind": "observation"}, {"t": 3.75, "kind": "stabilization"}]
     assert out["t_final"] == pytest.approx(5.0)
     # every printed key is documented in the command's "JSON keys:" paragraph
     import sys

@@ -109,7 +109,7 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
         "law": "switched: u1 = (|x| + |xhat|)/sqrt(2) in observation, u2 = -K xhat in stabilization",
         "problem": prob.name,
         "observer": design.to_dict(),
-        "phases": [{"start": float(t0), "kind": kd} for t0, kd in r.phases],
+        "phases": [{"t": float(t0), "kind": kd} for t0, kd in r.phases],
         "n_cycles": n_cycles,
         "V_final": float(r.V[0, -1]),
         "max_abs_u": r.max_abs_u,

@@ -340,7 +340,7 @@ class SwitchingResult:
         vals, cnt = np.unique(self.status, return_counts=True)
         d: dict[str, Any] = {
             "design": self.design.to_dict(),
-            "phases": [{"start": float(t0), "kind": k} for t0, k in self.phases],
+            "phases": [{"t": float(t0), "kind": k} for t0, k in self.phases],
             "t_final": float(self.t[-1]),
             "counts": {str(v): int(c) for v, c in zip(vals, cnt, strict=True)},
             "max_abs_u": self.max_abs_u,

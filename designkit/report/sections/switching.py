@@ -213,7 +213,7 @@ def section(ctx: ReportContext) -> SectionResult:
         "Theorem 2 of the paper does not apply: its observer is a constant gain and its target must be "
         "observable, while here det 𝒪(u) = u² vanishes at the target input u* = 0. No convergence "
         "of the switching loop is certified; the decay rates are fits to simulated data.")
-    data["phases_first"] = [{"start": t0, "kind": k} for t0, k in study.authors.phases[:6]]
+    data["phases_first"] = [{"t": t0, "kind": k} for t0, k in study.authors.phases[:6]]
     failed = [c.id for c in claims if c.status != "PASS"]
     return SectionResult(
         key=KEY, title=TITLE, data=data, figures=draw_switching_figures(study), claims=claims,
