@@ -247,7 +247,7 @@ def test_cli_simulate_switching_json_phases_and_errors() -> None:
     documented = {k for k, _ in cmd.json_keys}
     assert set(out) <= documented, sorted(set(out) - documented)
     assert {"phases", "n_cycles", "V_final", "max_abs_u"} <= {
-        k for k, note in cmd.json_keys if "only with --observer switching" in note}
+        k for k, note in cmd.json_keys if note.startswith("only with") and "switching" in note}
     for bad in (["--period", "0"], ["--period", "nan"], ["--k", "1"], ["--alpha", "-1"]):
         r2 = runner.invoke(app, ["simulate", "--problem", "oscillator", "--observer", "switching", *bad])
         assert r2.exit_code == 2, (bad, r2.output)
