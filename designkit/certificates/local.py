@@ -40,8 +40,8 @@ from designkit.feedback.law import FeedbackLaw
 from designkit.observers.constant_gain import ConstantGainObserver
 from designkit.systems import Problem
 
-__all__ = ["LocalStabilityResult", "local_stability", "law_gradient_at_target",
-           "generic_zhat_block", "routh_hurwitz"]
+__all__ = ["LocalStabilityResult", "CoupledLocalResult", "coupled_local_stability", "local_stability",
+           "law_gradient_at_target", "generic_zhat_block", "routh_hurwitz"]
 
 
 def _q(v: float) -> sp.Expr:
@@ -569,3 +569,259 @@ def claim_local_stability(problem: Problem, law: FeedbackLaw, alpha: float = 1.0
     return timed_check("local_stability_3_1", LOCAL_STATEMENT,
                        "sympy Jacobian (one-sided Piecewise limits), exact Routh–Hurwitz with α symbolic, "
                        "generic ∇u = 0 block; finite differences of the numpy field", "3.1", body)
+
+
+# ---------------------------------------------------------------------------------------------
+# any problem: the coupled loop (7) at (z*, ẑ = z*) in n dimensions
+# ---------------------------------------------------------------------------------------------
+
+
+def _manifold_pins_others(problem: Problem, others: list[int]) -> bool:
+    """Whether the relations g(z) = 0 determine z_O as a function of z_F near z* (rank of ∂g/∂z_O)."""
+    s = problem.system
+    if not others:
+        return True
+    if not s.relations:
+        return False
+    zs = {sym: _q(v) for sym, v in zip(s.symbols, problem.z_target, strict=True)}
+    Jg = sp.Matrix([[sp.diff(g, s.symbols[j]).subs(zs) for j in others] for g in s.relations])
+    return Jg.rank() == len(others)
+
+
+def _hurwitz_of(M: sp.Matrix) -> tuple[bool | None, list[str]]:
+    """Routh–Hurwitz (exact) of det(sI − M) for a rational matrix; (True, []) for a 0 × 0 block."""
+    if M.shape[0] == 0:
+        return True, []
+    lam = sp.Symbol("s")
+    ok, dets = routh_hurwitz(sp.Poly((lam * sp.eye(M.shape[0]) - M).det(), lam))
+    return ok, [str(d) for d in dets]
+
+
+@dataclass(frozen=True, eq=False)
+class CoupledLocalResult:
+    """Local stability of the coupled loop (7) at (z*, ẑ = z*) for any problem and a fixed gain K.
+
+    In the coordinates (ε, z_F, z_O) — ε = ẑ − z, F the feedback coordinates (a closed subsystem
+    of (5)), O the others — the Jacobian of (7) at (0, z*) is block lower triangular::
+
+        J = [[ M*,                 0,     0    ],
+             [ (Bz* + b_u)_F ∇λ' E_F,  J_FF,  0    ],
+             [ *,                  *,     J_OO ]],
+
+    M* = A + u*B − KC, J_FF = (A + u*B)_FF + (Bz* + b_u)_F ∇λ(z*_F)', J_OO = (A + u*B)_OO, so its
+    spectrum is the union of the three blocks' (ε̇ = M(λ)ε is linear in ε, and λ reads z_F + ε_F).
+    J_OO is dropped when the invariant relations determine z_O from z_F near z* (the state lives
+    on that manifold, e.g. the drone's 𝒵).  Every eigenvalue in Re < 0: locally exponentially
+    stable, rate −max Re λ.  The centre case (u* at an input bound, ∇λ = 0, J_FF with eigenvalues
+    on the imaginary axis, M* Hurwitz): asymptotically stable — not exponentially — when (9) is
+    (the center manifold {ε = 0} carries (9), Section 3.1), so it rests on the law's certificate.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` (stable, see ``kind``), ``"failed"`` (an eigenvalue with Re > 0, or undecided),
+        ``"not applicable"`` (F is not a closed subsystem).
+    kind : str
+        ``"exponential"``, ``"centre"`` or ``""``.
+    rate : float or None
+        −max Re λ(J) for the exponential case.
+    blocks : dict
+        Each block: matrix (strings), eigenvalues (numpy), exact Routh–Hurwitz verdict.
+    gradient : dict
+        ∇λ at z*_F and how it was obtained.
+    message : str
+        The conclusion in words.
+    field : callable or None
+        The numpy field of (7) in (ε, z_F[, z_O]) for :meth:`verify`.
+    point : ndarray or None
+        The equilibrium (0, z*_F[, z*_O]).
+    jacobian : sympy.Matrix or None
+        The exact Jacobian (entries rationals of the double-precision data).
+    """
+
+    status: str
+    kind: str
+    rate: float | None
+    blocks: dict[str, Any]
+    gradient: dict[str, Any]
+    message: str
+    field: Any = None
+    point: np.ndarray | None = None
+    jacobian: sp.Matrix | None = None
+
+    def verify(self) -> Verdict:
+        """Independent re-check: central finite differences of the numpy field of (7).
+
+        The eigenvalues of the finite-difference Jacobian (numpy) must agree with the blocks'
+        (max |Re| difference ≤ 1e−4 relative) and, for the exponential case, all have Re < 0.
+
+        Returns
+        -------
+        Verdict
+            Margin: the rate −max Re λ of the finite-difference Jacobian.
+        """
+        if self.field is None or self.point is None or self.jacobian is None:
+            return Verdict(False, None, "no Jacobian", self.message)
+        x0 = self.point
+        n = x0.size
+        h = 1e-6 * max(1.0, float(np.max(np.abs(x0))))
+        Jfd = np.zeros((n, n))
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = h
+            Jfd[:, j] = (self.field(x0 + e) - self.field(x0 - e)) / (2 * h)
+        Jsym = np.array(self.jacobian.evalf(), dtype=float)
+        scale = max(1.0, float(np.max(np.abs(Jsym))))
+        err = float(np.max(np.abs(Jfd - Jsym)))
+        rate_fd = float(-np.max(np.linalg.eigvals(Jfd).real))
+        ok = err <= 1e-5 * scale
+        if self.kind == "exponential":
+            ok = ok and rate_fd > 0
+        return Verdict(bool(ok), rate_fd,
+                       "central finite differences of the numpy field of (7) at (ε = 0, z*)",
+                       "" if ok else f"finite-difference Jacobian differs by {err:.2e} or has "
+                                     f"an eigenvalue with Re ≥ 0 (rate {rate_fd:.3g})",
+                       details={"max_abs_diff": err, "rate_fd": rate_fd})
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form (with the verification)."""
+        v = self.verify()
+        return {"status": self.status, "kind": self.kind, "rate": self.rate, "blocks": self.blocks,
+                "gradient_at_target": None if self.gradient.get("gradient") is None
+                else [str(g) for g in self.gradient["gradient"]],
+                "gradient_method": self.gradient.get("method", ""), "message": self.message,
+                "jacobian": None if self.jacobian is None
+                else [[str(x) for x in row] for row in self.jacobian.tolist()],
+                "verified": v.verified, "verification": v.to_dict()}
+
+
+def coupled_local_stability(problem: Problem, law: FeedbackLaw, K: Any) -> CoupledLocalResult:
+    """Local stability of (7) at (z*, ẑ = z*) for any problem, from its Jacobian (class docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (system (5), target (z*, u*), feedback coordinates F).
+    law : FeedbackLaw
+        The feedback λ(ẑ_F).
+    K : (n, p) array_like
+        The observer gain used at u* (a fixed gain; K(α) of a family at the report's α).
+
+    Returns
+    -------
+    CoupledLocalResult
+        Never raises: a computation that fails is ``status="failed"`` with the message.
+    """
+    try:
+        return _coupled_local(problem, law, K)
+    except Exception as exc:  # noqa: BLE001 - reported, not raised
+        return CoupledLocalResult(status="failed", kind="", rate=None, blocks={}, gradient={},
+                                  message=f"{type(exc).__name__}: {exc}")
+
+
+def _coupled_local(problem: Problem, law: FeedbackLaw, K: Any) -> CoupledLocalResult:
+    s = problem.system
+    n, p = s.n, s.p
+    Kn = np.asarray(K, float).reshape(n, p)
+    F = list(problem.feedback_indices)
+    others = [j for j in range(n) if j not in F]
+    A, B, C, Kq = _qmat(s.A), _qmat(s.B), _qmat(s.C), _qmat(Kn)
+    if any(A[i, j] != 0 or B[i, j] != 0 for i in F for j in others):
+        return CoupledLocalResult(
+            status="not applicable", kind="", rate=None, blocks={}, gradient={},
+            message=("not applicable: the feedback coordinates ẑ_F do not form a closed subsystem "
+                     "of (5), so the law's plane is not invariant and (7) has no reduced form"))
+    zs = _qmat(problem.z_target.reshape(1, -1)).T
+    zF = [float(zs[i]) for i in F]
+    grad = law_gradient_at_target(law, (zF[0], zF[1]))
+    if not grad.get("differentiable"):
+        return CoupledLocalResult(status="failed", kind="", rate=None, blocks={}, gradient=grad,
+                                  message=f"the law is not differentiable at z*_F: {grad.get('message')}")
+    u_law = float(sp.N(grad["u_at_target"]))
+    u_star = _q(problem.u_target)
+    if abs(u_law - problem.u_target) > 1e-9 * max(1.0, abs(problem.u_target)):
+        return CoupledLocalResult(status="failed", kind="", rate=None, blocks={}, gradient=grad,
+                                  message=(f"λ(z*_F) = {u_law:.12g} differs from u* = "
+                                           f"{problem.u_target:g}: z* is not an equilibrium of (7)"))
+    g = sp.Matrix([[_q(float(sp.N(gi, 30))) for gi in grad["gradient"]]])  # ∇λ at double precision
+    bz = B * zs + _qmat(s.b_u.reshape(1, -1)).T
+    M_star = A + u_star * B - Kq * C
+    J_FF = (A + u_star * B).extract(F, F) + bz.extract(F, [0]) * g
+    pinned = _manifold_pins_others(problem, others)
+    keep = [] if pinned else others
+    J_OO = (A + u_star * B).extract(keep, keep) if keep else sp.zeros(0, 0)
+    # the whole Jacobian in (ε, z_F, z_O), for the record and the independent check
+    m = n + len(F) + len(keep)
+    J = sp.zeros(m, m)
+    J[:n, :n] = M_star
+    E_F = sp.zeros(len(F), n)
+    for r, i in enumerate(F):
+        E_F[r, i] = 1
+    J[n:n + len(F), :n] = bz.extract(F, [0]) * g * E_F
+    J[n:n + len(F), n:n + len(F)] = J_FF
+    if keep:
+        J[n + len(F):, :n] = bz.extract(keep, [0]) * g * E_F
+        J[n + len(F):, n:n + len(F)] = (A + u_star * B).extract(keep, F) + bz.extract(keep, [0]) * g
+        J[n + len(F):, n + len(F):] = J_OO
+    blocks: dict[str, Any] = {}
+    all_eigs: list[complex] = []
+    hurwitz_all = True
+    for name, M in (("eps: M* = A + u*B − KC", M_star), ("feedback: J_FF", J_FF),
+                    ("others: J_OO", J_OO)):
+        if M.shape[0] == 0:
+            continue
+        eig = np.linalg.eigvals(np.array(M.evalf(), dtype=float))
+        hz, dets = _hurwitz_of(M)
+        all_eigs.extend(complex(v) for v in eig)
+        hurwitz_all = hurwitz_all and hz is True
+        blocks[name] = {"matrix": [[str(x) for x in row] for row in M.tolist()],
+                        "eigenvalues": [[float(v.real), float(v.imag)] for v in eig],
+                        "hurwitz_exact": hz, "hurwitz_determinants": dets,
+                        "max_real_part": float(np.max(eig.real))}
+    blocks["others_pinned_by_relations"] = bool(pinned and bool(others))
+    max_re = max(v.real for v in all_eigs)
+    eps_ok = blocks["eps: M* = A + u*B − KC"]["hurwitz_exact"] is True
+
+    def _field(x: np.ndarray) -> np.ndarray:
+        e = x[:n]
+        z = np.array(problem.z_target, float).copy()
+        z[F] = x[n:n + len(F)]
+        if keep:
+            z[keep] = x[n + len(F):]
+        zh = z + e
+        u = float(law(zh[F[0]], zh[F[1]]))
+        de = (s.A + u * s.B - Kn @ s.C) @ e
+        dz = s.A @ z + u * (s.B @ z + s.b_u) + s.b
+        return np.concatenate([de, dz[F], dz[keep]])
+
+    point = np.concatenate([np.zeros(n), problem.z_target[F], problem.z_target[keep]])
+    common = {"blocks": blocks, "gradient": grad, "field": _field, "point": point, "jacobian": J}
+    if hurwitz_all and max_re < 0:
+        rate = -max_re
+        return CoupledLocalResult(
+            status="ok", kind="exponential", rate=rate,
+            message=(f"every eigenvalue of the Jacobian of (7) at (z*, ẑ = z*) has Re < 0 (exact "
+                     f"Routh–Hurwitz on each block, numpy eigenvalues): locally exponentially stable, "
+                     f"rate {rate:.4g}" + (" (z_O is determined by the relations on the invariant "
+                                            "manifold)" if blocks["others_pinned_by_relations"] else "")),
+            **common)
+    at_bound = problem.u_target in (s.u_min, s.u_max)
+    fb = blocks["feedback: J_FF"]
+    grad_zero = all(gi == 0 for gi in g)
+    on_axis = all(abs(re) <= 1e-12 for re, _ in fb["eigenvalues"])
+    oo_ok = "others: J_OO" not in blocks or blocks["others: J_OO"]["hurwitz_exact"] is True
+    if at_bound and grad_zero and on_axis and eps_ok and oo_ok:
+        return CoupledLocalResult(
+            status="ok", kind="centre", rate=None,
+            message=("centre case: u* is an input bound and ∇λ(z*_F) = 0 (the law attains its bound "
+                     "there), so J_FF has its eigenvalues on the imaginary axis and convergence is not "
+                     "exponential; M* is Hurwitz, the center manifold is {ε = 0}, which carries (9): "
+                     "(7) is asymptotically stable at (z*, z*) exactly when (9) is at z*_F (the law's "
+                     "certificate, Section 3.1)"),
+            **common)
+    bad = [k for k, b in blocks.items() if isinstance(b, dict) and b["hurwitz_exact"] is not True]
+    return CoupledLocalResult(
+        status="failed", kind="", rate=None,
+        message=(f"not shown stable: block(s) {', '.join(bad)} not Hurwitz (max Re λ = {max_re:.4g})"
+                 + (": (7) is unstable at (z*, z*)" if max_re > 1e-12 else "")),
+        **common)

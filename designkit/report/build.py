@@ -34,16 +34,29 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import designkit
 import proofs
+from designkit.certificates.general import general_design_verdict, theorem2_applicability
 from designkit.claims import ClaimResult
+from designkit.observers.design import ObserverDesign, design_observer
 from designkit.report.context import ReportContext
 from designkit.report.definitions import definitions, lyapunov_formula, z_target_note
 from designkit.report.figures import RenderedFigure, file_stem, render_figure
-from designkit.report.inputs import AlphaChoice, resolve_alpha, resolve_law, resolve_problem
+from designkit.report.inputs import (
+    AlphaChoice,
+    designed_alpha,
+    resolve_alpha,
+    resolve_design_law,
+    resolve_law,
+    resolve_problem,
+)
 from designkit.report.jsonout import canonical, dumps, versions
 from designkit.report.mathml import math_block, to_mathml
 from designkit.report.render import render_html
+from designkit.report.sections.embedding import is_drone
+from designkit.report.sections.observer_design import observer_record
 from designkit.report.stages import (
     REQUIRED_RULE,
     REQUIRED_SECTIONS,
@@ -56,7 +69,8 @@ from designkit.report.stages import (
 )
 from designkit.sections import SectionResult
 
-__all__ = ["RenderedSection", "ReportResult", "ProgressHooks", "build_report", "design_block", "CLAIMS_KEY"]
+__all__ = ["RenderedSection", "ReportResult", "ProgressHooks", "build_report", "design_block",
+           "paper_design_fields", "designed_design_block", "DESIGN_CLAIM_SECTIONS", "CLAIMS_KEY"]
 
 CLAIMS_KEY = "claims"
 SCHEMA_VERSION = 1
@@ -243,6 +257,122 @@ def design_block(sections: list[Any]) -> dict[str, Any]:
         return {"certified": False, "message": msg or f"the semiglobal section is {sg.status}: "
                 f"{sg.message or 'no design verdict'}"}
     return dict(d)
+
+
+#: the sections whose claims a design verdict rests on (``design.claims``)
+DESIGN_CLAIM_SECTIONS = ("feedback", "observer", "local_stability", "lyapunov", "semiglobal")
+
+
+def _design_claims(merged: list[MergedClaim]) -> list[dict[str, Any]]:
+    return [{"id": mc.claim.id, "status": mc.claim.status} for mc in merged
+            if any(src in DESIGN_CLAIM_SECTIONS for src in mc.sources)]
+
+
+def _smoothness(law: Any) -> str:
+    return "C^inf" if math.isinf(law.smoothness) else f"C^{int(law.smoothness)}"
+
+
+def paper_design_fields(design: dict[str, Any], ctx: ReportContext, sections: list[Any],
+                        merged: list[MergedClaim]) -> dict[str, Any]:
+    """The drone's ``design`` (issue 14's verdict) with the fields every problem's design has.
+
+    Adds to ``observer``: ``status`` ("certified" when identity (10) — ‖ε‖ non-increasing for every
+    u, P = I — re-verified in the observer section), ``K`` = K(α) at u* (n × p), ``P`` = I,
+    ``decay_rate`` (the LMI-certified rate at u*) and ``dual_verified`` (None: nothing is
+    infeasible); ``law`` becomes ``{"name", "smoothness", "certified_region"}``; ``claims`` lists the
+    claims of the design's sections with their status.  Nothing else changes.
+
+    Parameters
+    ----------
+    design : dict
+        :func:`design_block` of the drone's sections.
+    ctx : ReportContext
+        The report's context (the paper's observer at α).
+    sections : list
+        The report's sections.
+    merged : list of MergedClaim
+        The report's claims.
+
+    Returns
+    -------
+    dict
+        The design with the added fields.
+    """
+    d = dict(design)
+    by_key = {s.key: s for s in sections}
+    obs_sec = by_key.get("observer")
+    odata = (obs_sec.data or {}) if obs_sec is not None else {}
+    ident_ok = bool(obs_sec is not None and obs_sec.status == "ok")
+    rate = (odata.get("decay_rate") or {}).get("decay_rate")
+    obs = dict(d.get("observer") or {})
+    if ctx.observer is not None and ctx.alpha is not None:
+        obs.update(status="certified" if ident_ok else "not certified",
+                   K=np.asarray(ctx.observer.at(ctx.alpha)).tolist(),
+                   P=np.eye(ctx.problem.system.n).tolist(), decay_rate=rate, dual_verified=None)
+    d["observer"] = obs
+    fb = by_key.get("feedback")
+    gas = ((fb.data or {}).get("gas") or {}) if fb is not None else {}
+    law = ctx.law
+    d["law"] = {"name": None if law is None else law.name,
+                "smoothness": None if law is None else _smoothness(law),
+                "certified_region": ("global (the half-plane certificate of (9))"
+                                     if gas.get("ok") and gas.get("region") == "global" else None)}
+    d["claims"] = _design_claims(merged)
+    return d
+
+
+def designed_design_block(ctx: ReportContext, sections: list[Any],
+                          merged: list[MergedClaim]) -> dict[str, Any]:
+    """``certificate.json``'s ``design`` for a problem other than the drone.
+
+    Read from the sections' results (the observer record re-checked by the observer section, the
+    law's certificate re-verified by the Lyapunov section, the coupled loop's local stability)
+    and decided by :func:`designkit.certificates.general.general_design_verdict`.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's context (problem, law, designed observer).
+    sections : list
+        The report's sections.
+    merged : list of MergedClaim
+        The report's claims.
+
+    Returns
+    -------
+    dict
+        The design (keys of :func:`~designkit.certificates.general.general_design_verdict`).
+    """
+    by_key = {s.key: s for s in sections}
+    prob = ctx.problem
+    obs_sec = by_key.get("observer")
+    record = ((obs_sec.data or {}).get("record") if obs_sec is not None else None)
+    if not isinstance(record, dict) and ctx.observer_design is not None:
+        record = observer_record(ctx.observer_design, prob)
+    record = dict(record or {"kind": None, "status": "failed", "K": None, "P": None, "gamma": None,
+                             "decay_rate": None, "dual_verified": None, "verified": False,
+                             "message": "no observer design"})
+    if obs_sec is not None and obs_sec.status != "ok":
+        record["verified"] = bool(record.get("verified")) and record.get("status") != "certified"
+    ly = by_key.get("lyapunov")
+    ldata = (ly.data or {}) if ly is not None else {}
+    law = ctx.law
+    law_d = {"name": None if law is None else law.name,
+             "smoothness": None if law is None else _smoothness(law),
+             "certified_region": ldata.get("certified_region"),
+             "verified": bool(ly is not None and ly.status == "ok" and ldata.get("verified")),
+             "message": (ctx.unavailable.get("law") if law is None else
+                         (ly.message if ly is not None else "no Lyapunov section"))}
+    loc = by_key.get("local_stability")
+    lo = (loc.data or {}) if loc is not None else {}
+    local = {"ok": bool(loc is not None and loc.status == "ok" and lo.get("verified")),
+             "kind": lo.get("kind"), "rate": lo.get("rate"),
+             "message": (lo.get("message") or (loc.message if loc is not None else "")) or ""}
+    if loc is not None and loc.status != "ok":
+        local["message"] = loc.message or local["message"]
+    return general_design_verdict(prob, observer=record, law=law_d, local=local,
+                                  claims=_design_claims(merged),
+                                  theorem2=theorem2_applicability(prob, ctx.observer))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -551,8 +681,15 @@ def build_report(
     hooks.start("inputs", "Resolving problem, law and α")
     t0 = time.perf_counter()
     prob = resolve_problem(problem)
-    the_law, law_source = resolve_law(law, prob)
-    alpha_choice = resolve_alpha(prob, alpha)
+    designed = not is_drone(prob)
+    obs_design: ObserverDesign | None = None
+    why_law: str | None = None
+    if designed:  # any other problem: the law designed for it and the observer designed by LMI
+        alpha_choice = designed_alpha(prob, alpha)
+        the_law, law_source, why_law = resolve_design_law(law, prob)
+    else:
+        the_law, law_source = resolve_law(law, prob)
+        alpha_choice = resolve_alpha(prob, alpha)
     for name, d in (("--out", out_dir), ("--cache", None if cache is None else Path(cache))):
         if d is None:
             continue
@@ -564,17 +701,26 @@ def build_report(
         except OSError as exc:
             raise ValueError(f"{name} {d} is not a writable directory: {exc.strerror or exc}") from None
 
+    if designed:
+        obs_design = design_observer(prob)
     timings: dict[str, float] = {"inputs": time.perf_counter() - t0}
     hooks.done("inputs", "ok", timings["inputs"])
 
-    inputs = {"problem": canonical(prob.to_dict()), "law": canonical(the_law.to_dict()),
+    inputs = {"problem": canonical(prob.to_dict()),
+              "law": None if the_law is None else canonical(the_law.to_dict()),
               "alpha": alpha_choice.value, "quick": bool(quick)}
-    store = _Cache(Path(cache) if cache is not None else None, inputs)
-    ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
-                              cache_dir=Path(cache) if cache is not None else None)
+    cache_dir = Path(cache) if cache is not None else None
+    if obs_design is not None:
+        inputs["observer"] = canonical(obs_design.to_dict())
+        ctx = ReportContext.designed(prob, the_law, obs_design, quick=bool(quick), cache_dir=cache_dir,
+                                     unavailable={"law": why_law} if why_law else None)
+    else:
+        ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
+                                  cache_dir=cache_dir)
+    store = _Cache(cache_dir, inputs)
 
     t_claims0 = time.perf_counter()
-    claims_worker = (None if jobs == 1 or store.get(CLAIMS_KEY) is not None
+    claims_worker = (None if jobs == 1 or designed or store.get(CLAIMS_KEY) is not None
                      else _start_claims_worker())
     if claims_worker is not None:
         hooks.start(CLAIMS_KEY, "The paper's claims (proofs/), in a worker process")
@@ -587,12 +733,17 @@ def build_report(
         raise
 
     # the paper's claims (proofs/): mostly sympy-bound, so they run beside the stages in a
-    # worker process when there is a second core (the stages keep the simulation engine here)
-    if claims_worker is None:
+    # worker process when there is a second core (the stages keep the simulation engine here);
+    # they are claims about the drone, so another problem's report does not run them
+    if designed:
+        paper, claims_worker = [], None
+        timings[CLAIMS_KEY] = 0.0
+    paper_done = designed
+    if claims_worker is None and not paper_done:
         hooks.start(CLAIMS_KEY, "The paper's claims (proofs/)")
     t0 = time.perf_counter()
-    hit = store.get(CLAIMS_KEY)
-    paper = None
+    hit = None if paper_done else store.get(CLAIMS_KEY)
+    paper = [] if paper_done else None
     if hit is not None:
         try:
             paper = [_claim_from_cache(c) for c in hit["claims"]]
@@ -610,10 +761,11 @@ def build_report(
         if paper is None:
             paper = run_paper_claims(on_start=hooks.claim)
         store.put(CLAIMS_KEY, {"claims": [_claim_to_cache(c) for c in paper]})
-    timings[CLAIMS_KEY] = time.perf_counter() - (t_claims0 if claims_worker is not None else t0)
-    timings["claims_in_worker_process"] = 1.0 if claims_worker is not None else 0.0
-    n_fail = sum(c.status != "PASS" for c in paper)
-    hooks.done(CLAIMS_KEY, "ok" if n_fail == 0 else f"{n_fail} not passed", timings[CLAIMS_KEY])
+    if not paper_done:
+        timings[CLAIMS_KEY] = time.perf_counter() - (t_claims0 if claims_worker is not None else t0)
+        timings["claims_in_worker_process"] = 1.0 if claims_worker is not None else 0.0
+        n_fail = sum(c.status != "PASS" for c in paper)
+        hooks.done(CLAIMS_KEY, "ok" if n_fail == 0 else f"{n_fail} not passed", timings[CLAIMS_KEY])
 
     merged = merge_claims([("proofs", paper)] + [(s.key, s.claims) for s in sections])
     required_claims = [c for c in merged if c.required]
@@ -631,7 +783,10 @@ def build_report(
             st = next(s for s in sections if s.key == key)
             reasons.append(f"required section {key}: {st.status}")
 
-    design = design_block(sections)
+    if designed:
+        design = designed_design_block(ctx, sections, merged)
+    else:
+        design = paper_design_fields(design_block(sections), ctx, sections, merged)
     design_ok = bool(design.get("certified") is True)
 
     hooks.start("write", "Writing report.html, certificate.json, figures/")
@@ -645,7 +800,7 @@ def build_report(
             "alpha": alpha_choice.to_dict(), "quick": bool(quick),
         },
         "alpha": alpha_choice.value,
-        "law": canonical(the_law.to_dict()),
+        "law": None if the_law is None else canonical(the_law.to_dict()),
         CLAIMS_KEY: [c.to_dict() for c in merged],
         "required": {"rule": REQUIRED_RULE, "sections": list(REQUIRED_SECTIONS),
                      "claims": [c.claim.id for c in required_claims]},
@@ -659,6 +814,9 @@ def build_report(
         if s.key == "problem":
             sec["input"] = canonical(prob.to_dict())
         cert[s.key] = sec
+    if designed:
+        cert["paper_claims"] = ("not applicable: the paper's claims (proofs/) are about the drone; "
+                                f"{prob.name!r} is another problem")
     cert_text = dumps(cert)
     cert_loaded = json.loads(cert_text)
 
@@ -675,7 +833,8 @@ def build_report(
     json_path = out_dir / "certificate.json"
     json_path.write_text(cert_text, encoding="utf-8")
 
-    defs = definitions(prob, the_law, alpha_choice.value)
+    defs = definitions(prob, the_law, alpha_choice.value,
+                       K=None if ctx.observer is None or not designed else ctx.observer.at(1.0))
     lyap = next((s for s in sections if s.key == "lyapunov"), None)
     if lyap is not None and lyap.status == "ok":
         defs["lyapunov"] = lyapunov_formula(lyap.data.get("V"))

@@ -4,21 +4,35 @@ A :class:`ReportContext` is built once by :func:`designkit.report.build.build_re
 resolved ``--problem``, ``--law`` and ``--alpha`` and handed to every stage of
 :data:`designkit.report.stages.STAGES` as ``stage.section(ctx)``.  It carries the problem (5),
 the feedback law λ of (9), the observer (6) as a :class:`~designkit.observers.ConstantGainObserver`
-(the paper's family K(α) = (αI + A')C' unless another is given) and the one α of the report,
-validated here once; :attr:`ReportContext.loop` is the coupled system (7) they make.
+and the α of the report, validated here once; :attr:`ReportContext.loop` is the coupled system (7)
+they make.
+
+For the drone the observer is the paper's family K(α) = (αI + A')C' and α > 0 is given.  For any
+other problem the observer is the gain designed by LMI (:func:`designkit.observers.design_observer`),
+a fixed K (:meth:`ConstantGainObserver.fixed`, K₁ = 0) with its design record
+(:class:`~designkit.observers.design.ObserverDesign`), and α is None (no family to tune).  A step of
+the design that has no solution (no stabilizing law was found, no observer exists) leaves its
+input None and says why in :attr:`ReportContext.unavailable`; the stages that need it are then
+reported as not built, with that reason (:func:`designkit.report.stages.run_stage`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, validate_alpha
+from designkit.observers.design import ObserverDesign
 from designkit.systems import Problem
 
-__all__ = ["ReportContext"]
+__all__ = ["ReportContext", "INPUT_STEPS"]
+
+#: the inputs a stage may need, and the step of the design that produces each
+INPUT_STEPS = {"law": "feedback design (designkit synthesize)",
+               "observer": "observer design (designkit certify observer)"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,45 +43,74 @@ class ReportContext:
     ----------
     problem : Problem
         The problem: the system (5), its target (z*, u*) and the feedback coordinates.
-    law : FeedbackLaw
-        The feedback λ of (9), u = λ(ẑ₂, ẑ₃).
-    observer : ConstantGainObserver
-        The observer (6), K(α) = K₀ + αK₁; it must observe ``problem.system``.
-    alpha : float
-        The report's α > 0 (validated by :func:`designkit.observers.validate_alpha`).
+    law : FeedbackLaw or None
+        The feedback λ of (9), u = λ(ẑ_F); None when no law exists (``unavailable["law"]`` says
+        why).
+    observer : ConstantGainObserver or None
+        The observer (6), K(α) = K₀ + αK₁; it must observe ``problem.system``.  None when no
+        observer exists (``unavailable["observer"]`` says why).
+    alpha : float or None
+        The report's α > 0 (validated by :func:`designkit.observers.validate_alpha`); None only
+        for an observer whose gain does not depend on α (K₁ = 0) or when there is no observer.
     quick : bool, optional
         Coarser grids and fewer samples in every section (a smoke run, not the certificate).
     cache_dir : Path or None, optional
         The report's ``--cache`` directory, or None.
+    observer_design : ObserverDesign or None, optional
+        The design record of a designed observer (:func:`designkit.observers.design_observer`):
+        its K, P, γ, decay rate, or the certificate that no gain exists.
+    unavailable : dict, optional
+        ``{"law" | "observer": why}`` for each input that has no solution.
 
     Raises
     ------
     ValueError
-        If an argument has the wrong type, α is not positive and finite, the observer observes
-        another system than the problem's, or the law's u_max differs from the problem's.
+        If an argument has the wrong type, α is not positive and finite (or None for a gain that
+        depends on α), the observer observes another system than the problem's, the law's u_max
+        differs from the problem's, or an input is None without a reason in ``unavailable``.
     """
 
     problem: Problem
-    law: FeedbackLaw
-    observer: ConstantGainObserver
-    alpha: float
+    law: FeedbackLaw | None
+    observer: ConstantGainObserver | None
+    alpha: float | None
     quick: bool = False
     cache_dir: Path | None = None
+    observer_design: ObserverDesign | None = None
+    unavailable: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not isinstance(self.problem, Problem):
             raise ValueError(f"problem must be a designkit Problem; got {type(self.problem).__name__}")
-        if not isinstance(self.law, FeedbackLaw):
+        if not isinstance(self.unavailable, dict) or any(
+                k not in INPUT_STEPS or not isinstance(v, str) for k, v in self.unavailable.items()):
+            raise ValueError(f"unavailable must map {sorted(INPUT_STEPS)} to a reason; got "
+                             f"{self.unavailable!r:.200}")
+        object.__setattr__(self, "unavailable", dict(self.unavailable))
+        if self.law is None:
+            if "law" not in self.unavailable:
+                raise ValueError("law is None but unavailable does not say why")
+        elif not isinstance(self.law, FeedbackLaw):
             raise ValueError(f"law must be a designkit FeedbackLaw; got {type(self.law).__name__}")
-        if not isinstance(self.observer, ConstantGainObserver):
-            raise ValueError("observer must be a ConstantGainObserver; got "
-                             f"{type(self.observer).__name__}")
-        if self.observer.system is not self.problem.system:
-            raise ValueError("observer: it observes another system than the problem's")
-        if not math.isclose(self.law.u_max, self.problem.system.u_max, rel_tol=1e-12):
+        elif not math.isclose(self.law.u_max, self.problem.system.u_max, rel_tol=1e-12):
             raise ValueError(f"law: u_max = {self.law.u_max:g} differs from the problem's u_max = "
                              f"{self.problem.system.u_max:g}")
-        object.__setattr__(self, "alpha", validate_alpha(self.alpha))
+        if self.observer is None:
+            if "observer" not in self.unavailable:
+                raise ValueError("observer is None but unavailable does not say why")
+        elif not isinstance(self.observer, ConstantGainObserver):
+            raise ValueError("observer must be a ConstantGainObserver; got "
+                             f"{type(self.observer).__name__}")
+        elif self.observer.system is not self.problem.system:
+            raise ValueError("observer: it observes another system than the problem's")
+        if self.observer_design is not None and not isinstance(self.observer_design, ObserverDesign):
+            raise ValueError("observer_design must be an ObserverDesign; got "
+                             f"{type(self.observer_design).__name__}")
+        if self.alpha is None:
+            if self.observer is not None and self.observer.depends_on_alpha:
+                raise ValueError("alpha is required for an observer family K(α) = K₀ + αK₁ with K₁ ≠ 0")
+        else:
+            object.__setattr__(self, "alpha", validate_alpha(self.alpha))
         object.__setattr__(self, "quick", bool(self.quick))
         if self.cache_dir is not None:
             object.__setattr__(self, "cache_dir", Path(self.cache_dir))
@@ -105,7 +148,80 @@ class ReportContext:
         return cls(problem, law, ConstantGainObserver.paper(problem.system), alpha, quick=quick,
                    cache_dir=cache_dir)
 
+    @classmethod
+    def designed(cls, problem: Problem, law: FeedbackLaw | None, design: ObserverDesign, *,
+                 quick: bool = False, cache_dir: Path | None = None,
+                 unavailable: dict[str, str] | None = None) -> ReportContext:
+        """A context whose observer is the gain designed by LMI (a fixed K), or none.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem (5).
+        law : FeedbackLaw or None
+            The feedback law of (9) (None with the reason in ``unavailable``).
+        design : ObserverDesign
+            :func:`designkit.observers.design_observer`'s result for ``problem``; when it is not
+            ``"certified"`` the context has no observer and ``unavailable["observer"]`` is its
+            message.
+        quick : bool, optional
+            Quick mode (see the class).
+        cache_dir : Path or None, optional
+            The report's cache directory.
+        unavailable : dict or None, optional
+            Reasons for other missing inputs (the law's).
+
+        Returns
+        -------
+        ReportContext
+            ``observer = ConstantGainObserver.fixed(problem.system, design.K)`` and α = None.
+
+        Raises
+        ------
+        ValueError
+            As the class does, or when ``design`` is not an ObserverDesign.
+        """
+        if not isinstance(design, ObserverDesign):
+            raise ValueError(f"design must be an ObserverDesign; got {type(design).__name__}")
+        why = dict(unavailable or {})
+        observer = None
+        if design.status == "certified" and design.K is not None:
+            observer = ConstantGainObserver.fixed(problem.system, design.K)
+        else:
+            why["observer"] = (f"no observer: the observer design is {design.status}: "
+                               f"{design.message}")
+        return cls(problem, law, observer, None, quick=quick, cache_dir=cache_dir,
+                   observer_design=design, unavailable=why)
+
+    @property
+    def is_designed(self) -> bool:
+        """Whether the observer comes from an observer design (a fixed gain), not the paper's family."""
+        return self.observer_design is not None
+
     @property
     def loop(self) -> ClosedLoop:
-        """The coupled closed loop (7) of this problem, law, observer and α."""
-        return ClosedLoop(self.problem, self.law, self.observer, self.alpha)
+        """The coupled closed loop (7) of this problem, law, observer and α.
+
+        For a fixed gain (K₁ = 0) α is not used; the loop records α = 1.
+
+        Raises
+        ------
+        ValueError
+            When the law or the observer is unavailable.
+        """
+        for name in ("law", "observer"):
+            if getattr(self, name) is None:
+                raise ValueError(f"no closed loop (7): {self.unavailable.get(name, 'no ' + name)}")
+        return ClosedLoop(self.problem, self.law, self.observer, 1.0 if self.alpha is None else self.alpha)
+
+    def describe(self) -> dict[str, Any]:
+        """What this context holds, as JSON (for the page's "the user's design" block).
+
+        Returns
+        -------
+        dict
+            ``law``, ``observer`` (its ``to_dict()`` or None), ``alpha``, ``unavailable``.
+        """
+        return {"law": None if self.law is None else self.law.name,
+                "observer": None if self.observer is None else self.observer.to_dict(),
+                "alpha": self.alpha, "unavailable": dict(self.unavailable)}

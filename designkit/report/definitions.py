@@ -249,25 +249,52 @@ def _fmt_vec(v: np.ndarray) -> str:
     return "(" + ", ".join(_fmt(x) for x in np.asarray(v).ravel()) + ")"
 
 
-def definitions(problem: Problem, law: Any, alpha: float) -> dict[str, list[Formula]]:
+def designed_observer_formulas(problem: Problem, K: Any) -> list[Formula]:
+    """(6) with the gain designed by LMI (a fixed K, no α) and the error dynamics.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    K : (n, p) array_like
+        The designed gain.
+
+    Returns
+    -------
+    list of (str, str)
+        (label, MathML block) pairs.
+    """
+    s = problem.system
+    Kq = sp.Matrix(np.asarray(K, float).shape[0], s.p,
+                   [sp.Float(float(v), 8) for v in np.asarray(K, float).ravel()])
+    return [("The designed gain K (LMI: ‖ε‖_P non-increasing at both input bounds)",
+             equation(sp.Symbol("K"), Kq))]
+
+
+def definitions(problem: Problem, law: Any, alpha: float | None,
+                K: Any = None) -> dict[str, list[Formula]]:
     """Formulas per section key, computed from the inputs.
 
     Parameters
     ----------
     problem : Problem
         The problem.
-    law : FeedbackLaw
-        The law.
-    alpha : float
-        The report's α.
+    law : FeedbackLaw or None
+        The law (None: no law formula).
+    alpha : float or None
+        The report's α (None for a designed observer).
+    K : (n, p) array_like or None, optional
+        The designed gain, for a problem whose observer is designed by LMI (then α is None).
 
     Returns
     -------
     dict
         Section key → list of (label, MathML block).
     """
-    return {
-        "problem": problem_formulas(problem),
-        "observer": observer_formulas(problem, alpha),
-        "feedback": law_formulas(law),
-    }
+    out = {"problem": problem_formulas(problem)}
+    if K is not None:
+        out["observer"] = designed_observer_formulas(problem, K)
+    elif alpha is not None:
+        out["observer"] = observer_formulas(problem, alpha)
+    out["feedback"] = law_formulas(law) if law is not None else []
+    return out

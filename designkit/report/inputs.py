@@ -23,7 +23,8 @@ from designkit.problems import load_problem
 from designkit.problems.registry import BUILTIN_PROBLEMS
 from designkit.systems import Problem
 
-__all__ = ["AlphaChoice", "resolve_problem", "resolve_law", "resolve_alpha", "LAW_ALIASES"]
+__all__ = ["AlphaChoice", "resolve_problem", "resolve_law", "resolve_design_law", "resolve_alpha",
+           "designed_alpha", "LAW_ALIASES"]
 
 #: names accepted by ``--law`` besides a path to a law JSON file and any registered law kind
 LAW_ALIASES = {
@@ -136,21 +137,55 @@ def resolve_law(spec: str | None, problem: Problem) -> tuple[Any, str]:
     return law, src
 
 
+def resolve_design_law(spec: str | None, problem: Problem) -> tuple[Any, str, str | None]:
+    """Like :func:`resolve_law`, but a recommended law that cannot be designed is a reason, not an error.
+
+    For a user's problem the feedback design is a step of the pipeline that may have no solution;
+    the report then says so (which step, why) instead of refusing the input.  A law named or
+    given as a file is still checked as input (a bad one raises).
+
+    Parameters
+    ----------
+    spec : str or None
+        ``--law`` (None or ``"recommended"``: the feedback design).
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    tuple
+        (the law or None, where it came from, None or why no law exists).
+
+    Raises
+    ------
+    ValueError
+        For a named law or law file that is bad input (as :func:`resolve_law`).
+    """
+    if spec is None or spec == "recommended":
+        try:
+            return (*resolve_law(None, problem), None)
+        except ValueError as exc:
+            why = " ".join(str(exc).split())
+            return None, "designkit.feedback.recommended_law (the default)", (
+                f"no feedback law for {problem.name!r}: the feedback design has no solution: {why}")
+    return (*resolve_law(spec, problem), None)
+
+
 @dataclass(frozen=True)
 class AlphaChoice:
     """The observer gain α of K′ = (α, 2, 0) used by the report, and why.
 
     Parameters
     ----------
-    value : float
-        α > 0.
+    value : float or None
+        α > 0; None when the observer is not a family K(α) (a designed fixed gain).
     source : str
         Where it came from (``"--alpha"`` or the function that recommended it).
     reason : str
         A sentence for the page.
     """
 
-    value: float
+    value: float | None
     source: str
     reason: str
 
@@ -211,3 +246,31 @@ def resolve_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
         reason += (" Caution: the decay rate still grows beyond this α, so it is the end of the "
                    "search interval, not an interior maximizer.")
     return AlphaChoice(v, RECOMMENDER, reason)
+
+
+def designed_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
+    """The α of a report whose observer is designed by LMI: none (a fixed gain has no α).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (not the drone).
+    alpha : float or None
+        ``--alpha``; must be None.
+
+    Returns
+    -------
+    AlphaChoice
+        ``value=None``, source ``"not applicable"``.
+
+    Raises
+    ------
+    ValueError
+        If ``alpha`` is given: it tunes the paper's family K(α) = (αI + A')C' of the drone only.
+    """
+    if alpha is not None:
+        raise ValueError(f"--alpha applies to the paper's gain family K(α) = (αI + A')C' (the drone); "
+                         f"the observer of {problem.name!r} is designed by LMI, a fixed gain K with no α")
+    return AlphaChoice(None, "not applicable",
+                       "no α: the observer is the gain K designed by LMI (designkit certify observer), "
+                       "a fixed gain, not the paper's family K(α)")

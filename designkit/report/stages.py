@@ -25,7 +25,7 @@ from typing import Any
 
 import proofs
 from designkit.claims import ClaimResult
-from designkit.report.context import ReportContext
+from designkit.report.context import INPUT_STEPS, ReportContext
 from designkit.report.sections import (
     embedding,
     feedback,
@@ -67,12 +67,17 @@ class Stage:
         What the section shows, in the paper's notation.
     section : callable
         ``section(ctx: ReportContext) -> SectionResult``.
+    needs : tuple of str, optional
+        The inputs of the context it cannot run without (``"law"``, ``"observer"``): when one has
+        no solution (``ctx.unavailable``) the stage is reported as not built, with the reason,
+        instead of being run.
     """
 
     key: str
     title: str
     shows: str
     section: Callable[[ReportContext], SectionResult]
+    needs: tuple[str, ...] = ()
 
     @property
     def entry_point(self) -> str:
@@ -90,18 +95,21 @@ STAGES: tuple[Stage, ...] = (
           "rank table, the singular input set, indistinguishable trajectories (Figure 1), the "
           "Gramian along the closed loop", observability.section),
     Stage("feedback", "The feedback law",
-          "the law's formula, u over the plane, its GAS evidence", feedback.section),
+          "the law's formula, u over the plane, its GAS evidence", feedback.section, ("law",)),
     Stage("observer", "The observer",
           "K, the decay-rate LMIs, the infeasibility certificate at the singular input",
           observer.section),
     Stage("local_stability", "Local stability at the target",
-          "the Jacobian of (8) at P*, its eigenvalues, Section 3.1", local_stability.section),
+          "the Jacobian of (8) at P*, its eigenvalues, Section 3.1", local_stability.section,
+          ("law", "observer")),
     Stage("lyapunov", "The Lyapunov certificate",
-          "V for (9), the levels, m and G, re-verified", lyapunov.section),
+          "V for (9), the levels, m and G, re-verified", lyapunov.section, ("law",)),
     Stage("semiglobal", "Theorem 2: the semi-global α₀",
-          "R, τ, m, G and the certified α₀, validated by Monte Carlo", semiglobal.section),
+          "R, τ, m, G and the certified α₀, validated by Monte Carlo", semiglobal.section,
+          ("law", "observer")),
     Stage("simulations", "The paper's Figure 2, reproduced",
-          "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", simulations.section),
+          "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", simulations.section,
+          ("law", "observer")),
 )
 
 #: Sections whose results Theorem 2's certificate rests on.  ``verified`` needs each of them to
@@ -182,6 +190,12 @@ def run_stage(stage: Stage, ctx: ReportContext) -> StageRun:
         something else than a SectionResult), the wall-clock time and the traceback, if any.
     """
     t0 = time.perf_counter()
+    missing = [n for n in stage.needs if getattr(ctx, n, None) is None]
+    if missing:
+        why = "; ".join(f"needs the {n} from the {INPUT_STEPS.get(n, n)}, which has no solution: "
+                        f"{ctx.unavailable.get(n, 'no ' + n)}" for n in missing)
+        return StageRun(stage, SectionResult(key=stage.key, title=stage.title, status="not built",
+                                             message=why), time.perf_counter() - t0)
     try:
         res = stage.section(ctx)
     except Exception as exc:

@@ -195,7 +195,14 @@ def section(ctx: ReportContext) -> SectionResult:
         data["identities"] = [i.to_dict() for i in identities]
         data["all_identities_hold"] = all(i.holds for i in identities)
         data["alpha"] = a
-        data["gain_K"] = np.asarray(ctx.observer.at(a)).reshape(-1).tolist()
+        if ctx.observer is None:
+            data["gain_K"] = None
+        else:  # a designed (fixed) gain does not depend on α; K(α) = K₀ then
+            data["gain_K"] = np.asarray(ctx.observer.at(1.0 if a is None else a)).reshape(-1).tolist()
+        if data["moving_frame"] is None:
+            data["moving_frame_note"] = (
+                "not applicable: the moving-frame reduction (3)→(4) needs a planar model (x, y, θ) "
+                "with θ̇ = u; this problem has none")
         claims = [identity_claim(i, elapsed) for i in identities] if is_drone(problem) else []
         figures = {"manifold": _manifold_figure(problem)} if is_drone(problem) and not quick else {}
         es = ids.exact_system(problem)

@@ -16,6 +16,7 @@ from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.recommended import shipped_law_data
 from designkit.report.context import ReportContext
+from designkit.report.sections import feedback_general
 from designkit.sections import SectionResult
 from designkit.simulation import simulate_feedback_batch
 from designkit.systems import Problem
@@ -115,6 +116,8 @@ def section(ctx: ReportContext) -> SectionResult:
         Key ``"feedback"``; status ``"failed"`` with the message when the bound check or the GAS
         certificate fails or a computation raises.
     """
+    if ctx.is_designed:  # another problem than the drone
+        return feedback_general.section(ctx)
     problem, law, quick = ctx.problem, ctx.law, ctx.quick
     title = "Feedback law for (9)"
     try:

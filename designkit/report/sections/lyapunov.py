@@ -16,6 +16,7 @@ from designkit.certificates.base import LyapunovCertificate
 from designkit.certificates.lyapunov import LYAPUNOV_STATEMENT, certify_lyapunov, lyapunov_summary
 from designkit.claims import ClaimResult
 from designkit.report.context import ReportContext
+from designkit.report.sections import lyapunov_general
 from designkit.sections import SectionResult
 from designkit.systems import Problem
 
@@ -35,8 +36,11 @@ def section(ctx: ReportContext) -> SectionResult:
     Returns
     -------
     SectionResult
-        Key ``"lyapunov"``; see :func:`lyapunov_section`.
+        Key ``"lyapunov"``; see :func:`lyapunov_section` (the drone) and
+        :func:`designkit.report.sections.lyapunov_general.section` (any other problem).
     """
+    if ctx.is_designed:
+        return lyapunov_general.section(ctx)
     return lyapunov_section(ctx)
 
 

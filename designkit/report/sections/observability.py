@@ -8,6 +8,7 @@ section sits in the report layer, above the simulator, and not in :mod:`designki
 
 from __future__ import annotations
 
+import math
 import traceback
 from typing import Any
 
@@ -127,6 +128,36 @@ def _error_pair_claim(problem: Problem, alpha: float) -> Any:
     )
 
 
+def _designed_error_pair_claim(problem: Problem, K: np.ndarray) -> Any:
+    """Claim: for the designed gain K, (C, A + uB − KC) is observable and Hurwitz at u_min and u_max."""
+
+    def body() -> tuple[bool, dict[str, Any], float | None]:
+        s = problem.system
+        rows = []
+        margin = math.inf
+        for u in (s.u_min, s.u_max):
+            M = s.A + u * s.B - K @ s.C
+            O = np.vstack([s.C @ np.linalg.matrix_power(M, k) for k in range(s.n)])
+            sv = np.linalg.svd(O, compute_uv=False)
+            tol = max(O.shape) * np.finfo(float).eps * max(1.0, float(sv[0]))
+            re = float(np.max(np.linalg.eigvals(M).real))
+            rows.append({"u": u, "sigma_min": float(sv[-1]), "rank_tol": tol,
+                         "observable": bool(sv[-1] > tol), "max_real_part": re})
+            margin = min(margin, float(sv[-1]) - tol, -re)
+        ok = all(r["observable"] and r["max_real_part"] < 0 for r in rows)
+        return ok, {"K": np.asarray(K).tolist(), "rows": rows}, float(margin)
+
+    return timed_check(
+        "designed_error_pair_at_bounds",
+        "For the designed gain K the error pair (C, A + uB − KC) is observable at u = u_min and "
+        "u = u_max and A + uB − KC is Hurwitz there",
+        "numerical: σ_min of obsv(A + uB − KC, C) against the rank tolerance, eigenvalues of "
+        "A + uB − KC; margin = min(σ_min − rank tolerance, −max Re λ)",
+        "3.1, 3.2",
+        body,
+    )
+
+
 def section(ctx: ReportContext) -> SectionResult:
     """Section ``"observability"`` with the report's settings: :func:`observability_section`.
 
@@ -167,7 +198,9 @@ def observability_section(ctx: ReportContext, *, engine: str = DEFAULT_ENGINE,
     problem, law, alpha, quick = ctx.problem, ctx.law, ctx.alpha, ctx.quick
     section = SectionResult(key="observability", title="Observability")
     try:
-        data = summary(problem, alpha=alpha)
+        # a designed observer has no α: the summary's rows of the paper's family are shown at the
+        # Gramian's fixed α, for reference, and the claim is about the gain the report uses
+        data = summary(problem, alpha=gramian_alpha if alpha is None else alpha)
         scan = rank_scan(problem.system, 41 if quick else 201)
         data["rank_scan"] = scan.to_dict()
         figures: dict[str, Any] = {}
@@ -182,6 +215,8 @@ def observability_section(ctx: ReportContext, *, engine: str = DEFAULT_ENGINE,
             messages.append("no planar original model: Figure-1 pairs skipped")
         g = None
         try:
+            if law is None:
+                raise ValueError(ctx.unavailable.get("law", "no feedback law"))
             z0_from_original_state(problem, (3.0, 5.0, np.pi / 4))
             if problem.system.n != 3:
                 raise ValueError(f"the paper's ẑ₀ = (−7, 5, 4) needs n = 3, not {problem.system.n}")
@@ -196,7 +231,15 @@ def observability_section(ctx: ReportContext, *, engine: str = DEFAULT_ENGINE,
             if not g["u_zero_crossings"]:
                 messages.append(f"u(t) does not cross 0 on this trajectory (range {g['u_range']})")
         data["gramian_along_loop"] = g
-        section.claims = [_error_pair_claim(problem, alpha)]
+        if ctx.is_designed:
+            data["paper_family_note"] = (
+                f"the error_pairs rows are the paper's family K = (αI + A')C' at α = "
+                f"{gramian_alpha:g}, for reference: this report's observer is the gain designed by "
+                "LMI (the observer section)")
+            section.claims = ([_designed_error_pair_claim(problem, ctx.observer.at(1.0))]
+                              if ctx.observer is not None else [])
+        else:
+            section.claims = [_error_pair_claim(problem, alpha)]
         section.data = data
         section.figures = figures
         section.message = "; ".join(messages)

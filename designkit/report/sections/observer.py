@@ -19,6 +19,7 @@ from designkit.certificates.observer import (
     synthesize_gain,
 )
 from designkit.report.context import ReportContext
+from designkit.report.sections import observer_design
 from designkit.sections import SectionResult
 
 __all__ = ["section"]
@@ -41,10 +42,13 @@ def section(ctx: ReportContext) -> SectionResult:
         certificates is verified, ``"failed"`` (with the message) otherwise or when a
         computation raises.
     """
-    if ctx.observer.name != "paper":
+    if ctx.is_designed:  # a problem other than the drone: the gain designed by LMI
+        return observer_design.section(ctx)
+    if ctx.observer is None or ctx.observer.name != "paper":
         return SectionResult(key="observer", title=TITLE, status="failed",
                              message=f"the observer section certifies the paper's family "
-                                     f"K(α) = (αI + A')C'; this report's observer is {ctx.observer.name!r}")
+                                     f"K(α) = (αI + A')C'; this report's observer is "
+                                     f"{getattr(ctx.observer, 'name', None)!r}")
     try:
         return _section(ctx)
     except Exception as exc:  # noqa: BLE001 - a section reports its failure, never raises

@@ -33,6 +33,7 @@ from designkit.certificates.base import Verdict
 from designkit.certificates.cells import CellLyapunovCertificate
 from designkit.certificates.design import design_verdict
 from designkit.certificates.dissipation import ARGUMENT, DissipationCertificate, dissipation_certificate
+from designkit.certificates.general import theorem2_applicability
 from designkit.certificates.semiglobal import _lemma1_bound_iv, semiglobal_certificate
 from designkit.claims import ClaimResult
 from designkit.feedback.law import FeedbackLaw
@@ -67,8 +68,19 @@ def section(ctx: ReportContext) -> SectionResult:
     Returns
     -------
     SectionResult
-        Key ``"semiglobal"``; see :func:`semiglobal_section`.
+        Key ``"semiglobal"``; see :func:`semiglobal_section`.  For a designed observer (a
+        problem other than the drone) ``"not applicable"`` with the reason of
+        :func:`designkit.certificates.general.theorem2_applicability`.
     """
+    if ctx.is_designed:
+        app = theorem2_applicability(ctx.problem, ctx.observer)
+        return SectionResult(
+            key="semiglobal", title="Theorem 2: the semi-global α₀", data={"theorem2": app},
+            status="not applicable" if not app["applies"] else "not built",
+            message=app["reason"] if not app["applies"] else (
+                "Theorem 2's α₀ for a P-norm family is not computed for this problem yet"),
+            text=("This problem's observer gives a local guarantee for the coupled loop; the region "
+                  "certified is the feedback law's (the Lyapunov section)."))
     return semiglobal_section(ctx)
 
 

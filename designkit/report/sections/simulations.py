@@ -20,6 +20,7 @@ from designkit.claims import ClaimResult, timed_check
 from designkit.feedback import maillot_law
 from designkit.feedback.law import FeedbackLaw
 from designkit.report.context import ReportContext
+from designkit.report.sections import simulations_general
 from designkit.sections import SectionResult
 from designkit.simulation.basin import estimate_basin
 from designkit.simulation.crossings import figure2_crossings
@@ -228,6 +229,8 @@ def section(ctx: ReportContext) -> SectionResult:
         Key ``"simulations"``; status ``"failed"`` with the message when the identity-(10) check
         along the trajectories fails or a simulation raises.
     """
+    if ctx.is_designed:  # another problem than the drone: the loop from a stated set, no Figure 2
+        return simulations_general.section(ctx)
     problem, law, alpha, quick = ctx.problem, ctx.law, ctx.alpha, ctx.quick
     t0 = time.perf_counter()
     title = "Simulations of the output-feedback loop (Figure 2)"

@@ -1,0 +1,290 @@
+"""The verdict on a design for any problem: a designed observer gain, a law and its region.
+
+For a problem other than the paper's drone the observer is a fixed gain K found by LMI
+(:func:`designkit.observers.design_observer`) and there is no α to raise, so Theorem 2's
+semi-global α₀ does not apply (:func:`theorem2_applicability` says why).  What is certified
+instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certified`` is true when
+
+1. **observer** — the gain's record re-checks outside the solver (:func:`recheck_observer_record`,
+   from the numbers alone): P ≻ 0, γ ≥ 0 and P(A + uB − KC) + (·)'P + γC'C ⪯ 0 at u = u_min and
+   u = u_max (numpy eigenvalues, tolerance 1e−7·max(1, ‖P‖)), hence on [u_min, u_max] since it
+   is affine in u (the error is non-increasing in ‖·‖_P for every admissible input); and
+   M* = A + u*B − KC is Hurwitz, by numpy eigenvalues and exactly (Routh–Hurwitz on the rationals
+   of the double-precision entries);
+2. **law** — the feedback system (9) has a re-verified certificate at z*_F: the law's region
+   certificate (a sublevel set {δz'Pδz ≤ c} on which V̇ < 0, recomputed, not read back) or, for
+   a drone-like problem, the global half-plane certificate recomputed;
+3. **coupled loop** — (7) is locally stable at (z*, ẑ = z*) by its Jacobian
+   (:func:`designkit.certificates.local.coupled_local_stability`): exponentially (every
+   eigenvalue in Re < 0), or in the centre case asymptotically through the center manifold
+   {ε = 0}, which then rests on 2.
+
+The certified region is the law's: solutions of (9) from it converge; for the coupled loop (7)
+with ẑ(0) ≠ z(0) the certificate is local (a neighbourhood of (z*, z*) whose size is not
+computed), and the report's simulations from the law's region with ẑ(0) ≠ z(0) illustrate it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from designkit.observers.constant_gain import ConstantGainObserver
+from designkit.systems import Problem, StateAffineSystem
+
+__all__ = ["CERTIFIED_MEANS", "recheck_observer_record", "theorem2_applicability",
+           "general_design_verdict", "hurwitz_exact"]
+
+CERTIFIED_MEANS = (
+    "design.certified (a problem other than the paper's drone) means: (1) the observer's P and K "
+    "re-check outside the solver — P ≻ 0, γ ≥ 0 and P(A + uB − KC) + (A + uB − KC)'P + γC'C ⪯ 0 at "
+    "u = u_min and u = u_max (numpy eigenvalues), hence on the whole input range, so ‖ε‖_P never "
+    "increases, and A + u*B − KC is Hurwitz (numpy eigenvalues and exact Routh–Hurwitz); (2) the "
+    "feedback system (9) has a certificate at z*_F that is recomputed, not read back (the law's "
+    "region {δz'Pδz ≤ c} with V̇ < 0, or the drone-like half-plane certificate); (3) the coupled "
+    "loop (7) is locally stable at (z*, ẑ = z*) by its Jacobian — exponentially when every "
+    "eigenvalue has Re < 0, or, in the centre case, asymptotically through the center manifold "
+    "{ε = 0}, resting on (2). Theorem 2's semi-global α₀ needs a gain family K(α); a fixed designed "
+    "gain has none, so the coupled loop's guarantee is local and the region certified is the law's.")
+
+_TOL = 1e-7
+
+
+def _sym(M: np.ndarray) -> np.ndarray:
+    return 0.5 * (M + M.T)
+
+
+def hurwitz_exact(M: np.ndarray) -> bool:
+    """Whether every eigenvalue of M has Re < 0, decided exactly (Routh–Hurwitz over ℚ).
+
+    The entries are taken as the rationals equal to their double-precision values, so the
+    verdict is exact for the matrix as stored.
+
+    Parameters
+    ----------
+    M : (n, n) array_like
+        The matrix.
+
+    Returns
+    -------
+    bool
+        True when all Hurwitz determinants of det(sI − M) are > 0.
+    """
+    Mq = sp.Matrix([[sp.Rational(float(v)) for v in row] for row in np.atleast_2d(np.asarray(M, float))])
+    n = Mq.shape[0]
+    s = sp.Symbol("s")
+    c = sp.Poly((s * sp.eye(n) - Mq).det(), s).all_coeffs()
+
+    def a(k: int) -> sp.Expr:
+        return c[k] if 0 <= k <= n else sp.Integer(0)
+
+    H = sp.Matrix(n, n, lambda i, j: a(2 * j - i + 1))
+    return all(H[:k, :k].det() > 0 for k in range(1, n + 1))
+
+
+def _as_array(v: Any, shape: tuple[int, int], name: str) -> np.ndarray:
+    arr = np.array(v, dtype=float)
+    if arr.ndim == 1 and shape[1] == 1:
+        arr = arr.reshape(-1, 1)
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be a finite {shape[0]} × {shape[1]} matrix; got shape {arr.shape}")
+    return arr
+
+
+def recheck_observer_record(system: StateAffineSystem, u_target: float, record: dict[str, Any],
+                            *, n_grid: int = 201) -> dict[str, Any]:
+    """Re-check an observer design from its JSON record alone (K, P, γ), outside the solver.
+
+    For ``status == "certified"``: P ≻ 0 (numpy eigenvalues), γ ≥ 0, λ_max of
+    P(A + uB − KC) + (·)'P + γC'C ≤ tol·max(1, ‖P‖) at u_min and u_max (numpy eigenvalues) —
+    and, as a brute-force cross-check of the affine-in-u argument, on ``n_grid`` inputs in
+    [u_min, u_max] — and M* = A + u*B − KC Hurwitz by numpy eigenvalues and exactly
+    (:func:`hurwitz_exact`).  For ``status == "infeasible"``: the dual (Z₁, Z₂) re-checked
+    (Zᵢ ⪰ 0, C(Z₁ + Z₂) = 0, tr = 1, Σ(MᵢZᵢ + ZᵢMᵢ') ⪰ 0 within tol).
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5) whose A, B, C are used (not the record's).
+    u_target : float
+        u*.
+    record : dict
+        :meth:`designkit.observers.design.ObserverDesign.to_dict` (or the same keys).
+    n_grid : int, optional
+        Inputs of the brute-force grid.
+
+    Returns
+    -------
+    dict
+        ``verified`` and the margins (``lmi_max_eigenvalue`` at the bounds, ``grid_max_eigenvalue``,
+        ``P_min_eigenvalue``, ``spectral_abscissa``, ``hurwitz_exact``) or, for an infeasible
+        design, ``dual_verified`` and its margins; ``message`` says what failed.
+    """
+    A, B, C = (np.asarray(m, float) for m in (system.A, system.B, system.C))
+    n, p = system.n, system.p
+    status = record.get("status")
+    if status == "certified":
+        try:
+            K = _as_array(record.get("K"), (n, p), "K")
+            P = _sym(_as_array(record.get("P"), (n, n), "P"))
+            gamma = float(record.get("gamma") or 0.0)
+        except (TypeError, ValueError) as exc:
+            return {"verified": False, "message": f"the record's gain does not parse: {exc}"}
+        pmin = float(np.min(np.linalg.eigvalsh(P)))
+        scale = max(1.0, float(np.max(np.abs(P))))
+        CC = C.T @ C
+
+        def lmi(u: float) -> float:
+            M = A + u * B - K @ C
+            return float(np.max(np.linalg.eigvalsh(_sym(P @ M + M.T @ P + gamma * CC))))
+
+        ends = [lmi(u) for u in (system.u_min, system.u_max)]
+        grid = [lmi(u) for u in np.linspace(system.u_min, system.u_max, n_grid)]
+        Ms = A + float(u_target) * B - K @ C
+        abscissa = float(np.max(np.linalg.eigvals(Ms).real))
+        exact = hurwitz_exact(Ms)
+        tol = _TOL * scale
+        ok = (pmin > 0 and gamma >= 0 and max(ends) <= tol and max(grid) <= tol and abscissa < 0
+              and exact)
+        why = []
+        if not pmin > 0:
+            why.append(f"P is not positive definite (λ_min = {pmin:.3g})")
+        if max(ends) > tol:
+            why.append(f"the LMI fails at an input bound (λ_max = {max(ends):.3g} > {tol:.1g})")
+        if max(grid) > tol:
+            why.append(f"the LMI fails inside the input range (λ_max = {max(grid):.3g})")
+        if not (abscissa < 0 and exact):
+            why.append(f"A + u*B − KC is not Hurwitz (max Re λ = {abscissa:.3g}, exact {exact})")
+        return {"verified": bool(ok), "P_min_eigenvalue": pmin, "gamma": gamma,
+                "lmi_max_eigenvalue": ends, "grid_max_eigenvalue": max(grid), "grid_points": n_grid,
+                "tolerance": tol, "spectral_abscissa": abscissa, "decay_rate_spectral": -abscissa,
+                "hurwitz_exact": bool(exact), "message": "; ".join(why)}
+    if status == "infeasible":
+        dual = record.get("dual")
+        out: dict[str, Any] = {"verified": False, "dual_verified": False}
+        if isinstance(dual, dict) and "Z" in dual and "inputs" in dual:
+            try:
+                Z = [_sym(_as_array(z, (n, n), "Z")) for z in dual["Z"]]
+                us = [float(u) for u in dual["inputs"]]
+            except (TypeError, ValueError) as exc:
+                out["message"] = f"the dual does not parse: {exc}"
+                return out
+            S = sum((A + u * B) @ Zi + Zi @ (A + u * B).T for u, Zi in zip(us, Z, strict=True))
+            zmin = min(float(np.min(np.linalg.eigvalsh(Zi))) for Zi in Z)
+            cz = float(np.max(np.abs(C @ sum(Z))))
+            tr = float(np.trace(sum(Z)))
+            smin = float(np.min(np.linalg.eigvalsh(_sym(S))))
+            bounds_ok = sorted(us) == [system.u_min, system.u_max]
+            ok = zmin >= -_TOL and cz <= _TOL and abs(tr - 1) <= _TOL and smin >= -_TOL and bounds_ok
+            out.update(dual_verified=bool(ok), verified=bool(ok), Z_min_eigenvalue=zmin, C_Z=cz,
+                       trace=tr, S_min_eigenvalue=smin, at_input_bounds=bounds_ok,
+                       message="" if ok else "the dual certificate does not re-check")
+        else:
+            out["message"] = "the record has no dual certificate"
+        return out
+    return {"verified": False, "message": f"the observer design is {status!r}: nothing to re-check"}
+
+
+def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | None) -> dict[str, Any]:
+    """Whether Theorem 2's α₀, generalized to a P-norm (Lemma 1 in ‖·‖_P), applies to ``observer``.
+
+    The paper's argument needs a *family* K(α) = K₀ + αK₁ along which (i) the error is
+    non-increasing in a fixed P-norm for every admissible u with an output dissipation γ(α) that
+    grows without bound in α — P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C, so ∫|Cε|² ≤ ‖ε(0)‖²_P/γ(α)
+    (identity (10): P = I, γ = 2α) — while (ii) the injection of the error into the feedback
+    coordinates, (K(α)C)_F, does not grow with α ((K₁)_F = 0: for the drone, K₁ = C' = e₁ and
+    F = (2, 3)).  Then the band-crossing cost of the dissipation bound is fixed while the available
+    ∫|Cε|² shrinks like 1/α, and α₀ exists.  A fixed gain (K₁ = 0) has no α to raise.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its feedback coordinates F).
+    observer : ConstantGainObserver or None
+        The report's observer.
+
+    Returns
+    -------
+    dict
+        ``applies`` (bool) and ``reason`` ("not applicable: …" when it does not apply).
+    """
+    if observer is None:
+        return {"applies": False, "reason": "not applicable: there is no observer"}
+    if not observer.depends_on_alpha:
+        return {"applies": False, "reason": (
+            "not applicable: the observer is a fixed gain K (designed by LMI), not a family "
+            "K(α) = K₀ + αK₁; Theorem 2's α₀ (Lemma 1 in the P-norm) needs a family whose output "
+            "dissipation γ(α) in P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C grows with α while the "
+            "injection (K(α)C)_F into the feedback coordinates stays fixed ((K₁)_F = 0)")}
+    F = list(problem.feedback_indices)
+    if np.any(observer.K1[F, :] != 0):
+        return {"applies": False, "reason": (
+            "not applicable: α enters the feedback coordinates ((K₁)_F ≠ 0), so the injection "
+            "−(K(α)Cε)_F grows with α and the dissipation bound gives no α₀")}
+    return {"applies": True, "reason": "the family has (K₁)_F = 0; the P-norm dissipation bound applies"}
+
+
+def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: dict[str, Any],
+                           local: dict[str, Any], claims: list[dict[str, Any]],
+                           theorem2: dict[str, Any]) -> dict[str, Any]:
+    """``certificate.json``'s ``design`` for a problem other than the drone (:data:`CERTIFIED_MEANS`).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    observer : dict
+        ``{"kind", "status", "K", "P", "gamma", "decay_rate", "dual_verified", "verified",
+        "message"}``: the observer design and whether its record re-checked
+        (:func:`recheck_observer_record`).
+    law : dict
+        ``{"name", "smoothness", "certified_region", "verified", "message"}``: the law and
+        whether its certificate was recomputed and holds.
+    local : dict
+        ``{"ok", "kind", "rate", "message"}``: the coupled loop's local stability.
+    claims : list of dict
+        ``{"id", "status"}`` of the claims the verdict rests on.
+    theorem2 : dict
+        :func:`theorem2_applicability`.
+
+    Returns
+    -------
+    dict
+        ``observer``, ``law``, ``alpha`` (None), ``certified``, ``claims``, ``ingredients``,
+        ``certified_means``, ``theorem2``, ``message``.
+    """
+    ing = {
+        "observer": {"ok": bool(observer.get("status") == "certified" and observer.get("verified")),
+                     "detail": observer.get("message") or ""},
+        "law_certificate": {"ok": bool(law.get("verified")), "detail": law.get("message") or ""},
+        "coupled_local_stability": {"ok": bool(local.get("ok")), "detail": local.get("message") or ""},
+    }
+    claims_ok = bool(claims) and all(c.get("status") == "PASS" for c in claims)
+    certified = bool(all(x["ok"] for x in ing.values()) and claims_ok)
+    if certified:
+        kind = local.get("kind")
+        how = (f"locally exponentially stable at (z*, ẑ = z*), rate {local.get('rate'):.4g}"
+               if kind == "exponential" and isinstance(local.get("rate"), float)
+               else "locally asymptotically stable at (z*, ẑ = z*) (centre case)")
+        msg = (f"certified for {problem.name}: the observer's error never increases in ‖·‖_P on "
+               f"[{problem.system.u_min:g}, {problem.system.u_max:g}] and decays at u* (rate "
+               f"{_fmt(observer.get('decay_rate'))}); the law's certificate holds; the coupled loop is "
+               f"{how}")
+    else:
+        bad = [k for k, x in ing.items() if not x["ok"]]
+        if not claims_ok:
+            bad.append("claims " + ", ".join(c["id"] for c in claims if c.get("status") != "PASS")
+                       if claims else "no claims")
+        first = next((ing[k]["detail"] for k in ing if not ing[k]["ok"] and ing[k]["detail"]), "")
+        msg = f"not certified for {problem.name}: {', '.join(bad)} do not hold" + (
+            f" ({first})" if first else "")
+    return {"kind": "designed", "observer": observer, "law": law, "alpha": None,
+            "certified": certified, "claims": claims, "ingredients": ing,
+            "certified_means": CERTIFIED_MEANS, "theorem2": theorem2, "message": msg}
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) and math.isfinite(v) else str(v)

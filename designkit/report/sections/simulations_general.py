@@ -1,0 +1,268 @@
+"""Report section ``"simulations"`` for a problem other than the drone: the loop (7) from a stated set.
+
+Figure 2 of the paper is the drone's (its initial state (x, y, θ) = (3, 5, π/4) and ẑ(0) =
+(−7, 5, 4) have no meaning for another problem), so it is "not applicable" here.  Instead the
+coupled loop (7) — plant (5), the designed observer (6), the law λ(ẑ_F) — is integrated from a
+stated set of initial states: z_F(0) on the level V = c/2 of the law's certified region
+{V = δz'P_λδz ≤ c} (or, without one, on the circle of radius ``DEFAULT_RADIUS`` around z*_F) in
+``N_STATES`` directions, the other coordinates from the embedding (on the invariant manifold) or
+at z*, and ẑ(0) = z(0) + ε(0) with ‖ε(0)‖ = ``EPS_FRACTION`` of that radius in a different
+direction for each state.  Convergence is measured: ‖z(T) − z*‖ and ‖ε(T)‖ at the horizon.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from designkit.claims import timed_check
+from designkit.feedback.law import FeedbackLaw
+from designkit.report.context import ReportContext
+from designkit.sections import SectionResult
+from designkit.simulation import simulate_loop, z_from_reduced
+from designkit.systems import Problem
+
+__all__ = ["section", "initial_states", "law_region", "full_state", "draw_trajectories", "N_STATES",
+           "EPS_FRACTION", "DEFAULT_RADIUS", "CONVERGENCE_TOL"]
+
+TITLE = "Simulations of the coupled loop (7) from the certified region"
+N_STATES = 8
+EPS_FRACTION = 0.5
+DEFAULT_RADIUS = 0.5
+CONVERGENCE_TOL = 1e-3
+
+
+def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
+    """The law's certified quadratic region {δz'Pδz ≤ c} around z*_F, from its certificate, or None.
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law (its ``certificate``, as stored by the feedback design).
+
+    Returns
+    -------
+    dict or None
+        ``{"P": (2, 2) array, "c": float, "center": (2,) array}`` when the certificate describes
+        such a region with P ≻ 0 and c > 0; None otherwise.
+    """
+    cert = law.certificate or {}
+    reg = cert.get("certified_region") if isinstance(cert, dict) else None
+    if not isinstance(reg, dict):
+        return None
+    try:
+        P = np.array(reg["P"], float).reshape(2, 2)
+        c = float(reg.get("c", reg.get("level")))
+        center = np.array(reg.get("center", law.target), float).reshape(2)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (np.all(np.isfinite(P)) and math.isfinite(c) and c > 0
+            and float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))) > 0):
+        return None
+    return {"P": 0.5 * (P + P.T), "c": c, "center": center}
+
+
+def full_state(problem: Problem, zF: np.ndarray) -> np.ndarray:
+    """z with z_F = ``zF`` (rows), on the invariant manifold when the problem has one.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    zF : (N, 2) array
+        The feedback coordinates.
+
+    Returns
+    -------
+    ndarray
+        (N, n) states: z* with z_F replaced, or the embedding z = φ(z_F) when the problem has
+        invariant relations.
+
+    Raises
+    ------
+    ValueError
+        When the problem has relations but no planar embedding whose states are z_F.
+    """
+    F = list(problem.feedback_indices)
+    s = problem.system
+    if not s.relations:
+        z = np.tile(problem.z_target, (zF.shape[0], 1))
+        z[:, F] = zF
+        return z
+    # the embedding z = φ(w) with the reduced state w = z_F (the feedback reads the model's states)
+    red, coords = problem.reduced, problem.coordinates
+    if red is None or coords is None or len(red.states) != 2:
+        raise ValueError("the problem has invariant relations but no planar embedding z = φ(z_F) to "
+                         "put z(0) on its manifold")
+    z = z_from_reduced(problem, zF)
+    if not np.allclose(z[:, F], zF, atol=1e-12):
+        raise ValueError("the feedback coordinates are not the embedded model's states: z(0) cannot be "
+                         "built from z_F(0)")
+    return z
+
+
+def initial_states(problem: Problem, law: FeedbackLaw, n: int = N_STATES) -> dict[str, Any]:
+    """The stated set of initial states (module docstring): z(0), ẑ(0) and how they were chosen.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The law (its certified region, if any).
+    n : int, optional
+        Number of initial states.
+
+    Returns
+    -------
+    dict
+        ``z0`` (n, dim), ``zhat0`` (n, dim), ``radius`` (of z_F(0) − z*_F, per state),
+        ``eps_norm``, ``set`` (the description in words), ``region`` (the law's, or None).
+    """
+    F = list(problem.feedback_indices)
+    reg = law_region(law)
+    th = 2 * np.pi * (np.arange(n) + 0.5) / n
+    dirs = np.stack([np.cos(th), np.sin(th)], axis=1)
+    c0 = problem.z_target[F]
+    if reg is not None:
+        w, V = np.linalg.eigh(reg["P"])
+        Pih = V @ np.diag(w ** -0.5) @ V.T
+        pts = c0 + math.sqrt(reg["c"] / 2) * dirs @ Pih.T  # δz'Pδz = c/2 exactly
+        desc = (f"z_F(0) on the level δz'Pδz = c/2 of the law's certified region (c = {reg['c']:.4g}), "
+                f"{n} directions")
+    else:
+        pts = c0 + DEFAULT_RADIUS * dirs
+        desc = (f"z_F(0) on the circle of radius {DEFAULT_RADIUS:g} around z*_F, {n} directions (the "
+                "law states no quadratic region)")
+    z0 = full_state(problem, pts)
+    radius = np.linalg.norm(pts - c0, axis=1)
+    rng = np.random.default_rng(0)
+    e = rng.normal(size=z0.shape)
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    eps0 = EPS_FRACTION * radius[:, None] * e
+    desc += (f"; ẑ(0) = z(0) + ε(0), ‖ε(0)‖ = {EPS_FRACTION:g}·‖z_F(0) − z*_F‖ in a random direction "
+             "(seed 0)")
+    return {"z0": z0, "zhat0": z0 + eps0, "radius": radius, "eps_norm": np.linalg.norm(eps0, axis=1),
+            "set": desc, "region": None if reg is None else {k: np.asarray(v).tolist()
+                                                             for k, v in reg.items()}}
+
+
+def draw_trajectories(problem: Problem, t: np.ndarray, Z: np.ndarray, ZH: np.ndarray,
+                      U: np.ndarray) -> Any:
+    """Trajectories of (7) in the feedback coordinates, with ‖ε(t)‖ and u(t).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (feedback coordinates, target, bounds).
+    t : (m,) array
+        Sample times.
+    Z, ZH : (N, m, n) arrays
+        Plant and observer states.
+    U : (N, m) array
+        u(ẑ_F) at the samples.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three panels.
+    """
+    from matplotlib.figure import Figure  # lazy: matplotlib only when a figure is drawn
+
+    i, j = problem.feedback_indices[:2]
+    names = [str(s) for s in problem.system.symbols]
+    fig = Figure(figsize=(12, 3.9))
+    ax0, ax1, ax2 = fig.subplots(1, 3)
+    for k in range(Z.shape[0]):
+        col = f"C{k % 10}"
+        ax0.plot(Z[k, :, i], Z[k, :, j], "-", color=col, lw=1.1)
+        ax0.plot(ZH[k, :, i], ZH[k, :, j], "--", color=col, lw=0.8)
+        ax0.plot(Z[k, 0, i], Z[k, 0, j], "o", color=col, ms=3)
+        eps = np.linalg.norm(ZH[k] - Z[k], axis=1)
+        ax1.semilogy(t, np.maximum(eps, 1e-16), "-", color=col, lw=0.9)
+        ax2.plot(t, U[k], "-", color=col, lw=0.9)
+    ax0.plot(*problem.z_target[[i, j]], "k*", ms=10, label="target z*")
+    ax0.set_xlabel(names[i])
+    ax0.set_ylabel(names[j])
+    ax0.set_title("plant z (solid), observer ẑ (dashed)", fontsize=9)
+    ax0.legend(fontsize=7)
+    ax1.set_xlabel("t")
+    ax1.set_title("‖ε(t)‖ = ‖ẑ − z‖", fontsize=9)
+    for bound in (problem.system.u_min, problem.system.u_max):
+        ax2.axhline(bound, color="0.6", lw=0.8, ls=":")
+    ax2.set_xlabel("t")
+    ax2.set_title("input u(t) = λ(ẑ_F)", fontsize=9)
+    fig.suptitle(f"{problem.name}: the coupled loop (7) from the stated initial set", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def section(ctx: ReportContext) -> SectionResult:
+    """Section ``"simulations"`` for a designed observer (module docstring).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs (problem, law, designed observer; quick: horizon 30 instead of 60).
+
+    Returns
+    -------
+    SectionResult
+        Key ``"simulations"``; ``"ok"`` when every trajectory was integrated (the convergence
+        claim is shown but does not gate the verdict), ``"failed"`` with the message otherwise.
+    """
+    t0 = time.perf_counter()
+    problem, law = ctx.problem, ctx.law
+    try:
+        init = initial_states(problem, law)
+        T = 30.0 if ctx.quick else 60.0
+        t_eval = np.linspace(0.0, T, 601 if ctx.quick else 1201)
+        res = simulate_loop(ctx.loop, init["z0"], init["zhat0"], T, t_eval=t_eval,
+                            stop_on_target=False, engine="numpy" if ctx.quick else "auto")
+        F = list(problem.feedback_indices)
+        Z, ZH = res.samples_z, res.samples_zhat
+        U = np.asarray(law(ZH[:, :, F[0]], ZH[:, :, F[1]]), float)
+        dist = np.linalg.norm(res.final_z - problem.z_target, axis=1)
+        eps = np.linalg.norm(res.final_eps, axis=1)
+        conv = (dist < CONVERGENCE_TOL) & (eps < CONVERGENCE_TOL)
+        u_in = bool(np.all((U >= problem.system.u_min - 1e-12) & (U <= problem.system.u_max + 1e-12)))
+        data: dict[str, Any] = {
+            "initial_set": init["set"], "region": init["region"],
+            "z0": init["z0"].tolist(), "zhat0": init["zhat0"].tolist(),
+            "eps0_norm": init["eps_norm"].tolist(), "t_final": T,
+            "final_distance_to_target": dist.tolist(), "final_eps_norm": eps.tolist(),
+            "converged": conv.tolist(), "n_converged": int(conv.sum()), "n": int(conv.size),
+            "tolerance": CONVERGENCE_TOL, "u_within_bounds": u_in,
+            "status_counts": res.counts(), "engine": res.engine,
+            "figure2": ("not applicable: Figure 2 is the drone's (initial state (x, y, θ) = "
+                        "(3, 5, π/4), ẑ(0) = (−7, 5, 4)); this problem is simulated from the stated "
+                        "set instead"),
+        }
+
+        def body() -> tuple[bool, dict[str, Any], float | None]:
+            return (bool(conv.all() and u_in),
+                    {"n_converged": int(conv.sum()), "n": int(conv.size), "tolerance": CONVERGENCE_TOL,
+                     "max_final_distance": float(dist.max()), "max_final_eps": float(eps.max()),
+                     "t_final": T, "u_within_bounds": u_in},
+                    float(CONVERGENCE_TOL - max(dist.max(), eps.max())))
+
+        claim = timed_check(
+            "simulations_converge",
+            f"From the stated set ({init['set']}) every trajectory of (7) converges: ‖z(T) − z*‖ and "
+            f"‖ε(T)‖ < {CONVERGENCE_TOL:g} at T = {T:g}, with u within [u_min, u_max]",
+            "designkit's simulator (DOP853/DOPRI5, per-trajectory step control), final states", "4",
+            body)
+        data["elapsed_s"] = time.perf_counter() - t0
+        figs = {"trajectories": draw_trajectories(problem, res.t_eval, Z, ZH, U)}
+        return SectionResult(
+            key="simulations", title=TITLE, data=data, figures=figs, claims=[claim], status="ok",
+            text=(f"{init['set']}. {int(conv.sum())} of {conv.size} trajectories reach ‖z − z*‖, "
+                  f"‖ε‖ < {CONVERGENCE_TOL:g} by T = {T:g} (largest final distance {dist.max():.3g}, "
+                  f"largest final error {eps.max():.3g}). Figure 2 is the drone's and is not "
+                  "applicable here."))
+    except Exception as exc:  # noqa: BLE001 - a section reports its failure, never raises
+        return SectionResult(key="simulations", title=TITLE, status="failed",
+                             message=f"{type(exc).__name__}: {exc}")
