@@ -66,9 +66,12 @@ def _drone_with_target_input(u_star: float) -> Problem:
                    u_target=u_star, feedback_indices=(1, 2))
 
 
-def test_synthesis_needs_u_target_equal_u_max_and_a_closed_planar_subsystem():
-    with pytest.raises(ValueError, match="u_target = u_max"):
-        synthesize(_drone_with_target_input(0.5))
+def test_synthesis_takes_the_general_path_off_u_max_and_needs_a_closed_planar_subsystem():
+    # u* = 0.5 inside [−1, 1]: no half-plane structure, the smooth bounded family from its LQR start
+    res = synthesize(_drone_with_target_input(0.5), max_iter=0)
+    assert res.to_dict()["path"] == "general" and res.law.kind == "smooth_bounded"
+    assert res.start["method"] == "lqr" and res.local["exponential"]
+    assert float(res.law(0.0, -2.0)) == 0.5
     base = drone(1.0)
     open_loop = Problem(name="open", system=base.system, z_target=base.z_target, u_target=1.0,
                         feedback_indices=(0, 1))  # ż₁ = 2 z₂ uses z₂, but ż₂ = u z₃ + 1 needs z₃

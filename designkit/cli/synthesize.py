@@ -28,7 +28,10 @@ def synthesize_cmd(
     out_file: str = typer.Option("", "--out", help="Write the synthesized law as JSON to this file."),
     n_train: int = typer.Option(24, "--n-train", help="Training initial states."),
     max_iter: int = typer.Option(60, "--max-iter", help="IPOPT iteration limit."),
-    horizon: float = typer.Option(30.0, "--horizon", help="Training horizon in units of r."),
+    horizon: float = typer.Option(None, "--horizon",
+                                  help="Training horizon: units of r for the drone's structured family "
+                                       "(default 30), units of the LQR start's time constant otherwise "
+                                       "(default 8)."),
     n_eval: int = typer.Option(200, "--n-eval", help="Evaluation states (0 skips the evaluation)."),
     eval_horizon: float = typer.Option(3000.0, "--eval-horizon", help="Evaluation horizon."),
     engine: str = typer.Option("auto", "--engine",
@@ -50,7 +53,8 @@ def synthesize_cmd(
         check_output_path("--out", out_file or None, (".json",))
         check_number("--n-train", n_train, minimum=1, maximum=10_000)
         check_number("--max-iter", max_iter, minimum=0, maximum=100_000)
-        check_number("--horizon", horizon, positive=True)
+        if horizon is not None:
+            check_number("--horizon", horizon, positive=True)
         check_number("--n-eval", n_eval, minimum=0, maximum=_limits.LIMITS.max_samples)
         check_number("--eval-horizon", eval_horizon, positive=True)
         if engine not in ("auto", "compiled", "numpy"):

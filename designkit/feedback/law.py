@@ -1,6 +1,7 @@
 """``FeedbackLaw``: one stabilizing feedback u(x̃, ỹ) for the feedback system (9), several views.
 
-A feedback law for (9) (equivalently for (4)) is a map u : ℝ² → [−u_max, u_max].  In the coupled
+A feedback law for (9) (equivalently for (4)) is a map u : ℝ² → [u_min, u_max] (u_min = −u_max
+for the drone's laws, the default).  In the coupled
 loop (7) it is evaluated at the observer coordinates, u(ẑ) = u(ẑ₂, ẑ₃).  Every law offers
 
 * a vectorized numpy view ``law(xt, yt)`` (arrays of any shape, broadcast),
@@ -11,7 +12,7 @@ loop (7) it is evaluated at the observer coordinates, u(ẑ) = u(ẑ₂, ẑ₃)
   with numba: Python source of ``def law_u(xt, yt, p)`` using only ``math`` and arithmetic on
   floats, where ``p`` is a float64 array equal to ``kernel_params``,
 
-plus ``u_max``, its smoothness class C^k (``math.inf`` for C^∞), its parameters and a JSON
+plus ``u_min``, ``u_max``, its smoothness class C^k (``math.inf`` for C^∞), its parameters and a JSON
 round-trip (``to_dict``/``from_dict``).
 """
 
@@ -68,20 +69,27 @@ class LawCheck:
     u_at_target: float
     n_points: int
     messages: tuple[str, ...] = ()
+    min_u: float | None = None
+    max_u: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        """JSON-ready form (``min_u``/``max_u`` only when the check recorded them)."""
+        out: dict[str, Any] = {
             "ok": self.ok,
             "max_abs_u": self.max_abs_u,
             "u_at_target": self.u_at_target,
             "n_points": self.n_points,
             "messages": list(self.messages),
         }
+        if self.min_u is not None:
+            out["min_u"] = self.min_u
+            out["max_u"] = self.max_u
+        return out
 
 
 @dataclass(frozen=True, eq=False)
 class FeedbackLaw:
-    """A bounded feedback u(x̃, ỹ) ∈ [−u_max, u_max] for (9), stabilizing (0, −r) = ``target``.
+    """A bounded feedback u(x̃, ỹ) ∈ [u_min, u_max] for (9), stabilizing ``target`` ((0, −r) for the drone).
 
     Parameters
     ----------
@@ -91,7 +99,7 @@ class FeedbackLaw:
         Registered family name (``"maillot"``, ``"smooth_step"``, ``"synthesized"``, …);
         ``from_dict`` uses it to rebuild the law.
     u_max : float
-        The input bound; the law must satisfy |u| ≤ u_max.
+        The upper input bound; the law must satisfy u ≤ u_max.
     target : (float, float)
         The point (x̃, ỹ) the law stabilizes, (0, −1/u_max) for the drone.
     params : dict
@@ -110,6 +118,13 @@ class FeedbackLaw:
         vectorized, outward rounded), used by the cell-based certificates.
     certificate : dict or None
         A stored GAS certificate (e.g. from synthesis), JSON-ready.
+    u_min : float or None
+        The lower input bound, u ≥ u_min (None means −u_max, every drone law); u_min < u_max.
+    u_target : float or None
+        The value λ(target) = u* the law takes at its target (None means u_max, the drone's).
+    jacobian_interval_fn : callable (xlo, xhi, ylo, yhi) -> ((gxlo, gxhi), (gylo, gyhi)), or None
+        A rigorous enclosure of the gradient ∇u = (∂u/∂x̃, ∂u/∂ỹ) over boxes (vectorized,
+        outward rounded), used by the region-of-attraction certificate's mean-value form.
     """
 
     name: str
@@ -125,12 +140,24 @@ class FeedbackLaw:
     kernel_params: tuple[float, ...] = ()
     interval_fn: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
     certificate: dict[str, Any] | None = field(default=None)
+    u_min: float | None = None
+    u_target: float | None = None
+    jacobian_interval_fn: Callable[..., tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]] \
+        | None = None
 
     def __post_init__(self) -> None:
         um = float(self.u_max)
         if not math.isfinite(um) or um <= 0:
             raise ValueError(f"u_max must be a positive finite number; got {self.u_max!r}")
         object.__setattr__(self, "u_max", um)
+        lo = -um if self.u_min is None else float(self.u_min)
+        if not (math.isfinite(lo) and lo < um):
+            raise ValueError(f"u_min must be a finite number below u_max = {um:g}; got {self.u_min!r}")
+        object.__setattr__(self, "u_min", lo)
+        ut = um if self.u_target is None else float(self.u_target)
+        if not (math.isfinite(ut) and lo <= ut <= um):
+            raise ValueError(f"u_target must lie in [u_min, u_max] = [{lo:g}, {um:g}]; got {self.u_target!r}")
+        object.__setattr__(self, "u_target", ut)
         t = tuple(float(v) for v in self.target)
         if len(t) != 2 or not all(math.isfinite(v) for v in t):
             raise ValueError(f"target must be two finite numbers (x̃, ỹ); got {self.target!r}")
@@ -192,23 +219,58 @@ class FeedbackLaw:
             raise ValueError("interval boxes need xlo <= xhi and ylo <= yhi")
         return self.interval_fn(*args)
 
+    def jacobian_interval(self, xlo: Any, xhi: Any, ylo: Any, yhi: Any
+                          ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """Rigorous enclosure of ∇u = (∂u/∂x̃, ∂u/∂ỹ) over boxes [xlo, xhi] × [ylo, yhi].
+
+        Parameters
+        ----------
+        xlo, xhi, ylo, yhi : array_like
+            The boxes (broadcast), xlo ≤ xhi and ylo ≤ yhi.
+
+        Returns
+        -------
+        ((ndarray, ndarray), (ndarray, ndarray))
+            ([∂ₓu lower, upper], [∂ᵧu lower, upper]).
+
+        Raises
+        ------
+        NotImplementedError
+            If the law has no gradient enclosure.
+        ValueError
+            If a box has a lower end above its upper end.
+        """
+        if self.jacobian_interval_fn is None:
+            raise NotImplementedError(f"law {self.name!r} has no gradient enclosure")
+        args = [np.asarray(v, dtype=float) for v in (xlo, xhi, ylo, yhi)]
+        if np.any(args[0] > args[1]) or np.any(args[2] > args[3]):
+            raise ValueError("interval boxes need xlo <= xhi and ylo <= yhi")
+        return self.jacobian_interval_fn(*args)
+
     @property
     def r(self) -> float:
         """Radius of the target circle, r = 1/u_max."""
         return 1.0 / self.u_max
 
+    @property
+    def length_scale(self) -> float:
+        """The law's length scale: its ``scale`` parameter where it has one, else r = 1/u_max."""
+        sc = self.params.get("scale")
+        return float(sc) if isinstance(sc, int | float) and not isinstance(sc, bool) and sc > 0 else self.r
+
     # -- checks --------------------------------------------------------------------------------
     def check(self, half_width: float | None = None, n_grid: int = 201, n_random: int = 2000,
               seed: int = 0) -> LawCheck:
-        """Check |u| ≤ u_max on a dense grid and at random points, u(target) = u_max, finiteness.
+        """Check u_min ≤ u ≤ u_max on a dense grid and at random points, u(target) = u*, finiteness.
 
-        The grid covers [−L, L]² around the target with L = ``half_width`` (default 10 r) and
-        includes the lines x̄ = 0 and ỹ = −r where piecewise laws switch.
+        The grid covers [−L, L]² around the target with L = ``half_width`` (default 10 times the
+        law's length scale, 10 r for the drone's laws) and includes the lines x̄ = 0 and ỹ = −r
+        where piecewise laws switch.  u* is ``u_target`` (u_max for the drone's laws).
 
         Parameters
         ----------
         half_width : float or None
-            L (default 10 r).
+            L (default 10 ``length_scale``).
         n_grid : int
             Grid points per axis.
         n_random : int
@@ -220,7 +282,7 @@ class FeedbackLaw:
         -------
         LawCheck
         """
-        L = 10.0 * self.r if half_width is None else float(half_width)
+        L = 10.0 * self.length_scale if half_width is None else float(half_width)
         x0, y0 = self.target
         g = np.linspace(-L, L, n_grid)
         g = np.union1d(g, [0.0])
@@ -240,21 +302,31 @@ class FeedbackLaw:
             ok = False
             msgs.append(f"{int(np.sum(~np.isfinite(u)))} non-finite values of u")
         max_abs = float(np.nanmax(np.abs(u))) if u.size else 0.0
-        tol = 1e-12 * self.u_max
-        if max_abs > self.u_max + tol:
+        u_hi = float(np.nanmax(u)) if u.size else 0.0
+        u_lo = float(np.nanmin(u)) if u.size else 0.0
+        tol = 1e-12 * max(self.u_max, abs(self.u_min))
+        symmetric = self.u_min == -self.u_max
+        if symmetric and max_abs > self.u_max + tol:
             ok = False
             msgs.append(f"|u| reaches {max_abs:.6g} > u_max = {self.u_max:g}")
-        ut = float(self(x0, y0))
-        if not abs(ut - self.u_max) <= 1e-9 * self.u_max:
+        elif not symmetric and (u_hi > self.u_max + tol or u_lo < self.u_min - tol):
             ok = False
-            msgs.append(f"u(target) = {ut:.12g} differs from u_max = {self.u_max:g}")
+            msgs.append(f"u ranges over [{u_lo:.6g}, {u_hi:.6g}], not inside [u_min, u_max] = "
+                        f"[{self.u_min:g}, {self.u_max:g}]")
+        ut = float(self(x0, y0))
+        us = float(self.u_target)
+        if not abs(ut - us) <= 1e-9 * max(self.u_max, abs(self.u_min)):
+            ok = False
+            name = "u_max" if us == self.u_max else "u*"
+            msgs.append(f"u(target) = {ut:.12g} differs from {name} = {us:g}")
         if self.casadi_fn is not None and finite:
             s_ok, s_msg = self.check_smoothness()
             ok = ok and s_ok
             if not s_ok:
                 msgs.append(s_msg)
         return LawCheck(ok=ok, max_abs_u=max_abs, u_at_target=ut, n_points=int(xs.size),
-                        messages=tuple(msgs))
+                        messages=tuple(msgs), min_u=None if symmetric else u_lo,
+                        max_u=None if symmetric else u_hi)
 
     def switching_lines(self) -> tuple[float, ...]:
         """Values of x̄ where the formula switches branches: x̄ = 0, and x̄ = −ε for the paper's law."""
@@ -318,8 +390,11 @@ class FeedbackLaw:
 
     # -- serialization -------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready description; ``FeedbackLaw.from_dict`` rebuilds the law from it."""
-        return {
+        """JSON-ready description; ``FeedbackLaw.from_dict`` rebuilds the law from it.
+
+        ``u_min`` is written only when it differs from −u_max (so the drone's laws keep their JSON).
+        """
+        out: dict[str, Any] = {
             "name": self.name,
             "kind": self.kind,
             "u_max": self.u_max,
@@ -327,6 +402,9 @@ class FeedbackLaw:
             "smoothness": "inf" if math.isinf(self.smoothness) else int(self.smoothness),
             "certificate": self.certificate,
         }
+        if self.u_min != -self.u_max:
+            out = {"name": out.pop("name"), "kind": out.pop("kind"), "u_min": self.u_min} | out
+        return out
 
     @staticmethod
     def from_dict(data: dict[str, Any]) -> FeedbackLaw:
@@ -345,7 +423,9 @@ class FeedbackLaw:
 
     def __repr__(self) -> str:
         k = "∞" if math.isinf(self.smoothness) else str(int(self.smoothness))
-        return f"FeedbackLaw({self.name!r}, kind={self.kind!r}, u_max={self.u_max:g}, C^{k}, {self.params})"
+        lo = "" if self.u_min == -self.u_max else f"u_min={self.u_min:g}, "
+        return (f"FeedbackLaw({self.name!r}, kind={self.kind!r}, {lo}u_max={self.u_max:g}, C^{k}, "
+                f"{self.params})")
 
 
 def _jsonable(v: Any) -> Any:
@@ -399,7 +479,9 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
     ----------
     data : dict
         A law description: ``kind`` (a registered family), ``u_max``, ``params`` and optionally
-        ``name``, ``smoothness``, ``certificate`` (ignored, see above).
+        ``u_min`` (default −u_max; passed to the factory only when it differs, so a family
+        without a lower bound of its own refuses it), ``name``, ``smoothness``, ``certificate``
+        (ignored, see above).
 
     Returns
     -------
@@ -430,8 +512,17 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
         raise ValueError(f"law 'params' must be an object; got {str(params)[:40]!r}")
     for key, value in params.items():
         _check_param(kind, key, value)
+    extra: dict[str, float] = {}
+    if "u_min" in data:
+        u_min = data["u_min"]
+        if isinstance(u_min, bool) or not isinstance(u_min, int | float) or not (
+                math.isfinite(float(u_min)) and -1e12 < float(u_min) < float(u_max)):
+            raise ValueError(f"law 'u_min' must be a finite number below u_max = {float(u_max):g}; "
+                             f"got {str(u_min)[:40]!r}")
+        if float(u_min) != -float(u_max):
+            extra["u_min"] = float(u_min)
     try:
-        law = _FACTORIES[kind](u_max=float(u_max), **params)
+        law = _FACTORIES[kind](u_max=float(u_max), **extra, **params)
     except (TypeError, ArithmeticError) as exc:
         raise ValueError(f"bad parameters for law kind {kind!r}: {str(exc)[:200]}") from None
     return law

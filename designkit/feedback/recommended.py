@@ -7,6 +7,14 @@ gives the law for every u_max with times scaled by r.  For any other problem who
 subsystem has the same Lyapunov structure it is synthesized on demand.  The structural GAS
 certificate (:mod:`designkit.feedback.gas`) is re-checked for the requested problem and stored
 on the law.
+
+Any other problem with a planar closed feedback subsystem gets the smooth bounded family of
+:mod:`designkit.feedback.smooth_bounded` trained by :func:`designkit.feedback.synthesize` from
+its LQR start (``train=False``: the LQR start itself); the law then carries, as ``certificate``,
+the exact Jacobian test of :func:`designkit.feedback.linearization.local_stability` (kind
+``"local"``).  Its region of attraction is certified above this layer, by
+:func:`designkit.certificates.region.certify_law_region`, which callers store on the law with
+``dataclasses.replace(law, certificate=cert.to_dict())``.
 """
 
 from __future__ import annotations
@@ -18,7 +26,10 @@ from typing import Any
 
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw, law_from_dict
-from designkit.feedback.synthesis import synthesize
+from designkit.feedback.linearization import local_stability
+from designkit.feedback.smooth_bounded import lqr_start, smooth_bounded_law
+from designkit.feedback.subsystem import feedback_subsystem
+from designkit.feedback.synthesis import has_half_plane_structure, synthesize
 from designkit.feedback.time_optimal import _drone_like
 from designkit.systems import Problem
 
@@ -59,31 +70,60 @@ def _is_drone_like(problem: Problem) -> bool:
     return True
 
 
-def recommended_law(problem: Problem, **synthesis_options: Any) -> FeedbackLaw:
-    """The recommended law for ``problem`` with its GAS certificate attached (module docstring).
+def recommended_law(problem: Problem, train: bool = True, **synthesis_options: Any) -> FeedbackLaw:
+    """The recommended law for ``problem`` with its certificate attached (module docstring).
 
-    Drone-structured problems get the shipped law scaled to ``problem.u_max``; other problems are
-    synthesized with :func:`designkit.feedback.synthesize` (``synthesis_options`` passed on).
+    Drone-structured problems get the shipped law scaled to ``problem.u_max``; other problems
+    with the half-plane structure are synthesized in the structured family; every other planar
+    closed problem gets the smooth bounded family (trained, or its LQR start with
+    ``train=False``).
 
     Parameters
     ----------
     problem : Problem
         The problem whose feedback system (9) the law stabilizes.
+    train : bool
+        General path only: train the family with IPOPT (True) or return the LQR start (False).
     **synthesis_options
         Keyword arguments of :func:`designkit.feedback.synthesize` (non-drone problems only).
 
     Returns
     -------
     FeedbackLaw
-        The law, with the half-plane GAS certificate re-checked for ``problem`` in ``certificate``.
+        The law; for the half-plane structure with the GAS certificate re-checked for
+        ``problem`` in ``certificate``, otherwise with the exact local (Jacobian) test there
+        (``{"kind": "local", "ok": …}``).  A failed training keeps the LQR start, recorded
+        in ``certificate["synthesis"]``.
 
     Raises
     ------
     ValueError
-        If ``problem`` is not a Problem, the synthesis fails, or the certificate does not check.
+        If ``problem`` is not a Problem, its feedback coordinates are not a closed planar
+        subsystem ("not applicable: …"), the half-plane synthesis fails, or its certificate
+        does not check.
     """
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
+    try:
+        feedback_subsystem(problem)
+    except ValueError as exc:
+        raise ValueError(f"not applicable: the feedback coordinates are not a closed planar subsystem "
+                         f"({exc})") from None
+    if not has_half_plane_structure(problem):
+        if train:
+            res = synthesize(problem, **synthesis_options)
+            law = res.law
+            record = {"status": res.status, "message": res.message, "cost_start": res.cost_start,
+                      "cost": res.cost, "start": (res.start or {}).get("message")}
+        else:
+            theta, start = lqr_start(problem)
+            law = smooth_bounded_law(problem, theta)
+            record = {"status": "untrained", "message": "the LQR start in the family (train=False)",
+                      "start": start["message"]}
+        loc = local_stability(problem, law)
+        cert = {"kind": "local", "ok": bool(loc["exponential"]), "message": loc["message"], "local": loc,
+                "synthesis": record}
+        return dataclasses.replace(law, name=f"designkit recommended ({law.name})", certificate=cert)
     if _is_drone_like(problem):
         data = dict(shipped_law_data())
         data["u_max"] = problem.u_max

@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from designkit.feedback.gas import half_plane_gas_certificate, lyapunov_identity
+from designkit.feedback.general_synthesis import synthesize_general
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.structured import (
     THETA_DIM,
@@ -45,7 +46,7 @@ from designkit.feedback.structured import (
 from designkit.feedback.subsystem import feedback_subsystem
 from designkit.systems import Problem
 
-__all__ = ["SynthesisResult", "synthesize", "training_states", "THETA_BOUNDS"]
+__all__ = ["SynthesisResult", "synthesize", "training_states", "THETA_BOUNDS", "has_half_plane_structure"]
 
 #: box constraints on θ inside the NLP (exponents and linear coefficients of N and D)
 THETA_BOUNDS: dict[str, tuple[float, float]] = {
@@ -62,7 +63,10 @@ class SynthesisResult:
     ``law`` is the optimized law (or the starting law when the solve failed, see ``status``);
     ``status`` ∈ {"optimal", "acceptable", "max_iter", "failed"}; ``cost_start``/``cost`` are
     J(θ₀) and J(θ*) under the NLP's own RK4 discretization; ``certificate`` is the structural GAS
-    certificate stored on the law.
+    certificate stored on the law (the drone's path).  ``path`` is ``"structured"`` (the drone's
+    half-plane family) or ``"general"`` (the smooth bounded family of
+    :mod:`designkit.feedback.smooth_bounded`); the general path also records ``theta_names``,
+    ``start`` (the LQR start and why it is or is not one) and ``local`` (the exact Jacobian test).
     """
 
     law: FeedbackLaw
@@ -75,17 +79,26 @@ class SynthesisResult:
     iterations: int
     solve_time_s: float
     training: dict[str, Any] = field(default_factory=dict)
+    path: str = "structured"
+    theta_names: tuple[str, ...] = THETA_NAMES
+    start: dict[str, Any] | None = None
+    local: dict[str, Any] | None = None
 
     @property
     def ok(self) -> bool:
+        """Whether the solve succeeded (or stopped at its iteration limit) and did not raise the cost."""
         return self.status in ("optimal", "acceptable", "max_iter") and self.cost <= self.cost_start
 
     def to_dict(self) -> dict[str, Any]:
-        return {"status": self.status, "message": self.message, "theta": dict(zip(THETA_NAMES, self.theta,
-                                                                               strict=True)),
-                "theta_start": list(self.theta_start), "cost_start": self.cost_start, "cost": self.cost,
-                "iterations": self.iterations, "solve_time_s": self.solve_time_s,
-                "training": self.training, "law": self.law.to_dict()}
+        """JSON-ready form; ``path``, ``start``, ``local`` only on the general path."""
+        out = {"status": self.status, "message": self.message,
+               "theta": dict(zip(self.theta_names, self.theta, strict=True)),
+               "theta_start": list(self.theta_start), "cost_start": self.cost_start, "cost": self.cost,
+               "iterations": self.iterations, "solve_time_s": self.solve_time_s,
+               "training": self.training, "law": self.law.to_dict()}
+        if self.path != "structured":
+            out |= {"path": self.path, "start": self.start, "local": self.local}
+        return out
 
 
 def training_states(problem: Problem, n: int, seed: int = 1, half_width: float = 10.0) -> np.ndarray:
@@ -134,44 +147,69 @@ def _rk4_numpy(law: FeedbackLaw, fs: Any, S0: np.ndarray, h: float, n_steps: int
     return out
 
 
-def synthesize(
-    problem: Problem,
-    *,
-    n_train: int = 24,
-    horizon: float = 30.0,
-    step: float = 0.05,
-    steps_per_interval: int = 10,
-    delta: float = 0.02,
-    seed: int = 1,
-    theta_start: Any = THETA_START,
-    max_iter: int = 60,
-    on_iteration: Callable[[int, float], None] | None = None,
-) -> SynthesisResult:
-    """Optimize θ of the structured C² law for ``problem`` with IPOPT (module docstring).
-
-    ``horizon`` and ``step`` are in units of r (T_h = horizon·r, h = step·r); the NLP has
-    n_train·(T_h/(K h) + 1) node states plus θ.  ``on_iteration(k, J)`` is called after every
-    IPOPT iteration (progress display).  Never raises on a solver failure: the result carries
-    ``status`` "failed" and the starting law.
+def has_half_plane_structure(problem: Problem) -> bool:
+    """Whether ``problem`` has the drone's structure: u* = u_max and V̇ ≡ κ x̄ (u_max − u) along (9).
 
     Parameters
     ----------
     problem : Problem
-        The problem (needs u_target = u_max and the Lyapunov structure of :func:`lyapunov_identity`).
+        A problem with a planar closed feedback subsystem.
+
+    Returns
+    -------
+    bool
+        True when the structured family (GAS for every θ) applies.
+    """
+    return math.isclose(problem.u_target, problem.u_max) and bool(lyapunov_identity(problem)["ok"])
+
+
+def synthesize(
+    problem: Problem,
+    *,
+    n_train: int = 24,
+    horizon: float | None = None,
+    step: float = 0.05,
+    steps_per_interval: int = 10,
+    delta: float = 0.02,
+    seed: int = 1,
+    theta_start: Any = None,
+    max_iter: int = 60,
+    on_iteration: Callable[[int, float], None] | None = None,
+) -> SynthesisResult:
+    """Optimize θ of a bounded law for ``problem`` with IPOPT (module docstring).
+
+    Two paths.  When the problem has the drone's structure (:func:`has_half_plane_structure`:
+    u* = u_max and the Lyapunov identity of :func:`lyapunov_identity`) the structured C² family
+    is trained as described above (unchanged from the drone's synthesis).  Otherwise the smooth
+    bounded family of :mod:`designkit.feedback.smooth_bounded` is trained from its LQR start by
+    :func:`designkit.feedback.general_synthesis.synthesize_general` (``horizon`` then in units
+    of the start's time constant, default 8; ``step`` unused, 200 RK4 steps on the horizon).
+
+    On the drone's path ``horizon`` and ``step`` are in units of r (T_h = horizon·r, default 30;
+    h = step·r); the NLP has n_train·(T_h/(K h) + 1) node states plus θ.  ``on_iteration(k, J)``
+    is called after every IPOPT iteration (progress display).  Never raises on a solver failure:
+    the result carries ``status`` "failed" and the starting law.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; its feedback subsystem (9) must be planar and closed.
     n_train : int
         Number of training states.
-    horizon : float
-        Horizon of each training trajectory, in units of r.
+    horizon : float or None
+        Horizon of each training trajectory (drone's path: units of r, default 30; general path:
+        units of the start's time constant, default 8).
     step : float
-        RK4 step, in units of r.
+        RK4 step, in units of r (drone's path).
     steps_per_interval : int
         K, RK4 steps per multiple-shooting interval.
     delta : float
         Smoothing δ of the distance in the cost.
     seed : int
         Seed of the training states.
-    theta_start : sequence of float
-        θ₀, the starting point.
+    theta_start : sequence of float or None
+        θ₀, the starting point (default ``THETA_START`` on the drone's path, the LQR start on
+        the general path).
     max_iter : int
         IPOPT's iteration limit.
     on_iteration : callable (k, J) or None
@@ -184,16 +222,21 @@ def synthesize(
     Raises
     ------
     ValueError
-        If the problem lacks the structure or an option is out of range (a solver failure is a
-        ``failed`` status, not an exception).
+        If the feedback coordinates are not a closed planar subsystem or an option is out of
+        range (a solver failure is a ``failed`` status, not an exception).
     """
     fs = feedback_subsystem(problem)
-    if not math.isclose(problem.u_target, problem.u_max):
-        raise ValueError(f"synthesize needs u_target = u_max (the target is travelled at full input); "
-                         f"got u_target={problem.u_target}, u_max={problem.u_max}")
-    if not lyapunov_identity(problem)["ok"]:
-        raise ValueError("synthesize needs V̇ = κ x̄ (u_max − u) along (9) for V = x̄² + ȳ² (the structure "
-                         "that makes every structured law GAS); it does not hold for this problem")
+    if not has_half_plane_structure(problem):
+        res = synthesize_general(problem, n_train=n_train, horizon=8.0 if horizon is None else horizon,
+                                 steps_per_interval=steps_per_interval, delta=delta, seed=seed,
+                                 theta_start=theta_start, max_iter=max_iter, on_iteration=on_iteration)
+        return SynthesisResult(law=res["law"], status=res["status"], message=res["message"],
+                               theta=tuple(res["theta"]), theta_start=tuple(res["theta_start"]),
+                               cost_start=res["cost_start"], cost=res["cost"], iterations=res["iterations"],
+                               solve_time_s=res["solve_time_s"], training=res["training"], path="general",
+                               theta_names=tuple(res["theta_names"]), start=res["start"], local=res["local"])
+    horizon = 30.0 if horizon is None else horizon
+    theta_start = THETA_START if theta_start is None else theta_start
     for nm, v in (("horizon", horizon), ("step", step), ("delta", delta)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{nm} must be a positive finite number; got {v!r}")

@@ -1,0 +1,296 @@
+"""IPOPT synthesis of the smooth bounded family for any planar closed problem (the general path).
+
+For a problem whose target is not the drone's (u* ≠ u_max, or no half-plane Lyapunov identity),
+:func:`synthesize_general` optimizes θ of :mod:`designkit.feedback.smooth_bounded` — bounded by
+construction, λ(z_F*) = u* for every θ — starting from the LQR gain mapped into the family
+(:func:`~designkit.feedback.smooth_bounded.lqr_start`).  The NLP is direct multiple shooting as
+for the drone (:mod:`designkit.feedback.synthesis`): training states ξ⁽ⁱ⁾ uniform in
+[−w, w]² in the normalized coordinates ξ = (z_F − z_F*)/ℓ, the loop (9) integrated by RK4 with
+step h on [0, T_h] in shooting intervals of K steps, node states as variables with continuity
+constraints, and the cost rewarding convergence
+
+    J(θ) = (1/n) Σᵢ ∫₀^{T_h} (t/T_h) √(‖ξ‖² + δ²) dt / T_h.
+
+T_h is set from the start's linearization: T_h = ``horizon``/σ₀ with σ₀ = −max Re λ(J₀) the decay
+rate of the starting law's Jacobian (``horizon`` = 8 by default), or T_h = 4 ``horizon`` r
+(r = ``problem.r``, 1/u_max unless the problem names it) when J₀ is not Hurwitz.  θ is boxed,
+|θᵢ| ≤ max(10, 3‖θ₀‖∞), which keeps the loop
+within RK4's stability region; the step h = T_h/(n_int K) is checked afterwards against h/4.
+
+The result is honest: ``failed`` keeps the start (with the reason) when IPOPT fails, when the cost
+does not decrease, or when the trained law loses the local exponential stability that the start
+had (exact Jacobian test of :func:`designkit.feedback.linearization.local_stability`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.linearization import local_stability
+from designkit.feedback.smooth_bounded import (
+    family_mode,
+    lqr_start,
+    power_of_two_scale,
+    smooth_bounded_casadi,
+    smooth_bounded_law,
+    theta_names,
+)
+from designkit.feedback.subsystem import FeedbackSubsystem, feedback_subsystem
+from designkit.systems import Problem
+
+__all__ = ["synthesize_general", "general_training_states"]
+
+
+def general_training_states(n: int, seed: int = 1, half_width: float = 2.0) -> np.ndarray:
+    """n normalized training states ξ uniform in [−w, w]² (numpy ``default_rng(seed)``).
+
+    Parameters
+    ----------
+    n : int
+        Number of states.
+    seed : int
+        Seed.
+    half_width : float
+        w, in units of the law's length scale ℓ.
+
+    Returns
+    -------
+    ndarray
+        Shape (n, 2).
+    """
+    if int(n) != n or n < 1:
+        raise ValueError(f"n_train must be a positive integer; got {n!r}")
+    if not (math.isfinite(half_width) and half_width > 0):
+        raise ValueError(f"half_width must be a positive finite number; got {half_width!r}")
+    return np.random.default_rng(seed).uniform(-half_width, half_width, size=(int(n), 2))
+
+
+def _rk4(law: FeedbackLaw, fs: FeedbackSubsystem, S0: np.ndarray, h: float, n_steps: int) -> np.ndarray:
+    """RK4 of (9) under ``law`` for the rows of S0 (unnormalized); states at every step."""
+    out = np.empty((n_steps + 1,) + S0.shape)
+    out[0] = S0
+    x, y = S0[:, 0].copy(), S0[:, 1].copy()
+
+    def f(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The planar field (9) under the law."""
+        return fs.field(x, y, law(x, y))
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(n_steps):
+            k1 = f(x, y)
+            k2 = f(x + h / 2 * k1[0], y + h / 2 * k1[1])
+            k3 = f(x + h / 2 * k2[0], y + h / 2 * k2[1])
+            k4 = f(x + h * k3[0], y + h * k3[1])
+            x = x + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+            y = y + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            out[k + 1, :, 0], out[k + 1, :, 1] = x, y
+    return out
+
+
+def synthesize_general(
+    problem: Problem,
+    *,
+    n_train: int = 24,
+    horizon: float = 8.0,
+    n_steps: int = 200,
+    steps_per_interval: int = 10,
+    delta: float = 0.02,
+    seed: int = 1,
+    half_width: float = 2.0,
+    theta_start: Any = None,
+    max_iter: int = 60,
+    on_iteration: Callable[[int, float], None] | None = None,
+) -> dict[str, Any]:
+    """Optimize θ of the smooth bounded family for ``problem`` with IPOPT (module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem whose feedback subsystem (9) is planar and closed.
+    n_train : int
+        Number of training states.
+    horizon : float
+        T_h in units of the start's time constant 1/σ₀ (module docstring).
+    n_steps : int
+        RK4 steps on [0, T_h] (rounded to a multiple of ``steps_per_interval``).
+    steps_per_interval : int
+        K, RK4 steps per shooting interval.
+    delta : float
+        Smoothing δ of the distance in the cost.
+    seed : int
+        Seed of the training states.
+    half_width : float
+        Training states in [−w, w]² in units of ℓ.
+    theta_start : sequence of float or None
+        θ₀ (default: :func:`~designkit.feedback.smooth_bounded.lqr_start`).
+    max_iter : int
+        IPOPT's iteration limit.
+    on_iteration : callable (k, J) or None
+        Progress callback.
+
+    Returns
+    -------
+    dict
+        ``law``, ``status`` ("optimal", "acceptable", "max_iter", "failed"), ``message``,
+        ``theta``, ``theta_start``, ``theta_names``, ``cost_start``, ``cost``, ``iterations``,
+        ``solve_time_s``, ``training``, ``start`` (the LQR record), ``local`` (the trained law's
+        exact Jacobian test).
+
+    Raises
+    ------
+    ValueError
+        If the problem is not planar and closed or an option is out of range.
+    """
+    fs = feedback_subsystem(problem)
+    for nm, v in (("horizon", horizon), ("delta", delta), ("half_width", half_width)):
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{nm} must be a positive finite number; got {v!r}")
+    for nm, v, lo in (("n_steps", n_steps, 1), ("steps_per_interval", steps_per_interval, 1),
+                      ("max_iter", max_iter, 0)):
+        if isinstance(v, bool) or int(v) != v or v < lo:
+            raise ValueError(f"{nm} must be an integer ≥ {lo}; got {v!r}")
+    t_start = time.perf_counter()
+    sysm = problem.system
+    lo, um, us = sysm.u_min, sysm.u_max, problem.u_target
+    mode = family_mode(lo, um, us)
+    names = theta_names(mode)
+    ell = power_of_two_scale(problem.r)
+    th0_lqr, start = lqr_start(problem, scale=ell)
+    if theta_start is None:
+        th0 = th0_lqr
+    else:
+        th0 = tuple(float(v) for v in np.asarray(theta_start, dtype=float).ravel())
+        if len(th0) != len(names) or not all(math.isfinite(v) for v in th0):
+            raise ValueError(f"theta_start must be {len(names)} finite numbers {names}; got {theta_start!r}")
+        start = start | {"method": "given", "message": "θ₀ given by the caller"}
+    law0 = smooth_bounded_law(problem, th0, scale=ell)
+    loc0 = local_stability(problem, law0)
+    sigma0 = -float(loc0["max_real_part"]) if loc0.get("J") is not None else -math.inf
+    T_h = horizon / sigma0 if loc0["exponential"] and sigma0 > 0 else 4.0 * horizon * problem.r
+    K = int(steps_per_interval)
+    n_int = max(1, int(round(n_steps / K)))
+    h = T_h / (n_int * K)
+    xi = general_training_states(n_train, seed=seed, half_width=half_width)
+    n = xi.shape[0]
+    tx, ty = (float(v) for v in fs.target)
+    bound = max(10.0, 3.0 * max(abs(v) for v in th0))
+    xs = ca.SX.sym("x", 3)
+    ts = ca.SX.sym("t0")
+    th = ca.SX.sym("theta", len(names))
+    A, B, b, bu = ca.DM(fs.A), ca.DM(fs.B), ca.DM(fs.b), ca.DM(fs.b_u)
+    zt = ca.DM([tx, ty])
+
+    def f(x: Any, t: Any) -> Any:
+        """The normalized field ξ̇ of (9) and the running cost at ``x`` = (ξ, J), time ``t``."""
+        p = zt + ell * x[:2]
+        u = smooth_bounded_casadi(x[0], x[1], th, lo, um, us)
+        dp = ca.mtimes(A, p) + u * (ca.mtimes(B, p) + bu) + b
+        dist = ca.sqrt(x[0] ** 2 + x[1] ** 2 + delta**2)
+        return ca.vertcat(dp / ell, (t / T_h) * dist / T_h)
+
+    x, t = xs, ts
+    for _ in range(K):
+        k1 = f(x, t)
+        k2 = f(x + h / 2 * k1, t + h / 2)
+        k3 = f(x + h / 2 * k2, t + h / 2)
+        k4 = f(x + h * k3, t + h)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t = t + h
+    interval = ca.Function("interval", [xs, ts, th], [x])
+    n_nodes = n * n_int
+    mapped = interval.map(n_nodes)
+    opti = ca.Opti()
+    theta = opti.variable(len(names))
+    W = opti.variable(2, n * (n_int + 1))
+    idx_start = np.array([i * (n_int + 1) + j for i in range(n) for j in range(n_int)])
+    t0s = np.tile(np.arange(n_int) * K * h, n)
+    out = mapped(ca.vertcat(W[:, idx_start.tolist()], ca.DM.zeros(1, n_nodes)), ca.DM(t0s).T,
+                 ca.repmat(theta, 1, n_nodes))
+    opti.subject_to(out[:2, :] == W[:, (idx_start + 1).tolist()])
+    opti.subject_to(W[:, (np.arange(n) * (n_int + 1)).tolist()] == ca.DM(xi.T))
+    J = ca.sum2(out[2, :]) / n
+    opti.minimize(J)
+    opti.subject_to(opti.bounded(-bound, theta, bound))
+    traj = _rk4(law0, fs, np.array([tx, ty]) + ell * xi, h, n_int * K)
+    W0 = ((traj[::K].transpose(1, 0, 2).reshape(-1, 2)) - [tx, ty]) / ell
+    finite0 = bool(np.all(np.isfinite(W0)))
+    if finite0:
+        opti.set_initial(W, W0.T)
+    opti.set_initial(theta, ca.DM(th0))
+    cost_fn = ca.Function("J", [theta, W], [J])
+    cost_start = float(cost_fn(ca.DM(th0), ca.DM(W0.T))) if finite0 else math.inf
+    history: list[float] = []
+
+    def callback(k: int) -> None:
+        """IPOPT's per-iteration hook."""
+        try:
+            val = float(opti.debug.value(J))
+        except Exception:  # pragma: no cover - debug values unavailable
+            val = math.nan
+        history.append(val)
+        if on_iteration is not None:
+            on_iteration(k, val)
+
+    opti.callback(callback)
+    opti.solver("ipopt", {"print_time": False},
+                {"print_level": 0, "max_iter": int(max_iter), "tol": 1e-6, "acceptable_tol": 1e-4,
+                 "sb": "yes"})
+    training = {"n_train": n, "seed": seed, "half_width_scale": half_width, "scale": ell, "horizon": T_h,
+                "step": h, "steps_per_interval": K, "n_intervals": n_int, "delta": delta,
+                "theta_bound": bound,
+                "cost": "mean over training states of ∫ (t/T_h) sqrt(‖ξ‖²+δ²) dt / T_h, ξ = (z_F − z_F*)/ℓ"}
+    status, message, theta_opt, cost, iters = "failed", "", th0, cost_start, 0
+    if max_iter == 0:
+        message = "max_iter = 0: the start, untrained"
+    else:
+        try:
+            sol = opti.solve()
+            stats = sol.stats()
+            rs = str(stats.get("return_status", ""))
+            status = "optimal" if rs == "Solve_Succeeded" else "acceptable"
+            theta_opt = tuple(float(v) for v in np.asarray(sol.value(theta)).ravel())
+            cost = float(sol.value(J))
+            iters = int(stats.get("iter_count", 0))
+            message = rs
+        except RuntimeError as exc:
+            stats = opti.stats()
+            rs = str(stats.get("return_status", exc))
+            iters = int(stats.get("iter_count", 0))
+            message = f"IPOPT: {rs}"
+            if rs == "Maximum_Iterations_Exceeded":
+                th_dbg = tuple(float(v) for v in np.asarray(opti.debug.value(theta)).ravel())
+                if all(math.isfinite(v) for v in th_dbg):
+                    status, theta_opt = "max_iter", th_dbg
+                    tr = _rk4(smooth_bounded_law(problem, th_dbg, scale=ell), fs,
+                              np.array([tx, ty]) + ell * xi, h, n_int * K)
+                    Wt = (tr[::K].transpose(1, 0, 2).reshape(-1, 2) - [tx, ty]) / ell
+                    cost = (float(cost_fn(ca.DM(theta_opt), ca.DM(Wt.T))) if np.all(np.isfinite(Wt))
+                            else math.inf)
+    if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
+        message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
+        status, theta_opt, cost = "failed", th0, cost_start
+    law = smooth_bounded_law(problem, theta_opt, scale=ell, trained_on=training)
+    loc = local_stability(problem, law)
+    if status != "failed" and loc0["exponential"] and not loc["exponential"]:
+        message += f"; the trained law loses local exponential stability ({loc['message']}), keeping θ₀"
+        status, theta_opt, cost = "failed", th0, cost_start
+        law = smooth_bounded_law(problem, th0, scale=ell, trained_on=training)
+        loc = loc0
+    coarse = _rk4(law, fs, np.array([tx, ty]) + ell * xi, h, n_int * K)[-1]
+    fine = _rk4(law, fs, np.array([tx, ty]) + ell * xi, h / 4, 4 * n_int * K)[-1]
+    rk4_dev = float(np.max(np.hypot(*(coarse - fine).T)) / ell) if np.all(np.isfinite(fine)) else math.inf
+    if not rk4_dev <= 0.05:
+        message += (f"; warning: the NLP's RK4 step is too coarse for this law (end states move by "
+                    f"{rk4_dev:.3g} ℓ with h/4)")
+    return {"law": law, "status": status, "message": message.lstrip("; "), "theta": theta_opt,
+            "theta_start": th0, "theta_names": names, "cost_start": cost_start, "cost": cost,
+            "iterations": iters, "solve_time_s": time.perf_counter() - t_start,
+            "training": training | {"history": history, "rk4_max_end_deviation_scale": rk4_dev},
+            "start": start, "local": loc}
