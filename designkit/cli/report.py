@@ -31,8 +31,9 @@ def report(
         "--law", help="'recommended', a law name (paper, baseline, maillot, smooth_step, …) or the "
                       "path of a law JSON file.")] = "recommended",
     alpha: Annotated[float | None, typer.Option(
-        "--alpha", help="Observer gain α > 0 (default: the observer section's recommendation, the "
-                        "maximizer of the decay rate at u_max).")] = None,
+        "--alpha", help="The drone's observer gain α > 0 of K = (αI + A')C' (default: the observer "
+                        "section's recommendation, the maximizer of the decay rate at u_max); "
+                        "another problem's observer is designed by LMI, a fixed gain without α.")] = None,
     out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("report"),
     quick: Annotated[bool, typer.Option("--quick", help="Smaller grids and samples in every stage.")] = False,
     cache: Annotated[Path | None, typer.Option(
@@ -44,12 +45,17 @@ def report(
 
     Exit status 0 when the design (law, observer, α, the set B and ψ) is certified and every
     required claim verified, 1 when the design is not certified or some claim failed or could not
-    be verified, 2 on bad input.  With two usable cores the paper's claims run in a worker process
+    be verified (also when a step of the design has no solution for the problem: the report says
+    which and why), 2 on bad input.  For a problem other than the drone the observer is the gain
+    designed by LMI and ``design.certified`` means what ``design.certified_means`` states
+    (:data:`designkit.certificates.general.CERTIFIED_MEANS`); the paper's claims are the drone's
+    and are not run.  With two usable cores the paper's claims run in a worker process
     beside the stages; DESIGNKIT_REPORT_JOBS=1 keeps everything in one process.
 
     JSON keys: verified, exit_code, report (path of report.html), certificate (path of
     certificate.json), alpha (value and source), sections (key → status), claims (id, status,
-    margin, required, sources), not_verified_because.
+    margin, required, sources), not_verified_because, design (the design block of
+    certificate.json).
     """
     # lazy: the report runs every stage (casadi, cvxpy, numba, matplotlib), off `designkit --help`
     from designkit.report.build import ProgressHooks, build_report
@@ -118,7 +124,10 @@ def report(
         sec.add_row(s.key, f"[{STATUS_STYLE.get(s.status, 'yellow')}]{s.status}[/]", str(len(s.claims)),
                     f"{s.duration_s:.1f}s" + (" (cached)" if s.cached else ""))
     console.print(sec)
-    console.print(f"α = {res.alpha.value:g} ({res.alpha.source})")
+    if res.alpha.value is None:
+        console.print(f"α: not applicable ({res.alpha.reason})")
+    else:
+        console.print(f"α = {res.alpha.value:g} ({res.alpha.source})")
     design = res.certificate.get("design") or {}
     if res.design_certified:
         console.print(f"[bold green]DESIGN CERTIFIED[/]: {design.get('message', '')}")

@@ -2,10 +2,11 @@
 
 The feedback system (9) of a designed law carries a certificate from the feedback design: a
 region of attraction {V = δz'Pδz ≤ c} on which V̇ < 0 (the certificates layer's region
-certificate), or, for a drone-like problem, the global half-plane certificate.  It is not read
+certificate), the local exponential stability of (9) at z*_F (its Jacobian; no region size),
+or, for a drone-like problem, the global half-plane certificate.  It is not read
 back: the region is re-verified by the certificates layer from its public data and, as an
 independent numerical cross-check, V̇ is evaluated on random samples of the region; the
-half-plane certificate is recomputed from the law's sympy view.
+half-plane certificate and the Jacobian test are recomputed from the law.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from designkit.claims import timed_check
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.linearization import local_stability as feedback_local_stability
 from designkit.report.context import ReportContext
 from designkit.report.sections.simulations_general import full_state, law_region
 from designkit.sections import SectionResult
@@ -100,6 +102,15 @@ def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = F
                 "message": "" if ok else (rigorous.get("message") or
                                           f"V̇/V reaches {samp['max_vdot_over_V']:.3g} ≥ 0 on a sample")}
     cert = law.certificate or {}
+    if isinstance(cert, dict) and cert.get("kind") == "local":
+        again = feedback_local_stability(problem, law)  # recomputed from the law, not read back
+        ok = bool(again.get("exponential"))
+        return {"verified": ok, "kind": "local",
+                "certified_region": {"kind": "a neighbourhood of z*_F (local exponential stability "
+                                             "of (9); its size is not certified)"},
+                "method": ("the Jacobian of (9) at z*_F recomputed: tr J < 0 and det J > 0 in exact "
+                           "rationals (designkit.feedback.linearization.local_stability)"),
+                "local": again, "message": "" if ok else str(again.get("message", ""))}
     if isinstance(cert, dict) and cert.get("region") == "global":
         again = half_plane_gas_certificate(problem, law)
         return {"verified": bool(again.get("ok")), "kind": "global",
