@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from designkit.certificates.local import coupled_local_stability
 from designkit.claims import timed_check
 from designkit.feedback.law import FeedbackLaw
 from designkit.report.context import ReportContext
@@ -25,8 +26,8 @@ from designkit.sections import SectionResult
 from designkit.simulation import simulate_loop, z_from_reduced
 from designkit.systems import Problem
 
-__all__ = ["section", "initial_states", "law_region", "full_state", "draw_trajectories", "N_STATES",
-           "EPS_FRACTION", "DEFAULT_RADIUS", "CONVERGENCE_TOL"]
+__all__ = ["section", "horizon", "initial_states", "law_region", "full_state", "draw_trajectories",
+           "N_STATES", "EPS_FRACTION", "DEFAULT_RADIUS", "CONVERGENCE_TOL"]
 
 TITLE = "Simulations of the coupled loop (7) from the certified region"
 N_STATES = 8
@@ -200,13 +201,49 @@ def draw_trajectories(problem: Problem, t: np.ndarray, Z: np.ndarray, ZH: np.nda
     return fig
 
 
+def horizon(ctx: ReportContext) -> tuple[float, str]:
+    """The horizon T = 12/ρ, ρ the slower of the observer's and the coupled loop's decay rates.
+
+    ρ = min(certified decay rate of A + u*B − KC, −max Re λ of the Jacobian of (7) at (z*, z*));
+    e^{−12} ≈ 6·10⁻⁶, so a trajectory that follows its linearization ends well inside
+    :data:`CONVERGENCE_TOL`.  T is clipped to [30, 1500]; without an exponential rate (the centre
+    case) T = 60 (120 in a full report).
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs (the designed observer, the law).
+
+    Returns
+    -------
+    (float, str)
+        T and the rule in words.
+    """
+    rates = []
+    d = ctx.observer_design
+    if d is not None and d.decay_rate is not None and d.decay_rate > 0:
+        rates.append(float(d.decay_rate))
+    loc = coupled_local_stability(ctx.problem, ctx.law, np.asarray(ctx.observer.at(1.0)))
+    if loc.kind == "exponential" and loc.rate:
+        rates.append(float(loc.rate))
+    else:
+        T = 60.0 if ctx.quick else 120.0
+        return T, (f"T = {T:g}: the coupled loop has no exponential rate at (z*, z*) "
+                   f"({loc.kind or loc.status})")
+    rho = min(rates)
+    T = float(min(max(12.0 / rho, 30.0), 1500.0))
+    return T, (f"T = 12/ρ clipped to [30, 1500], ρ = {rho:.4g} the slower of the observer's decay "
+               "rate and the coupled loop's")
+
+
 def section(ctx: ReportContext) -> SectionResult:
     """Section ``"simulations"`` for a designed observer (module docstring).
 
     Parameters
     ----------
     ctx : ReportContext
-        The report's inputs (problem, law, designed observer; quick: horizon 30 instead of 60).
+        The report's inputs (problem, law, designed observer; quick: the numpy integrator); the
+        horizon is :func:`horizon`'s.
 
     Returns
     -------
@@ -218,8 +255,8 @@ def section(ctx: ReportContext) -> SectionResult:
     problem, law = ctx.problem, ctx.law
     try:
         init = initial_states(problem, law)
-        T = 30.0 if ctx.quick else 60.0
-        t_eval = np.linspace(0.0, T, 601 if ctx.quick else 1201)
+        T, why_T = horizon(ctx)
+        t_eval = np.linspace(0.0, T, 1001 if ctx.quick else 2001)
         res = simulate_loop(ctx.loop, init["z0"], init["zhat0"], T, t_eval=t_eval,
                             stop_on_target=False, engine="numpy" if ctx.quick else "auto")
         F = list(problem.feedback_indices)
@@ -230,7 +267,7 @@ def section(ctx: ReportContext) -> SectionResult:
         conv = (dist < CONVERGENCE_TOL) & (eps < CONVERGENCE_TOL)
         u_in = bool(np.all((U >= problem.system.u_min - 1e-12) & (U <= problem.system.u_max + 1e-12)))
         data: dict[str, Any] = {
-            "initial_set": init["set"], "region": init["region"],
+            "initial_set": init["set"], "region": init["region"], "horizon_rule": why_T,
             "z0": init["z0"].tolist(), "zhat0": init["zhat0"].tolist(),
             "eps0_norm": init["eps_norm"].tolist(), "t_final": T,
             "final_distance_to_target": dist.tolist(), "final_eps_norm": eps.tolist(),
