@@ -48,11 +48,25 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def exactly_hurwitz(M: np.ndarray) -> bool:
-    """All roots of det(sI − M) in Re < 0, from sympy's exact roots (CRootOf) over ℚ."""
+    """All roots of det(sI − M) in Re < 0, decided exactly over ℚ by root isolation.
+
+    sympy's ``Poly.intervals(all=True)`` isolates every real root in a rational interval and
+    every complex root in a rational rectangle; they are refined until each lies on one side of
+    Re s = 0 (a method independent of the Routh–Hurwitz determinants of the code under test).
+    """
     Mq = sp.Matrix([[sp.Rational(float(v)) for v in row] for row in np.atleast_2d(M)])
     s = sp.Symbol("s")
-    roots = sp.Poly((s * sp.eye(Mq.shape[0]) - Mq).det(), s).all_roots()
-    return all(sp.re(r).evalf(50) < 0 for r in roots)
+    P = sp.Poly((s * sp.eye(Mq.shape[0]) - Mq).det(), s)
+    if P.eval(0) == 0:
+        return False
+    eps = sp.Rational(1, 8)
+    for _ in range(60):
+        real, cplx = P.intervals(all=True, eps=eps)
+        spans = [(a, b) for (a, b), _m in real] + [(sp.re(a), sp.re(b)) for (a, b), _m in cplx]
+        if all(b < 0 or a > 0 for a, b in spans):
+            return all(b < 0 for a, b in spans)
+        eps /= 16
+    raise AssertionError("roots not separated from the imaginary axis")
 
 
 def check_observer_numbers(system: StateAffineSystem, u_target: float, obs: dict) -> None:
@@ -314,9 +328,9 @@ def test_local_stability_not_applicable_without_a_closed_feedback_plane() -> Non
 
 def test_hurwitz_exact_agrees_with_the_exact_roots() -> None:
     rng = np.random.default_rng(3)
-    for _ in range(40):
+    for _ in range(40):  # small dyadic entries: exact in binary, quick exact roots
         n = int(rng.integers(1, 5))
-        M = rng.normal(size=(n, n)) - rng.uniform(0, 1.5) * np.eye(n)
+        M = rng.integers(-4, 5, size=(n, n)) / 4 - int(rng.integers(0, 4)) / 2 * np.eye(n)
         if np.min(np.abs(np.linalg.eigvals(M).real)) < 1e-6:
             continue
         assert hurwitz_exact(M) == exactly_hurwitz(M) == bool(np.max(np.linalg.eigvals(M).real) < 0)
