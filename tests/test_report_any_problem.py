@@ -206,7 +206,8 @@ def _check_dual(system: StateAffineSystem, obs_section: dict) -> None:
     Z = [np.array(z, float) for z in dual["Z"]]
     us = dual["inputs"]
     assert sorted(us) == [system.u_min, system.u_max]
-    S = sum((system.A + u * system.B) @ Zi + Zi @ (system.A + u * system.B).T for u, Zi in zip(us, Z))
+    S = sum((system.A + u * system.B) @ Zi + Zi @ (system.A + u * system.B).T
+            for u, Zi in zip(us, Z, strict=True))
     for Zi in Z:
         assert np.min(np.linalg.eigvalsh(0.5 * (Zi + Zi.T))) >= -1e-8
     assert np.max(np.abs(system.C @ sum(Z))) <= 1e-9
@@ -217,8 +218,9 @@ def _check_dual(system: StateAffineSystem, obs_section: dict) -> None:
 
 def test_custom_system_exits_1_with_a_verified_infeasibility_certificate(tmp_path: Path) -> None:
     out = tmp_path / "r"
-    res = CliRunner().invoke(app, ["report", "--quick", "--problem", str(ROOT / "examples" / "custom_system.toml"),
-                                   "--out", str(out), "--json"])
+    res = CliRunner().invoke(app, ["report", "--quick", "--problem",
+                                   str(ROOT / "examples" / "custom_system.toml"), "--out", str(out),
+                                   "--json"])
     assert res.exit_code == 1, res.output
     assert "Traceback" not in res.output
     cert = json.loads((out / "certificate.json").read_text())

@@ -32,11 +32,16 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.feedback.gas import half_plane_gas_certificate
+from designkit.feedback.law import FeedbackLaw
+from designkit.feedback.linearization import local_stability as feedback_local_stability
 from designkit.observers.constant_gain import ConstantGainObserver
+from designkit.simulation import z_from_reduced
 from designkit.systems import Problem, StateAffineSystem
 
 __all__ = ["CERTIFIED_MEANS", "recheck_observer_record", "theorem2_applicability",
-           "general_design_verdict", "hurwitz_exact"]
+           "general_design_verdict", "hurwitz_exact", "law_region", "full_state", "sampled_vdot",
+           "law_certificate_check"]
 
 CERTIFIED_MEANS = (
     "design.certified (a problem other than the paper's drone) means: (1) the observer's P and K "
@@ -288,3 +293,171 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
 
 def _fmt(v: Any) -> str:
     return f"{v:.4g}" if isinstance(v, float) and math.isfinite(v) else str(v)
+
+
+def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
+    """The law's certified quadratic region {δz'Pδz ≤ c} around z*_F, from its certificate, or None.
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law (its ``certificate``, as stored by the feedback design).
+
+    Returns
+    -------
+    dict or None
+        ``{"P": (2, 2) array, "c": float, "center": (2,) array}`` when the certificate describes
+        such a region with P ≻ 0 and c > 0; None otherwise.
+    """
+    cert = law.certificate or {}
+    reg = cert.get("certified_region") if isinstance(cert, dict) else None
+    if not isinstance(reg, dict):
+        return None
+    try:
+        P = np.array(reg["P"], float).reshape(2, 2)
+        c = float(reg.get("c", reg.get("level")))
+        center = np.array(reg.get("center", law.target), float).reshape(2)
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (np.all(np.isfinite(P)) and math.isfinite(c) and c > 0
+            and float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))) > 0):
+        return None
+    return {"P": 0.5 * (P + P.T), "c": c, "center": center}
+
+
+def full_state(problem: Problem, zF: np.ndarray) -> np.ndarray:
+    """z with z_F = ``zF`` (rows), on the invariant manifold when the problem has one.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    zF : (N, 2) array
+        The feedback coordinates.
+
+    Returns
+    -------
+    ndarray
+        (N, n) states: z* with z_F replaced, or the embedding z = φ(z_F) when the problem has
+        invariant relations.
+
+    Raises
+    ------
+    ValueError
+        When the problem has relations but no planar embedding whose states are z_F.
+    """
+    F = list(problem.feedback_indices)
+    s = problem.system
+    if not s.relations:
+        z = np.tile(problem.z_target, (zF.shape[0], 1))
+        z[:, F] = zF
+        return z
+    # the embedding z = φ(w) with the reduced state w = z_F (the feedback reads the model's states)
+    red, coords = problem.reduced, problem.coordinates
+    if red is None or coords is None or len(red.states) != 2:
+        raise ValueError("the problem has invariant relations but no planar embedding z = φ(z_F) to "
+                         "put z(0) on its manifold")
+    z = z_from_reduced(problem, zF)
+    if not np.allclose(z[:, F], zF, atol=1e-12):
+        raise ValueError("the feedback coordinates are not the embedded model's states: z(0) cannot be "
+                         "built from z_F(0)")
+    return z
+
+
+def sampled_vdot(problem: Problem, law: FeedbackLaw, region: dict[str, Any], n: int = 4000,
+                 seed: int = 0) -> dict[str, Any]:
+    """V̇ = 2δz'P f(z) of (9) on random points of {0 < δz'Pδz ≤ c} (numpy; a cross-check, not a proof).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (the field of (9) at z = φ(z_F)).
+    law : FeedbackLaw
+        The law.
+    region : dict
+        :func:`designkit.report.sections.simulations_general.law_region`.
+    n : int, optional
+        Samples (uniform in the ellipse).
+    seed : int, optional
+        The sampling seed.
+
+    Returns
+    -------
+    dict
+        ``max_vdot_over_V`` (the largest V̇/V sampled, < 0 when V̇ < 0 everywhere sampled),
+        ``n``, ``negative`` (bool).
+    """
+    F = list(problem.feedback_indices)
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0, 2 * np.pi, n)
+    rad = np.sqrt(rng.uniform(1e-6, 1.0, n))
+    w, V = np.linalg.eigh(region["P"])
+    Pih = V @ np.diag(w ** -0.5) @ V.T
+    d = (math.sqrt(region["c"]) * rad[:, None] * np.stack([np.cos(th), np.sin(th)], 1)) @ Pih.T
+    zF = region["center"] + d
+    z = full_state(problem, zF)
+    u = np.asarray(law(zF[:, 0], zF[:, 1]), float)
+    f = problem.system.vector_field(z, u)[:, F]
+    Vv = np.einsum("ni,ij,nj->n", d, region["P"], d)
+    Vdot = 2 * np.einsum("ni,ij,nj->n", d, region["P"], f)
+    ratio = float(np.max(Vdot / Vv))
+    return {"max_vdot_over_V": ratio, "n": n, "negative": bool(ratio < 0)}
+
+
+def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = False) -> dict[str, Any]:
+    """Re-verify the law's certificate for (9) (module docstring); never reads its verdict back.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The law and its stored certificate.
+    quick : bool, optional
+        Fewer samples in the numerical cross-check.
+
+    Returns
+    -------
+    dict
+        ``verified`` (bool), ``kind`` ("region" or "global"), ``certified_region`` (JSON),
+        ``method``, ``message`` and the details of the checks.
+    """
+    reg = law_region(law)
+    if reg is not None:
+        samp = sampled_vdot(problem, law, reg, n=1000 if quick else 4000)
+        rigorous = _rigorous_region(problem, law)
+        ok = bool(samp["negative"] and rigorous.get("verified"))
+        region_json = {k: np.asarray(v).tolist() for k, v in reg.items()}
+        region_json["kind"] = "quadratic sublevel set {δz'Pδz ≤ c} around z*_F"
+        return {"verified": ok, "kind": "region", "certified_region": region_json,
+                "rigorous": rigorous, "sampled": samp,
+                "method": (rigorous.get("method", "") + "; cross-check: V̇ on "
+                           f"{samp['n']} random points of the region (numpy)"),
+                "message": "" if ok else (rigorous.get("message") or
+                                          f"V̇/V reaches {samp['max_vdot_over_V']:.3g} ≥ 0 on a sample")}
+    cert = law.certificate or {}
+    if isinstance(cert, dict) and cert.get("kind") == "local":
+        again = feedback_local_stability(problem, law)  # recomputed from the law, not read back
+        ok = bool(again.get("exponential"))
+        return {"verified": ok, "kind": "local",
+                "certified_region": {"kind": "a neighbourhood of z*_F (local exponential stability "
+                                             "of (9); its size is not certified)"},
+                "method": ("the Jacobian of (9) at z*_F recomputed: tr J < 0 and det J > 0 in exact "
+                           "rationals (designkit.feedback.linearization.local_stability)"),
+                "local": again, "message": "" if ok else str(again.get("message", ""))}
+    if isinstance(cert, dict) and cert.get("region") == "global":
+        again = half_plane_gas_certificate(problem, law)
+        return {"verified": bool(again.get("ok")), "kind": "global",
+                "certified_region": {"kind": "global (the whole plane)"},
+                "method": "half-plane certificate recomputed: " + str(again.get("method", "")),
+                "steps": again.get("steps"), "message": "" if again.get("ok") else
+                str(again.get("message", "the half-plane certificate does not check"))}
+    return {"verified": False, "kind": "none", "certified_region": None, "method": "",
+            "message": "the law carries no region certificate (designkit.certificates.region) and no "
+                       "global one"}
+
+
+def _rigorous_region(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
+    """The certificates layer's re-verification of the region (interval arithmetic)."""
+    return {"verified": False, "method": "",
+            "message": "no rigorous re-verification of the region is available"}

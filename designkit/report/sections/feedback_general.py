@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
+from designkit.certificates.general import full_state, law_region
 from designkit.claims import timed_check
 from designkit.feedback.law import FeedbackLaw
 from designkit.report.context import ReportContext
-from designkit.report.sections.simulations_general import full_state, law_region
 from designkit.sections import SectionResult
 from designkit.simulation import simulate_feedback_batch
 from designkit.systems import Problem

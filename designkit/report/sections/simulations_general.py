@@ -18,16 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from designkit.certificates.general import full_state, law_region
 from designkit.certificates.local import coupled_local_stability
 from designkit.claims import timed_check
 from designkit.feedback.law import FeedbackLaw
 from designkit.report.context import ReportContext
 from designkit.sections import SectionResult
-from designkit.simulation import simulate_loop, z_from_reduced
+from designkit.simulation import simulate_loop
 from designkit.systems import Problem
 
-__all__ = ["section", "horizon", "initial_states", "law_region", "full_state", "draw_trajectories",
-           "N_STATES", "EPS_FRACTION", "DEFAULT_RADIUS", "CONVERGENCE_TOL"]
+__all__ = ["section", "horizon", "initial_states", "draw_trajectories", "N_STATES", "EPS_FRACTION",
+           "DEFAULT_RADIUS", "CONVERGENCE_TOL"]
 
 TITLE = "Simulations of the coupled loop (7) from the certified region"
 N_STATES = 8
@@ -36,73 +37,8 @@ DEFAULT_RADIUS = 0.5
 CONVERGENCE_TOL = 1e-3
 
 
-def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
-    """The law's certified quadratic region {δz'Pδz ≤ c} around z*_F, from its certificate, or None.
-
-    Parameters
-    ----------
-    law : FeedbackLaw
-        The law (its ``certificate``, as stored by the feedback design).
-
-    Returns
-    -------
-    dict or None
-        ``{"P": (2, 2) array, "c": float, "center": (2,) array}`` when the certificate describes
-        such a region with P ≻ 0 and c > 0; None otherwise.
-    """
-    cert = law.certificate or {}
-    reg = cert.get("certified_region") if isinstance(cert, dict) else None
-    if not isinstance(reg, dict):
-        return None
-    try:
-        P = np.array(reg["P"], float).reshape(2, 2)
-        c = float(reg.get("c", reg.get("level")))
-        center = np.array(reg.get("center", law.target), float).reshape(2)
-    except (KeyError, TypeError, ValueError):
-        return None
-    if not (np.all(np.isfinite(P)) and math.isfinite(c) and c > 0
-            and float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))) > 0):
-        return None
-    return {"P": 0.5 * (P + P.T), "c": c, "center": center}
 
 
-def full_state(problem: Problem, zF: np.ndarray) -> np.ndarray:
-    """z with z_F = ``zF`` (rows), on the invariant manifold when the problem has one.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem.
-    zF : (N, 2) array
-        The feedback coordinates.
-
-    Returns
-    -------
-    ndarray
-        (N, n) states: z* with z_F replaced, or the embedding z = φ(z_F) when the problem has
-        invariant relations.
-
-    Raises
-    ------
-    ValueError
-        When the problem has relations but no planar embedding whose states are z_F.
-    """
-    F = list(problem.feedback_indices)
-    s = problem.system
-    if not s.relations:
-        z = np.tile(problem.z_target, (zF.shape[0], 1))
-        z[:, F] = zF
-        return z
-    # the embedding z = φ(w) with the reduced state w = z_F (the feedback reads the model's states)
-    red, coords = problem.reduced, problem.coordinates
-    if red is None or coords is None or len(red.states) != 2:
-        raise ValueError("the problem has invariant relations but no planar embedding z = φ(z_F) to "
-                         "put z(0) on its manifold")
-    z = z_from_reduced(problem, zF)
-    if not np.allclose(z[:, F], zF, atol=1e-12):
-        raise ValueError("the feedback coordinates are not the embedded model's states: z(0) cannot be "
-                         "built from z_F(0)")
-    return z
 
 
 def initial_states(problem: Problem, law: FeedbackLaw, n: int = N_STATES) -> dict[str, Any]:
