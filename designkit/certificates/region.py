@@ -244,8 +244,24 @@ def _field_box(fs: FeedbackSubsystem, U: Interval, zx: Interval, zy: Interval) -
                                                             + float(bu[i])) + float(b[i]) for i in range(2)]
 
 
+def _lambda_min_lo(P: np.ndarray) -> float:
+    """A rigorous lower bound of λ_min(P) = (a + c)/2 − √(((a − c)/2)² + b²) (interval arithmetic)."""
+    a, b, c = (Interval.point(np.array(float(v))) for v in (P[0, 0], P[0, 1], P[1, 1]))
+    half = Interval.point(np.array(0.5))
+    lam = half * (a + c) - (((half * (a - c)).sqr() + b.sqr()).sqrt())
+    return float(lam.lo)
+
+
 def _V_interval(P: np.ndarray, X: Interval, Y: Interval) -> Interval:
-    return float(P[0, 0]) * X.sqr() + float(2.0 * P[0, 1]) * (X * Y) + float(P[1, 1]) * Y.sqr()
+    """V(X × Y) ⊂ naive enclosure, with the lower end raised to λ_min(P) · dist(0, box)² (rigorous)."""
+    V = float(P[0, 0]) * X.sqr() + float(2.0 * P[0, 1]) * (X * Y) + float(P[1, 1]) * Y.sqr()
+    lam = _lambda_min_lo(P)
+    if lam > 0:
+        d2 = X.abs().lo * X.abs().lo + Y.abs().lo * Y.abs().lo  # |δ|² ≥ d2 (round down below)
+        d2 = np.nextafter(np.nextafter(d2, -np.inf), -np.inf)
+        lower = np.nextafter(lam * np.maximum(d2, 0.0), -np.inf)
+        V = Interval(np.maximum(V.lo, lower), V.hi)
+    return V
 
 
 def _cell_tests(fs: FeedbackSubsystem, law: FeedbackLaw, P: np.ndarray, xlo: np.ndarray, xhi: np.ndarray,
@@ -325,7 +341,8 @@ def _choose_Q(fs: FeedbackSubsystem, law: FeedbackLaw, J: np.ndarray, radius: fl
               n_dir: int = 128, n_rad: int = 120) -> tuple[np.ndarray, dict[str, Any]]:
     """The weight Q = R(φ) diag(1, κ) R(φ)' whose Lyapunov P gives the largest sampled region.
 
-    For each (φ, κ) on a 12 × 13 grid (κ = 10^{−3…3}), P solves J'P + PJ = −Q (floats) and the
+    For each (φ, κ) on a 12 × 5 grid (κ = 10^{−1…1}: a well-conditioned Q keeps the mean-value
+    test (b) passable on coarse cells near the target), P solves J'P + PJ = −Q (floats) and the
     sampled level c(P) = min{V(δz) : V̇(δz) ≥ 0} over a polar sample of the disk of ``radius``
     gives the area π c/√det P of {V ≤ c}; the best Q is returned (the certified level comes from
     the cells afterwards, this is only the choice of V).
@@ -337,10 +354,10 @@ def _choose_Q(fs: FeedbackSubsystem, law: FeedbackLaw, J: np.ndarray, radius: fl
     zx, zy = fs.target[0] + dx, fs.target[1] + dy
     with np.errstate(all="ignore"):
         fx, fy = fs.field(zx, zy, law(zx, zy))
-    best: tuple[float, np.ndarray] = (-math.inf, np.eye(2))
+    best: tuple[float, np.ndarray, float] = (-math.inf, np.eye(2), math.inf)
     for phi in np.linspace(0, np.pi, 12, endpoint=False):
         R = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
-        for kappa in np.logspace(-3, 3, 13):
+        for kappa in np.logspace(-1, 1, 5):
             Q = R @ np.diag([1.0, kappa]) @ R.T
             Q = 0.5 * (Q + Q.T)
             P = solve_continuous_lyapunov(J.T, -Q)
@@ -356,8 +373,8 @@ def _choose_Q(fs: FeedbackSubsystem, law: FeedbackLaw, J: np.ndarray, radius: fl
             c = min(c, float(np.min(np.linalg.eigvalsh(P))) * radius**2)
             score = c / math.sqrt(np.linalg.det(P))
             if score > best[0]:
-                best = (score, Q)
-    return best[1], {"sampled_area_over_pi": best[0]}
+                best = (score, Q, c)
+    return best[1], {"sampled_area_over_pi": best[0], "sampled_level": best[2]}
 
 
 def _p_positive(P: np.ndarray) -> bool:
@@ -404,7 +421,7 @@ def _witness(fs: FeedbackSubsystem, law: FeedbackLaw, P: np.ndarray, boxes: tupl
 
 def certify_law_region(problem: Problem, law: FeedbackLaw, *, level: float | None = None,
                        radius: float = 32.0,
-                       n0: int = 32, max_depth: int = 10, max_cells: int = 200_000, batch: int = 4096
+                       n0: int = 32, max_depth: int = 12, max_cells: int = 200_000, batch: int = 4096
                        ) -> RegionCertificate:
     """Certify local exponential stability and a region of attraction of ``law`` for (9) (module docstring).
 
@@ -494,7 +511,10 @@ def certify_law_region(problem: Problem, law: FeedbackLaw, *, level: float | Non
     if not _p_positive(P):
         return result("failed", "the float P of J'P + PJ = −I is not positive definite", local=loc)
     ev = np.linalg.eigvalsh(P)
-    C = float(level) if level is not None else float(ev[0] * (radius * ell) ** 2)
+    # the searched level: the disk of ``radius`` ℓ, or 4× the sampled level (the ellipse twice as
+    # wide) when that is smaller — the cells then resolve the region where V̇ < 0 may hold
+    C = float(level) if level is not None else min(float(ev[0] * (radius * ell) ** 2),
+                                                   4.0 * float(q_info["sampled_level"]) * (1 + 1e-9))
     half_needed = math.sqrt(C * max(P[1, 1], P[0, 0]) / (P[0, 0] * P[1, 1] - P[0, 1] ** 2)) * (1 + 1e-9)
     H = 2.0 ** math.ceil(math.log2(half_needed))
     grid = {"x0": -H, "y0": -H, "h0": 2 * H / n0, "nx": n0, "ny": n0}
@@ -535,9 +555,14 @@ def certify_law_region(problem: Problem, law: FeedbackLaw, *, level: float | Non
         mask[order] = False
         fail_leaves, fail_vlo = fail_leaves[mask], fail_vlo[mask]
     c_fail = float(np.min(fail_vlo)) if len(fail_vlo) else math.inf
+    limiting = None
+    if len(fail_vlo):
+        k = int(np.argmin(fail_vlo))
+        bx = [float(v[0]) for v in _leaf_boxes(grid, fail_leaves[k:k + 1])]
+        limiting = {"cell_dz": bx, "level": int(fail_leaves[k, 0]), "inf_V": c_fail}
     details = {"cells_evaluated": int(n_eval), "searched_level": C, "radius_scale": radius, "scale": ell,
                "max_depth": max_depth, "n0": n0, "budget_exhausted": budget_hit,
-               "lambda_P": [float(v) for v in ev], "Q": Q.tolist()} | q_info
+               "lambda_P": [float(v) for v in ev], "Q": Q.tolist(), "limiting_cell": limiting} | q_info
     leaves = np.concatenate(done_leaves + [fail_leaves]) if done_leaves else fail_leaves
     methods = np.concatenate(done_methods + [np.full(len(fail_leaves), METHOD_NONE, dtype=np.int8)])
     if level is not None:

@@ -14,8 +14,10 @@ constraints, and the cost rewarding convergence
 T_h is set from the start's linearization: T_h = ``horizon``/σ₀ with σ₀ = −max Re λ(J₀) the decay
 rate of the starting law's Jacobian (``horizon`` = 8 by default), or T_h = 4 ``horizon`` r
 (r = ``problem.r``, 1/u_max unless the problem names it) when J₀ is not Hurwitz.  θ is boxed,
-|θᵢ| ≤ max(10, 3‖θ₀‖∞), which keeps the loop
-within RK4's stability region; the step h = T_h/(n_int K) is checked afterwards against h/4.
+|θᵢ| ≤ max(4, 1.5‖θ₀‖∞): the training reshapes the start but does not scale its gains much
+(higher gains saturate sooner, which shrinks the certified region — on the rotor a box of 13
+instead of 6.6 lowers J by 2 % and the certified area by a factor 5 — and stiffens the loop
+beyond RK4's stability region); the step h = T_h/(n_int K) is checked afterwards against h/4.
 
 The result is honest: ``failed`` keeps the start (with the reason) when IPOPT fails, when the cost
 does not decrease, or when the trained law loses the local exponential stability that the start
@@ -106,6 +108,7 @@ def synthesize_general(
     half_width: float = 2.0,
     theta_start: Any = None,
     max_iter: int = 60,
+    theta_bound: float | None = None,
     on_iteration: Callable[[int, float], None] | None = None,
 ) -> dict[str, Any]:
     """Optimize θ of the smooth bounded family for ``problem`` with IPOPT (module docstring).
@@ -132,6 +135,8 @@ def synthesize_general(
         θ₀ (default: :func:`~designkit.feedback.smooth_bounded.lqr_start`).
     max_iter : int
         IPOPT's iteration limit.
+    theta_bound : float or None
+        The box |θᵢ| ≤ bound (default max(4, 1.5‖θ₀‖∞)).
     on_iteration : callable (k, J) or None
         Progress callback.
 
@@ -180,7 +185,10 @@ def synthesize_general(
     xi = general_training_states(n_train, seed=seed, half_width=half_width)
     n = xi.shape[0]
     tx, ty = (float(v) for v in fs.target)
-    bound = max(10.0, 3.0 * max(abs(v) for v in th0))
+    bound = max(4.0, 1.5 * max(abs(v) for v in th0)) if theta_bound is None else float(theta_bound)
+    if not (math.isfinite(bound) and bound > max(abs(v) for v in th0)):
+        raise ValueError(f"theta_bound must be a finite number above ‖θ₀‖∞ = {max(abs(v) for v in th0):.6g}; "
+                         f"got {theta_bound!r}")
     xs = ca.SX.sym("x", 3)
     ts = ca.SX.sym("t0")
     th = ca.SX.sym("theta", len(names))
