@@ -1,4 +1,9 @@
-"""``designkit synthesize``: optimize the structured C² law with IPOPT, certify it, evaluate it."""
+"""``designkit synthesize``: optimize a bounded law with IPOPT, certify it, evaluate it.
+
+The drone (and any problem with its half-plane structure) gets the structured C² family and its
+GAS certificate; any other problem with a closed planar feedback subsystem gets the smooth
+bounded family from its LQR start and the region certificate of
+:func:`designkit.certificates.region.certify_law_region`."""
 
 from __future__ import annotations
 
@@ -38,15 +43,31 @@ def synthesize_cmd(
                                help="Evaluation integrator: auto (compiled simulator), numpy, scipy."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
-    """Synthesize a bounded C² stabilizing law for (9) (CasADi + IPOPT), check its GAS certificate,
-    evaluate it on the evaluation set against the baseline; exit 1 if the synthesis failed.
+    """Synthesize a bounded stabilizing law for (9) (CasADi + IPOPT), certify it, evaluate it on the
+    evaluation set against the baseline; exit 1 if the synthesis failed or nothing is certified.
+
+    The drone's structure (u* = u_max and the half-plane Lyapunov identity) gets the structured
+    C² family, its GAS certificate and the smooth-step baseline.  Any other problem with a closed
+    planar feedback subsystem gets the smooth bounded family (u_min ≤ u ≤ u_max by construction,
+    λ(z*) = u*) trained from its LQR start, the region certificate (local exponential stability
+    from the exact Jacobian, a sublevel set {δz'Pδz ≤ c} proved by interval cells) stored on the
+    law, and the LQR start as the baseline (evaluation states uniform in the training square).
 
     JSON keys: status, message, theta, theta_start, cost_start, cost, iterations, solve_time_s,
-    training, law, evaluation (null with --n-eval 0), out, certified (the GAS certificate).
+    training, law, evaluation (null with --n-eval 0), out, certified (the GAS or region
+    certificate), path (only when the problem has no half-plane structure: "general"), start
+    (only when general: the LQR start and why), local (only when general: the exact Jacobian test),
+    region (only when general: the certified region as data).
     """
     # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
+    import dataclasses
+
+    import numpy as np
+
     from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
+    from designkit.certificates.region import certify_law_region
     from designkit.feedback import save_law, smooth_step_law, synthesize
+    from designkit.feedback.smooth_bounded import smooth_bounded_law
 
     out = Path(out_file) if out_file else None
     with user_errors():
@@ -76,10 +97,24 @@ def synthesize_cmd(
                 prog.update(task, completed=min(k, max_iter), info=f"iter {k}  J = {J:.6g}")
 
             res = synthesize(prob, n_train=n_train, max_iter=max_iter, horizon=horizon, on_iteration=on_iter)
+            general = res.path == "general"
+            region = None
+            if general:
+                prog.update(task, description="certifying the region", info="")
+                region = certify_law_region(prob, res.law)
+                res = dataclasses.replace(res, law=dataclasses.replace(res.law, certificate=region.to_dict()))
             evals: list[dict[str, Any]] = []
             if n_eval > 0:
-                X = evaluation_states(prob, n=n_eval)
-                for law in (smooth_step_law(prob, k=3, w=0.3), res.law):
+                if general:
+                    tr = res.training
+                    X = (np.asarray(prob.feedback_target) + tr["scale"] * np.random.default_rng(0).uniform(
+                        -tr["half_width_scale"], tr["half_width_scale"], size=(n_eval, 2)))
+                    baseline = smooth_bounded_law(prob, res.theta_start, scale=tr["scale"])
+                    baseline = dataclasses.replace(baseline, name=f"LQR start ({baseline.name})")
+                else:
+                    X = evaluation_states(prob, n=n_eval)
+                    baseline = smooth_step_law(prob, k=3, w=0.3)
+                for law in (baseline, res.law):
                     prog.update(task, description=f"evaluating {law.name}", info="")
                     ev = evaluate_law(prob, law, X, horizon=eval_horizon,
                                       engine="scipy" if engine == "scipy" else "auto",
@@ -89,15 +124,21 @@ def synthesize_cmd(
             save_law(res.law, out)
     data = res.to_dict() | {"evaluation": evals, "out": None if out is None else str(out),
                             "certified": bool((res.law.certificate or {}).get("ok"))}
+    if region is not None:
+        data["region"] = region.certified_region()
     if json_out:
         print_json(data)
     else:
         console.print(f"[bold]synthesis[/]: {res.status} ({res.message}), {res.iterations} iterations, "
                       f"{res.solve_time_s:.1f} s; J: {res.cost_start:.6g} → {res.cost:.6g}")
         mark = "[green]checked[/]" if data["certified"] else "[red]NOT checked[/]"
-        console.print(f"GAS certificate: {mark} — {(res.law.certificate or {}).get('message', '')}")
+        what = "region certificate" if region is not None else "GAS certificate"
+        console.print(f"{what}: {mark} — {(res.law.certificate or {}).get('message', '')}")
+        if res.start is not None:
+            console.print(f"start: {res.start.get('message', '')}")
         if evals:
-            t = Table(title=f"evaluation: {n_eval} states in [−10r, 10r]², horizon {eval_horizon:g}, "
+            square = ("the training square" if region is not None else "[−10r, 10r]²")
+            t = Table(title=f"evaluation: {n_eval} states in {square}, horizon {eval_horizon:g}, "
                             "tol 0.05 r")
             for col in ("law", "reached", "median time", "max time", "engine"):
                 t.add_column(col)
@@ -108,7 +149,7 @@ def synthesize_cmd(
             console.print(t)
         if out is not None:
             console.print(f"law written to {out}")
-    if not res.ok:
+    if not res.ok or (region is not None and not data["certified"]):
         raise typer.Exit(code=1)
 
 
