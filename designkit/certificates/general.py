@@ -12,8 +12,9 @@ instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certif
    M* = A + u*B − KC is Hurwitz, by numpy eigenvalues and exactly (Routh–Hurwitz on the rationals
    of the double-precision entries);
 2. **law** — the feedback system (9) has a re-verified certificate at z*_F: the law's region
-   certificate (a sublevel set {δz'Pδz ≤ c} on which V̇ < 0, recomputed, not read back) or, for
-   a drone-like problem, the global half-plane certificate recomputed;
+   certificate (a sublevel set {δz'Pδz ≤ c} on which V̇ < 0, :mod:`designkit.certificates.region`;
+   the stated level is proved again from scratch, not read back) or, for a drone-like problem,
+   the global half-plane certificate recomputed (:func:`law_certificate_check`);
 3. **coupled loop** — (7) is locally stable at (z*, ẑ = z*) by its Jacobian
    (:func:`designkit.certificates.local.coupled_local_stability`): exponentially (every
    eigenvalue in Re < 0), or in the centre case asymptotically through the center manifold
@@ -26,12 +27,14 @@ computed), and the report's simulations from the law's region with ẑ(0) ≠ z(
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import numpy as np
 import sympy as sp
 
+from designkit.certificates.region import certify_law_region
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.linearization import local_stability as feedback_local_stability
@@ -41,7 +44,7 @@ from designkit.systems import Problem, StateAffineSystem
 
 __all__ = ["CERTIFIED_MEANS", "recheck_observer_record", "theorem2_applicability",
            "general_design_verdict", "hurwitz_exact", "law_region", "full_state", "sampled_vdot",
-           "law_certificate_check"]
+           "law_certificate_check", "with_region_certificate"]
 
 CERTIFIED_MEANS = (
     "design.certified (a problem other than the paper's drone) means: (1) the observer's P and K "
@@ -311,7 +314,7 @@ def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
     """
     cert = law.certificate or {}
     reg = cert.get("certified_region") if isinstance(cert, dict) else None
-    if not isinstance(reg, dict):
+    if not isinstance(reg, dict) or reg.get("status", cert.get("status", "certified")) != "certified":
         return None
     try:
         P = np.array(reg["P"], float).reshape(2, 2)
@@ -404,8 +407,48 @@ def sampled_vdot(problem: Problem, law: FeedbackLaw, region: dict[str, Any], n: 
     return {"max_vdot_over_V": ratio, "n": n, "negative": bool(ratio < 0)}
 
 
+def with_region_certificate(problem: Problem, law: FeedbackLaw) -> FeedbackLaw:
+    """The law with its region certificate for (9) attached (computed when it carries none).
+
+    A law whose ``certificate`` already states a certified region (a sublevel set or the global
+    half-plane argument) is returned unchanged; otherwise
+    :func:`designkit.certificates.region.certify_law_region` is run and its ``to_dict()`` stored
+    as the law's certificate (the feedback design's record, if any, kept under ``synthesis``).
+    Nothing stored is believed later: :func:`law_certificate_check` re-proves it.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+    law : FeedbackLaw
+        The law.
+
+    Returns
+    -------
+    FeedbackLaw
+        The law with ``certificate`` holding the region (status "certified", "failed" or
+        "not applicable", with the message).
+    """
+    cert = law.certificate if isinstance(law.certificate, dict) else {}
+    reg = cert.get("certified_region")
+    if (cert.get("status") == "certified" and isinstance(reg, dict)
+            and reg.get("kind") in ("sublevel set", "global")) or cert.get("region") == "global":
+        return law
+    region = certify_law_region(problem, law).to_dict()
+    if "synthesis" in cert:
+        region["synthesis"] = cert["synthesis"]
+    return dataclasses.replace(law, certificate=region)
+
+
 def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = False) -> dict[str, Any]:
-    """Re-verify the law's certificate for (9) (module docstring); never reads its verdict back.
+    """Re-verify the law's certificate for (9); never reads its verdict back.
+
+    * a sublevel set {δz'Pδz ≤ c}: the level c is proved again from scratch
+      (:func:`designkit.certificates.region.certify_law_region` with ``level=c``, its interval
+      cells, then its ``verify()``), the P found must equal the stated one, and V̇ is sampled on
+      random points of the region as an independent numerical cross-check;
+    * the global half-plane certificate: recomputed from the law's sympy view;
+    * anything else (no region, the centre case, a refused level): not verified, with the reason.
 
     Parameters
     ----------
@@ -419,45 +462,45 @@ def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = F
     Returns
     -------
     dict
-        ``verified`` (bool), ``kind`` ("region" or "global"), ``certified_region`` (JSON),
-        ``method``, ``message`` and the details of the checks.
+        ``verified`` (bool), ``kind`` ("sublevel set", "global" or "none"), ``certified_region``
+        (JSON), ``method``, ``message`` and the details of the checks.
     """
+    cert = law.certificate if isinstance(law.certificate, dict) else {}
     reg = law_region(law)
     if reg is not None:
+        again = certify_law_region(problem, law, level=float(reg["c"]))
+        ver = again.verify()
+        same_p = again.P is not None and bool(np.allclose(again.P, reg["P"], rtol=1e-9, atol=1e-12))
         samp = sampled_vdot(problem, law, reg, n=1000 if quick else 4000)
-        rigorous = _rigorous_region(problem, law)
-        ok = bool(samp["negative"] and rigorous.get("verified"))
-        region_json = {k: np.asarray(v).tolist() for k, v in reg.items()}
-        region_json["kind"] = "quadratic sublevel set {δz'Pδz ≤ c} around z*_F"
-        return {"verified": ok, "kind": "region", "certified_region": region_json,
-                "rigorous": rigorous, "sampled": samp,
-                "method": (rigorous.get("method", "") + "; cross-check: V̇ on "
+        ok = bool(again.status == "certified" and ver.verified and same_p and samp["negative"])
+        why = [] if ok else [m for m in (
+            "" if again.status == "certified" else f"the level does not re-prove: {again.message}",
+            "" if ver.verified else f"verify(): {ver.message}",
+            "" if same_p else "the recomputed P differs from the stated one",
+            "" if samp["negative"] else f"V̇/V reaches {samp['max_vdot_over_V']:.3g} ≥ 0 on a sample")
+            if m]
+        return {"verified": ok, "kind": "sublevel set", "certified_region": again.certified_region(),
+                "level": float(reg["c"]), "P": reg["P"].tolist(), "center": reg["center"].tolist(),
+                "reproved": {"status": again.status, "n_cells": int(len(again.leaves)),
+                             "verification": ver.to_dict()},
+                "sampled": samp,
+                "method": ("the stated level re-proved by interval cells (certify_law_region with the "
+                           "level given) and verify(); P recomputed and compared; cross-check: V̇ on "
                            f"{samp['n']} random points of the region (numpy)"),
-                "message": "" if ok else (rigorous.get("message") or
-                                          f"V̇/V reaches {samp['max_vdot_over_V']:.3g} ≥ 0 on a sample")}
-    cert = law.certificate or {}
-    if isinstance(cert, dict) and cert.get("kind") == "local":
-        again = feedback_local_stability(problem, law)  # recomputed from the law, not read back
-        ok = bool(again.get("exponential"))
-        return {"verified": ok, "kind": "local",
-                "certified_region": {"kind": "a neighbourhood of z*_F (local exponential stability "
-                                             "of (9); its size is not certified)"},
-                "method": ("the Jacobian of (9) at z*_F recomputed: tr J < 0 and det J > 0 in exact "
-                           "rationals (designkit.feedback.linearization.local_stability)"),
-                "local": again, "message": "" if ok else str(again.get("message", ""))}
-    if isinstance(cert, dict) and cert.get("region") == "global":
+                "message": "; ".join(why)}
+    reg_d = cert.get("certified_region") if isinstance(cert.get("certified_region"), dict) else {}
+    if cert.get("region") == "global" or reg_d.get("kind") == "global":
         again = half_plane_gas_certificate(problem, law)
         return {"verified": bool(again.get("ok")), "kind": "global",
-                "certified_region": {"kind": "global (the whole plane)"},
+                "certified_region": {"kind": "global",
+                                     "statement": "the whole plane (half-plane Lyapunov/LaSalle argument)"},
                 "method": "half-plane certificate recomputed: " + str(again.get("method", "")),
                 "steps": again.get("steps"), "message": "" if again.get("ok") else
                 str(again.get("message", "the half-plane certificate does not check"))}
-    return {"verified": False, "kind": "none", "certified_region": None, "method": "",
-            "message": "the law carries no region certificate (designkit.certificates.region) and no "
-                       "global one"}
-
-
-def _rigorous_region(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
-    """The certificates layer's re-verification of the region (interval arithmetic)."""
-    return {"verified": False, "method": "",
-            "message": "no rigorous re-verification of the region is available"}
+    loc = feedback_local_stability(problem, law)
+    return {"verified": False, "kind": "none", "certified_region": None, "local": loc,
+            "method": "", "message": (
+                "no certified region for (9): " + str(cert.get("message") or "the law carries no region "
+                                                    "certificate") + (
+                    "" if not loc.get("exponential") else
+                    " (the Jacobian test alone gives local exponential stability, no region)"))}

@@ -38,7 +38,11 @@ import numpy as np
 
 import designkit
 import proofs
-from designkit.certificates.general import general_design_verdict, theorem2_applicability
+from designkit.certificates.general import (
+    general_design_verdict,
+    theorem2_applicability,
+    with_region_certificate,
+)
 from designkit.claims import ClaimResult
 from designkit.observers.design import ObserverDesign, design_observer
 from designkit.report.context import ReportContext
@@ -703,6 +707,8 @@ def build_report(
 
     if designed:
         obs_design = design_observer(prob)
+        if the_law is not None:  # the law's region for (9), proved here and re-proved by a section
+            the_law = with_region_certificate(prob, the_law)
     timings: dict[str, float] = {"inputs": time.perf_counter() - t0}
     hooks.done("inputs", "ok", timings["inputs"])
 

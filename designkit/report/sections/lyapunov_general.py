@@ -1,12 +1,13 @@
 """Report section ``"lyapunov"`` for a problem other than the drone: the law's certificate, re-verified.
 
-The feedback system (9) of a designed law carries a certificate from the feedback design: a
-region of attraction {V = δz'Pδz ≤ c} on which V̇ < 0 (the certificates layer's region
-certificate), the local exponential stability of (9) at z*_F (its Jacobian; no region size),
-or, for a drone-like problem, the global half-plane certificate.  It is not read
-back: the region is re-verified by the certificates layer from its public data and, as an
-independent numerical cross-check, V̇ is evaluated on random samples of the region; the
-half-plane certificate and the Jacobian test are recomputed from the law.
+The feedback system (9) of a designed law carries a certificate: a region of attraction
+{V = δz'Pδz ≤ c} on which V̇ < 0 (:mod:`designkit.certificates.region`, computed by the feedback
+design or by the report's inputs step), or, for a drone-like problem, the global half-plane
+certificate.  It is not read back: :func:`designkit.certificates.general.law_certificate_check`
+proves the stated level again from scratch (interval cells, then ``verify()``), compares the
+recomputed P with the stated one and, as an independent numerical cross-check, samples V̇ on
+the region; the half-plane certificate is recomputed from the law's sympy view.  A law without a
+certified region (e.g. the centre case at an input bound) is reported as such, with the reason.
 """
 
 from __future__ import annotations
@@ -40,8 +41,8 @@ def section(ctx: ReportContext) -> SectionResult:
     Returns
     -------
     SectionResult
-        Key ``"lyapunov"``; ``"ok"`` when the certificate re-verifies, ``"not built"`` when the law
-        has none, ``"failed"`` otherwise.
+        Key ``"lyapunov"``; ``"ok"`` when the certificate re-verifies, ``"failed"`` (with the
+        reason: none, a level that does not re-prove, the centre case) otherwise.
     """
     problem, law = ctx.problem, ctx.law
     try:
@@ -58,7 +59,7 @@ def section(ctx: ReportContext) -> SectionResult:
             "The feedback system (9) with this law is asymptotically stable at z*_F with the certified "
             "region: V̇ < 0 on {0 < V ≤ c} (or globally, for the half-plane certificate), re-verified",
             chk.get("method") or "no certificate", "3.2", body)
-        status = "ok" if chk["verified"] else ("not built" if chk["kind"] == "none" else "failed")
+        status = "ok" if chk["verified"] else "failed"
         return SectionResult(key="lyapunov", title=TITLE, data=chk, claims=[claim], status=status,
                              message=chk.get("message", ""),
                              text=(f"Certificate kind: {chk['kind']}; "
