@@ -167,11 +167,19 @@ def _designed_observer(prob: Any, json_out: bool) -> None:
 @certify_app.command("local")
 def local(
     law: str = typer.Option(None, "--law", help=LAW_HELP),
-    alpha: float = typer.Option(1.0, "--alpha", help="Observer gain parameter α > 0."),
+    alpha: float = typer.Option(None, "--alpha", help="The drone's observer parameter α > 0 of "
+                                "K' = (α, 2, 0) (default 1); other problems use the gain designed "
+                                "by LMI."),
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
 ) -> None:
     """Jacobian of (8) at P*: ε-block eigenvalues, ẑ-block ±i u_max, the conclusion of Section 3.1.
+
+    For a problem other than the drone: the coupled loop (7) at (z*, ẑ = z*) with the observer
+    gain designed by LMI (:func:`designkit.certificates.local.coupled_local_stability`; exit 1
+    when no observer exists or the loop is not shown stable); the JSON has the keys of
+    :meth:`~designkit.certificates.local.CoupledLocalResult.to_dict` and ``law``, ``law_source``,
+    ``K``.  For the drone:
 
     JSON keys: law, law_source, alpha, status, message, jacobian, coupling_block_zero, eps_block,
     eps_charpoly, eps_hurwitz, hurwitz_determinants, eps_eigenvalues, zhat_block, zhat_eigenvalues,
@@ -180,11 +188,18 @@ def local(
     target_P_star, conclusion, duration_s, verified, verification.
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
-    from designkit.certificates.local import local_stability
+    from designkit.certificates.local import coupled_local_stability, local_stability
 
     with user_errors():
         check_number("--alpha", alpha, positive=True, maximum=ALPHA_MAX)
         prob, lw, src = resolve_inputs(problem, law)
+        if prob.name != "drone":
+            if alpha is not None:
+                raise ValueError("--alpha applies to the drone's gain family K' = (α, 2, 0); "
+                                 f"{prob.name!r} uses the gain designed by LMI")
+            _designed_local(prob, lw, src, json_out, coupled_local_stability)
+            return
+        alpha = 1.0 if alpha is None else alpha
         res = local_stability(prob, lw, alpha=alpha)
     d = res.to_dict()
     d["law_source"] = src
@@ -206,6 +221,34 @@ def local(
         raise typer.Exit(code=1)
 
 
+def _designed_local(prob: Any, lw: Any, src: str, json_out: bool, coupled_local_stability: Any) -> None:
+    """``certify local`` for a problem other than the drone: (7) with the designed gain."""
+    d = observers.design_observer(prob)
+    if d.status != "certified":
+        console.print(f"[bold red]no observer[/] for {prob.name}: {d.message}")
+        raise typer.Exit(code=1)
+    res = coupled_local_stability(prob, lw, d.K)
+    out = res.to_dict() | {"law": lw.name, "law_source": src, "K": d.K.tolist()}
+    if json_out:
+        print_json(out)
+    else:
+        t = Table(title=f"Local stability of (7) at (z*, ẑ = z*), {prob.name}, law: {lw.name}, "
+                        f"designed K = {np.round(d.K.ravel(), 6).tolist()}")
+        t.add_column("block")
+        t.add_column("eigenvalues")
+        t.add_column("Hurwitz (exact)")
+        for name, b in res.blocks.items():
+            if isinstance(b, dict):
+                t.add_row(name, ", ".join(f"{a:.4g}{c:+.4g}i" for a, c in b["eigenvalues"]),
+                          str(b["hurwitz_exact"]))
+        console.print(t)
+        console.print(res.message)
+        console.print("independent check: " + ("yes" if out["verified"] else
+                                               f"NO: {out['verification']['message']}"))
+    if res.status != "ok" or not out["verified"]:
+        raise typer.Exit(code=1)
+
+
 @certify_app.command("lyapunov")
 def lyapunov(
     law: str = typer.Option(None, "--law", help=LAW_HELP),
@@ -217,11 +260,16 @@ def lyapunov(
 ) -> None:
     """Strict Lyapunov function on an annulus: V, levels, m, G (SOS, or interval cells).
 
+    For a problem other than the drone: the law's region certificate for (9) (computed when the
+    law carries none, then re-proved from scratch:
+    :func:`designkit.certificates.general.law_certificate_check`); the JSON has its keys and
+    ``law``, ``law_source``.  For the drone:
+
     JSON keys: V, levels, m, G, status, message, method, degree, rho_in, warm_start, solves,
     fallbacks, solve_time_s, law, law_source, verified, verification.
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
-    from designkit.certificates.lyapunov import certify_lyapunov, lyapunov_summary
+    from designkit.certificates import general, lyapunov
 
     with user_errors():
         if degree not in (2, 4, 6, 8):
@@ -231,10 +279,25 @@ def lyapunov(
         if rho_in is not None and rho_max is not None and not rho_in < rho_max:
             raise ValueError(f"--rho-in must be < --rho-max; got {rho_in} and {rho_max}")
         prob, lw, src = resolve_inputs(problem, law)
+        if prob.name != "drone":
+            with console.status("certifying the law's region", spinner="dots") if not json_out \
+                    else nullcontext():
+                chk = general.law_certificate_check(prob, general.with_region_certificate(prob, lw))
+            out = {k: v for k, v in chk.items() if k != "steps"} | {"law": lw.name, "law_source": src}
+            if json_out:
+                print_json(out)
+            else:
+                console.print(f"{prob.name}, law {lw.name}: certificate kind {chk['kind']}")
+                console.print(str((chk.get("certified_region") or {}).get("statement", "")))
+                console.print(("[green]re-verified[/]: " + chk["method"]) if chk["verified"]
+                              else f"[red]not verified[/]: {chk['message']}")
+            if not chk["verified"]:
+                raise typer.Exit(code=1)
+            return
         kw = {k: v for k, v in (("rho_in", rho_in), ("rho_max", rho_max)) if v is not None}
         with console.status("certifying", spinner="dots") if not json_out else nullcontext():
-            cert = certify_lyapunov(prob, lw, degree=degree, **kw)
-        out = lyapunov_summary(cert)
+            cert = lyapunov.certify_lyapunov(prob, lw, degree=degree, **kw)
+        out = lyapunov.lyapunov_summary(cert)
     out["law_source"] = src
     if json_out:
         print_json(out)

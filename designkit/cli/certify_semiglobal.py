@@ -7,6 +7,7 @@ from contextlib import nullcontext
 import typer
 from rich.table import Table
 
+from designkit import observers
 from designkit.cli.common import (
     PROBLEM_HELP,
     check_number,
@@ -38,7 +39,10 @@ def semiglobal(
 
     Two proofs: the dissipation bound (identity (10) + band crossing, ``alpha_0``, with its own
     W, ``levels`` and ``guarantee``) and the paper's Lemma 1 chain (``alpha_0_paper``; R, τ, m, G,
-    dist are its ingredients).  Exit 1 unless both certificates verify.
+    dist are its ingredients).  Exit 1 unless both certificates verify.  For a problem other than
+    the drone the observer is a designed fixed gain and α₀ does not apply: the reason is printed
+    (JSON: status "not applicable", message, verified false, law, law_source) and the exit status
+    is 1.
 
     JSON keys: alpha_0, alpha_0_paper, psi, level, levels, m, G, R, dist, tau, V, guarantee,
     ingredients (method and tolerance of each number), status, message, law, law_source, verified,
@@ -46,7 +50,7 @@ def semiglobal(
     dissipation (phi, bands, kappa_max, …), improvement (alpha_0_paper / alpha_0).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
-    from designkit.certificates import dissipation, semiglobal
+    from designkit.certificates import dissipation, general, semiglobal
 
     with user_errors():
         check_number("--psi", psi, positive=True)
@@ -57,6 +61,16 @@ def semiglobal(
         if outer_level is not None and not outer_level > level:
             raise ValueError(f"--outer-level must be > --level; got {outer_level} and {level}")
         prob, lw, src = resolve_inputs(problem, law)
+        if prob.name != "drone":
+            d = observers.design_observer(prob)
+            obs = None if d.K is None else observers.ConstantGainObserver.fixed(prob.system, d.K)
+            app_ = general.theorem2_applicability(prob, obs)
+            if json_out:
+                print_json({"status": "not applicable", "message": app_["reason"], "verified": False,
+                            "law": lw.name, "law_source": src})
+            else:
+                console.print(f"{prob.name}: Theorem 2's α₀ is {app_['reason']}")
+            raise typer.Exit(code=1)
         with console.status("certifying the strict Lyapunov functions by interval cells",
                             spinner="dots") if not json_out else nullcontext():
             sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level,
