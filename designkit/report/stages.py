@@ -199,6 +199,10 @@ def run_stage(stage: Stage, ctx: ReportContext) -> StageRun:
         something else than a SectionResult), the wall-clock time and the traceback, if any.
     """
     t0 = time.perf_counter()
+    replaced = switching.replaced_reason(ctx.problem, stage.key)  # the switching design's problems
+    if replaced:
+        return StageRun(stage, SectionResult(key=stage.key, title=stage.title, status="not applicable",
+                                             message=replaced), time.perf_counter() - t0)
     missing = [n for n in stage.needs if getattr(ctx, n, None) is None]
     if missing:
         why = "; ".join(f"needs the {n} from the {INPUT_STEPS.get(n, n)}, which has no solution: "

@@ -34,11 +34,51 @@ from designkit.simulation.switching import (
     is_norm_output_problem,
     switching_study,
 )
+from designkit.systems import Problem
 
-__all__ = ["section", "draw_switching_figures"]
+__all__ = ["section", "draw_switching_figures", "replaced_reason", "REPLACES"]
 
 KEY = "switching"
 TITLE = "Stabilization at an unobservable target by switching"
+
+#: the stages of the constant-gain design (Theorem 2's chain) that do not apply where this
+#: section's switching design is the design: a target that is unobservable at its own input.
+REPLACES: dict[str, str] = {
+    "feedback": "the stabilizing input is the switching design's u₂ = −K x̂, not a law of (9) on ẑ",
+    "observer": "the observer is the input-affine L(u) = K₀ + uK₁ (certified in the switching section), "
+                "not a constant gain K",
+    "local_stability": "the loop is hybrid (phases, resets): there is no Jacobian of (7) at the target",
+    "lyapunov": "no Lyapunov function of (9) is used: the stabilization phase's u₂ = −K x̂ is linear",
+    "semiglobal": "Theorem 2 needs an observable target (for the oscillator det 𝒪(u) = u² vanishes at "
+                  "u* = 0)",
+    "simulations": "the paper's Figure 2 is the drone's; the switching section simulates this problem",
+}
+
+
+def replaced_reason(problem: Problem, key: str) -> str:
+    """Why the stage ``key`` is not applicable to ``problem``, or "" when it applies.
+
+    For a norm-output problem (:func:`~designkit.simulation.switching.is_norm_output_problem`)
+    the switching design is the design, and the constant-gain stages of :data:`REPLACES` say why
+    they do not apply.
+
+    Parameters
+    ----------
+    problem : Problem
+        The report's problem.
+    key : str
+        A stage key.
+
+    Returns
+    -------
+    str
+        The reason (empty when the stage applies).
+    """
+    if key not in REPLACES or not is_norm_output_problem(problem):
+        return ""
+    return (f"not applicable: the target of {problem.name!r} is unobservable at its input u* = 0 (y = |x|²/2 "
+            "does not see the direction of x when u = 0) and the design is the switching design (section "
+            f"'switching'): {REPLACES[key]}")
 
 
 def draw_switching_figures(study: SwitchingStudy, n_plane_cycles: int = 20,
