@@ -253,3 +253,26 @@ def test_cli_simulate_switching_json_phases_and_errors() -> None:
         assert r2.exit_code == 2, (bad, r2.output)
     r3 = runner.invoke(app, ["simulate", "--problem", "drone", "--observer", "switching"])
     assert r3.exit_code == 2 and "norm output" in r3.output
+
+
+def test_report_section_certified_and_observed_and_not_applicable() -> None:
+    from types import SimpleNamespace
+
+    from designkit.problems import drone
+    from designkit.report.sections import switching as sec
+
+    p = oscillator()
+    res = sec.section(SimpleNamespace(problem=p, quick=True))
+    assert res.status == "ok"
+    ids = {c.id: c for c in res.claims}
+    assert ids["observer_dissipative_every_u"].status == "PASS"
+    assert ids["observer_dissipative_every_u"].margin == math.inf  # exact
+    assert ids["switching_observed_authors_state"].statement.startswith("OBSERVED")
+    assert "Theorem 2" in res.data["not_claimed"]
+    assert set(res.figures) == {"plane", "error", "envelope"}
+    # the drone: this section does not apply, and it replaces no stage of the drone's report
+    d = drone()
+    assert sec.section(SimpleNamespace(problem=d, quick=True)).status == "not applicable"
+    assert all(sec.replaced_reason(d, k) == "" for k in sec.REPLACES)
+    assert all(sec.replaced_reason(p, k).startswith("not applicable") for k in sec.REPLACES)
+    assert sec.replaced_reason(p, "switching") == "" and sec.replaced_reason(p, "problem") == ""
