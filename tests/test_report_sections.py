@@ -92,11 +92,13 @@ def test_context_rejects_mismatched_inputs() -> None:
         ReportContext.paper(p, maillot_law(drone(2.0)), 1.0)
 
 
-def test_stages_are_the_ten_sections_in_order_imported_statically() -> None:
+def test_stages_are_the_eleven_sections_in_order_imported_statically() -> None:
     keys = [s.key for s in STAGES]
     assert keys == ["problem", "embedding", "observability", "feedback", "observer",
-                    "local_stability", "lyapunov", "semiglobal", "simulations", "kalman_comparison"]
+                    "local_stability", "lyapunov", "semiglobal", "simulations", "kalman_comparison",
+                    "switching"]
     assert "kalman_comparison" not in REQUIRED_SECTIONS
+    assert "switching" in REQUIRED_SECTIONS  # its claims are what the oscillator's report claims
     for s in STAGES:
         # each stage runs the function named section of its own module: no string lookup
         assert s.section.__name__ == "section"
