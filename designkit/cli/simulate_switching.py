@@ -9,6 +9,7 @@ import numpy as np
 from rich.table import Table
 
 from designkit.cli.common import console, print_json
+from designkit.simulation.switching import SwitchingDesign, is_norm_output_problem, simulate_switching
 
 __all__ = ["parse_gain", "run_switching"]
 
@@ -72,9 +73,6 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
     ValueError
         If the problem is not a norm-output problem, or a parameter or state is out of range.
     """
-    # lazy: the simulator imports numba, off `designkit --help`
-    from designkit.simulation.switching import SwitchingDesign, is_norm_output_problem, simulate_switching
-
     if not is_norm_output_problem(prob):
         raise ValueError(f"--observer switching needs a planar plant with the norm output y = |x|²/2 "
                          f"embedded as z = (x₁, x₂, y) (the 'oscillator'); {prob.name!r} is not one")
