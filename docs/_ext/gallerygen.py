@@ -35,6 +35,8 @@ QUICK_ARGS: dict[str, list[str]] = {
     "rotor_switched_kalman.py": ["--n", "40"],
     "drone_kalman.py": ["--n", "24", "--t-final", "100"],
     "custom_system_kalman.py": ["--n", "16", "--theta", "0.5"],
+    # issue 15 (switching at an unobservable target): 200 cycles, 64 random states, 60 elsewhere
+    "oscillator_switching.py": ["--quick"],
 }
 
 HEADER = """\
