@@ -23,7 +23,7 @@ __all__ = ["ALPHA_MAX", "NUMBER_MAX", "console", "err_console", "to_jsonable", "
 console = Console()
 err_console = Console(stderr=True)
 
-PROBLEM_HELP = "Built-in problem name ('drone') or path of a TOML problem file."
+PROBLEM_HELP = "Built-in problem name ('drone', 'rotor', 'oscillator') or path of a TOML problem file."
 
 
 def resolve_inputs(problem: str, law: str | None = None, *, u_max: float | None = None,
