@@ -59,6 +59,7 @@ from designkit.report.inputs import (
 from designkit.report.jsonout import canonical, dumps, versions
 from designkit.report.mathml import math_block, to_mathml
 from designkit.report.render import render_html
+from designkit.report.sections import switching
 from designkit.report.sections.embedding import is_drone
 from designkit.report.sections.observer_design import observer_record
 from designkit.report.stages import (
@@ -789,7 +790,10 @@ def build_report(
             st = next(s for s in sections if s.key == key)
             reasons.append(f"required section {key}: {st.status}")
 
-    if designed:
+    sw = next((s for s in sections if s.key == "switching" and s.status == "ok"), None)
+    if sw is not None:  # the switching design is this problem's design (section 'switching')
+        design = switching.design_block(sw.data, sw.claims)
+    elif designed:
         design = designed_design_block(ctx, sections, merged)
     else:
         design = paper_design_fields(design_block(sections), ctx, sections, merged)

@@ -263,3 +263,41 @@ def section(ctx: ReportContext) -> SectionResult:
               "only): the state and the estimate decrease along the cycles, slowly — the upper envelope "
               "of V is better described by a power law than by an exponential. The paper's Theorem 2 "
               "is not claimed."))
+
+
+def design_block(data: dict[str, Any], claims: list[ClaimResult]) -> dict[str, Any]:
+    """``certificate.json``'s ``design`` when the switching design is the design (section ran).
+
+    The design is *not* certified: only the observer's dissipativity is (exactly, for every u);
+    the loop's convergence is observed in simulation, and no theorem of the paper applies.
+
+    Parameters
+    ----------
+    data : dict
+        The switching section's data.
+    claims : list of ClaimResult
+        Its claims.
+
+    Returns
+    -------
+    dict
+        ``certified`` (False), ``kind`` (``"switching"``), ``message``, ``certified_parts``,
+        ``observed``, ``not_claimed``, ``claims`` (id and status).
+    """
+    st = {c.id: c.status for c in claims}
+    dis = st.get("observer_dissipative_every_u") == "PASS"
+    obs = [k for k in data.get("observed", []) if st.get(k) == "PASS"]
+    return {
+        "certified": False,
+        "kind": "switching",
+        "design": data.get("design"),
+        "message": ("the switching design (Brivadis & Sacchelli): the observer's dissipativity for every u "
+                    + ("is certified exactly" if dis else "is NOT certified")
+                    + f"; the loop's convergence is only observed in simulation ({len(obs)} of "
+                    f"{len(data.get('observed', []))} observed claims hold), not certified — no theorem here "
+                    "applies (Theorem 2 needs an observable target)"),
+        "certified_parts": ["observer_dissipative_every_u"] if dis else [],
+        "observed": list(data.get("observed", [])),
+        "not_claimed": data.get("not_claimed", ""),
+        "claims": [{"id": c.id, "status": c.status} for c in claims],
+    }
