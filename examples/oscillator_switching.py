@@ -16,8 +16,9 @@ Prints (JSON) and draws (OUTDIR/oscillator_*.png):
    observation input u₁ but propagates the error with u₂, so its x = x̂ − ε is not the plant),
    integrated by scipy, against the plant driven by the applied input (designkit's loop);
 3. the same design, not re-tuned, on other problems with an unobservable target: a damped
-   oscillator, a faster one (ω = 2), an input along (1, 1), an anti-damped one (no dissipative
-   gain of this form: the exact check says so), from the authors' state.
+   oscillator, a faster one (ω = 2, also ``examples/oscillator_fast.toml``), an input along (1, 1)
+   (``examples/oscillator_tilted_input.toml``), an anti-damped one (no dissipative gain of this
+   form: the exact check says so), from the authors' state.
 """
 
 from __future__ import annotations

@@ -276,3 +276,20 @@ def test_report_section_certified_and_observed_and_not_applicable() -> None:
     assert all(sec.replaced_reason(d, k) == "" for k in sec.REPLACES)
     assert all(sec.replaced_reason(p, k).startswith("not applicable") for k in sec.REPLACES)
     assert sec.replaced_reason(p, "switching") == "" and sec.replaced_reason(p, "problem") == ""
+
+
+@pytest.mark.parametrize("stem, A, B", [
+    ("oscillator_fast", [[0.0, 2.0], [-2.0, 0.0]], [0.0, 1.0]),
+    ("oscillator_tilted_input", [[0.0, 1.0], [-1.0, 0.0]], [1.0, 1.0]),
+])
+def test_problem_files_of_the_other_problems_are_the_derived_ones(stem: str, A, B) -> None:
+    from pathlib import Path
+
+    p = load_problem(str(Path(__file__).resolve().parents[1] / "examples" / f"{stem}.toml"))
+    q = norm_output_problem(A, B)  # derived by embed_coordinates, not typed in
+    for k in ("A", "B", "b", "b_u", "C"):
+        np.testing.assert_array_equal(getattr(p.system, k), getattr(q.system, k))
+    d = SwitchingDesign.authors(p)
+    assert d.observer.dissipativity().holds
+    Bv = np.array(B)
+    assert d.T == pytest.approx(math.sqrt(2.0) / np.linalg.norm(Bv)) and np.allclose(d.K, 2 * Bv)
