@@ -358,3 +358,18 @@ def test_report_section_rotor_quick(ro):
     assert rows["switched Kalman-like"]["converged"] == rows["switched Kalman-like"]["n"] == 40
     assert sec.claims == []
     json.dumps(sec.data)
+
+
+def test_closed_loop_with_a_kalman_observer(ro, law):
+    """A ClosedLoop carries a Kalman-like observer to the simulator; it has no constant gain."""
+    from designkit.observers import ClosedLoop
+    from designkit.simulation import simulate_loop
+
+    obs = KalmanLikeObserver(ro.system, theta=1.0)
+    loop = ClosedLoop(ro, law, obs, 1.0)
+    with pytest.raises(TypeError, match="kalman"):
+        _ = loop.K
+    a = simulate_loop(loop, [[-1.0, 0.0]], [[-1.5, 0.5]], 10.0, engine="numpy", stop_on_target=False)
+    b = simulate_batch(ro, law, None, [[-1.0, 0.0]], [[-1.5, 0.5]], 10.0, observer=obs, engine="numpy",
+                       stop_on_target=False)
+    assert np.array_equal(a.final_z, b.final_z) and np.array_equal(a.final_S, b.final_S)
