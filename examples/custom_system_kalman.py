@@ -26,6 +26,7 @@ from pathlib import Path
 
 import sympy as sp
 
+import designkit
 from designkit.analysis.observer_comparison import comparison_table, drone_comparison
 from designkit.observers.kalman_identity import kalman_identity
 from designkit.report.inputs import resolve_law, resolve_problem
@@ -38,9 +39,12 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--theta", default="0.5,2")
     ap.add_argument("--t-final", type=float, default=200.0)
+    ap.add_argument("--problem", default=None, help="the problem file (default: examples/custom_system.toml)")
     args = ap.parse_args()
-    path = Path(__file__).with_name("custom_system.toml")
-    prob = resolve_problem(str(path))
+    # the repository's examples/ (found from the package, so that it works from any directory)
+    repo = Path(designkit.__file__).resolve().parents[1]
+    path = args.problem or str(repo / "examples" / "custom_system.toml")
+    prob = resolve_problem(path)
     law, _ = resolve_law(None, prob)
     ident = kalman_identity(prob)
     es = exact_system(prob)
