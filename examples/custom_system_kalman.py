@@ -5,7 +5,7 @@ unobservable Jordan block of (C, A) at u = 0), so the Kalman-like observer (K1)�
 observer here, with the recommended law on (ẑ₂, ẑ₄) = (x̃, ỹ).  The script says what is
 *certified* and what is only *observed*:
 
-* certified (exact): the identity (K3) d/dt(ε'Sε) = −θ ε'Sε − |Cε|² for this system's matrices
+* certified (exact): the identity (K3) d/dt(ε'Sε) = −θ ε'Sε − ‖Cε‖² for this system's matrices
   and every input (sympy), and the frozen pair (C, A + u*B) observable at the target's u* = 1
   (det of the observability matrix ≠ 0, exact);
 * observed (simulation): convergence from N draws (the disc of radius 5r around the target for

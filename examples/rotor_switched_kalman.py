@@ -7,7 +7,7 @@ stays ≥ g_min = 5e-4; the Kalman-like observer θ = 1, S(0) = I throughout.
 
 Prints the authors' run (x(0) = (−10, 0), x̂(0) = (−15, 5), t ≤ 50) for the unbounded input and
 within [−2, 2], writes the three figures of each (trajectory with switches, λ_min and the phases,
-|x|² and |ε|²), and runs N random initial states (z(0) ∈ [−10, 10]², ẑ(0) − z(0) ∈ [−5, 5]²)
+‖x‖² and ‖ε‖²), and runs N random initial states (z(0) ∈ [−10, 10]², ẑ(0) − z(0) ∈ [−5, 5]²)
 against the Kalman-like observer without switching and the constant gain designed by LMI.
 
     python examples/rotor_switched_kalman.py [--n 1000] [--out-dir .]
