@@ -304,6 +304,8 @@ def simulate_cmd(
         t.add_row("time to target", "not reached" if ttt is None else f"{ttt:.6g}")
         t.add_row("sign changes of u", str(d_["n_sign_changes"]))
         t.add_row("accepted steps", f"{d_['n_accepted']} ({tr.method})")
+        if tr.S is not None:
+            t.add_row("min λ_min(S)", f"{float(np.min(np.linalg.eigvalsh(tr.S)[:, 0])):.4g}")
         if tr.x is not None:
             t.add_row("final (x, y, θ)", fmt([tr.x[-1], tr.y[-1], tr.theta[-1]]))
         console.print(t)
