@@ -1,8 +1,8 @@
 """Stabilization at an unobservable target by switching (Brivadis & Sacchelli), on the oscillator.
 
-ẋ = J x + (0, 1) u, y = |x|²/2, embedded as z = (x₁, x₂, y); the target x = 0 (u = 0) is
-unobservable (det 𝒪 = u²).  The design: the observer gain L(u) = (0, u, α), α = 1 (|ε| never
-increases, certified exactly), T = √2, observation input u₁ = (|x| + |x̂|)/√2, stabilization input
+ẋ = J x + (0, 1) u, y = ‖x‖²/2, embedded as z = (x₁, x₂, y); the target x = 0 (u = 0) is
+unobservable (det 𝒪 = u²).  The design: the observer gain L(u) = (0, u, α), α = 1 (‖ε‖ never
+increases, certified exactly), T = √2, observation input u₁ = (‖x‖ + ‖x̂‖)/√2, stabilization input
 u₂ = −K x̂ with K = (0, 2), ẑ₃ reset to y at each observation phase.
 
     python examples/oscillator_switching.py [OUTDIR] [--cycles 1000] [--random 256] [--quick]
@@ -11,7 +11,7 @@ Prints (JSON) and draws (OUTDIR/oscillator_*.png):
 
 1. the study of :func:`designkit.simulation.switching.switching_study`: the authors' state
    x(0) = (1, 0), x̂(0) = (√2/2, √2/2) over 1000 cycles with the fitted decay of the upper
-   envelope of |x|² + |x̂|², and a random set (x(0), x̂(0) uniform in the unit disc);
+   envelope of ‖x‖² + ‖x̂‖², and a random set (x(0), x̂(0) uniform in the unit disc);
 2. the authors' published script as it is written (its stabilization phase corrects x̂ with the
    observation input u₁ but propagates the error with u₂, so its x = x̂ − ε is not the plant),
    integrated by scipy, against the plant driven by the applied input (designkit's loop);
@@ -50,7 +50,7 @@ def authors_script(n_cycles: int, faithful: bool, T: float = math.sqrt(2.0), K=(
 
     ``faithful``: the stabilization phase corrects x̂ with u₁ (as published); otherwise with the
     applied u₂ (then x = x̂ − ε is the plant driven by u₂).  Returns per-cycle maxima of
-    |x|² + |x̂|² and |ε| at the cycle ends.
+    ‖x‖² + ‖x̂‖² and ‖ε‖ at the cycle ends.
     """
     K = np.asarray(K)
     a = math.sqrt(2.0) / 2.0
@@ -125,7 +125,7 @@ def main() -> None:
     vc, ec = authors_script(n_cmp, faithful=False)
     ours = study.authors
     spp_c = (ours.t.size - 1) // (len(ours.phases) // 2)
-    e_ours = ours.eps_norm[0, 1:].reshape(-1, spp_c)[:n_cmp, -1]  # |ε| at the cycle ends, before the reset
+    e_ours = ours.eps_norm[0, 1:].reshape(-1, spp_c)[:n_cmp, -1]  # ‖ε‖ at the cycle ends, before the reset
     tc = 2 * design.T * np.arange(1, n_cmp + 1)
     h = n_cmp // 2
     report["authors_script"] = {
@@ -138,7 +138,7 @@ def main() -> None:
         "designkit_vs_scipy_applied_input_max_diff_eps_at_cycle_ends": float(np.max(np.abs(e_ours - ec))),
     }
 
-    # 3. other problems, the same design (T = √2/|B|, K = 2B', α = 1), not re-tuned
+    # 3. other problems, the same design (T = √2/‖B‖, K = 2B', α = 1), not re-tuned
     others = []
     a = math.sqrt(2.0) / 2.0
     n_o = 60 if args.quick else 200

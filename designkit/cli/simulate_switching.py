@@ -54,11 +54,11 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
     alpha : float or None
         α of the observer gain L(u) = (0, u, α) (default 1).
     period : float or None
-        The phase duration T (default √2/|B|).
+        The phase duration T (default √2/‖B‖).
     k : list of float or None
         The stabilizing gain K of u₂ = −K x̂ (default 2B').
     z0 : (1, 3) ndarray or None
-        z(0) = (x₁, x₂, y) on the manifold y = |x|²/2 (default the authors' (1, 0, 1/2)).
+        z(0) = (x₁, x₂, y) on the manifold y = ‖x‖²/2 (default the authors' (1, 0, 1/2)).
     zhat0 : (1, 3) ndarray or None
         ẑ(0); its output entry is reset to the measured y(0) (default (√2/2, √2/2, ·)).
     t_final : float
@@ -74,7 +74,7 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
         If the problem is not a norm-output problem, or a parameter or state is out of range.
     """
     if not is_norm_output_problem(prob):
-        raise ValueError(f"--observer switching needs a planar plant with the norm output y = |x|²/2 "
+        raise ValueError(f"--observer switching needs a planar plant with the norm output y = ‖x‖²/2 "
                          f"embedded as z = (x₁, x₂, y) (the 'oscillator'); {prob.name!r} is not one")
     design = SwitchingDesign.authors(prob, T=period, K=k, alpha=1.0 if alpha is None else alpha)
     i, j = prob.feedback_indices
@@ -84,8 +84,8 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
     if z0 is not None:
         y = 0.5 * float(x0[0] @ x0[0])
         if not math.isclose(float(z0[0, 3 - i - j]), y, rel_tol=1e-9, abs_tol=1e-12):
-            raise ValueError(f"--z0 is off the manifold y = |x|²/2: y = {float(z0[0, 3 - i - j])!r}, "
-                             f"|x|²/2 = {y!r}")
+            raise ValueError(f"--z0 is off the manifold y = ‖x‖²/2: y = {float(z0[0, 3 - i - j])!r}, "
+                             f"‖x‖²/2 = {y!r}")
     n_cycles = max(1, math.ceil(t_final / (2.0 * design.T) - 1e-12))
     with console.status("simulating the switching loop (the first run compiles the kernel)", spinner="dots"):
         r = simulate_switching(design, x0, xh0, n_cycles, samples_per_phase=8,
@@ -104,7 +104,7 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
         "method": "dop853" if method == "auto" else method,
         "n_accepted": int(r.n_accepted[0]),
         "alpha": design.alpha,
-        "law": "switched: u1 = (|x| + |xhat|)/sqrt(2) in observation, u2 = -K xhat in stabilization",
+        "law": "switched: u1 = (‖x‖ + ‖xhat‖)/sqrt(2) in observation, u2 = -K xhat in stabilization",
         "problem": prob.name,
         "observer": design.to_dict(),
         "phases": [{"t": float(t0), "kind": kd} for t0, kd in r.phases],
@@ -124,9 +124,9 @@ def run_switching(prob: Any, *, alpha: float | None, period: float | None, k: li
     t.add_row("cycles (t_final)", f"{n_cycles} ({out['t_final']:.6g})")
     t.add_row("final z", fmt(out["final_z"]))
     t.add_row("final ẑ", fmt(out["final_zhat"]))
-    t.add_row("|x|² + |x̂|²: start → end", f"{float(r.V[0, 0]):.6g} → {out['V_final']:.6g}")
+    t.add_row("‖x‖² + ‖x̂‖²: start → end", f"{float(r.V[0, 0]):.6g} → {out['V_final']:.6g}")
     t.add_row("‖ε‖: start → end (never increases)", f"{float(e[0]):.6g} → {float(e[-1]):.6g}")
-    t.add_row("max |u| (saturation at ±u_max)", f"{out['max_abs_u']:.6g} (u_max = {prob.u_max:g})")
+    t.add_row("max ‖u‖ (saturation at ±u_max)", f"{out['max_abs_u']:.6g} (u_max = {prob.u_max:g})")
     first = ", ".join(f"{kd} at {t0:.4g}" for t0, kd in r.phases[:3])
     t.add_row("phases", f"{len(r.phases)}, first: {first}")
     console.print(t)

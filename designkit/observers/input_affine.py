@@ -11,12 +11,12 @@ is the paper's construction K = (αI + A')C' of Section 2.2 with the input's par
     K(u) = (A + u B)'C' + α C',   i.e.   K₀ = A'C' + αC',   K₁ = B'C'.
 
 For Brivadis & Sacchelli's oscillator (z = (x₁, x₂, y), C = e₃') this is L(u) = (0, u, α), and
-M(u) = skew − α e₃₃ for every u, so ½ d/dt |ε|² = −α ε₃² ≤ 0: |ε| is non-increasing whatever the
+M(u) = skew − α e₃₃ for every u, so ½ d/dt ‖ε‖² = −α ε₃² ≤ 0: ‖ε‖ is non-increasing whatever the
 input, observable or not.  :meth:`InputAffineObserver.dissipativity` certifies that exactly: the
 symmetric part sym M(u) = S₀ + u S₁ is computed in rational arithmetic, and sym M(u) ≼ 0 for
 *every* real u holds iff S₁ = 0 and S₀ ≼ 0 (an affine matrix function that is negative
 semidefinite on all of ℝ has no u-part: v'S₁v ≠ 0 for some v would make v'S(u)v > 0 for large
-|u| of the right sign); S₀ ≼ 0 is decided by the signs of all principal minors of −S₀.
+‖u‖ of the right sign); S₀ ≼ 0 is decided by the signs of all principal minors of −S₀.
 """
 
 from __future__ import annotations
@@ -49,11 +49,11 @@ class Dissipativity:
     Attributes
     ----------
     holds : bool
-        S₁ = 0 and S₀ ≼ 0: ½ d/dt |ε|² = ε'S₀ε ≤ 0 for every input.
+        S₁ = 0 and S₀ ≼ 0: ½ d/dt ‖ε‖² = ε'S₀ε ≤ 0 for every input.
     S0, S1 : sympy.Matrix
         sym M(u) = S₀ + u S₁, exact.
     rate_form : sympy.Expr
-        ε'S₀ε, the exact ½ d/dt |ε|² (for the oscillator −α ε₃²).
+        ε'S₀ε, the exact ½ d/dt ‖ε‖² (for the oscillator −α ε₃²).
     min_principal_minor : sympy.Rational
         The smallest principal minor of −S₀ (≥ 0 when S₀ ≼ 0).
     reasons : tuple of str
@@ -231,7 +231,7 @@ class InputAffineObserver:
         mn = min(minors)
         reasons = []
         if S1 != sp.zeros(n, n):
-            reasons.append("sym M(u) depends on u (S₁ ≠ 0): it is indefinite for large |u|")
+            reasons.append("sym M(u) depends on u (S₁ ≠ 0): it is indefinite for large ‖u‖")
         if mn < 0:
             reasons.append(f"S₀ is not negative semidefinite (a principal minor of −S₀ is {mn})")
         return Dissipativity(holds=not reasons, S0=S0, S1=S1, rate_form=form,
@@ -250,8 +250,8 @@ class InputAffineObserver:
         d = self.dissipativity()
         return ClaimResult(
             id="observer_dissipative_every_u",
-            statement=("sym(A + uB − K(u)C) ≼ 0 for every real u with K(u) = K₀ + uK₁, so ½ d/dt |ε|² = "
-                       f"{d.rate_form} ≤ 0 and |ε| is non-increasing whatever input is applied"),
+            statement=("sym(A + uB − K(u)C) ≼ 0 for every real u with K(u) = K₀ + uK₁, so ½ d/dt ‖ε‖² = "
+                       f"{d.rate_form} ≤ 0 and ‖ε‖ is non-increasing whatever input is applied"),
             method=("exact rational arithmetic (sympy): sym M(u) = S₀ + uS₁ with S₁ = 0, and every principal "
                     "minor of −S₀ ≥ 0"),
             status="PASS" if d.holds else "FAIL",

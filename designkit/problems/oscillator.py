@@ -1,7 +1,7 @@
-"""Brivadis & Sacchelli's oscillator with a norm output: ẋ = J x + (0, 1) u, y = |x|²/2.
+"""Brivadis & Sacchelli's oscillator with a norm output: ẋ = J x + (0, 1) u, y = ‖x‖²/2.
 
 The plant is the harmonic oscillator ẋ = A x + B u with A = J = [[0, 1], [−1, 0]] and
-B = (0, 1)'; it measures half its squared norm, y = |x|²/2, so along the flow ẏ = x'(Ax + Bu) =
+B = (0, 1)'; it measures half its squared norm, y = ‖x‖²/2, so along the flow ẏ = x'(Ax + Bu) =
 u B'x (A is skew).  In the coordinates z = (x₁, x₂, y) this is the state-affine system (5)
 
     ż = A_z z + u (B_z z + b_u),   s = C z,
@@ -10,21 +10,21 @@ u B'x (A is skew).  In the coordinates z = (x₁, x₂, y) this is the state-aff
 derived from the model by :func:`designkit.symbolic.embed_coordinates` (the matrices are computed,
 not typed in; a test compares them with these values).  The frozen pair (C, A_z + u B_z) has an
 observability matrix of determinant u²: the target x = 0, reached with u = 0, is *unobservable*
-(at u = 0 the output is constant on every circle |x| = const), which is the situation of the
+(at u = 0 the output is constant on every circle ‖x‖ = const), which is the situation of the
 paper's conclusion (its reference [10]) and of Brivadis & Sacchelli, "A switching technique for
 output feedback stabilization at an unobservable target".
 
 Input range.  The switching design of :mod:`designkit.simulation.switching` uses the inputs
-u₁ = (|x| + |x̂|)/√2 ≥ 0 and u₂ = −K x̂, which are unbounded over the state space, but bounded by
+u₁ = (‖x‖ + ‖x̂‖)/√2 ≥ 0 and u₂ = −K x̂, which are unbounded over the state space, but bounded by
 the size of the states along a run.  The problem carries a bound u ∈ [−u_max, u_max] (default 10)
 because a :class:`~designkit.systems.StateAffineSystem` has finite bounds; the switching laws are
-saturated at ±u_max, and the runs designkit reports record the largest |u| they applied so that a
+saturated at ±u_max, and the runs designkit reports record the largest ‖u‖ they applied so that a
 reader sees whether the saturation was ever active (for the stated sets of initial states it is
 not: those runs are the unbounded design).  The observer's dissipativity holds for every real u,
 inside the range or not.
 
 :func:`norm_output_problem` builds the same kind of problem for other planar linear plants
-ẋ = A x + B u with y = |x|²/2 (a damped oscillator, another frequency, another input direction):
+ẋ = A x + B u with y = ‖x‖²/2 (a damped oscillator, another frequency, another input direction):
 the problems of the switching design that it was not tuned to.
 """
 
@@ -65,7 +65,7 @@ def _rational_matrix(value: Any, shape: tuple[int, ...], name: str) -> sp.Matrix
 
 def oscillator_model(A: Any = None, B: Any = None,
                      name: str = "Brivadis-Sacchelli oscillator") -> SymbolicModel:
-    """The planar model ẋ = A x + B u with the norm output y = |x|²/2 (default A = J, B = (0, 1)).
+    """The planar model ẋ = A x + B u with the norm output y = ‖x‖²/2 (default A = J, B = (0, 1)).
 
     Parameters
     ----------
@@ -96,10 +96,10 @@ def oscillator_model(A: Any = None, B: Any = None,
 
 def norm_output_problem(A: Any = None, B: Any = None, u_max: float = OSCILLATOR_U_MAX,
                         name: str = "oscillator") -> Problem:
-    """ẋ = A x + B u, y = |x|²/2, embedded as z = (x₁, x₂, y); target x = 0 at u = 0.
+    """ẋ = A x + B u, y = ‖x‖²/2, embedded as z = (x₁, x₂, y); target x = 0 at u = 0.
 
     The embedding is derived by :func:`~designkit.symbolic.embed_coordinates` with the
-    coordinates (x₁, x₂, (x₁² + x₂²)/2): it exists when x'A x is a multiple of |x|² (A skew, or
+    coordinates (x₁, x₂, (x₁² + x₂²)/2): it exists when x'A x is a multiple of ‖x‖² (A skew, or
     A = skew − d I, a damped oscillator: then ẏ = −2d y + u B'x); otherwise the embedding error
     names the missing coordinate.
 
@@ -125,7 +125,7 @@ def norm_output_problem(A: Any = None, B: Any = None, u_max: float = OSCILLATOR_
     ValueError
         If ``u_max`` is not a positive finite number or A, B are malformed.
     EmbeddingError
-        If (x, |x|²/2) does not close under A (x'Ax not a multiple of |x|²).
+        If (x, ‖x‖²/2) does not close under A (x'Ax not a multiple of ‖x‖²).
     """
     um = _u_max(u_max)
     model = oscillator_model(A, B, name=f"{name} model")
@@ -143,7 +143,7 @@ def norm_output_problem(A: Any = None, B: Any = None, u_max: float = OSCILLATOR_
 
 
 def oscillator(u_max: float = OSCILLATOR_U_MAX) -> Problem:
-    """The built-in ``oscillator``: ẋ = J x + (0, 1) u, y = |x|²/2, z = (x₁, x₂, y), u ∈ [−u_max, u_max].
+    """The built-in ``oscillator``: ẋ = J x + (0, 1) u, y = ‖x‖²/2, z = (x₁, x₂, y), u ∈ [−u_max, u_max].
 
     Parameters
     ----------

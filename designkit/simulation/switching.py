@@ -1,6 +1,6 @@
 """Output feedback at an unobservable target by switching (Brivadis & Sacchelli), as a hybrid loop.
 
-The plant is a planar ẋ = A x + B u measuring y = |x|²/2, embedded as z = (x₁, x₂, y)
+The plant is a planar ẋ = A x + B u measuring y = ‖x‖²/2, embedded as z = (x₁, x₂, y)
 (:func:`designkit.problems.oscillator.norm_output_problem`; the built-in ``oscillator`` has A = J,
 B = (0, 1)).  Its target x = 0 is reached with u = 0, where the output is constant on circles: the
 target is unobservable.  Brivadis & Sacchelli's design ("A switching technique for output feedback
@@ -8,10 +8,10 @@ stabilization at an unobservable target") couples
 
 * the **dissipative observer** dẑ/dt = A ẑ + u (B ẑ + b_u) − L(u)(C ẑ − y) with the gain affine in
   the *applied* input, L(u) = K₀ + u K₁ = (0, u, α) for the oscillator
-  (:class:`~designkit.observers.input_affine.InputAffineObserver`; |ε| is non-increasing for every
+  (:class:`~designkit.observers.input_affine.InputAffineObserver`; ‖ε‖ is non-increasing for every
   u, certified exactly), with
-* a feedback **switched every T** (T = √2/|B| = √2): an *observation* phase with the input
-  u₁ = (|x| + |x̂|)/√2 = √y + |x̂|/√2, computable from the measurement (|x| = √(2y)) and the
+* a feedback **switched every T** (T = √2/‖B‖ = √2): an *observation* phase with the input
+  u₁ = (‖x‖ + ‖x̂‖)/√2 = √y + ‖x̂‖/√2, computable from the measurement (‖x‖ = √(2y)) and the
   estimate, which makes the system observable along the phase (u₁ = 0 only at x = x̂ = 0), then a
   *stabilization* phase with u₂ = −K x̂ (K = 2B' = (0, 2)).  At the start of every observation
   phase (t = 2kT) the observer's output state is **reset** to the measurement: ẑ is moved by the
@@ -30,9 +30,9 @@ a parameter), reading (x̂₁, x̂₂) and the measured output s = y (``law_read
 K(u) (``gain_in_u``), so one compiled module serves both phases.  The inputs are saturated at
 ±u_max of the problem; :attr:`SwitchingResult.max_abs_u` says whether that was ever reached.
 
-:func:`envelope_decay` fits the decay rate of the upper envelope of V = |x|² + |x̂|² along the
+:func:`envelope_decay` fits the decay rate of the upper envelope of V = ‖x‖² + ‖x̂‖² along the
 cycles (the maximum of V over each cycle, a least-squares line through log₁₀ of those maxima), as
-the authors' Fig. 3 does for |x|² + |ẑ|².  The decay is observed, not certified: no theorem of the
+the authors' Fig. 3 does for ‖x‖² + ‖ẑ‖².  The decay is observed, not certified: no theorem of the
 paper applies to this loop (its Theorem 2 needs an observable target).
 """
 
@@ -133,7 +133,7 @@ def _phase_law(phase: int, K: np.ndarray, u_max: float) -> OutputFeedbackLaw:
             u = -(k1 * xt + k2 * yt)
         return np.clip(u, -u_max, u_max)
 
-    name = ("u₁ = (|x| + |x̂|)/√2 = √y + |x̂|/√2" if phase else f"u₂ = −K x̂, K = ({k1:g}, {k2:g})")
+    name = ("u₁ = (‖x‖ + ‖x̂‖)/√2 = √y + ‖x̂‖/√2" if phase else f"u₂ = −K x̂, K = ({k1:g}, {k2:g})")
     return OutputFeedbackLaw(
         name=f"{kind} input {name}, saturated at ±{u_max:g}", kind=f"switching_{kind}", u_max=u_max,
         target=(0.0, 0.0), params={"phase": kind, "K": [k1, k2]}, smoothness=0.0,
@@ -196,14 +196,14 @@ class SwitchingDesign:
     @classmethod
     def authors(cls, problem: Problem, T: float | None = None, K: Any = None,
                 alpha: float = 1.0) -> SwitchingDesign:
-        """The authors' parameters: T = √2/|B|, K = 2B' (the oscillator's (0, 2)), α = 1.
+        """The authors' parameters: T = √2/‖B‖, K = 2B' (the oscillator's (0, 2)), α = 1.
 
         Parameters
         ----------
         problem : Problem
             The problem; B is its input vector on (x₁, x₂) (the first two entries of b_u).
         T : float or None, optional
-            Phase duration; None: √2/|B|.
+            Phase duration; None: √2/‖B‖.
         K : (2,) array_like or None, optional
             Stabilizing gain; None: 2B'.
         alpha : float, optional
@@ -256,7 +256,7 @@ class SwitchingDesign:
         """JSON-ready description: T, K, α, the observer and the two inputs."""
         return {"kind": "switching", "T": self.T, "K": self.K.tolist(), "alpha": self.alpha,
                 "observer": self.observer.to_dict(),
-                "inputs": {"observation": "u1 = (|x| + |xhat|)/sqrt(2) = sqrt(y) + |xhat|/sqrt(2)",
+                "inputs": {"observation": "u1 = (‖x‖ + ‖xhat‖)/sqrt(2) = sqrt(y) + ‖xhat‖/sqrt(2)",
                            "stabilization": "u2 = -K xhat"},
                 "reset": "at each observation phase start, zhat moved so that C zhat = y",
                 "u_saturation": self.problem.system.u_max}
@@ -304,24 +304,24 @@ class SwitchingResult:
 
     @property
     def V(self) -> np.ndarray:
-        """|x|² + |x̂|² at the samples, (N, m)."""
+        """‖x‖² + ‖x̂‖² at the samples, (N, m)."""
         i, j = self.design.problem.feedback_indices
         return (self.z[..., i] ** 2 + self.z[..., j] ** 2 + self.zhat[..., i] ** 2 + self.zhat[..., j] ** 2)
 
     @property
     def W(self) -> np.ndarray:
-        """|x|² + |ẑ|² at the samples (the authors' Fig. 3 quantity), (N, m)."""
+        """‖x‖² + ‖ẑ‖² at the samples (the authors' Fig. 3 quantity), (N, m)."""
         i, j = self.design.problem.feedback_indices
         return self.z[..., i] ** 2 + self.z[..., j] ** 2 + np.sum(self.zhat**2, axis=-1)
 
     @property
     def eps_norm(self) -> np.ndarray:
-        """|ε| = |ẑ − z| at the samples, (N, m)."""
+        """‖ε‖ = ‖ẑ − z‖ at the samples, (N, m)."""
         return np.sqrt(np.sum((self.zhat - self.z) ** 2, axis=-1))
 
     @property
     def max_abs_u(self) -> float:
-        """The largest |u| at the samples (compare with u_max: the saturation was active if equal)."""
+        """The largest ‖u‖ at the samples (compare with u_max: the saturation was active if equal)."""
         return float(np.nanmax(np.abs(self.u))) if np.isfinite(self.u).any() else math.nan
 
     def to_dict(self, per_trajectory: bool = True) -> dict[str, Any]:
@@ -382,7 +382,7 @@ def simulate_switching(
     design : SwitchingDesign
         The design (problem, T, K, α).
     x0 : (N, 2) array_like
-        Plant states x(0) (z(0) = (x, |x|²/2) is built from them, on the manifold).
+        Plant states x(0) (z(0) = (x, ‖x‖²/2) is built from them, on the manifold).
     xhat0 : (N, 2) array_like
         Estimates x̂(0); ẑ(0)'s output state is the measured y(0) (the reset of the first phase).
     n_cycles : int
@@ -392,7 +392,7 @@ def simulate_switching(
     rtol, atol : float, optional
         Tolerances of each phase's integration (default 1e-10 both).
     box : float, optional
-        A trajectory with |z_k| or |ẑ_k| above it stops (``left_box``).
+        A trajectory with ‖z_k‖ or ‖ẑ_k‖ above it stops (``left_box``).
     max_steps : int, optional
         Step budget per trajectory and phase.
     method : str, optional
@@ -429,7 +429,7 @@ def simulate_switching(
     z0[:, i], z0[:, j] = X0[:, 0], X0[:, 1]
     C = problem.system.C
     out_idx = int(np.argmax(np.abs(C[0])))
-    # the output coordinate y = |x|²/2 of the embedding z = (x₁, x₂, y): the one C reads
+    # the output coordinate y = ‖x‖²/2 of the embedding z = (x₁, x₂, y): the one C reads
     z0[:, out_idx] = 0.5 * (X0[:, 0] ** 2 + X0[:, 1] ** 2)
     _check_manifold(problem, z0)
     zh0 = z0.copy()
@@ -555,7 +555,7 @@ class EnvelopeFit:
 
 def envelope_decay(result: SwitchingResult, row: int = 0, first: float = 0.5, last: float = 1.0,
                    quantity: str = "V") -> EnvelopeFit:
-    """Fit the decay of the upper envelope of V = |x|² + |x̂|² (or W = |x|² + |ẑ|²) along cycles.
+    """Fit the decay of the upper envelope of V = ‖x‖² + ‖x̂‖² (or W = ‖x‖² + ‖ẑ‖²) along cycles.
 
     The envelope is the maximum of the quantity over the samples of each cycle [2kT, 2(k+1)T];
     the line is fitted to log₁₀ of those maxima against the cycle end times, over the cycles from
@@ -571,7 +571,7 @@ def envelope_decay(result: SwitchingResult, row: int = 0, first: float = 0.5, la
     first, last : float, optional
         Fractions 0 ≤ first < last ≤ 1 of the cycles to fit.
     quantity : str, optional
-        ``"V"`` (|x|² + |x̂|²) or ``"W"`` (|x|² + |ẑ|², the authors').
+        ``"V"`` (‖x‖² + ‖x̂‖²) or ``"W"`` (‖x‖² + ‖ẑ‖², the authors').
 
     Returns
     -------
@@ -610,7 +610,7 @@ def envelope_decay(result: SwitchingResult, row: int = 0, first: float = 0.5, la
 
 
 def is_norm_output_problem(problem: Problem) -> bool:
-    """Whether ``problem`` is a planar plant with the norm output embedded as z = (x₁, x₂, |x|²/2).
+    """Whether ``problem`` is a planar plant with the norm output embedded as z = (x₁, x₂, ‖x‖²/2).
 
     That is the setting of the switching design (the built-in ``oscillator`` and
     :func:`~designkit.problems.oscillator.norm_output_problem`): two reduced states, one output,
@@ -641,7 +641,7 @@ def is_norm_output_problem(problem: Problem) -> bool:
 
 
 def unit_disc_pairs(n: int, radius: float = 1.0, seed: int = 15) -> tuple[np.ndarray, np.ndarray]:
-    """n pairs (x(0), x̂(0)) drawn independently and uniformly in the disc |·| ≤ radius (seeded).
+    """n pairs (x(0), x̂(0)) drawn independently and uniformly in the disc ‖·‖ ≤ radius (seeded).
 
     Parameters
     ----------
@@ -687,7 +687,7 @@ class SwitchingStudy:
     authors_fit : EnvelopeFit
         The envelope fit of V over the second half of the authors' run.
     authors_fit_W : EnvelopeFit
-        The same for the authors' quantity W = |x|² + |ẑ|².
+        The same for the authors' quantity W = ‖x‖² + ‖ẑ‖².
     random : SwitchingResult
         From the random set.
     set_description : str
@@ -712,9 +712,9 @@ def switching_study(design: SwitchingDesign, n_cycles: int = 1000, n_random: int
 
     The random set: x(0) and x̂(0) independent and uniform in the disc of ``radius`` (ẑ's output
     state starts at the measured y(0), as after every reset).  Per trajectory the summary records
-    whether it ran all cycles, the ratio of the largest cycle maximum of V = |x|² + |x̂|² over the
+    whether it ran all cycles, the ratio of the largest cycle maximum of V = ‖x‖² + ‖x̂‖² over the
     last quarter of the cycles to that over the second quarter (< 1: the envelope still
-    decreases), |ε| at the end against |ε(0)|, and the largest |u| (against u_max: saturation).
+    decreases), ‖ε‖ at the end against ‖ε(0)‖, and the largest ‖u‖ (against u_max: saturation).
     Over the set, the largest cycle maximum per cycle (the set's worst-case envelope) is fitted
     by a power law c t^p and an exponential over its second half.
 

@@ -1,6 +1,6 @@
 """Report section ``"switching"``: output feedback at an unobservable target by switching.
 
-For a planar plant with the norm output y = |x|²/2 embedded as z = (x₁, x₂, y) (the built-in
+For a planar plant with the norm output y = ‖x‖²/2 embedded as z = (x₁, x₂, y) (the built-in
 ``oscillator``: ẋ = J x + (0, 1) u), the target x = 0 is reached with u = 0, where the
 observability matrix of (C, A + uB) has determinant u² = 0: the target is unobservable, the
 hypothesis of the paper's Theorem 2 fails, and the paper's design (a constant gain, a smooth
@@ -8,10 +8,10 @@ law) is not what this section runs.  It runs Brivadis & Sacchelli's switching de
 (:mod:`designkit.simulation.switching`) and separates
 
 * what is **certified** — exactly, for every real u: the observer with L(u) = K₀ + uK₁ (for the
-  oscillator (0, u, α)) has sym(A + uB − L(u)C) ≼ 0, so |ε| never increases, whatever the input
+  oscillator (0, u, α)) has sym(A + uB − L(u)C) ≼ 0, so ‖ε‖ never increases, whatever the input
   (:meth:`~designkit.observers.input_affine.InputAffineObserver.dissipativity`);
 * what is only **observed** — by simulation (DOP853, rtol = atol = 1e-10 per phase): the decrease
-  of V = |x|² + |x̂|² from the authors' state over 1000 cycles with the decay rate of its upper
+  of V = ‖x‖² + ‖x̂‖² from the authors' state over 1000 cycles with the decay rate of its upper
   envelope (an exponential and a power law fitted to the per-cycle maxima), and the behaviour over
   a stated random set of initial states.  Nothing here proves convergence.
 
@@ -76,14 +76,14 @@ def replaced_reason(problem: Problem, key: str) -> str:
     """
     if key not in REPLACES or not is_norm_output_problem(problem):
         return ""
-    return (f"not applicable: the target of {problem.name!r} is unobservable at its input u* = 0 (y = |x|²/2 "
+    return (f"not applicable: the target of {problem.name!r} is unobservable at its input u* = 0 (y = ‖x‖²/2 "
             "does not see the direction of x when u = 0) and the design is the switching design (section "
             f"'switching'): {REPLACES[key]}")
 
 
 def draw_switching_figures(study: SwitchingStudy, n_plane_cycles: int = 20,
                            n_error_cycles: int = 200) -> dict[str, Any]:
-    """The section's figures: the plane, |ε| with the phase switches, the envelope with its fits.
+    """The section's figures: the plane, ‖ε‖ with the phase switches, the envelope with its fits.
 
     Parameters
     ----------
@@ -92,7 +92,7 @@ def draw_switching_figures(study: SwitchingStudy, n_plane_cycles: int = 20,
     n_plane_cycles : int, optional
         Cycles of the authors' run drawn in the (x₁, x₂)-plane (the authors' Fig. 1).
     n_error_cycles : int, optional
-        Cycles drawn in the |ε| figure (the authors' Fig. 2).
+        Cycles drawn in the ‖ε‖ figure (the authors' Fig. 2).
 
     Returns
     -------
@@ -131,11 +131,11 @@ def draw_switching_figures(study: SwitchingStudy, n_plane_cycles: int = 20,
     ax = fig.subplots()
     m = 1 + 2 * n_error_cycles * spp
     e = au.eps_norm[0]
-    ax.semilogy(au.t[:m], e[:m], "-", color="k", lw=0.8, label="|ε(t)| = |ẑ − z|")
+    ax.semilogy(au.t[:m], e[:m], "-", color="k", lw=0.8, label="‖ε(t)‖ = ‖ẑ − z‖")
     ax.semilogy(au.t[obs_ends[obs_ends < m]], e[obs_ends[obs_ends < m]], "d", color="C0", ms=3,
                 label="observation → stabilization")
     ax.set_xlabel("t")
-    ax.set_ylabel("|ε|")
+    ax.set_ylabel("‖ε‖")
     ax.legend(fontsize=8)
     ax.set_title("the error never increases (certified); it decreases in the observation phases", fontsize=10)
     figs["error"] = fig
@@ -159,7 +159,7 @@ def draw_switching_figures(study: SwitchingStudy, n_plane_cycles: int = 20,
     ax.loglog(tcr, np.nanmax(per, axis=0), "-", color="C0", lw=1.0, label="random set: worst cycle maximum")
     ax.loglog(tcr, np.nanmedian(per, axis=0), "-", color="C9", lw=1.0, label="random set: median")
     ax.set_xlabel("t (end of the cycle)")
-    ax.set_ylabel("V = |x|² + |x̂|²")
+    ax.set_ylabel("V = ‖x‖² + ‖x̂‖²")
     ax.legend(fontsize=7)
     ax.set_title("observed decay of the upper envelope (not certified)", fontsize=10)
     figs["envelope"] = fig
@@ -182,10 +182,10 @@ def _claims(study: SwitchingStudy, dissip: ClaimResult) -> list[ClaimResult]:
         ClaimResult(
             id="switching_observed_authors_state",
             statement=(f"OBSERVED: from x(0) = (1, 0), x̂(0) = (√2/2, √2/2) the per-cycle maximum of "
-                       f"V = |x|² + |x̂|² falls from {fa['v_max_first']:.3g} to {a['V_max_last_cycle']:.3g} "
+                       f"V = ‖x‖² + ‖x̂‖² falls from {fa['v_max_first']:.3g} to {a['V_max_last_cycle']:.3g} "
                        f"(≤ 1 % of V(0) = {a['V0']:.3g}) over {a['n_cycles']} cycles; fitted over the second "
                        f"half, log₁₀ slope {fa['slope_log10_per_time']:.3g} per unit time (rate "
-                       f"{fa['rate']:.3g}), or a power law t^{fa['power_exponent']:.3g}; |u| ≤ "
+                       f"{fa['rate']:.3g}), or a power law t^{fa['power_exponent']:.3g}; ‖u‖ ≤ "
                        f"{a['max_abs_u']:.3g} < u_max (no saturation)"),
             method=sim, status="PASS" if ok_a else "FAIL", evidence=a,
             margin=float(math.log10(0.01 * a["V0"] / a["V_max_last_cycle"])),
@@ -193,7 +193,7 @@ def _claims(study: SwitchingStudy, dissip: ClaimResult) -> list[ClaimResult]:
         ClaimResult(
             id="switching_observed_random_set",
             statement=(f"OBSERVED over {study.set_description}: every trajectory ran all cycles with "
-                       f"|u| ≤ {r['max_abs_u']:.3g} < u_max (no saturation); the set's worst cycle "
+                       f"‖u‖ ≤ {r['max_abs_u']:.3g} < u_max (no saturation); the set's worst cycle "
                        f"maximum of V "
                        f"falls quarter by quarter ({', '.join(f'{v:.3g}' for v in q)}; power law "
                        f"t^{r['worst_envelope']['power_exponent_second_half']:.3g} over the second half); "
@@ -206,8 +206,8 @@ def _claims(study: SwitchingStudy, dissip: ClaimResult) -> list[ClaimResult]:
             section="Brivadis & Sacchelli, switching technique"),
         ClaimResult(
             id="switching_error_monotone_observed",
-            statement=("OBSERVED (a consistency check of the certificate): |ε(t)| at the end of every "
-                       "run is at most |ε(0)|, for the authors' state and every state of the random set"),
+            statement=("OBSERVED (a consistency check of the certificate): ‖ε(t)‖ at the end of every "
+                       "run is at most ‖ε(0)‖, for the authors' state and every state of the random set"),
             method=sim, status="PASS" if ok_e else "FAIL",
             evidence={"authors": [a["eps0"], a["eps_final"]],
                       "random_fraction": r["fraction_eps_not_increased"]},
@@ -235,7 +235,7 @@ def section(ctx: ReportContext) -> SectionResult:
     if not is_norm_output_problem(p):
         return SectionResult(
             key=KEY, title=TITLE, status="not applicable",
-            message=(f"problem {p.name!r} is not a planar plant with the norm output y = |x|²/2 embedded "
+            message=(f"problem {p.name!r} is not a planar plant with the norm output y = ‖x‖²/2 embedded "
                      "as z = (x₁, x₂, y): the switching design of Brivadis & Sacchelli is not run"))
     design = SwitchingDesign.authors(p)
     dissip = design.observer.dissipativity_claim()
