@@ -402,3 +402,25 @@ def test_drone_design_has_the_common_fields(tmp_path_factory: pytest.TempPathFac
     ids = {c["id"]: c["status"] for c in cert["claims"]}
     assert d["claims"] and all(ids[c["id"]] == c["status"] for c in d["claims"])
     assert "alpha_0" in d and "ingredients" in d  # issue 14's verdict is still there
+
+
+def test_certify_commands_for_the_rotor(rotor_report: build_mod.ReportResult, tmp_path: Path) -> None:
+    # the report's law, saved as a law file (its region certificate included, re-proved by lyapunov)
+    law_file = tmp_path / "rotor_law.json"
+    law_file.write_text(json.dumps(rotor_report.certificate["law"]))
+    lf = ["--law", str(law_file)]
+    runner = CliRunner()
+    res = runner.invoke(app, ["certify", "local", "--problem", "rotor", "--json", *lf])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["kind"] == "exponential" and d["verified"] and np.array(d["K"]).shape == (2, 1)
+    res = runner.invoke(app, ["certify", "local", "--problem", "rotor", "--alpha", "2", *lf])
+    assert res.exit_code == 2 and "--alpha" in res.output
+    res = runner.invoke(app, ["certify", "lyapunov", "--problem", "rotor", "--json", *lf])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["verified"] and d["kind"] == "sublevel set" and d["level"] > 0
+    res = runner.invoke(app, ["certify", "semiglobal", "--problem", "rotor", "--psi", "1", "--level", "1",
+                              "--json", *lf])
+    assert res.exit_code == 1
+    assert json.loads(res.output)["status"] == "not applicable"
