@@ -188,7 +188,11 @@ def test_rotor_simulations_converge_by_scipy(rotor_report: build_mod.ReportResul
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["rotor_asymmetric", "double_integrator"])
+@pytest.mark.parametrize("name", [
+    "rotor_asymmetric",  # u ∈ [−1.5, 3]: the singular input u = −1 inside, u* = 0 interior
+    "damped_oscillator_model",  # matrices derived from a [model]; u* = 1/2 interior
+    "feedback_target_at_u_min",  # issue 13f's problem: u* = u_min = 0
+])
 def test_other_problems_verified(name: str, tmp_path: Path) -> None:
     src = DATA / f"{name}.toml"
     res = build_mod.build_report(problem=str(src), out=tmp_path / "r", quick=True, jobs=1)
