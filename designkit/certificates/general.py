@@ -434,7 +434,11 @@ def with_region_certificate(problem: Problem, law: FeedbackLaw) -> FeedbackLaw:
     if (cert.get("status") == "certified" and isinstance(reg, dict)
             and reg.get("kind") in ("sublevel set", "global")) or cert.get("region") == "global":
         return law
-    region = certify_law_region(problem, law).to_dict()
+    try:
+        region = certify_law_region(problem, law).to_dict()
+    except Exception as exc:  # noqa: BLE001 - a law the region engine cannot read: a status, not a crash
+        region = {"kind": "none", "status": "failed", "ok": False, "certified_region": None,
+                  "message": f"the region certificate could not be computed: {type(exc).__name__}: {exc}"}
     if "synthesis" in cert:
         region["synthesis"] = cert["synthesis"]
     return dataclasses.replace(law, certificate=region)

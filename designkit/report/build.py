@@ -366,7 +366,8 @@ def designed_design_block(ctx: ReportContext, sections: list[Any],
              "certified_region": ldata.get("certified_region"),
              "verified": bool(ly is not None and ly.status == "ok" and ldata.get("verified")),
              "message": (ctx.unavailable.get("law") if law is None else
-                         (ly.message if ly is not None else "no Lyapunov section"))}
+                         ((ly.message or str((ldata.get("certified_region") or {}).get("statement", "")))
+                          if ly is not None else "no Lyapunov section"))}
     loc = by_key.get("local_stability")
     lo = (loc.data or {}) if loc is not None else {}
     local = {"ok": bool(loc is not None and loc.status == "ok" and lo.get("verified")),

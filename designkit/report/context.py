@@ -188,8 +188,8 @@ class ReportContext:
         if design.status == "certified" and design.K is not None:
             observer = ConstantGainObserver.fixed(problem.system, design.K)
         else:
-            why["observer"] = (f"no observer: the observer design is {design.status}: "
-                               f"{design.message}")
+            why["observer"] = (f"no observer for {problem.name!r}: the observer design is "
+                               f"{design.status}: {design.message}")
         return cls(problem, law, observer, None, quick=quick, cache_dir=cache_dir,
                    observer_design=design, unavailable=why)
 

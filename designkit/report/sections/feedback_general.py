@@ -156,7 +156,7 @@ def _figure(problem: Problem, law: FeedbackLaw, L: float, quick: bool) -> Any:
     ax.set_ylim(c[1] - W, c[1] + W)
     ax.set_xlabel(names[F[0]])
     ax.set_ylabel(names[F[1]])
-    ax.set_title(f"{law.name}: u over the feedback plane, trajectories of (9)", fontsize=9)
+    ax.set_title(f"u = λ(z_F) over the feedback plane, trajectories of (9)\n{law.name}", fontsize=8)
     ax.legend(loc="upper right", fontsize=7)
     return fig
 
