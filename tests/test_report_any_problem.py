@@ -403,6 +403,7 @@ def test_drone_design_has_the_common_fields(tmp_path_factory: pytest.TempPathFac
     spectral = -float(np.max(np.linalg.eigvals(M).real))
     assert 0 < obs["decay_rate"] <= spectral + 1e-9 and obs["decay_rate"] >= 0.99 * spectral
     assert d["law"]["name"] == cert["law"]["name"] and d["law"]["smoothness"] == "C^2"
+    assert d["law"]["certified_region"]["kind"] == "global"
     ids = {c["id"]: c["status"] for c in cert["claims"]}
     assert d["claims"] and all(ids[c["id"]] == c["status"] for c in d["claims"])
     assert "alpha_0" in d and "ingredients" in d  # issue 14's verdict is still there

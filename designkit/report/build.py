@@ -319,7 +319,8 @@ def paper_design_fields(design: dict[str, Any], ctx: ReportContext, sections: li
     law = ctx.law
     d["law"] = {"name": None if law is None else law.name,
                 "smoothness": None if law is None else _smoothness(law),
-                "certified_region": ("global (the half-plane certificate of (9))"
+                "certified_region": ({"kind": "global", "statement": "the whole plane: the "
+                                      "half-plane Lyapunov/LaSalle certificate of (9)"}
                                      if gas.get("ok") and gas.get("region") == "global" else None)}
     d["claims"] = _design_claims(merged)
     return d
