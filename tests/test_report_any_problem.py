@@ -362,6 +362,12 @@ def test_theorem2_applicability() -> None:
     fixed = ConstantGainObserver.fixed(r.system, [[0.0], [2.0]])
     app_ = theorem2_applicability(r, fixed)
     assert not app_["applies"] and app_["reason"].startswith("not applicable: the observer is a fixed gain")
+    # the rotor measures a feedback coordinate: (P⁻¹C')_F ≠ 0 for every P ≻ 0, no family exists
+    with_p = theorem2_applicability(r, fixed, np.eye(2))
+    assert with_p["family_possible"] is False and "no such family" in with_p["reason"]
+    # a problem whose output is outside the feedback plane (the drone's structure) could have one
+    assert theorem2_applicability(d, ConstantGainObserver.fixed(d.system, [[3.0], [2.0], [0.0]]),
+                                  np.eye(3))["family_possible"] is True
     fam = ConstantGainObserver(r.system, [[0.0], [2.0]], [[0.0], [1.0]])
     assert "(K₁)_F ≠ 0" in theorem2_applicability(r, fam)["reason"]
 

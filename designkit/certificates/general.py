@@ -196,7 +196,8 @@ def recheck_observer_record(system: StateAffineSystem, u_target: float, record: 
     return {"verified": False, "message": f"the observer design is {status!r}: nothing to re-check"}
 
 
-def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | None) -> dict[str, Any]:
+def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | None,
+                           P: Any = None) -> dict[str, Any]:
     """Whether Theorem 2's α₀, generalized to a P-norm (Lemma 1 in ‖·‖_P), applies to ``observer``.
 
     The paper's argument needs a *family* K(α) = K₀ + αK₁ along which (i) the error is
@@ -213,20 +214,40 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
         The problem (its feedback coordinates F).
     observer : ConstantGainObserver or None
         The report's observer.
+    P : (n, n) array_like or None, optional
+        The matrix of the fixed gain's non-increasing error norm.  With it the reason also says
+        whether a family could exist in that norm: γ(α) ≥ cα (c > 0) forces PK₁ = C'M with
+        M + M' ⪰ cI (for x = y + k, k ∈ ker C, x'(PK₁C + C'K₁'P)x ≥ c|Cy|² for every k needs
+        K₁'Pk = 0, i.e. range(PK₁) ⊥ ker C), so (K₁)_F = 0 exactly when (P⁻¹C')_F = 0.
 
     Returns
     -------
     dict
-        ``applies`` (bool) and ``reason`` ("not applicable: …" when it does not apply).
+        ``applies`` (bool), ``reason`` ("not applicable: …" when it does not apply) and, with
+        ``P``, ``family_possible`` and ``P_inv_Ct_F`` ((P⁻¹C')_F).
     """
     if observer is None:
         return {"applies": False, "reason": "not applicable: there is no observer"}
     if not observer.depends_on_alpha:
-        return {"applies": False, "reason": (
+        out: dict[str, Any] = {"applies": False, "reason": (
             "not applicable: the observer is a fixed gain K (designed by LMI), not a family "
             "K(α) = K₀ + αK₁; Theorem 2's α₀ (Lemma 1 in the P-norm) needs a family whose output "
             "dissipation γ(α) in P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C grows with α while the "
             "injection (K(α)C)_F into the feedback coordinates stays fixed ((K₁)_F = 0)")}
+        if P is not None:
+            F = list(problem.feedback_indices)
+            Pm = np.asarray(P, float)
+            v = np.linalg.solve(0.5 * (Pm + Pm.T), problem.system.C.T)[F, :]
+            possible = bool(np.max(np.abs(v)) <= 1e-12 * max(1.0, float(np.max(np.abs(Pm)))))
+            out["family_possible"] = possible
+            out["P_inv_Ct_F"] = v.tolist()
+            out["reason"] += (
+                "; in this P-norm a family with γ(α) ≥ cα needs K₁ = P⁻¹C'M (M + M' ≻ 0), and "
+                + ("(P⁻¹C')_F = 0, so K(α) = K + αP⁻¹C' would be one (not built by this report)"
+                   if possible else
+                   f"(P⁻¹C')_F = {np.round(v, 6).tolist()} ≠ 0: raising α would inject into the "
+                   "feedback coordinates, so no such family exists in this norm"))
+        return out
     F = list(problem.feedback_indices)
     if np.any(observer.K1[F, :] != 0):
         return {"applies": False, "reason": (

@@ -64,7 +64,7 @@ def semiglobal(
         if prob.name != "drone":
             d = observers.design_observer(prob)
             obs = None if d.K is None else observers.ConstantGainObserver.fixed(prob.system, d.K)
-            app_ = general.theorem2_applicability(prob, obs)
+            app_ = general.theorem2_applicability(prob, obs, d.P)
             if json_out:
                 print_json({"status": "not applicable", "message": app_["reason"], "verified": False,
                             "law": lw.name, "law_source": src})

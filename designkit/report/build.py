@@ -378,7 +378,9 @@ def designed_design_block(ctx: ReportContext, sections: list[Any],
         local["message"] = loc.message or local["message"]
     return general_design_verdict(prob, observer=record, law=law_d, local=local,
                                   claims=_design_claims(merged),
-                                  theorem2=theorem2_applicability(prob, ctx.observer))
+                                  theorem2=theorem2_applicability(
+                                      prob, ctx.observer,
+                                      None if ctx.observer_design is None else ctx.observer_design.P))
 
 
 # ---------------------------------------------------------------------------------------------

@@ -73,7 +73,8 @@ def section(ctx: ReportContext) -> SectionResult:
         :func:`designkit.certificates.general.theorem2_applicability`.
     """
     if ctx.is_designed:
-        app = theorem2_applicability(ctx.problem, ctx.observer)
+        d = ctx.observer_design
+        app = theorem2_applicability(ctx.problem, ctx.observer, None if d is None else d.P)
         return SectionResult(
             key="semiglobal", title="Theorem 2: the semi-global α₀", data={"theorem2": app},
             status="not applicable" if not app["applies"] else "not built",
