@@ -142,8 +142,10 @@ def general_section(ctx: ReportContext) -> SectionResult:
             "central finite differences of the numpy field of (7)", "3.1", body)
         data = res.to_dict()
         ok = res.status == "ok" and v.verified
+        figs = {"local_eigenvalues": _eig_figure(res)} if any(
+            isinstance(b, dict) for b in res.blocks.values()) else {}
         return SectionResult(key="local_stability", title=GENERAL_TITLE, data=data,
-                             figures={"local_eigenvalues": _eig_figure(res)}, claims=[claim],
+                             figures=figs, claims=[claim],
                              status="ok" if ok else "failed",
                              message="" if ok else (res.message if res.status != "ok" else v.message),
                              text=res.message)
