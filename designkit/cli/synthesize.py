@@ -8,7 +8,6 @@ bounded family from its LQR start and the region certificate of
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
@@ -59,15 +58,8 @@ def synthesize_cmd(
     (only when general: the LQR start and why), local (only when general: the exact Jacobian test),
     region (only when general: the certified region as data).
     """
-    # lazy: the synthesis imports casadi (IPOPT) and the simulator numba, off `designkit --help`
-    import dataclasses
-
-    import numpy as np
-
-    from designkit.analysis.law_evaluation import evaluate_law, evaluation_states
-    from designkit.certificates.region import certify_law_region
-    from designkit.feedback import save_law, smooth_step_law, synthesize
-    from designkit.feedback.smooth_bounded import smooth_bounded_law
+    # lazy: casadi (IPOPT), the certificates and the simulator (numba) stay off `designkit --help`
+    from designkit.cli.synthesize_run import run_synthesis, save_law
 
     out = Path(out_file) if out_file else None
     with user_errors():
@@ -78,17 +70,9 @@ def synthesize_cmd(
             check_number("--horizon", horizon, positive=True)
         check_number("--n-eval", n_eval, minimum=0, maximum=_limits.LIMITS.max_samples)
         check_number("--eval-horizon", eval_horizon, positive=True)
-        if engine not in ("auto", "compiled", "numpy"):
-            raise ValueError(f"--engine must be auto, compiled or numpy; got {engine[:40]!r}")
-        prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
-        if n_train < 1:
-            raise ValueError(f"--n-train must be positive; got {n_train}")
-        if max_iter < 0:
-            raise ValueError(f"--max-iter must be non-negative; got {max_iter}")
         if engine not in ("auto", "numpy", "scipy"):
-            raise ValueError(f"--engine must be auto, numpy or scipy; got {engine!r}")
-        if n_eval < 0:
-            raise ValueError(f"--n-eval must be non-negative; got {n_eval}")
+            raise ValueError(f"--engine must be auto, numpy or scipy; got {engine[:40]!r}")
+        prob, _, _ = resolve_inputs(problem, u_max=u_max, with_law=False)
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
                       TimeElapsedColumn(), console=err_console, transient=True, disable=json_out) as prog:
             task = prog.add_task("IPOPT", total=max_iter, info="")
@@ -96,30 +80,12 @@ def synthesize_cmd(
             def on_iter(k: int, J: float) -> None:
                 prog.update(task, completed=min(k, max_iter), info=f"iter {k}  J = {J:.6g}")
 
-            res = synthesize(prob, n_train=n_train, max_iter=max_iter, horizon=horizon, on_iteration=on_iter)
-            general = res.path == "general"
-            region = None
-            if general:
-                prog.update(task, description="certifying the region", info="")
-                region = certify_law_region(prob, res.law)
-                res = dataclasses.replace(res, law=dataclasses.replace(res.law, certificate=region.to_dict()))
-            evals: list[dict[str, Any]] = []
-            if n_eval > 0:
-                if general:
-                    tr = res.training
-                    X = (np.asarray(prob.feedback_target) + tr["scale"] * np.random.default_rng(0).uniform(
-                        -tr["half_width_scale"], tr["half_width_scale"], size=(n_eval, 2)))
-                    baseline = smooth_bounded_law(prob, res.theta_start, scale=tr["scale"])
-                    baseline = dataclasses.replace(baseline, name=f"LQR start ({baseline.name})")
-                else:
-                    X = evaluation_states(prob, n=n_eval)
-                    baseline = smooth_step_law(prob, k=3, w=0.3)
-                for law in (baseline, res.law):
-                    prog.update(task, description=f"evaluating {law.name}", info="")
-                    ev = evaluate_law(prob, law, X, horizon=eval_horizon,
-                                      engine="scipy" if engine == "scipy" else "auto",
-                                      simulator_engine="numpy" if engine == "numpy" else "auto")
-                    evals.append(ev.to_dict())
+            def on_stage(text: str) -> None:
+                prog.update(task, description=text, info="")
+
+            res, region, evals = run_synthesis(prob, n_train=n_train, max_iter=max_iter, horizon=horizon,
+                                               n_eval=n_eval, eval_horizon=eval_horizon, engine=engine,
+                                               on_iteration=on_iter, on_stage=on_stage)
         if out is not None:
             save_law(res.law, out)
     data = res.to_dict() | {"evaluation": evals, "out": None if out is None else str(out),

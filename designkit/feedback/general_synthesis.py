@@ -13,7 +13,8 @@ constraints, and the cost rewarding convergence
 
 T_h is set from the start's linearization: T_h = ``horizon``/σ₀ with σ₀ = −max Re λ(J₀) the decay
 rate of the starting law's Jacobian (``horizon`` = 8 by default), or T_h = 4 ``horizon`` r
-(r = ``problem.r``, 1/u_max unless the problem names it) when J₀ is not Hurwitz.  θ is boxed,
+(r = :func:`~designkit.feedback.smooth_bounded.problem_length`: the problem's r, or
+1/max(|u_min|, |u_max|)) when J₀ is not Hurwitz.  θ is boxed,
 |θᵢ| ≤ max(4, 1.5‖θ₀‖∞): the training reshapes the start but does not scale its gains much
 (higher gains saturate sooner, which shrinks the certified region — on the rotor a box of 13
 instead of 6.6 lowers J by 2 % and the certified area by a factor 5 — and stiffens the loop
@@ -40,6 +41,7 @@ from designkit.feedback.smooth_bounded import (
     family_mode,
     lqr_start,
     power_of_two_scale,
+    problem_length,
     smooth_bounded_casadi,
     smooth_bounded_law,
     theta_names,
@@ -166,7 +168,7 @@ def synthesize_general(
     lo, um, us = sysm.u_min, sysm.u_max, problem.u_target
     mode = family_mode(lo, um, us)
     names = theta_names(mode)
-    ell = power_of_two_scale(problem.r)
+    ell = power_of_two_scale(problem_length(problem))
     th0_lqr, start = lqr_start(problem, scale=ell)
     if theta_start is None:
         th0 = th0_lqr
@@ -178,7 +180,7 @@ def synthesize_general(
     law0 = smooth_bounded_law(problem, th0, scale=ell)
     loc0 = local_stability(problem, law0)
     sigma0 = -float(loc0["max_real_part"]) if loc0.get("J") is not None else -math.inf
-    T_h = horizon / sigma0 if loc0["exponential"] and sigma0 > 0 else 4.0 * horizon * problem.r
+    T_h = horizon / sigma0 if loc0["exponential"] and sigma0 > 0 else 4.0 * horizon * problem_length(problem)
     K = int(steps_per_interval)
     n_int = max(1, int(round(n_steps / K)))
     h = T_h / (n_int * K)

@@ -147,8 +147,9 @@ class FeedbackLaw:
 
     def __post_init__(self) -> None:
         um = float(self.u_max)
-        if not math.isfinite(um) or um <= 0:
-            raise ValueError(f"u_max must be a positive finite number; got {self.u_max!r}")
+        if not math.isfinite(um) or (um <= 0 and self.u_min is None):
+            raise ValueError(f"u_max must be a positive finite number (any finite number above u_min when "
+                             f"u_min is given); got {self.u_max!r}")
         object.__setattr__(self, "u_max", um)
         lo = -um if self.u_min is None else float(self.u_min)
         if not (math.isfinite(lo) and lo < um):
@@ -249,8 +250,8 @@ class FeedbackLaw:
 
     @property
     def r(self) -> float:
-        """Radius of the target circle, r = 1/u_max."""
-        return 1.0 / self.u_max
+        """Radius of the target circle, r = 1/u_max (∞ when u_max ≤ 0: no circle)."""
+        return 1.0 / self.u_max if self.u_max > 0 else math.inf
 
     @property
     def length_scale(self) -> float:
@@ -340,14 +341,15 @@ class FeedbackLaw:
 
         With the CasADi view, for every derivative of order j ≤ min(k, 2), the difference
         δ(h) = |D^j u(ℓ + h) − D^j u(ℓ − h)| / (1 + |D^j u|) across each switching line x̄ = ℓ, at n_y
-        values of ȳ in [−5r, 5r], must either be small (≤ 1e−3) or shrink with h: a jump of D^j u
-        keeps δ(h/100) ≈ δ(h) = O(1), continuity gives δ(h/100) ≈ δ(h)/100.  h = 1e−6 r by default;
+        values of ȳ in [−5L, 5L] (L the ``length_scale``, r for the drone's laws), must either be
+        small (≤ 1e−3) or shrink with h: a jump of D^j u keeps δ(h/100) ≈ δ(h) = O(1), continuity
+        gives δ(h/100) ≈ δ(h)/100.  h = 1e−6 L by default;
         all derivatives must be finite.  Returns (ok, message).
         """
         import casadi as ca
 
         kmax = 2 if math.isinf(self.smoothness) else min(int(self.smoothness), 2)
-        h = 1e-6 * self.r if h is None else float(h)
+        h = 1e-6 * self.length_scale if h is None else float(h)
         z = ca.SX.sym("z", 2)
         u = self.casadi(z[0], z[1])
         outs = [u, ca.gradient(u, z), ca.hessian(u, z)[0]][: kmax + 1]
@@ -373,7 +375,7 @@ class FeedbackLaw:
 
         worst = 0.0
         for line in self.switching_lines():
-            for yy in y0 + np.linspace(-5 * self.r, 5 * self.r, n_y):
+            for yy in y0 + np.linspace(-5 * self.length_scale, 5 * self.length_scale, n_y):
                 big = jumps(x0 + line, yy, h)
                 if any(math.isinf(v[0]) for v in big):
                     return False, f"non-finite derivative next to x̄ = {line:g}, ỹ = {yy:g}"
@@ -504,9 +506,11 @@ def law_from_dict(data: dict[str, Any]) -> FeedbackLaw:
     if not isinstance(kind, str) or kind not in _FACTORIES:
         raise ValueError(f"unknown law kind {str(kind)[:40]!r}; known kinds: {sorted(_FACTORIES)}")
     u_max = data["u_max"]
+    lower = 0 if "u_min" not in data else -1e12  # with u_min given, u_max need not be positive
     if isinstance(u_max, bool) or not isinstance(u_max, int | float) or not (
-            math.isfinite(float(u_max)) and 0 < float(u_max) < 1e12):
-        raise ValueError(f"law 'u_max' must be a positive finite number; got {str(u_max)[:40]!r}")
+            math.isfinite(float(u_max)) and lower < float(u_max) < 1e12):
+        raise ValueError(f"law 'u_max' must be a {'positive ' if lower == 0 else ''}finite number; "
+                         f"got {str(u_max)[:40]!r}")
     params = data["params"]
     if not isinstance(params, dict):
         raise ValueError(f"law 'params' must be an object; got {str(params)[:40]!r}")

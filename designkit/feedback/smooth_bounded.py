@@ -49,7 +49,7 @@ from designkit.feedback.subsystem import FeedbackSubsystem, feedback_subsystem
 from designkit.systems import Problem
 
 __all__ = ["smooth_bounded_law", "smooth_bounded_casadi", "lqr_start", "family_mode", "theta_names",
-           "power_of_two_scale", "KIND"]
+           "power_of_two_scale", "problem_length", "KIND"]
 
 KIND = "smooth_bounded"
 _PAD = 1e-12
@@ -117,6 +117,27 @@ def theta_names(mode: str) -> tuple[str, ...]:
     """
     base = tuple(f"c{i}" for i in range(1, 6))
     return base if mode == "interior" else base + tuple(f"d{i}" for i in range(1, 6))
+
+
+def problem_length(problem: Problem) -> float:
+    """The problem's length scale before rounding: its parameter ``r`` if it names one, else
+    1/max(|u_min|, |u_max|) (= r = 1/u_max for a symmetric range).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem.
+
+    Returns
+    -------
+    float
+        A positive length.
+    """
+    r = problem.parameters.get("r")
+    if isinstance(r, int | float) and not isinstance(r, bool) and math.isfinite(r) and r > 0:
+        return float(r)
+    s = problem.system
+    return 1.0 / max(abs(s.u_min), abs(s.u_max))
 
 
 def power_of_two_scale(length: float) -> float:
@@ -363,7 +384,7 @@ def smooth_bounded_law(problem: Problem, theta: Any, scale: float | None = None,
     theta : sequence of float
         θ: 5 numbers (c₁…c₅) for an interior u*, 10 (c, c') for u* at a bound.
     scale : float or None
-        ℓ, a power of two (default: the power of two nearest to ``problem.r``).
+        ℓ, a power of two (default: the power of two nearest to :func:`problem_length`).
     trained_on : any or None
         A JSON-ready record of the training set, stored in the law's parameters.
 
@@ -379,7 +400,7 @@ def smooth_bounded_law(problem: Problem, theta: Any, scale: float | None = None,
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
     sysm = problem.system
-    ell = power_of_two_scale(problem.r) if scale is None else float(scale)
+    ell = power_of_two_scale(problem_length(problem)) if scale is None else float(scale)
     zt = problem.feedback_target
     return _smooth_bounded(sysm.u_max, u_min=sysm.u_min, u_target=problem.u_target,
                            center=(float(zt[0]), float(zt[1])), scale=ell, theta=theta,
@@ -438,7 +459,7 @@ def lqr_start(problem: Problem, scale: float | None = None) -> tuple[tuple[float
     problem : Problem
         The problem (its feedback subsystem (9) must be planar and closed).
     scale : float or None
-        ℓ (default: the power of two nearest to ``problem.r``).
+        ℓ (default: the power of two nearest to :func:`problem_length`).
 
     Returns
     -------
@@ -448,7 +469,7 @@ def lqr_start(problem: Problem, scale: float | None = None) -> tuple[tuple[float
     """
     fs = feedback_subsystem(problem)
     sysm = problem.system
-    ell = power_of_two_scale(problem.r) if scale is None else float(scale)
+    ell = power_of_two_scale(problem_length(problem)) if scale is None else float(scale)
     lo, um, us = sysm.u_min, sysm.u_max, problem.u_target
     mode = family_mode(lo, um, us)
     M, g = _linearization(fs, us)

@@ -11,6 +11,7 @@ and for the drone (z_F = (z₂, z₃) = (x̃, ỹ)) this is exactly (9): ẋ̃ =
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,5 +117,6 @@ def feedback_subsystem(problem: Problem) -> FeedbackSubsystem:
     return FeedbackSubsystem(
         A=sysm.A[np.ix_(idx, idx)].copy(), B=sysm.B[np.ix_(idx, idx)].copy(),
         b=sysm.b[idx].copy(), target=problem.feedback_target.copy(), u_max=problem.u_max,
-        u_min=sysm.u_min, r=problem.r, b_u=sysm.b_u[idx].copy(),
+        u_min=sysm.u_min, r=problem.r if (sysm.u_max > 0 or "r" in problem.parameters) else math.inf,
+        b_u=sysm.b_u[idx].copy(),
     )
