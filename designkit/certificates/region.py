@@ -302,13 +302,15 @@ def _cell_tests(fs: FeedbackSubsystem, law: FeedbackLaw, P: np.ndarray, xlo: np.
         prod = Interval.point(a) * Interval.point(d)  # both negative when the test can pass
         det_lo = (prod - m12.sqr()).lo
         pass_b = (a < 0) & (d < 0) & (det_lo > 0)
+        slack_b = np.where(pass_b, np.minimum(-a, det_lo / np.maximum(-a, 1e-300)), 0.0)
     return {"v_lo": np.where(np.isnan(V.lo), -np.inf, V.lo), "pass_a": pass_a, "pass_b": pass_b,
-            "slack_a": np.where(pass_a, -vdot_hi, 0.0),
-            "slack_b": np.where(pass_b, np.minimum(-a, det_lo / np.maximum(-a, 1e-300)), 0.0)}
+            "slack_a": np.where(pass_a, -vdot_hi, 0.0), "slack_b": slack_b}
 
 
-def _exact_equilibrium(fs: FeedbackSubsystem, law: FeedbackLaw) -> tuple[bool, str]:
-    """f(z_F*) = 0 exactly at u = λ(z_F*) = u* (rationals), and the law's float value equals u*."""
+def _exact_equilibrium(fs: FeedbackSubsystem, law: FeedbackLaw, u_exact: sp.Expr | None = None
+                       ) -> tuple[bool, str]:
+    """f(z_F*) = 0 exactly at u = λ(z_F*) = u* (rationals); the closed form's value ``u_exact`` and
+    the law's float value at z_F* equal u*."""
     q = [[Fraction(float(v)) for v in row] for row in fs.A]
     Bq = [[Fraction(float(v)) for v in row] for row in fs.B]
     t = [Fraction(float(v)) for v in fs.target]
@@ -321,6 +323,8 @@ def _exact_equilibrium(fs: FeedbackSubsystem, law: FeedbackLaw) -> tuple[bool, s
                        f"{[float(r) for r in res]}): the mean-value form needs f(z_F*) = 0")
     if u_num != float(law.u_target):
         return False, f"the law's value at the target is {u_num!r}, not u* = {law.u_target!r}"
+    if u_exact is not None and sp.simplify(u_exact - sp.Rational(float(law.u_target))) != 0:
+        return False, f"the law's closed form is {u_exact} at the target, not u* = {law.u_target!r}"
     return True, "f(z_F*) = 0 exactly and λ(z_F*) = u*"
 
 
@@ -419,10 +423,17 @@ def _witness(fs: FeedbackSubsystem, law: FeedbackLaw, P: np.ndarray, boxes: tupl
     return {"z_F": [float(zx[i]), float(zy[i])], "V": float(V[i]), "Vdot": float(vdot[i])}
 
 
-def certify_law_region(problem: Problem, law: FeedbackLaw, *, level: float | None = None,
-                       radius: float = 32.0,
-                       n0: int = 32, max_depth: int = 12, max_cells: int = 200_000, batch: int = 4096
-                       ) -> RegionCertificate:
+def certify_law_region(
+    problem: Problem,
+    law: FeedbackLaw,
+    *,
+    level: float | None = None,
+    radius: float = 32.0,
+    n0: int = 32,
+    max_depth: int = 12,
+    max_cells: int = 200000,
+    batch: int = 4096,
+) -> RegionCertificate:
     """Certify local exponential stability and a region of attraction of ``law`` for (9) (module docstring).
 
     Parameters
@@ -492,18 +503,19 @@ def certify_law_region(problem: Problem, law: FeedbackLaw, *, level: float | Non
     if loc.get("J") is None:
         return result("not applicable", f"not applicable: {loc['message']}", local=loc)
     if not loc["exponential"]:
-        if loc["max_real_part"] > 0 or (sp.sympify(loc["det"]) < 0):
+        if loc["unstable"]:
             return result("failed", f"refused: the law destabilizes z_F*: {loc['message']}", local=loc)
         return result("not applicable", f"not applicable: {loc['message']}; no quadratic V from the "
                                         "linearization", local=loc)
-    ok, msg = _exact_equilibrium(fs, law)
+    jac = closed_loop_jacobian(problem, law)
+    ok, msg = _exact_equilibrium(fs, law, jac["u_at_target"])
     if not ok:
         return result("not applicable", f"not applicable: {msg}", local=loc)
     if law.interval_fn is None or law.jacobian_interval_fn is None:
         return result("not applicable", "not applicable: the law has no interval enclosure of u and ∇u "
                                         "(interval_fn, jacobian_interval_fn), which the cells need",
                       local=loc)
-    J = closed_loop_jacobian(problem, law)["J"]
+    J = jac["J"]
     ell = law.length_scale
     Q, q_info = _choose_Q(fs, law, np.array(J.tolist(), dtype=float), radius * ell)
     Q = np.round(Q, 6)
@@ -604,7 +616,11 @@ def _verify_sublevel(cert: RegionCertificate) -> Verdict:
     P = np.asarray(P, dtype=float)
     if P.shape != (2, 2) or not _p_positive(P):
         return Verdict(False, None, method, "P is not symmetric positive definite (exact check)")
-    ok, msg = _exact_equilibrium(fs, law)
+    try:
+        u_exact = closed_loop_jacobian(problem, law)["u_at_target"]
+    except ValueError as exc:
+        return Verdict(False, None, method, str(exc))
+    ok, msg = _exact_equilibrium(fs, law, u_exact)
     if not ok:
         return Verdict(False, None, method, msg)
     loc = local_stability(problem, law)

@@ -83,6 +83,7 @@ def local_stability(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
     -------
     dict
         JSON-ready: ``exponential`` (bool: J Hurwitz, by tr J < 0, det J > 0 in rationals),
+        ``unstable`` (an eigenvalue with Re λ > 0: tr J > 0 or det J < 0), ``centre``,
         ``trace``, ``det`` (exact, as strings), ``J`` (floats), ``J_exact`` (strings),
         ``eigenvalues`` (numpy, for display), ``max_real_part``, ``u_at_target`` (exact),
         ``message``.
@@ -94,6 +95,7 @@ def local_stability(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
     J = jac["J"]
     tr, det = sp.simplify(J.trace()), sp.simplify(J.det())
     hurwitz = bool(tr < 0 and det > 0)
+    unstable = bool(tr > 0 or det < 0)  # an eigenvalue with Re λ > 0 (Routh–Hurwitz, exact)
     Jf = np.array(J.tolist(), dtype=float)
     eig = np.linalg.eigvals(Jf)
     centre = bool(tr == 0 and det > 0)
@@ -106,7 +108,8 @@ def local_stability(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
     else:
         msg = (f"J is not Hurwitz (tr J = {float(tr):.6g}, det J = {float(det):.6g}): no local exponential "
                "stability")
-    return {"exponential": hurwitz, "centre": centre, "trace": str(tr), "det": str(det), "J": Jf.tolist(),
+    return {"exponential": hurwitz, "centre": centre, "unstable": unstable, "trace": str(tr), "det": str(det),
+            "J": Jf.tolist(),
             "J_exact": [[str(v) for v in row] for row in J.tolist()],
             "eigenvalues": [[float(v.real), float(v.imag)] for v in eig],
             "max_real_part": float(np.max(eig.real)), "u_at_target": str(jac["u_at_target"]),
