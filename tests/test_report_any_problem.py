@@ -32,6 +32,7 @@ from designkit.certificates.general import (
 from designkit.certificates.local import coupled_local_stability
 from designkit.cli.main import app
 from designkit.feedback.law import FeedbackLaw, law_from_dict
+from designkit.feedback.recommended import recommended_law
 from designkit.observers import ConstantGainObserver, design_observer
 from designkit.problems import drone, load_problem, rotor
 from designkit.report.context import ReportContext
@@ -193,7 +194,12 @@ def test_rotor_simulations_converge_by_scipy(rotor_report: build_mod.ReportResul
     "damped_oscillator_model",  # matrices derived from a [model]; u* = 1/2 interior
     "feedback_target_at_u_min",  # issue 13f's problem: u* = u_min = 0
 ])
-def test_other_problems_verified(name: str, tmp_path: Path) -> None:
+def test_other_problems_verified(name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the law is the feedback design's LQR start in its family (train=False): IPOPT training is
+    # the feedback design's own concern (tests/test_feedback_general.py) and takes up to a minute
+    # here; `designkit report --problem F` with the trained law is the measured run
+    monkeypatch.setattr(inputs_mod, "recommended_law",
+                        lambda problem, **kw: recommended_law(problem, train=False))
     src = DATA / f"{name}.toml"
     res = build_mod.build_report(problem=str(src), out=tmp_path / "r", quick=True, jobs=1)
     cert = res.certificate
@@ -243,7 +249,9 @@ def test_custom_system_exits_1_with_a_verified_infeasibility_certificate(tmp_pat
     assert np.linalg.matrix_rank(O) < s.n
 
 
-def test_model_derived_problem_without_observer(tmp_path: Path) -> None:
+def test_model_derived_problem_without_observer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(inputs_mod, "recommended_law",  # the LQR start: see test_other_problems_verified
+                        lambda problem, **kw: recommended_law(problem, train=False))
     src = DATA / "oscillator_energy_model.toml"
     res = build_mod.build_report(problem=str(src), out=tmp_path / "r", quick=True, jobs=1)
     cert = res.certificate
