@@ -218,6 +218,8 @@ def section(ctx: ReportContext) -> SectionResult:
         text = (f"The observation space of the {'moving-frame model (4)' if is_drone(problem) else 'model'} "
                 f"closes in dimension n = {problem.system.n}; {len(identities) - n_fail} of "
                 f"{len(identities)} identities hold exactly.")
+        if "moving_frame_note" in data:
+            text += " The moving-frame reduction (3)→(4) is " + data["moving_frame_note"] + "."
         return SectionResult(key="embedding", title=title, data=data, claims=claims, status="ok",
                              math=math_items, text=text, figures=figures)
     except Exception as exc:  # a stage reports its failure, never raises
