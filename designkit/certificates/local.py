@@ -631,7 +631,7 @@ class CoupledLocalResult:
         ∇λ at z*_F and how it was obtained.
     message : str
         The conclusion in words.
-    field : callable or None
+    field_fn : callable or None
         The numpy field of (7) in (ε, z_F[, z_O]) for :meth:`verify`.
     point : ndarray or None
         The equilibrium (0, z*_F[, z*_O]).
@@ -645,7 +645,7 @@ class CoupledLocalResult:
     blocks: dict[str, Any]
     gradient: dict[str, Any]
     message: str
-    field: Any = None
+    field_fn: Any = None
     point: np.ndarray | None = None
     jacobian: sp.Matrix | None = None
 
@@ -660,7 +660,7 @@ class CoupledLocalResult:
         Verdict
             Margin: the rate −max Re λ of the finite-difference Jacobian.
         """
-        if self.field is None or self.point is None or self.jacobian is None:
+        if self.field_fn is None or self.point is None or self.jacobian is None:
             return Verdict(False, None, "no Jacobian", self.message)
         x0 = self.point
         n = x0.size
@@ -669,7 +669,7 @@ class CoupledLocalResult:
         for j in range(n):
             e = np.zeros(n)
             e[j] = h
-            Jfd[:, j] = (self.field(x0 + e) - self.field(x0 - e)) / (2 * h)
+            Jfd[:, j] = (self.field_fn(x0 + e) - self.field_fn(x0 - e)) / (2 * h)
         Jsym = np.array(self.jacobian.evalf(), dtype=float)
         scale = max(1.0, float(np.max(np.abs(Jsym))))
         err = float(np.max(np.abs(Jfd - Jsym)))
@@ -795,7 +795,7 @@ def _coupled_local(problem: Problem, law: FeedbackLaw, K: Any) -> CoupledLocalRe
         return np.concatenate([de, dz[F], dz[keep]])
 
     point = np.concatenate([np.zeros(n), problem.z_target[F], problem.z_target[keep]])
-    common = {"blocks": blocks, "gradient": grad, "field": _field, "point": point, "jacobian": J}
+    common = {"blocks": blocks, "gradient": grad, "field_fn": _field, "point": point, "jacobian": J}
     if hurwitz_all and max_re < 0:
         rate = -max_re
         return CoupledLocalResult(
