@@ -443,3 +443,23 @@ def test_certify_commands_for_the_rotor(rotor_report: build_mod.ReportResult, tm
                               "--json", *lf])
     assert res.exit_code == 1
     assert json.loads(res.output)["status"] == "not applicable"
+
+
+def test_simulate_plot_draws_every_state_of_a_file(rotor_report: build_mod.ReportResult,
+                                                   tmp_path: Path) -> None:
+    law_file = tmp_path / "law.json"
+    law_file.write_text(json.dumps(rotor_report.certificate["law"]))
+    z0 = tmp_path / "z0.json"
+    z0.write_text("[[0.3, 0.2], [-0.2, 0.1], [0.1, -0.3]]")
+    zh0 = tmp_path / "zh0.json"
+    zh0.write_text("[[0, 0]]")
+    png = tmp_path / "sim.png"
+    res = CliRunner().invoke(app, ["simulate", "--problem", "rotor", "--law", str(law_file), "--z0", str(z0),
+                                   "--zhat0", str(zh0), "--t-final", "15", "--plot", str(png), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output[res.output.index("{"):])
+    assert len(out["trajectories"]) == 3 and out["plot"] == str(png)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the plant converges from each state (designed K, the report's law)
+    for tr in out["trajectories"]:
+        assert np.linalg.norm(tr["final_z"]) < 1e-3

@@ -108,7 +108,8 @@ def simulate_cmd(
     bias: float = typer.Option(0.0, "--bias", help="Constant bias on the measured ρ²."),
     seed: int = typer.Option(0, "--seed", help="Noise seed."),
     plot: str = typer.Option(None, "--plot", help="Write the figure to a PNG/SVG/PDF file (both frames "
-                                                  "for the drone, the feedback coordinates otherwise)."),
+                                                  "for the drone, the feedback coordinates otherwise; "
+                                                  "every initial state of a file in one figure)."),
     method: str = typer.Option(
         "auto", "--method", help="Runge–Kutta pair: auto (DOP853 unless stiff), dop853 or dopri5."
     ),
@@ -127,7 +128,7 @@ def simulate_cmd(
     """
     # lazy (both): the simulator and Figure 2 import numba and matplotlib, off `designkit --help`
     # (observers.design_observer loads cvxpy on first use by itself)
-    from designkit.report.sections.simulations import draw_figure2
+    from designkit.report.sections.simulations import draw_figure2, draw_trajectories
     from designkit.simulation import draw_feedback_coordinates, planar_frame, simulate
 
     warn = ""
@@ -226,8 +227,14 @@ def simulate_cmd(
     out["problem"] = prob.name
     out["observer"] = observer_note
     if plot is not None:
-        fig = draw_figure2([tr], prob, (alpha,)) if planar_frame(prob) is not None and alpha is not None \
-            else draw_feedback_coordinates(tr, prob)
+        if planar_frame(prob) is not None and alpha is not None:
+            fig = draw_figure2([tr], prob, (alpha,))
+        elif m > 1:  # every initial state of the file, in the feedback coordinates
+            fig = draw_trajectories(prob, [t_.t for t_ in trs], [t_.z for t_ in trs],
+                                    [t_.zhat for t_ in trs], [t_.u for t_ in trs],
+                                    title=f"{m} trajectories of (7)")
+        else:
+            fig = draw_feedback_coordinates(tr, prob)
         fig.savefig(plot, dpi=120)
         out["plot"] = str(plot)
     if json_out:

@@ -27,7 +27,11 @@ from designkit.simulation.crossings import figure2_crossings
 from designkit.simulation.engine import Trajectory, planar_frame, simulate
 from designkit.systems import Problem
 
-__all__ = ["section", "figure2", "draw_figure2", "PAPER_X0", "PAPER_ZHAT0", "PAPER_ALPHAS"]
+__all__ = ["section", "figure2", "draw_figure2", "draw_trajectories", "PAPER_X0", "PAPER_ZHAT0",
+           "PAPER_ALPHAS"]
+
+#: several trajectories of (7) in the feedback coordinates (any problem; ``designkit simulate --plot``)
+draw_trajectories = simulations_general.draw_trajectories
 
 PAPER_X0 = (3.0, 5.0, math.pi / 4)
 PAPER_ZHAT0 = (-7.0, 5.0, 4.0)

@@ -87,20 +87,22 @@ def initial_states(problem: Problem, law: FeedbackLaw, n: int = N_STATES) -> dic
                                                              for k, v in reg.items()}}
 
 
-def draw_trajectories(problem: Problem, t: np.ndarray, Z: np.ndarray, ZH: np.ndarray,
-                      U: np.ndarray) -> Any:
+def draw_trajectories(problem: Problem, t: Any, Z: Any, ZH: Any, U: Any,
+                      title: str = "the coupled loop (7) from the stated initial set") -> Any:
     """Trajectories of (7) in the feedback coordinates, with ‖ε(t)‖ and u(t).
 
     Parameters
     ----------
     problem : Problem
         The problem (feedback coordinates, target, bounds).
-    t : (m,) array
-        Sample times.
-    Z, ZH : (N, m, n) arrays
+    t : (m,) array or list of arrays
+        Sample times (one grid for all trajectories, or one per trajectory).
+    Z, ZH : (N, m, n) arrays or lists of (m_k, n) arrays
         Plant and observer states.
-    U : (N, m) array
+    U : (N, m) array or list of (m_k,) arrays
         u(ẑ_F) at the samples.
+    title : str, optional
+        What the trajectories are (the figure's title after the problem's name).
 
     Returns
     -------
@@ -109,18 +111,21 @@ def draw_trajectories(problem: Problem, t: np.ndarray, Z: np.ndarray, ZH: np.nda
     """
     from matplotlib.figure import Figure  # lazy: matplotlib only when a figure is drawn
 
+    N = len(Z)
+    ts = list(t) if isinstance(t, list | tuple) else [np.asarray(t)] * N
     i, j = problem.feedback_indices[:2]
     names = [str(s) for s in problem.system.symbols]
     fig = Figure(figsize=(12, 3.9))
     ax0, ax1, ax2 = fig.subplots(1, 3)
-    for k in range(Z.shape[0]):
+    for k in range(N):
         col = f"C{k % 10}"
-        ax0.plot(Z[k, :, i], Z[k, :, j], "-", color=col, lw=1.1)
-        ax0.plot(ZH[k, :, i], ZH[k, :, j], "--", color=col, lw=0.8)
-        ax0.plot(Z[k, 0, i], Z[k, 0, j], "o", color=col, ms=3)
-        eps = np.linalg.norm(ZH[k] - Z[k], axis=1)
-        ax1.semilogy(t, np.maximum(eps, 1e-16), "-", color=col, lw=0.9)
-        ax2.plot(t, U[k], "-", color=col, lw=0.9)
+        zk, zhk = np.asarray(Z[k], float), np.asarray(ZH[k], float)
+        ax0.plot(zk[:, i], zk[:, j], "-", color=col, lw=1.1)
+        ax0.plot(zhk[:, i], zhk[:, j], "--", color=col, lw=0.8)
+        ax0.plot(zk[0, i], zk[0, j], "o", color=col, ms=3)
+        eps = np.linalg.norm(zhk - zk, axis=1)
+        ax1.semilogy(ts[k], np.maximum(eps, 1e-16), "-", color=col, lw=0.9)
+        ax2.plot(ts[k], np.asarray(U[k], float), "-", color=col, lw=0.9)
     ax0.plot(*problem.z_target[[i, j]], "k*", ms=10, label="target z*")
     ax0.set_xlabel(names[i])
     ax0.set_ylabel(names[j])
@@ -132,7 +137,7 @@ def draw_trajectories(problem: Problem, t: np.ndarray, Z: np.ndarray, ZH: np.nda
         ax2.axhline(bound, color="0.6", lw=0.8, ls=":")
     ax2.set_xlabel("t")
     ax2.set_title("input u(t) = λ(ẑ_F)", fontsize=9)
-    fig.suptitle(f"{problem.name}: the coupled loop (7) from the stated initial set", fontsize=10)
+    fig.suptitle(f"{problem.name}: {title}", fontsize=10)
     fig.tight_layout()
     return fig
 
