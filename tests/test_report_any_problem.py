@@ -32,6 +32,7 @@ from designkit.certificates.general import (
 from designkit.certificates.local import coupled_local_stability
 from designkit.cli.main import app
 from designkit.feedback.law import FeedbackLaw, law_from_dict
+from designkit.feedback.recommended import recommended_law
 from designkit.observers import ConstantGainObserver, design_observer
 from designkit.problems import drone, load_problem, rotor
 from designkit.report.context import ReportContext
@@ -188,8 +189,17 @@ def test_rotor_simulations_converge_by_scipy(rotor_report: build_mod.ReportResul
 # ---------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["rotor_asymmetric", "double_integrator"])
-def test_other_problems_verified(name: str, tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", [
+    "rotor_asymmetric",  # u ∈ [−1.5, 3]: the singular input u = −1 inside, u* = 0 interior
+    "damped_oscillator_model",  # matrices derived from a [model]; u* = 1/2 interior
+    "feedback_target_at_u_min",  # issue 13f's problem: u* = u_min = 0
+])
+def test_other_problems_verified(name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the law is the feedback design's LQR start in its family (train=False): IPOPT training is
+    # the feedback design's own concern (tests/test_feedback_general.py) and takes up to a minute
+    # here; `designkit report --problem F` with the trained law is the measured run
+    monkeypatch.setattr(inputs_mod, "recommended_law",
+                        lambda problem, **kw: recommended_law(problem, train=False))
     src = DATA / f"{name}.toml"
     res = build_mod.build_report(problem=str(src), out=tmp_path / "r", quick=True, jobs=1)
     cert = res.certificate
@@ -239,7 +249,9 @@ def test_custom_system_exits_1_with_a_verified_infeasibility_certificate(tmp_pat
     assert np.linalg.matrix_rank(O) < s.n
 
 
-def test_model_derived_problem_without_observer(tmp_path: Path) -> None:
+def test_model_derived_problem_without_observer(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(inputs_mod, "recommended_law",  # the LQR start: see test_other_problems_verified
+                        lambda problem, **kw: recommended_law(problem, train=False))
     src = DATA / "oscillator_energy_model.toml"
     res = build_mod.build_report(problem=str(src), out=tmp_path / "r", quick=True, jobs=1)
     cert = res.certificate
@@ -358,6 +370,12 @@ def test_theorem2_applicability() -> None:
     fixed = ConstantGainObserver.fixed(r.system, [[0.0], [2.0]])
     app_ = theorem2_applicability(r, fixed)
     assert not app_["applies"] and app_["reason"].startswith("not applicable: the observer is a fixed gain")
+    # the rotor measures a feedback coordinate: (P⁻¹C')_F ≠ 0 for every P ≻ 0, no family exists
+    with_p = theorem2_applicability(r, fixed, np.eye(2))
+    assert with_p["family_possible"] is False and "no such family" in with_p["reason"]
+    # a problem whose output is outside the feedback plane (the drone's structure) could have one
+    assert theorem2_applicability(d, ConstantGainObserver.fixed(d.system, [[3.0], [2.0], [0.0]]),
+                                  np.eye(3))["family_possible"] is True
     fam = ConstantGainObserver(r.system, [[0.0], [2.0]], [[0.0], [1.0]])
     assert "(K₁)_F ≠ 0" in theorem2_applicability(r, fam)["reason"]
 
@@ -399,6 +417,49 @@ def test_drone_design_has_the_common_fields(tmp_path_factory: pytest.TempPathFac
     spectral = -float(np.max(np.linalg.eigvals(M).real))
     assert 0 < obs["decay_rate"] <= spectral + 1e-9 and obs["decay_rate"] >= 0.99 * spectral
     assert d["law"]["name"] == cert["law"]["name"] and d["law"]["smoothness"] == "C^2"
+    assert d["law"]["certified_region"]["kind"] == "global"
     ids = {c["id"]: c["status"] for c in cert["claims"]}
     assert d["claims"] and all(ids[c["id"]] == c["status"] for c in d["claims"])
     assert "alpha_0" in d and "ingredients" in d  # issue 14's verdict is still there
+
+
+def test_certify_commands_for_the_rotor(rotor_report: build_mod.ReportResult, tmp_path: Path) -> None:
+    # the report's law, saved as a law file (its region certificate included, re-proved by lyapunov)
+    law_file = tmp_path / "rotor_law.json"
+    law_file.write_text(json.dumps(rotor_report.certificate["law"]))
+    lf = ["--law", str(law_file)]
+    runner = CliRunner()
+    res = runner.invoke(app, ["certify", "local", "--problem", "rotor", "--json", *lf])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["kind"] == "exponential" and d["verified"] and np.array(d["K"]).shape == (2, 1)
+    res = runner.invoke(app, ["certify", "local", "--problem", "rotor", "--alpha", "2", *lf])
+    assert res.exit_code == 2 and "--alpha" in res.output
+    res = runner.invoke(app, ["certify", "lyapunov", "--problem", "rotor", "--json", *lf])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["verified"] and d["kind"] == "sublevel set" and d["level"] > 0
+    res = runner.invoke(app, ["certify", "semiglobal", "--problem", "rotor", "--psi", "1", "--level", "1",
+                              "--json", *lf])
+    assert res.exit_code == 1
+    assert json.loads(res.output)["status"] == "not applicable"
+
+
+def test_simulate_plot_draws_every_state_of_a_file(rotor_report: build_mod.ReportResult,
+                                                   tmp_path: Path) -> None:
+    law_file = tmp_path / "law.json"
+    law_file.write_text(json.dumps(rotor_report.certificate["law"]))
+    z0 = tmp_path / "z0.json"
+    z0.write_text("[[0.3, 0.2], [-0.2, 0.1], [0.1, -0.3]]")
+    zh0 = tmp_path / "zh0.json"
+    zh0.write_text("[[0, 0]]")
+    png = tmp_path / "sim.png"
+    res = CliRunner().invoke(app, ["simulate", "--problem", "rotor", "--law", str(law_file), "--z0", str(z0),
+                                   "--zhat0", str(zh0), "--t-final", "15", "--plot", str(png), "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output[res.output.index("{"):])
+    assert len(out["trajectories"]) == 3 and out["plot"] == str(png)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the plant converges from each state (designed K, the report's law)
+    for tr in out["trajectories"]:
+        assert np.linalg.norm(tr["final_z"]) < 1e-3

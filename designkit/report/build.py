@@ -320,7 +320,8 @@ def paper_design_fields(design: dict[str, Any], ctx: ReportContext, sections: li
     law = ctx.law
     d["law"] = {"name": None if law is None else law.name,
                 "smoothness": None if law is None else _smoothness(law),
-                "certified_region": ("global (the half-plane certificate of (9))"
+                "certified_region": ({"kind": "global", "statement": "the whole plane: the "
+                                      "half-plane Lyapunov/LaSalle certificate of (9)"}
                                      if gas.get("ok") and gas.get("region") == "global" else None)}
     d["claims"] = _design_claims(merged)
     return d
@@ -367,7 +368,8 @@ def designed_design_block(ctx: ReportContext, sections: list[Any],
              "certified_region": ldata.get("certified_region"),
              "verified": bool(ly is not None and ly.status == "ok" and ldata.get("verified")),
              "message": (ctx.unavailable.get("law") if law is None else
-                         (ly.message if ly is not None else "no Lyapunov section"))}
+                         ((ly.message or str((ldata.get("certified_region") or {}).get("statement", "")))
+                          if ly is not None else "no Lyapunov section"))}
     loc = by_key.get("local_stability")
     lo = (loc.data or {}) if loc is not None else {}
     local = {"ok": bool(loc is not None and loc.status == "ok" and lo.get("verified")),
@@ -377,7 +379,9 @@ def designed_design_block(ctx: ReportContext, sections: list[Any],
         local["message"] = loc.message or local["message"]
     return general_design_verdict(prob, observer=record, law=law_d, local=local,
                                   claims=_design_claims(merged),
-                                  theorem2=theorem2_applicability(prob, ctx.observer))
+                                  theorem2=theorem2_applicability(
+                                      prob, ctx.observer,
+                                      None if ctx.observer_design is None else ctx.observer_design.P))
 
 
 # ---------------------------------------------------------------------------------------------
