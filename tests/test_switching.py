@@ -293,3 +293,15 @@ def test_problem_files_of_the_other_problems_are_the_derived_ones(stem: str, A, 
     assert d.observer.dissipativity().holds
     Bv = np.array(B)
     assert d.T == pytest.approx(math.sqrt(2.0) / np.linalg.norm(Bv)) and np.allclose(d.K, 2 * Bv)
+
+
+def test_the_design_applies_only_at_the_unobservable_target() -> None:
+    from pathlib import Path
+
+    from designkit.simulation.switching import is_norm_output_problem
+
+    assert is_norm_output_problem(oscillator())
+    # the same plant and output with the target x = (0.5, 0) at u* = 0.5: observable there
+    p = load_problem(str(Path(__file__).resolve().parent / "data" / "oscillator_energy_model.toml"))
+    assert p.reduced is not None and not is_norm_output_problem(p)
+    assert not is_norm_output_problem(load_problem("rotor"))

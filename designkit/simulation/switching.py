@@ -610,11 +610,13 @@ def envelope_decay(result: SwitchingResult, row: int = 0, first: float = 0.5, la
 
 
 def is_norm_output_problem(problem: Problem) -> bool:
-    """Whether ``problem`` is a planar plant with the norm output embedded as z = (x₁, x₂, ‖x‖²/2).
+    """Whether ``problem`` is a planar plant with the norm output embedded as z = (x₁, x₂, ‖x‖²/2)
+    and its target at the unobservable point x = 0, u* = 0.
 
     That is the setting of the switching design (the built-in ``oscillator`` and
     :func:`~designkit.problems.oscillator.norm_output_problem`): two reduced states, one output,
-    and the coordinates (x₁, x₂, (x₁² + x₂²)/2) read by the feedback on (ẑ₁, ẑ₂).
+    the coordinates (x₁, x₂, (x₁² + x₂²)/2) read by the feedback on (ẑ₁, ẑ₂), and the target
+    z* = 0 at u* = 0 (a target elsewhere, reached with u* ≠ 0, is observable: not this design's case).
 
     Parameters
     ----------
@@ -628,6 +630,8 @@ def is_norm_output_problem(problem: Problem) -> bool:
     red, coords = problem.reduced, problem.coordinates
     if (red is None or coords is None or len(red.states) != 2 or problem.system.n != 3
             or problem.system.p != 1):
+        return False
+    if problem.u_target != 0.0 or np.any(problem.z_target != 0.0):
         return False
     x1, x2 = red.states
     want = [x1, x2, (x1**2 + x2**2) / 2]
