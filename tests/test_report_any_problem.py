@@ -133,7 +133,8 @@ def test_rotor_report_is_verified_and_certified(rotor_report: build_mod.ReportRe
     status = {s.key: s.status for s in res.sections}
     assert status["semiglobal"] == "not applicable"
     assert "fixed gain" in cert["semiglobal"]["message"]
-    assert all(v == "ok" for k, v in status.items() if k != "semiglobal")
+    assert all(v == "ok" for k, v in status.items() if k not in ("semiglobal", "switching"))
+    assert status["switching"] == "not applicable"  # the switching design is for x = 0 at u* = 0
     # the paper's claims are the drone's: none of them in the rotor's report
     assert not any("proofs" in c["sources"] for c in cert["claims"])
     assert "not applicable" in cert["paper_claims"]

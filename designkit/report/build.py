@@ -794,7 +794,8 @@ def build_report(
             st = next(s for s in sections if s.key == key)
             reasons.append(f"required section {key}: {st.status}")
 
-    sw = next((s for s in sections if s.key == "switching" and s.status == "ok"), None)
+    sw = next((s for s in sections if s.key == "switching" and s.status == "ok"
+               and (s.data.get("design") or {}).get("kind") == "switching"), None)
     if sw is not None:  # the switching design is this problem's design (section 'switching')
         design = switching.design_block(sw.data, sw.claims)
     elif designed:
