@@ -4,8 +4,9 @@ One concept per module; each imports only modules later in this list:
 ``design`` (the verdict on one design: law, observer, α, B), ``dissipation`` (the sharper α₀
 from identity (10)), ``semiglobal`` (Theorem 2's α₀ by the paper's Lemma 1 chain),
 ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
-the smallest α₀), ``cells`` (interval cell certificates), ``strict`` (the W families),
-``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
+the smallest α₀), ``region`` (the certified region of a feedback law: local exponential
+stability and a sublevel set proved on interval cells), ``cells`` (interval cell
+certificates), ``strict`` (the W families), ``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
 certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error LMIs), ``local``
 (Section 3.1), ``sos`` (exact ℚ arithmetic), ``intervals`` (outward-rounded intervals), ``base``.
 
