@@ -6,9 +6,10 @@ from identity (10)), ``semiglobal`` (Theorem 2's α₀ by the paper's Lemma 1 ch
 ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
 the smallest α₀), ``region`` (the certified region of a feedback law: local exponential
 stability and a sublevel set proved on interval cells), ``cells`` (interval cell
-certificates), ``strict`` (the W families), ``feedback_field`` (the system (9)), ``lemma1`` (Lemma 1's threshold), ``sos_annulus`` (SOS
-certificates), ``piecewise`` (polynomial pieces of a law), ``observer`` (error LMIs), ``local``
-(Section 3.1), ``sos`` (exact ℚ arithmetic), ``intervals`` (outward-rounded intervals), ``base``.
+certificates), ``strict`` (the W families), ``feedback_field`` (the system (9)), ``lemma1``
+(Lemma 1's threshold), ``sos_annulus`` (SOS certificates), ``piecewise`` (polynomial pieces
+of a law), ``observer`` (error LMIs), ``local`` (Section 3.1), ``sos`` (exact ℚ arithmetic),
+``intervals`` (outward-rounded intervals), ``base``.
 
 Every certificate carries the data that proves it, ``verify() -> Verdict`` that re-checks it
 independently of the solver that found it, and ``to_dict()`` for the report.  The report's
