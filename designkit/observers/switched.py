@@ -160,7 +160,7 @@ class SwitchedKalmanDesign:
 
     def stabilizing_law(self) -> FeedbackLaw:
         """λ as a :class:`~designkit.feedback.law.FeedbackLaw` on the problem's feedback coordinates,
-        saturated to [−u_max, u_max] (the simulator's laws are bounded; for ``bounded=False`` use a
+        saturated to [u_min, u_max] (the simulator's laws are bounded; for ``bounded=False`` use a
         problem with a bound the run never reaches).
 
         Returns
@@ -171,24 +171,24 @@ class SwitchedKalmanDesign:
         Raises
         ------
         ValueError
-            If k has entries outside the two feedback coordinates, or the bounds are not symmetric.
+            If k has entries outside the two feedback coordinates.
         """
         s = self.problem.system
         i, j = self.problem.feedback_indices
         rest = [q for q in range(s.n) if q not in (i, j)]
         if np.any(self.gain[rest] != 0.0):
             raise ValueError("the gain k reads coordinates other than the problem's feedback coordinates")
-        if not math.isclose(-s.u_min, s.u_max):
-            raise ValueError("a FeedbackLaw needs a symmetric input range [−u_max, u_max]")
-        um, ki, kj, u0 = s.u_max, float(self.gain[i]), float(self.gain[j]), self.u_offset
+        um, ul = s.u_max, s.u_min
+        ki, kj, u0 = float(self.gain[i]), float(self.gain[j]), self.u_offset
         src = ("def law_u(xt, yt, p):\n"
-               "    # p = (u_max, u0, k_i, k_j): sat(u0 - k_i xt - k_j yt)\n"
-               "    return min(max(p[1] - p[2] * xt - p[3] * yt, -p[0]), p[0])\n")
+               "    # p = (u_max, u0, k_i, k_j, u_min): sat(u0 - k_i xt - k_j yt)\n"
+               "    return min(max(p[1] - p[2] * xt - p[3] * yt, p[4]), p[0])\n")
         return FeedbackLaw(
             name=f"sat({u0:g} − {ki:g} ẑ{i + 1} − {kj:g} ẑ{j + 1})", kind="affine", u_max=um,
+            u_min=None if math.isclose(-ul, um) else ul,
             target=tuple(float(v) for v in self.problem.feedback_target), params={"gain": [ki, kj], "u0": u0},
-            smoothness=0, numpy_fn=lambda xt, yt: np.clip(u0 - ki * xt - kj * yt, -um, um),
-            kernel_source=src, kernel_params=(um, u0, ki, kj))
+            smoothness=0, numpy_fn=lambda xt, yt: np.clip(u0 - ki * xt - kj * yt, ul, um),
+            kernel_source=src, kernel_params=(um, u0, ki, kj, ul))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description: the observer, λ, the monitor and the switching parameters."""
