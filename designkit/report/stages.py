@@ -114,7 +114,7 @@ STAGES: tuple[Stage, ...] = (
           ("law", "observer")),
     Stage("kalman_comparison", "Constant gain against the Kalman-like observer",
           "fractions converged, median times, λ_min(S) along the loop (not required)",
-          kalman_comparison.section),
+          kalman_comparison.section, ("law",)),
     Stage("switching", "Stabilization at an unobservable target by switching",
           "the dissipative observer L(u) certified for every u; the switching loop's convergence "
           "observed", switching.section),
