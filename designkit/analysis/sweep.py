@@ -2,23 +2,42 @@
 
 :func:`sweep` runs a study (:mod:`designkit.analysis.sweep_study`: a grid of closed loops (7) ×
 initial-state sets) as tasks on a Dask cluster — an existing one (``scheduler="tcp://HOST:PORT"``)
-or a ``LocalCluster`` with one single-threaded worker process per core — and writes each block
-into the store (:mod:`designkit.analysis.sweep_store`) as its future completes.  The client
-keeps a bounded window of tasks in flight (≤ 4 per worker thread), so a study of 10⁶ blocks does
-not flood the scheduler; a task whose worker dies is re-run by the scheduler on another worker.
+or a ``LocalCluster`` with one single-threaded worker process per core.
+
+Tasks.  A task is a run of consecutive blocks (Zarr chunks) of the study.  The first wave has one
+block per task; from then on the client sizes each new task to about ``task_seconds`` of worker
+time (from the measured seconds per block), and never larger than the remaining blocks divided by
+four tasks per worker thread, so that the scheduler's per-task cost (≈ 2 ms) stays below about one
+per cent and the last tasks are short (no worker idles long at the end).  The client keeps two
+tasks per worker thread in flight, so a study of 10⁶ blocks does not flood the scheduler; a task
+whose worker dies is re-run by the scheduler on another worker.
+
+Writes.  By default every worker writes the blocks of its own tasks into the store (region writes
+to the block's own Zarr chunks: the values, then ``block_seconds``, then, last, the block's
+``done`` flag) and returns a few numbers per block, so the client deserializes and writes
+nothing: it only submits and counts.  This needs the store on a filesystem every worker sees
+(always true for a ``LocalCluster``; on a cluster a shared filesystem); the workers check that
+before the first task, and a worker that cannot open the store fails the sweep with a message
+saying so.  ``client_writes=True`` returns the blocks' arrays to the client, which writes them (a
+cluster without a shared filesystem).  A task skips blocks whose flag is already set (a task re-run
+after its worker died does not recompute what that worker wrote).
 
 Numba kernels: for a ``LocalCluster`` :func:`~designkit.analysis.sweep_study.warm_up` compiles
 every kernel of the study in the client process *before* the workers start (the simulator
 compiles under a file lock into ``$DESIGNKIT_CACHE_DIR``), then every worker loads them once
 (``client.run``); on an existing cluster one worker compiles (or loads) them first and then the
 others load them.  Either way no two processes compile the same kernel at the same time
-(numba#4807), and the client of a remote cluster compiles nothing.  Workers integrate with
-one kernel thread (``DESIGNKIT_SIM_THREADS=1`` unless set): the worker's own threads are the
-parallelism.
+(numba#4807), and the client of a remote cluster compiles nothing.  Workers integrate with one
+kernel thread (``DESIGNKIT_SIM_THREADS=1``; ``NUMBA_NUM_THREADS``, ``OMP_NUM_THREADS``,
+``OPENBLAS_NUM_THREADS`` and ``MKL_NUM_THREADS`` = 1 for a ``LocalCluster``): the worker
+processes are the parallelism.
 
 Resuming: the store's ``done`` flags say which blocks are on disk; :func:`sweep` runs only the
-others, and on a finished store it runs nothing.  SIGINT (Ctrl-C) stops the sweep after the
-blocks already received are written, with status ``"interrupted"``.
+others, and on a finished store it runs nothing.  SIGINT (Ctrl-C) stops the sweep: the client
+tells the running tasks to stop after their current block (a stop file in the store), waits for
+them (bounded), and reports the blocks on disk, with status ``"interrupted"``.  The counts of a
+:class:`SweepResult` (blocks run, trajectories, compute seconds) are read back from the store's
+flags and ``block_seconds``, not from the messages that arrived.
 
 ``workers=0`` runs the blocks one after the other in this process (no cluster): the reference
 single-process run of the same study, with the same values.
@@ -37,6 +56,7 @@ import signal
 import threading
 import time
 import uuid
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,14 +66,19 @@ import numpy as np
 
 from designkit.analysis.sweep_store import (
     StoreWriter,
+    cached_writer,
     create_store,
     done_mask,
     open_store,
     require_extra,
 )
-from designkit.analysis.sweep_study import Study, load_study, run_block, warm_up
+from designkit.analysis.sweep_study import Study, block_arrays_shape, load_study, run_block, warm_up
 
-__all__ = ["sweep", "SweepResult", "summarize_store"]
+__all__ = ["sweep", "SweepResult", "summarize_store", "run_task"]
+
+#: environment of LocalCluster workers: one compute thread per worker process
+WORKER_ENV = {"DESIGNKIT_SIM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+              "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 @dataclass
@@ -68,15 +93,15 @@ class SweepResult:
         ``"complete"`` (every block on disk), ``"interrupted"`` (SIGINT; rerun to resume) or
         ``"failed"`` (``message`` says why).
     blocks_total, blocks_done : int
-        Blocks of the study, and blocks on disk now.
+        Blocks of the study, and blocks on disk now (their done flags).
     blocks_run, blocks_skipped : int
-        Blocks computed by this call, and blocks already on disk when it started.
+        Blocks whose flags this call set, and blocks already on disk when it started.
     trajectories_run : int
-        Trajectories integrated by this call.
+        Trajectories of the blocks this call ran.
     seconds : float
-        Wall time of the run (after the warm-up).
+        Wall time of the run (first submission → last block on disk; after the warm-up).
     compute_seconds : float
-        Sum over the blocks run of the workers' integration time.
+        Sum over the blocks this call ran of the workers' integration time (``block_seconds``).
     warmup_seconds : float
         Kernel compilation / cache loading before the first task (in the client, or on the
         workers of an existing cluster).
@@ -88,6 +113,10 @@ class SweepResult:
         The Dask dashboard link, when there is one.
     message : str
         Details (the failure, or an empty string).
+    tasks : int
+        Dask tasks submitted (each a run of blocks; 0 in-process).
+    writes : str
+        Who wrote the blocks: ``"workers"``, ``"client"`` or ``"in-process"``.
     """
 
     store: str
@@ -104,6 +133,8 @@ class SweepResult:
     workers: int = 0
     dashboard: str | None = None
     message: str = ""
+    tasks: int = 0
+    writes: str = "in-process"
 
     @property
     def trajectories_per_second(self) -> float:
@@ -122,21 +153,72 @@ class SweepResult:
             "warmup_seconds": self.warmup_seconds,
             "trajectories_per_second": self.trajectories_per_second, "variables": self.variables,
             "workers": self.workers, "dashboard": self.dashboard, "message": self.message,
+            "tasks": self.tasks, "writes": self.writes,
         }
 
 
-def _worker_setup(study: Study) -> float:
+def _worker_setup(study: Study, store: str | None) -> float:
     """Run on every worker before the tasks: one kernel thread per task unless the worker's
-    environment says otherwise, then load (or compile, under the simulator's file lock) the
-    study's kernels."""
+    environment says otherwise, load (or compile, under the simulator's file lock) the study's
+    kernels, and, when the workers write, open the store (ValueError if this worker cannot)."""
     os.environ.setdefault("DESIGNKIT_SIM_THREADS", "1")
-    return warm_up(study)
+    secs = warm_up(study)
+    if store is not None:
+        cached_writer(study, store)
+    return secs
+
+
+def run_task(study: Study, blocks: list[tuple[int, ...]], store: str | None = None,
+             stop_file: str | None = None) -> list[dict[str, Any]]:
+    """One Dask task: the blocks ``blocks`` of the study, one after the other.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    blocks : list of tuple of int
+        The blocks of this task.
+    store : str, optional
+        The Zarr store: this process writes each block there (values, ``block_seconds``, then
+        the done flag) and returns only its summary; blocks already flagged done are skipped.
+        None: the blocks' arrays are returned (the caller writes them).
+    stop_file : str, optional
+        A path whose existence means *stop*: checked before each block.
+
+    Returns
+    -------
+    list of dict
+        Per block run: ``block``, ``seconds``, ``trajectories``, ``counts`` and, without
+        ``store``, ``arrays`` (the output of :func:`~designkit.analysis.sweep_study.run_block`);
+        per block skipped: ``block`` and ``skipped = True``.
+
+    Raises
+    ------
+    ValueError
+        If a block's loop is invalid, or the store cannot be written from this process.
+    """
+    writer = None if store is None else cached_writer(study, store)
+    out: list[dict[str, Any]] = []
+    for b in blocks:
+        if stop_file is not None and os.path.exists(stop_file):
+            break
+        if writer is not None and writer.is_done(b):
+            out.append({"block": tuple(b), "skipped": True})
+            continue
+        r = run_block(study, tuple(b))
+        if writer is None:
+            out.append(r)
+        else:
+            writer.write(r)
+            out.append({k: r[k] for k in ("block", "seconds", "trajectories", "counts")})
+    return out
 
 
 @contextlib.contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Hold SIGINT while the body runs and deliver it (as KeyboardInterrupt) afterwards; a no-op
-    outside the main thread, where Python delivers no signals anyway."""
+def _sigint_deferred(reraise: bool = True) -> Iterator[None]:
+    """Hold SIGINT while the body runs and deliver it (as KeyboardInterrupt, or not at all with
+    ``reraise=False``) afterwards; a no-op outside the main thread, where Python delivers no
+    signals anyway."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -146,7 +228,7 @@ def _sigint_deferred() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, old)
-    if got:
+    if got and reraise:
         raise KeyboardInterrupt
 
 
@@ -178,6 +260,21 @@ def _dashboard(client: Any) -> str | None:
     return str(link) if link else None
 
 
+def _account(res: SweepResult, st: Study, out: Path, done0: np.ndarray) -> None:
+    """Blocks done / run, trajectories and compute seconds of this call, from the store's flags
+    and ``block_seconds`` (what is on disk, whoever wrote it)."""
+    zarr = require_extra("zarr")["zarr"]
+    g = zarr.open_group(str(out), mode="r")
+    done = np.asarray(g["done"][...]) == 1
+    secs = np.asarray(g["block_seconds"][...], dtype=float)
+    new = done & ~done0
+    res.blocks_done = int(done.sum())
+    res.blocks_run = int(new.sum())
+    res.trajectories_run = sum(math.prod(block_arrays_shape(st, tuple(int(i) for i in b))) * st.samples
+                               for b in np.argwhere(new))
+    res.compute_seconds = float(np.nansum(secs[new]))
+
+
 def sweep(
     study: Study | str | Path,
     out: str | Path,
@@ -187,6 +284,8 @@ def sweep(
     progress: bool = False,
     overwrite: bool = False,
     max_in_flight: int | None = None,
+    task_seconds: float = 0.5,
+    client_writes: bool = False,
     no_worker_timeout: float = 120.0,
     on_block: Callable[[dict[str, Any]], None] | None = None,
 ) -> SweepResult:
@@ -210,11 +309,17 @@ def sweep(
         Delete an existing store first (only a designkit sweep store: any other path is an
         error, never deleted).
     max_in_flight : int, optional
-        Tasks submitted ahead of the results (default 4 per worker thread, at least 8).
+        Tasks submitted ahead of the results (default 2 per worker thread, at least 4).
+    task_seconds : float, optional
+        Target worker time of one task (module docstring); > 0.
+    client_writes : bool, optional
+        Return the blocks' arrays to the client, which writes them (for workers that do not
+        share a filesystem with the store); default: the workers write.
     no_worker_timeout : float, optional
         Give up (status ``"failed"``) when the cluster has had no worker for this many seconds.
     on_block : callable, optional
-        Called with each block's result after it is written (tests, custom monitoring).
+        Called with each block's summary (``block``, ``seconds``, ``trajectories``,
+        ``counts``; with ``arrays`` when the client writes or in-process) as it arrives.
 
     Returns
     -------
@@ -224,7 +329,7 @@ def sweep(
     ------
     ValueError
         If the extra is missing, the study is invalid, the store holds another study, the
-        scheduler cannot be reached, or ``workers`` is negative.
+        scheduler cannot be reached, ``workers`` is negative or ``task_seconds`` is not positive.
     """
     mods = require_extra("dask", "distributed", "xarray", "zarr")
     st = study if isinstance(study, Study) else load_study(study)
@@ -232,6 +337,12 @@ def sweep(
         raise ValueError(f"workers must be an integer ≥ 0; got {workers!r}")
     if scheduler is not None and workers is not None:
         raise ValueError("give either scheduler (an existing cluster) or workers (a local one), not both")
+    if isinstance(task_seconds, bool) or not isinstance(task_seconds, int | float) \
+            or not math.isfinite(task_seconds) or task_seconds <= 0:
+        raise ValueError(f"task_seconds must be a positive number; got {task_seconds!r}")
+    if max_in_flight is not None and (isinstance(max_in_flight, bool) or not isinstance(max_in_flight, int)
+                                      or max_in_flight < 1):
+        raise ValueError(f"max_in_flight must be an integer ≥ 1; got {max_in_flight!r}")
     out = Path(out)
     if out.exists() and overwrite:
         open_store(out)  # raises unless it is a sweep store: --overwrite never deletes anything else
@@ -243,9 +354,9 @@ def sweep(
                              "different settings): choose another --out or pass --overwrite")
     else:
         create_store(st, out)
-    done = done_mask(out)
+    done0 = done_mask(out)
     blocks = st.blocks()
-    pending = [b for b in blocks if not done[b]]
+    pending = [b for b in blocks if not done0[b]]
     variables = list(open_store(out).data_vars)
     res = SweepResult(str(out), "complete", len(blocks), len(blocks) - len(pending), 0,
                       len(blocks) - len(pending), variables=variables)
@@ -258,111 +369,142 @@ def sweep(
         res.status = "interrupted"
         return res
     prog, update = _progress(progress, len(blocks), res.blocks_done)
-    writer = StoreWriter(st, out)
+    writer: StoreWriter | None = None
+    t_start = [time.perf_counter()]
+    seen = [0, 0]  # blocks, trajectories reported so far (progress only; the counts come from disk)
 
-    def _record(r: dict[str, Any], t_start: float) -> None:
-        # a block, its flag and its count are written whole, or not at all: Ctrl-C waits for them
-        with _sigint_deferred():
-            writer.write(r)
-            res.blocks_run += 1
-            res.blocks_done += 1
-            res.trajectories_run += int(r["trajectories"])
-            res.compute_seconds += float(r["seconds"])
-        update(1, res.trajectories_run, time.perf_counter() - t_start)
-        if on_block is not None:
-            on_block(r)
+    def _record(items: list[dict[str, Any]]) -> None:
+        for r in items:
+            if r.get("skipped"):
+                continue
+            if "arrays" in r:  # the client writes: a block, its seconds and flag whole, or not at all
+                assert writer is not None
+                with _sigint_deferred():
+                    writer.write(r)
+            seen[0] += 1
+            seen[1] += int(r["trajectories"])
+            update(1, seen[1], time.perf_counter() - t_start[0])
+            if on_block is not None:
+                on_block(r)
 
     if prog is not None:
         prog.start()
     try:
         if workers == 0:
-            res.workers = 0
-            t0 = time.perf_counter()
+            res.workers, res.writes = 0, "in-process"
+            writer = StoreWriter(st, out)
+            t_start[0] = time.perf_counter()
             try:
                 for b in pending:
-                    _record(run_block(st, b), t0)
+                    _record([run_block(st, b)])
             except KeyboardInterrupt:
                 res.status = "interrupted"
-            res.seconds = time.perf_counter() - t0
+            res.seconds = time.perf_counter() - t_start[0]
         else:
-            _run_dask(mods["distributed"], st, pending, res, _record, scheduler, workers,
-                      max_in_flight, no_worker_timeout, progress)
+            res.writes = "client" if client_writes else "workers"
+            if client_writes:
+                writer = StoreWriter(st, out)
+            _run_dask(mods["distributed"], st, out, pending, res, _record, t_start, scheduler, workers,
+                      max_in_flight, task_seconds, client_writes, no_worker_timeout, progress)
     finally:
         if prog is not None:
             prog.stop()
-    if res.status == "complete" and res.blocks_done != res.blocks_total:  # pragma: no cover - guard
+    _account(res, st, out, done0)
+    if res.status == "complete" and res.blocks_done != res.blocks_total:
         res.status, res.message = "failed", f"{res.blocks_total - res.blocks_done} blocks missing"
     return res
 
 
-def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: SweepResult,
-              record: Callable[[dict[str, Any], float], None], scheduler: str | None,
-              workers: int | None, max_in_flight: int | None, no_worker_timeout: float,
-              progress: bool) -> None:
-    """Submit the pending blocks as futures (bounded window), write each as it completes."""
-    cluster = None
-    try:
-        if scheduler is None:
-            n = workers if workers is not None else max(1, len(os.sched_getaffinity(0)))
-            try:
-                import bokeh  # noqa: F401 - a dashboard only where bokeh is installed
-                dash: str | None = "127.0.0.1:0"
-            except ImportError:
-                dash = None
-            cluster = distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=dash, env={"DESIGNKIT_SIM_THREADS": "1"}, silence_logs=40)
-            client = distributed.Client(cluster)
-        else:
-            if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-                raise ValueError(f"scheduler must be an address like tcp://HOST:PORT; got {scheduler!r}")
-            try:
-                client = distributed.Client(scheduler, timeout=20)
-            except (OSError, TimeoutError) as exc:
-                raise ValueError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
-    except Exception:
-        if cluster is not None:
+def _start_client(distributed: Any, scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
+    """(client, cluster or None): a client of the scheduler, or of a new LocalCluster."""
+    if scheduler is None:
+        n = workers if workers is not None else max(1, len(os.sched_getaffinity(0)))
+        try:
+            import bokeh  # noqa: F401 - a dashboard only where bokeh is installed
+            dash: str | None = "127.0.0.1:0"
+        except ImportError:
+            dash = None
+        cluster = distributed.LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address=dash, env=dict(WORKER_ENV), silence_logs=40)
+        try:
+            return distributed.Client(cluster), cluster
+        except Exception:
             cluster.close()
-        raise
-    futures: dict[Any, tuple[int, ...]] = {}
-    t0: float | None = None
+            raise
+    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise ValueError(f"scheduler must be an address like tcp://HOST:PORT; got {scheduler!r}")
+    try:
+        return distributed.Client(scheduler, timeout=20), None
+    except (OSError, TimeoutError) as exc:
+        raise ValueError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}") from None
+
+
+def _run_dask(distributed: Any, st: Study, out: Path, pending: list[tuple[int, ...]], res: SweepResult,
+              record: Callable[[list[dict[str, Any]]], None], t_start: list[float],
+              scheduler: str | None, workers: int | None, max_in_flight: int | None,
+              task_seconds: float, client_writes: bool, no_worker_timeout: float,
+              progress: bool) -> None:
+    """Submit the pending blocks as tasks (runs of blocks, bounded window); count each as it
+    completes (and write it, when the client writes)."""
+    client, cluster = _start_client(distributed, scheduler, workers)
+    store = None if client_writes else str(out.resolve())
+    run_id = uuid.uuid4().hex[:8]  # a resumed run on the same scheduler gets fresh task keys
+    stop_file = None if store is None else str(out.resolve() / f".stop-{run_id}")
+    futures: dict[Any, list[tuple[int, ...]]] = {}
+    started = False
     try:
         res.dashboard = _dashboard(client)
         if progress and res.dashboard:
             from rich.console import Console
 
             Console(stderr=True).print(f"Dask dashboard: {res.dashboard}")
-        if cluster is None:  # an existing cluster: wait (bounded) for a first worker
-            client.wait_for_workers(1, timeout=no_worker_timeout)
-        if cluster is None:
-            # an existing cluster: its workers started without us.  One worker compiles (or loads)
-            # the kernels first, then the others load them — from the same on-disk cache where
-            # they share it; never two first compiles of one kernel at the same time
-            t_w = time.perf_counter()
-            first = sorted(client.scheduler_info()["workers"])[:1]
-            client.run(_worker_setup, st, workers=first)
-            client.run(_worker_setup, st)
-            res.warmup_seconds = time.perf_counter() - t_w
-        else:
-            client.run(_worker_setup, st)  # loads what the client compiled
+        try:
+            if cluster is None:
+                # an existing cluster: wait (bounded) for a first worker.  Its workers started
+                # without us: one compiles (or loads) the kernels first, then the others load them
+                # — from the same on-disk cache where they share it; never two first compiles of
+                # one kernel at the same time
+                client.wait_for_workers(1, timeout=no_worker_timeout)
+                t_w = time.perf_counter()
+                first = sorted(client.scheduler_info()["workers"])[:1]
+                client.run(_worker_setup, st, store, workers=first)
+                client.run(_worker_setup, st, store)
+                res.warmup_seconds = time.perf_counter() - t_w
+            else:
+                client.run(_worker_setup, st, store)  # loads what the client compiled
+        except ValueError as exc:
+            res.status = "failed"
+            res.message = (f"{exc}; the workers write the blocks into --out, so it must be on a "
+                           "filesystem every worker sees (or pass --client-writes)")
+            return
         nthreads = sum(client.nthreads().values()) or 1
         res.workers = nthreads
-        window = max_in_flight or max(8, 4 * nthreads)
-        todo = iter(pending)
-        t0 = time.perf_counter()
-        run_id = uuid.uuid4().hex[:8]  # a resumed run on the same scheduler gets fresh task keys
+        window = max_in_flight or max(4, 2 * nthreads)
+        todo = deque(pending)
+        stats = [0.0, 0]  # worker seconds and blocks reported (the per-block estimate of the sizing)
+        t_start[0] = time.perf_counter()
+        started = True
 
-        def _submit(b: tuple[int, ...]) -> None:
-            f = client.submit(run_block, st, b, pure=False,
-                              key=f"sweep-{st.digest[:8]}-{run_id}-{'-'.join(map(str, b))}")
-            futures[f] = b
+        def _submit() -> None:
+            if not todo:
+                return
+            k = 1
+            if stats[1]:
+                k = max(1, int(task_seconds / max(stats[0] / stats[1], 1e-9)))
+            k = max(1, min(k, math.ceil(len(todo) / (4 * nthreads))))
+            bl = [todo.popleft() for _ in range(min(k, len(todo)))]
+            key = f"sweep-{st.digest[:8]}-{run_id}-{res.tasks}"
+            f = client.submit(run_task, st, bl, store, stop_file, pure=False, key=key)
+            res.tasks += 1
+            futures[f] = bl
 
-        for b in todo:
-            _submit(b)
-            if len(futures) >= window:
-                break
+        while todo and len(futures) < min(window, nthreads):  # the first wave: one block a task
+            _submit()
         last_worker = time.monotonic()
         while futures:
+            while todo and len(futures) < window:
+                _submit()
             try:
                 fin = distributed.wait(list(futures), timeout=2.0, return_when="FIRST_COMPLETED").done
             except TimeoutError:
@@ -376,45 +518,62 @@ def _run_dask(distributed: Any, st: Study, pending: list[tuple[int, ...]], res: 
                     break
                 continue
             for f in fin:
-                b = futures.pop(f)
+                bl = futures.pop(f)
                 if f.status in ("error", "cancelled"):
                     exc = f.exception() if f.status == "error" else "cancelled by the scheduler"
                     res.status = "failed"
-                    res.message = f"block {b}: {type(exc).__name__}: {exc}" if f.status == "error" \
-                        else f"block {b}: {exc}"
+                    res.message = f"blocks {bl}: {type(exc).__name__}: {exc}" if f.status == "error" \
+                        else f"blocks {bl}: {exc}"
                     break
                 if f.status != "finished":  # its result was on a worker that died since: recomputed
-                    futures[f] = b
+                    futures[f] = bl
                     continue
                 try:
-                    r = f.result(timeout=60)
+                    items = f.result(timeout=60)
                 except (TimeoutError, OSError):  # lost again between the check and the fetch
-                    futures[f] = b
+                    futures[f] = bl
                     continue
-                record(r, t0)
                 f.release()
-                nxt = next(todo, None)
-                if nxt is not None:
-                    _submit(nxt)
+                record(items)
+                for r in items:
+                    if not r.get("skipped"):
+                        stats[0] += float(r["seconds"])
+                        stats[1] += 1
             if res.status == "failed":
                 break
-        res.seconds = time.perf_counter() - t0
+        res.seconds = time.perf_counter() - t_start[0]
     except KeyboardInterrupt:
         res.status = "interrupted"
-        if t0 is not None:
-            res.seconds = time.perf_counter() - t0
+        if started:
+            res.seconds = time.perf_counter() - t_start[0]
     except TimeoutError as exc:
         res.status, res.message = "failed", f"no Dask worker joined within {no_worker_timeout:g} s ({exc})"
     finally:
-        with _sigint_deferred():  # a second Ctrl-C must not leave the cluster half shut down
-            if futures:
-                try:
-                    client.cancel(list(futures))
-                except Exception:  # noqa: BLE001 - shutting down after an interrupt: best effort
-                    pass
+        with _sigint_deferred(reraise=False):  # a second Ctrl-C must not leave the cluster half shut
+            _stop_tasks(distributed, client, futures, stop_file)
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _stop_tasks(distributed: Any, client: Any, futures: dict[Any, Any], stop_file: str | None,
+                timeout: float = 30.0) -> None:
+    """After an interrupt or a failure: tell the running tasks to stop after their current block
+    (the stop file), wait for them (bounded) so that what the result reports is what is on disk,
+    then cancel what is left."""
+    try:
+        if futures and stop_file is not None:
+            Path(stop_file).touch()
+            with contextlib.suppress(TimeoutError):
+                distributed.wait(list(futures), timeout=timeout)
+        if futures:
+            client.cancel(list(futures))
+    except Exception:  # noqa: BLE001 - shutting down after an interrupt or a failure: best effort
+        pass
+    finally:
+        if stop_file is not None:
+            with contextlib.suppress(OSError):
+                os.remove(stop_file)
 
 
 def summarize_store(path: str | Path) -> dict[str, Any]:

@@ -33,7 +33,7 @@ from designkit.analysis.sweep_study import STATUS_CODES, Study, _loop_parts
 from designkit.observers.constant_gain import ConstantGainObserver
 
 __all__ = ["EXTRA_MESSAGE", "require_extra", "open_store", "create_store", "write_block", "StoreWriter",
-           "done_mask", "variable_dims", "STORE_FORMAT"]
+           "done_mask", "variable_dims", "STORE_FORMAT", "cached_writer"]
 
 EXTRA_MESSAGE = ("sweeps need the optional dependencies dask, distributed, xarray and zarr: "
                  "pip install 'designkit[distributed]'")
@@ -252,10 +252,33 @@ class StoreWriter:
     def __init__(self, study: Study, path: str | Path) -> None:
         zarr = require_extra("zarr")["zarr"]
         self.study = study
-        self.group = zarr.open_group(str(path), mode="r+")
+        try:
+            self.group = zarr.open_group(str(path), mode="r+")
+            digest = self.group.attrs.get("study_digest")
+        except Exception as exc:  # noqa: BLE001 - any zarr failure: this process cannot write it
+            raise ValueError(f"cannot open the sweep store {path} for writing on host "
+                             f"{platform.node()}: {type(exc).__name__}: {exc}") from None
+        if digest != study.digest:
+            raise ValueError(f"the store {path} seen from host {platform.node()} holds another study "
+                             f"(digest {str(digest)[:12]}…, expected {study.digest[:12]}…)")
         self.arrays = {r: self.group[r] for r in study.record}
         self.done = self.group["done"]
         self.seconds = self.group["block_seconds"]
+
+    def is_done(self, block: tuple[int, ...]) -> bool:
+        """Whether the block's done flag is set on disk (its values are there).
+
+        Parameters
+        ----------
+        block : tuple of int
+            The block index.
+
+        Returns
+        -------
+        bool
+        """
+        one = tuple(slice(i, i + 1) for i in block)
+        return bool(np.asarray(self.done[one]).ravel()[0] == 1)
 
     def write(self, result: dict[str, Any]) -> None:
         """Write one block (the output of :func:`~designkit.analysis.sweep_study.run_block`).
@@ -272,6 +295,38 @@ class StoreWriter:
         one = tuple(slice(i, i + 1) for i in block)
         self.seconds[one] = np.full((1,) * len(block), float(result["seconds"]))
         self.done[one] = np.ones((1,) * len(block), dtype=np.int8)
+
+
+_WRITERS: dict[tuple[str, str], StoreWriter] = {}
+
+
+def cached_writer(study: Study, path: str | Path) -> StoreWriter:
+    """The :class:`StoreWriter` of ``(path, study)`` in this process, opened once (a Dask worker
+    writes the blocks of its tasks through it: no reopening of the store per task).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    path : str or Path
+        The Zarr store created by :func:`create_store`.
+
+    Returns
+    -------
+    StoreWriter
+
+    Raises
+    ------
+    ValueError
+        If this process cannot open the store for writing, or it holds another study.
+    """
+    key = (str(Path(path).resolve()), study.digest)
+    w = _WRITERS.get(key)
+    if w is None:
+        if len(_WRITERS) >= 16:
+            _WRITERS.pop(next(iter(_WRITERS)))
+        w = _WRITERS[key] = StoreWriter(study, path)
+    return w
 
 
 def write_block(study: Study, path: str | Path, result: dict[str, Any]) -> None:

@@ -604,6 +604,32 @@ def initial_states(study: Study, problem: Problem, v: dict[str, Any]) -> tuple[n
     s = next(x for x in study.sets if x.name == v["set"])
     if s.kind == "points":
         return np.array(s.z0, dtype=float), np.array(s.zhat0, dtype=float)
+    R = float(v.get("radius", s.radius) if "radius" in study.axes else s.radius)
+    return _disk_states(problem, s, R, float(v["psi"]))
+
+
+def _disk_states(problem: Problem, s: InitialSet, R: float, psi: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ``disk`` states of :func:`initial_states`, memoized per process by (problem, set, R, ψ):
+    every α, law and u_max of a study sees the same states (common random numbers), so a worker
+    draws and embeds them once per (set, R, ψ), not once per block.  The arrays are read-only."""
+    key = (id(problem), s, R, psi)
+    hit = _DISK_MEMO.get(key)
+    if hit is not None and hit[0] is problem:
+        return hit[1], hit[2]
+    z0, zh0 = _draw_disk_states(problem, s, R, psi)
+    z0.flags.writeable = False
+    zh0.flags.writeable = False
+    if len(_DISK_MEMO) >= 256:
+        _DISK_MEMO.pop(next(iter(_DISK_MEMO)))
+    _DISK_MEMO[key] = (problem, z0, zh0)
+    return z0, zh0
+
+
+#: (id(problem), set, R, ψ) → (problem, z(0), ẑ(0)); the problem is kept so its id stays its own
+_DISK_MEMO: dict[tuple[Any, ...], tuple[Problem, np.ndarray, np.ndarray]] = {}
+
+
+def _draw_disk_states(problem: Problem, s: InitialSet, R: float, psi: float) -> tuple[np.ndarray, np.ndarray]:
     if problem.reduced is None or problem.coordinates is None:
         raise ValueError(f"problem {problem.name!r} has no reduced model: use kind = 'points' states")
     m = len(problem.reduced.states)
@@ -611,12 +637,11 @@ def initial_states(study: Study, problem: Problem, v: dict[str, Any]) -> tuple[n
     if c.shape != (m,):
         raise ValueError(f"initial_states {s.name!r}: center needs {m} numbers (the reduced state); "
                          f"got {c.tolist()}")
-    R = float(v.get("radius", s.radius) if "radius" in study.axes else s.radius)
     rng = np.random.default_rng(s.seed)
     omega = _unit_ball(rng, s.samples, m)
     eta = _unit_ball(rng, s.samples, problem.system.n)
     z0 = z_from_reduced(problem, c + R * omega)
-    return z0, z0 + float(v["psi"]) * eta
+    return z0, z0 + psi * eta
 
 
 def _noise_seed(study: Study, index: tuple[int, ...]) -> int:
@@ -740,7 +765,8 @@ def run_block(study: Study, block: tuple[int, ...]) -> dict[str, Any]:
                 monitor=_monitor(study, prob), method=study.base["method"],
                 t_eval=None if study.t_eval is None else np.array(study.t_eval),
             )
-            codes = np.array([STATUS_CODES[s] for s in res.status], dtype=np.int8)
+            names, inv = np.unique(res.status, return_inverse=True)
+            codes = np.array([STATUS_CODES[str(x)] for x in names], dtype=np.int8)[inv.ravel()]
             src = {"status": codes, "time_to_target": res.time_to_target, "max_eps": res.max_eps,
                    "max_W": res.max_monitor, "t_end": res.t_end, "final_z": res.final_z,
                    "final_zhat": res.final_zhat, "initial_z": z0, "initial_zhat": zh0,
