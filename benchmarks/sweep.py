@@ -1,50 +1,61 @@
-"""Benchmark of ``designkit sweep`` on Dask distributed (issue 16): throughput for 1 and 2 workers
-against the single-process engine on the same study, and the per-task overhead.
+"""Benchmark of ``designkit sweep`` on Dask distributed (issue 16): throughput of the same study
+through the single-process engine and through Dask with 1 and 2 workers, and the per-task overhead.
 
 The study: the drone, the recommended law, an α × ψ grid (``--alphas`` values of α in
 [0.5, 20] × ψ ∈ {0.5, 1, 2, 4}) × ``--samples`` initial states (the disk set of radius 5),
-T = 60, DOP853 fixed (so that every run integrates the same trajectories with the same method),
-one α per block (4 ψ × samples trajectories a task).
+T = ``--horizon``, DOP853 fixed (every variant integrates the same trajectories with the same
+method), blocks of one (α, ψ) point (``samples`` trajectories; the sweep groups them into tasks of
+≈ 0.5 s).  The default, 48 × 4 × 4096 = 786 432 trajectories at T = 60, is ≈ 25 s of 1-thread
+engine time on the machine of the project's notes.
 
-What is compared, like with like (one kernel thread everywhere, ``DESIGNKIT_SIM_THREADS=1``):
+What is compared, like with like (one compute thread everywhere):
 
-* **engine, 1 thread**: one ``simulate_batch`` call over all the study's trajectories at once
-  (α per trajectory), in this process — the single-process engine with no sweep machinery;
-* **sweep, 1 worker / 2 workers**: ``designkit.analysis.sweep`` on a ``LocalCluster`` with 1 or 2
-  single-threaded worker processes (started once, passed as ``scheduler=``), results written to a
-  fresh Zarr store; the time is the sweep's run time (first submission → last block written),
-  excluding the cluster's start and the workers' kernel load, which are printed separately;
-* for context, the engine with 2 kernel threads in one process.
+(a) **engine, 1 thread**: the study's initial states, then one ``simulate_batch`` call over all
+    its trajectories (α per trajectory), in this process, ``DESIGNKIT_SIM_THREADS=1``;
+(b) **Dask, 1 worker × 1 thread**: ``designkit.analysis.sweep`` on a ``LocalCluster`` with one
+    single-threaded worker process (started once, passed as ``scheduler=``), the worker writing
+    its blocks into a fresh Zarr store; the time is the sweep's run time (first submission → last
+    block on disk), without the cluster's start and the workers' kernel load (printed separately);
+(c) **Dask, 2 workers × 1 thread**: the same with two worker processes;
+(d) for the ceiling of the machine: **2 engine processes**, each (a) on half of the study at the
+    same time (no Dask at all): what two cores give two independent 1-thread computations here.
 
-Derived: speed-up = throughput(sweep, 2 workers) / throughput(engine, 1 thread) (target ≥ 1.7 on
-2 cores); overhead at 1 worker = time(sweep, 1 worker) / time(engine, 1 thread) − 1 (target
-≤ 5 %); per-task overhead = (sweep run time − Σ worker integration time) / blocks at 1 worker,
-and the round trip of a no-op task.  Every sweep's values are checked equal to the engine's
-(same seeds, same trajectories).  Each timing is the best of ``--repeat`` repeats taken
-interleaved (engine, 1 worker, 2 workers, engine with 2 threads, again), so that load from other
-jobs on a shared machine does not favour one variant.
+Derived: speed-up (c)/(a) = throughput(c) / throughput(a) (target ≥ 1.7 on 2 cores); overhead
+(a)→(b) = time(b) / time(a) − 1 (target ≤ 5 %); per-task overhead = (time(b) − Σ worker block
+time) / tasks of (b), and the round trip of a no-op task; the ceiling (d)/(a).  Every sweep's
+values are checked equal to the engine's (same seeds, same trajectories).
 
-    python benchmarks/sweep.py [--alphas 24] [--samples 512] [--repeat 2]
+Each variant is repeated ``--repeat`` times, interleaved (a, b, c, d, a, b, …) so that load from
+other jobs hits every variant alike; the best repeat is kept.  With every figure the script prints
+the load average and the *foreign CPU*: CPU seconds used on the machine during the measurement by
+processes other than this benchmark and its workers (from ``/proc/stat`` minus the benchmark's own
+processes), per wall second — 0.00 on an idle machine, up to 2.00 when other jobs fill both cores.
+A figure taken with foreign CPU well above 0 is not a measurement of this code.
 
-On a shared machine the load (``os.getloadavg``) is printed before and after: absolute numbers
-move with it, ratios much less.
+    python benchmarks/sweep.py [--alphas 48] [--samples 4096] [--horizon 60] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
+import multiprocessing as mp
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-os.environ["DESIGNKIT_SIM_THREADS"] = "1"  # before any kernel runs: the 1-thread engine
+for _v in ("DESIGNKIT_SIM_THREADS", "NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+           "MKL_NUM_THREADS"):
+    os.environ[_v] = "1"  # before numpy / numba load: one compute thread in this process
 
 import numpy as np  # noqa: E402
-from distributed import LocalCluster  # noqa: E402
+import psutil  # noqa: E402
+from distributed import Client, LocalCluster  # noqa: E402
 
-from designkit.analysis.sweep import sweep  # noqa: E402
+from designkit.analysis.sweep import WORKER_ENV, sweep  # noqa: E402
 from designkit.analysis.sweep_study import (  # noqa: E402
     _loop_parts,
     initial_states,
@@ -54,22 +65,27 @@ from designkit.analysis.sweep_study import (  # noqa: E402
 from designkit.simulation import simulate_batch  # noqa: E402
 
 
-def make_study(n_alpha: int, samples: int):
+def make_study(n_alpha: int, samples: int, horizon: float = 60.0):
+    """The benchmark's study (module docstring)."""
     alphas = [float(a) for a in np.round(np.geomspace(0.5, 20.0, n_alpha), 6)]
     return study_from_dict({
-        "study": {"name": "bench", "t_final": 60.0, "method": "dop853"},
+        "study": {"name": "bench", "t_final": float(horizon), "method": "dop853"},
         "axes": {"alpha": alphas, "psi": [0.5, 1.0, 2.0, 4.0]},
         "initial_states": [{"name": "disk", "samples": samples, "radius": 5.0, "seed": 16}],
         "record": {"variables": ["status", "time_to_target", "max_eps", "t_end", "final_z", "final_zhat"]},
-        "run": {"chunks": {"alpha": 1}},
+        "run": {"chunks": {"alpha": 1, "psi": 1}},
     })
 
 
-def engine_inputs(study):
+def engine_inputs(study, part: int = 0, parts: int = 1):
+    """(problem, law, z0, ẑ0, α) of the study's trajectories in grid order (α-major), or of the
+    ``part``-th of ``parts`` contiguous slices of the α axis."""
     v = study.value_at((0, 0))
     prob, law = _loop_parts(study, v)
+    alphas = study.axes["alpha"]
+    lo, hi = (part * len(alphas)) // parts, ((part + 1) * len(alphas)) // parts
     Z, ZH, A = [], [], []
-    for a in study.axes["alpha"]:
+    for a in alphas[lo:hi]:
         for psi in study.axes["psi"]:
             z0, zh0 = initial_states(study, prob, dict(v, alpha=a, psi=psi))
             Z.append(z0)
@@ -78,37 +94,83 @@ def engine_inputs(study):
     return prob, law, np.concatenate(Z), np.concatenate(ZH), np.concatenate(A)
 
 
-def run_engine(study, inputs, threads: int):
-    prob, law, z0, zh0, a = inputs
-    os.environ["DESIGNKIT_SIM_THREADS"] = str(threads)
-    try:
-        t0 = time.perf_counter()
-        res = simulate_batch(prob, law, a, z0, zh0, study.base["t_final"], method="dop853")
-        return time.perf_counter() - t0, res
-    finally:
-        os.environ["DESIGNKIT_SIM_THREADS"] = "1"
+def run_engine(study, part: int = 0, parts: int = 1):
+    """(a): the initial states and one simulate_batch call, timed together; (seconds, result)."""
+    t0 = time.perf_counter()
+    prob, law, z0, zh0, a = engine_inputs(study, part, parts)
+    res = simulate_batch(prob, law, a, z0, zh0, study.base["t_final"], method="dop853")
+    return time.perf_counter() - t0, res
 
 
-def noop_round_trip(n_workers: int, n: int = 200) -> float:
-    from distributed import Client, LocalCluster
+# -- (d): two engine processes ---------------------------------------------------------------
+_D_STUDY: list[Any] = []
 
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=40) as cl, Client(cl) as c:
+
+def _d_init(n_alpha: int, samples: int, horizon: float) -> None:
+    st = make_study(n_alpha, samples, horizon)
+    warm_up(st)
+    _D_STUDY.append(st)
+
+
+def _d_run(part: int, t_go: float) -> float:
+    while time.time() < t_go:  # both processes start together
+        time.sleep(0.001)
+    return run_engine(_D_STUDY[0], part, 2)[0]
+
+
+# -- accounting -----------------------------------------------------------------------------
+def _busy_jiffies() -> float:
+    with open("/proc/stat") as f:
+        vals = [float(x) for x in f.readline().split()[1:]]
+    user, nice, system, idle, iowait, irq, softirq, steal = (vals + [0.0] * 8)[:8]
+    return user + nice + system + irq + softirq + steal
+
+
+def _own_cpu() -> float:
+    me = psutil.Process()
+    total = 0.0
+    for p in [me, *me.children(recursive=True)]:
+        try:
+            t = p.cpu_times()
+            total += t.user + t.system
+        except psutil.Error:
+            pass
+    return total
+
+
+class Meter:
+    """Wall time, load and foreign CPU (other processes' CPU seconds per wall second) of a block."""
+
+    def __enter__(self) -> Meter:
+        self.hz = os.sysconf("SC_CLK_TCK")
+        self.j0, self.own0, self.t0 = _busy_jiffies(), _own_cpu(), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.wall = time.perf_counter() - self.t0
+        busy = (_busy_jiffies() - self.j0) / self.hz
+        self.own = _own_cpu() - self.own0
+        self.foreign = max(0.0, busy - self.own) / self.wall if self.wall > 0 else 0.0
+        self.load = os.getloadavg()[0]
+
+
+def noop_round_trip(address: str, n: int = 400) -> float:
+    """Seconds per no-op task (submit → result) on the cluster, n tasks in one map."""
+    with Client(address) as c:
         c.submit(int, 0).result()
         t0 = time.perf_counter()
-        futs = c.map(int, range(n), pure=False)
-        c.gather(futs)
+        c.gather(c.map(int, range(n), pure=False))
         return (time.perf_counter() - t0) / n
 
 
 def check_equal(store: Path, study, res) -> None:
+    """The store's values are the engine's (same trajectories, same seeds), or exit."""
     import xarray as xr
 
     ds = xr.open_zarr(store)
-    S = study.samples
-    n_psi = len(study.axes["psi"])
-    fz = res.final_z.reshape(len(study.axes["alpha"]), n_psi, S, -1)
-    ttt = res.time_to_target.reshape(len(study.axes["alpha"]), n_psi, S)
+    na, npsi, S = len(study.axes["alpha"]), len(study.axes["psi"]), study.samples
+    fz = res.final_z.reshape(na, npsi, S, -1)
+    ttt = res.time_to_target.reshape(na, npsi, S)
     if not (np.array_equal(ds.final_z.values, fz) and np.array_equal(ds.time_to_target.values, ttt,
                                                                      equal_nan=True)):
         raise SystemExit(f"values of {store} differ from the engine's: the comparison is void")
@@ -116,79 +178,105 @@ def check_equal(store: Path, study, res) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--alphas", type=int, default=24)
-    ap.add_argument("--samples", type=int, default=512)
-    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--alphas", type=int, default=48)
+    ap.add_argument("--samples", type=int, default=4096)
+    ap.add_argument("--horizon", type=float, default=60.0)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--skip-ceiling", action="store_true", help="do not run (d)")
     args = ap.parse_args()
-    study = make_study(args.alphas, args.samples)
+    study = make_study(args.alphas, args.samples, args.horizon)
     N = study.n_trajectories
+    T = study.base["t_final"]
     print(f"study: {len(study.axes['alpha'])} α × {len(study.axes['psi'])} ψ × {study.samples} samples = "
-          f"{N:,} trajectories, T = 60, DOP853; {study.n_blocks} blocks of "
-          f"{N // study.n_blocks:,} trajectories")
-    print(f"load average before: {os.getloadavg()}  cores: {len(os.sched_getaffinity(0))}")
+          f"{N:,} trajectories, T = {T:g}, DOP853; {study.n_blocks} blocks of {study.samples:,} "
+          "trajectories (the sweep groups them into tasks of ≈ 0.5 s)")
+    print(f"cores: {len(os.sched_getaffinity(0))}; python {sys.version.split()[0]}")
+    print(f"load average before: {os.getloadavg()}")
     print(f"kernel warm-up in this process: {warm_up(study):.2f} s")
-    inputs = engine_inputs(study)
-    run_engine(study, (inputs[0], inputs[1], inputs[2][:64], inputs[3][:64], inputs[4][:64]), 1)
-    best: dict[str, Any] = {}
+    best: dict[str, tuple[float, Any, Meter]] = {}
 
-    def keep(name: str, t: float, extra: Any = None) -> None:
+    def keep(name: str, t: float, extra: Any, m: Meter) -> None:
         if name not in best or t < best[name][0]:
-            best[name] = (t, extra)
+            best[name] = (t, extra, m)
 
-    # the clusters live across the repeats (their start is not the sweep's cost; it is printed)
     t0 = time.perf_counter()
     clusters = {nw: LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                 dashboard_address=None, silence_logs=40,
-                                 env={"DESIGNKIT_SIM_THREADS": "1"}) for nw in (1, 2)}
+                                 dashboard_address=None, silence_logs=40, env=dict(WORKER_ENV))
+                for nw in (1, 2)}
     t_start = time.perf_counter() - t0
-    res = None
+    pool = None
+    if not args.skip_ceiling:
+        pool = cf.ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"), initializer=_d_init,
+                                      initargs=(args.alphas, args.samples, args.horizon))
+        list(pool.map(_d_run, [0, 1], [0.0, 0.0]))  # start and warm both processes (not timed)
+    noop = {}
+    res_engine = None
     with tempfile.TemporaryDirectory() as tmp:
         try:
-            for nw, cl in clusters.items():  # first sweep on each: workers load the kernels
+            small = make_study(4, 64, args.horizon)
+            for nw, cl in clusters.items():  # first sweep on each: the workers load the kernels
                 r = sweep(study, Path(tmp) / f"warm{nw}.zarr", scheduler=cl.scheduler_address)
-                print(f"first sweep on {nw} worker(s), kernel load on the workers: {r.warmup_seconds:.2f} s")
-            # interleaved repeats: a burst of load from other jobs hits every variant alike
+                r = sweep(small, Path(tmp) / f"small{nw}.zarr", scheduler=cl.scheduler_address)
+                noop[nw] = noop_round_trip(cl.scheduler_address)
             for k in range(args.repeat):
-                t, res = run_engine(study, inputs, 1)
-                keep("engine1", t)
+                with Meter() as m:
+                    t, res_engine = run_engine(study)
+                keep("a", t, None, m)
+                print(f"  repeat {k + 1}: (a) {t:7.3f} s  foreign CPU {m.foreign:.2f}  load {m.load:.2f}",
+                      flush=True)
                 for nw, cl in clusters.items():
                     store = Path(tmp) / f"w{nw}_{k}.zarr"
-                    r = sweep(study, store, scheduler=cl.scheduler_address)
+                    with Meter() as m:
+                        r = sweep(study, store, scheduler=cl.scheduler_address)
                     if r.status != "complete":
                         raise SystemExit(f"sweep with {nw} workers: {r.status} {r.message}")
-                    check_equal(store, study, res)
-                    keep(f"sweep{nw}", r.seconds, r)
-                keep("engine2", run_engine(study, inputs, 2)[0])
+                    check_equal(store, study, res_engine)
+                    name = "b" if nw == 1 else "c"
+                    keep(name, r.seconds, r, m)
+                    print(f"  repeat {k + 1}: ({name}) {r.seconds:7.3f} s  {r.tasks} tasks  "
+                          f"foreign CPU {m.foreign:.2f}  load {m.load:.2f}", flush=True)
+                if pool is not None:
+                    with Meter() as m:
+                        go = time.time() + 0.2
+                        parts = list(pool.map(_d_run, [0, 1], [go, go]))
+                    t_d = m.wall - 0.2
+                    keep("d", t_d, parts, m)
+                    print(f"  repeat {k + 1}: (d) {t_d:7.3f} s  (processes {parts[0]:.3f}, {parts[1]:.3f} s)"
+                          f"  foreign CPU {m.foreign:.2f}  load {m.load:.2f}", flush=True)
         finally:
             for cl in clusters.values():
                 cl.close()
-    t_eng1, t_eng2 = best["engine1"][0], best["engine2"][0]
-    r1, r2 = best["sweep1"][1], best["sweep2"][1]
-    rows = [("engine, 1 thread (one simulate_batch)", t_eng1, None),
-            ("engine, 2 threads (context)", t_eng2, None),
-            ("sweep, 1 worker (LocalCluster)", r1.seconds, r1.compute_seconds),
-            ("sweep, 2 workers (LocalCluster)", r2.seconds, r2.compute_seconds)]
-    overhead_per_task = (r1.seconds - r1.compute_seconds) / r1.blocks_run
-    print(f"LocalCluster start (1 and 2 workers): {t_start:.1f} s")
-    head = f"run (best of {args.repeat})"
-    print(f"\n{head:44s} {'time s':>8s} {'traj/s':>10s} {'vs engine':>9s}  notes")
-    for name, t, comp in rows:
-        note = "" if comp is None else f"Σ task compute {comp:.2f} s"
-        print(f"{name:44s} {t:8.3f} {N / t:10,.0f} {t_eng1 / t:9.3f}  {note}")
-    t1 = rows[2][1]
-    t2 = rows[3][1]
-    print(f"\nspeed-up, 2 workers vs the 1-thread engine: {t_eng1 / t2:.2f}x (target >= 1.7)")
-    print(f"overhead, 1 worker vs the 1-thread engine: {100 * (t1 / t_eng1 - 1):+.1f} % (target <= 5 %)")
-    print("per-task overhead at 1 worker (run time - task compute) / blocks: "
-          f"{1e3 * overhead_per_task:.2f} ms "
-          f"per task of {1e3 * rows[2][2] / study.n_blocks:.0f} ms")
-    busy1 = r1.compute_seconds / r1.seconds
-    busy2 = r2.compute_seconds / (2 * r2.seconds)
-    print(f"workers busy (Σ task compute / (run time × workers)): 1 worker {busy1:.0%}, "
-          f"2 workers {busy2:.0%}; "
-          f"task compute, 2 workers / 1 worker: {r2.compute_seconds / r1.compute_seconds:.2f} "
-          "(1.00 on idle cores; above it the cores are shared)")
-    print(f"no-op task round trip (200 tasks, 1 worker): {1e3 * noop_round_trip(1):.2f} ms")
+            if pool is not None:
+                pool.shutdown()
+    ta, (tb, rb, mb), (tc, rc, mc) = best["a"][0], best["b"], best["c"]
+    ma = best["a"][2]
+    print(f"\nLocalCluster start (1 and 2 workers): {t_start:.1f} s (not in the figures)")
+    print(f"study: {N:,} trajectories, T = {T:g}, {study.n_blocks} blocks; best of {args.repeat} repeats\n")
+    print(f"{'variant':38s} {'time s':>8s} {'traj/s':>10s} {'tasks':>6s} {'Σ block s':>9s} "
+          f"{'foreign CPU':>11s} {'load':>5s}")
+    rows = [("(a) engine, 1 thread", ta, None, ma), ("(b) Dask, 1 worker x 1 thread", tb, rb, mb),
+            ("(c) Dask, 2 workers x 1 thread", tc, rc, mc)]
+    if "d" in best:
+        rows.append(("(d) 2 engine processes (ceiling)", best["d"][0], None, best["d"][2]))
+    for name, t, r, m in rows:
+        tasks = f"{r.tasks:6d}" if r is not None else f"{'-':>6s}"
+        comp = f"{r.compute_seconds:9.2f}" if r is not None else f"{'-':>9s}"
+        print(f"{name:38s} {t:8.3f} {N / t:10,.0f} {tasks} {comp} {m.foreign:11.2f} {m.load:5.2f}")
+    print(f"\nspeed-up (c)/(a): {ta / tc:.2f}x (target >= 1.7)   [{N:,} trajectories, T = {T:g}, "
+          f"{rc.tasks} tasks]")
+    print(f"overhead (a)->(b): {100 * (tb / ta - 1):+.1f} % (target <= 5 %)   [{rb.tasks} tasks]")
+    print(f"per-task overhead at 1 worker, (time(b) - Σ block s) / tasks: "
+          f"{1e3 * (tb - rb.compute_seconds) / rb.tasks:.2f} ms per task of "
+          f"{1e3 * rb.compute_seconds / rb.tasks:.0f} ms; no-op task round trip: "
+          f"{1e3 * noop[1]:.2f} ms (1 worker), {1e3 * noop[2]:.2f} ms (2 workers)")
+    print(f"block work, (b) Σ block s vs (a) time: {rb.compute_seconds / ta:.3f}; "
+          f"(c) Σ block s / (b) Σ block s: {rc.compute_seconds / rb.compute_seconds:.3f} "
+          "(above 1: the two workers slow each other down)")
+    print(f"workers busy (Σ block s / (time × workers)): (b) {rb.compute_seconds / tb:.0%}, "
+          f"(c) {rc.compute_seconds / (2 * tc):.0%}")
+    if "d" in best:
+        print(f"ceiling of the machine, (d)/(a): {ta / best['d'][0]:.2f}x; "
+              f"(c) reaches {best['d'][0] / tc:.0%} of it")
     print(f"load average after: {os.getloadavg()}")
 
 

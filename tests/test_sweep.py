@@ -328,3 +328,101 @@ def test_overwrite_deletes_only_sweep_stores(full_run, tmp_path):
     with pytest.raises(ValueError, match="not a"):
         sweep(study, precious, workers=0, overwrite=True)
     assert (precious / "thesis.tex").read_text(encoding="utf-8") == "keep me"
+
+
+def test_task_size_aims_at_the_target_time_and_shrinks_at_the_tail():
+    """Tasks hold ⌊task_seconds / seconds_per_block⌋ blocks (1 before any measurement), never more
+    than ⌈remaining / (4 threads)⌉, never fewer than one, never more than what is left."""
+    from designkit.analysis.sweep import task_size
+
+    assert task_size(1000, 2, None) == 1
+    assert task_size(1000, 2, 0.05, 0.5) == 10  # 10 blocks × 0.05 s = the 0.5 s target
+    assert task_size(1000, 2, 0.3, 0.5) == 1  # a block longer than half the target: one a task
+    assert task_size(1000, 2, 2.0, 0.5) == 1
+    for rem in range(1, 200):
+        for thr in (1, 2, 7):
+            for spb in (None, 1e-6, 0.01, 0.1, 5.0):
+                k = task_size(rem, thr, spb, 0.5)
+                assert 1 <= k <= rem
+                assert k <= max(1, -(-rem // (4 * thr)))
+                if spb and k > 1:
+                    assert k * spb <= 0.5 + 1e-12
+
+
+def test_run_task_writes_then_flags_skips_done_blocks_and_stops_on_the_stop_file(full_run, tmp_path):
+    """The worker side of a sweep: a task writes its blocks (equal to the reference run), a rerun
+    of the same task (its worker died after writing) skips them, and the stop file stops a task
+    before its first block, writing nothing."""
+    from designkit.analysis.sweep import run_task
+    from designkit.analysis.sweep_store import create_store
+    from designkit.analysis.sweep_study import load_study
+
+    study_path, store, _ = full_run
+    st = load_study(study_path)
+    out = tmp_path / "tasks.zarr"
+    create_store(st, out)
+    stop = tmp_path / "stop"
+    stop.touch()
+    assert run_task(st, st.blocks(), str(out), str(stop)) == []
+    assert not np.any(xr.open_zarr(out).done.values == 1)
+    stop.unlink()
+    first = run_task(st, st.blocks(), str(out), str(stop))
+    assert [r["block"] for r in first] == st.blocks() and not any(r.get("skipped") for r in first)
+    assert all("arrays" not in r for r in first)  # the worker wrote them: only numbers come back
+    assert sum(r["trajectories"] for r in first) == st.n_trajectories
+    again = run_task(st, st.blocks(), str(out), str(stop))
+    assert all(r.get("skipped") for r in again)
+    a, b = _values(store), _values(out)
+    for v in a:
+        np.testing.assert_array_equal(a[v], b[v], err_msg=v)
+
+
+def test_a_process_that_cannot_open_the_store_says_so(full_run, tmp_path):
+    from designkit.analysis.sweep_store import cached_writer
+    from designkit.analysis.sweep_study import load_study
+
+    st = load_study(full_run[0])
+    with pytest.raises(ValueError, match="cannot open the sweep store .* for writing on host"):
+        cached_writer(st, tmp_path / "nowhere.zarr")
+    other = load_study(_write(tmp_path, STUDY.replace('name = "unit"', 'name = "other"'), "o_sweep.toml"))
+    with pytest.raises(ValueError, match="holds another study"):
+        cached_writer(other, full_run[1])
+
+
+def test_cells_on_hands_every_cell_certificate_to_its_executor():
+    """Inside cells_on(executor) a certify_lyapunov_cells call given no executor evaluates its
+    levels on that executor, in batches, and the certificate is the single-process one."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from designkit.certificates.cells import cells_on, certify_lyapunov_cells
+    from designkit.feedback import recommended_law
+    from designkit.problems import drone
+
+    class Counting:
+        def __init__(self, pool):
+            self.pool, self.batches = pool, 0
+
+        def map(self, fn, items):
+            items = list(items)
+            self.batches += len(items)
+            return list(self.pool.map(fn, items))
+
+    p = drone(1.0)
+    law = recommended_law(p)
+    kw = {"levels": (25.0, 50.0), "n_initial": 24, "max_cells": 20_000, "max_depth": 4}
+    a = certify_lyapunov_cells(p, law, **kw)
+    with ThreadPoolExecutor(2) as pool:
+        ex = Counting(pool)
+        with cells_on(ex, 50):
+            b = certify_lyapunov_cells(p, law, **kw)
+        assert ex.batches >= 4
+        n = ex.batches
+        c = certify_lyapunov_cells(p, law, **kw)  # outside the block: nothing goes there
+        assert ex.batches == n
+    for f in ("leaves", "classes", "lfv_hi", "vx_abs", "grad_hi"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        np.testing.assert_array_equal(getattr(a, f), getattr(c, f), err_msg=f)
+    assert (a.status, a.m, a.G) == (b.status, b.m, b.G)
+    with pytest.raises(ValueError, match="executor must have a map"):
+        with cells_on(object()):
+            pass

@@ -74,7 +74,7 @@ from designkit.analysis.sweep_store import (
 )
 from designkit.analysis.sweep_study import Study, block_arrays_shape, load_study, run_block, warm_up
 
-__all__ = ["sweep", "SweepResult", "summarize_store", "run_task"]
+__all__ = ["sweep", "SweepResult", "summarize_store", "run_task", "task_size"]
 
 #: environment of LocalCluster workers: one compute thread per worker process
 WORKER_ENV = {"DESIGNKIT_SIM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
@@ -415,6 +415,31 @@ def sweep(
     return res
 
 
+def task_size(remaining: int, threads: int, seconds_per_block: float | None,
+              task_seconds: float = 0.5) -> int:
+    """Blocks in the next task: ≈ ``task_seconds`` of work, at most ⌈remaining / (4 threads)⌉.
+
+    Parameters
+    ----------
+    remaining : int
+        Blocks not yet submitted (≥ 1).
+    threads : int
+        Worker threads of the cluster.
+    seconds_per_block : float or None
+        Measured mean worker seconds per block so far (None before the first result: 1 block).
+    task_seconds : float, optional
+        Target worker time of a task.
+
+    Returns
+    -------
+    int
+        Between 1 and ``remaining``.
+    """
+    k = 1 if not seconds_per_block else int(task_seconds / max(seconds_per_block, 1e-9))
+    cap = math.ceil(remaining / (4 * max(1, threads)))  # the tail: four tasks per thread left
+    return max(1, min(k, cap, remaining))
+
+
 def _start_client(distributed: Any, scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """(client, cluster or None): a client of the scheduler, or of a new LocalCluster."""
     if scheduler is None:
@@ -489,11 +514,9 @@ def _run_dask(distributed: Any, st: Study, out: Path, pending: list[tuple[int, .
         def _submit() -> None:
             if not todo:
                 return
-            k = 1
-            if stats[1]:
-                k = max(1, int(task_seconds / max(stats[0] / stats[1], 1e-9)))
-            k = max(1, min(k, math.ceil(len(todo) / (4 * nthreads))))
-            bl = [todo.popleft() for _ in range(min(k, len(todo)))]
+            spb = stats[0] / stats[1] if stats[1] else None
+            k = task_size(len(todo), nthreads, spb, task_seconds)
+            bl = [todo.popleft() for _ in range(k)]
             key = f"sweep-{st.digest[:8]}-{run_id}-{res.tasks}"
             f = client.submit(run_task, st, bl, store, stop_file, pure=False, key=key)
             res.tasks += 1

@@ -23,7 +23,7 @@ import numpy as np
 
 from designkit.analysis.sweep_store import open_store
 
-__all__ = ["heatmap_data", "plot_heatmaps"]
+__all__ = ["heatmap_data", "heatmap_figure", "plot_heatmaps"]
 
 
 def _coord_value(ds: Any, dim: str, raw: str) -> Any:
@@ -144,8 +144,30 @@ def plot_heatmaps(store: str | Path, out: str | Path, x: str = "alpha", y: str =
     if out.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise ValueError(f"the figure file must end in .png, .svg or .pdf; got {str(out)!r}")
     d = heatmap_data(store, x, y, select)
+    fig = heatmap_figure(d)
+    fig.savefig(out, dpi=110)
+    res = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+    res["figure"] = str(out)
+    return res
+
+
+def heatmap_figure(d: dict[str, Any], title: str | None = None) -> Any:
+    """The three maps of :func:`heatmap_data`'s output as one matplotlib figure (no pyplot).
+
+    Parameters
+    ----------
+    d : dict
+        The output of :func:`heatmap_data`.
+    title : str, optional
+        A first line of the figure's title (the second says blocks written and the bounded rule).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     from matplotlib.figure import Figure  # no pyplot: no global backend state
 
+    x, y = d["x"], d["y"]
     fig = Figure(figsize=(13, 3.8), layout="constrained")
     axs = fig.subplots(1, 3)
     panels = [("converged fraction", d["converged_fraction"], "viridis", (0, 1)),
@@ -153,20 +175,17 @@ def plot_heatmaps(store: str | Path, out: str | Path, x: str = "alpha", y: str =
               ("median time to target", d["median_time"], "magma", (None, None))]
     xl = [f"{v:g}" if isinstance(v, float) else str(v) for v in d["x_values"]]
     yl = [f"{v:g}" if isinstance(v, float) else str(v) for v in d["y_values"]]
-    for axis, (title, data, cmap, (lo, hi)) in zip(axs, panels, strict=True):
-        im = axis.imshow(np.ma.masked_invalid(data), origin="lower", aspect="auto", cmap=cmap,
-                         vmin=lo, vmax=hi)
+    for axis, (name, data, cmap, (lo, hi)) in zip(axs, panels, strict=True):
+        im = axis.imshow(np.ma.masked_invalid(np.asarray(data, dtype=float)), origin="lower",
+                         aspect="auto", cmap=cmap, vmin=lo, vmax=hi)
         axis.set_xticks(range(len(xl)), xl, rotation=45 if len(xl) > 8 else 0)
         axis.set_yticks(range(len(yl)), yl)
         axis.set_xlabel("α" if x == "alpha" else ("ψ" if x == "psi" else x))
         axis.set_ylabel("α" if y == "alpha" else ("ψ" if y == "psi" else y))
-        axis.set_title(title)
+        axis.set_title(name)
         fig.colorbar(im, ax=axis)
     sub = f"{d['blocks_done']}/{d['blocks_total']} blocks; bounded: {d['bounded_rule']}"
     if d["select"]:
         sub += "; " + ", ".join(f"{k}={v}" for k, v in d["select"].items())
-    fig.suptitle(sub, fontsize=9)
-    fig.savefig(out, dpi=110)
-    res = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
-    res["figure"] = str(out)
-    return res
+    fig.suptitle(sub if title is None else f"{title}\n{sub}", fontsize=9)
+    return fig

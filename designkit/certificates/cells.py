@@ -30,8 +30,11 @@ re-evaluates the bounds with ``mpmath.iv`` (independent interval implementation)
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -51,11 +54,54 @@ from designkit.systems import Problem
 __all__ = [
     "CellLyapunovCertificate",
     "certify_lyapunov_cells",
+    "cells_on",
     "derived_expressions",
     "CLASS_OUTSIDE",
     "CLASS_INNER",
     "CLASS_ANNULUS",
 ]
+
+#: the executor of :func:`cells_on`'s block (and its batch size), or None
+_AMBIENT: contextvars.ContextVar[tuple[Any, int] | None] = contextvars.ContextVar(
+    "designkit_cell_executor", default=None)
+
+
+@contextlib.contextmanager
+def cells_on(executor: Any, batch_cells: int = 20_000) -> Iterator[None]:
+    """Inside the ``with`` block, every :func:`certify_lyapunov_cells` call given no executor —
+    also the calls deep inside the semiglobal and dissipation certificates — evaluates its
+    refinement levels on ``executor`` in batches of ``batch_cells`` cells.
+
+    The certificate is the single-process one (see ``executor`` of :func:`certify_lyapunov_cells`);
+    this only says where the cells are computed (``designkit certify semiglobal --scheduler``).
+
+    Parameters
+    ----------
+    executor : object
+        Anything with ``map(fn, items)`` returning the results in order (a Dask client's
+        :class:`designkit.analysis.sweep_cells.DaskCellExecutor`, a process pool).
+    batch_cells : int, optional
+        Cells per batch.
+
+    Yields
+    ------
+    None
+
+    Raises
+    ------
+    ValueError
+        If ``executor`` has no ``map`` or ``batch_cells`` is not a positive integer.
+    """
+    if not callable(getattr(executor, "map", None)):
+        raise ValueError(f"executor must have a map(fn, items) method; got {type(executor).__name__}")
+    if isinstance(batch_cells, bool) or not isinstance(batch_cells, int) or batch_cells < 1:
+        raise ValueError(f"batch_cells must be a positive integer; got batch_cells={batch_cells!r}")
+    token = _AMBIENT.set((executor, batch_cells))
+    try:
+        yield
+    finally:
+        _AMBIENT.reset(token)
+
 
 # ---------------------------------------------------------------------------------------------
 # The cell certificate
@@ -540,6 +586,7 @@ def certify_lyapunov_cells(
         Every cell's enclosures are computed elementwise and the level's reductions (the
         sampled m and G, the refinement decisions) are taken here over all its cells in order,
         so the certificate is identical to the single-process one (same cells, bounds, verdict).
+        None inside a :func:`cells_on` block: that block's executor (and its ``batch_cells``).
     batch_cells : int, optional
         Cells per batch when an ``executor`` is given.
 
@@ -561,6 +608,9 @@ def certify_lyapunov_cells(
         If ``max_cells`` exceeds the limit ``max_cells`` of :mod:`designkit.limits`.
     """
     t0 = time.perf_counter()
+    ambient = _AMBIENT.get()
+    if executor is None and ambient is not None:  # inside cells_on(...): its executor and batches
+        executor, batch_cells = ambient
     if executor is not None and not callable(getattr(executor, "map", None)):
         raise ValueError(f"executor must have a map(fn, items) method; got {type(executor).__name__}")
     if isinstance(batch_cells, bool) or not isinstance(batch_cells, int) or batch_cells < 1:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from contextlib import nullcontext
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
+from typing import Any
 
 import typer
 from rich.table import Table
@@ -33,6 +35,10 @@ def semiglobal(
     problem: str = typer.Option("drone", "--problem", help=PROBLEM_HELP),
     quick: bool = typer.Option(False, "--quick", help="Coarser cells (faster, larger α₀)."),
     json_out: bool = typer.Option(False, "--json", help="Machine-readable output."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Address tcp://HOST:PORT of a Dask "
+                                  "scheduler: the interval cells' refinement levels are evaluated "
+                                  "there in batches (the same certificate; needs the [distributed] "
+                                  "extra)."),
 ) -> None:
     """Certify α₀: for α ≥ α₀ every solution of (7) from B stays bounded (Section 3.3).
 
@@ -43,7 +49,8 @@ def semiglobal(
     JSON keys: alpha_0, alpha_0_paper, psi, level, levels, m, G, R, dist, tau, V, guarantee,
     ingredients (method and tolerance of each number), status, message, law, law_source, verified,
     verification, paper (the Lemma 1 chain's alpha_0, levels, V, guarantee, verification),
-    dissipation (phi, bands, kappa_max, …), improvement (alpha_0_paper / alpha_0).
+    dissipation (phi, bands, kappa_max, …), improvement (alpha_0_paper / alpha_0); only with
+    --scheduler: cell_tasks (the cell batches the cluster evaluated).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates import dissipation, semiglobal
@@ -57,6 +64,8 @@ def semiglobal(
         if outer_level is not None and not outer_level > level:
             raise ValueError(f"--outer-level must be > --level; got {outer_level} and {level}")
         prob, lw, src = resolve_inputs(problem, law)
+        distributed = _cells_on_cluster(scheduler) if scheduler is not None else nullcontext(None)
+    with user_errors(), distributed as ex:
         with console.status("certifying the strict Lyapunov functions by interval cells",
                             spinner="dots") if not json_out else nullcontext():
             sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level,
@@ -89,6 +98,8 @@ def semiglobal(
            "dissipation": {k: dd[k] for k in ("phi", "bands", "kappa_max", "n_annulus_leaves",
                                               "status", "message", "method", "verified", "data")},
            "improvement": (sg.alpha_0 / dc.alpha_0) if dc.alpha_0 > 0 else None}
+    if ex is not None:
+        out["cell_tasks"] = ex.n_tasks
     if json_out:
         print_json(out)
     else:
@@ -110,6 +121,23 @@ def semiglobal(
         console.print(dc.guarantee if dc.status == "ok" else f"[red]{dc.status}[/]: {dc.message}")
     if not ok:
         raise typer.Exit(code=1)
+
+
+#: cells per Dask task with --scheduler (a few hundred ms of interval arithmetic)
+CELL_BATCH = 4096
+
+
+@contextmanager
+def _cells_on_cluster(scheduler: str) -> Iterator[Any]:
+    """A Dask client of ``scheduler`` whose executor every cell certificate in the block uses."""
+    # lazy: dask and distributed are the optional [distributed] extra, off `designkit --help`
+    from designkit.analysis.sweep_cells import dask_cell_executor
+    from designkit.certificates.cells import cells_on
+
+    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT; got {scheduler!r}")
+    with dask_cell_executor(scheduler) as ex, cells_on(ex, CELL_BATCH):
+        yield ex
 
 
 def register(certify_app: typer.Typer) -> None:

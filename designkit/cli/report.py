@@ -39,6 +39,9 @@ def report(
         "--cache", help="Cache stage results in this directory across runs.")] = None,
     json_out: Annotated[bool, typer.Option(
         "--json", help="Print verdict, paths, sections and claims as JSON (no progress display).")] = False,
+    sweep: Annotated[Path | None, typer.Option(
+        "--sweep", help="A sweep store (designkit sweep) of this problem, law and observer: the "
+                        "semiglobal section shows its (α, ψ) heat maps (not a gate of the verdict).")] = None,
 ) -> None:
     """Run every stage and write DIR/report.html, DIR/certificate.json and DIR/figures/.
 
@@ -80,7 +83,7 @@ def report(
     try:
         with progress:
             res = build_report(problem=problem, law=None if law == "recommended" else law,
-                               alpha=alpha, out=out, quick=quick, cache=cache, jobs=None,
+                               alpha=alpha, out=out, quick=quick, cache=cache, jobs=None, sweep=sweep,
                                hooks=ProgressHooks(start=start, done=done, claim=claim))
     except (ValueError, FileNotFoundError) as exc:
         typer.echo(f"error: {' '.join(str(exc).split())}", err=True)

@@ -44,6 +44,7 @@ from designkit.report.inputs import AlphaChoice, resolve_alpha, resolve_law, res
 from designkit.report.jsonout import canonical, dumps, versions
 from designkit.report.mathml import math_block, to_mathml
 from designkit.report.render import render_html
+from designkit.report.sections.sweep_picture import check_store
 from designkit.report.stages import (
     REQUIRED_RULE,
     REQUIRED_SECTIONS,
@@ -499,6 +500,7 @@ def build_report(
     hooks: ProgressHooks | None = None,
     generated_at: str | None = None,
     jobs: int | None = 1,
+    sweep: str | Path | None = None,
 ) -> ReportResult:
     """Run the pipeline on ``problem`` with ``law`` and ``alpha`` and write the report to ``out``.
 
@@ -530,6 +532,10 @@ def build_report(
         The timestamp to write (default: now, UTC).
     jobs : int or None
         See above.
+    sweep : str, Path or None
+        ``--sweep``: a sweep store whose (α, ψ) heat maps the semiglobal section shows
+        (:mod:`designkit.report.sections.sweep_picture`; re-checked against the problem, law and
+        observer first: a store of another loop is a ValueError).
 
     Returns
     -------
@@ -569,9 +575,12 @@ def build_report(
 
     inputs = {"problem": canonical(prob.to_dict()), "law": canonical(the_law.to_dict()),
               "alpha": alpha_choice.value, "quick": bool(quick)}
-    store = _Cache(Path(cache) if cache is not None else None, inputs)
     ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
-                              cache_dir=Path(cache) if cache is not None else None)
+                              cache_dir=Path(cache) if cache is not None else None,
+                              sweep_store=None if sweep is None else Path(sweep))
+    if sweep is not None:  # before minutes of computing; its picture changes with its done flags
+        inputs["sweep"] = check_store(sweep, prob, the_law, ctx.observer)["fingerprint"]
+    store = _Cache(Path(cache) if cache is not None else None, inputs)
 
     t_claims0 = time.perf_counter()
     claims_worker = (None if jobs == 1 or store.get(CLAIMS_KEY) is not None

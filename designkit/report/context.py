@@ -39,6 +39,9 @@ class ReportContext:
         Coarser grids and fewer samples in every section (a smoke run, not the certificate).
     cache_dir : Path or None, optional
         The report's ``--cache`` directory, or None.
+    sweep_store : Path or None, optional
+        The report's ``--sweep`` store (its (α, ψ) picture goes into the semiglobal section,
+        :mod:`designkit.report.sections.sweep_picture`), or None.
 
     Raises
     ------
@@ -53,6 +56,7 @@ class ReportContext:
     alpha: float
     quick: bool = False
     cache_dir: Path | None = None
+    sweep_store: Path | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.problem, Problem):
@@ -71,10 +75,12 @@ class ReportContext:
         object.__setattr__(self, "quick", bool(self.quick))
         if self.cache_dir is not None:
             object.__setattr__(self, "cache_dir", Path(self.cache_dir))
+        if self.sweep_store is not None:
+            object.__setattr__(self, "sweep_store", Path(self.sweep_store))
 
     @classmethod
     def paper(cls, problem: Problem, law: FeedbackLaw, alpha: float, *, quick: bool = False,
-              cache_dir: Path | None = None) -> ReportContext:
+              cache_dir: Path | None = None, sweep_store: Path | None = None) -> ReportContext:
         """A context with the paper's observer family K' = (α, 2, 0) (Section 2.2).
 
         Parameters
@@ -89,6 +95,8 @@ class ReportContext:
             Quick mode (see the class).
         cache_dir : Path or None, optional
             The report's cache directory.
+        sweep_store : Path or None, optional
+            The report's sweep store (see the class).
 
         Returns
         -------
@@ -103,7 +111,7 @@ class ReportContext:
         if not isinstance(problem, Problem):
             raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
         return cls(problem, law, ConstantGainObserver.paper(problem.system), alpha, quick=quick,
-                   cache_dir=cache_dir)
+                   cache_dir=cache_dir, sweep_store=sweep_store)
 
     @property
     def loop(self) -> ClosedLoop:

@@ -36,6 +36,7 @@ from designkit.report.sections import (
     problem,
     semiglobal,
     simulations,
+    sweep_picture,
 )
 from designkit.sections import SectionResult
 
@@ -99,7 +100,8 @@ STAGES: tuple[Stage, ...] = (
     Stage("lyapunov", "The Lyapunov certificate",
           "V for (9), the levels, m and G, re-verified", lyapunov.section),
     Stage("semiglobal", "Theorem 2: the semi-global α₀",
-          "R, τ, m, G and the certified α₀, validated by Monte Carlo", semiglobal.section),
+          "R, τ, m, G and the certified α₀, validated by Monte Carlo",
+          sweep_picture.with_sweep_picture(semiglobal.section, psi=semiglobal.DEFAULT_PSI)),
     Stage("simulations", "The paper's Figure 2, reproduced",
           "α = 30 and α = 0.5 from (x, y, θ) = (3, 5, π/4), ẑ(0) = (−7, 5, 4)", simulations.section),
 )
