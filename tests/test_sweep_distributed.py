@@ -6,7 +6,10 @@
 * SIGINT to the client stops it with status 130 and some blocks on disk; the rerun computes
   exactly the missing blocks, and the values again equal the single-process run;
 * the cell certificate with its refinement levels handed to the same cluster in batches is the
-  single-process certificate, cell by cell.
+  single-process certificate, cell by cell; ``designkit certify semiglobal --scheduler`` prints
+  the single-process JSON (plus the number of cell batches the cluster evaluated);
+* the workers write their blocks (tasks of several blocks) and the client-writes mode gives the
+  same values.
 
 The subprocesses get their own ``DESIGNKIT_CACHE_DIR``: a copy of this process's warmed kernel
 cache, so no worker compiles (and none races another on numba's cache).  Every wait is bounded.
@@ -180,7 +183,7 @@ def test_killing_a_worker_mid_sweep_loses_nothing(cluster):
     assert victim.returncode == -signal.SIGKILL
     assert proc.returncode == 0, err
     res = json.loads(out)
-    assert res["status"] == "complete"
+    assert res["status"] == "complete" and res["writes"] == "workers"
     assert res["blocks_done"] == res["blocks_total"] == cluster["n_blocks"] == res["blocks_run"]
     assert bool(np.all(xr.open_zarr(store).done.values == 1))
     _assert_equal_reference(cluster, store)
@@ -236,3 +239,39 @@ def test_cell_certificate_on_the_cluster_is_the_single_process_one(cluster):
     assert {k for k in da if da[k] != db[k]} <= {"solve_time_s"}
     assert (a.m, a.G, a.m_sampled, a.witness, a.message) == (b.m, b.G, b.m_sampled, b.witness, b.message)
     assert b.verify().verified
+
+
+def test_client_writes_and_worker_writes_give_the_same_store(cluster):
+    """The same study through the cluster with the client writing every block (a cluster without a
+    shared filesystem) and with the workers writing them: both equal the single-process run."""
+    study = load_study(cluster["study"])
+    for mode in (True, False):
+        store = cluster["tmp"] / f"writes_{mode}.zarr"
+        res = sweep(study, store, scheduler=cluster["addr"], client_writes=mode, task_seconds=0.05)
+        assert res.status == "complete", res.message
+        assert res.writes == ("client" if mode else "workers")
+        assert res.blocks_run == res.blocks_total == cluster["n_blocks"]
+        assert res.trajectories_run == study.n_trajectories
+        assert 1 <= res.tasks <= res.blocks_total
+        _assert_equal_reference(cluster, store)
+
+
+def test_certify_semiglobal_on_the_cluster_prints_the_single_process_certificate(cluster):
+    """``designkit certify semiglobal --scheduler`` hands every cell certificate's levels to the
+    cluster in batches (cell_tasks > 0) and prints the same JSON as without it, key for key."""
+    cmd = [sys.executable, "-m", "designkit.cli.main", "certify", "semiglobal", "--psi", "2",
+           "--level", "25", "--quick", "--json"]
+    local = subprocess.run(cmd, env=cluster["env"], capture_output=True, text=True, timeout=300)
+    remote = subprocess.run(cmd + ["--scheduler", cluster["addr"]], env=cluster["env"],
+                            capture_output=True, text=True, timeout=300)
+    assert local.returncode == 0, local.stderr[-2000:]
+    assert remote.returncode == 0, remote.stderr[-2000:]
+    a, b = json.loads(local.stdout), json.loads(remote.stdout)
+    assert b.pop("cell_tasks") >= 2  # the levels really went out in batches
+    assert "cell_tasks" not in a
+    assert a == b
+    assert a["verified"] is True
+    bad = subprocess.run(cmd + ["--scheduler", "127.0.0.1:1"], env=cluster["env"], capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and "--scheduler must be an address like tcp://HOST:PORT" in bad.stderr
+    assert "Traceback" not in bad.stderr

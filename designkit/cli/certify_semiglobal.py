@@ -123,8 +123,9 @@ def semiglobal(
         raise typer.Exit(code=1)
 
 
-#: cells per Dask task with --scheduler (a few hundred ms of interval arithmetic)
-CELL_BATCH = 4096
+#: cells per Dask task with --scheduler: ≈ 0.15 s of interval arithmetic at ≈ 0.3 ms a cell (the
+#: drone's W), ≫ the ≈ 2 ms a task costs the scheduler
+CELL_BATCH = 512
 
 
 @contextmanager
