@@ -112,7 +112,8 @@ def _fractions(store: Path, sel: dict | None = None) -> tuple[np.ndarray, np.nda
 
 def test_the_picture_is_added_and_nothing_else_changes(stores):
     wrapped = with_sweep_picture(_fake_section, psi=2.0)
-    assert (wrapped.__module__, wrapped.__qualname__) == (_fake_section.__module__, _fake_section.__qualname__)
+    assert (wrapped.__module__, wrapped.__qualname__) == (_fake_section.__module__,
+                                                          _fake_section.__qualname__)
     plain = wrapped(_ctx(None))
     assert "sweep_picture" not in plain.data and FIGURE not in plain.figures
     res = wrapped(_ctx(stores["good"]))

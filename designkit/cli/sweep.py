@@ -25,7 +25,8 @@ _HELP = ("Run a design study (STUDY.toml: grid axes, initial-state sets, what to
          "bounded_fraction, median_time, figure).\n\n"
          "JSON keys: store, status (complete, interrupted or failed), blocks_done, blocks_total, "
          "blocks_run, blocks_skipped, trajectories_run, seconds, compute_seconds, warmup_seconds, "
-         "trajectories_per_second, variables, workers, dashboard, message.")
+         "trajectories_per_second, variables, workers, dashboard, message, tasks (Dask tasks "
+         "submitted), writes (workers, client or in-process).")
 
 
 _SELECT = typer.Option(None, "--select", help="plot: AXIS=VALUE fixing another axis (repeatable; "
@@ -60,6 +61,9 @@ def sweep_cmd(
     workers: int = typer.Option(None, "--workers", help="Worker processes of the LocalCluster; 0 runs "
                                 "the blocks in this process (no cluster)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Delete an existing store first."),
+    client_writes: bool = typer.Option(False, "--client-writes", help="The client writes every block "
+                                       "(for workers that do not see --out on a shared filesystem; "
+                                       "default: each worker writes its own blocks)."),
     x: str = typer.Option("alpha", "--x", help="plot: the axis of the columns."),
     y: str = typer.Option("psi", "--y", help="plot: the axis of the rows."),
     select: list[str] = _SELECT,
@@ -81,6 +85,8 @@ def sweep_cmd(
         Worker processes of a LocalCluster; 0: in-process (run).
     overwrite : bool
         Delete an existing store first (run).
+    client_writes : bool
+        The client writes the blocks instead of the workers (run).
     x, y : str
         Axes of the columns and rows (plot).
     select : list of str
@@ -98,8 +104,10 @@ def sweep_cmd(
             raise ValueError(f"unexpected argument {store!r}: the store is given with --out")
         if out is None:
             raise ValueError("--out STORE.zarr is required (the Zarr store to write)")
+        if client_writes and workers == 0:
+            raise ValueError("--client-writes is for a cluster; --workers 0 runs in this process")
         res = sweep(target, out, scheduler=scheduler, workers=workers, overwrite=overwrite,
-                    progress=not json_out)
+                    progress=not json_out, client_writes=client_writes)
     if json_out:
         print_json(res.to_dict())
     else:
@@ -113,6 +121,8 @@ def sweep_cmd(
         if res.trajectories_run:
             where = f"{res.workers} worker threads" if res.workers else "in-process"
             t.add_row("throughput", f"{res.trajectories_per_second:,.0f} trajectories/s ({where})")
+            if res.tasks:
+                t.add_row("tasks / blocks written by", f"{res.tasks} / {res.writes}")
         t.add_row("variables", ", ".join(res.variables))
         if res.dashboard:
             t.add_row("dashboard", res.dashboard)
