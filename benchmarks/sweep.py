@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
+import logging
 import multiprocessing as mp
 import os
 import sys
@@ -126,16 +127,20 @@ def _busy_jiffies() -> float:
     return user + nice + system + irq + softirq + steal
 
 
-def _own_cpu() -> float:
+def _own_cpu() -> tuple[float, float]:
+    """CPU seconds of this process (the client and, for a LocalCluster, the scheduler) and of its
+    child processes (nannies, workers, the pool of (d))."""
     me = psutil.Process()
-    total = 0.0
-    for p in [me, *me.children(recursive=True)]:
+    t = me.cpu_times()
+    mine = t.user + t.system
+    kids = 0.0
+    for p in me.children(recursive=True):
         try:
-            t = p.cpu_times()
-            total += t.user + t.system
+            c = p.cpu_times()
+            kids += c.user + c.system
         except psutil.Error:
             pass
-    return total
+    return mine, kids
 
 
 class Meter:
@@ -149,8 +154,11 @@ class Meter:
     def __exit__(self, *exc: Any) -> None:
         self.wall = time.perf_counter() - self.t0
         busy = (_busy_jiffies() - self.j0) / self.hz
-        self.own = _own_cpu() - self.own0
-        self.foreign = max(0.0, busy - self.own) / self.wall if self.wall > 0 else 0.0
+        own = _own_cpu()
+        self.cpu_main = own[0] - self.own0[0]
+        self.cpu_children = own[1] - self.own0[1]
+        self.foreign = max(0.0, busy - self.cpu_main - self.cpu_children) / self.wall \
+            if self.wall > 0 else 0.0
         self.load = os.getloadavg()[0]
 
 
@@ -192,6 +200,7 @@ def main() -> None:
           "trajectories (the sweep groups them into tasks of ≈ 0.5 s)")
     print(f"cores: {len(os.sched_getaffinity(0))}; python {sys.version.split()[0]}")
     print(f"load average before: {os.getloadavg()}")
+    logging.getLogger("distributed").setLevel(logging.WARNING)
     print(f"kernel warm-up in this process: {warm_up(study):.2f} s")
     best: dict[str, tuple[float, Any, Meter]] = {}
 
@@ -215,8 +224,7 @@ def main() -> None:
         try:
             small = make_study(4, 64, args.horizon)
             for nw, cl in clusters.items():  # first sweep on each: the workers load the kernels
-                r = sweep(study, Path(tmp) / f"warm{nw}.zarr", scheduler=cl.scheduler_address)
-                r = sweep(small, Path(tmp) / f"small{nw}.zarr", scheduler=cl.scheduler_address)
+                sweep(small, Path(tmp) / f"small{nw}.zarr", scheduler=cl.scheduler_address)
                 noop[nw] = noop_round_trip(cl.scheduler_address)
             for k in range(args.repeat):
                 with Meter() as m:
@@ -274,6 +282,11 @@ def main() -> None:
           "(above 1: the two workers slow each other down)")
     print(f"workers busy (Σ block s / (time × workers)): (b) {rb.compute_seconds / tb:.0%}, "
           f"(c) {rc.compute_seconds / (2 * tc):.0%}")
+    for name, m, r in (("(b)", mb, rb), ("(c)", mc, rc)):
+        print(f"CPU during the sweep() call {name}: client + scheduler {m.cpu_main:.2f} s "
+              f"({1e3 * m.cpu_main / r.tasks:.1f} ms a task), worker processes {m.cpu_children:.2f} s, "
+              f"call wall {m.wall:.2f} s (with the store's creation and the workers' kernel load)")
+    print(f"CPU of (a): {ma.cpu_main:.2f} s in {ta:.2f} s")
     if "d" in best:
         print(f"ceiling of the machine, (d)/(a): {ta / best['d'][0]:.2f}x; "
               f"(c) reaches {best['d'][0] / tc:.0%} of it")

@@ -426,3 +426,33 @@ def test_cells_on_hands_every_cell_certificate_to_its_executor():
     with pytest.raises(ValueError, match="executor must have a map"):
         with cells_on(object()):
             pass
+
+
+def test_direct_chunk_writes_equal_zarrs_own_writes(full_run, tmp_path):
+    """The writer's direct chunk files (Zarr v2 by its specification, edge chunks padded) read back
+    through zarr/xarray exactly as zarr's own region writes of the same blocks do (here a 3 × 2
+    grid in 2 × 2 blocks: the second block is an edge block)."""
+    from designkit.analysis.sweep_store import StoreWriter, create_store
+    from designkit.analysis.sweep_study import load_study, run_block
+
+    st = load_study(full_run[0])
+    results = [run_block(st, b) for b in st.blocks()]
+    stores = []
+    for direct in (True, False):
+        out = tmp_path / f"direct_{direct}.zarr"
+        create_store(st, out)
+        w = StoreWriter(st, out)
+        assert w.files is not None
+        if not direct:
+            w.files = None  # zarr's own setitem
+        for r in results:
+            assert not w.is_done(r["block"])
+            w.write(r)
+            assert w.is_done(r["block"])
+        stores.append(_values(out))
+    assert set(stores[0]) == set(stores[1])
+    for v in stores[0]:
+        np.testing.assert_array_equal(stores[0][v], stores[1][v], err_msg=v)
+    ref = _values(full_run[1])
+    for v in ref:
+        np.testing.assert_array_equal(stores[0][v], ref[v], err_msg=v)

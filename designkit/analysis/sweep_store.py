@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import importlib
 import json
+import os
 import platform
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -264,6 +266,11 @@ class StoreWriter:
         self.arrays = {r: self.group[r] for r in study.record}
         self.done = self.group["done"]
         self.seconds = self.group["block_seconds"]
+        names = [*study.record, "block_seconds", "done"]
+        files = {nm: _ChunkFiles.of(Path(path) / nm) for nm in names}
+        # every array of the store a plain Zarr v2 directory array: write its chunk files directly
+        self.files: dict[str, _ChunkFiles] | None = \
+            files if all(f is not None for f in files.values()) else None  # type: ignore[misc]
 
     def is_done(self, block: tuple[int, ...]) -> bool:
         """Whether the block's done flag is set on disk (its values are there).
@@ -277,6 +284,9 @@ class StoreWriter:
         -------
         bool
         """
+        if self.files is not None:
+            v = self.files["done"].read(block)
+            return v is not None and bool(v.ravel()[0] == 1)
         one = tuple(slice(i, i + 1) for i in block)
         return bool(np.asarray(self.done[one]).ravel()[0] == 1)
 
@@ -289,12 +299,78 @@ class StoreWriter:
             ``block``, ``arrays`` and ``seconds`` of the block.
         """
         block = tuple(result["block"])
+        one_shape = (1,) * len(block)
+        secs = np.full(one_shape, float(result["seconds"]))
+        flag = np.ones(one_shape, dtype=np.int8)
+        if self.files is not None:  # ≈ 0.3 ms an array against ≈ 1.2 ms through zarr's event loop
+            for r, a in result["arrays"].items():
+                self.files[r].write(block, a)
+            self.files["block_seconds"].write(block, secs)
+            self.files["done"].write(block, flag)  # last: a flag = 1 means the values are there
+            return
         region = tuple(self.study.block_slices(block).values())
         for r, a in result["arrays"].items():
             self.arrays[r][region] = a
         one = tuple(slice(i, i + 1) for i in block)
-        self.seconds[one] = np.full((1,) * len(block), float(result["seconds"]))
-        self.done[one] = np.ones((1,) * len(block), dtype=np.int8)
+        self.seconds[one] = secs
+        self.done[one] = flag
+
+
+class _ChunkFiles:
+    """Whole-chunk writes and reads of one Zarr format 2 array in a directory store, by the format's
+    specification: the chunk (i, j, …) is the file ``i.j.…`` holding the compressor's encoding of
+    the chunk's C-order bytes; an edge chunk is stored full size, padded with the fill value.  A
+    chunk is written to a temporary file and renamed over the old one (atomic on POSIX), so a reader
+    or a killed writer never sees half a chunk."""
+
+    def __init__(self, directory: Path, meta: dict[str, Any]) -> None:
+        import numcodecs  # zarr's own codec library (a dependency of zarr)
+
+        self.dir = directory
+        self.chunks = tuple(int(c) for c in meta["chunks"])
+        self.dtype = np.dtype(meta["dtype"])
+        fill = meta["fill_value"]
+        self.fill = float("nan") if fill == "NaN" else fill
+        self.codec = None if meta["compressor"] is None else numcodecs.get_codec(meta["compressor"])
+
+    @classmethod
+    def of(cls, directory: Path) -> _ChunkFiles | None:
+        """The writer of the array in ``directory``, or None when it is not a plain v2 array
+        (another format, filters, Fortran order, '/' keys, a non-directory store)."""
+        try:
+            meta = json.loads((directory / ".zarray").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        plain = (meta.get("zarr_format") == 2 and not meta.get("filters") and meta.get("order") == "C"
+                 and meta.get("dimension_separator", ".") == ".")
+        return cls(directory, meta) if plain else None
+
+    def _key(self, block: tuple[int, ...]) -> Path:
+        idx = (*block, *(0,) * (len(self.chunks) - len(block)))  # sample/state/time: one chunk each
+        return self.dir / (".".join(map(str, idx)) or "0")
+
+    def write(self, block: tuple[int, ...], data: np.ndarray) -> None:
+        """Write the chunk of ``block`` (``data`` of the block's shape, at most the chunk's)."""
+        a = np.asarray(data, dtype=self.dtype)
+        if a.shape != self.chunks:
+            full = np.full(self.chunks, self.fill, dtype=self.dtype)
+            full[tuple(slice(0, n) for n in a.shape)] = a
+            a = full
+        buf = np.ascontiguousarray(a)
+        enc = self.codec.encode(buf) if self.codec is not None else buf.tobytes()
+        path = self._key(block)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+        tmp.write_bytes(bytes(enc))
+        os.replace(tmp, path)
+
+    def read(self, block: tuple[int, ...]) -> np.ndarray | None:
+        """The chunk of ``block``, or None when it was never written."""
+        try:
+            raw = self._key(block).read_bytes()
+        except FileNotFoundError:
+            return None
+        dec = self.codec.decode(raw) if self.codec is not None else raw
+        return np.frombuffer(dec, dtype=self.dtype).reshape(self.chunks)
 
 
 _WRITERS: dict[tuple[str, str], StoreWriter] = {}
