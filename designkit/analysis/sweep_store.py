@@ -7,10 +7,13 @@ chunks are the study's blocks (whole ``sample``/``state``/``time`` extents), so 
 of one block touches its own chunks only.  ``done`` (dims ``<axis>_block``, one chunk per
 block) is the explicit per-block flag: a block is written *before* its flag, so a flag = 1 means
 its values are on disk, and chunks never written read back as the fill value (NaN, −1; xarray decodes a
-missing status as NaN) — never as numbers that look like results.  Region writes go straight to
-the Zarr arrays (:class:`StoreWriter`, ≈ 2 ms a block against ≈ 100 ms through
-``Dataset.to_zarr(region=…)``, which matters when the client shares the cores with the workers).
-``block_seconds`` is the worker's integration time.
+missing status as NaN) — never as numbers that look like results.  A block is written by the process
+that computed it (a Dask worker, or the client with ``client_writes``) through
+:class:`StoreWriter`: each of its Zarr chunks is one file written whole, by the Zarr format 2
+specification (the chunk's C-order bytes through the array's compressor, a temporary file renamed
+over the old one), ≈ 1 ms of CPU a block of 4096 trajectories against ≈ 10 ms through zarr's own
+region writes and ≈ 100 ms through ``Dataset.to_zarr(region=…)`` — which matters when the
+workers share the cores.  ``block_seconds`` is the worker's integration time.
 
 Attributes: the study (its text, its digest), problem(s), law(s), observer, versions.  A store
 belongs to one study: reopening it with another study is an error, reopening it with the same
