@@ -283,9 +283,10 @@ def main() -> None:
     print(f"workers busy (Σ block s / (time × workers)): (b) {rb.compute_seconds / tb:.0%}, "
           f"(c) {rc.compute_seconds / (2 * tc):.0%}")
     for name, m, r in (("(b)", mb, rb), ("(c)", mc, rc)):
-        print(f"CPU during the sweep() call {name}: client + scheduler {m.cpu_main:.2f} s "
-              f"({1e3 * m.cpu_main / r.tasks:.1f} ms a task), worker processes {m.cpu_children:.2f} s, "
-              f"call wall {m.wall:.2f} s (with the store's creation and the workers' kernel load)")
+        print(f"CPU {name}: client + scheduler during the run {r.client_cpu_seconds:.2f} s "
+              f"({1e3 * r.client_cpu_seconds / r.tasks:.1f} ms a task); during the whole sweep() call "
+              f"(wall {m.wall:.2f} s, with the store's creation and the workers' kernel load): this "
+              f"process {m.cpu_main:.2f} s, worker processes {m.cpu_children:.2f} s")
     print(f"CPU of (a): {ma.cpu_main:.2f} s in {ta:.2f} s")
     if "d" in best:
         print(f"ceiling of the machine, (d)/(a): {ta / best['d'][0]:.2f}x; "

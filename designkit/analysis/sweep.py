@@ -117,6 +117,9 @@ class SweepResult:
         Dask tasks submitted (each a run of blocks; 0 in-process).
     writes : str
         Who wrote the blocks: ``"workers"``, ``"client"`` or ``"in-process"``.
+    client_cpu_seconds : float
+        CPU time of this process during the run (the client, its writes when it writes, and the
+        scheduler of a ``LocalCluster``, which runs in this process).
     """
 
     store: str
@@ -135,6 +138,7 @@ class SweepResult:
     message: str = ""
     tasks: int = 0
     writes: str = "in-process"
+    client_cpu_seconds: float = 0.0
 
     @property
     def trajectories_per_second(self) -> float:
@@ -153,7 +157,7 @@ class SweepResult:
             "warmup_seconds": self.warmup_seconds,
             "trajectories_per_second": self.trajectories_per_second, "variables": self.variables,
             "workers": self.workers, "dashboard": self.dashboard, "message": self.message,
-            "tasks": self.tasks, "writes": self.writes,
+            "tasks": self.tasks, "writes": self.writes, "client_cpu_seconds": self.client_cpu_seconds,
         }
 
 
@@ -394,12 +398,14 @@ def sweep(
             res.workers, res.writes = 0, "in-process"
             writer = StoreWriter(st, out)
             t_start[0] = time.perf_counter()
+            c0 = time.process_time()
             try:
                 for b in pending:
                     _record([run_block(st, b)])
             except KeyboardInterrupt:
                 res.status = "interrupted"
             res.seconds = time.perf_counter() - t_start[0]
+            res.client_cpu_seconds = time.process_time() - c0
         else:
             res.writes = "client" if client_writes else "workers"
             if client_writes:
@@ -509,6 +515,7 @@ def _run_dask(distributed: Any, st: Study, out: Path, pending: list[tuple[int, .
         todo = deque(pending)
         stats = [0.0, 0]  # worker seconds and blocks reported (the per-block estimate of the sizing)
         t_start[0] = time.perf_counter()
+        c0 = time.process_time()
         started = True
 
         def _submit() -> None:
@@ -565,10 +572,12 @@ def _run_dask(distributed: Any, st: Study, out: Path, pending: list[tuple[int, .
             if res.status == "failed":
                 break
         res.seconds = time.perf_counter() - t_start[0]
+        res.client_cpu_seconds = time.process_time() - c0
     except KeyboardInterrupt:
         res.status = "interrupted"
         if started:
             res.seconds = time.perf_counter() - t_start[0]
+            res.client_cpu_seconds = time.process_time() - c0
     except TimeoutError as exc:
         res.status, res.message = "failed", f"no Dask worker joined within {no_worker_timeout:g} s ({exc})"
     finally:

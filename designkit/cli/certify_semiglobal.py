@@ -49,8 +49,8 @@ def semiglobal(
     JSON keys: alpha_0, alpha_0_paper, psi, level, levels, m, G, R, dist, tau, V, guarantee,
     ingredients (method and tolerance of each number), status, message, law, law_source, verified,
     verification, paper (the Lemma 1 chain's alpha_0, levels, V, guarantee, verification),
-    dissipation (phi, bands, kappa_max, …), improvement (alpha_0_paper / alpha_0); only with
-    --scheduler: cell_tasks (the cell batches the cluster evaluated).
+    dissipation (phi, bands, kappa_max, …), improvement (alpha_0_paper / alpha_0), cell_tasks
+    (only with --scheduler: the cell batches the cluster evaluated).
     """
     # lazy: the certificates import cvxpy and casadi, off `designkit --help`
     from designkit.certificates import dissipation, semiglobal

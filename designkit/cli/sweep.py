@@ -26,7 +26,8 @@ _HELP = ("Run a design study (STUDY.toml: grid axes, initial-state sets, what to
          "JSON keys: store, status (complete, interrupted or failed), blocks_done, blocks_total, "
          "blocks_run, blocks_skipped, trajectories_run, seconds, compute_seconds, warmup_seconds, "
          "trajectories_per_second, variables, workers, dashboard, message, tasks (Dask tasks "
-         "submitted), writes (workers, client or in-process).")
+         "submitted), writes (workers, client or in-process), client_cpu_seconds (this process's CPU "
+         "time during the run: the client and a LocalCluster's scheduler).")
 
 
 _SELECT = typer.Option(None, "--select", help="plot: AXIS=VALUE fixing another axis (repeatable; "
