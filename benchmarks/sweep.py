@@ -54,9 +54,9 @@ for _v in ("DESIGNKIT_SIM_THREADS", "NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPE
 
 import numpy as np  # noqa: E402
 import psutil  # noqa: E402
-from distributed import Client, LocalCluster  # noqa: E402
+from distributed import Client  # noqa: E402
 
-from designkit.analysis.sweep import WORKER_ENV, sweep  # noqa: E402
+from designkit.analysis.sweep import local_cluster, sweep  # noqa: E402
 from designkit.analysis.sweep_study import (  # noqa: E402
     _loop_parts,
     initial_states,
@@ -209,9 +209,7 @@ def main() -> None:
             best[name] = (t, extra, m)
 
     t0 = time.perf_counter()
-    clusters = {nw: LocalCluster(n_workers=nw, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                 dashboard_address=None, silence_logs=40, env=dict(WORKER_ENV))
-                for nw in (1, 2)}
+    clusters = {nw: local_cluster(nw) for nw in (1, 2)}  # the sweep's own LocalCluster settings
     t_start = time.perf_counter() - t0
     pool = None
     if not args.skip_ceiling:

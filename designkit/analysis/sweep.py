@@ -74,11 +74,20 @@ from designkit.analysis.sweep_store import (
 )
 from designkit.analysis.sweep_study import Study, block_arrays_shape, load_study, run_block, warm_up
 
-__all__ = ["sweep", "SweepResult", "summarize_store", "run_task", "task_size"]
+__all__ = ["sweep", "SweepResult", "summarize_store", "run_task", "task_size", "local_cluster",
+           "WORKER_ENV", "LOCAL_DASK_CONFIG"]
 
 #: environment of LocalCluster workers: one compute thread per worker process
 WORKER_ENV = {"DESIGNKIT_SIM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
               "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Dask settings of a sweep's LocalCluster (CPU-bound tasks of ≈ 0.5 s on equal workers): the
+#: background work of the scheduler, client and workers, which shares the cores with the tasks,
+#: from ≈ 3 % of a core to ≈ 1 % (measured idle, 1 worker)
+LOCAL_DASK_CONFIG = {
+    "distributed.scheduler.work-stealing": False,  # the scheduler queues the tasks: nothing to steal
+    "distributed.admin.system-monitor.interval": "2s",  # default 500 ms of psutil polling a process
+    "distributed.admin.tick.interval": "200ms",  # default 20 ms: the event loops' latency probe
+}
 
 
 @dataclass
@@ -446,20 +455,51 @@ def task_size(remaining: int, threads: int, seconds_per_block: float | None,
     return max(1, min(k, cap, remaining))
 
 
+def local_cluster(n_workers: int, dashboard: bool = False) -> Any:
+    """The ``LocalCluster`` a sweep starts: ``n_workers`` single-threaded worker processes on
+    127.0.0.1 with :data:`WORKER_ENV` and :data:`LOCAL_DASK_CONFIG`.
+
+    Parameters
+    ----------
+    n_workers : int
+        Worker processes (≥ 1).
+    dashboard : bool, optional
+        Serve the dashboard on a free port (needs bokeh).
+
+    Returns
+    -------
+    distributed.LocalCluster
+
+    Raises
+    ------
+    ValueError
+        If the ``[distributed]`` extra is missing.
+    """
+    distributed = require_extra("dask", "distributed")["distributed"]
+    import dask  # a module of the extra, present once require_extra returned
+
+    with dask.config.set(LOCAL_DASK_CONFIG):  # read by the scheduler and passed to the workers
+        return distributed.LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address="127.0.0.1:0" if dashboard else None, env=dict(WORKER_ENV),
+            silence_logs=40)
+
+
 def _start_client(distributed: Any, scheduler: str | None, workers: int | None) -> tuple[Any, Any]:
     """(client, cluster or None): a client of the scheduler, or of a new LocalCluster."""
+    import dask  # a module of the extra (checked by the caller)
+
     if scheduler is None:
         n = workers if workers is not None else max(1, len(os.sched_getaffinity(0)))
         try:
             import bokeh  # noqa: F401 - a dashboard only where bokeh is installed
-            dash: str | None = "127.0.0.1:0"
+            dash = True
         except ImportError:
-            dash = None
-        cluster = distributed.LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=dash, env=dict(WORKER_ENV), silence_logs=40)
+            dash = False
+        cluster = local_cluster(n, dashboard=dash)
         try:
-            return distributed.Client(cluster), cluster
+            with dask.config.set(LOCAL_DASK_CONFIG):
+                return distributed.Client(cluster), cluster
         except Exception:
             cluster.close()
             raise
