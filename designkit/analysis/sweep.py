@@ -65,6 +65,7 @@ from typing import Any
 import numpy as np
 
 from designkit.analysis.sweep_store import (
+    StoreAccessError,
     StoreWriter,
     cached_writer,
     create_store,
@@ -544,10 +545,13 @@ def _run_dask(distributed: Any, st: Study, out: Path, pending: list[tuple[int, .
                 res.warmup_seconds = time.perf_counter() - t_w
             else:
                 client.run(_worker_setup, st, store)  # loads what the client compiled
-        except ValueError as exc:
+        except StoreAccessError as exc:
             res.status = "failed"
             res.message = (f"{exc}; the workers write the blocks into --out, so it must be on a "
                            "filesystem every worker sees (or pass --client-writes)")
+            return
+        except ValueError as exc:  # the study's loops, checked on the workers
+            res.status, res.message = "failed", f"the workers cannot set up the study: {exc}"
             return
         nthreads = sum(client.nthreads().values()) or 1
         res.workers = nthreads

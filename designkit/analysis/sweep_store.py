@@ -38,7 +38,7 @@ from designkit.analysis.sweep_study import STATUS_CODES, Study, _loop_parts
 from designkit.observers.constant_gain import ConstantGainObserver
 
 __all__ = ["EXTRA_MESSAGE", "require_extra", "open_store", "create_store", "write_block", "StoreWriter",
-           "done_mask", "variable_dims", "STORE_FORMAT", "cached_writer"]
+           "done_mask", "variable_dims", "STORE_FORMAT", "cached_writer", "StoreAccessError"]
 
 EXTRA_MESSAGE = ("sweeps need the optional dependencies dask, distributed, xarray and zarr: "
                  "pip install 'designkit[distributed]'")
@@ -235,6 +235,10 @@ def done_mask(path: str | Path) -> np.ndarray:
     return np.asarray(ds["done"].values) == 1
 
 
+class StoreAccessError(ValueError):
+    """This process cannot write the store (missing, unreadable, or holding another study)."""
+
+
 class StoreWriter:
     """Region writes of finished blocks into a store created by :func:`create_store`.
 
@@ -261,11 +265,11 @@ class StoreWriter:
             self.group = zarr.open_group(str(path), mode="r+")
             digest = self.group.attrs.get("study_digest")
         except Exception as exc:  # noqa: BLE001 - any zarr failure: this process cannot write it
-            raise ValueError(f"cannot open the sweep store {path} for writing on host "
-                             f"{platform.node()}: {type(exc).__name__}: {exc}") from None
+            raise StoreAccessError(f"cannot open the sweep store {path} for writing on host "
+                                   f"{platform.node()}: {type(exc).__name__}: {exc}") from None
         if digest != study.digest:
-            raise ValueError(f"the store {path} seen from host {platform.node()} holds another study "
-                             f"(digest {str(digest)[:12]}…, expected {study.digest[:12]}…)")
+            raise StoreAccessError(f"the store {path} seen from host {platform.node()} holds another "
+                                   f"study (digest {str(digest)[:12]}…, expected {study.digest[:12]}…)")
         self.arrays = {r: self.group[r] for r in study.record}
         self.done = self.group["done"]
         self.seconds = self.group["block_seconds"]
