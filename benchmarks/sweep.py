@@ -143,12 +143,29 @@ def _own_cpu() -> tuple[float, float]:
     return mine, kids
 
 
+def _cpu_of(pids: list[int]) -> float:
+    total = 0.0
+    for pid in pids:
+        try:
+            c = psutil.Process(pid).cpu_times()
+            total += c.user + c.system
+        except psutil.Error:
+            pass
+    return total
+
+
 class Meter:
-    """Wall time, load and foreign CPU (other processes' CPU seconds per wall second) of a block."""
+    """Wall time, load, foreign CPU (other processes' CPU seconds per wall second) of a block, and
+    the CPU seconds of this process and of the processes ``pids`` (a cluster's workers and
+    nannies, or the pool of (d)) during it."""
+
+    def __init__(self, pids: list[int] | None = None) -> None:
+        self.pids = list(pids or [])
 
     def __enter__(self) -> Meter:
         self.hz = os.sysconf("SC_CLK_TCK")
-        self.j0, self.own0, self.t0 = _busy_jiffies(), _own_cpu(), time.perf_counter()
+        self.j0, self.own0, self.p0, self.t0 = (_busy_jiffies(), _own_cpu(), _cpu_of(self.pids),
+                                                time.perf_counter())
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -157,9 +174,25 @@ class Meter:
         own = _own_cpu()
         self.cpu_main = own[0] - self.own0[0]
         self.cpu_children = own[1] - self.own0[1]
+        self.cpu_pids = _cpu_of(self.pids) - self.p0
         self.foreign = max(0.0, busy - self.cpu_main - self.cpu_children) / self.wall \
             if self.wall > 0 else 0.0
         self.load = os.getloadavg()[0]
+
+
+def cluster_pids(address: str) -> list[int]:
+    """The worker processes of a cluster and their nannies."""
+    with Client(address) as c:
+        pids = list(c.run(os.getpid).values())
+    out = list(pids)
+    for pid in pids:
+        try:
+            parent = psutil.Process(pid).parent()
+            if parent is not None and parent.pid != os.getpid():
+                out.append(parent.pid)
+        except psutil.Error:
+            pass
+    return out
 
 
 def noop_round_trip(address: str, n: int = 400) -> float:
@@ -212,11 +245,15 @@ def main() -> None:
     clusters = {nw: local_cluster(nw) for nw in (1, 2)}  # the sweep's own LocalCluster settings
     t_start = time.perf_counter() - t0
     pool = None
+    pool_pids: list[int] = []
     if not args.skip_ceiling:
         pool = cf.ProcessPoolExecutor(2, mp_context=mp.get_context("spawn"), initializer=_d_init,
                                       initargs=(args.alphas, args.samples, args.horizon))
         list(pool.map(_d_run, [0, 1], [0.0, 0.0]))  # start and warm both processes (not timed)
-    noop = {}
+        pool_pids = [p.pid for p in psutil.Process().children() if p.pid in
+                     {q.pid for q in pool._processes.values()}]
+    noop: dict[int, float] = {}
+    pids: dict[int, list[int]] = {}
     res_engine = None
     with tempfile.TemporaryDirectory() as tmp:
         try:
@@ -224,6 +261,7 @@ def main() -> None:
             for nw, cl in clusters.items():  # first sweep on each: the workers load the kernels
                 sweep(small, Path(tmp) / f"small{nw}.zarr", scheduler=cl.scheduler_address)
                 noop[nw] = noop_round_trip(cl.scheduler_address)
+                pids[nw] = cluster_pids(cl.scheduler_address)
             for k in range(args.repeat):
                 with Meter() as m:
                     t, res_engine = run_engine(study)
@@ -232,7 +270,7 @@ def main() -> None:
                       flush=True)
                 for nw, cl in clusters.items():
                     store = Path(tmp) / f"w{nw}_{k}.zarr"
-                    with Meter() as m:
+                    with Meter(pids[nw]) as m:
                         r = sweep(study, store, scheduler=cl.scheduler_address)
                     if r.status != "complete":
                         raise SystemExit(f"sweep with {nw} workers: {r.status} {r.message}")
@@ -242,7 +280,7 @@ def main() -> None:
                     print(f"  repeat {k + 1}: ({name}) {r.seconds:7.3f} s  {r.tasks} tasks  "
                           f"foreign CPU {m.foreign:.2f}  load {m.load:.2f}", flush=True)
                 if pool is not None:
-                    with Meter() as m:
+                    with Meter(pool_pids) as m:
                         go = time.time() + 0.2
                         parts = list(pool.map(_d_run, [0, 1], [go, go]))
                     t_d = m.wall - 0.2
@@ -284,8 +322,22 @@ def main() -> None:
         print(f"CPU {name}: client + scheduler during the run {r.client_cpu_seconds:.2f} s "
               f"({1e3 * r.client_cpu_seconds / r.tasks:.1f} ms a task); during the whole sweep() call "
               f"(wall {m.wall:.2f} s, with the store's creation and the workers' kernel load): this "
-              f"process {m.cpu_main:.2f} s, worker processes {m.cpu_children:.2f} s")
+              f"process {m.cpu_main:.2f} s, its workers and nannies {m.cpu_pids:.2f} s")
     print(f"CPU of (a): {ma.cpu_main:.2f} s in {ta:.2f} s")
+    # the CPU-time view: what the figures would be on two idle cores if CPU time did not change
+    # with the load (it does somewhat: caches, frequency); an estimate, not a measurement
+    cpu_a = ma.cpu_main
+    print("\nCPU-time view (an estimate of the idle-machine figures from CPU seconds, which other "
+          "jobs' load changes much less than wall time):")
+    print(f"  overhead (a)->(b) in CPU: {100 * (mb.cpu_pids / cpu_a - 1):+.1f} % (the worker's CPU "
+          "against the engine's; the client and scheduler run on the other core)")
+    est_c = (mc.cpu_pids + rc.client_cpu_seconds) / 2
+    print(f"  (c): workers {mc.cpu_pids:.2f} s + client and scheduler {rc.client_cpu_seconds:.2f} s "
+          f"on 2 cores >= {est_c:.2f} s: speed-up (c)/(a) <= {cpu_a / est_c:.2f}x")
+    if "d" in best:
+        md = best["d"][2]
+        print(f"  (d): 2 engine processes used {md.cpu_pids:.2f} s CPU for the study ((a): {cpu_a:.2f} s)"
+              f": the ceiling (d)/(a) <= {2 * cpu_a / md.cpu_pids:.2f}x")
     if "d" in best:
         print(f"ceiling of the machine, (d)/(a): {ta / best['d'][0]:.2f}x; "
               f"(c) reaches {best['d'][0] / tc:.0%} of it")

@@ -814,7 +814,8 @@ def warm_up(study: Study) -> float:
             continue
         seen.add(key)
         prob, law = _loop_parts(study, v)
-        for a in sorted(set(alphas)):
+        # with method "auto" the pair depends on α (its stiffness radius): every α, else one
+        for a in sorted(set(alphas)) if study.base["method"] == "auto" else [max(alphas)]:
             z0, zh0 = initial_states(study, prob, v)
             simulate_loop(ClosedLoop.paper(prob, law, a), z0[:1], zh0[:1], 1e-3,
                           monitor=_monitor(study, prob), method=study.base["method"],
