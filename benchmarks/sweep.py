@@ -4,8 +4,10 @@ through the single-process engine and through Dask with 1 and 2 workers, and the
 The study: the drone, the recommended law, an α × ψ grid (``--alphas`` values of α in
 [0.5, 20] × ψ ∈ {0.5, 1, 2, 4}) × ``--samples`` initial states (the disk set of radius 5),
 T = ``--horizon``, DOP853 fixed (every variant integrates the same trajectories with the same
-method), blocks of one (α, ψ) point (``samples`` trajectories; the sweep groups them into tasks of
-≈ 0.5 s).  The default, 48 × 4 × 4096 = 786 432 trajectories at T = 60, is ≈ 25 s of 1-thread
+method), blocks of one α and two ψ (2 × ``samples`` trajectories, one simulator call; ≈ 0.26 s at
+the default size on an idle core: big enough that a block's fixed costs — its simulator call, its
+eight chunk files — stay near 1 %, small enough that the last tasks leave little idle time; the
+sweep groups blocks into tasks of ≈ 0.5 s).  The default, 48 × 4 × 4096 = 786 432 trajectories at T = 60, is ≈ 25 s of 1-thread
 engine time on the machine of the project's notes.
 
 What is compared, like with like (one compute thread everywhere):
@@ -74,7 +76,7 @@ def make_study(n_alpha: int, samples: int, horizon: float = 60.0):
         "axes": {"alpha": alphas, "psi": [0.5, 1.0, 2.0, 4.0]},
         "initial_states": [{"name": "disk", "samples": samples, "radius": 5.0, "seed": 16}],
         "record": {"variables": ["status", "time_to_target", "max_eps", "t_end", "final_z", "final_zhat"]},
-        "run": {"chunks": {"alpha": 1, "psi": 1}},
+        "run": {"chunks": {"alpha": 1, "psi": 2}},
     })
 
 
@@ -229,7 +231,7 @@ def main() -> None:
     N = study.n_trajectories
     T = study.base["t_final"]
     print(f"study: {len(study.axes['alpha'])} α × {len(study.axes['psi'])} ψ × {study.samples} samples = "
-          f"{N:,} trajectories, T = {T:g}, DOP853; {study.n_blocks} blocks of {study.samples:,} "
+          f"{N:,} trajectories, T = {T:g}, DOP853; {study.n_blocks} blocks of {N // study.n_blocks:,} "
           "trajectories (the sweep groups them into tasks of ≈ 0.5 s)")
     print(f"cores: {len(os.sched_getaffinity(0))}; python {sys.version.split()[0]}")
     print(f"load average before: {os.getloadavg()}")
