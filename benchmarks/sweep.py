@@ -7,8 +7,8 @@ T = ``--horizon``, DOP853 fixed (every variant integrates the same trajectories 
 method), blocks of one α and two ψ (2 × ``samples`` trajectories, one simulator call; ≈ 0.26 s at
 the default size on an idle core: big enough that a block's fixed costs — its simulator call, its
 eight chunk files — stay near 1 %, small enough that the last tasks leave little idle time; the
-sweep groups blocks into tasks of ≈ 0.5 s).  The default, 48 × 4 × 4096 = 786 432 trajectories at T = 60, is ≈ 25 s of 1-thread
-engine time on the machine of the project's notes.
+sweep groups blocks into tasks of ≈ 0.5 s).  The default, 48 × 4 × 4096 = 786 432 trajectories at
+T = 60, is ≈ 25 s of 1-thread engine time (CPU) on the project's 2-core machine.
 
 What is compared, like with like (one compute thread everywhere):
 
