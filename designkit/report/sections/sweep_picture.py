@@ -50,7 +50,7 @@ def _canon(d: Any) -> Any:
     return json.loads(json.dumps(d, default=str))
 
 
-def check_store(store: str | Path, problem: Problem, law: FeedbackLaw,
+def check_store(store: str | Path, problem: Problem, law: FeedbackLaw | None,
                 observer: ConstantGainObserver | None) -> dict[str, Any]:
     """Re-check a sweep store against the report's closed loop (7) (module docstring).
 
@@ -60,8 +60,8 @@ def check_store(store: str | Path, problem: Problem, law: FeedbackLaw,
         The Zarr store written by ``designkit sweep``.
     problem : Problem
         The report's problem (5).
-    law : FeedbackLaw
-        The report's feedback law λ of (9).
+    law : FeedbackLaw or None
+        The report's feedback law λ of (9) (None: the report has none, and no store matches).
     observer : ConstantGainObserver or None
         The report's observer (6); the store's studies use the paper's family K(α) = (αI + A')C'.
 
@@ -80,6 +80,9 @@ def check_store(store: str | Path, problem: Problem, law: FeedbackLaw,
     """
     ds = open_store(store)
     where = f"sweep store {store}"
+    if law is None:
+        raise ValueError(f"{where}: the report has no feedback law, so no sweep of a closed loop (7) "
+                         "is its own")
     attrs = ds.attrs
     try:
         study = json.loads(attrs["study"])
