@@ -81,13 +81,16 @@ __all__ = ["sweep", "SweepResult", "summarize_store", "run_task", "task_size", "
 #: environment of LocalCluster workers: one compute thread per worker process
 WORKER_ENV = {"DESIGNKIT_SIM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
               "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-#: Dask settings of a sweep's LocalCluster (CPU-bound tasks of ≈ 0.5 s on equal workers): the
-#: background work of the scheduler, client and workers, which shares the cores with the tasks,
-#: from ≈ 3 % of a core to ≈ 1 % (measured idle, 1 worker)
+#: Dask settings of a sweep's LocalCluster (CPU-bound tasks of ≈ 0.5 s on equal workers).  The
+#: background work of the processes, which shares the cores with the tasks, measured idle with
+#: one worker: scheduler + client from 3.1 % of a core to 0.7 %, worker + nanny from 2.8 % to 0.5 %
+#: (most of it the worker's statistical profiler, which samples every thread every 10 ms)
 LOCAL_DASK_CONFIG = {
     "distributed.scheduler.work-stealing": False,  # the scheduler queues the tasks: nothing to steal
     "distributed.admin.system-monitor.interval": "2s",  # default 500 ms of psutil polling a process
     "distributed.admin.tick.interval": "200ms",  # default 20 ms: the event loops' latency probe
+    "distributed.worker.profile.enabled": False,  # the dashboard's profile page: no dashboard here
+    "distributed.worker.memory.monitor-interval": "1s",  # default 100 ms (a block's memory is small)
 }
 
 
