@@ -17,8 +17,9 @@ from contextlib import contextmanager
 from typing import Any
 
 from designkit.analysis.sweep_store import require_extra
+from designkit.certificates.cells import cells_on
 
-__all__ = ["DaskCellExecutor", "dask_cell_executor"]
+__all__ = ["DaskCellExecutor", "dask_cell_executor", "cells_on_cluster"]
 
 
 class DaskCellExecutor:
@@ -99,3 +100,31 @@ def dask_cell_executor(scheduler: str | None = None, workers: int | None = None
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+@contextmanager
+def cells_on_cluster(scheduler: str, batch_cells: int) -> Iterator[DaskCellExecutor]:
+    """Inside the block every cell certificate evaluates its refinement levels on the Dask
+    scheduler ``scheduler`` in batches of ``batch_cells`` cells
+    (:func:`designkit.certificates.cells.cells_on` with a :class:`DaskCellExecutor`).
+
+    Parameters
+    ----------
+    scheduler : str
+        ``tcp://HOST:PORT`` of a running scheduler.
+    batch_cells : int
+        Cells per task.
+
+    Yields
+    ------
+    DaskCellExecutor
+
+    Raises
+    ------
+    ValueError
+        If the address is not an address, the extra is missing or the scheduler cannot be reached.
+    """
+    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT; got {scheduler!r}")
+    with dask_cell_executor(scheduler) as ex, cells_on(ex, batch_cells):
+        yield ex

@@ -132,12 +132,9 @@ CELL_BATCH = 512
 def _cells_on_cluster(scheduler: str) -> Iterator[Any]:
     """A Dask client of ``scheduler`` whose executor every cell certificate in the block uses."""
     # lazy: dask and distributed are the optional [distributed] extra, off `designkit --help`
-    from designkit.analysis.sweep_cells import dask_cell_executor
-    from designkit.certificates.cells import cells_on
+    from designkit.analysis.sweep_cells import cells_on_cluster
 
-    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-        raise ValueError(f"--scheduler must be an address like tcp://HOST:PORT; got {scheduler!r}")
-    with dask_cell_executor(scheduler) as ex, cells_on(ex, CELL_BATCH):
+    with cells_on_cluster(scheduler, CELL_BATCH) as ex:
         yield ex
 
 
