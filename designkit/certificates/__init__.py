@@ -1,7 +1,9 @@
 """Certificates: observer-error LMIs, local stability, Lyapunov/SOS and cell bounds, Theorem 2's α₀.
 
 One concept per module; each imports only modules later in this list:
-``design`` (the verdict on one design: law, observer, α, B), ``dissipation`` (the sharper α₀
+``general`` (the verdict on a design for any problem: a designed observer gain, the law's region,
+the coupled loop's local stability; Theorem 2's applicability),
+``design`` (the verdict on one drone design: law, observer, α, B), ``dissipation`` (the sharper α₀
 from identity (10)), ``semiglobal`` (Theorem 2's α₀ by the paper's Lemma 1 chain),
 ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
 the smallest α₀), ``region`` (the certified region of a feedback law: local exponential
