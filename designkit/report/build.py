@@ -19,6 +19,7 @@ so any code change invalidates it.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import datetime as _dt
 import hashlib
 import hmac
@@ -62,6 +63,7 @@ from designkit.report.render import render_html
 from designkit.report.sections import switching
 from designkit.report.sections.embedding import is_drone
 from designkit.report.sections.observer_design import observer_record
+from designkit.report.sections.sweep_picture import check_store
 from designkit.report.stages import (
     REQUIRED_RULE,
     REQUIRED_SECTIONS,
@@ -638,6 +640,7 @@ def build_report(
     hooks: ProgressHooks | None = None,
     generated_at: str | None = None,
     jobs: int | None = 1,
+    sweep: str | Path | None = None,
 ) -> ReportResult:
     """Run the pipeline on ``problem`` with ``law`` and ``alpha`` and write the report to ``out``.
 
@@ -669,6 +672,10 @@ def build_report(
         The timestamp to write (default: now, UTC).
     jobs : int or None
         See above.
+    sweep : str, Path or None
+        ``--sweep``: a sweep store whose (α, ψ) heat maps the semiglobal section shows
+        (:mod:`designkit.report.sections.sweep_picture`; re-checked against the problem, law and
+        observer first: a store of another loop is a ValueError).
 
     Returns
     -------
@@ -728,6 +735,9 @@ def build_report(
     else:
         ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
                                   cache_dir=cache_dir)
+    if sweep is not None:  # before minutes of computing; its picture changes with its done flags
+        inputs["sweep"] = check_store(sweep, prob, ctx.law, ctx.observer)["fingerprint"]
+        ctx = dataclasses.replace(ctx, sweep_store=Path(sweep))
     store = _Cache(cache_dir, inputs)
 
     t_claims0 = time.perf_counter()
