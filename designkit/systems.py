@@ -445,8 +445,15 @@ class Problem:
 
     @property
     def r(self) -> float:
-        """Minimal turning radius r = 1/u_max (drone); falls back to 1/u_max for any problem."""
-        return float(self.parameters.get("r", 1.0 / self.system.u_max))
+        """Minimal turning radius r = 1/u_max (drone); a length scale 1/max|u| for any problem.
+
+        For a problem without the parameter ``r`` this is 1/u_max when u_max > 0 and
+        1/max(|u_min|, |u_max|) otherwise (an input range [u_min, 0] has no 1/u_max).
+        """
+        if "r" in self.parameters:
+            return float(self.parameters["r"])
+        um = self.system.u_max
+        return 1.0 / um if um > 0 else 1.0 / max(abs(self.system.u_min), abs(um))
 
     @property
     def feedback_target(self) -> np.ndarray:

@@ -469,8 +469,9 @@ def build_spec(
     Raises
     ------
     ValueError
-        If an argument has the wrong type or shape, the law's u_max differs from the problem's,
-        the mode is unknown, or both ``K`` and ``observer`` are given.
+        If an argument has the wrong type or shape, the law's u_max differs from the problem's or
+        its u_min lies below the problem's, the mode is unknown, or both ``K`` and ``observer``
+        are given.
     """
     if not isinstance(problem, Problem):
         raise ValueError(f"problem must be a designkit Problem; got {type(problem).__name__}")
@@ -486,6 +487,9 @@ def build_spec(
         )
     if not math.isclose(law.u_max, sysm.u_max, rel_tol=1e-12):
         raise ValueError(f"law.u_max = {law.u_max:g} differs from the problem's u_max = {sysm.u_max:g}")
+    if law.u_min < sysm.u_min - 1e-12 * max(1.0, abs(sysm.u_min)):
+        raise ValueError(f"law.u_min = {law.u_min:g} is below the problem's u_min = {sysm.u_min:g}: the "
+                         f"law's inputs [{law.u_min:g}, {law.u_max:g}] leave the input bounds")
     if isinstance(observer, KalmanLikeObserver):
         if K is not None:
             raise ValueError("give either a fixed gain K or an observer, not both")

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import sympy as sp
+from sympy.polys.constructor import construct_domain
 
 from designkit.symbolic.embedding import Embedding, embed, linear_equivalence
 from designkit.symbolic.moving_frame import moving_frame_reduction, rotation_matrix
@@ -357,15 +358,19 @@ def manifold_invariance(system: SystemSource) -> Identity:
     if not rels:
         return Identity("manifold_invariance", "Section 2.2", "The system has no relations to check.",
                         [], [], [], True)
-    G = sp.groebner(rels, *es.symbols, order="grevlex")
-    derivs, remainders = [], []
-    for g in rels:
-        dg = sp.expand((sp.Matrix([g]).jacobian(z) * field)[0])
-        derivs.append(dg)
-        # reduce the u⁰ and u¹ parts separately (the relations do not involve u)
-        parts = sp.Poly(dg, U).all_coeffs() if dg != 0 else []
-        rem = sum((G.reduce(sp.expand(c))[1] * U**k for k, c in enumerate(reversed(parts))
-                   if sp.expand(c) != 0), sp.Integer(0))
+    derivs = [sp.expand((sp.Matrix([g]).jacobian(z) * field)[0]) for g in rels]
+    # the u⁰ and u¹ parts of each derivative are reduced separately (the relations do not involve u)
+    parts = [[sp.expand(c) for c in (sp.Poly(dg, U).all_coeffs() if dg != 0 else [])] for dg in derivs]
+    # one coefficient field for the basis and every polynomial it reduces: integer relations and a
+    # derivative with a coefficient 1/4 (e.g. a damping term) must be reduced over ℚ, not ℤ
+    coeffs = [c for q in rels + [c for ps in parts for c in ps]
+              for c in sp.Poly(q, *es.symbols).coeffs()]
+    domain, _ = construct_domain(coeffs, field=True)
+    G = sp.groebner(rels, *es.symbols, order="grevlex", domain=domain)
+    remainders = []
+    for ps in parts:
+        rem = sum((G.reduce(c)[1] * U**k for k, c in enumerate(reversed(ps)) if c != 0),
+                  sp.Integer(0))
         remainders.append(sp.expand(rem))
     holds = all(sp.expand(r) == 0 for r in remainders)
     return Identity(
