@@ -34,6 +34,9 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from designkit.certificates.cells import _leaf_boxes
+from designkit.certificates.centre_region import REGION_KIND as CENTRE_REGION_KIND
+from designkit.certificates.centre_region import certify_centre_region, parse_polynomial
 from designkit.certificates.region import certify_law_region
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
@@ -322,6 +325,11 @@ def _fmt(v: Any) -> str:
 def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
     """The law's certified quadratic region {δz'Pδz ≤ c} around z*_F, from its certificate, or None.
 
+    For the centre case (:data:`~designkit.certificates.centre_region.REGION_KIND`, a sublevel
+    set of a quartic V) the ellipse returned is the one the certificate proved to lie inside its
+    region ({δ'P_Eδ ≤ c_E}, ``inscribed_ellipse``), with ``kind`` saying so: plots and initial
+    states drawn from it lie in the certified region, and V̇ is not 2δ'P_E f there.
+
     Parameters
     ----------
     law : FeedbackLaw
@@ -331,12 +339,20 @@ def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
     -------
     dict or None
         ``{"P": (2, 2) array, "c": float, "center": (2,) array}`` when the certificate describes
-        such a region with P ≻ 0 and c > 0; None otherwise.
+        such a region with P ≻ 0 and c > 0 (plus ``kind`` = "inscribed ellipse of …" in the
+        centre case); None otherwise.
     """
     cert = law.certificate or {}
     reg = cert.get("certified_region") if isinstance(cert, dict) else None
     if not isinstance(reg, dict) or reg.get("status", cert.get("status", "certified")) != "certified":
         return None
+    kind = None
+    if reg.get("kind") == CENTRE_REGION_KIND:
+        ell = reg.get("inscribed_ellipse")
+        if not isinstance(ell, dict):
+            return None
+        reg = {"P": ell.get("P"), "c": ell.get("c"), "center": reg.get("center", law.target)}
+        kind = f"inscribed ellipse of the {CENTRE_REGION_KIND}"
     try:
         P = np.array(reg["P"], float).reshape(2, 2)
         c = float(reg.get("c", reg.get("level")))
@@ -346,7 +362,10 @@ def law_region(law: FeedbackLaw) -> dict[str, Any] | None:
     if not (np.all(np.isfinite(P)) and math.isfinite(c) and c > 0
             and float(np.min(np.linalg.eigvalsh(0.5 * (P + P.T)))) > 0):
         return None
-    return {"P": 0.5 * (P + P.T), "c": c, "center": center}
+    out: dict[str, Any] = {"P": 0.5 * (P + P.T), "c": c, "center": center}
+    if kind is not None:
+        out["kind"] = kind
+    return out
 
 
 def full_state(problem: Problem, zF: np.ndarray) -> np.ndarray:
@@ -453,10 +472,15 @@ def with_region_certificate(problem: Problem, law: FeedbackLaw) -> FeedbackLaw:
     cert = law.certificate if isinstance(law.certificate, dict) else {}
     reg = cert.get("certified_region")
     if (cert.get("status") == "certified" and isinstance(reg, dict)
-            and reg.get("kind") in ("sublevel set", "global")) or cert.get("region") == "global":
+            and reg.get("kind") in ("sublevel set", "global", CENTRE_REGION_KIND)) or cert.get("region") == "global":
         return law
     try:
-        region = certify_law_region(problem, law).to_dict()
+        quad = certify_law_region(problem, law)
+        region = quad.to_dict()
+        if quad.status == "not applicable" and quad.local.get("centre"):
+            # the centre case: the quartic weak-focus certificate (designkit.certificates.centre_region)
+            centre = certify_centre_region(problem, law)
+            region = centre.to_dict() | {"quadratic": {"status": quad.status, "message": quad.message}}
     except Exception as exc:  # noqa: BLE001 - a law the region engine cannot read: a status, not a crash
         region = {"kind": "none", "status": "failed", "ok": False, "certified_region": None,
                   "message": f"the region certificate could not be computed: {type(exc).__name__}: {exc}"}
@@ -491,6 +515,9 @@ def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = F
         (JSON), ``method``, ``message`` and the details of the checks.
     """
     cert = law.certificate if isinstance(law.certificate, dict) else {}
+    creg = cert.get("certified_region")
+    if isinstance(creg, dict) and creg.get("kind") == CENTRE_REGION_KIND:
+        return _centre_certificate_check(problem, law, cert, quick=quick)
     reg = law_region(law)
     if reg is not None:
         again = certify_law_region(problem, law, level=float(reg["c"]))
@@ -529,3 +556,70 @@ def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = F
                                                     "certificate") + (
                     "" if not loc.get("exponential") else
                     " (the Jacobian test alone gives local exponential stability, no region)"))}
+
+
+def _centre_certificate_check(problem: Problem, law: FeedbackLaw, cert: dict[str, Any], *,
+                              quick: bool) -> dict[str, Any]:
+    """:func:`law_certificate_check` for the centre case: the stated level re-proved from scratch.
+
+    :func:`~designkit.certificates.centre_region.certify_centre_region` is run again with the
+    stated level (V, c₄ and every box recomputed from the law), its ``verify()`` re-checks the
+    result (exact identities, mpmath.iv on the polar boxes, intervals on the cells), the V found
+    must equal the stated one (both parsed, compared exactly), and V̇ = ∇V·f is sampled on random
+    points of the region with f from the problem's numpy field at the law's numpy view — an
+    independent numerical cross-check of the polynomial identity (1 + Q)V̇ = ∇V·G.
+    """
+    creg = cert["certified_region"]
+    method = ("the stated level re-proved by certify_centre_region (level given: V, c₄, polar boxes and "
+              "cells recomputed) and verify() (exact homological identities, mpmath.iv on the polar boxes, "
+              "outward-rounded intervals on the cells); V compared exactly; cross-check: V̇ = ∇V·f on random "
+              "points of the region (numpy field of the problem)")
+    try:
+        c = float(creg["level"])
+        V_stated = parse_polynomial(creg["V"], "certified_region.V")
+    except (KeyError, TypeError, ValueError) as exc:
+        return {"verified": False, "kind": CENTRE_REGION_KIND, "certified_region": creg, "method": method,
+                "message": f"the stated region does not parse: {str(exc)[:160]}"}
+    again = certify_centre_region(problem, law, level=c)
+    ver = again.verify()
+    same_v = bool(again.V) and sp.expand(parse_polynomial(again.V, "V") - V_stated) == 0
+    samp = _sampled_centre(problem, law, again, n=1000 if quick else 4000) if again.ok else {
+        "negative": False, "n": 0, "max_vdot": None}
+    ok = bool(again.status == "certified" and ver.verified and same_v and samp["negative"])
+    why = [] if ok else [m for m in (
+        "" if again.status == "certified" else f"the level does not re-prove: {again.message}",
+        "" if ver.verified else f"verify(): {ver.message}",
+        "" if same_v else "the recomputed V differs from the stated one",
+        "" if samp["negative"] else f"V̇ reaches {samp.get('max_vdot')} ≥ 0 on a sample") if m]
+    return {"verified": ok, "kind": CENTRE_REGION_KIND, "certified_region": again.certified_region(),
+            "level": c, "V": creg.get("V"), "c4": creg.get("c4"), "center": list(law.target),
+            "reproved": {"status": again.status, "n_cells": int(len(again.leaves)),
+                         "n_polar_boxes": int(len(again.polar_leaves)), "verification": ver.to_dict()},
+            "sampled": samp, "method": method, "message": "; ".join(why)}
+
+
+def _sampled_centre(problem: Problem, law: FeedbackLaw, cert: Any, n: int, seed: int = 0) -> dict[str, Any]:
+    """V̇ = ∇V·f of (9) at random points of K = {δ ∈ S : V ≤ c}, δ ≠ 0 (numpy; a cross-check)."""
+    F = list(problem.feedback_indices)
+    V = parse_polynomial(cert.V, "V")
+    d1, d2 = sorted(V.free_symbols, key=str)
+    fV = sp.lambdify((d1, d2), [V, sp.diff(V, d1), sp.diff(V, d2)], "numpy")
+    xlo, xhi, ylo, yhi = _leaf_boxes(cert.grid, cert.leaves[cert.methods != 3])
+    lo, hi = np.array([xlo.min(), ylo.min()]), np.array([xhi.max(), yhi.max()])
+    rng = np.random.default_rng(seed)
+    pts = np.zeros((0, 2))
+    for _ in range(50):
+        d = rng.uniform(lo, hi, size=(4 * n, 2))
+        Vv = np.asarray(fV(d[:, 0], d[:, 1])[0], float)
+        pts = np.concatenate([pts, d[(Vv <= cert.level) & (np.abs(d).max(axis=1) > 0)]])
+        if len(pts) >= n:
+            break
+    pts = pts[:n]
+    zF = np.asarray(law.target) + pts
+    z = full_state(problem, zF)
+    u = np.asarray(law(zF[:, 0], zF[:, 1]), float)
+    f = problem.system.vector_field(z, u)[:, F]
+    _, gx, gy = (np.broadcast_to(np.asarray(v, float), (len(pts),)) for v in fV(pts[:, 0], pts[:, 1]))
+    vdot = gx * f[:, 0] + gy * f[:, 1]
+    mx = float(np.max(vdot)) if len(vdot) else None
+    return {"n": int(len(pts)), "max_vdot": mx, "negative": bool(len(vdot) > 0 and mx < 0)}

@@ -20,6 +20,17 @@ rate of the starting law's Jacobian (``horizon`` = 8 by default), or T_h = 4 ``h
 instead of 6.6 lowers J by 2 % and the certified area by a factor 5 — and stiffens the loop
 beyond RK4's stability region); the step h = T_h/(n_int K) is checked afterwards against h/4.
 
+**Centre case** (u* at an input bound and J = A + u*B a centre, e.g. the rotor with u* = u_min):
+every law of the family has ∇λ(z_F*) = 0, so the linearization decides nothing and stability of
+z_F* is decided at third order by the weak-focus coefficient c₄(θ)
+(:func:`~designkit.feedback.smooth_bounded.bound_weak_focus_c4`, a polynomial of degree 4 in θ):
+c₄ < 0 is an asymptotically stable weak focus, c₄ > 0 an unstable one.  The convergence cost
+alone does not see the sign of c₄ — on the rotor with u ∈ [0, 2] the unconstrained optimum has
+c₄ = +629: the target repels and trajectories settle on a small limit cycle, which the cost,
+integrated over a finite horizon, rewards about as much as convergence — so the NLP carries the
+constraint c₄(θ) ≤ :func:`~designkit.feedback.smooth_bounded.centre_c4_bound` (c₄ℓ²/Δ ≤ −½), and
+the start (:func:`~designkit.feedback.smooth_bounded.lqr_start`) satisfies it with room.
+
 The result is honest: ``failed`` keeps the start (with the reason) when IPOPT fails, when the cost
 does not decrease, or when the trained law loses the local exponential stability that the start
 had (exact Jacobian test of :func:`designkit.feedback.linearization.local_stability`).
@@ -34,10 +45,13 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import sympy as sp
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.linearization import local_stability
 from designkit.feedback.smooth_bounded import (
+    bound_weak_focus_c4,
+    centre_c4_bound,
     family_mode,
     lqr_start,
     power_of_two_scale,
@@ -50,6 +64,19 @@ from designkit.feedback.subsystem import FeedbackSubsystem, feedback_subsystem
 from designkit.systems import Problem
 
 __all__ = ["synthesize_general", "general_training_states"]
+
+
+def _poly_casadi(poly: sp.Expr, symbols: tuple[sp.Symbol, ...], theta: Any) -> Any:
+    """The polynomial ``poly`` in ``symbols`` as a CasADi expression of ``theta`` (term by term)."""
+    P = sp.Poly(poly, *symbols)
+    out = 0
+    for mono, coef in P.terms():
+        term = float(coef)
+        for i, e in enumerate(mono):
+            if e:
+                term = term * theta[i] ** int(e)
+        out = out + term
+    return out
 
 
 def general_training_states(n: int, seed: int = 1, half_width: float = 2.0) -> np.ndarray:
@@ -228,6 +255,10 @@ def synthesize_general(
     J = ca.sum2(out[2, :]) / n
     opti.minimize(J)
     opti.subject_to(opti.bounded(-bound, theta, bound))
+    wf = bound_weak_focus_c4(problem, scale=ell) if mode != "interior" else {"applies": False}
+    c4_bound = centre_c4_bound(problem, ell) if wf["applies"] else None
+    if wf["applies"]:  # the centre case: keep the weak focus stable (module docstring)
+        opti.subject_to(_poly_casadi(wf["c4"], wf["symbols"], theta) <= c4_bound)
     traj = _rk4(law0, fs, np.array([tx, ty]) + ell * xi, h, n_int * K)
     W0 = ((traj[::K].transpose(1, 0, 2).reshape(-1, 2)) - [tx, ty]) / ell
     finite0 = bool(np.all(np.isfinite(W0)))
@@ -254,7 +285,7 @@ def synthesize_general(
                  "sb": "yes"})
     training = {"n_train": n, "seed": seed, "half_width_scale": half_width, "scale": ell, "horizon": T_h,
                 "step": h, "steps_per_interval": K, "n_intervals": n_int, "delta": delta,
-                "theta_bound": bound,
+                "theta_bound": bound, "c4_bound": c4_bound,
                 "cost": "mean over training states of ∫ (t/T_h) sqrt(‖ξ‖²+δ²) dt / T_h, ξ = (z_F − z_F*)/ℓ"}
     status, message, theta_opt, cost, iters = "failed", "", th0, cost_start, 0
     if max_iter == 0:
@@ -286,6 +317,12 @@ def synthesize_general(
     if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
         message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
         status, theta_opt, cost = "failed", th0, cost_start
+    if status != "failed" and wf["applies"]:
+        c4_opt = float(wf["c4"].subs(dict(zip(wf["symbols"], [sp.Rational(v) for v in theta_opt], strict=True))))
+        training["c4"] = c4_opt
+        if not c4_opt < 0:
+            message += f"; the trained law's weak-focus coefficient c₄ = {c4_opt:.4g} is not negative, keeping θ₀"
+            status, theta_opt, cost = "failed", th0, cost_start
     law = smooth_bounded_law(problem, theta_opt, scale=ell, trained_on=training)
     loc = local_stability(problem, law)
     if status != "failed" and loc0["exponential"] and not loc["exponential"]:

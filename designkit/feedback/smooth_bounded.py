@@ -46,10 +46,11 @@ import sympy as sp
 from designkit.feedback import enclosures as ivl
 from designkit.feedback.law import FeedbackLaw, register_law_kind
 from designkit.feedback.subsystem import FeedbackSubsystem, feedback_subsystem
+from designkit.feedback.weak_focus import weak_focus_c4
 from designkit.systems import Problem
 
 __all__ = ["smooth_bounded_law", "smooth_bounded_casadi", "lqr_start", "family_mode", "theta_names",
-           "power_of_two_scale", "problem_length", "KIND"]
+           "power_of_two_scale", "problem_length", "bound_weak_focus_c4", "KIND"]
 
 KIND = "smooth_bounded"
 _PAD = 1e-12
@@ -475,11 +476,17 @@ def lqr_start(problem: Problem, scale: float | None = None) -> tuple[tuple[float
     M, g = _linearization(fs, us)
     info: dict[str, Any] = {"M": M.tolist(), "g": g.tolist(), "scale": ell}
     if mode != "interior":
+        base = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
         info |= {"method": "fixed",
                  "message": (f"u* = {us:g} is the input bound u_{'max' if mode == 'upper' else 'min'}: every "
                              "smooth law inside [u_min, u_max] has ∇λ(z_F*) = 0 there, so no LQR gain acts "
                              "at first order; start from Q = ξ₁² + ξ₂²")}
-        return (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), info
+        wf = bound_weak_focus_c4(problem, scale=ell)
+        if wf["applies"]:
+            th0, why = _centre_start(wf, base, centre_c4_bound(problem, ell))
+            info |= {"method": "fixed", "message": info["message"] + why}
+            return th0, info
+        return base, info
     delta = um - lo
     a, b = us - lo, um - us
     Bn = (delta / ell) * g.reshape(2, 1)
@@ -503,3 +510,118 @@ def lqr_start(problem: Problem, scale: float | None = None) -> tuple[tuple[float
                          f"K = {np.round(K, 6).tolist()}, closed-loop eigenvalues "
                          f"{[complex(round(v.real, 6), round(v.imag, 6)) for v in np.asarray(E).ravel()]}")}
     return (float(c12[0]), float(c12[1]), 0.0, 0.0, 0.0), info
+
+
+def bound_weak_focus_c4(problem: Problem, scale: float | None = None) -> dict[str, Any]:
+    """c₄(θ) of the bound form when the open loop A + u*B at z_F* is a centre: a polynomial in θ.
+
+    At a bound u* the family has u = u* + sΔ Q/(1 + Q) (s = ∓1), Q = q(ξ; c)² + q(ξ; c')²,
+    ξ = δ/ℓ, so ∇λ(z_F*) = 0 and the linearization of (9) is J = A + u*B.  With
+    g = B z_F* + b_u, Q = Q₂ + Q₃ + Q₄ (homogeneous parts in δ: Q₂ = (c₁ξ₁ + c₂ξ₂)² +
+    (c'₁ξ₁ + c'₂ξ₂)², Q₃ = 2(c₁ξ₁ + c₂ξ₂)(c₃ξ₁² + c₄ξ₁ξ₂ + c₅ξ₂²) + (the same for c')) and
+    Q/(1 + Q) = Q₂ + Q₃ + O(|δ|⁴), the closed-loop field of (9) is
+
+        δ̇ = Jδ + sΔ Q₂ g + sΔ (Q₃ g + Q₂ Bδ) + O(|δ|⁴),
+
+    and :func:`designkit.feedback.weak_focus.weak_focus_c4` gives the weak-focus coefficient
+    c₄(θ) (V̇ = c₄V₂² + O(|δ|⁵), V₂ = δ'Pδ, P of
+    :func:`~designkit.feedback.weak_focus.centre_quadratic_form`), a polynomial of degree 4 in
+    θ with rational coefficients.  c₄ < 0 is what makes the target an asymptotically stable weak
+    focus of (9); the training constrains it (:mod:`designkit.feedback.general_synthesis`).
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with u* at an input bound and a planar closed feedback subsystem.
+    scale : float or None
+        ℓ (default: the power of two nearest to :func:`problem_length`).
+
+    Returns
+    -------
+    dict
+        ``applies`` (bool: u* at a bound and J a centre, exactly), ``message``, and when it
+        applies ``c4`` (sympy polynomial in ``symbols``), ``symbols`` (θ as sympy symbols, in
+        the order of :func:`theta_names`), ``J`` (sympy Matrix).
+    """
+    fs = feedback_subsystem(problem)
+    sysm = problem.system
+    mode = family_mode(sysm.u_min, sysm.u_max, problem.u_target)
+    if mode == "interior":
+        return {"applies": False, "message": "u* is inside the input range: the family's gradient acts at "
+                                             "first order, no weak focus"}
+    ell = power_of_two_scale(problem_length(problem)) if scale is None else float(scale)
+
+    def rat(M: np.ndarray) -> sp.Matrix:
+        return sp.Matrix([[sp.Rational(float(v)) for v in row] for row in np.atleast_2d(M)])
+
+    us = sp.Rational(float(problem.u_target))
+    J = rat(fs.A) + us * rat(fs.B)
+    if sp.simplify(J.trace()) != 0 or not sp.simplify(J.det()) > 0:
+        return {"applies": False, "J": J, "message": (
+            f"J = A + u*B = {J.tolist()} is not a centre (tr J = {J.trace()}, det J = {J.det()})")}
+    names = theta_names(mode)
+    th = sp.symbols(" ".join(f"theta_{n}" for n in names), real=True)
+    d1, d2 = sp.symbols("d1 d2", real=True)
+    L = sp.Rational(ell)
+    X, Y = d1 / L, d2 / L
+    lin1, quad1 = th[0] * X + th[1] * Y, th[2] * X**2 + th[3] * X * Y + th[4] * Y**2
+    lin2, quad2 = th[5] * X + th[6] * Y, th[7] * X**2 + th[8] * X * Y + th[9] * Y**2
+    Q2 = sp.expand(lin1**2 + lin2**2)
+    Q3 = sp.expand(2 * lin1 * quad1 + 2 * lin2 * quad2)
+    sD = (-1 if mode == "upper" else 1) * (sp.Rational(float(sysm.u_max)) - sp.Rational(float(sysm.u_min)))
+    g = rat(fs.B) * sp.Matrix([sp.Rational(float(v)) for v in fs.target]) + rat(fs.b_u.reshape(-1, 1))
+    Bd = rat(fs.B) * sp.Matrix([d1, d2])
+    f2 = [sp.expand(sD * Q2 * g[i]) for i in range(2)]
+    f3 = [sp.expand(sD * (Q3 * g[i] + Q2 * Bd[i])) for i in range(2)]
+    c4 = weak_focus_c4(J, f2, f3, (d1, d2))
+    return {"applies": True, "c4": c4, "symbols": th, "J": J,
+            "message": "c₄(θ) of the bound form (weak focus of (9) at z_F*)"}
+
+
+#: the training's bound on the weak-focus coefficient in the centre case: c₄ ℓ²/Δ ≤ −CENTRE_C4_MARGIN
+CENTRE_C4_MARGIN = 8.0
+
+
+def centre_c4_bound(problem: Problem, scale: float) -> float:
+    """The largest c₄ the centre-case training accepts: −CENTRE_C4_MARGIN Δ/ℓ².
+
+    c₄ has the units of u·(1/length)² (V̇ = c₄V₂², V₂ quadratic in δ, f₂ ∝ Δ Q₂ with Q₂ ∝
+    |δ/ℓ|²), so the bound is stated in the family's normalized units: c₄ℓ²/Δ ≤ −0.5.  A strictly
+    negative bound, not c₄ < 0, keeps the trained law away from the degenerate weak focus c₄ = 0
+    (which the start Q = |ξ|² has on the rotor) where the decay of V is of higher order and the
+    interval proof of V̇ < 0 near z_F* has no margin.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (its input range Δ = u_max − u_min).
+    scale : float
+        ℓ.
+
+    Returns
+    -------
+    float
+        The bound (negative).
+    """
+    return -CENTRE_C4_MARGIN * (problem.system.u_max - problem.system.u_min) / float(scale) ** 2
+
+
+def _centre_start(wf: dict[str, Any], base: tuple[float, ...], bound: float) -> tuple[tuple[float, ...], str]:
+    """The start θ₀ = base + t e_k with c₄(θ₀) = 2·bound (c₄ is affine in each quadratic coefficient
+    c₃…c₅, c'₃…c'₅ alone, since they enter Q₃ linearly and Q₂ not at all)."""
+    th = wf["symbols"]
+    c4 = wf["c4"]
+    at = dict(zip(th, [sp.Rational(v) for v in base], strict=True))
+    c_base = c4.subs(at)
+    for k in (2, 4, 7, 9, 3, 8):
+        slope = sp.diff(c4, th[k]).subs(at)
+        if slope != 0:
+            t = float((2 * sp.Rational(bound) - c_base) / slope)
+            out = list(base)
+            out[k] += t
+            return tuple(out), (f"; the open loop A + u*B is a centre, so the target is a weak focus of (9) "
+                                f"with coefficient c₄(θ) (V̇ = c₄V₂² + …): Q = ξ₁² + ξ₂² has c₄ = "
+                                f"{float(c_base):.4g}, so θ_{k + 1} is set to {out[k]:.6g}, giving "
+                                f"c₄ = {2 * bound:.4g} < 0 (an asymptotically stable weak focus)")
+    return base, (f"; the open loop is a centre but no quadratic coefficient moves c₄ (= {float(c_base):.4g}) "
+                  "at this start")
