@@ -30,6 +30,7 @@ from designkit.certificates.centre_region import (
     certify_centre_region,
     parse_polynomial,
 )
+from designkit.certificates.general import law_certificate_check, law_region, with_region_certificate
 from designkit.feedback import recommended_law
 from designkit.feedback.smooth_bounded import bound_weak_focus_c4, smooth_bounded_law
 from designkit.feedback.weak_focus import lie_derivative, solve_homological
@@ -197,3 +198,22 @@ def test_the_stored_V_is_parsed_never_evaluated(text: str) -> None:
         parse_polynomial(text)
     assert parse_polynomial("3*d1**2/4 - d1*d2 + (d2 - 1)**2 - 1") == (
         sp.Rational(3, 4) * D1**2 - D1 * D2 + D2**2 - 2 * D2)
+
+
+def test_the_report_dispatch_stores_and_reproves_the_centre_region(rotor_centre) -> None:
+    p, law, cert = rotor_centre
+    stored = with_region_certificate(p, law)
+    reg = stored.certificate["certified_region"]
+    assert reg["kind"] == "sublevel set of a quartic weak-focus Lyapunov function"
+    assert reg["level"] == cert.level and parse_polynomial(reg["V"]) == parse_polynomial(cert.V)
+    # the quadratic engine said why it does not apply; the inscribed ellipse lies in K
+    assert stored.certificate["quadratic"]["status"] == "not applicable"
+    ell = law_region(stored)
+    w, U = np.linalg.eigh(ell["P"])
+    th = np.linspace(0, 2 * np.pi, 720)
+    Pih = U @ np.diag(w**-0.5) @ U.T
+    pts = ell["center"] + (np.sqrt(ell["c"]) * np.stack([np.cos(th), np.sin(th)], 1)) @ Pih
+    assert np.all(cert.contains(pts))
+    chk = law_certificate_check(p, stored, quick=True)
+    assert chk["verified"], chk["message"]
+    assert chk["sampled"]["negative"] and chk["sampled"]["n"] == 1000

@@ -62,8 +62,14 @@ from designkit.feedback.weak_focus import homogeneous_part, lie_derivative, solv
 from designkit.limits import LIMITS
 from designkit.systems import Problem
 
-__all__ = ["CentreRegionCertificate", "certify_centre_region", "centre_focus_data", "parse_polynomial",
-           "centre_certificate_from_dict", "REGION_KIND"]
+__all__ = [
+    "CentreRegionCertificate",
+    "certify_centre_region",
+    "centre_focus_data",
+    "parse_polynomial",
+    "centre_certificate_from_dict",
+    "REGION_KIND",
+]
 
 REGION_KIND = "sublevel set of a quartic weak-focus Lyapunov function"
 D1, D2 = sp.symbols("d1 d2", real=True)
@@ -122,8 +128,9 @@ def centre_focus_data(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
     except sp.PolynomialError:
         raise _NotApplicable("the law's closed form is not a rational function of z_F") from None
     if not (Pn.domain.is_QQ or Pn.domain.is_ZZ) or not (Pd.domain.is_QQ or Pd.domain.is_ZZ):
-        raise _NotApplicable("the law's closed form is not a rational function of z_F with rational "
-                             "coefficients")
+        raise _NotApplicable(
+            "the law's closed form is not a rational function of z_F with rational coefficients"
+        )
     d0 = Pd.coeff_monomial(1)
     if d0 == 0:
         raise _NotApplicable("the law's denominator vanishes at z_F*")
@@ -141,19 +148,37 @@ def centre_focus_data(problem: Problem, law: FeedbackLaw) -> dict[str, Any]:
     J = sp.Matrix([[sp.diff(fk[1][i], s) for s in (D1, D2)] for i in range(2)])
     J_lin = closed_loop_jacobian(problem, law)["J"]
     if J != J_lin:
-        raise _NotApplicable(f"internal: the series' linear part {J.tolist()} differs from the exact "
-                             f"Jacobian {J_lin.tolist()}")
+        raise _NotApplicable(
+            f"internal: the series' linear part {J.tolist()} differs from the exact Jacobian {J_lin.tolist()}"
+        )
     hom = solve_homological(J, fk[2], fk[3], (D1, D2))
     V = sp.expand(hom["V2"] + hom["V3"] + hom["V4"])
     W = lie_derivative(V, G, (D1, D2))
     low = [homogeneous_part(W, (D1, D2), k) for k in range(4)]
     quart = sp.expand(homogeneous_part(W, (D1, D2), 4) - hom["c4"] * hom["V2"] ** 2)
-    checks = {"low_orders_vanish": bool(all(v == 0 for v in low)), "quartic_is_c4_V2_squared": bool(quart == 0)}
+    checks = {
+        "low_orders_vanish": bool(all(v == 0 for v in low)),
+        "quartic_is_c4_V2_squared": bool(quart == 0),
+    }
     if not all(checks.values()):
         raise _NotApplicable(f"internal: the exact identities of V̇ fail ({checks})")
-    return {"J": J, "P": hom["P"], "f2": fk[2], "f3": fk[3], "N": N, "D": Dn, "G": G, "V2": hom["V2"],
-            "V3": hom["V3"], "V4": hom["V4"], "V": V, "c4": hom["c4"], "W": W, "checks": checks,
-            "target": (tx, ty)}
+    return {
+        "J": J,
+        "P": hom["P"],
+        "f2": fk[2],
+        "f3": fk[3],
+        "N": N,
+        "D": Dn,
+        "G": G,
+        "V2": hom["V2"],
+        "V3": hom["V3"],
+        "V4": hom["V4"],
+        "V": V,
+        "c4": hom["c4"],
+        "W": W,
+        "checks": checks,
+        "target": (tx, ty),
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -294,8 +319,8 @@ def _trig_numpy(tlo: np.ndarray, thi: np.ndarray) -> tuple[Interval, Interval]:
 class _Compiled:
     """The interval functions of one law's weak-focus data (numpy back end)."""
 
-    polar: Any   # (ρ, c, s) -> [Φ, Ψ, D, ∂ρΦ, ∂tΦ, ∂ρΨ, ∂tΨ]
-    cart: Any    # (d1, d2) -> [W, ∂₁W, ∂₂W, V, D, |T⁻¹δ|²]
+    polar: Any  # (ρ, c, s) -> [Φ, Ψ, D, ∂ρΦ, ∂tΦ, ∂ρΨ, ∂tΨ]
+    cart: Any  # (d1, d2) -> [W, ∂₁W, ∂₂W, V, D, |T⁻¹δ|²]
 
 
 def _polar_exprs(V: sp.Expr, W: sp.Expr, Dn: sp.Expr, T: sp.Matrix) -> list[sp.Expr]:
@@ -315,19 +340,21 @@ def _compile(V: sp.Expr, W: sp.Expr, Dn: sp.Expr, T: sp.Matrix) -> tuple[_Compil
     rho2 = sp.expand(y[0] ** 2 + y[1] ** 2)
     cart = [W, sp.expand(sp.diff(W, D1)), sp.expand(sp.diff(W, D2)), V, Dn, rho2]
     Phi, Psi, Dp = polar[:3]
-    comp = _Compiled(polar=compile_interval(polar, (_RHO, _C, _S)),
-                     cart=compile_interval(cart, (D1, D2)))
+    comp = _Compiled(polar=compile_interval(polar, (_RHO, _C, _S)), cart=compile_interval(cart, (D1, D2)))
     return comp, {"Phi": Phi, "Psi": Psi, "Dp": Dp, "rho2": rho2}
 
 
-def _polar_tests(comp: _Compiled, R: float, grid: dict[str, Any], leaves: np.ndarray
-                 ) -> dict[str, np.ndarray]:
+def _polar_tests(
+    comp: _Compiled, R: float, grid: dict[str, Any], leaves: np.ndarray
+) -> dict[str, np.ndarray]:
     slo, shi, tlo, thi = _leaf_boxes(grid, leaves)
     rho = Interval(slo * R, shi * R)  # R a power of two: exact
     C, S = _trig_numpy(tlo, thi)
     rm, tm = 0.5 * (slo + shi) * R, 0.5 * (tlo + thi)  # dyadic: exact
     Cm, Sm = _trig_numpy(tm, tm)
-    two_pi = Interval(np.full(len(tm), np.nextafter(2 * np.pi, 0)), np.full(len(tm), np.nextafter(2 * np.pi, 7)))
+    two_pi = Interval(
+        np.full(len(tm), np.nextafter(2 * np.pi, 0)), np.full(len(tm), np.nextafter(2 * np.pi, 7))
+    )
     with np.errstate(all="ignore"):
         Phi, Psi, Dp, Phr, Pht, Psr, Pst = comp.polar(rho, C, S)
         at_m = comp.polar(Interval.point(rm), Cm, Sm)
@@ -488,7 +515,7 @@ class CentreRegionCertificate:
         for k in range(64, 0, -1):
             r = self.rho0 * k / 64
             rho_iv = Interval(np.zeros(256), np.full(256, r))
-            Vup = (Psi(rho_iv, C, S)[0] * Interval.point(np.full(256, r * r)))
+            Vup = Psi(rho_iv, C, S)[0] * Interval.point(np.full(256, r * r))
             if np.all(Vup.hi <= self.level):
                 rho1 = r
                 break
@@ -514,15 +541,26 @@ class CentreRegionCertificate:
             return out
         H = self.grid["h0"] * self.grid["nx"] / 2
         ell = self.inscribed_ellipse()
-        out |= {"V": self.V, "variables": "d1, d2 = z_F − z_F* (feedback coordinates minus the target)",
-                "level": self.level, "square_half_width": H, "center": list(self.law.target),
-                "coordinates": list(self.problem.feedback_indices), "c4": self.c4,
-                "c4_float": float(sp.Rational(self.c4)), "rho0": self.rho0, "T": self.T, "P_V2": self.P,
-                "inscribed_ellipse": None if ell is None else {"P": ell["P"].tolist(), "c": ell["c"]},
-                "statement": (f"V̇ < 0 < V on K \\ {{z_F*}}, K = {{δ ∈ [−{H:g}, {H:g}]² : V(δ) ≤ {self.level:.6g}}} "
-                              f"(V quartic, V̇ = c₄V₂² + O(|δ|⁵), c₄ = {float(sp.Rational(self.c4)):.6g} < 0; "
-                              f"interval proof on {len(self.polar_leaves)} polar boxes and "
-                              f"{len(self.leaves)} cells): K is forward invariant and attracted to z_F*")}
+        out |= {
+            "V": self.V,
+            "variables": "d1, d2 = z_F − z_F* (feedback coordinates minus the target)",
+            "level": self.level,
+            "square_half_width": H,
+            "center": list(self.law.target),
+            "coordinates": list(self.problem.feedback_indices),
+            "c4": self.c4,
+            "c4_float": float(sp.Rational(self.c4)),
+            "rho0": self.rho0,
+            "T": self.T,
+            "P_V2": self.P,
+            "inscribed_ellipse": None if ell is None else {"P": ell["P"].tolist(), "c": ell["c"]},
+            "statement": (
+                f"V̇ < 0 < V on K \\ {{z_F*}}, K = {{δ ∈ [−{H:g}, {H:g}]² : V(δ) ≤ {self.level:.6g}}} "
+                f"(V quartic, V̇ = c₄V₂² + O(|δ|⁵), c₄ = {float(sp.Rational(self.c4)):.6g} < 0; "
+                f"interval proof on {len(self.polar_leaves)} polar boxes and "
+                f"{len(self.leaves)} cells): K is forward invariant and attracted to z_F*"
+            ),
+        }
         return out
 
     def verify(self) -> Verdict:
@@ -550,30 +588,98 @@ class CentreRegionCertificate:
         """
         v = self.verify() if self.ok else Verdict(False, None, "none", f"status {self.status!r}")
         out: dict[str, Any] = {
-            "kind": REGION_KIND if self.ok else "none", "status": self.status, "ok": self.ok and v.verified,
-            "message": self.message, "certified_region": self.certified_region(), "V": self.V,
-            "c4": self.c4, "level": self.level, "rho0": self.rho0, "T": self.T, "P": self.P,
-            "polar_grid": dict(self.polar_grid), "grid": dict(self.grid),
-            "n_polar_boxes": int(len(self.polar_leaves)), "n_cells": int(len(self.leaves)),
-            "solve_time_s": self.solve_time_s, "details": self.details, "verified": v.verified,
+            "kind": REGION_KIND if self.ok else "none",
+            "status": self.status,
+            "ok": self.ok and v.verified,
+            "message": self.message,
+            "certified_region": self.certified_region(),
+            "V": self.V,
+            "c4": self.c4,
+            "level": self.level,
+            "rho0": self.rho0,
+            "T": self.T,
+            "P": self.P,
+            "polar_grid": dict(self.polar_grid),
+            "grid": dict(self.grid),
+            "n_polar_boxes": int(len(self.polar_leaves)),
+            "n_cells": int(len(self.leaves)),
+            "solve_time_s": self.solve_time_s,
+            "details": self.details,
+            "verified": v.verified,
             "verification": v.to_dict(),
         }
         if cells:
-            out |= {"polar_leaves": self.polar_leaves.tolist(), "polar_methods": self.polar_methods.tolist(),
-                    "leaves": self.leaves.tolist(), "methods": self.methods.tolist()}
+            out |= {
+                "polar_leaves": self.polar_leaves.tolist(),
+                "polar_methods": self.polar_methods.tolist(),
+                "leaves": self.leaves.tolist(),
+                "methods": self.methods.tolist(),
+            }
         return out
 
 
-def _sample_radius(Phi: sp.Expr, Psi: sp.Expr, Dp: sp.Expr, r_max: float, n_dir: int = 256,
-                   n_rad: int = 400) -> float:
+def _polar_search(
+    comp: _Compiled, pgrid: dict[str, Any], depth: int, rs: float, cap: float | None = None
+) -> tuple[float, np.ndarray, np.ndarray, int]:
+    """Polar boxes refined where they fail; ρ₀ (just below the smallest ρ of a box that failed),
+    the tiling, its methods and the boxes evaluated.  With ``cap``, boxes entirely beyond it are
+    not evaluated (marked not needed) and ρ₀ ≤ cap."""
+    R = pgrid["R"]
+    n = pgrid["nx"]
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    active = np.stack([np.zeros(n * n, dtype=np.int64), ii.ravel(), jj.ravel()], axis=1)
+    done: list[np.ndarray] = []
+    skipped: list[np.ndarray] = []
+    fail = np.zeros((0, 3), dtype=np.int64)
+    fail_s = np.zeros(0)
+    n_eval = 0
+    limit = rs / R if cap is None else cap / R
+    while len(active):
+        if cap is not None:
+            beyond = _leaf_boxes(pgrid, active)[0] * R > cap
+            skipped.append(active[beyond])
+            active = active[~beyond]
+        n_eval += len(active)
+        r = _polar_tests(comp, R, pgrid, active)
+        done.append(active[r["pass"]])
+        fail = np.concatenate([fail, active[~r["pass"]]])
+        fail_s = np.concatenate([fail_s, r["slo"][~r["pass"]]])
+        at_max = fail[:, 0] >= depth
+        s_star = float(np.min(fail_s[at_max])) if np.any(at_max) else math.inf
+        # a box beyond the sampled radius where Φ ≥ 0 (or Ψ ≤ 0) cannot enlarge ρ₀: not refined
+        ref = np.flatnonzero(~at_max & (fail_s < min(s_star, limit)))
+        if not len(ref) or n_eval > 60000:
+            break
+        active = _children(fail[ref])
+        keep = np.ones(len(fail), dtype=bool)
+        keep[ref] = False
+        fail, fail_s = fail[keep], fail_s[keep]
+    s0 = float(np.min(fail_s)) if len(fail_s) else 1.0
+    rho0 = R * s0 * (1 - 2.0**-20)
+    if cap is not None:
+        rho0 = min(rho0, cap)
+    passed = np.concatenate(done) if done else np.zeros((0, 3), dtype=np.int64)
+    rest = np.concatenate(skipped + [fail])
+    leaves = np.concatenate([passed, rest])
+    methods = np.concatenate(
+        [np.full(len(passed), POLAR_PASSED, dtype=np.int8), np.full(len(rest), POLAR_NONE, dtype=np.int8)]
+    )
+    return rho0, leaves, methods, n_eval
+
+
+def _sample_radius(
+    Phi: sp.Expr, Psi: sp.Expr, Dp: sp.Expr, r_max: float, n_dir: int = 256, n_rad: int = 400
+) -> float:
     """The smallest sampled ρ where Φ ≥ 0, Ψ ≤ 0 or D ≤ 0 (numpy; only to size the polar grid)."""
     f = sp.lambdify((_RHO, _C, _S), [Phi, Psi, Dp], "numpy")
     t = np.linspace(0, 1, n_dir, endpoint=False)
     r = np.geomspace(1e-6 * r_max, r_max, n_rad)
     Rg, Tg = np.meshgrid(r, t, indexing="ij")
     with np.errstate(all="ignore"):
-        a, b, d = (np.broadcast_to(np.asarray(v, float), Rg.shape)
-                   for v in f(Rg, np.cos(2 * np.pi * Tg), np.sin(2 * np.pi * Tg)))
+        a, b, d = (
+            np.broadcast_to(np.asarray(v, float), Rg.shape)
+            for v in f(Rg, np.cos(2 * np.pi * Tg), np.sin(2 * np.pi * Tg))
+        )
     bad = ~((a < 0) & (b > 0) & (d > 0))
     rows = np.flatnonzero(bad.any(axis=1))
     return float(r[rows[0]]) if len(rows) else float(r_max)
@@ -626,22 +732,36 @@ def certify_centre_region(
         If an option is out of range.
     """
     t0 = time.perf_counter()
-    for nm, v, lo, hi in (("n0", n0, 1, 4096), ("max_depth", max_depth, 0, 20), ("polar_n0", polar_n0, 1, 1024),
-                          ("polar_depth", polar_depth, 0, 16), ("max_cells", max_cells, 1, LIMITS.max_cells),
-                          ("batch", batch, 1, 10**7)):
+    for nm, v, lo, hi in (
+        ("n0", n0, 1, 4096),
+        ("max_depth", max_depth, 0, 20),
+        ("polar_n0", polar_n0, 1, 1024),
+        ("polar_depth", polar_depth, 0, 16),
+        ("max_cells", max_cells, 1, LIMITS.max_cells),
+        ("batch", batch, 1, 10**7),
+    ):
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or not lo <= v <= hi:
             raise ValueError(f"{nm} must be an integer in [{lo}, {hi}]; got {v!r}")
         if nm in ("n0", "polar_n0") and v & (v - 1):
             raise ValueError(f"{nm} must be a power of two; got {v}")
-    if level is not None and (isinstance(level, bool) or not isinstance(level, int | float)
-                              or not (math.isfinite(level) and level > 0)):
+    if level is not None and (
+        isinstance(level, bool)
+        or not isinstance(level, int | float)
+        or not (math.isfinite(level) and level > 0)
+    ):
         raise ValueError(f"level must be a positive finite number; got {level!r}")
     if not isinstance(law, FeedbackLaw):
         raise ValueError(f"law must be a FeedbackLaw; got {type(law).__name__}")
 
     def result(status: str, message: str, **kw: Any) -> CentreRegionCertificate:
-        return CentreRegionCertificate(status=status, message=message, problem=problem, law=law,
-                                       solve_time_s=time.perf_counter() - t0, **kw)
+        return CentreRegionCertificate(
+            status=status,
+            message=message,
+            problem=problem,
+            law=law,
+            solve_time_s=time.perf_counter() - t0,
+            **kw,
+        )
 
     try:
         data = centre_focus_data(problem, law)
@@ -650,13 +770,24 @@ def certify_centre_region(
     c4 = data["c4"]
     exact = {"V": str(data["V"]), "c4": str(c4), "P": [[str(v) for v in row] for row in data["P"].tolist()]}
     if c4 > 0:
-        return result("failed", (f"refused: the target is an unstable weak focus of (9) under this law "
-                                 f"(c₄ = {float(c4):.6g} > 0: V̇ = c₄V₂² + O(|δ|⁵) with V > 0 near z_F*, so "
-                                 "solutions near it move away)"), **exact)
+        return result(
+            "failed",
+            (
+                f"refused: the target is an unstable weak focus of (9) under this law "
+                f"(c₄ = {float(c4):.6g} > 0: V̇ = c₄V₂² + O(|δ|⁵) with V > 0 near z_F*, so "
+                "solutions near it move away)"
+            ),
+            **exact,
+        )
     if c4 == 0:
-        return result("not applicable", ("not applicable: the weak-focus coefficient c₄ vanishes exactly: "
-                                         "stability is decided at a higher order than this certificate"),
-                      **exact)
+        return result(
+            "not applicable",
+            (
+                "not applicable: the weak-focus coefficient c₄ vanishes exactly: "
+                "stability is decided at a higher order than this certificate"
+            ),
+            **exact,
+        )
     T = _choose_T(data["P"])
     exact["T"] = [[str(v) for v in row] for row in T.tolist()]
     comp, px = _compile(data["V"], data["W"], data["D"], T)
@@ -665,36 +796,23 @@ def certify_centre_region(
     rs = _sample_radius(px["Phi"], px["Psi"], px["Dp"], 16.0 * ell)
     R = float(2.0 ** math.ceil(math.log2(max(rs, 1e-12))))
     pgrid = {"x0": 0.0, "y0": 0.0, "h0": 1.0 / polar_n0, "nx": polar_n0, "ny": polar_n0, "R": R}
-    ii, jj = np.meshgrid(np.arange(polar_n0), np.arange(polar_n0), indexing="ij")
-    active = np.stack([np.zeros(polar_n0**2, dtype=np.int64), ii.ravel(), jj.ravel()], axis=1)
-    p_done: list[np.ndarray] = []
-    p_fail = np.zeros((0, 3), dtype=np.int64)
-    p_fail_s = np.zeros(0)
-    n_polar = 0
-    while len(active):
-        n_polar += len(active)
-        r = _polar_tests(comp, R, pgrid, active)
-        p_done.append(active[r["pass"]])
-        p_fail = np.concatenate([p_fail, active[~r["pass"]]])
-        p_fail_s = np.concatenate([p_fail_s, r["slo"][~r["pass"]]])
-        at_max = p_fail[:, 0] >= polar_depth
-        s_star = float(np.min(p_fail_s[at_max])) if np.any(at_max) else math.inf
-        # a box beyond the sampled radius where Φ ≥ 0 (or Ψ ≤ 0) cannot enlarge ρ₀: not refined
-        ref = np.flatnonzero(~at_max & (p_fail_s < min(s_star, rs / R)))
-        if not len(ref) or n_polar > 60000:
-            break
-        active = _children(p_fail[ref])
-        keep = np.ones(len(p_fail), dtype=bool)
-        keep[ref] = False
-        p_fail, p_fail_s = p_fail[keep], p_fail_s[keep]
-    s0 = float(np.min(p_fail_s)) if len(p_fail_s) else 1.0
-    rho0 = R * s0 * (1 - 2.0**-20)
+    rho_max, p_leaves, p_methods, n_polar = _polar_search(comp, pgrid, polar_depth, rs)
+    # a second, cheaper covering of a slightly smaller disk: the boxes near the largest radius are
+    # many and small (Φ → 0 there), and every box meeting the disk is re-proved with mpmath.iv
+    cap = 0.85 * rho_max
+    rho_b, pl_b, pm_b, n_b = _polar_search(comp, pgrid, polar_depth, rs, cap=cap)
+    n_polar += n_b
+    if rho_b >= cap:
+        rho0, p_leaves, p_methods = cap, pl_b, pm_b
+    else:
+        rho0 = rho_max
     if not rho0 > 0:
-        return result("failed", "no polar disk around z_F* is proved (a box at ρ = 0 fails: the interval "
-                                "enclosure of V̇/ρ⁴ is too wide there)", **exact)
-    p_leaves = np.concatenate(p_done + [p_fail]) if p_done else p_fail
-    p_methods = np.concatenate([np.full(sum(len(d) for d in p_done), POLAR_PASSED, dtype=np.int8),
-                                np.full(len(p_fail), POLAR_NONE, dtype=np.int8)])
+        return result(
+            "failed",
+            "no polar disk around z_F* is proved (a box at ρ = 0 fails: the interval "
+            "enclosure of V̇/ρ⁴ is too wide there)",
+            **exact,
+        )
     # -- the Cartesian cells: the searched level from a sample, the square from the level
     Vf = sp.lambdify((D1, D2), [data["V"], data["W"], data["D"]], "numpy")
     th = np.linspace(0, 2 * np.pi, 256, endpoint=False)
@@ -754,16 +872,42 @@ def certify_centre_region(
     c_bd = float(np.min(r_all["v_lo"][bd]))
     c_fail = float(np.min(fail_v)) if len(fail_v) else math.inf
     limit = min(c_bd, c_fail)
-    details = {"polar_boxes_evaluated": int(n_polar), "cells_evaluated": int(n_eval), "searched_level": C,
-               "sampled_level": C_s, "sampled_polar_radius": rs, "square_half_width": H, "max_depth": max_depth,
-               "n0": n0, "budget_exhausted": budget_hit, "c4_float": float(c4),
-               "inf_V_on_boundary": c_bd, "inf_V_failing": c_fail, "checks": data["checks"]}
-    kw = dict(exact, polar_grid=pgrid, polar_leaves=p_leaves, polar_methods=p_methods, grid=grid,
-              leaves=leaves, methods=methods, rho0=rho0, details=details)
+    details = {
+        "polar_boxes_evaluated": int(n_polar),
+        "cells_evaluated": int(n_eval),
+        "searched_level": C,
+        "sampled_level": C_s,
+        "sampled_polar_radius": rs,
+        "square_half_width": H,
+        "max_depth": max_depth,
+        "n0": n0,
+        "budget_exhausted": budget_hit,
+        "c4_float": float(c4),
+        "inf_V_on_boundary": c_bd,
+        "inf_V_failing": c_fail,
+        "checks": data["checks"],
+    }
+    kw = dict(
+        exact,
+        polar_grid=pgrid,
+        polar_leaves=p_leaves,
+        polar_methods=p_methods,
+        grid=grid,
+        leaves=leaves,
+        methods=methods,
+        rho0=rho0,
+        details=details,
+    )
     if level is not None:
         if not limit > C:
-            return result("failed", (f"refused: V̇ < 0 < V on {{δ ∈ S : V ≤ {C:.6g}}} is not proved (a cell that "
-                                     f"fails or touches ∂S has inf V = {limit:.6g} ≤ the level)"), **kw)
+            return result(
+                "failed",
+                (
+                    f"refused: V̇ < 0 < V on {{δ ∈ S : V ≤ {C:.6g}}} is not proved (a cell that "
+                    f"fails or touches ∂S has inf V = {limit:.6g} ≤ the level)"
+                ),
+                **kw,
+            )
         c = C
     else:
         c = min(C, float(np.nextafter(limit, -math.inf)) * (1 - 1e-12)) if math.isfinite(limit) else C
@@ -772,10 +916,17 @@ def certify_centre_region(
     m = np.where(methods == CELL_NONE, CELL_OUTSIDE, methods)
     m = np.where((m == CELL_PASSED) & (r_all["v_lo"] > c), CELL_OUTSIDE, m).astype(np.int8)
     kw["methods"] = m
-    return result("certified", (f"asymptotic stability of the weak focus z_F* (c₄ = {float(c4):.6g} < 0, exact) "
-                                f"with the region {{δ ∈ [−{H:g}, {H:g}]² : V(δ) ≤ {c:.6g}}}, V the quartic "
-                                f"weak-focus Lyapunov function (V̇ < 0 < V proved on {len(p_leaves)} polar boxes "
-                                f"and {len(leaves)} cells)"), level=c, **kw)
+    return result(
+        "certified",
+        (
+            f"asymptotic stability of the weak focus z_F* (c₄ = {float(c4):.6g} < 0, exact) "
+            f"with the region {{δ ∈ [−{H:g}, {H:g}]² : V(δ) ≤ {c:.6g}}}, V the quartic "
+            f"weak-focus Lyapunov function (V̇ < 0 < V proved on {len(p_leaves)} polar boxes "
+            f"and {len(leaves)} cells)"
+        ),
+        level=c,
+        **kw,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -792,15 +943,23 @@ def _trig_mpmath(tlo: float, thi: float) -> tuple[Any, Any]:
 
 
 def _verify(cert: CentreRegionCertificate) -> Verdict:
-    method = ("exact (sympy): J a centre, f₂, f₃ and c₄ recomputed from the law's closed form, V's homological "
-              "identities L_J V₂ = 0, L_J V₃ = −∇V₂·f₂, L_J V₄ + ∇V₂·f₃ + ∇V₃·f₂ = c₄V₂²; mpmath.iv on every "
-              "polar box meeting the disk (Φ < 0, Ψ > 0, D > 0); numpy outward-rounded intervals on every "
-              "Cartesian cell (its stated test) and inf V > c on the cells touching ∂S")
+    method = (
+        "exact (sympy): J a centre, f₂, f₃ and c₄ recomputed from the law's closed form, V's homological "
+        "identities L_J V₂ = 0, L_J V₃ = −∇V₂·f₂, L_J V₄ + ∇V₂·f₃ + ∇V₃·f₂ = c₄V₂²; mpmath.iv on every "
+        "polar box meeting the disk (Φ < 0, Ψ > 0, D > 0); numpy outward-rounded intervals on every "
+        "Cartesian cell (its stated test) and inf V > c on the cells touching ∂S"
+    )
     if cert.status != "certified":
         return Verdict(False, None, "none", f"nothing to verify: status {cert.status!r}")
     c, rho0 = cert.level, cert.rho0
-    if not (isinstance(c, float) and math.isfinite(c) and c > 0 and isinstance(rho0, float)
-            and math.isfinite(rho0) and rho0 > 0):
+    if not (
+        isinstance(c, float)
+        and math.isfinite(c)
+        and c > 0
+        and isinstance(rho0, float)
+        and math.isfinite(rho0)
+        and rho0 > 0
+    ):
         return Verdict(False, None, method, "the level or ρ₀ is missing or not positive")
     try:
         data = centre_focus_data(cert.problem, cert.law)
@@ -822,64 +981,34 @@ def _verify(cert: CentreRegionCertificate) -> Verdict:
     checks = {
         "V has degrees 2…4 only": sp.expand(V - V2 - V3 - V4) == 0,
         "V2 = δ'Pδ with P ≻ 0": sp.expand(V2 - (sp.Matrix([D1, D2]).T * P * sp.Matrix([D1, D2]))[0]) == 0
-        and P[0, 0] > 0 and P.det() > 0 and P == P.T,
+        and P[0, 0] > 0
+        and P.det() > 0
+        and P == P.T,
         "L_J V2 = 0": lie_derivative(V2, lin, sym) == 0,
         "L_J V3 = −∇V2·f2": sp.expand(lie_derivative(V3, lin, sym) + lie_derivative(V2, f2, sym)) == 0,
-        "L_J V4 + ∇V2·f3 + ∇V3·f2 = c4 V2²": sp.expand(lie_derivative(V4, lin, sym) + lie_derivative(V2, f3, sym)
-                                                     + lie_derivative(V3, f2, sym) - c4 * V2**2) == 0,
+        "L_J V4 + ∇V2·f3 + ∇V3·f2 = c4 V2²": sp.expand(
+            lie_derivative(V4, lin, sym)
+            + lie_derivative(V2, f3, sym)
+            + lie_derivative(V3, f2, sym)
+            - c4 * V2**2
+        )
+        == 0,
         "c4 = the recomputed c4 < 0": c4 == data["c4"] and c4 < 0,
     }
     checks = {k: bool(v) for k, v in checks.items()}
     if not all(checks.values()):
         bad = [k for k, v in checks.items() if not v]
-        return Verdict(False, None, method, f"exact identities fail: {', '.join(bad)}", details={"checks": checks})
+        return Verdict(
+            False, None, method, f"exact identities fail: {', '.join(bad)}", details={"checks": checks}
+        )
     W = lie_derivative(V, data["G"], sym)
-    # -- polar boxes: tiling, then mpmath.iv on every box that meets the disk ρ ≤ ρ₀
-    try:
-        pg = {k: (int(cert.polar_grid[k]) if k in ("nx", "ny") else float(cert.polar_grid[k]))
-              for k in ("x0", "y0", "h0", "nx", "ny", "R")}
-    except (KeyError, TypeError, ValueError) as exc:
-        return Verdict(False, None, method, f"bad polar grid: {exc}")
-    if not (pg["x0"] == 0 and pg["y0"] == 0 and pg["nx"] == pg["ny"] and pg["h0"] * pg["nx"] == 1.0
-            and pg["R"] > 0 and math.frexp(pg["R"])[0] == 0.5):
-        return Verdict(False, None, method, "the polar grid is not [0, 1]² with R a power of two")
-    pl = np.asarray(cert.polar_leaves, dtype=np.int64)
-    pm = np.asarray(cert.polar_methods, dtype=np.int64)
-    if pl.ndim != 2 or pl.shape[1] != 3 or pm.shape != (len(pl),) or not len(pl):
-        return Verdict(False, None, method, "polar boxes malformed")
-    ok, why = _check_tiling(pg, pl)
-    if not ok:
-        return Verdict(False, None, method, f"the polar boxes do not tile [0, 1]²: {why}")
-    slo, shi, tlo, thi = _leaf_boxes(pg, pl)
-    meets = slo * pg["R"] <= rho0
-    if not np.all(pm[meets] == POLAR_PASSED):
-        return Verdict(False, None, method, "a polar box meeting the disk is not marked passed")
-    from mpmath import iv  # mpmath.iv only for the independent re-check
-
-    fn = compile_mpmath_iv(_polar_exprs(V, W, data["D"], T), (_RHO, _C, _S))
-
-    def meet(a: Any, b: Any) -> Any:
-        return iv.mpf([max(a.a, b.a), min(a.b, b.b)])
-
+    # -- Cartesian cells (first: the cheaper test)
     margin = math.inf
-    for k in np.flatnonzero(meets):
-        Cc, Ss = _trig_mpmath(float(tlo[k]), float(thi[k]))
-        rlo, rhi = float(slo[k]) * pg["R"], float(shi[k]) * pg["R"]
-        rm, tm = 0.5 * (rlo + rhi), 0.5 * (float(tlo[k]) + float(thi[k]))
-        rho, tt = iv.mpf([rlo, rhi]), iv.mpf([float(tlo[k]), float(thi[k])])
-        Phi, Psi, Dp, Phr, Pht, Psr, Pst = fn(rho, Cc, Ss)
-        Cm, Sm = _trig_mpmath(tm, tm)
-        m = fn(iv.mpf(rm), Cm, Sm)
-        two_pi = 2 * iv.pi
-        Phi = meet(Phi, m[0] + Phr * (rho - rm) + two_pi * Pht * (tt - tm))
-        Psi = meet(Psi, m[1] + Psr * (rho - rm) + two_pi * Pst * (tt - tm))
-        if not (Phi.b < 0 and Psi.a > 0 and Dp.a > 0):
-            return Verdict(False, None, method, f"polar box {pl[k].tolist()} does not re-prove "
-                                                "(Φ < 0, Ψ > 0, D > 0) with mpmath.iv")
-        margin = min(margin, float(-Phi.b), float(Psi.a))
-    # -- Cartesian cells
     try:
-        g = {k: (int(cert.grid[k]) if k in ("nx", "ny") else float(cert.grid[k])) for k in ("x0", "y0", "h0", "nx", "ny")}
+        g = {
+            k: (int(cert.grid[k]) if k in ("nx", "ny") else float(cert.grid[k]))
+            for k in ("x0", "y0", "h0", "nx", "ny")
+        }
     except (KeyError, TypeError, ValueError) as exc:
         return Verdict(False, None, method, f"bad grid: {exc}")
     H = g["h0"] * g["nx"] / 2
@@ -894,26 +1023,104 @@ def _verify(cert: CentreRegionCertificate) -> Verdict:
         return Verdict(False, None, method, f"the cells do not tile the square: {why}")
     comp, _ = _compile(V, W, data["D"], T)
     r = _cell_tests(comp, g, leaves)
-    good = np.where(methods == CELL_OUTSIDE, r["v_lo"] > c,
-                    np.where(methods == CELL_DISK, r["r2_hi"] <= rho0 * rho0,
-                             np.where(methods == CELL_PASSED, r["passed"], False)))
+    good = np.where(
+        methods == CELL_OUTSIDE,
+        r["v_lo"] > c,
+        np.where(
+            methods == CELL_DISK,
+            r["r2_hi"] <= rho0 * rho0,
+            np.where(methods == CELL_PASSED, r["passed"], False),
+        ),
+    )
     bd = _boundary(g, leaves)
     good &= ~bd | (r["v_lo"] > c)
     if not np.all(good):
         k = int(np.flatnonzero(~good)[0])
-        return Verdict(False, None, method, f"cell {leaves[k].tolist()} (method {int(methods[k])}) does not "
-                                            "re-check", details={"failed_cells": int(np.sum(~good))})
+        return Verdict(
+            False,
+            None,
+            method,
+            f"cell {leaves[k].tolist()} (method {int(methods[k])}) does not re-check",
+            details={"failed_cells": int(np.sum(~good))},
+        )
     pas = methods == CELL_PASSED
     if np.any(pas):
         margin = min(margin, float(np.min(-r["w_hi"][pas])))
-    return Verdict(True, margin, method, "", details={
-        "polar_boxes_checked": int(np.sum(meets)), "cells": int(len(leaves)),
-        "cells_passed": int(np.sum(pas)), "cells_in_disk": int(np.sum(methods == CELL_DISK)),
-        "cells_outside": int(np.sum(methods == CELL_OUTSIDE)), "checks": checks})
+    # -- polar boxes: tiling, then mpmath.iv on every box that meets the disk ρ ≤ ρ₀
+    try:
+        pg = {
+            k: (int(cert.polar_grid[k]) if k in ("nx", "ny") else float(cert.polar_grid[k]))
+            for k in ("x0", "y0", "h0", "nx", "ny", "R")
+        }
+    except (KeyError, TypeError, ValueError) as exc:
+        return Verdict(False, None, method, f"bad polar grid: {exc}")
+    if not (
+        pg["x0"] == 0
+        and pg["y0"] == 0
+        and pg["nx"] == pg["ny"]
+        and pg["h0"] * pg["nx"] == 1.0
+        and pg["R"] > 0
+        and math.frexp(pg["R"])[0] == 0.5
+    ):
+        return Verdict(False, None, method, "the polar grid is not [0, 1]² with R a power of two")
+    pl = np.asarray(cert.polar_leaves, dtype=np.int64)
+    pm = np.asarray(cert.polar_methods, dtype=np.int64)
+    if pl.ndim != 2 or pl.shape[1] != 3 or pm.shape != (len(pl),) or not len(pl):
+        return Verdict(False, None, method, "polar boxes malformed")
+    ok, why = _check_tiling(pg, pl)
+    if not ok:
+        return Verdict(False, None, method, f"the polar boxes do not tile [0, 1]²: {why}")
+    slo, shi, tlo, thi = _leaf_boxes(pg, pl)
+    meets = slo * pg["R"] <= rho0
+    if not np.all(pm[meets] == POLAR_PASSED):
+        return Verdict(False, None, method, "a polar box meeting the disk is not marked passed")
+    from mpmath import iv  # mpmath.iv only for the independent re-check
+
+    exprs = _polar_exprs(V, W, data["D"], T)
+    fn = compile_mpmath_iv(exprs, (_RHO, _C, _S))
+    fn_mid = compile_mpmath_iv(exprs[:2], (_RHO, _C, _S))
+
+    def meet(a: Any, b: Any) -> Any:
+        return iv.mpf([max(a.a, b.a), min(a.b, b.b)])
+
+    for k in np.flatnonzero(meets):
+        Cc, Ss = _trig_mpmath(float(tlo[k]), float(thi[k]))
+        rlo, rhi = float(slo[k]) * pg["R"], float(shi[k]) * pg["R"]
+        rm, tm = 0.5 * (rlo + rhi), 0.5 * (float(tlo[k]) + float(thi[k]))
+        rho, tt = iv.mpf([rlo, rhi]), iv.mpf([float(tlo[k]), float(thi[k])])
+        Phi, Psi, Dp, Phr, Pht, Psr, Pst = fn(rho, Cc, Ss)
+        Cm, Sm = _trig_mpmath(tm, tm)
+        m = fn_mid(iv.mpf(rm), Cm, Sm)
+        two_pi = 2 * iv.pi
+        Phi = meet(Phi, m[0] + Phr * (rho - rm) + two_pi * Pht * (tt - tm))
+        Psi = meet(Psi, m[1] + Psr * (rho - rm) + two_pi * Pst * (tt - tm))
+        if not (Phi.b < 0 and Psi.a > 0 and Dp.a > 0):
+            return Verdict(
+                False,
+                None,
+                method,
+                f"polar box {pl[k].tolist()} does not re-prove (Φ < 0, Ψ > 0, D > 0) with mpmath.iv",
+            )
+        margin = min(margin, float(-Phi.b), float(Psi.a))
+    return Verdict(
+        True,
+        margin,
+        method,
+        "",
+        details={
+            "polar_boxes_checked": int(np.sum(meets)),
+            "cells": int(len(leaves)),
+            "cells_passed": int(np.sum(pas)),
+            "cells_in_disk": int(np.sum(methods == CELL_DISK)),
+            "cells_outside": int(np.sum(methods == CELL_OUTSIDE)),
+            "checks": checks,
+        },
+    )
 
 
-def centre_certificate_from_dict(problem: Problem, law: FeedbackLaw, data: dict[str, Any]
-                                 ) -> CentreRegionCertificate:
+def centre_certificate_from_dict(
+    problem: Problem, law: FeedbackLaw, data: dict[str, Any]
+) -> CentreRegionCertificate:
     """Rebuild a centre-case certificate from ``to_dict(cells=True)`` output, to be re-verified.
 
     Nothing in ``data`` is believed: ``verify()`` recomputes every check against ``problem``
@@ -940,8 +1147,20 @@ def centre_certificate_from_dict(problem: Problem, law: FeedbackLaw, data: dict[
     """
     if not isinstance(data, dict):
         raise ValueError(f"a centre region certificate must be a JSON object; got {type(data).__name__}")
-    keys = ("V", "c4", "level", "rho0", "T", "P", "polar_grid", "grid", "polar_leaves", "polar_methods",
-            "leaves", "methods")
+    keys = (
+        "V",
+        "c4",
+        "level",
+        "rho0",
+        "T",
+        "P",
+        "polar_grid",
+        "grid",
+        "polar_leaves",
+        "polar_methods",
+        "leaves",
+        "methods",
+    )
     for key in keys:
         if key not in data:
             raise ValueError(f"centre region certificate lacks the key {key!r}")
@@ -956,12 +1175,28 @@ def centre_certificate_from_dict(problem: Problem, law: FeedbackLaw, data: dict[
     except (TypeError, ValueError) as exc:
         raise ValueError(f"centre region certificate: malformed field ({str(exc)[:120]})") from None
     if len(lv) + len(pl) > LIMITS.max_cells:
-        raise ValueError(f"centre region certificate: {len(lv) + len(pl)} boxes exceed the limit {LIMITS.max_cells}")
+        raise ValueError(
+            f"centre region certificate: {len(lv) + len(pl)} boxes exceed the limit {LIMITS.max_cells}"
+        )
     if not isinstance(data["grid"], dict) or not isinstance(data["polar_grid"], dict):
         raise ValueError("centre region certificate: grid and polar_grid must be objects")
     if not isinstance(data["V"], str) or not isinstance(data["c4"], str):
         raise ValueError("centre region certificate: V and c4 must be strings")
-    return CentreRegionCertificate(status="certified", message="rebuilt from data; verify() re-checks it",
-                                   problem=problem, law=law, V=data["V"], c4=data["c4"], level=level, rho0=rho0,
-                                   T=T, P=P, polar_grid=dict(data["polar_grid"]), polar_leaves=pl,
-                                   polar_methods=pm, grid=dict(data["grid"]), leaves=lv, methods=mt)
+    return CentreRegionCertificate(
+        status="certified",
+        message="rebuilt from data; verify() re-checks it",
+        problem=problem,
+        law=law,
+        V=data["V"],
+        c4=data["c4"],
+        level=level,
+        rho0=rho0,
+        T=T,
+        P=P,
+        polar_grid=dict(data["polar_grid"]),
+        polar_leaves=pl,
+        polar_methods=pm,
+        grid=dict(data["grid"]),
+        leaves=lv,
+        methods=mt,
+    )

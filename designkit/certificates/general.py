@@ -472,7 +472,8 @@ def with_region_certificate(problem: Problem, law: FeedbackLaw) -> FeedbackLaw:
     cert = law.certificate if isinstance(law.certificate, dict) else {}
     reg = cert.get("certified_region")
     if (cert.get("status") == "certified" and isinstance(reg, dict)
-            and reg.get("kind") in ("sublevel set", "global", CENTRE_REGION_KIND)) or cert.get("region") == "global":
+            and reg.get("kind") in ("sublevel set", "global", CENTRE_REGION_KIND)) \
+            or cert.get("region") == "global":
         return law
     try:
         quad = certify_law_region(problem, law)

@@ -28,7 +28,7 @@ c₄ < 0 is an asymptotically stable weak focus, c₄ > 0 an unstable one.  The 
 alone does not see the sign of c₄ — on the rotor with u ∈ [0, 2] the unconstrained optimum has
 c₄ = +629: the target repels and trajectories settle on a small limit cycle, which the cost,
 integrated over a finite horizon, rewards about as much as convergence — so the NLP carries the
-constraint c₄(θ) ≤ :func:`~designkit.feedback.smooth_bounded.centre_c4_bound` (c₄ℓ²/Δ ≤ −½), and
+constraint c₄(θ) ≤ :func:`~designkit.feedback.smooth_bounded.centre_c4_bound` (c₄ℓ²/Δ ≤ −8), and
 the start (:func:`~designkit.feedback.smooth_bounded.lqr_start`) satisfies it with room.
 
 The result is honest: ``failed`` keeps the start (with the reason) when IPOPT fails, when the cost
@@ -318,10 +318,12 @@ def synthesize_general(
         message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
         status, theta_opt, cost = "failed", th0, cost_start
     if status != "failed" and wf["applies"]:
-        c4_opt = float(wf["c4"].subs(dict(zip(wf["symbols"], [sp.Rational(v) for v in theta_opt], strict=True))))
+        at = dict(zip(wf["symbols"], [sp.Rational(v) for v in theta_opt], strict=True))
+        c4_opt = float(wf["c4"].subs(at))
         training["c4"] = c4_opt
         if not c4_opt < 0:
-            message += f"; the trained law's weak-focus coefficient c₄ = {c4_opt:.4g} is not negative, keeping θ₀"
+            message += (f"; the trained law's weak-focus coefficient c₄ = {c4_opt:.4g} is not negative, "
+                        "keeping θ₀")
             status, theta_opt, cost = "failed", th0, cost_start
     law = smooth_bounded_law(problem, theta_opt, scale=ell, trained_on=training)
     loc = local_stability(problem, law)

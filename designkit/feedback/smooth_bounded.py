@@ -30,7 +30,10 @@ enclose the real function and its gradient over boxes (outward-rounded arithmeti
 :mod:`designkit.feedback.enclosures`; exp padded by a relative 1e−12).
 
 :func:`lqr_start` maps an LQR gain of the linearization of (9) at (z_F*, u*) into the interior
-form (chain rule through σ: u − u* ≈ (a b/Δ)(θ₁ξ₁ + θ₂ξ₂) = −K δz).
+form (chain rule through σ: u − u* ≈ (a b/Δ)(θ₁ξ₁ + θ₂ξ₂) = −K δz).  At a bound it starts from
+Q = ξ₁² + ξ₂², and when the open loop A + u*B is a centre it moves one quadratic coefficient so
+that the weak-focus coefficient c₄(θ) (:func:`bound_weak_focus_c4`, V̇ = c₄V₂² + O(|δ|⁵)) is
+twice :func:`centre_c4_bound`: an asymptotically stable weak focus, which the training keeps.
 """
 
 from __future__ import annotations
@@ -586,10 +589,14 @@ def centre_c4_bound(problem: Problem, scale: float) -> float:
     """The largest c₄ the centre-case training accepts: −CENTRE_C4_MARGIN Δ/ℓ².
 
     c₄ has the units of u·(1/length)² (V̇ = c₄V₂², V₂ quadratic in δ, f₂ ∝ Δ Q₂ with Q₂ ∝
-    |δ/ℓ|²), so the bound is stated in the family's normalized units: c₄ℓ²/Δ ≤ −0.5.  A strictly
+    |δ/ℓ|²), so the bound is stated in the family's normalized units: c₄ℓ²/Δ ≤ −8.  A strictly
     negative bound, not c₄ < 0, keeps the trained law away from the degenerate weak focus c₄ = 0
     (which the start Q = |ξ|² has on the rotor) where the decay of V is of higher order and the
-    interval proof of V̇ < 0 near z_F* has no margin.
+    interval proof of V̇ < 0 near z_F* has no margin.  The value 8 is measured on
+    ``tests/data/rotor_target_at_umin.toml`` (ℓ = ½, Δ = 2): the trained law has c₄ = −8.9 and a
+    certified radius ≈ 0.003 with the bound ½, c₄ = −65 and ≈ 0.024 with 8, c₄ = −514 and ≈ 0.014
+    with 32 (a larger |c₄| is bought with larger quadratic coefficients, whose higher-order terms
+    then limit the quartic V sooner).
 
     Parameters
     ----------
@@ -623,5 +630,6 @@ def _centre_start(wf: dict[str, Any], base: tuple[float, ...], bound: float) -> 
                                 f"with coefficient c₄(θ) (V̇ = c₄V₂² + …): Q = ξ₁² + ξ₂² has c₄ = "
                                 f"{float(c_base):.4g}, so θ_{k + 1} is set to {out[k]:.6g}, giving "
                                 f"c₄ = {2 * bound:.4g} < 0 (an asymptotically stable weak focus)")
-    return base, (f"; the open loop is a centre but no quadratic coefficient moves c₄ (= {float(c_base):.4g}) "
+    return base, (f"; the open loop is a centre but no quadratic coefficient moves c₄ "
+                  f"(= {float(c_base):.4g}) "
                   "at this start")

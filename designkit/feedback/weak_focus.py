@@ -35,8 +35,14 @@ from typing import Any
 
 import sympy as sp
 
-__all__ = ["centre_quadratic_form", "homogeneous_part", "truncate", "lie_derivative", "solve_homological",
-           "weak_focus_c4"]
+__all__ = [
+    "centre_quadratic_form",
+    "homogeneous_part",
+    "truncate",
+    "lie_derivative",
+    "solve_homological",
+    "weak_focus_c4",
+]
 
 
 def homogeneous_part(expr: sp.Expr, symbols: tuple[sp.Symbol, sp.Symbol], k: int) -> sp.Expr:
@@ -57,7 +63,7 @@ def homogeneous_part(expr: sp.Expr, symbols: tuple[sp.Symbol, sp.Symbol], k: int
     """
     P = sp.Poly(sp.expand(expr), *symbols)
     d1, d2 = symbols
-    return sp.Add(*[c * d1**m[0] * d2**m[1] for m, c in P.terms() if sum(m) == k])
+    return sp.Add(*[c * d1 ** m[0] * d2 ** m[1] for m, c in P.terms() if sum(m) == k])
 
 
 def truncate(expr: sp.Expr, symbols: tuple[sp.Symbol, sp.Symbol], k: int) -> sp.Expr:
@@ -78,7 +84,7 @@ def truncate(expr: sp.Expr, symbols: tuple[sp.Symbol, sp.Symbol], k: int) -> sp.
     """
     P = sp.Poly(sp.expand(expr), *symbols)
     d1, d2 = symbols
-    return sp.Add(*[c * d1**m[0] * d2**m[1] for m, c in P.terms() if sum(m) <= k])
+    return sp.Add(*[c * d1 ** m[0] * d2 ** m[1] for m, c in P.terms() if sum(m) <= k])
 
 
 def centre_quadratic_form(J: sp.Matrix) -> sp.Matrix:
@@ -139,8 +145,7 @@ def _lie_matrix(J: sp.Matrix, symbols: tuple[sp.Symbol, sp.Symbol], k: int) -> s
     return sp.Matrix(cols).T
 
 
-def solve_homological(J: sp.Matrix, f2: Any, f3: Any, symbols: tuple[sp.Symbol, sp.Symbol]
-                      ) -> dict[str, Any]:
+def solve_homological(J: sp.Matrix, f2: Any, f3: Any, symbols: tuple[sp.Symbol, sp.Symbol]) -> dict[str, Any]:
     """V₂, V₃, V₄ and c₄ of the weak focus δ̇ = Jδ + f₂ + f₃ + O(4) (module docstring), exactly.
 
     Parameters
@@ -182,7 +187,15 @@ def solve_homological(J: sp.Matrix, f2: Any, f3: Any, symbols: tuple[sp.Symbol, 
     rhs = sp.Matrix(list(_coeffs(-R4, symbols, 4)) + [0])
     sol = M.LUsolve(rhs)
     V4 = sp.expand(sum(sol[i] * d1 ** (4 - i) * d2**i for i in range(5)))
-    return {"P": P, "V2": V2, "V3": V3, "V4": V4, "c4": sp.expand(sol[5]), "R3": -lie_derivative(V2, f2, symbols), "R4": R4}
+    return {
+        "P": P,
+        "V2": V2,
+        "V3": V3,
+        "V4": V4,
+        "c4": sp.expand(sol[5]),
+        "R3": -lie_derivative(V2, f2, symbols),
+        "R4": R4,
+    }
 
 
 def weak_focus_c4(J: sp.Matrix, f2: Any, f3: Any, symbols: tuple[sp.Symbol, sp.Symbol]) -> sp.Expr:
