@@ -13,8 +13,10 @@ instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certif
    of the double-precision entries);
 2. **law** — the feedback system (9) has a re-verified certificate at z*_F: the law's region
    certificate (a sublevel set {δz'Pδz ≤ c} on which V̇ < 0, :mod:`designkit.certificates.region`;
-   the stated level is proved again from scratch, not read back) or, for a drone-like problem,
-   the global half-plane certificate recomputed (:func:`law_certificate_check`);
+   in the centre case a sublevel set of a quartic weak-focus Lyapunov function,
+   :mod:`designkit.certificates.centre_region`; the stated level is proved again from scratch,
+   not read back) or, for a drone-like problem, the global half-plane certificate recomputed
+   (:func:`law_certificate_check`);
 3. **coupled loop** — (7) is locally stable at (z*, ẑ = z*) by its Jacobian
    (:func:`designkit.certificates.local.coupled_local_stability`): exponentially (every
    eigenvalue in Re < 0), or in the centre case asymptotically through the center manifold
@@ -450,10 +452,14 @@ def sampled_vdot(problem: Problem, law: FeedbackLaw, region: dict[str, Any], n: 
 def with_region_certificate(problem: Problem, law: FeedbackLaw) -> FeedbackLaw:
     """The law with its region certificate for (9) attached (computed when it carries none).
 
-    A law whose ``certificate`` already states a certified region (a sublevel set or the global
-    half-plane argument) is returned unchanged; otherwise
-    :func:`designkit.certificates.region.certify_law_region` is run and its ``to_dict()`` stored
-    as the law's certificate (the feedback design's record, if any, kept under ``synthesis``).
+    A law whose ``certificate`` already states a certified region (a sublevel set, the centre
+    case's quartic sublevel set or the global half-plane argument) is returned unchanged;
+    otherwise :func:`designkit.certificates.region.certify_law_region` is run and its
+    ``to_dict()`` stored as the law's certificate (the feedback design's record, if any, kept
+    under ``synthesis``).  When that quadratic certificate does not apply because the
+    linearization is a centre (u* at an input bound, ∇λ(z_F*) = 0),
+    :func:`designkit.certificates.centre_region.certify_centre_region` is run instead (the
+    quadratic engine's reason kept under ``quadratic``).
     Nothing stored is believed later: :func:`law_certificate_check` re-proves it.
 
     Parameters
@@ -498,7 +504,10 @@ def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = F
       cells, then its ``verify()``), the P found must equal the stated one, and V̇ is sampled on
       random points of the region as an independent numerical cross-check;
     * the global half-plane certificate: recomputed from the law's sympy view;
-    * anything else (no region, the centre case, a refused level): not verified, with the reason.
+    * the centre case (a sublevel set of a quartic weak-focus V,
+      :mod:`designkit.certificates.centre_region`): the stated level re-proved from scratch with
+      its ``verify()``, V recomputed and compared exactly, V̇ = ∇V·f sampled on the region;
+    * anything else (no region, a refused level): not verified, with the reason.
 
     Parameters
     ----------
@@ -512,7 +521,8 @@ def law_certificate_check(problem: Problem, law: FeedbackLaw, *, quick: bool = F
     Returns
     -------
     dict
-        ``verified`` (bool), ``kind`` ("sublevel set", "global" or "none"), ``certified_region``
+        ``verified`` (bool), ``kind`` ("sublevel set", "global", the centre kind or "none"),
+        ``certified_region``
         (JSON), ``method``, ``message`` and the details of the checks.
     """
     cert = law.certificate if isinstance(law.certificate, dict) else {}
