@@ -22,6 +22,8 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
+import designkit.report.build as build_mod
+import designkit.report.inputs as inputs_mod
 from designkit.certificates.centre_region import (
     D1,
     D2,
@@ -30,7 +32,6 @@ from designkit.certificates.centre_region import (
     certify_centre_region,
     parse_polynomial,
 )
-from designkit.certificates.general import law_certificate_check, law_region, with_region_certificate
 from designkit.feedback import recommended_law
 from designkit.feedback.smooth_bounded import bound_weak_focus_c4, smooth_bounded_law
 from designkit.feedback.weak_focus import lie_derivative, solve_homological
@@ -200,20 +201,31 @@ def test_the_stored_V_is_parsed_never_evaluated(text: str) -> None:
         sp.Rational(3, 4) * D1**2 - D1 * D2 + D2**2 - 2 * D2)
 
 
-def test_the_report_dispatch_stores_and_reproves_the_centre_region(rotor_centre) -> None:
-    p, law, cert = rotor_centre
-    stored = with_region_certificate(p, law)
-    reg = stored.certificate["certified_region"]
-    assert reg["kind"] == "sublevel set of a quartic weak-focus Lyapunov function"
-    assert reg["level"] == cert.level and parse_polynomial(reg["V"]) == parse_polynomial(cert.V)
-    # the quadratic engine said why it does not apply; the inscribed ellipse lies in K
-    assert stored.certificate["quadratic"]["status"] == "not applicable"
-    ell = law_region(stored)
-    w, U = np.linalg.eigh(ell["P"])
+def test_the_report_on_a_target_at_u_min_is_verified(tmp_path, monkeypatch) -> None:
+    # the family's untrained start (c₄ = 2·centre_c4_bound by construction) keeps this test short;
+    # `designkit report --problem tests/data/rotor_target_at_umin.toml --quick` trains it (measured run)
+    monkeypatch.setattr(inputs_mod, "recommended_law",
+                        lambda problem, **kw: recommended_law(problem, train=False))
+    res = build_mod.build_report(problem=PROBLEM, out=tmp_path / "r", quick=True, jobs=1)
+    cert = res.certificate
+    assert res.exit_code == 0, cert["not_verified_because"]
+    assert cert["design"]["certified"] is True
+    kind = cert["design"]["law"]["certified_region"]["kind"]
+    assert kind == "sublevel set of a quartic weak-focus Lyapunov function"
+    lyap = cert["lyapunov"]["data"]
+    assert lyap["verified"] and cert["local_stability"]["data"]["kind"] == "centre"
+    assert lyap["sampled"]["negative"] and lyap["sampled"]["n"] == 1000
+    # the inscribed ellipse (plots, initial states) lies in K = {δ ∈ S : V ≤ c}
+    reg = cert["design"]["law"]["certified_region"]
+    V = sp.lambdify((D1, D2), parse_polynomial(reg["V"]), "numpy")
+    P, cE = np.array(reg["inscribed_ellipse"]["P"]), reg["inscribed_ellipse"]["c"]
+    w, U = np.linalg.eigh(P)
     th = np.linspace(0, 2 * np.pi, 720)
-    Pih = U @ np.diag(w**-0.5) @ U.T
-    pts = ell["center"] + (np.sqrt(ell["c"]) * np.stack([np.cos(th), np.sin(th)], 1)) @ Pih
-    assert np.all(cert.contains(pts))
-    chk = law_certificate_check(p, stored, quick=True)
-    assert chk["verified"], chk["message"]
-    assert chk["sampled"]["negative"] and chk["sampled"]["n"] == 1000
+    pts = (np.sqrt(cE) * np.stack([np.cos(th), np.sin(th)], 1)) @ (U @ np.diag(w**-0.5) @ U.T)
+    assert np.all(V(pts[:, 0], pts[:, 1]) <= reg["level"])
+    assert np.all(np.abs(pts) <= reg["square_half_width"])
+    # the simulations start inside the certified region and move towards z* (algebraically, not
+    # exponentially: a weak focus), u within the bounds
+    sim = cert["simulations"]["data"]
+    r0 = np.linalg.norm(np.array(sim["z0"]), axis=1)
+    assert sim["u_within_bounds"] and np.all(np.array(sim["final_distance_to_target"]) < r0)

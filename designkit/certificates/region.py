@@ -7,7 +7,9 @@ For the feedback system (9) on its closed planar coordinates, ż_F = f(z_F) = A 
    the target, decided exactly (:func:`designkit.feedback.linearization.local_stability`:
    tr J < 0 and det J > 0 in rational arithmetic).  A law whose J has an eigenvalue with
    Re λ > 0 destabilizes the target and is refused (status ``failed``); a centre or a zero
-   eigenvalue decides nothing (``not applicable`` for this certificate).
+   eigenvalue decides nothing (``not applicable`` for this certificate; the centre case — u* at
+   an input bound — is :mod:`designkit.certificates.centre_region`'s, which
+   :func:`designkit.certificates.general.with_region_certificate` runs then).
 2. **A region of attraction** {V ≤ c}, V(δz) = δz' P δz (δz = z_F − z_F*), with P the solution of
    the Lyapunov equation J'P + PJ = −I (solved exactly in ℚ, then rounded to floats; the rigorous
    checks below use the float P as stored) and the largest level c found for which
@@ -506,7 +508,10 @@ def certify_law_region(
         if loc["unstable"]:
             return result("failed", f"refused: the law destabilizes z_F*: {loc['message']}", local=loc)
         return result("not applicable", f"not applicable: {loc['message']}; no quadratic V from the "
-                                        "linearization", local=loc)
+                                        "linearization" + ("; the centre case has its own certificate, a "
+                                                           "quartic weak-focus V "
+                                                           "(designkit.certificates.centre_region)"
+                                                           if loc.get("centre") else ""), local=loc)
     jac = closed_loop_jacobian(problem, law)
     ok, msg = _exact_equilibrium(fs, law, jac["u_at_target"])
     if not ok:
