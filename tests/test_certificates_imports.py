@@ -58,7 +58,7 @@ def test_moved_code_left_no_upward_import_behind(path):
 
 def test_certificate_modules_import_only_later_modules_of_the_documented_order():
     # the order stated in designkit/certificates/__init__.py's docstring, as data
-    order = ["general", "design", "dissipation", "semiglobal", "lyapunov", "strict_search", "region",
+    order = ["general", "design", "dissipation", "semiglobal", "lyapunov", "strict_search", "centre_region", "region",
              "cells", "strict",
              "feedback_field", "lemma1", "sos_annulus", "piecewise", "observer", "local", "sos",
              "intervals", "base"]
