@@ -3,6 +3,7 @@
 from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, Observer, validate_alpha
 from designkit.observers.design import ObserverDesign, design_observer
 from designkit.observers.gains import observer_error_matrix, paper_gain
+from designkit.observers.input_affine import InputAffineObserver
 from designkit.observers.kalman import KalmanLikeObserver
 
 __all__ = [
@@ -15,5 +16,6 @@ __all__ = [
     "ObserverDesign",
     "design_observer",
     "KalmanLikeObserver",
+    "InputAffineObserver",
 ]
 

@@ -35,7 +35,7 @@ import numpy as np
 from designkit.feedback.law import FeedbackLaw
 from designkit.systems import Problem, StateAffineSystem
 
-__all__ = ["Observer", "ConstantGainObserver", "ClosedLoop", "validate_alpha"]
+__all__ = ["Observer", "ConstantGainObserver", "ClosedLoop", "validate_alpha", "validated_gains"]
 
 
 def validate_alpha(alpha: Any) -> float:
@@ -113,6 +113,38 @@ def _gain_matrix(value: Any, n: int, p: int, name: str) -> np.ndarray:
     return K
 
 
+def validated_gains(system: Any, K0: Any, K1: Any) -> tuple[np.ndarray, np.ndarray]:
+    """The system checked and the gain parts (K₀, K₁) as finite read-only (n, p) arrays.
+
+    The one validation shared by the gain families K₀ + αK₁ (:class:`ConstantGainObserver`) and
+    K₀ + uK₁ (:class:`~designkit.observers.input_affine.InputAffineObserver`).
+
+    Parameters
+    ----------
+    system : StateAffineSystem
+        The system (5) the gain belongs to.
+    K0 : (n, p) array_like
+        The constant part of the gain.
+    K1 : (n, p) array_like
+        The part multiplied by the parameter (α or the input u).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        K₀ and K₁, read-only.
+
+    Raises
+    ------
+    ValueError
+        If ``system`` is not a StateAffineSystem, or K₀ or K₁ has the wrong shape or a non-finite
+        entry.
+    """
+    if not isinstance(system, StateAffineSystem):
+        raise ValueError(f"system must be a StateAffineSystem; got {type(system).__name__}")
+    n, p = system.n, system.p
+    return _gain_matrix(K0, n, p, "K0"), _gain_matrix(K1, n, p, "K1")
+
+
 @dataclass(frozen=True, eq=False)
 class ConstantGainObserver:
     """The Luenberger-type observer (6) with the gain family K(α) = K₀ + α K₁.
@@ -141,11 +173,9 @@ class ConstantGainObserver:
     kind: str = "constant"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.system, StateAffineSystem):
-            raise ValueError(f"system must be a StateAffineSystem; got {type(self.system).__name__}")
-        n, p = self.system.n, self.system.p
-        object.__setattr__(self, "K0", _gain_matrix(self.K0, n, p, "K0"))
-        object.__setattr__(self, "K1", _gain_matrix(self.K1, n, p, "K1"))
+        K0, K1 = validated_gains(self.system, self.K0, self.K1)
+        object.__setattr__(self, "K0", K0)
+        object.__setattr__(self, "K1", K1)
 
     @classmethod
     def paper(cls, system: StateAffineSystem) -> ConstantGainObserver:

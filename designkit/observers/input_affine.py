@@ -30,7 +30,7 @@ import numpy as np
 import sympy as sp
 
 from designkit.claims import ClaimResult
-from designkit.observers.constant_gain import _gain_matrix, validate_alpha
+from designkit.observers.constant_gain import validate_alpha, validated_gains
 from designkit.systems import StateAffineSystem
 
 __all__ = ["InputAffineObserver", "Dissipativity"]
@@ -111,11 +111,9 @@ class InputAffineObserver:
     kind: str = "input_affine"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.system, StateAffineSystem):
-            raise ValueError(f"system must be a StateAffineSystem; got {type(self.system).__name__}")
-        n, p = self.system.n, self.system.p
-        object.__setattr__(self, "K0", _gain_matrix(self.K0, n, p, "K0"))
-        object.__setattr__(self, "K1", _gain_matrix(self.K1, n, p, "K1"))
+        K0, K1 = validated_gains(self.system, self.K0, self.K1)
+        object.__setattr__(self, "K0", K0)
+        object.__setattr__(self, "K1", K1)
         if self.alpha is not None:
             object.__setattr__(self, "alpha", validate_alpha(self.alpha))
 
