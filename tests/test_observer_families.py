@@ -242,7 +242,7 @@ def test_input_affine_gain_where_no_constant_gain_exists() -> None:
     assert isinstance(obs, InputAffineObserver)
     for u in np.linspace(-1.0, 1.0, 21):
         assert np.allclose(obs.error_matrix(float(u)), d.A + u * d.B - _gain_at(d, u) @ d.C)
-    assert d.dual is not None  # the constant gain's dual (strict LMI) is kept, and re-checks
+    assert d.dual is not None and d.verify()["dual_verified"]  # no constant gain decreases strictly
     assert "no constant gain" in d.message
     rec = json.loads(json.dumps(d.to_dict()))
     assert rec["gain_kind"] == "input_affine" and rec["K"] is None

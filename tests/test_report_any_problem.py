@@ -257,11 +257,25 @@ def test_model_derived_problem_without_observer(tmp_path: Path, monkeypatch: pyt
     res = build_mod.build_report(problem=str(src), out=tmp_path / "r", quick=True, jobs=1)
     cert = res.certificate
     assert res.exit_code == 1
-    assert cert["design"]["observer"]["status"] == "infeasible"
-    assert cert["design"]["observer"]["dual_verified"] is True
+    # no constant gain (the dual of the strict LMI re-checks), but a gain affine in the input
+    # exists — Brivadis & Sacchelli's K(u) = (0, u, α) kind — and the report's stages take a
+    # constant gain, so the observer section says it is not used and the design is not certified
+    obs = cert["design"]["observer"]
+    assert obs["status"] == "certified" and obs["K"] is None and "input-affine" in obs["kind"]
+    assert obs["verified"] is False and "not used by the report's stages" in obs["message"]
+    assert obs["dual_verified"] is True and cert["design"]["certified"] is False
+    assert cert["observer"]["status"] == "not applicable"
     prob = load_problem(src)
     assert prob.system.relations  # the embedding derived from the [model] has its manifold
     _check_dual(prob.system, cert["observer"])
+    # the K(u) design from its numbers: P(A + uB − K(u)C) + (·)'P + γC'C ⪯ 0 on 201 inputs
+    ia = cert["observer"]["data"]["design"]["input_affine"]
+    s = prob.system
+    K0, K1, P = (np.array(ia[k], float) for k in ("K0", "K1", "P"))
+    for u in np.linspace(s.u_min, s.u_max, 201):
+        M = s.A + u * s.B - (K0 + u * K1) @ s.C
+        L = P @ M + M.T @ P + ia["gamma"] * s.C.T @ s.C
+        assert np.max(np.linalg.eigvalsh(0.5 * (L + L.T))) <= 1e-7 * np.max(np.abs(P))
 
 
 def test_no_feedback_law_is_a_report_that_says_why(tmp_path: Path,

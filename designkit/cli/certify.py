@@ -56,7 +56,14 @@ def observer(
     certificate of why is printed).
 
     For a problem other than the drone the JSON has the keys of
-    :meth:`designkit.observers.ObserverDesign.to_dict` and ``verified``; for the drone:
+    :meth:`designkit.observers.ObserverDesign.to_dict` and ``verified``: among them
+    ``gain_kind`` ("constant", "input_affine" or "none"), ``details`` (``design``: "uniform decay"
+    with ``uniform_decay_rate`` β when one P decays at both bounds, else "two-stage"), ``family``
+    (the gain family K(α) = K₀ + αK₁: ``K0``, ``K1``, ``P``, ``gamma0`` with γ(α) = γ₀ + 2α,
+    ``alpha_default``, ``decay_rate_default``, ``Q_default``, ``structure``; null without one),
+    ``family_reason`` (why there is none), ``input_affine`` (K(u) = K₀ + uK₁: ``K0``, ``K1``, ``P``,
+    ``gamma``; null unless no constant gain exists) and ``verification`` (with ``family``, the
+    family's own re-check); for the drone:
 
     JSON keys: alpha, inputs, decay_rate, spectral_abscissa, P, polytope (the ±u_max dual),
     identity_10, status, message, solve_time_s, verified, verdict, verification, gain_synthesis
@@ -139,16 +146,37 @@ def _designed_observer(prob: Any, json_out: bool) -> None:
     if json_out:
         print_json(out)
     else:
-        t = Table(title=f"Observer design for {prob.name}: constant K, ‖ε‖_P non-increasing on "
+        t = Table(title=f"Observer design for {prob.name}: ‖ε‖_P non-increasing on "
                         f"[{d.u_bounds[0]:g}, {d.u_bounds[1]:g}], decay at u* = {d.u_target:g}")
         t.add_column("item")
         t.add_column("result")
         t.add_row("status", d.status)
+
+        def r(a: Any) -> str:
+            return str(np.round(np.asarray(a, float), 6).tolist())
+
         if d.K is not None:
-            t.add_row("K", str(np.round(d.K, 6).tolist()))
-            t.add_row("P", str(np.round(d.P, 6).tolist()))
+            t.add_row("K (constant)", r(d.K))
+            t.add_row("P", r(d.P))
+            t.add_row("γ", f"{d.gamma:.6g}")
+            if d.details.get("design") == "uniform decay":
+                t.add_row("uniform decay β (every admissible input)",
+                          f"{d.details['uniform_decay_rate']:.6g}")
+            t.add_row("decay rate at u*", f"{d.decay_rate:.6g}")
+        if d.input_affine is not None:
+            t.add_row("K(u) = K₀ + uK₁", f"K₀ = {r(d.input_affine['K0'])}, K₁ = {r(d.input_affine['K1'])}")
+            t.add_row("P", r(d.input_affine["P"]))
             t.add_row("γ", f"{d.gamma:.6g}")
             t.add_row("decay rate at u*", f"{d.decay_rate:.6g}")
+        if d.family is not None:
+            f = d.family
+            fv = (out["verification"].get("family") or {}).get("verified")
+            t.add_row("family K(α) = K₀ + αK₁", f"K₀ = {r(f['K0'])}, K₁ = {r(f['K1'])}")
+            t.add_row("family P, γ(α)", f"P = {r(f['P'])}, γ(α) = {f['gamma0']:.4g} + 2α")
+            t.add_row("family α_default", f"{f['alpha_default']:.6g} (decay rate "
+                      f"{f['decay_rate_default']:.6g} at u*; re-checked: {'yes' if fv else 'NO'})")
+        elif d.status == "certified":
+            t.add_row("family K(α)", f"none: {d.family_reason}")
         if d.structural is not None:
             t.add_row("structural reason", d.structural["reason"])
         if d.dual is not None:

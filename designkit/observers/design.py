@@ -382,8 +382,9 @@ class ObserverDesign:
         -------
         dict
             ``verified`` (bool), ``margins`` and ``message``; for a certified design also
-            ``family`` (:meth:`verify_family`, None without a family); for an infeasible design
-            ``dual_verified`` and ``structural_verified``.
+            ``family`` (:meth:`verify_family`, None without a family) and, for a gain K(u),
+            ``dual_verified`` (the certificate that no constant gain decreases strictly); for an
+            infeasible design ``dual_verified`` and ``structural_verified``.
         """
         if self.status == "certified":
             affine = self.gain_kind == "input_affine"
@@ -406,6 +407,8 @@ class ObserverDesign:
                               self.Q, self.decay_rate, tol, beta=beta)
             fam = self.verify_family(tol) if self.family is not None else None
             ok = res["verified"] and (fam is None or fam["verified"])
+            if affine and self.dual is not None:  # the certificate that no *constant* gain exists
+                res.update(self._check_dual(tol))
             res.update(verified=bool(ok), family=fam,
                        message="" if ok else ("the designed gain does not re-check"
                                               if not res["verified"] else
@@ -418,19 +421,24 @@ class ObserverDesign:
                                                               self.C, *self.u_bounds))
                 out["structural_verified"] = again is not None and again["u"] == self.structural["u"]
             if self.dual is not None:
-                Z = [np.asarray(z, float) for z in self.dual["Z"]]
-                Ms = [self.A + u * self.B for u in self.u_bounds]
-                S = sum(M @ Zi + Zi @ M.T for M, Zi in zip(Ms, Z, strict=True))
-                psd = all(float(np.min(np.linalg.eigvalsh(_sym(Zi)))) >= -tol for Zi in Z)
-                cz = float(np.max(np.abs(self.C @ sum(Z))))
-                tr = float(np.trace(sum(Z)))
-                smin = float(np.min(np.linalg.eigvalsh(_sym(S))))
-                out["dual_verified"] = bool(psd and cz <= tol and abs(tr - 1) <= tol and smin >= -tol)
-                out["dual_margins"] = {"C_Z": cz, "trace": tr, "S_min_eigenvalue": smin}
+                out.update(self._check_dual(tol))
             out["verified"] = bool(out["structural_verified"] or out["dual_verified"])
             out["message"] = "" if out["verified"] else "no certificate of infeasibility re-checks"
             return out
         return {"verified": False, "message": f"the design {self.status}: {self.message}"}
+
+    def _check_dual(self, tol: float) -> dict[str, Any]:
+        """Zᵢ ⪰ 0, C(Z₁ + Z₂) = 0, tr(Z₁ + Z₂) = 1, S = Σ(MᵢZᵢ + ZᵢMᵢ') ⪰ −tol (numpy)."""
+        assert self.dual is not None
+        Z = [np.asarray(z, float) for z in self.dual["Z"]]
+        Ms = [self.A + u * self.B for u in self.u_bounds]
+        S = sum(M @ Zi + Zi @ M.T for M, Zi in zip(Ms, Z, strict=True))
+        psd = all(float(np.min(np.linalg.eigvalsh(_sym(Zi)))) >= -tol for Zi in Z)
+        cz = float(np.max(np.abs(self.C @ sum(Z))))
+        tr = float(np.trace(sum(Z)))
+        smin = float(np.min(np.linalg.eigvalsh(_sym(S))))
+        return {"dual_verified": bool(psd and cz <= tol and abs(tr - 1) <= tol and smin >= -tol),
+                "dual_margins": {"C_Z": cz, "trace": tr, "S_min_eigenvalue": smin}}
 
     def verify_family(self, tol: float = 1e-7) -> dict[str, Any]:
         """Re-check the family K(α) = K₀ + αK₁ from its numbers alone.

@@ -28,6 +28,10 @@ __all__ = ["section", "observer_record"]
 
 TITLE = "The observer: a gain designed by LMI (‖ε‖_P non-increasing on the input range)"
 
+NOT_USED = ("the gain K(u) = K₀ + uK₁ is certified but not used by the report's stages: they take a "
+            "constant gain K (or a family K(α)); simulate or certify it with "
+            "ObserverDesign.input_affine_observer")
+
 
 def observer_record(design: ObserverDesign, problem: Problem) -> dict[str, Any]:
     """The ``design.observer`` entry of ``certificate.json`` for a designed observer.
@@ -43,10 +47,19 @@ def observer_record(design: ObserverDesign, problem: Problem) -> dict[str, Any]:
     -------
     dict
         ``kind``, ``status``, ``K`` (n × p, the gain used at u*), ``P``, ``gamma``,
-        ``decay_rate``, ``dual_verified`` (None unless infeasible), ``verified`` (the record
-        re-checked), ``message``.
+        ``decay_rate``, ``dual_verified`` (None unless infeasible or a gain K(u), for which it
+        is the certificate that no constant gain exists), ``verified`` (the record
+        re-checked; False for a certified gain K(u) = K₀ + uK₁, which the report's stages do not
+        use — the message says so), ``message``.
     """
     rec = design.to_dict()
+    if design.gain_kind == "input_affine":  # certified, but no constant K for the report's stages
+        return {"kind": rec["kind"], "status": rec["status"], "K": None, "P": rec["P"],
+                "gamma": rec["gamma"], "decay_rate": rec["decay_rate"],
+                "dual_verified": rec["dual_verified"],  # that no constant gain decreases strictly
+                "verified": False,
+                "message": rec["message"] + f" ({NOT_USED}; its own re-check: "
+                           + ("verified" if rec["verification"]["verified"] else "NOT verified") + ")"}
     check = recheck_observer_record(problem.system, problem.u_target, rec)
     return {"kind": rec["kind"], "status": rec["status"], "K": rec["K"], "P": rec["P"],
             "gamma": rec["gamma"], "decay_rate": rec["decay_rate"],
@@ -54,6 +67,24 @@ def observer_record(design: ObserverDesign, problem: Problem) -> dict[str, Any]:
             "verified": bool(check.get("verified")),
             "message": rec["message"] + ("" if check.get("verified") else
                                          f" (re-check: {check.get('message', '')})")}
+
+
+def _family_text(d: ObserverDesign) -> str:
+    """The designed family K(α) = K₀ + αK₁ in words, or why there is none."""
+    f = d.family
+    if f is None:
+        return f"No gain family K(α) = K₀ + αK₁ with (K₁)_F = 0: {d.family_reason}."
+    v = d.verify_family()
+
+    def r(a: Any) -> Any:
+        return np.round(np.asarray(a, float), 6).tolist()
+
+    return (f"Gain family (Theorem 2's structure): K(α) = K₀ + αK₁, K₀ = {r(np.ravel(f['K0']))}, "
+            f"K₁ = P⁻¹C' = {r(np.ravel(f['K1']))} ((K₁)_F = 0), P = {r(f['P'])}; "
+            f"P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C at both bounds with γ(α) = γ₀ + 2α, "
+            f"γ₀ = {f['gamma0']:.4g}; α_default = {f['alpha_default']:.6g} (decay rate "
+            f"{f['decay_rate_default']:.6g} at u*, certified by its own LMI); {f['structure']}; "
+            "re-checked from its numbers: " + ("yes" if v["verified"] else f"NO ({v['message']})") + ".")
 
 
 def _figure(problem: Problem, design: ObserverDesign) -> Any:
@@ -93,8 +124,11 @@ def section(ctx: ReportContext) -> SectionResult:
     -------
     SectionResult
         Key ``"observer"``; ``"ok"`` when the gain is certified and its record re-checks;
-        ``"failed"`` when no gain exists (the message names the reason and the way out, the
-        data carry the certificate of why) or a computation raises.
+        ``"not applicable"`` when the certified gain is affine in the input, K(u) = K₀ + uK₁ (the
+        report's stages take a constant gain; the message says so); ``"failed"`` when no gain
+        exists (the message names the reason and the way out, the data carry the certificate of
+        why) or a computation raises.  The text and data show the gain family K(α) = K₀ + αK₁
+        (K₀, K₁, P, γ(α) = γ₀ + 2α, α_default) or why there is none.
     """
     try:
         return _section(ctx)
@@ -113,6 +147,18 @@ def _section(ctx: ReportContext) -> SectionResult:
     check = recheck_observer_record(problem.system, problem.u_target, rec)
     data: dict[str, Any] = {"design": rec, "recheck": check, "record": observer_record(d, problem)}
     s = problem.system
+    if d.status == "certified" and d.gain_kind == "input_affine":
+        ver = rec["verification"]
+        ia = rec["input_affine"]
+        return SectionResult(
+            key="observer", title=TITLE, data=data, status="not applicable",
+            message=f"the observer design is certified ({d.message}) but {NOT_USED.split(' but ', 1)[1]}",
+            text=(f"No constant gain exists for {problem.name}; the design is a gain affine in the input, "
+                  f"K(u) = K₀ + uK₁ with K₀ = {np.round(np.ravel(ia['K0']), 6).tolist()}, K₁ = "
+                  f"{np.round(np.ravel(ia['K1']), 6).tolist()}, P(A + uB − K(u)C) + (·)'P ⪯ −γC'C at both "
+                  f"bounds (γ = {d.gamma:.4g}) and A + u*B − K(u*)C decaying at rate {d.decay_rate:.6g}; "
+                  "re-checked from its numbers: " + ("yes" if ver["verified"] else f"NO ({ver['message']})")
+                  + ". " + NOT_USED + "."))
     if d.status == "certified":
         def lmi_body() -> tuple[bool, dict[str, Any], float | None]:
             tol = check["tolerance"]
@@ -145,8 +191,15 @@ def _section(ctx: ReportContext) -> SectionResult:
         text = (f"K = {np.round(d.K.ravel(), 6).tolist()} (n × p = {s.n} × {s.p}); P has "
                 f"eigenvalues {np.round(np.linalg.eigvalsh(0.5 * (d.P + d.P.T)), 6).tolist()}; "
                 f"γ = {d.gamma:.4g}; A + u*B − KC decays at rate {d.decay_rate:.6g} (certified by its "
-                f"own LMI) — spectral rate {-check['spectral_abscissa']:.6g}. The paper's family "
-                "K(α) = (αI + A')C' is not used for this problem.")
+                f"own LMI) — spectral rate {-check['spectral_abscissa']:.6g}"
+                + (f"; ‖ε‖_P decays at rate β = {d.details['uniform_decay_rate']:.6g} for every "
+                   "admissible input (one P with P(A + uB − KC) + (·)'P ⪯ −2βP at both bounds)"
+                   if d.details.get("design") == "uniform decay" else "")
+                + ". The paper's family K(α) = (αI + A')C' is not used for this problem. "
+                + _family_text(d))
+        data["family"] = rec["family"]
+        data["family_reason"] = rec["family_reason"]
+        data["family_verification"] = (rec["verification"] or {}).get("family")
         return SectionResult(key="observer", title=TITLE, data=data, claims=claims, figures=figs,
                              status="ok" if ok else "failed",
                              message="" if ok else f"the designed gain does not re-check: "
