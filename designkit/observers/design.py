@@ -1,17 +1,36 @@
-"""Observer design for any problem: a constant gain K by LMI, or a certificate that none exists.
+"""Observer design for any problem: a gain by LMI (constant, a family K(α), or K(u)), or why none.
 
 For the error ε = ẑ − z of the observer (6), ε̇ = (A + uB − KC) ε, Theorem 2 needs an error that
 is non-increasing in some P-norm for *every* admissible input and that decays at the target's
-input u*.  :func:`design_observer` searches (cvxpy + Clarabel, the change of variables Y = PK)
+input u*.  With the change of variables Y = PK the conditions
 
     P ≻ 0,  γ ≥ 0:   P(A + uB) + (A + uB)'P − YC − C'Y' ⪯ −γ C'C   at u = u_min and u = u_max,
 
-which is affine in u, so it holds on the whole interval [u_min, u_max] (the paper's (10) is P = I,
-γ = 2α), and maximizes by bisection the rate λ with P(A + u*B − KC) + (·)'P ⪯ −2λP in the same
-P (a generalized eigenvalue problem, decided by the sign of t in the bounded, always-feasible
-form of /work/shared/notes/certificate-anchors.md).  The gain K = P⁻¹Y is then given its own
-decay certificate at u*: the largest λ* with Q ≻ 0, Q M* + M*'Q ⪯ −2λ*Q, M* = A + u*B − KC, a
-returned Q accepted only for the rate it certifies, −½ λ_max(Q^{−½}(M*'Q + QM*)Q^{−½}).
+are affine in u, so they hold on the whole interval [u_min, u_max] (the paper's (10) is P = I,
+γ = 2α).  :func:`design_observer` (cvxpy + Clarabel, I ⪯ P ⪯ cond·I, ‖Y‖₂ ≤ gain_bound) tries:
+
+1. **the strongest constant gain**: one P with P(A + uB) + (·)'P − YC − C'Y' ⪯ −2βP at both
+   bounds, β maximized by bisection (a generalized eigenvalue problem, decided by the sign of t
+   in the bounded, always-feasible form of /work/shared/notes/certificate-anchors.md).  Then
+   ‖ε(t)‖_P ≤ e^{−βt}‖ε(0)‖_P for every admissible input signal, and γ = 0 (or the largest γ of
+   that P, K) satisfies the LMI above.  When an input u₀ in the range is singular with an
+   unobservable mode on the imaginary axis this is infeasible for every β > 0: on the
+   unobservable subspace N at u₀ (C N = 0, (A + u₀B)N = NR) the LMI's form at x = Nv is
+   2v'(N'PN)Rv, independent of K, and ≤ −2β v'(N'PN)v would give R the decay rate β (the
+   drone's polytope result; the rotor at u = −1);
+2. otherwise **the two-stage search**: the largest γ any bounded gain achieves, then along γ the
+   smallest ‖PK‖, scored by the spectral abscissa of A + u*B − KC;
+3. where no constant gain exists, **a gain affine in the input**, K(u) = K₀ + uK₁ (Y₀ = PK₀,
+   Y₁ = PK₁: P(A + uB) + (·)' − (Y₀ + uY₁)C − C'(·)' ⪯ −γC'C stays affine in u), by the same
+   two-stage search.
+
+Every gain is given its own decay certificate at u*: the largest λ* with Q ≻ 0,
+Q M* + M*'Q ⪯ −2λ*Q, M* = A + u*B − K(u*)C, a returned Q accepted only for the rate it
+certifies, −½ λ_max(Q^{−½}(M*'Q + QM*)Q^{−½}).  Next to a constant gain, **the family**
+K(α) = K₀ + αK₁ with K₁ = P⁻¹C' is searched: then exactly
+P(A + uB − K(α)C) + (·)'P = P(A + uB − K₀C) + (·)'P − 2αC'C, so γ(α) = γ₀ + 2α grows without bound,
+and Theorem 2 also needs (K₁)_F = (P⁻¹C')_F = 0 on the feedback coordinates F; when C_F = 0 a P
+block-diagonal between F^c and F gives it exactly (:func:`_family_design`).
 
 When no such gain exists the result says why, with a certificate:
 
@@ -989,8 +1008,8 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
     solves += gs["solves"]
     det2 = {"gain_kind": "constant", "design": "two-stage",
             "uniform_decay": ("no P decays strictly at both input bounds (β ≤ 1e-6): "
-                              + ("a singular input inside the range with an unobservable mode on the "
-                                 "imaginary axis (the polytope result)" if _singular_inside(s) else
+                              + ("an input in the range is singular (the polytope result when its "
+                                 "unobservable mode has Re λ ≥ 0)" if _singular_inside(s) else
                                  "the joint LMI is infeasible for β > 0"))}
     if gs["status"] != "ok":
         st = gs["solver_status"]
