@@ -264,3 +264,27 @@ def test_bad_arguments_are_one_line_errors() -> None:
     d = design_observer(_hyperbolic())
     with pytest.raises(ValueError, match="not the system"):
         d.input_affine_observer(rotor().system)
+
+
+def test_cli_certify_observer_json_carries_family_and_input_affine(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    toml = tmp_path / "hyperbolic.toml"
+    toml.write_text('name = "hyperbolic"\n[system]\nA = [[0, 0], [0, 0]]\nB = [[0, 1], [1, 0]]\n'
+                    'b = [0, 0]\nC = [[1, 0]]\nu_min = -1.0\nu_max = 1.0\n'
+                    '[target]\nz = [0.0, 0.0]\nu = 0.5\nfeedback_indices = [0, 1]\n')
+    r = CliRunner().invoke(app, ["certify", "observer", "--problem", str(toml), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["gain_kind"] == "input_affine" and out["verified"] and out["K"] is None
+    assert set(out["input_affine"]) == {"K0", "K1", "P", "gamma"} and out["family"] is None
+    assert out["family_reason"]
+    r = CliRunner().invoke(app, ["certify", "observer", "--problem",
+                                 str(ROOT / "tests" / "data" / "double_integrator.toml"), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["details"]["design"] == "uniform decay" and out["details"]["uniform_decay_rate"] >= 0.999
+    r = CliRunner().invoke(app, ["certify", "local", "--problem", str(toml)])
+    assert r.exit_code == 1 and "Traceback" not in r.output and "constant K" in " ".join(r.output.split())

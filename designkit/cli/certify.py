@@ -255,6 +255,10 @@ def _designed_local(prob: Any, lw: Any, src: str, json_out: bool, coupled_local_
     if d.status != "certified":
         console.print(f"[bold red]no observer[/] for {prob.name}: {d.message}")
         raise typer.Exit(code=1)
+    if d.K is None:  # a certified gain K(u) = K₀ + uK₁: the loop's certificate takes a constant K
+        console.print(f"[bold red]no constant gain[/] for {prob.name}: the design is a gain affine in "
+                      f"the input ({d.message}); the local certificate of (7) needs a constant K")
+        raise typer.Exit(code=1)
     res = coupled_local_stability(prob, lw, d.K)
     out = res.to_dict() | {"law": lw.name, "law_source": src, "K": d.K.tolist()}
     if json_out:
