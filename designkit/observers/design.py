@@ -206,7 +206,8 @@ def unobservable_growth(system: StateAffineSystem, inputs: list[float] | None = 
                 "reason": (f"at the admissible input u = {u0} the pair (C, A + uB) is unobservable; "
                            f"on its unobservable subspace spanned by {pairs} the error obeys ε̇ = Rε, "
                            f"R = {R.tolist()}, for every gain K, and R has "
-                           + "; ".join(reasons) + ": the error grows there in every norm"),
+                           + "; ".join(reasons) + (": the error grows there in every norm" if strict
+                                                   else ": no gain makes the error decay there")),
             }
     return None
 
@@ -1013,7 +1014,7 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
                                  "the joint LMI is infeasible for β > 0"))}
     if gs["status"] != "ok":
         st = gs["solver_status"]
-        affine = _affine_fallback(A, B, C, us, ustar, gain_bound, cond, base, t0, solves)
+        affine = _affine_fallback(s, us, ustar, gain_bound, cond, base, t0, solves)
         if gs["status"] == "infeasible":
             dual = _dual(A, B, C, us)
             msg = (f"no constant gain with ‖PK‖ ≤ {gain_bound:g}, cond(P) ≤ {cond:g} makes ‖ε‖_P "
@@ -1022,6 +1023,8 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
                 return replace(affine[0], dual=dual, family_reason="no constant gain exists",
                                message=affine[0].message + "; " + msg)
             det2.update(gain_kind="none", input_affine_reason=affine[1] if affine else "")
+            if affine is not None and affine[1]:
+                msg += "; " + affine[1]
             res = ObserverDesign(status="infeasible", message=msg, dual=dual, way_out=WAY_OUT,
                                  solve_time_s=time.perf_counter() - t0, solves=solves + 1, details=det2,
                                  family_reason="no constant gain exists", **base)
@@ -1045,7 +1048,7 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
                                   structural=at_target, way_out=WAY_OUT, details=det2,
                                   solve_time_s=time.perf_counter() - t0, solves=solves,
                                   family_reason="no constant gain exists", **base)
-        affine = _affine_fallback(A, B, C, us, ustar, gain_bound, cond, base, t0, solves)
+        affine = _affine_fallback(s, us, ustar, gain_bound, cond, base, t0, solves)
         if affine[0] is not None:
             return replace(affine[0], family_reason="no constant gain decays at u*")
         det2.update(input_affine_reason=affine[1])
@@ -1055,7 +1058,7 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
             message=(f"the gains with a non-increasing error norm on [{us[0]:g}, {us[1]:g}] that were "
                      f"tried leave A + u*B − KC without decay at u* = {ustar:g} (best spectral "
                      f"abscissa {best[0]:.3g})" if best is not None else
-                     "no member of the gain family could be computed"), **base)
+                     "no member of the gain family could be computed") + f"; {affine[1]}", **base)
     ab, Pv, Kv, _, gv = best
     rate, Qv, n_dec = _decay_certificate(A + ustar * B - Kv @ C, cond=cond)
     solves += n_dec
@@ -1079,10 +1082,11 @@ def _singular_inside(s: StateAffineSystem) -> bool:
     return bool(sing.never_observable or any(s.u_min <= v <= s.u_max for v in sing.values))
 
 
-def _affine_fallback(A: np.ndarray, B: np.ndarray, C: np.ndarray, us: tuple[float, float], ustar: float,
+def _affine_fallback(system: StateAffineSystem, us: tuple[float, float], ustar: float,
                      gain_bound: float, cond: float, base: dict[str, Any], t0: float,
                      solves: int) -> tuple[ObserverDesign | None, str]:
     """The gain K(u) = K₀ + uK₁ where no constant gain exists (certified and re-checked), or why not."""
+    A, B, C = base["A"], base["B"], base["C"]
     gs = _gamma_search(A, B, C, us, ustar, gain_bound, cond, affine=True)
     solves += gs["solves"]
     if gs["status"] != "ok":
@@ -1090,6 +1094,10 @@ def _affine_fallback(A: np.ndarray, B: np.ndarray, C: np.ndarray, us: tuple[floa
                       f"non-increasing on [{us[0]:g}, {us[1]:g}] either (LMI {gs['solver_status']})")
     best = gs["best"]
     if best is None or best[0] >= 0:
+        at_target = unobservable_growth(system, inputs=[ustar], strict=False)
+        if at_target is not None:  # exact: K(u*) is one constant gain at u*
+            return None, ("a gain K(u) = K₀ + uK₁ with a non-increasing error norm exists, but none "
+                          f"decays at u* = {ustar:g}: " + at_target["reason"])
         return None, ("the gains K(u) = K₀ + uK₁ with a non-increasing error norm that were tried leave "
                       f"A + u*B − K(u*)C without decay at u* = {ustar:g}")
     _, Pv, K0, K1, gv = best
