@@ -288,3 +288,22 @@ def test_cli_certify_observer_json_carries_family_and_input_affine(tmp_path: Pat
     assert out["details"]["design"] == "uniform decay" and out["details"]["uniform_decay_rate"] >= 0.999
     r = CliRunner().invoke(app, ["certify", "local", "--problem", str(toml)])
     assert r.exit_code == 1 and "Traceback" not in r.output and "constant K" in " ".join(r.output.split())
+
+
+def test_observer_section_shows_the_family_and_refuses_kofu_politely() -> None:
+    from designkit.report.context import ReportContext
+    from designkit.report.sections.observer_design import section
+
+    d0 = drone(1.0)  # the drone's matrices under another name: the designed-observer report path
+    p = Problem("drone-like", d0.system, d0.z_target, d0.u_target, d0.feedback_indices)
+    d = design_observer(p)
+    sec = section(ReportContext.designed(p, None, d, unavailable={"law": "no law (test)"}))
+    assert sec.status == "ok", sec.message
+    assert "Gain family" in sec.text and "γ(α) = γ₀ + 2α" in sec.text and "α_default" in sec.text
+    assert sec.data["family_verification"]["verified"]
+    assert set(sec.data["family"]) >= {"K0", "K1", "P", "gamma0", "alpha_default"}
+    h = _hyperbolic()
+    dh = design_observer(h)
+    sec = section(ReportContext.designed(h, None, dh, unavailable={"law": "no law (test)"}))
+    assert sec.status == "not applicable"
+    assert "not used by the report's stages" in sec.message and "K(u) = K₀ + uK₁" in sec.text
