@@ -979,6 +979,9 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
     # (1) uniform exponential decay in one P at both bounds
     uni = _uniform_decay(A, B, C, us, gain_bound, cond, bisection_steps)
     solves = uni["solves"]
+    uni_note = ("no P decays strictly at both input bounds (β ≤ 1e-6): "
+                + ("an input in the range is singular (the polytope result when its unobservable "
+                   "mode has Re λ ≥ 0)" if _singular_inside(s) else "the joint LMI is infeasible for β > 0"))
     if uni["beta"] > 1e-6:
         Pv, Kv, beta = uni["P"], uni["K"], float(uni["beta"])
         gv = _gamma_for(A, B, C, Pv, Kv, us, 0.0) or 0.0
@@ -1004,27 +1007,23 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
         if ver["verified"]:
             return finish(d)
         solves = d.solves  # fall through to the two-stage search: the uniform design did not re-check
+        uni_note = f"the uniform-decay design (β = {beta:.3g}) did not re-check: {ver['message']}"
     # (2) the two-stage search over γ
     gs = _gamma_search(A, B, C, us, ustar, gain_bound, cond, affine=False)
     solves += gs["solves"]
-    det2 = {"gain_kind": "constant", "design": "two-stage",
-            "uniform_decay": ("no P decays strictly at both input bounds (β ≤ 1e-6): "
-                              + ("an input in the range is singular (the polytope result when its "
-                                 "unobservable mode has Re λ ≥ 0)" if _singular_inside(s) else
-                                 "the joint LMI is infeasible for β > 0"))}
+    det2 = {"gain_kind": "constant", "design": "two-stage", "uniform_decay": uni_note}
     if gs["status"] != "ok":
         st = gs["solver_status"]
-        affine = _affine_fallback(s, us, ustar, gain_bound, cond, base, t0, solves)
         if gs["status"] == "infeasible":
+            affine = _affine_fallback(s, us, ustar, gain_bound, cond, base, t0, solves)
             dual = _dual(A, B, C, us)
             msg = (f"no constant gain with ‖PK‖ ≤ {gain_bound:g}, cond(P) ≤ {cond:g} makes ‖ε‖_P "
                    f"non-increasing on [{us[0]:g}, {us[1]:g}] (LMI {st})")
-            if affine is not None and affine[0] is not None:
+            if affine[0] is not None:
                 return replace(affine[0], dual=dual, family_reason="no constant gain exists",
                                message=affine[0].message + "; " + msg)
-            det2.update(gain_kind="none", input_affine_reason=affine[1] if affine else "")
-            if affine is not None and affine[1]:
-                msg += "; " + affine[1]
+            det2.update(gain_kind="none", input_affine_reason=affine[1])
+            msg += "; " + affine[1]
             res = ObserverDesign(status="infeasible", message=msg, dual=dual, way_out=WAY_OUT,
                                  solve_time_s=time.perf_counter() - t0, solves=solves + 1, details=det2,
                                  family_reason="no constant gain exists", **base)
