@@ -169,7 +169,10 @@ def drone_comparison(problem: Problem, law: FeedbackLaw, *, n: int = 200, seed: 
                                  time.perf_counter() - t0, alpha=float(a)))
     else:  # another problem: the gain designed by LMI, when there is one
         d = design_observer(problem)
-        if d.status == "certified":
+        if d.status == "certified" and d.K is None:
+            constant_note = (f"no constant gain: the design is a gain K(u) ({d.gain_kind}), not "
+                             f"simulated in this comparison: {d.message}")
+        elif d.status == "certified":
             t0 = time.perf_counter()
             res = simulate_batch(problem, law, None, z0, zh0, t_final, K=np.asarray(d.K, float), **tol)
             rows.append(_summary(res.converged, res.time_to_target, "constant gain (LMI design)",
@@ -290,7 +293,9 @@ def rotor_comparison(problem: Problem, *, n: int = 1000, seed: int = 0, bounded:
     note = ""
     if K is None:
         d = design_observer(problem)
-        if d.status == "certified":
+        if d.status == "certified" and d.K is None:
+            note = f"no constant gain: the design is a gain K(u) ({d.gain_kind}): {d.message}"
+        elif d.status == "certified":
             K = np.asarray(d.K, float)
         else:
             note = f"no constant gain: {d.status}: {d.message}"

@@ -262,6 +262,12 @@ def simulate_cmd(
                     console.print(f"way out: {d.way_out}")
                 console.print("(give --alpha to simulate the paper's gain K = (αI + A')C' anyway)")
                 raise typer.Exit(code=1)
+            if d.K is None:  # a certified gain K(u) = K₀ + uK₁ (d.gain_kind "input_affine")
+                console.print(f"[bold red]not simulated[/] for {prob.name}: the design is a gain "
+                              f"{d.gain_kind!r} K(u) = K₀ + uK₁ ({d.message}); `designkit simulate` "
+                              "runs constant gains: use --observer kalman, or --alpha for the "
+                              "paper's gain")
+                raise typer.Exit(code=1)
             gain = {"K": d.K}
             observer_note = f"K designed by LMI, decay rate {d.decay_rate:.4g} at u*"
         else:
