@@ -58,8 +58,8 @@ def test_moved_code_left_no_upward_import_behind(path):
 
 def test_certificate_modules_import_only_later_modules_of_the_documented_order():
     # the order stated in designkit/certificates/__init__.py's docstring, as data
-    order = ["general", "design", "dissipation", "semiglobal", "lyapunov", "strict_search", "centre_region", "region",
-             "cells", "strict",
+    order = ["general", "design", "dissipation", "semiglobal", "lyapunov", "strict_search", "centre_region",
+             "region", "cells", "strict",
              "feedback_field", "lemma1", "sos_annulus", "piecewise", "observer", "local", "sos",
              "intervals", "base"]
     files = {f.stem for f in (ROOT / "certificates").glob("*.py")} - {"__init__"}

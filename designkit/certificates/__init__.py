@@ -7,9 +7,10 @@ the coupled loop's local stability; Theorem 2's applicability),
 from identity (10)), ``semiglobal`` (Theorem 2's α₀ by the paper's Lemma 1 chain),
 ``lyapunov`` (engine dispatch), ``strict_search`` (W chosen for
 the smallest α₀), ``centre_region`` (the centre case at an input bound: a quartic weak-focus
-Lyapunov function, its region proved on polar boxes and cells), ``region`` (the certified region of a feedback law: local exponential
-stability and a sublevel set proved on interval cells), ``cells`` (interval cell
-certificates), ``strict`` (the W families), ``feedback_field`` (the system (9)), ``lemma1``
+Lyapunov function, its region proved on polar boxes and cells), ``region`` (the certified
+region of a feedback law: local exponential stability and a sublevel set proved on interval
+cells), ``cells`` (interval cell certificates), ``strict`` (the W families),
+``feedback_field`` (the system (9)), ``lemma1``
 (Lemma 1's threshold), ``sos_annulus`` (SOS certificates), ``piecewise`` (polynomial pieces
 of a law), ``observer`` (error LMIs), ``local`` (Section 3.1), ``sos`` (exact ℚ arithmetic),
 ``intervals`` (outward-rounded intervals), ``base``.
