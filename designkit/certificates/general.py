@@ -35,6 +35,7 @@ import numpy as np
 import sympy as sp
 
 from designkit.certificates.region import certify_law_region
+from designkit.certificates.semiglobal import pnorm_constants
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.linearization import local_stability as feedback_local_stability
@@ -197,16 +198,19 @@ def recheck_observer_record(system: StateAffineSystem, u_target: float, record: 
 
 
 def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | None,
-                           P: Any = None) -> dict[str, Any]:
+                           P: Any = None, *, gamma0: float = 0.0,
+                           family_reason: str | None = None) -> dict[str, Any]:
     """Whether Theorem 2's α₀, generalized to a P-norm (Lemma 1 in ‖·‖_P), applies to ``observer``.
 
     The paper's argument needs a *family* K(α) = K₀ + αK₁ along which (i) the error is
     non-increasing in a fixed P-norm for every admissible u with an output dissipation γ(α) that
     grows without bound in α — P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C, so ∫|Cε|² ≤ ‖ε(0)‖²_P/γ(α)
-    (identity (10): P = I, γ = 2α) — while (ii) the injection of the error into the feedback
+    (identity (10): P = I, γ = 2α) — while the injection of the error into the feedback
     coordinates, (K(α)C)_F, does not grow with α ((K₁)_F = 0: for the drone, K₁ = C' = e₁ and
-    F = (2, 3)).  Then the band-crossing cost of the dissipation bound is fixed while the available
-    ∫|Cε|² shrinks like 1/α, and α₀ exists.  A fixed gain (K₁ = 0) has no α to raise.
+    F = (2, 3)), and (ii) the rows F of A and B involve only the columns F, so that ẑ_F obeys the
+    feedback system (9) plus the injection −(K₀)_F Cε.  Then the constants of
+    :func:`designkit.certificates.semiglobal.pnorm_constants` exist (PK₁ = νC', W = CP⁻¹C',
+    μ = νλ_min(W), c) and α₀ = a₀/μ.  A fixed gain (K₁ = 0) has no α to raise.
 
     Parameters
     ----------
@@ -215,16 +219,24 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
     observer : ConstantGainObserver or None
         The report's observer.
     P : (n, n) array_like or None, optional
-        The matrix of the fixed gain's non-increasing error norm.  With it the reason also says
-        whether a family could exist in that norm: γ(α) ≥ cα (c > 0) forces PK₁ = C'M with
-        M + M' ⪰ cI (for x = y + k, k ∈ ker C, x'(PK₁C + C'K₁'P)x ≥ c|Cy|² for every k needs
-        K₁'Pk = 0, i.e. range(PK₁) ⊥ ker C), so (K₁)_F = 0 exactly when (P⁻¹C')_F = 0.
+        The matrix of the error norm (a family's P; a fixed gain's non-increasing norm).  For a
+        fixed gain the reason also says whether a family could exist in that norm: γ(α) ≥ cα
+        (c > 0) forces PK₁ = C'M with M + M' ⪰ cI (for x = y + k, k ∈ ker C,
+        x'(PK₁C + C'K₁'P)x ≥ c|Cy|² for every k needs K₁'Pk = 0, i.e. range(PK₁) ⊥ ker C), so
+        (K₁)_F = 0 exactly when (P⁻¹C')_F = 0.
+    gamma0 : float, optional
+        γ₀ ≥ 0 of the family (P M₀ + M₀'P ⪯ −γ₀C'C at both bounds).
+    family_reason : str or None, optional
+        Why the observer design found no family (``ObserverDesign.family_reason``), quoted for a
+        fixed gain.
 
     Returns
     -------
     dict
-        ``applies`` (bool), ``reason`` ("not applicable: …" when it does not apply) and, with
-        ``P``, ``family_possible`` and ``P_inv_Ct_F`` ((P⁻¹C')_F).
+        ``applies`` (bool), ``reason`` ("not applicable: …" when it does not apply, naming (i),
+        (ii) or the missing family); for a family that applies ``constants``
+        (:meth:`PNormConstants.to_dict`); with ``P`` for a fixed gain ``family_possible`` and
+        ``P_inv_Ct_F`` ((P⁻¹C')_F).
     """
     if observer is None:
         return {"applies": False, "reason": "not applicable: there is no observer"}
@@ -234,6 +246,8 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
             "K(α) = K₀ + αK₁; Theorem 2's α₀ (Lemma 1 in the P-norm) needs a family whose output "
             "dissipation γ(α) in P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C grows with α while the "
             "injection (K(α)C)_F into the feedback coordinates stays fixed ((K₁)_F = 0)")}
+        if family_reason:
+            out["reason"] += f"; the observer design found no family: {family_reason}"
         if P is not None:
             F = list(problem.feedback_indices)
             Pm = np.asarray(P, float)
@@ -246,14 +260,19 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
                 + ("(P⁻¹C')_F = 0, so K(α) = K + αP⁻¹C' would be one (not built by this report)"
                    if possible else
                    f"(P⁻¹C')_F = {np.round(v, 6).tolist()} ≠ 0: raising α would inject into the "
-                   "feedback coordinates, so no such family exists in this norm"))
+                   "feedback coordinates ((K₁)_F ≠ 0), so no such family exists in this norm"))
         return out
-    F = list(problem.feedback_indices)
-    if np.any(observer.K1[F, :] != 0):
-        return {"applies": False, "reason": (
-            "not applicable: α enters the feedback coordinates ((K₁)_F ≠ 0), so the injection "
-            "−(K(α)Cε)_F grows with α and the dissipation bound gives no α₀")}
-    return {"applies": True, "reason": "the family has (K₁)_F = 0; the P-norm dissipation bound applies"}
+    try:
+        pc = pnorm_constants(problem, observer, P, gamma0=gamma0)
+    except ValueError as exc:
+        msg = str(exc)
+        return {"applies": False, "reason": msg if msg.startswith("not applicable") else
+                f"not applicable: {msg}"}
+    return {"applies": True, "constants": pc.to_dict(), "reason": (
+        "Lemma 1 in ‖·‖_P applies: (i) (K₁)_F = 0, (ii) the rows F of A, B involve only the columns "
+        f"F, PK₁ = νC' (ν = {pc.nu:.6g}) and P M₀ + M₀'P ⪯ −γ₀C'C at both bounds "
+        f"({pc.checks.get('tolerance')}); μ = {pc.mu:.6g}, c = {pc.c:.6g}, injection (K₀)_F = "
+        f"{list(pc.injection)}")}
 
 
 def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: dict[str, Any],

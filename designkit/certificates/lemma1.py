@@ -1,4 +1,4 @@
-"""Lemma 1's bound on the first error component and the threshold α₀ it gives (Section 3.3).
+"""Lemma 1's bound on the output error and the threshold α₀ it gives (Section 3.3).
 
 Along (8) with the paper's gain K' = (α, 2, 0), identity (10) gives ‖ε(t)‖ ≤ ‖ε(0)‖ and the first
 row of the error dynamics is ε̇₁ = −αε₁ + c₁·ε_{2:} (c₁ = 2 for the drone), so
@@ -12,6 +12,14 @@ and, with |ε₁(0)|, ‖ε(0)‖ ≤ ψ,
 
 The map α ↦ sup_{t>τ} b_α(t) is strictly decreasing, so the Section 3.3 condition
 k₁Gψ·sup_{t>τ} b_α(t)/ψ ≤ m holds exactly for α > α₀ (:func:`alpha_threshold`).
+
+**Lemma 1 in a P-norm.**  For a family K(α) = K₀ + αK₁ with PK₁ = νC' (ν > 0, one output) the
+output error e = Cε obeys ė = −ανWe + CM₀(u)ε with W = CP⁻¹C' and M₀ = A + uB − K₀C, and
+w = |e|_{W⁻¹} ≤ ‖ε‖_P ≤ ψ obeys ẇ ≤ −αμw + cψ with μ = νλ_min(W)
+(:func:`designkit.certificates.semiglobal.pnorm_constants`): the same bound with the rate α
+replaced by αμ, w(t)/ψ ≤ ``lemma1_bound(αμ, τ, c)``.  The threshold of the rescaled chain,
+a₀ = :func:`alpha_threshold`, is a threshold on αμ, so α₀ = a₀/μ (:func:`lemma1_bound_iv`
+encloses the bound at αμ with ``rate_factor`` = μ).  For the paper's family μ = 1.
 
 This module is the bottom of the semi-global chain: it needs no certificate, no cell and no
 simulator, so the strict-W search (:mod:`designkit.certificates.strict_search`), the Theorem 2
@@ -61,8 +69,12 @@ def lemma1_bound(alpha: float, tau: float, c1: float = 2.0) -> float:
     return math.exp(-alpha * tau) * (1 - c1 / alpha) + c1 / alpha
 
 
-def lemma1_bound_iv(alpha: float, tau: float, c1: float) -> Any:
-    """:func:`lemma1_bound` in ``mpmath.iv`` interval arithmetic (an enclosure of the exact value).
+def lemma1_bound_iv(alpha: float, tau: float, c1: float, rate_factor: float = 1.0) -> Any:
+    """:func:`lemma1_bound` at the rate αμ in ``mpmath.iv`` interval arithmetic (an enclosure).
+
+    With ``rate_factor`` μ ≠ 1 the rate a = αμ is itself an interval (the product is enclosed);
+    where it straddles c₁ both branches are enclosed and their hull returned (each branch is an
+    upper bound of the supremum on its side, and the supremum is continuous in a).
 
     Parameters
     ----------
@@ -71,17 +83,28 @@ def lemma1_bound_iv(alpha: float, tau: float, c1: float) -> Any:
     tau : float
         τ ≥ 0.
     c1 : float
-        The constant c₁ of Lemma 1.
+        The constant c₁ of Lemma 1 (c of the P-norm chain).
+    rate_factor : float, optional
+        μ > 0 of the P-norm chain (the rate of Lemma 1 is αμ); 1 for the paper's family.
 
     Returns
     -------
     mpmath.iv.mpf
-        An interval containing sup_{t>τ} b_α(t)/ψ (exp enclosed by mpmath's interval exp).
+        An interval containing sup_{t>τ} b_{αμ}(t)/ψ (exp enclosed by mpmath's interval exp).
     """
-    a = iv.mpf(alpha)
-    if alpha <= c1:
-        return iv.mpf(c1) / a
-    return iv.exp(-a * iv.mpf(tau)) * (1 - iv.mpf(c1) / a) + iv.mpf(c1) / a
+    if rate_factor == 1.0:
+        a = iv.mpf(alpha)
+        if alpha <= c1:
+            return iv.mpf(c1) / a
+        return iv.exp(-a * iv.mpf(tau)) * (1 - iv.mpf(c1) / a) + iv.mpf(c1) / a
+    a = iv.mpf(alpha) * iv.mpf(rate_factor)
+    low = iv.mpf(c1) / a
+    high = iv.exp(-a * iv.mpf(tau)) * (1 - iv.mpf(c1) / a) + iv.mpf(c1) / a
+    if a.b <= c1:
+        return low
+    if a.a > c1:
+        return high
+    return iv.mpf([min(low.a, high.a), max(low.b, high.b)])
 
 
 def alpha_threshold(*, m: float, G: float, psi: float, tau: float, k1: float = 2.0, c1: float = 2.0
