@@ -235,7 +235,7 @@ def test_rotor_is_not_applicable_K1_F():
     fam = ConstantGainObserver(r.system, [[0.0], [2.0]], r.system.C.T, name="K₁ = C'")
     app = theorem2_applicability(r, fam)
     assert not app["applies"]
-    assert "(i) fails" in app["reason"] and "(K₁)_F" in app["reason"] and "all the coordinates" in app["reason"]
+    assert "(i) fails — (K₁)_F ≠ 0" in app["reason"] and "all the coordinates" in app["reason"]
     fixed = ConstantGainObserver.fixed(r.system, [[0.0], [2.0]])
     app = theorem2_applicability(r, fixed, np.eye(2))
     assert not app["applies"] and "(K₁)_F ≠ 0" in app["reason"] and app["family_possible"] is False

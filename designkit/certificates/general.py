@@ -1,9 +1,14 @@
 """The verdict on a design for any problem: a designed observer gain, a law and its region.
 
-For a problem other than the paper's drone the observer is a fixed gain K found by LMI
-(:func:`designkit.observers.design_observer`) and there is no α to raise, so Theorem 2's
-semi-global α₀ does not apply (:func:`theorem2_applicability` says why).  What is certified
-instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certified`` is true when
+For a problem other than the paper's drone the observer is designed by LMI
+(:func:`designkit.observers.design_observer`).  When the design has a gain family
+K(α) = K₀ + αK₁ to which Theorem 2 applies — (i) (K₁)_F = 0, (ii) the rows F of A, B involve only
+the columns F, PK₁ = νC' and P M₀(u) + M₀(u)'P ⪯ −γ₀C'C at both bounds
+(:func:`theorem2_applicability`, :func:`designkit.certificates.semiglobal.pnorm_constants`) — the
+report's observer is its member K(α) and Theorem 2's α₀ is computed with Lemma 1 in ‖·‖_P: the
+design is then certified semi-globally (point 4 below) when α > α₀.  A fixed gain has no α to
+raise and Theorem 2 does not apply (the reason says why); what is certified is local.
+:data:`CERTIFIED_MEANS` states it exactly: ``design.certified`` is true when
 
 1. **observer** — the gain's record re-checks outside the solver (:func:`recheck_observer_record`,
    from the numbers alone): P ≻ 0, γ ≥ 0 and P(A + uB − KC) + (·)'P + γC'C ⪯ 0 at u = u_min and
@@ -20,9 +25,14 @@ instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certif
    eigenvalue in Re < 0), or in the centre case asymptotically through the center manifold
    {ε = 0}, which then rests on 2.
 
-The certified region is the law's: solutions of (9) from it converge; for the coupled loop (7)
-with ẑ(0) ≠ z(0) the certificate is local (a neighbourhood of (z*, z*) whose size is not
-computed), and the report's simulations from the law's region with ẑ(0) ≠ z(0) illustrate it.
+4. **semi-global (a family only)** — the P-norm Lemma 1 chain of Section 3.3 for
+   B = {Π(ẑ(0)) ∈ D_k, ‖ẑ(0) − z(0)‖_P ≤ ψ} verifies (m, G re-proved by cells; μ, c, the injection,
+   R, τ recomputed; the α₀ inequality in interval arithmetic) and the report's α > α₀.
+
+Without a family the certified region is the law's: solutions of (9) from it converge; for the
+coupled loop (7) with ẑ(0) ≠ z(0) the certificate is local (a neighbourhood of (z*, z*) whose size
+is not computed), and the report's simulations from the law's region with ẑ(0) ≠ z(0) illustrate
+it.  With a family and α > α₀ every solution of (7) from B is bounded and converges to the target.
 """
 
 from __future__ import annotations
@@ -56,8 +66,16 @@ CERTIFIED_MEANS = (
     "region {δz'Pδz ≤ c} with V̇ < 0, or the drone-like half-plane certificate); (3) the coupled "
     "loop (7) is locally stable at (z*, ẑ = z*) by its Jacobian — exponentially when every "
     "eigenvalue has Re < 0, or, in the centre case, asymptotically through the center manifold "
-    "{ε = 0}, resting on (2). Theorem 2's semi-global α₀ needs a gain family K(α); a fixed designed "
-    "gain has none, so the coupled loop's guarantee is local and the region certified is the law's.")
+    "{ε = 0}, resting on (2). When the observer design has a gain family K(α) = K₀ + αK₁ to which "
+    "Theorem 2 applies ((i) (K₁)_F = 0, (ii) the rows F of A, B involve only the columns F, "
+    "PK₁ = νC', P(A + uB − K₀C) + (·)'P ⪯ −γ₀C'C at both bounds), the observer is its member "
+    "K(α) at the report's α, the K and P of (1) are K(α) and the family's P with γ = γ₀ + 2αν, and "
+    "design.certified additionally needs (4) the semi-global guarantee for B = {Π(ẑ(0)) ∈ D_k, "
+    "‖ẑ(0) − z(0)‖_P ≤ ψ}: Section 3.3's chain with Lemma 1 in ‖·‖_P verified (m, G re-proved by "
+    "interval cells; μ, c, the injection, R, τ recomputed; the α₀ inequality in interval "
+    "arithmetic) and α > α₀ — then every solution of (7) from B is bounded and converges to the "
+    "target (rerun with --alpha > α₀ otherwise). A fixed designed gain has no α: the coupled "
+    "loop's guarantee is then local and the region certified is the law's.")
 
 _TOL = 1e-7
 
@@ -277,7 +295,7 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
 
 def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: dict[str, Any],
                            local: dict[str, Any], claims: list[dict[str, Any]],
-                           theorem2: dict[str, Any]) -> dict[str, Any]:
+                           theorem2: dict[str, Any], alpha: float | None = None) -> dict[str, Any]:
     """``certificate.json``'s ``design`` for a problem other than the drone (:data:`CERTIFIED_MEANS`).
 
     Parameters
@@ -296,12 +314,15 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
     claims : list of dict
         ``{"id", "status"}`` of the claims the verdict rests on.
     theorem2 : dict
-        :func:`theorem2_applicability`.
+        :func:`theorem2_applicability`, and for a family the semiglobal section's result:
+        ``alpha_0``, ``alpha_above_alpha_0``, ``verified``, ``guarantee``, ``message``.
+    alpha : float or None, optional
+        The report's α (a family's), None for a fixed gain.
 
     Returns
     -------
     dict
-        ``observer``, ``law``, ``alpha`` (None), ``certified``, ``claims``, ``ingredients``,
+        ``observer``, ``law``, ``alpha``, ``certified``, ``claims``, ``ingredients``,
         ``certified_means``, ``theorem2``, ``message``.
     """
     ing = {
@@ -310,6 +331,18 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
         "law_certificate": {"ok": bool(law.get("verified")), "detail": law.get("message") or ""},
         "coupled_local_stability": {"ok": bool(local.get("ok")), "detail": local.get("message") or ""},
     }
+    family = bool(theorem2.get("applies")) and alpha is not None
+    if family:  # (4): the semi-global guarantee of Theorem 2 with Lemma 1 in ‖·‖_P
+        a0 = theorem2.get("alpha_0")
+        ok4 = bool(theorem2.get("verified") and theorem2.get("alpha_above_alpha_0"))
+        if ok4:
+            det = f"α = {alpha:g} > α₀ = {a0:.6g}"
+        elif theorem2.get("verified") and isinstance(a0, float):
+            det = theorem2.get("message") or (f"α = {alpha:g} ≤ α₀ = {a0:.6g}: rerun with "
+                                             "--alpha > α₀")
+        else:
+            det = theorem2.get("message") or "the P-norm α₀ chain was not computed or does not verify"
+        ing["semiglobal_alpha0"] = {"ok": ok4, "detail": det}
     claims_ok = bool(claims) and all(c.get("status") == "PASS" for c in claims)
     certified = bool(all(x["ok"] for x in ing.values()) and claims_ok)
     if certified:
@@ -321,6 +354,9 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
                f"[{problem.system.u_min:g}, {problem.system.u_max:g}] and decays at u* (rate "
                f"{_fmt(observer.get('decay_rate'))}); the law's certificate holds; the coupled loop is "
                f"{how}")
+        if family:
+            msg += (f"; semi-globally (Theorem 2, Lemma 1 in ‖·‖_P): α = {alpha:g} > α₀ = "
+                    f"{theorem2.get('alpha_0'):.6g}, " + str(theorem2.get("guarantee") or ""))
     else:
         bad = [k for k, x in ing.items() if not x["ok"]]
         if not claims_ok:
@@ -329,7 +365,7 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
         first = next((ing[k]["detail"] for k in ing if not ing[k]["ok"] and ing[k]["detail"]), "")
         msg = f"not certified for {problem.name}: {', '.join(bad)} do not hold" + (
             f" ({first})" if first else "")
-    return {"kind": "designed", "observer": observer, "law": law, "alpha": None,
+    return {"kind": "designed", "observer": observer, "law": law, "alpha": alpha,
             "certified": certified, "claims": claims, "ingredients": ing,
             "certified_means": CERTIFIED_MEANS, "theorem2": theorem2, "message": msg}
 

@@ -56,13 +56,14 @@ is convex, so its maximum over the interval is at an end point).  Hence
 Lemma 1 with α → αμ and c₁ → c.  The injection: |((K₀)_F)ᵢ e| ≤ |(K₀)_{F,i}| W^{1/2} w, so
 
 * R ≥ sup ‖(|f₁| + |k₁|ψ, |f₂| + |k₂|ψ)‖ over D_{k+1}, kᵢ = |(K₀)_{F,i}| W^{1/2};
-* V̇ ≤ −m + G_eff k_eff w on the annulus, with k_eff = |k₁|, G_eff = sup |∂V/∂x̃| = G when the
-  injection is along x̃ only (k₂ = 0, as in (8)), and otherwise k_eff = ‖k‖, G_eff = sup |∇V|
-  (the cell certificate's ``grad_sup``);
-* α₀ = a₀/μ with a₀ the threshold of the rescaled chain, k_eff G_eff ψ·lemma1_bound(a, τ, c) ≤ m
+* V̇ ≤ −m + (|∂V/∂x̃| k₁ + |∂V/∂ỹ| k₂) w ≤ −m + G k_eff w on the annulus, with G = sup |∂V/∂x̃|
+  and k_eff = k₁ + k₂·(sup |∇V|)/G (sup |∂V/∂ỹ| ≤ sup |∇V|, the cell certificate's ``grad_sup``):
+  k_eff = k₁ when the injection is along x̃ only (k₂ = 0, as in (8)), and a solver's round-off in
+  k₂ costs only its size;
+* α₀ = a₀/μ with a₀ the threshold of the rescaled chain, k_eff G ψ·lemma1_bound(a, τ, c) ≤ m
   for a > a₀ (:func:`alpha_threshold` with k₁ → k_eff, c₁ → c).
 
-Drone check: P = I, W = 1, μ = 1, c = 2, (K₀)_F = (2, 0): k_eff = 2, G_eff = G — the chain above
+Drone check: P = I, W = 1, μ = 1, c = 2, (K₀)_F = (2, 0): k_eff = 2 — the chain above
 exactly.  The guarantee then holds with ‖ẑ(0) − z(0)‖_P ≤ ψ and ‖ε(t)‖_P ≤ ψ; the convergence step
 needs (C, A + u*B) observable (output injection does not change observability, so for every α).
 
@@ -172,8 +173,12 @@ def error_structure(problem: Problem, observer: ConstantGainObserver | None = No
 # Lemma 1 in the P-norm: the constants of a designed family (module docstring)
 # ---------------------------------------------------------------------------------------------
 
-#: numerical tolerance of the P-norm checks when the data are not simple rationals:
-#: λ_max(P M₀ + M₀'P + γ₀C'C) ≤ PNORM_TOL·max(1, ‖P‖), ‖PK₁ − νC'‖ ≤ PNORM_TOL·max(1, ‖PK₁‖)
+#: numerical tolerances of the P-norm checks when the data are not simple rationals (an LMI
+#: solver's P, K₀): λ_max(P M₀ + M₀'P + γ₀C'C) ≤ LMI_TOL·max(1, ‖P‖) — the tolerance with which
+#: every designed observer record is re-checked (:func:`designkit.certificates.general.
+#: recheck_observer_record`) — and ‖PK₁ − νC'‖ ≤ PNORM_TOL·max(1, ‖PK₁‖) (K₁ = P⁻¹C' is computed
+#: by a linear solve, so its residual is round-off)
+LMI_TOL = 1e-7
 PNORM_TOL = 1e-9
 #: largest denominator for which a float is read as the rational it equals (exact checks)
 _MAX_DEN = 10**6
@@ -220,20 +225,33 @@ class PNormConstants:
 
     @property
     def along_x(self) -> bool:
-        """Whether the injection is along x̃ only ((K₀)_{F,2} = 0, as in (8)): then G_eff = G."""
+        """Whether the injection is along x̃ only ((K₀)_{F,2} = 0, as in (8)): then k_eff = k₁."""
         return self.injection[1] == 0.0
 
-    @property
-    def k_eff(self) -> float:
-        """k_eff: |k₁| along x̃ only, else ‖k‖ (module docstring)."""
-        return abs(self.k[0]) if self.along_x else math.hypot(self.k[0], self.k[1])
+    def k_eff(self, G: float, grad_sup: float) -> float:
+        """k_eff = k₁ + k₂·grad_sup/G, moved up 1e−12 relative (k₁ exactly along x̃ only).
+
+        Parameters
+        ----------
+        G : float
+            sup |∂V/∂x̃| on the annulus.
+        grad_sup : float
+            sup |∇V| on the annulus.
+
+        Returns
+        -------
+        float
+            k_eff, so that k_eff·G ≥ k₁G + k₂·grad_sup.
+        """
+        if self.along_x:
+            return abs(self.k[0])
+        return (abs(self.k[0]) + abs(self.k[1]) * grad_sup / G) * (1 + 1e-12)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready constants and checks."""
         return {"P": self.P.tolist(), "nu": self.nu, "W": self.W, "mu": self.mu, "c": self.c,
                 "c_at_bounds": list(self.c_at), "injection": list(self.injection), "k": list(self.k),
-                "k_eff": self.k_eff, "gradient_bound": "G = sup |∂V/∂x̃|" if self.along_x else
-                "sup |∇V| (grad_sup)", "gamma0": self.gamma0, "checks": self.checks}
+                "gamma0": self.gamma0, "checks": self.checks}
 
 
 def _simple_rational(v: float) -> sp.Rational | None:
@@ -275,7 +293,7 @@ def pnorm_constants(problem: Problem, observer: ConstantGainObserver | None = No
     (the drone's and the rescaled drone's data), PK₁ = νC', the cancellation
     P M_α + M_α'P + (γ₀ + 2αν)C'C = P M₀ + M₀'P + γ₀C'C (α a symbol) and the semidefiniteness
     (every principal minor) are checked exactly in sympy; otherwise numerically with
-    :data:`PNORM_TOL` (stated in ``checks``).
+    :data:`LMI_TOL` and :data:`PNORM_TOL` (stated in ``checks``).
 
     Parameters
     ----------
@@ -326,8 +344,8 @@ def pnorm_constants(problem: Problem, observer: ConstantGainObserver | None = No
                          f"coordinates are {tuple(F)}")
     if np.any(obs.K1[F, :] != 0.0):
         raise ValueError(
-            f"not applicable to {name!r}: (i) fails — (K₁)_F = {obs.K1[F, 0].tolist()} ≠ 0, so the "
-            "injection −(K(α)Cε)_F into the feedback coordinates grows with α"
+            f"not applicable to {name!r}: (i) fails — (K₁)_F ≠ 0 ((K₁)_F = {obs.K1[F, 0].tolist()}), so "
+            "the injection −(K(α)Cε)_F into the feedback coordinates grows with α"
             + (" (the feedback coordinates are all the coordinates)" if not Fc else ""))
     for nm, M in (("A", s.A), ("B", s.B)):
         leak = M[np.ix_(F, Fc)] if Fc else np.zeros((2, 0))
@@ -402,7 +420,7 @@ def pnorm_constants(problem: Problem, observer: ConstantGainObserver | None = No
             M0 = A + u * B - K0 @ C
             S = Pm @ M0 + M0.T @ Pm + g0 * Ct @ C
             worst.append(float(np.max(np.linalg.eigvalsh(0.5 * (S + S.T)))))
-        tol = PNORM_TOL * scaleP
+        tol = LMI_TOL * scaleP
         if not max(worst) <= tol:
             raise ValueError(f"not applicable to {name!r}: P M₀(u) + M₀(u)'P + γ₀C'C ⪯ 0 fails at an input "
                              f"bound (λ_max = {max(worst):.3g} > {tol:.1g}): ‖ε‖_P is not non-increasing")
@@ -485,7 +503,7 @@ class SemiGlobalCertificate:
     m : float
         inf −L_f V.
     G : float
-        G_eff: sup |∂V/∂x̃| (injection along x̃ only, as in (8)) or sup |∇V| (both components).
+        sup |∂V/∂x̃|.
     k1 : float
         Injection gain k_eff (the paper's k₁ = 2; module docstring).
     c1 : float
@@ -575,8 +593,8 @@ class SemiGlobalCertificate:
             family and P (:func:`pnorm_constants`; for the paper's default k₁ = 2, c₁ = 2, μ = 1
             come out of the drone's matrices, they are not assumed) and compared;
         (a) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells),
-            and the chain's m ≤ its certified m, G ≥ its certified G (sup |∇V| when the injection
-            has two components);
+            and the chain's m ≤ its certified m, G ≥ its certified G, and k₁G ≥ k₁'G + k₂'·sup |∇V|
+            for the recomputed injection (k₁', k₂') (interval arithmetic);
         (b) R on the 32 cells of D_{k+1} with the largest numpy bound and 32 random ones,
             re-evaluated with ``mpmath.iv`` (all cells with ``full=True``), must not exceed R;
         (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_{αμ}(t)/ψ ≤ m at α = α₀ re-evaluated in
@@ -600,18 +618,27 @@ class SemiGlobalCertificate:
         try:
             from mpmath import iv, mpf
 
+            iv.prec = 53
             # the chain's own m, G, k₁, c₁, μ are not believed: m, G must be what the Lyapunov
             # certificate proves, k₁, c₁, μ and the injection are recomputed from the problem
             pc = pnorm_constants(self.problem, self.observer, self.P, gamma0=self.gamma0)
-            for nm, mine, theirs in (("k₁", self.k1, pc.k_eff), ("c₁", self.c1, pc.c),
+            for nm, mine, theirs in (("c₁", self.c1, pc.c),
                                      ("μ", self.mu, pc.mu), ("injection x̃", self.injection[0],
                                                               pc.injection[0]),
                                      ("injection ỹ", self.injection[1], pc.injection[1])):
                 if not math.isclose(mine, theirs, rel_tol=1e-12, abs_tol=1e-15):
                     return Verdict(False, -1.0, method,
                                    f"{nm} = {mine}, but the problem and the family give {nm} = {theirs}")
-            lm = self.lyapunov.m
-            lg = self.lyapunov.G if pc.along_x else self.lyapunov.grad_sup
+            lm, lg = self.lyapunov.m, self.lyapunov.G
+            if pc.along_x:
+                if not math.isclose(self.k1, pc.k[0], rel_tol=1e-12, abs_tol=1e-15):
+                    return Verdict(False, -1.0, method, f"k₁ = {self.k1}, but the problem and the "
+                                                        f"family give k₁ = {pc.k[0]}")
+            else:
+                need = (iv.mpf(pc.k[0]) * iv.mpf(lg) + iv.mpf(pc.k[1]) * iv.mpf(self.lyapunov.grad_sup))
+                if not mpf((iv.mpf(self.k1) * iv.mpf(self.G)).a) >= mpf(need.b):
+                    return Verdict(False, -1.0, method, f"k_eff·G = {self.k1 * self.G} is below the "
+                                                        "injection's k₁G + k₂ sup|∇V|")
             if not (math.isfinite(self.m) and self.m <= lm * (1 + 1e-12)):
                 return Verdict(False, -1.0, method,
                                f"m = {self.m} exceeds the Lyapunov certificate's m = {lm}")
@@ -839,7 +866,6 @@ def semiglobal_certificate(
     if default and ff.inj[1] != 0:
         raise ValueError(f"problem {problem.name!r}: the injection (K)_idx = {ff.inj} has a second "
                          "component; the bound is implemented for injection along x̃ as in (8)")
-    k1 = pc.k_eff
     c1 = float(pc.c)
     mu = float(pc.mu)
     if default:
@@ -876,7 +902,8 @@ def semiglobal_certificate(
         "injection": pc.injection, "gamma0": pc.gamma0, "pnorm": pc.to_dict()}
     if default:
         extra = {"injection": pc.injection}
-    G_eff = cert.G if pc.along_x else cert.grad_sup
+    G_eff = cert.G
+    k1 = pc.k_eff(cert.G, cert.grad_sup) if (pc.along_x or cert.G > 0) else math.inf
 
     def _fail(msg: str) -> SemiGlobalCertificate:
         return SemiGlobalCertificate(
@@ -923,9 +950,8 @@ def semiglobal_certificate(
             "interval cells covering D_{k+1} (numpy outward rounding), |f₁| + k₁ψ and |f₂| + k₂ψ "
             f"enclosed per cell with k = |(K₀)_F| W^(1/2) = {list(pc.k)}, u by law.interval")
         if not pc.along_x:
-            ingredients["G"] = {"value": G_eff, "method": cert.method, "tolerance":
-                                "upper bound: sup |∇V| on the annulus (the injection has two "
-                                "components)"}
+            ingredients["k_eff"] = {"value": k1, "method": "k₁ + k₂·sup|∇V|/G, moved up 1e-12 relative (the "
+                                    "injection has two components)", "tolerance": "upper bound"}
         ingredients["alpha_0"]["method"] = (
             "α₀ = a₀/μ, a₀ the Brent root of k_eff G ψ sup_{t>τ} b_a(t)/ψ = m with c (closed form "
             "when m ≥ k_eff G ψ), moved up 1e-9 relative")

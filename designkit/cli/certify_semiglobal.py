@@ -46,9 +46,13 @@ def semiglobal(
     Two proofs: the dissipation bound (identity (10) + band crossing, ``alpha_0``, with its own
     W, ``levels`` and ``guarantee``) and the paper's Lemma 1 chain (``alpha_0_paper``; R, τ, m, G,
     dist are its ingredients).  Exit 1 unless both certificates verify.  For a problem other than
-    the drone the observer is a designed fixed gain and α₀ does not apply: the reason is printed
-    (JSON: status "not applicable", message, verified false, law, law_source) and the exit status
-    is 1.
+    the drone the observer is designed by LMI: when the design has a gain family
+    K(α) = K₀ + αK₁ to which Theorem 2 applies, α₀ is Lemma 1's chain in the family's P-norm
+    (ψ ≥ ‖ẑ(0) − z(0)‖_P; JSON: the keys above with ``alpha_0`` = ``alpha_0_paper`` the P-norm
+    chain's, ``pnorm`` (μ, c, the injection, P, checks), ``family`` (K₀, K₁, γ₀, alpha_default),
+    ``dissipation`` null: the dissipation bound is the drone's identity (10)); otherwise the reason
+    is printed (JSON: status "not applicable", message, verified false, law, law_source) and the
+    exit status is 1.
 
     JSON keys: alpha_0, alpha_0_paper, psi, level, levels, m, G, R, dist, tau, V, guarantee,
     ingredients (method and tolerance of each number), status, message, law, law_source, verified,
@@ -70,8 +74,17 @@ def semiglobal(
         prob, lw, src = resolve_inputs(problem, law)
         if prob.name != "drone":
             d = observers.design_observer(prob)
-            obs = None if d.K is None else observers.ConstantGainObserver.fixed(prob.system, d.K)
-            app_ = general.theorem2_applicability(prob, obs, d.P)
+            fam = d.family if d.status == "certified" else None
+            if fam is not None:
+                fobs = d.family_observer(prob.system)
+                app_ = general.theorem2_applicability(prob, fobs, fam["P"], gamma0=float(fam["gamma0"]))
+                if app_["applies"]:
+                    _family_chain(prob, lw, src, fobs, fam, psi=psi, level=level, outer_level=outer_level,
+                                  outer_ratio=outer_ratio, quick=quick, json_out=json_out)
+                    return
+            else:
+                obs = None if d.K is None else observers.ConstantGainObserver.fixed(prob.system, d.K)
+                app_ = general.theorem2_applicability(prob, obs, d.P, family_reason=d.family_reason)
             if json_out:
                 print_json({"status": "not applicable", "message": app_["reason"], "verified": False,
                             "law": lw.name, "law_source": src})
@@ -133,6 +146,49 @@ def semiglobal(
         console.print(f"verified: {'[green]yes' if ok else '[red]no'}[/] — dissipation: "
                       f"{vd.message}; paper's chain: {v.message}")
         console.print(dc.guarantee if dc.status == "ok" else f"[red]{dc.status}[/]: {dc.message}")
+    if not ok:
+        raise typer.Exit(code=1)
+
+
+def _family_chain(prob: Any, lw: Any, src: str, fobs: Any, fam: dict[str, Any], *, psi: float,
+                  level: float, outer_level: float | None, outer_ratio: float | None, quick: bool,
+                  json_out: bool) -> None:
+    """The P-norm Lemma 1 chain for a designed family; prints it, exit 1 unless it verifies."""
+    from designkit.certificates import semiglobal  # lazy, as in semiglobal()
+
+    with console.status("certifying the strict Lyapunov function by interval cells",
+                        spinner="dots") if not json_out else nullcontext():
+        sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
+                                               outer_ratio=outer_ratio, quick=quick, observer=fobs,
+                                               P=fam["P"], gamma0=float(fam["gamma0"]))
+        v = sg.verify()
+    d = sg.to_dict(v)
+    ok = sg.status == "ok" and v.verified
+    out = {"alpha_0": sg.alpha_0, "alpha_0_paper": sg.alpha_0, "R": sg.R, "tau": sg.tau, "m": sg.m,
+           "G": sg.G, "levels": list(sg.levels), "psi": sg.psi, "verified": bool(ok), "level": level,
+           "dist": sg.dist, "status": sg.status, "message": sg.message, "law": lw.name,
+           "law_source": src, "V": d["V"], "guarantee": sg.guarantee, "ingredients": sg.ingredients,
+           "verification": v.to_dict(), "pnorm": d.get("pnorm"),
+           "family": {"K0": fobs.K0.tolist(), "K1": fobs.K1.tolist(), "gamma0": float(fam["gamma0"]),
+                      "alpha_default": float(fam["alpha_default"])},
+           "paper": {"alpha_0": sg.alpha_0, "levels": list(sg.levels), "V": d["V"],
+                     "guarantee": sg.guarantee, "verified": v.verified, "verification": v.to_dict()},
+           "dissipation": None, "improvement": None}
+    if json_out:
+        print_json(out)
+    else:
+        t = Table(title=f"Theorem 2, Section 3.3 in ‖·‖_P — {prob.name}, {lw.name}")
+        t.add_column("quantity")
+        t.add_column("value")
+        for k in ("m", "G", "R", "dist", "tau"):
+            t.add_row(k, f"{getattr(sg, k):.6g}")
+        t.add_row("mu", f"{sg.mu:.6g}")
+        t.add_row("c", f"{sg.c1:.6g}")
+        t.add_row("k_eff", f"{sg.k1:.6g}")
+        t.add_row("alpha_0", f"{sg.alpha_0:.6g}")
+        console.print(t)
+        console.print(f"verified: {'[green]yes' if ok else '[red]no'}[/] — {v.message}")
+        console.print(sg.guarantee if sg.status == "ok" else f"[red]{sg.status}[/]: {sg.message}")
     if not ok:
         raise typer.Exit(code=1)
 

@@ -32,8 +32,9 @@ def report(
                       "path of a law JSON file.")] = "recommended",
     alpha: Annotated[float | None, typer.Option(
         "--alpha", help="The drone's observer gain α > 0 of K = (αI + A')C' (default: the observer "
-                        "section's recommendation, the maximizer of the decay rate at u_max); "
-                        "another problem's observer is designed by LMI, a fixed gain without α.")] = None,
+                        "section's recommendation, the maximizer of the decay rate at u_max); for "
+                        "another problem α tunes the gain family K(α) = K₀ + αK₁ designed by LMI "
+                        "(default its alpha_default) — a design with a fixed gain has no α.")] = None,
     out: Annotated[Path, typer.Option("--out", help="Output directory.")] = Path("report"),
     quick: Annotated[bool, typer.Option("--quick", help="Smaller grids and samples in every stage.")] = False,
     cache: Annotated[Path | None, typer.Option(
@@ -132,6 +133,10 @@ def report(
     else:
         console.print(f"α = {res.alpha.value:g} ({res.alpha.source})")
     design = res.certificate.get("design") or {}
+    t2 = design.get("theorem2") if design.get("kind") == "designed" else None
+    if isinstance(t2, dict) and isinstance(t2.get("alpha_0"), float):
+        console.print(f"α₀ = {t2['alpha_0']:.6g} (Theorem 2, Lemma 1 in ‖·‖_P, ψ = {t2.get('psi')}): "
+                      + ("α > α₀" if t2.get("alpha_above_alpha_0") else "α ≤ α₀ — rerun with --alpha > α₀"))
     if res.design_certified:
         console.print(f"[bold green]DESIGN CERTIFIED[/]: {design.get('message', '')}")
     else:

@@ -41,6 +41,7 @@ import designkit
 import proofs
 from designkit.certificates.general import (
     general_design_verdict,
+    recheck_observer_record,
     theorem2_applicability,
     with_region_certificate,
 )
@@ -81,6 +82,14 @@ __all__ = ["RenderedSection", "ReportResult", "ProgressHooks", "build_report", "
 
 CLAIMS_KEY = "claims"
 SCHEMA_VERSION = 1
+
+
+class _AnyFamily:
+    """A stand-in design with a family: lets a bad --alpha (≤ 0, NaN) fail before the designs run."""
+
+    status = "certified"
+    family = {"alpha_default": 1.0}
+    family_reason = ""
 
 
 @dataclass
@@ -362,6 +371,9 @@ def designed_design_block(ctx: ReportContext, sections: list[Any],
                              "message": "no observer design"})
     if obs_sec is not None and obs_sec.status != "ok":
         record["verified"] = bool(record.get("verified")) and record.get("status") != "certified"
+    fam = None if ctx.family is None or ctx.observer_design is None else ctx.observer_design.family
+    if fam is not None and ctx.alpha is not None and record.get("status") == "certified":
+        record = _family_record(ctx, fam, record)
     ly = by_key.get("lyapunov")
     ldata = (ly.data or {}) if ly is not None else {}
     law = ctx.law
@@ -379,11 +391,49 @@ def designed_design_block(ctx: ReportContext, sections: list[Any],
              "message": (lo.get("message") or (loc.message if loc is not None else "")) or ""}
     if loc is not None and loc.status != "ok":
         local["message"] = loc.message or local["message"]
+    sg = by_key.get("semiglobal")
+    t2 = (sg.data or {}).get("theorem2") if sg is not None else None
+    if not (isinstance(t2, dict) and "applies" in t2):
+        od = ctx.observer_design
+        t2 = (theorem2_applicability(prob, ctx.family, fam["P"], gamma0=float(fam["gamma0"]))
+              if fam is not None else
+              theorem2_applicability(prob, ctx.observer, None if od is None else od.P,
+                                     family_reason=None if od is None else od.family_reason))
+    else:
+        t2 = dict(t2)
+        if sg is not None and sg.status != "ok":
+            t2["verified"] = False
     return general_design_verdict(prob, observer=record, law=law_d, local=local,
-                                  claims=_design_claims(merged),
-                                  theorem2=theorem2_applicability(
-                                      prob, ctx.observer,
-                                      None if ctx.observer_design is None else ctx.observer_design.P))
+                                  claims=_design_claims(merged), theorem2=t2, alpha=ctx.alpha)
+
+
+def _family_record(ctx: ReportContext, fam: dict[str, Any], record: dict[str, Any]) -> dict[str, Any]:
+    """The observer record of a family's member K(α), re-checked outside the solver.
+
+    K = K(α) = K₀ + αK₁, P the family's and γ = γ₀ + 2αν (PK₁ = νC'), re-checked by
+    :func:`designkit.certificates.general.recheck_observer_record` from these numbers alone (the
+    LMI at both bounds and on a u grid, A + u*B − K(α)C Hurwitz by numpy and exactly); the fixed
+    gain's record (the design's K) is kept under ``fixed_gain``.
+    """
+    s = ctx.problem.system
+    K = np.asarray(ctx.observer.at(ctx.alpha), float)
+    P = np.asarray(fam["P"], float)
+    PK1 = P @ np.asarray(fam["K1"], float)
+    nu = float((s.C @ PK1)[0, 0] / (s.C @ s.C.T)[0, 0]) if s.p == 1 else 1.0
+    gamma = float(fam["gamma0"]) + 2.0 * float(ctx.alpha) * nu
+    chk = recheck_observer_record(s, ctx.problem.u_target,
+                                  {"status": "certified", "K": K.tolist(), "P": P.tolist(), "gamma": gamma})
+    return {"kind": "family", "status": "certified", "K": K.tolist(), "P": P.tolist(), "gamma": gamma,
+            "decay_rate": chk.get("decay_rate_spectral"), "dual_verified": None,
+            "verified": bool(chk.get("verified")),
+            "message": chk.get("message") or (
+                f"K(α) = K₀ + αK₁ at α = {ctx.alpha:g}: ‖ε‖_P non-increasing on the input range "
+                f"(γ = γ₀ + 2αν = {gamma:.6g}), A + u*B − K(α)C Hurwitz (spectral decay rate "
+                f"{chk.get('decay_rate_spectral', float('nan')):.6g})"),
+            "family": {"K0": np.asarray(fam["K0"]).tolist(), "K1": np.asarray(fam["K1"]).tolist(),
+                       "gamma0": float(fam["gamma0"]), "alpha_default": float(fam["alpha_default"]),
+                       "structure": fam.get("structure")},
+            "recheck": chk, "fixed_gain": record}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -701,7 +751,8 @@ def build_report(
     obs_design: ObserverDesign | None = None
     why_law: str | None = None
     if designed:  # any other problem: the law designed for it and the observer designed by LMI
-        alpha_choice = designed_alpha(prob, alpha)
+        if alpha is not None:  # a bad --alpha fails before the designs run
+            designed_alpha(prob, alpha, _AnyFamily)
         the_law, law_source, why_law = resolve_design_law(law, prob)
     else:
         the_law, law_source = resolve_law(law, prob)
@@ -719,6 +770,8 @@ def build_report(
 
     if designed:
         obs_design = design_observer(prob)
+        # α tunes the design's gain family (default its alpha_default); a fixed gain has none
+        alpha_choice = designed_alpha(prob, alpha, obs_design)
         if the_law is not None:  # the law's region for (9), proved here and re-proved by a section
             the_law = with_region_certificate(prob, the_law)
     timings: dict[str, float] = {"inputs": time.perf_counter() - t0}
@@ -731,7 +784,8 @@ def build_report(
     if obs_design is not None:
         inputs["observer"] = canonical(obs_design.to_dict())
         ctx = ReportContext.designed(prob, the_law, obs_design, quick=bool(quick), cache_dir=cache_dir,
-                                     unavailable={"law": why_law} if why_law else None)
+                                     unavailable={"law": why_law} if why_law else None,
+                                     alpha=alpha_choice.value)
     else:
         ctx = ReportContext.paper(prob, the_law, alpha_choice.value, quick=bool(quick),
                                   cache_dir=cache_dir)
@@ -808,6 +862,11 @@ def build_report(
                and (s.data.get("design") or {}).get("kind") == "switching"), None)
     if sw is not None:  # the switching design is this problem's design (section 'switching')
         design = switching.design_block(sw.data, sw.claims)
+        if alpha_choice.value is None:  # the α line must name the design the report ships
+            alpha_choice = AlphaChoice(None, "not applicable", (
+                "no α: this problem's design is the switching loop of section 'switching' (the "
+                "dissipative observer L(u), certified for every u, and a switching feedback), not a "
+                "gain family K(α)"))
     elif designed:
         design = designed_design_block(ctx, sections, merged)
     else:

@@ -8,9 +8,12 @@ and the α of the report, validated here once; :attr:`ReportContext.loop` is the
 they make.
 
 For the drone the observer is the paper's family K(α) = (αI + A')C' and α > 0 is given.  For any
-other problem the observer is the gain designed by LMI (:func:`designkit.observers.design_observer`),
-a fixed K (:meth:`ConstantGainObserver.fixed`, K₁ = 0) with its design record
-(:class:`~designkit.observers.design.ObserverDesign`), and α is None (no family to tune).  A step of
+other problem the observer comes from the design by LMI (:func:`designkit.observers.design_observer`,
+its record :class:`~designkit.observers.design.ObserverDesign`): when the design has a gain family
+K(α) = K₀ + αK₁ (``design.family``) the context carries it as :attr:`ReportContext.family` and the
+observer every stage uses is its member at the report's α, K(α) as a fixed gain (so that a stage
+reading ``observer.at(·)`` gets K(α)); otherwise the observer is the designed fixed K
+(:meth:`ConstantGainObserver.fixed`, K₁ = 0) and α is None (no family to tune).  A step of
 the design that has no solution (no stabilizing law was found, no observer exists) leaves its
 input None and says why in :attr:`ReportContext.unavailable`; the stages that need it are then
 reported as not built, with that reason (:func:`designkit.report.stages.run_stage`).
@@ -22,6 +25,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from designkit.feedback.law import FeedbackLaw
 from designkit.observers.constant_gain import ClosedLoop, ConstantGainObserver, validate_alpha
@@ -64,13 +69,18 @@ class ReportContext:
     sweep_store : Path or None, optional
         The report's ``--sweep`` store (its (α, ψ) picture goes into the semiglobal section,
         :mod:`designkit.report.sections.sweep_picture`), or None.
+    family : ConstantGainObserver or None, optional
+        The designed gain family K(α) = K₀ + αK₁ (``design.family_observer``) whose member at
+        ``alpha`` is ``observer``; None for the paper's family (it is ``observer`` itself) and for a
+        fixed gain.
 
     Raises
     ------
     ValueError
         If an argument has the wrong type, α is not positive and finite (or None for a gain that
         depends on α), the observer observes another system than the problem's, the law's u_max
-        differs from the problem's, or an input is None without a reason in ``unavailable``.
+        differs from the problem's, an input is None without a reason in ``unavailable``, or
+        ``family`` is given without α or its member K(α) is not ``observer``'s gain.
     """
 
     problem: Problem
@@ -82,6 +92,7 @@ class ReportContext:
     observer_design: ObserverDesign | None = None
     unavailable: dict[str, str] = field(default_factory=dict)
     sweep_store: Path | None = None
+    family: ConstantGainObserver | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.problem, Problem):
@@ -115,6 +126,14 @@ class ReportContext:
                 raise ValueError("alpha is required for an observer family K(α) = K₀ + αK₁ with K₁ ≠ 0")
         else:
             object.__setattr__(self, "alpha", validate_alpha(self.alpha))
+        if self.family is not None:
+            if (not isinstance(self.family, ConstantGainObserver)
+                    or self.family.system is not self.problem.system):
+                raise ValueError("family must be a ConstantGainObserver of the problem's system")
+            if self.alpha is None or self.observer is None:
+                raise ValueError("a gain family needs α and its member K(α) as the observer")
+            if not np.array_equal(self.family.at(self.alpha), self.observer.at(self.alpha)):
+                raise ValueError("observer: its gain is not the family's member K(α) at the report's α")
         object.__setattr__(self, "quick", bool(self.quick))
         if self.cache_dir is not None:
             object.__setattr__(self, "cache_dir", Path(self.cache_dir))
@@ -159,8 +178,9 @@ class ReportContext:
     @classmethod
     def designed(cls, problem: Problem, law: FeedbackLaw | None, design: ObserverDesign, *,
                  quick: bool = False, cache_dir: Path | None = None,
-                 unavailable: dict[str, str] | None = None) -> ReportContext:
-        """A context whose observer is the gain designed by LMI (a fixed K), or none.
+                 unavailable: dict[str, str] | None = None,
+                 alpha: float | None = None) -> ReportContext:
+        """A context whose observer is designed by LMI: a family's member K(α), a fixed K, or none.
 
         Parameters
         ----------
@@ -178,10 +198,15 @@ class ReportContext:
             The report's cache directory.
         unavailable : dict or None, optional
             Reasons for other missing inputs (the law's).
+        alpha : float or None, optional
+            α of a design with a gain family (default the family's ``alpha_default``); must be
+            None for a fixed gain.
 
         Returns
         -------
         ReportContext
+            With a family: ``family = design.family_observer(problem.system)``, observer its
+            member K(α) (:meth:`ConstantGainObserver.fixed`) and α; otherwise
             ``observer = ConstantGainObserver.fixed(problem.system, design.K)`` and α = None.
 
         Raises
@@ -193,13 +218,23 @@ class ReportContext:
             raise ValueError(f"design must be an ObserverDesign; got {type(design).__name__}")
         why = dict(unavailable or {})
         observer = None
-        if design.status == "certified" and design.K is not None:
+        family = None
+        a = None
+        if design.status == "certified" and design.family is not None:
+            family = design.family_observer(problem.system)
+            a = validate_alpha(float(design.family["alpha_default"]) if alpha is None else alpha)
+            observer = ConstantGainObserver(problem.system, family.at(a), np.zeros_like(family.K1),
+                                            name=f"designed family at α = {a:g}")
+        elif alpha is not None:
+            raise ValueError(f"alpha: the observer design of {problem.name!r} has no gain family "
+                             f"({design.family_reason or design.status}), so there is no α to set")
+        elif design.status == "certified" and design.K is not None:
             observer = ConstantGainObserver.fixed(problem.system, design.K)
         else:
             why["observer"] = (f"no observer for {problem.name!r}: the observer design is "
                                f"{design.status}: {design.message}")
-        return cls(problem, law, observer, None, quick=quick, cache_dir=cache_dir,
-                   observer_design=design, unavailable=why)
+        return cls(problem, law, observer, a, quick=quick, cache_dir=cache_dir,
+                   observer_design=design, unavailable=why, family=family)
 
     @property
     def is_designed(self) -> bool:
@@ -230,6 +265,9 @@ class ReportContext:
         dict
             ``law``, ``observer`` (its ``to_dict()`` or None), ``alpha``, ``unavailable``.
         """
-        return {"law": None if self.law is None else self.law.name,
-                "observer": None if self.observer is None else self.observer.to_dict(),
-                "alpha": self.alpha, "unavailable": dict(self.unavailable)}
+        out = {"law": None if self.law is None else self.law.name,
+               "observer": None if self.observer is None else self.observer.to_dict(),
+               "alpha": self.alpha, "unavailable": dict(self.unavailable)}
+        if self.family is not None:
+            out["family"] = self.family.to_dict()
+        return out

@@ -248,29 +248,52 @@ def resolve_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
     return AlphaChoice(v, RECOMMENDER, reason)
 
 
-def designed_alpha(problem: Problem, alpha: float | None) -> AlphaChoice:
-    """The α of a report whose observer is designed by LMI: none (a fixed gain has no α).
+def designed_alpha(problem: Problem, alpha: float | None, design: Any = None) -> AlphaChoice:
+    """The α of a report whose observer is designed by LMI (:func:`designkit.observers.design_observer`).
+
+    When the design has a gain family K(α) = K₀ + αK₁ (``design.family``), α tunes it: ``--alpha``
+    when given, else the family's ``alpha_default`` (the α of a bounded range maximizing the
+    certified decay rate at u*).  A fixed gain (no family) has no α.
 
     Parameters
     ----------
     problem : Problem
         The problem (not the drone).
     alpha : float or None
-        ``--alpha``; must be None.
+        ``--alpha``; must be None when the design has no family.
+    design : ObserverDesign or None, optional
+        The observer design (its ``family`` and ``family_reason``); None: no family.
 
     Returns
     -------
     AlphaChoice
-        ``value=None``, source ``"not applicable"``.
+        α with its source, or ``value=None`` with source ``"not applicable"`` and the reason.
 
     Raises
     ------
     ValueError
-        If ``alpha`` is given: it tunes the paper's family K(α) = (αI + A')C' of the drone only.
+        If ``alpha`` is given for a fixed gain, or is not a positive finite number.
     """
+    fam = getattr(design, "family", None) if getattr(design, "status", None) == "certified" else None
+    if fam is not None:
+        if alpha is not None:
+            try:
+                a = validate_alpha(float(alpha))
+            except (TypeError, ValueError):
+                raise ValueError(f"--alpha must be a positive finite number; got {alpha!r}") from None
+            return AlphaChoice(a, "--alpha", f"α = {a:g} given on the command line; it tunes the "
+                               "designed gain family K(α) = K₀ + αK₁.")
+        a = validate_alpha(float(fam["alpha_default"]))
+        return AlphaChoice(a, "designkit.observers.design_observer (the family's alpha_default)",
+                           f"α = {a:g}: the member of the designed gain family K(α) = K₀ + αK₁ whose "
+                           f"certified decay rate at u* = {problem.u_target:g} is the largest in the "
+                           "searched range.")
+    why = getattr(design, "family_reason", "") or ""
     if alpha is not None:
-        raise ValueError(f"--alpha applies to the paper's gain family K(α) = (αI + A')C' (the drone); "
-                         f"the observer of {problem.name!r} is designed by LMI, a fixed gain K with no α")
+        raise ValueError("--alpha applies to the paper's gain family K(α) = (αI + A')C' (the drone) and "
+                         f"to a designed family K(α) = K₀ + αK₁; the observer of {problem.name!r} is "
+                         "designed by LMI as a fixed gain K with no α"
+                         + (f" (no family: {why})" if why else ""))
     return AlphaChoice(None, "not applicable",
                        "no α: the observer is the gain K designed by LMI (designkit certify observer), "
-                       "a fixed gain, not the paper's family K(α)")
+                       "a fixed gain, not a family K(α)" + (f" — no family: {why}" if why else ""))

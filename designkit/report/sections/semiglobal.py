@@ -16,6 +16,14 @@ error decays at rate 1 at the target), and B = {Π(ẑ(0)) ∈ D_k ⊇ disc x̄�
 dissipation bound certifies there (α₀(ψ = 2) ≈ 1.0 < 3, the largest ψ certified at α = 3 is ≈ 3.4),
 so the design is certified with a factor ≈ 3 of margin in α; the page reports the largest
 certified ψ at the report's α and the smallest certified α for this B.
+
+**Another problem** (the observer designed by LMI): with a gain family K(α) = K₀ + αK₁ from the
+design to which Theorem 2 applies (:func:`designkit.certificates.general.theorem2_applicability`),
+α₀ is computed with Lemma 1 in ‖·‖_P (:func:`semiglobal_certificate` with the family and its P)
+for the same set B as the drone's (ψ = 2 in ‖·‖_P, D_k ⊇ the disc of level 25 r²) when the law's
+certificate for (9) is global; the section's ``data["theorem2"]`` carries α₀ and whether the
+report's α exceeds it (the design verdict, ``design.theorem2``).  A fixed gain, a family that
+fails (i)/(ii), or a law certified only on a region: "not applicable" with the reason.
 """
 
 from __future__ import annotations
@@ -73,22 +81,109 @@ def section(ctx: ReportContext) -> SectionResult:
         :func:`designkit.certificates.general.theorem2_applicability`.
     """
     if ctx.is_designed:
+        if ctx.family is not None:
+            return family_semiglobal_section(ctx)
         d = ctx.observer_design
-        app = theorem2_applicability(ctx.problem, ctx.observer, None if d is None else d.P)
+        app = theorem2_applicability(ctx.problem, ctx.observer, None if d is None else d.P,
+                                     family_reason=None if d is None else d.family_reason)
         return SectionResult(
             key="semiglobal", title="Theorem 2: the semi-global α₀", data={"theorem2": app},
-            status="not applicable" if not app["applies"] else "not built",
-            message=app["reason"] if not app["applies"] else (
-                "Theorem 2's α₀ for a P-norm family is not computed for this problem yet"),
+            status="not applicable", message=app["reason"],
             text=("This problem's observer gives a local guarantee for the coupled loop; the region "
                   "certified is the feedback law's (the Lyapunov section)."))
     return semiglobal_section(ctx)
 
 
+def _law_is_global(law: FeedbackLaw) -> bool:
+    """Whether the law's stored certificate for (9) is global (re-proved by the Lyapunov section)."""
+    cert = law.certificate if isinstance(law.certificate, dict) else {}
+    reg = cert.get("certified_region") if isinstance(cert.get("certified_region"), dict) else {}
+    return bool(cert.get("region") == "global" or reg.get("kind") == "global")
+
+
+def family_semiglobal_section(ctx: ReportContext, *, psi: float = DEFAULT_PSI,
+                              level: float | None = None) -> SectionResult:
+    """Theorem 2's α₀ with Lemma 1 in ‖·‖_P for the designed gain family at the report's α.
+
+    Parameters
+    ----------
+    ctx : ReportContext
+        The report's inputs with a designed family (``ctx.family``, ``ctx.observer_design.family``
+        for P and γ₀) and α.
+    psi : float, optional
+        ψ ≥ ‖ẑ(0) − z(0)‖_P of the set B.
+    level : float or None, optional
+        The disc x̄² + ȳ² ≤ ``level`` inside D_k (default 25 r²).
+
+    Returns
+    -------
+    SectionResult
+        Key ``"semiglobal"``: ``"ok"`` with the claim ``semiglobal_alpha0_pnorm`` when the chain is
+        computed and verifies (whatever α: the design verdict compares α with α₀), ``"not
+        applicable"`` when Theorem 2 does not apply or the law is certified only on a region,
+        ``"failed"`` with the reason otherwise.  ``data["theorem2"]`` holds ``applies``,
+        ``reason``, ``alpha_0``, ``alpha``, ``alpha_above_alpha_0``, ``verified``, ``guarantee``.
+    """
+    title = "Theorem 2: the semi-global α₀ (Lemma 1 in ‖·‖_P)"
+    problem, law, alpha, fam = ctx.problem, ctx.law, float(ctx.alpha), ctx.observer_design.family
+    app = theorem2_applicability(problem, ctx.family, fam["P"], gamma0=float(fam["gamma0"]))
+    app["alpha"] = alpha
+    if not app["applies"]:
+        return SectionResult(key="semiglobal", title=title, data={"theorem2": app},
+                             status="not applicable", message=app["reason"])
+    if not _law_is_global(law):
+        app.update(applies=False, reason=(
+            "not applicable: the semi-global chain needs the law's global asymptotic stability for "
+            "(9) (Section 3.2); this law is certified only on a region, so the coupled loop's "
+            "guarantee stays local"))
+        return SectionResult(key="semiglobal", title=title, data={"theorem2": app},
+                             status="not applicable", message=app["reason"])
+    t0 = time.perf_counter()
+    try:
+        lev = DEFAULT_LEVEL_R2 * problem.r**2 if level is None else float(level)
+        sg = semiglobal_certificate(problem, law, psi=psi, level=lev, quick=ctx.quick,
+                                    observer=ctx.family, P=fam["P"], gamma0=float(fam["gamma0"]))
+        v = sg.verify()
+    except Exception as exc:  # noqa: BLE001 - a section reports its failure, never raises
+        app.update(verified=False, alpha_0=None, alpha_above_alpha_0=False,
+                   message=f"{type(exc).__name__}: {exc}")
+        return SectionResult(key="semiglobal", title=title, data={"theorem2": app}, status="failed",
+                             message=f"the P-norm chain could not be computed: {type(exc).__name__}: {exc}")
+    ok = sg.status == "ok" and v.verified
+    above = bool(ok and alpha > sg.alpha_0)
+    app.update(alpha_0=sg.alpha_0, alpha_above_alpha_0=above, verified=bool(ok), psi=psi, level=lev,
+               levels=list(sg.levels), guarantee=sg.guarantee, mu=sg.mu, c=sg.c1, k_eff=sg.k1)
+    if ok and not above:
+        app["message"] = (f"α = {alpha:g} ≤ α₀ = {sg.alpha_0:.6g}: the semi-global guarantee does not "
+                          f"cover this α; rerun with --alpha > α₀ (e.g. --alpha {1.05 * sg.alpha_0:.4g})")
+    claim = ClaimResult(
+        id="semiglobal_alpha0_pnorm",
+        statement="Theorem 2 / Section 3.3 with Lemma 1 in ‖·‖_P (the designed family): " + sg.guarantee,
+        method="P-norm constants (exact where rational) + interval cells + Lemma 1 closed form at αμ; "
+               "verify() recomputes μ, c, the injection, R (mpmath.iv sample), τ and the α₀ inequality",
+        status="PASS" if ok else "FAIL",
+        evidence={"alpha_0": sg.alpha_0, "mu": sg.mu, "c": sg.c1, "k_eff": sg.k1, "m": sg.m, "G": sg.G,
+                  "tau": sg.tau, "R": sg.R, "alpha": alpha},
+        margin=v.margin, section="3.3", duration_s=time.perf_counter() - t0)
+    text = (f"The designed family K(α) = K₀ + αK₁ has (K₁)_F = 0 and a non-increasing ‖ε‖_P "
+            f"(PK₁ = νC', ν = {sg.pnorm['nu']:.6g}); with e = Cε and w = |e|_(W⁻¹) ≤ ‖ε‖_P, "
+            f"ẇ ≤ −αμw + cψ with μ = {sg.mu:.6g} and c = {sg.c1:.6g} (Lemma 1 in ‖·‖_P), and the "
+            f"injection (K₀)_F Cε enters ẑ_F with k_eff = {sg.k1:.6g} per unit of w.  The chain "
+            f"R = {sg.R:.6g}, τ = {sg.tau:.6g}, m = {sg.m:.6g}, G = {sg.G:.6g} gives α₀ = "
+            f"{sg.alpha_0:.6g}; the report's α = {alpha:g} is "
+            + ("above it: " + sg.guarantee + "." if above else
+               "not above it: the guarantee needs --alpha > α₀."))
+    return SectionResult(key="semiglobal", title=title,
+                         data={"theorem2": app, "certificate": sg.to_dict(v), "alpha": alpha,
+                               "alpha_0": sg.alpha_0, "alpha_above_alpha_0": above},
+                         claims=[claim], status="ok" if ok else "failed",
+                         message=app.get("message", "") if ok else (sg.message or v.message), text=text)
+
+
 def _paper_quick_verdict(sg: Any) -> Verdict:
     verdict = sg.lyapunov.verify(n_critical=16, n_random=16)
     lhs = iv.mpf(sg.k1) * iv.mpf(sg.G) * iv.mpf(sg.psi) * _lemma1_bound_iv(
-        sg.alpha_0, sg.tau, sg.c1) if sg.status == "ok" else None
+        sg.alpha_0, sg.tau, sg.c1, rate_factor=sg.mu) if sg.status == "ok" else None
     ok = verdict.verified and lhs is not None and lhs.b <= sg.m
     return Verdict(bool(ok), verdict.margin, verdict.method + " + mpmath α₀ inequality "
                    "(quick: R not re-checked)", verdict.message)
