@@ -28,13 +28,21 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from designkit.certificates.general import theorem2_applicability
+from designkit.certificates.general import (
+    general_design_verdict,
+    theorem2_applicability,
+    with_region_certificate,
+)
 from designkit.certificates.lemma1 import alpha_threshold, lemma1_bound
 from designkit.certificates.semiglobal import pnorm_constants, semiglobal_certificate
 from designkit.feedback import recommended_law
 from designkit.observers import ConstantGainObserver
+from designkit.observers.design import design_observer
 from designkit.problems import drone, rotor
 from designkit.problems.registry import load_problem
+from designkit.report.context import ReportContext
+from designkit.report.inputs import designed_alpha
+from designkit.report.sections.semiglobal import section
 from designkit.systems import Problem, StateAffineSystem
 
 DATA = Path(__file__).parent / "data"
@@ -254,3 +262,68 @@ def test_verify_recomputes_the_pnorm_constants(scaled, drone_pair):
     # the recomputation is the problem's: the paper's α₀ is not the rescaled one's by assumption
     assert math.isclose(alpha_threshold(m=sq.m, G=sq.G, psi=2.0, tau=sq.tau, k1=2.0, c1=2.0),
                         sq.alpha_0, rel_tol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# the report with a designed family (the rescaled drone): observer K(α), α₀ in ‖·‖_P, the verdict
+
+
+@pytest.fixture(scope="module")
+def scaled_design():
+    q = load_problem(str(DATA / "drone_scaled.toml"))
+    d = design_observer(q)
+    if d.family is None:
+        pytest.skip(f"no family designed here: {d.family_reason}")
+    return q, with_region_certificate(q, recommended_law(q)), d
+
+
+def _ok_parts() -> dict:
+    return {"observer": {"status": "certified", "verified": True, "decay_rate": 1.0, "message": ""},
+            "law": {"verified": True, "message": ""},
+            "local": {"ok": True, "kind": "exponential", "rate": 0.5, "message": ""}}
+
+
+def test_report_family_semiglobal_and_verdict(scaled_design):
+    """The family's α₀ decides design.certified: not certified at α ≤ α₀ (with the way out), else
+    certified."""
+    q, law, d = scaled_design
+    ctx = ReportContext.designed(q, law, d, quick=True)
+    fam = d.family_observer(q.system)
+    a = float(d.family["alpha_default"])
+    assert ctx.alpha == a and ctx.family is not None
+    assert np.array_equal(ctx.observer.at(123.0), fam.at(a))  # every stage reads K(α)
+    res = section(ctx)
+    assert res.status == "ok", res.message
+    t2 = res.data["theorem2"]
+    assert t2["applies"] and t2["verified"] and res.claims[0].status == "PASS"
+    a0 = t2["alpha_0"]
+    parts = _ok_parts()
+    claims = [{"id": "x", "status": "PASS"}]
+    v = general_design_verdict(q, observer=parts["observer"], law=parts["law"], local=parts["local"],
+                               claims=claims, theorem2=t2, alpha=a)
+    assert v["alpha"] == a
+    assert v["certified"] is (a > a0)
+    if a <= a0:
+        assert "--alpha > α₀" in v["message"]
+    # above α₀ the same chain certifies the design (α₀ does not depend on α)
+    ctx2 = ReportContext.designed(q, law, d, quick=True, alpha=1.1 * a0)
+    t2b = section(ctx2).data["theorem2"]
+    assert math.isclose(t2b["alpha_0"], a0, rel_tol=1e-12) and t2b["alpha_above_alpha_0"]
+    v2 = general_design_verdict(q, observer=parts["observer"], law=parts["law"], local=parts["local"],
+                                claims=claims, theorem2=t2b, alpha=1.1 * a0)
+    assert v2["certified"] and "semi-globally" in v2["message"]
+
+
+def test_designed_alpha_for_a_family_and_a_fixed_gain(scaled_design):
+    q, _, d = scaled_design
+    assert designed_alpha(q, None, d).value == float(d.family["alpha_default"])
+    assert designed_alpha(q, 7.5, d).value == 7.5
+    with pytest.raises(ValueError, match="alpha"):
+        designed_alpha(q, -1.0, d)
+    r = rotor()
+    dr = design_observer(r)
+    assert dr.family is None
+    with pytest.raises(ValueError, match="--alpha applies"):
+        designed_alpha(r, 2.0, dr)
+    ch = designed_alpha(r, None, dr)
+    assert ch.value is None and "fixed gain" in ch.reason and "no family" in ch.reason

@@ -117,8 +117,14 @@ __all__ = [
 # ---------------------------------------------------------------------------------------------
 
 
-def error_structure(problem: Problem, observer: ConstantGainObserver | None = None) -> dict[str, Any]:
+def error_structure(problem: Problem, observer: ConstantGainObserver | None = None, P: Any = None,
+                    gamma0: float = 0.0) -> dict[str, Any]:
     """Identity (10), the ε₁-equation constants and observability at ±u_max, exactly (sympy).
+
+    With ``P`` given: the generalized structure of Lemma 1 in ‖·‖_P instead
+    (:func:`pnorm_constants` — P M_α + M_α'P + (γ₀ + 2αν)C'C ⪯ 0 exactly where the data are rational,
+    else numerically with the tolerance stated; (i), (ii) exact — and observability of (C, A + uB)
+    at u_min, u_max, u* exactly, :func:`observability_at`).
 
     * sym(A + uB − KC) = −α C'C for u = ±u_max (affine in u, so on the whole segment): (10).
     * Row 1 of M(u) = A + uB − KC is (−α, c) with c independent of α: ε̇₁ = −αε₁ + c·ε_{2:},
@@ -132,14 +138,33 @@ def error_structure(problem: Problem, observer: ConstantGainObserver | None = No
         The problem (its system (5)).
     observer : ConstantGainObserver, optional
         The gain family K(α) = K₀ + αK₁; default the paper's, K = (αI + A')C'.
+    P : (n, n) array_like, optional
+        The matrix of the error norm (then the P-norm structure is returned).
+    gamma0 : float, optional
+        γ₀ ≥ 0 of the P-norm structure.
 
     Returns
     -------
     dict
         ``identity_10``, ``row1_diag_is_minus_alpha``, ``row1_offdiag_alpha_free`` (bools), ``c1``,
         ``observability_det`` and per bound u = ±u_max ``observability`` (the determinant and
-        whether it is nonzero for every α > 0), ``method``.
+        whether it is nonzero for every α > 0), ``method``.  With ``P``: ``pnorm_identity``,
+        ``K1_F_zero``, ``rows_F_closed`` (True: a violation raises), ``c``, ``mu``, ``W``, ``nu``,
+        ``injection``, ``observability`` (:func:`observability_at`), ``method``, ``tolerance``,
+        ``lmi_max_eigenvalue``.
+
+    Raises
+    ------
+    ValueError
+        With ``P``: as :func:`pnorm_constants` ("not applicable: …" naming the hypothesis).
     """
+    if P is not None:
+        pc = pnorm_constants(problem, observer, P, gamma0=gamma0)
+        return {"pnorm_identity": True, "K1_F_zero": True, "rows_F_closed": True, "c": pc.c,
+                "mu": pc.mu, "W": pc.W, "nu": pc.nu, "injection": list(pc.injection),
+                "observability": observability_at(problem), "method": pc.checks.get("method"),
+                "tolerance": pc.checks.get("tolerance"),
+                "lmi_max_eigenvalue": pc.checks.get("lmi_max_eigenvalue")}
     s = problem.system
     n = s.n
     al, u = sp.symbols("alpha u", real=True)
@@ -868,14 +893,7 @@ def semiglobal_certificate(
                          "component; the bound is implemented for injection along x̃ as in (8)")
     c1 = float(pc.c)
     mu = float(pc.mu)
-    if default:
-        es = error_structure(problem)
-    else:
-        obs_ = observability_at(problem)
-        es = {"pnorm_identity": True, "K1_F_zero": True, "rows_F_closed": True, "c": c1, "mu": mu,
-              "W": pc.W, "nu": pc.nu, "injection": list(pc.injection), "observability": obs_,
-              "method": pc.checks.get("method"), "tolerance": pc.checks.get("tolerance"),
-              "lmi_max_eigenvalue": pc.checks.get("lmi_max_eigenvalue")}
+    es = error_structure(problem) if default else error_structure(problem, observer, pc.P, pc.gamma0)
     if certificate is None:
         if level is None:
             raise ValueError("give level (the disc x̄² + ȳ² ≤ level inside D_k) or a certificate")

@@ -122,7 +122,8 @@ def family_semiglobal_section(ctx: ReportContext, *, psi: float = DEFAULT_PSI,
         computed and verifies (whatever α: the design verdict compares α with α₀), ``"not
         applicable"`` when Theorem 2 does not apply or the law is certified only on a region,
         ``"failed"`` with the reason otherwise.  ``data["theorem2"]`` holds ``applies``,
-        ``reason``, ``alpha_0``, ``alpha``, ``alpha_above_alpha_0``, ``verified``, ``guarantee``.
+        ``reason``, ``alpha_0``, ``alpha``, ``alpha_above_alpha_0``, ``verified``, ``guarantee``;
+        ``data["pnorm_chain"]`` the chain (:meth:`SemiGlobalCertificate.to_dict`).
     """
     title = "Theorem 2: the semi-global α₀ (Lemma 1 in ‖·‖_P)"
     problem, law, alpha, fam = ctx.problem, ctx.law, float(ctx.alpha), ctx.observer_design.family
@@ -174,7 +175,9 @@ def family_semiglobal_section(ctx: ReportContext, *, psi: float = DEFAULT_PSI,
             + ("above it: " + sg.guarantee + "." if above else
                "not above it: the guarantee needs --alpha > α₀."))
     return SectionResult(key="semiglobal", title=title,
-                         data={"theorem2": app, "certificate": sg.to_dict(v), "alpha": alpha,
+                         # "pnorm_chain", not "certificate": that key is the paper's chain, which
+                         # `designkit check` re-proves with k₁ = 2 (analysis.recheck)
+                         data={"theorem2": app, "pnorm_chain": sg.to_dict(v), "alpha": alpha,
                                "alpha_0": sg.alpha_0, "alpha_above_alpha_0": above},
                          claims=[claim], status="ok" if ok else "failed",
                          message=app.get("message", "") if ok else (sg.message or v.message), text=text)
