@@ -294,6 +294,15 @@ def designed_alpha(problem: Problem, alpha: float | None, design: Any = None) ->
                          f"to a designed family K(α) = K₀ + αK₁; the observer of {problem.name!r} is "
                          "designed by LMI as a fixed gain K with no α"
                          + (f" (no family: {why})" if why else ""))
+    status = getattr(design, "status", None)
+    if design is not None and status != "certified":
+        return AlphaChoice(None, "not applicable",
+                           f"no α: the observer design by LMI (designkit certify observer) is {status} "
+                           "— no constant gain and no gain family K(α) exist for this problem")
+    if (getattr(design, "details", None) or {}).get("gain_kind") == "input_affine":
+        return AlphaChoice(None, "not applicable",
+                           "no α: the observer designed by LMI is a gain affine in the input, "
+                           "K(u) = K₀ + uK₁ (no constant gain exists), not a family K(α)")
     return AlphaChoice(None, "not applicable",
                        "no α: the observer is the gain K designed by LMI (designkit certify observer), "
                        "a fixed gain, not a family K(α)" + (f" — no family: {why}" if why else ""))
