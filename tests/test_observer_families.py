@@ -242,7 +242,7 @@ def test_input_affine_gain_where_no_constant_gain_exists() -> None:
     assert isinstance(obs, InputAffineObserver)
     for u in np.linspace(-1.0, 1.0, 21):
         assert np.allclose(obs.error_matrix(float(u)), d.A + u * d.B - _gain_at(d, u) @ d.C)
-    assert d.dual is not None  # the constant gain's dual (strict LMI) is kept, and re-checks
+    assert d.dual is not None and d.verify()["dual_verified"]  # no constant gain decreases strictly
     assert "no constant gain" in d.message
     rec = json.loads(json.dumps(d.to_dict()))
     assert rec["gain_kind"] == "input_affine" and rec["K"] is None
@@ -264,3 +264,46 @@ def test_bad_arguments_are_one_line_errors() -> None:
     d = design_observer(_hyperbolic())
     with pytest.raises(ValueError, match="not the system"):
         d.input_affine_observer(rotor().system)
+
+
+def test_cli_certify_observer_json_carries_family_and_input_affine(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from designkit.cli.main import app
+
+    toml = tmp_path / "hyperbolic.toml"
+    toml.write_text('name = "hyperbolic"\n[system]\nA = [[0, 0], [0, 0]]\nB = [[0, 1], [1, 0]]\n'
+                    'b = [0, 0]\nC = [[1, 0]]\nu_min = -1.0\nu_max = 1.0\n'
+                    '[target]\nz = [0.0, 0.0]\nu = 0.5\nfeedback_indices = [0, 1]\n')
+    r = CliRunner().invoke(app, ["certify", "observer", "--problem", str(toml), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["gain_kind"] == "input_affine" and out["verified"] and out["K"] is None
+    assert set(out["input_affine"]) == {"K0", "K1", "P", "gamma"} and out["family"] is None
+    assert out["family_reason"]
+    r = CliRunner().invoke(app, ["certify", "observer", "--problem",
+                                 str(ROOT / "tests" / "data" / "double_integrator.toml"), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["details"]["design"] == "uniform decay" and out["details"]["uniform_decay_rate"] >= 0.999
+    r = CliRunner().invoke(app, ["certify", "local", "--problem", str(toml)])
+    assert r.exit_code == 1 and "Traceback" not in r.output and "constant K" in " ".join(r.output.split())
+
+
+def test_observer_section_shows_the_family_and_refuses_kofu_politely() -> None:
+    from designkit.report.context import ReportContext
+    from designkit.report.sections.observer_design import section
+
+    d0 = drone(1.0)  # the drone's matrices under another name: the designed-observer report path
+    p = Problem("drone-like", d0.system, d0.z_target, d0.u_target, d0.feedback_indices)
+    d = design_observer(p)
+    sec = section(ReportContext.designed(p, None, d, unavailable={"law": "no law (test)"}))
+    assert sec.status == "ok", sec.message
+    assert "Gain family" in sec.text and "γ(α) = γ₀ + 2α" in sec.text and "α_default" in sec.text
+    assert sec.data["family_verification"]["verified"]
+    assert set(sec.data["family"]) >= {"K0", "K1", "P", "gamma0", "alpha_default"}
+    h = _hyperbolic()
+    dh = design_observer(h)
+    sec = section(ReportContext.designed(h, None, dh, unavailable={"law": "no law (test)"}))
+    assert sec.status == "not applicable"
+    assert "not used by the report's stages" in sec.message and "K(u) = K₀ + uK₁" in sec.text

@@ -1,17 +1,36 @@
-"""Observer design for any problem: a constant gain K by LMI, or a certificate that none exists.
+"""Observer design for any problem: a gain by LMI (constant, a family K(α), or K(u)), or why none.
 
 For the error ε = ẑ − z of the observer (6), ε̇ = (A + uB − KC) ε, Theorem 2 needs an error that
 is non-increasing in some P-norm for *every* admissible input and that decays at the target's
-input u*.  :func:`design_observer` searches (cvxpy + Clarabel, the change of variables Y = PK)
+input u*.  With the change of variables Y = PK the conditions
 
     P ≻ 0,  γ ≥ 0:   P(A + uB) + (A + uB)'P − YC − C'Y' ⪯ −γ C'C   at u = u_min and u = u_max,
 
-which is affine in u, so it holds on the whole interval [u_min, u_max] (the paper's (10) is P = I,
-γ = 2α), and maximizes by bisection the rate λ with P(A + u*B − KC) + (·)'P ⪯ −2λP in the same
-P (a generalized eigenvalue problem, decided by the sign of t in the bounded, always-feasible
-form of /work/shared/notes/certificate-anchors.md).  The gain K = P⁻¹Y is then given its own
-decay certificate at u*: the largest λ* with Q ≻ 0, Q M* + M*'Q ⪯ −2λ*Q, M* = A + u*B − KC, a
-returned Q accepted only for the rate it certifies, −½ λ_max(Q^{−½}(M*'Q + QM*)Q^{−½}).
+are affine in u, so they hold on the whole interval [u_min, u_max] (the paper's (10) is P = I,
+γ = 2α).  :func:`design_observer` (cvxpy + Clarabel, I ⪯ P ⪯ cond·I, ‖Y‖₂ ≤ gain_bound) tries:
+
+1. **the strongest constant gain**: one P with P(A + uB) + (·)'P − YC − C'Y' ⪯ −2βP at both
+   bounds, β maximized by bisection (a generalized eigenvalue problem, decided by the sign of t
+   in the bounded, always-feasible form of /work/shared/notes/certificate-anchors.md).  Then
+   ‖ε(t)‖_P ≤ e^{−βt}‖ε(0)‖_P for every admissible input signal, and γ = 0 (or the largest γ of
+   that P, K) satisfies the LMI above.  When an input u₀ in the range is singular with an
+   unobservable mode on the imaginary axis this is infeasible for every β > 0: on the
+   unobservable subspace N at u₀ (C N = 0, (A + u₀B)N = NR) the LMI's form at x = Nv is
+   2v'(N'PN)Rv, independent of K, and ≤ −2β v'(N'PN)v would give R the decay rate β (the
+   drone's polytope result; the rotor at u = −1);
+2. otherwise **the two-stage search**: the largest γ any bounded gain achieves, then along γ the
+   smallest ‖PK‖, scored by the spectral abscissa of A + u*B − KC;
+3. where no constant gain exists, **a gain affine in the input**, K(u) = K₀ + uK₁ (Y₀ = PK₀,
+   Y₁ = PK₁: P(A + uB) + (·)' − (Y₀ + uY₁)C − C'(·)' ⪯ −γC'C stays affine in u), by the same
+   two-stage search.
+
+Every gain is given its own decay certificate at u*: the largest λ* with Q ≻ 0,
+Q M* + M*'Q ⪯ −2λ*Q, M* = A + u*B − K(u*)C, a returned Q accepted only for the rate it
+certifies, −½ λ_max(Q^{−½}(M*'Q + QM*)Q^{−½}).  Next to a constant gain, **the family**
+K(α) = K₀ + αK₁ with K₁ = P⁻¹C' is searched: then exactly
+P(A + uB − K(α)C) + (·)'P = P(A + uB − K₀C) + (·)'P − 2αC'C, so γ(α) = γ₀ + 2α grows without bound,
+and Theorem 2 also needs (K₁)_F = (P⁻¹C')_F = 0 on the feedback coordinates F; when C_F = 0 a P
+block-diagonal between F^c and F gives it exactly (:func:`_family_design`).
 
 When no such gain exists the result says why, with a certificate:
 
@@ -187,7 +206,8 @@ def unobservable_growth(system: StateAffineSystem, inputs: list[float] | None = 
                 "reason": (f"at the admissible input u = {u0} the pair (C, A + uB) is unobservable; "
                            f"on its unobservable subspace spanned by {pairs} the error obeys ε̇ = Rε, "
                            f"R = {R.tolist()}, for every gain K, and R has "
-                           + "; ".join(reasons) + ": the error grows there in every norm"),
+                           + "; ".join(reasons) + (": the error grows there in every norm" if strict
+                                                   else ": no gain makes the error decay there")),
             }
     return None
 
@@ -382,8 +402,9 @@ class ObserverDesign:
         -------
         dict
             ``verified`` (bool), ``margins`` and ``message``; for a certified design also
-            ``family`` (:meth:`verify_family`, None without a family); for an infeasible design
-            ``dual_verified`` and ``structural_verified``.
+            ``family`` (:meth:`verify_family`, None without a family) and, for a gain K(u),
+            ``dual_verified`` (the certificate that no constant gain decreases strictly); for an
+            infeasible design ``dual_verified`` and ``structural_verified``.
         """
         if self.status == "certified":
             affine = self.gain_kind == "input_affine"
@@ -406,6 +427,8 @@ class ObserverDesign:
                               self.Q, self.decay_rate, tol, beta=beta)
             fam = self.verify_family(tol) if self.family is not None else None
             ok = res["verified"] and (fam is None or fam["verified"])
+            if affine and self.dual is not None:  # the certificate that no *constant* gain exists
+                res.update(self._check_dual(tol))
             res.update(verified=bool(ok), family=fam,
                        message="" if ok else ("the designed gain does not re-check"
                                               if not res["verified"] else
@@ -418,19 +441,24 @@ class ObserverDesign:
                                                               self.C, *self.u_bounds))
                 out["structural_verified"] = again is not None and again["u"] == self.structural["u"]
             if self.dual is not None:
-                Z = [np.asarray(z, float) for z in self.dual["Z"]]
-                Ms = [self.A + u * self.B for u in self.u_bounds]
-                S = sum(M @ Zi + Zi @ M.T for M, Zi in zip(Ms, Z, strict=True))
-                psd = all(float(np.min(np.linalg.eigvalsh(_sym(Zi)))) >= -tol for Zi in Z)
-                cz = float(np.max(np.abs(self.C @ sum(Z))))
-                tr = float(np.trace(sum(Z)))
-                smin = float(np.min(np.linalg.eigvalsh(_sym(S))))
-                out["dual_verified"] = bool(psd and cz <= tol and abs(tr - 1) <= tol and smin >= -tol)
-                out["dual_margins"] = {"C_Z": cz, "trace": tr, "S_min_eigenvalue": smin}
+                out.update(self._check_dual(tol))
             out["verified"] = bool(out["structural_verified"] or out["dual_verified"])
             out["message"] = "" if out["verified"] else "no certificate of infeasibility re-checks"
             return out
         return {"verified": False, "message": f"the design {self.status}: {self.message}"}
+
+    def _check_dual(self, tol: float) -> dict[str, Any]:
+        """Zᵢ ⪰ 0, C(Z₁ + Z₂) = 0, tr(Z₁ + Z₂) = 1, S = Σ(MᵢZᵢ + ZᵢMᵢ') ⪰ −tol (numpy)."""
+        assert self.dual is not None
+        Z = [np.asarray(z, float) for z in self.dual["Z"]]
+        Ms = [self.A + u * self.B for u in self.u_bounds]
+        S = sum(M @ Zi + Zi @ M.T for M, Zi in zip(Ms, Z, strict=True))
+        psd = all(float(np.min(np.linalg.eigvalsh(_sym(Zi)))) >= -tol for Zi in Z)
+        cz = float(np.max(np.abs(self.C @ sum(Z))))
+        tr = float(np.trace(sum(Z)))
+        smin = float(np.min(np.linalg.eigvalsh(_sym(S))))
+        return {"dual_verified": bool(psd and cz <= tol and abs(tr - 1) <= tol and smin >= -tol),
+                "dual_margins": {"C_Z": cz, "trace": tr, "S_min_eigenvalue": smin}}
 
     def verify_family(self, tol: float = 1e-7) -> dict[str, Any]:
         """Re-check the family K(α) = K₀ + αK₁ from its numbers alone.
@@ -951,6 +979,9 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
     # (1) uniform exponential decay in one P at both bounds
     uni = _uniform_decay(A, B, C, us, gain_bound, cond, bisection_steps)
     solves = uni["solves"]
+    uni_note = ("no P decays strictly at both input bounds (β ≤ 1e-6): "
+                + ("an input in the range is singular (the polytope result when its unobservable "
+                   "mode has Re λ ≥ 0)" if _singular_inside(s) else "the joint LMI is infeasible for β > 0"))
     if uni["beta"] > 1e-6:
         Pv, Kv, beta = uni["P"], uni["K"], float(uni["beta"])
         gv = _gamma_for(A, B, C, Pv, Kv, us, 0.0) or 0.0
@@ -976,25 +1007,23 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
         if ver["verified"]:
             return finish(d)
         solves = d.solves  # fall through to the two-stage search: the uniform design did not re-check
+        uni_note = f"the uniform-decay design (β = {beta:.3g}) did not re-check: {ver['message']}"
     # (2) the two-stage search over γ
     gs = _gamma_search(A, B, C, us, ustar, gain_bound, cond, affine=False)
     solves += gs["solves"]
-    det2 = {"gain_kind": "constant", "design": "two-stage",
-            "uniform_decay": ("no P decays strictly at both input bounds (β ≤ 1e-6): "
-                              + ("a singular input inside the range with an unobservable mode on the "
-                                 "imaginary axis (the polytope result)" if _singular_inside(s) else
-                                 "the joint LMI is infeasible for β > 0"))}
+    det2 = {"gain_kind": "constant", "design": "two-stage", "uniform_decay": uni_note}
     if gs["status"] != "ok":
         st = gs["solver_status"]
-        affine = _affine_fallback(A, B, C, us, ustar, gain_bound, cond, base, t0, solves)
         if gs["status"] == "infeasible":
+            affine = _affine_fallback(s, us, ustar, gain_bound, cond, base, t0, solves)
             dual = _dual(A, B, C, us)
             msg = (f"no constant gain with ‖PK‖ ≤ {gain_bound:g}, cond(P) ≤ {cond:g} makes ‖ε‖_P "
                    f"non-increasing on [{us[0]:g}, {us[1]:g}] (LMI {st})")
-            if affine is not None and affine[0] is not None:
+            if affine[0] is not None:
                 return replace(affine[0], dual=dual, family_reason="no constant gain exists",
                                message=affine[0].message + "; " + msg)
-            det2.update(gain_kind="none", input_affine_reason=affine[1] if affine else "")
+            det2.update(gain_kind="none", input_affine_reason=affine[1])
+            msg += "; " + affine[1]
             res = ObserverDesign(status="infeasible", message=msg, dual=dual, way_out=WAY_OUT,
                                  solve_time_s=time.perf_counter() - t0, solves=solves + 1, details=det2,
                                  family_reason="no constant gain exists", **base)
@@ -1018,7 +1047,7 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
                                   structural=at_target, way_out=WAY_OUT, details=det2,
                                   solve_time_s=time.perf_counter() - t0, solves=solves,
                                   family_reason="no constant gain exists", **base)
-        affine = _affine_fallback(A, B, C, us, ustar, gain_bound, cond, base, t0, solves)
+        affine = _affine_fallback(s, us, ustar, gain_bound, cond, base, t0, solves)
         if affine[0] is not None:
             return replace(affine[0], family_reason="no constant gain decays at u*")
         det2.update(input_affine_reason=affine[1])
@@ -1028,7 +1057,7 @@ def design_observer(problem: Problem, *, gain_bound: float = 100.0, cond: float 
             message=(f"the gains with a non-increasing error norm on [{us[0]:g}, {us[1]:g}] that were "
                      f"tried leave A + u*B − KC without decay at u* = {ustar:g} (best spectral "
                      f"abscissa {best[0]:.3g})" if best is not None else
-                     "no member of the gain family could be computed"), **base)
+                     "no member of the gain family could be computed") + f"; {affine[1]}", **base)
     ab, Pv, Kv, _, gv = best
     rate, Qv, n_dec = _decay_certificate(A + ustar * B - Kv @ C, cond=cond)
     solves += n_dec
@@ -1052,10 +1081,11 @@ def _singular_inside(s: StateAffineSystem) -> bool:
     return bool(sing.never_observable or any(s.u_min <= v <= s.u_max for v in sing.values))
 
 
-def _affine_fallback(A: np.ndarray, B: np.ndarray, C: np.ndarray, us: tuple[float, float], ustar: float,
+def _affine_fallback(system: StateAffineSystem, us: tuple[float, float], ustar: float,
                      gain_bound: float, cond: float, base: dict[str, Any], t0: float,
                      solves: int) -> tuple[ObserverDesign | None, str]:
     """The gain K(u) = K₀ + uK₁ where no constant gain exists (certified and re-checked), or why not."""
+    A, B, C = base["A"], base["B"], base["C"]
     gs = _gamma_search(A, B, C, us, ustar, gain_bound, cond, affine=True)
     solves += gs["solves"]
     if gs["status"] != "ok":
@@ -1063,6 +1093,10 @@ def _affine_fallback(A: np.ndarray, B: np.ndarray, C: np.ndarray, us: tuple[floa
                       f"non-increasing on [{us[0]:g}, {us[1]:g}] either (LMI {gs['solver_status']})")
     best = gs["best"]
     if best is None or best[0] >= 0:
+        at_target = unobservable_growth(system, inputs=[ustar], strict=False)
+        if at_target is not None:  # exact: K(u*) is one constant gain at u*
+            return None, ("a gain K(u) = K₀ + uK₁ with a non-increasing error norm exists, but none "
+                          f"decays at u* = {ustar:g}: " + at_target["reason"])
         return None, ("the gains K(u) = K₀ + uK₁ with a non-increasing error norm that were tried leave "
                       f"A + u*B − K(u*)C without decay at u* = {ustar:g}")
     _, Pv, K0, K1, gv = best
