@@ -79,8 +79,9 @@ def semiglobal(
                 fobs = d.family_observer(prob.system)
                 app_ = general.theorem2_applicability(prob, fobs, fam["P"], gamma0=float(fam["gamma0"]))
                 if app_["applies"]:
-                    _family_chain(prob, lw, src, fobs, fam, psi=psi, level=level, outer_level=outer_level,
-                                  outer_ratio=outer_ratio, quick=quick, json_out=json_out)
+                    _family_chain(semiglobal, prob, lw, src, fobs, fam, psi=psi, level=level,
+                                  outer_level=outer_level, outer_ratio=outer_ratio, quick=quick,
+                                  json_out=json_out)
                     return
             else:
                 obs = None if d.K is None else observers.ConstantGainObserver.fixed(prob.system, d.K)
@@ -150,12 +151,11 @@ def semiglobal(
         raise typer.Exit(code=1)
 
 
-def _family_chain(prob: Any, lw: Any, src: str, fobs: Any, fam: dict[str, Any], *, psi: float,
-                  level: float, outer_level: float | None, outer_ratio: float | None, quick: bool,
-                  json_out: bool) -> None:
-    """The P-norm Lemma 1 chain for a designed family; prints it, exit 1 unless it verifies."""
-    from designkit.certificates import semiglobal  # lazy, as in semiglobal()
-
+def _family_chain(semiglobal: Any, prob: Any, lw: Any, src: str, fobs: Any, fam: dict[str, Any], *,
+                  psi: float, level: float, outer_level: float | None, outer_ratio: float | None,
+                  quick: bool, json_out: bool) -> None:
+    """The P-norm Lemma 1 chain for a designed family (``semiglobal``: the module, imported lazily
+    by the command); prints it, exit 1 unless it verifies."""
     with console.status("certifying the strict Lyapunov function by interval cells",
                         spinner="dots") if not json_out else nullcontext():
         sg = semiglobal.semiglobal_certificate(prob, lw, psi=psi, level=level, outer_level=outer_level,
