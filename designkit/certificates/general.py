@@ -1,9 +1,14 @@
 """The verdict on a design for any problem: a designed observer gain, a law and its region.
 
-For a problem other than the paper's drone the observer is a fixed gain K found by LMI
-(:func:`designkit.observers.design_observer`) and there is no α to raise, so Theorem 2's
-semi-global α₀ does not apply (:func:`theorem2_applicability` says why).  What is certified
-instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certified`` is true when
+For a problem other than the paper's drone the observer is designed by LMI
+(:func:`designkit.observers.design_observer`).  When the design has a gain family
+K(α) = K₀ + αK₁ to which Theorem 2 applies — (i) (K₁)_F = 0, (ii) the rows F of A, B involve only
+the columns F, PK₁ = νC' and P M₀(u) + M₀(u)'P ⪯ −γ₀C'C at both bounds
+(:func:`theorem2_applicability`, :func:`designkit.certificates.semiglobal.pnorm_constants`) — the
+report's observer is its member K(α) and Theorem 2's α₀ is computed with Lemma 1 in ‖·‖_P: the
+design is then certified semi-globally (point 4 below) when α > α₀.  A fixed gain has no α to
+raise and Theorem 2 does not apply (the reason says why); what is certified is local.
+:data:`CERTIFIED_MEANS` states it exactly: ``design.certified`` is true when
 
 1. **observer** — the gain's record re-checks outside the solver (:func:`recheck_observer_record`,
    from the numbers alone): P ≻ 0, γ ≥ 0 and P(A + uB − KC) + (·)'P + γC'C ⪯ 0 at u = u_min and
@@ -22,9 +27,14 @@ instead is local, and :data:`CERTIFIED_MEANS` states it exactly: ``design.certif
    eigenvalue in Re < 0), or in the centre case asymptotically through the center manifold
    {ε = 0}, which then rests on 2.
 
-The certified region is the law's: solutions of (9) from it converge; for the coupled loop (7)
-with ẑ(0) ≠ z(0) the certificate is local (a neighbourhood of (z*, z*) whose size is not
-computed), and the report's simulations from the law's region with ẑ(0) ≠ z(0) illustrate it.
+4. **semi-global (a family only)** — the P-norm Lemma 1 chain of Section 3.3 for
+   B = {Π(ẑ(0)) ∈ D_k, ‖ẑ(0) − z(0)‖_P ≤ ψ} verifies (m, G re-proved by cells; μ, c, the injection,
+   R, τ recomputed; the α₀ inequality in interval arithmetic) and the report's α > α₀.
+
+Without a family the certified region is the law's: solutions of (9) from it converge; for the
+coupled loop (7) with ẑ(0) ≠ z(0) the certificate is local (a neighbourhood of (z*, z*) whose size
+is not computed), and the report's simulations from the law's region with ẑ(0) ≠ z(0) illustrate
+it.  With a family and α > α₀ every solution of (7) from B is bounded and converges to the target.
 """
 
 from __future__ import annotations
@@ -40,6 +50,7 @@ from designkit.certificates.cells import _leaf_boxes
 from designkit.certificates.centre_region import REGION_KIND as CENTRE_REGION_KIND
 from designkit.certificates.centre_region import certify_centre_region, parse_polynomial
 from designkit.certificates.region import certify_law_region
+from designkit.certificates.semiglobal import pnorm_constants
 from designkit.feedback.gas import half_plane_gas_certificate
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.linearization import local_stability as feedback_local_stability
@@ -60,8 +71,16 @@ CERTIFIED_MEANS = (
     "region {δz'Pδz ≤ c} with V̇ < 0, or the drone-like half-plane certificate); (3) the coupled "
     "loop (7) is locally stable at (z*, ẑ = z*) by its Jacobian — exponentially when every "
     "eigenvalue has Re < 0, or, in the centre case, asymptotically through the center manifold "
-    "{ε = 0}, resting on (2). Theorem 2's semi-global α₀ needs a gain family K(α); a fixed designed "
-    "gain has none, so the coupled loop's guarantee is local and the region certified is the law's.")
+    "{ε = 0}, resting on (2). When the observer design has a gain family K(α) = K₀ + αK₁ to which "
+    "Theorem 2 applies ((i) (K₁)_F = 0, (ii) the rows F of A, B involve only the columns F, "
+    "PK₁ = νC', P(A + uB − K₀C) + (·)'P ⪯ −γ₀C'C at both bounds), the observer is its member "
+    "K(α) at the report's α, the K and P of (1) are K(α) and the family's P with γ = γ₀ + 2αν, and "
+    "design.certified additionally needs (4) the semi-global guarantee for B = {Π(ẑ(0)) ∈ D_k, "
+    "‖ẑ(0) − z(0)‖_P ≤ ψ}: Section 3.3's chain with Lemma 1 in ‖·‖_P verified (m, G re-proved by "
+    "interval cells; μ, c, the injection, R, τ recomputed; the α₀ inequality in interval "
+    "arithmetic) and α > α₀ — then every solution of (7) from B is bounded and converges to the "
+    "target (rerun with --alpha > α₀ otherwise). A fixed designed gain has no α: the coupled "
+    "loop's guarantee is then local and the region certified is the law's.")
 
 _TOL = 1e-7
 
@@ -202,16 +221,19 @@ def recheck_observer_record(system: StateAffineSystem, u_target: float, record: 
 
 
 def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | None,
-                           P: Any = None) -> dict[str, Any]:
+                           P: Any = None, *, gamma0: float = 0.0,
+                           family_reason: str | None = None) -> dict[str, Any]:
     """Whether Theorem 2's α₀, generalized to a P-norm (Lemma 1 in ‖·‖_P), applies to ``observer``.
 
     The paper's argument needs a *family* K(α) = K₀ + αK₁ along which (i) the error is
     non-increasing in a fixed P-norm for every admissible u with an output dissipation γ(α) that
     grows without bound in α — P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C, so ∫|Cε|² ≤ ‖ε(0)‖²_P/γ(α)
-    (identity (10): P = I, γ = 2α) — while (ii) the injection of the error into the feedback
+    (identity (10): P = I, γ = 2α) — while the injection of the error into the feedback
     coordinates, (K(α)C)_F, does not grow with α ((K₁)_F = 0: for the drone, K₁ = C' = e₁ and
-    F = (2, 3)).  Then the band-crossing cost of the dissipation bound is fixed while the available
-    ∫|Cε|² shrinks like 1/α, and α₀ exists.  A fixed gain (K₁ = 0) has no α to raise.
+    F = (2, 3)), and (ii) the rows F of A and B involve only the columns F, so that ẑ_F obeys the
+    feedback system (9) plus the injection −(K₀)_F Cε.  Then the constants of
+    :func:`designkit.certificates.semiglobal.pnorm_constants` exist (PK₁ = νC', W = CP⁻¹C',
+    μ = νλ_min(W), c) and α₀ = a₀/μ.  A fixed gain (K₁ = 0) has no α to raise.
 
     Parameters
     ----------
@@ -220,16 +242,24 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
     observer : ConstantGainObserver or None
         The report's observer.
     P : (n, n) array_like or None, optional
-        The matrix of the fixed gain's non-increasing error norm.  With it the reason also says
-        whether a family could exist in that norm: γ(α) ≥ cα (c > 0) forces PK₁ = C'M with
-        M + M' ⪰ cI (for x = y + k, k ∈ ker C, x'(PK₁C + C'K₁'P)x ≥ c|Cy|² for every k needs
-        K₁'Pk = 0, i.e. range(PK₁) ⊥ ker C), so (K₁)_F = 0 exactly when (P⁻¹C')_F = 0.
+        The matrix of the error norm (a family's P; a fixed gain's non-increasing norm).  For a
+        fixed gain the reason also says whether a family could exist in that norm: γ(α) ≥ cα
+        (c > 0) forces PK₁ = C'M with M + M' ⪰ cI (for x = y + k, k ∈ ker C,
+        x'(PK₁C + C'K₁'P)x ≥ c|Cy|² for every k needs K₁'Pk = 0, i.e. range(PK₁) ⊥ ker C), so
+        (K₁)_F = 0 exactly when (P⁻¹C')_F = 0.
+    gamma0 : float, optional
+        γ₀ ≥ 0 of the family (P M₀ + M₀'P ⪯ −γ₀C'C at both bounds).
+    family_reason : str or None, optional
+        Why the observer design found no family (``ObserverDesign.family_reason``), quoted for a
+        fixed gain.
 
     Returns
     -------
     dict
-        ``applies`` (bool), ``reason`` ("not applicable: …" when it does not apply) and, with
-        ``P``, ``family_possible`` and ``P_inv_Ct_F`` ((P⁻¹C')_F).
+        ``applies`` (bool), ``reason`` ("not applicable: …" when it does not apply, naming (i),
+        (ii) or the missing family); for a family that applies ``constants``
+        (:meth:`PNormConstants.to_dict`); with ``P`` for a fixed gain ``family_possible`` and
+        ``P_inv_Ct_F`` ((P⁻¹C')_F).
     """
     if observer is None:
         return {"applies": False, "reason": "not applicable: there is no observer"}
@@ -239,6 +269,8 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
             "K(α) = K₀ + αK₁; Theorem 2's α₀ (Lemma 1 in the P-norm) needs a family whose output "
             "dissipation γ(α) in P(A + uB − K(α)C) + (·)'P ⪯ −γ(α)C'C grows with α while the "
             "injection (K(α)C)_F into the feedback coordinates stays fixed ((K₁)_F = 0)")}
+        if family_reason:
+            out["reason"] += f"; the observer design found no family: {family_reason}"
         if P is not None:
             F = list(problem.feedback_indices)
             Pm = np.asarray(P, float)
@@ -251,19 +283,24 @@ def theorem2_applicability(problem: Problem, observer: ConstantGainObserver | No
                 + ("(P⁻¹C')_F = 0, so K(α) = K + αP⁻¹C' would be one (not built by this report)"
                    if possible else
                    f"(P⁻¹C')_F = {np.round(v, 6).tolist()} ≠ 0: raising α would inject into the "
-                   "feedback coordinates, so no such family exists in this norm"))
+                   "feedback coordinates ((K₁)_F ≠ 0), so no such family exists in this norm"))
         return out
-    F = list(problem.feedback_indices)
-    if np.any(observer.K1[F, :] != 0):
-        return {"applies": False, "reason": (
-            "not applicable: α enters the feedback coordinates ((K₁)_F ≠ 0), so the injection "
-            "−(K(α)Cε)_F grows with α and the dissipation bound gives no α₀")}
-    return {"applies": True, "reason": "the family has (K₁)_F = 0; the P-norm dissipation bound applies"}
+    try:
+        pc = pnorm_constants(problem, observer, P, gamma0=gamma0)
+    except ValueError as exc:
+        msg = str(exc)
+        return {"applies": False, "reason": msg if msg.startswith("not applicable") else
+                f"not applicable: {msg}"}
+    return {"applies": True, "constants": pc.to_dict(), "reason": (
+        "Lemma 1 in ‖·‖_P applies: (i) (K₁)_F = 0, (ii) the rows F of A, B involve only the columns "
+        f"F, PK₁ = νC' (ν = {pc.nu:.6g}) and P M₀ + M₀'P ⪯ −γ₀C'C at both bounds "
+        f"({pc.checks.get('tolerance')}); μ = {pc.mu:.6g}, c = {pc.c:.6g}, injection (K₀)_F = "
+        f"{list(pc.injection)}")}
 
 
 def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: dict[str, Any],
                            local: dict[str, Any], claims: list[dict[str, Any]],
-                           theorem2: dict[str, Any]) -> dict[str, Any]:
+                           theorem2: dict[str, Any], alpha: float | None = None) -> dict[str, Any]:
     """``certificate.json``'s ``design`` for a problem other than the drone (:data:`CERTIFIED_MEANS`).
 
     Parameters
@@ -282,12 +319,15 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
     claims : list of dict
         ``{"id", "status"}`` of the claims the verdict rests on.
     theorem2 : dict
-        :func:`theorem2_applicability`.
+        :func:`theorem2_applicability`, and for a family the semiglobal section's result:
+        ``alpha_0``, ``alpha_above_alpha_0``, ``verified``, ``guarantee``, ``message``.
+    alpha : float or None, optional
+        The report's α (a family's), None for a fixed gain.
 
     Returns
     -------
     dict
-        ``observer``, ``law``, ``alpha`` (None), ``certified``, ``claims``, ``ingredients``,
+        ``observer``, ``law``, ``alpha``, ``certified``, ``claims``, ``ingredients``,
         ``certified_means``, ``theorem2``, ``message``.
     """
     ing = {
@@ -296,6 +336,18 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
         "law_certificate": {"ok": bool(law.get("verified")), "detail": law.get("message") or ""},
         "coupled_local_stability": {"ok": bool(local.get("ok")), "detail": local.get("message") or ""},
     }
+    family = bool(theorem2.get("applies")) and alpha is not None
+    if family:  # (4): the semi-global guarantee of Theorem 2 with Lemma 1 in ‖·‖_P
+        a0 = theorem2.get("alpha_0")
+        ok4 = bool(theorem2.get("verified") and theorem2.get("alpha_above_alpha_0"))
+        if ok4:
+            det = f"α = {alpha:g} > α₀ = {a0:.6g}"
+        elif theorem2.get("verified") and isinstance(a0, float):
+            det = theorem2.get("message") or (f"α = {alpha:g} ≤ α₀ = {a0:.6g}: rerun with "
+                                             "--alpha > α₀")
+        else:
+            det = theorem2.get("message") or "the P-norm α₀ chain was not computed or does not verify"
+        ing["semiglobal_alpha0"] = {"ok": ok4, "detail": det}
     claims_ok = bool(claims) and all(c.get("status") == "PASS" for c in claims)
     certified = bool(all(x["ok"] for x in ing.values()) and claims_ok)
     if certified:
@@ -307,6 +359,9 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
                f"[{problem.system.u_min:g}, {problem.system.u_max:g}] and decays at u* (rate "
                f"{_fmt(observer.get('decay_rate'))}); the law's certificate holds; the coupled loop is "
                f"{how}")
+        if family:
+            msg += (f"; semi-globally (Theorem 2, Lemma 1 in ‖·‖_P): α = {alpha:g} > α₀ = "
+                    f"{theorem2.get('alpha_0'):.6g}, " + str(theorem2.get("guarantee") or ""))
     else:
         bad = [k for k, x in ing.items() if not x["ok"]]
         if not claims_ok:
@@ -315,7 +370,7 @@ def general_design_verdict(problem: Problem, *, observer: dict[str, Any], law: d
         first = next((ing[k]["detail"] for k in ing if not ing[k]["ok"] and ing[k]["detail"]), "")
         msg = f"not certified for {problem.name}: {', '.join(bad)} do not hold" + (
             f" ({first})" if first else "")
-    return {"kind": "designed", "observer": observer, "law": law, "alpha": None,
+    return {"kind": "designed", "observer": observer, "law": law, "alpha": alpha,
             "certified": certified, "claims": claims, "ingredients": ing,
             "certified_means": CERTIFIED_MEANS, "theorem2": theorem2, "message": msg}
 
