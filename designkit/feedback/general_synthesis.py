@@ -35,6 +35,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from designkit.feedback.ipopt import NlpOutcome, solve_training_nlp
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.linearization import local_stability
 from designkit.feedback.smooth_bounded import (
@@ -236,56 +237,24 @@ def synthesize_general(
     opti.set_initial(theta, ca.DM(th0))
     cost_fn = ca.Function("J", [theta, W], [J])
     cost_start = float(cost_fn(ca.DM(th0), ca.DM(W0.T))) if finite0 else math.inf
-    history: list[float] = []
-
-    def callback(k: int) -> None:
-        """IPOPT's per-iteration hook."""
-        try:
-            val = float(opti.debug.value(J))
-        except Exception:  # pragma: no cover - debug values unavailable
-            val = math.nan
-        history.append(val)
-        if on_iteration is not None:
-            on_iteration(k, val)
-
-    opti.callback(callback)
-    opti.solver("ipopt", {"print_time": False},
-                {"print_level": 0, "max_iter": int(max_iter), "tol": 1e-6, "acceptable_tol": 1e-4,
-                 "sb": "yes"})
     training = {"n_train": n, "seed": seed, "half_width_scale": half_width, "scale": ell, "horizon": T_h,
                 "step": h, "steps_per_interval": K, "n_intervals": n_int, "delta": delta,
                 "theta_bound": bound,
                 "cost": "mean over training states of ∫ (t/T_h) sqrt(‖ξ‖²+δ²) dt / T_h, ξ = (z_F − z_F*)/ℓ"}
-    status, message, theta_opt, cost, iters = "failed", "", th0, cost_start, 0
+
+    def remeasure(th: tuple[float, ...]) -> float:
+        """J(θ) on a consistent trajectory of the law θ (inf where it is not finite)."""
+        tr = _rk4(smooth_bounded_law(problem, th, scale=ell), fs, np.array([tx, ty]) + ell * xi, h, n_int * K)
+        Wt = (tr[::K].transpose(1, 0, 2).reshape(-1, 2) - [tx, ty]) / ell
+        return float(cost_fn(ca.DM(th), ca.DM(Wt.T))) if np.all(np.isfinite(Wt)) else math.inf
+
     if max_iter == 0:
-        message = "max_iter = 0: the start, untrained"
+        nlp = NlpOutcome("failed", "max_iter = 0: the start, untrained", th0, cost_start, 0)
     else:
-        try:
-            sol = opti.solve()
-            stats = sol.stats()
-            rs = str(stats.get("return_status", ""))
-            status = "optimal" if rs == "Solve_Succeeded" else "acceptable"
-            theta_opt = tuple(float(v) for v in np.asarray(sol.value(theta)).ravel())
-            cost = float(sol.value(J))
-            iters = int(stats.get("iter_count", 0))
-            message = rs
-        except RuntimeError as exc:
-            stats = opti.stats()
-            rs = str(stats.get("return_status", exc))
-            iters = int(stats.get("iter_count", 0))
-            message = f"IPOPT: {rs}"
-            if rs == "Maximum_Iterations_Exceeded":
-                th_dbg = tuple(float(v) for v in np.asarray(opti.debug.value(theta)).ravel())
-                if all(math.isfinite(v) for v in th_dbg):
-                    status, theta_opt = "max_iter", th_dbg
-                    tr = _rk4(smooth_bounded_law(problem, th_dbg, scale=ell), fs,
-                              np.array([tx, ty]) + ell * xi, h, n_int * K)
-                    Wt = (tr[::K].transpose(1, 0, 2).reshape(-1, 2) - [tx, ty]) / ell
-                    cost = (float(cost_fn(ca.DM(theta_opt), ca.DM(Wt.T))) if np.all(np.isfinite(Wt))
-                            else math.inf)
-    if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
-        message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
-        status, theta_opt, cost = "failed", th0, cost_start
+        nlp = solve_training_nlp(opti, theta, J, theta_start=th0, cost_start=cost_start, max_iter=max_iter,
+                                 remeasure=remeasure, on_iteration=on_iteration)
+    status, message, theta_opt, cost, iters = nlp.status, nlp.message, nlp.theta, nlp.cost, nlp.iterations
+    history = nlp.history
     law = smooth_bounded_law(problem, theta_opt, scale=ell, trained_on=training)
     loc = local_stability(problem, law)
     if status != "failed" and loc0["exponential"] and not loc["exponential"]:

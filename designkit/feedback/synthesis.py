@@ -35,6 +35,7 @@ import numpy as np
 
 from designkit.feedback.gas import half_plane_gas_certificate, lyapunov_identity
 from designkit.feedback.general_synthesis import synthesize_general
+from designkit.feedback.ipopt import solve_training_nlp
 from designkit.feedback.law import FeedbackLaw
 from designkit.feedback.structured import (
     THETA_DIM,
@@ -311,57 +312,20 @@ def synthesize(
     opti.set_initial(theta, ca.DM(th0))
     cost_fn = ca.Function("J", [theta, W], [J])
     cost_start = float(cost_fn(ca.DM(th0), ca.DM(W0.T)))
-    history: list[float] = []
-
-    def callback(k: int) -> None:
-        """IPOPT's per-iteration hook: report iteration ``k`` and its cost."""
-        try:
-            val = float(opti.debug.value(J))
-        except Exception:  # pragma: no cover - debug values unavailable
-            val = math.nan
-        history.append(val)
-        if on_iteration is not None:
-            on_iteration(k, val)
-
-    opti.callback(callback)
-    opti.solver("ipopt", {"print_time": False},
-                {"print_level": 0, "max_iter": int(max_iter), "tol": 1e-6, "acceptable_tol": 1e-4,
-                 "sb": "yes"})
     training = {"n_train": n, "seed": seed, "horizon_r": horizon, "step_r": step,
                 "steps_per_interval": K, "n_intervals": n_int, "delta": delta,
                 "cost": "mean over training states of ∫ (t/T_h) sqrt(x̄²+ȳ²+δ²r²) dt / (r T_h)"}
-    status, message = "failed", ""
-    theta_opt = th0
-    cost = cost_start
-    iters = 0
-    try:
-        sol = opti.solve()
-        stats = sol.stats()
-        rs = str(stats.get("return_status", ""))
-        status = "optimal" if rs == "Solve_Succeeded" else "acceptable"
-        theta_opt = tuple(float(v) for v in np.asarray(sol.value(theta)).ravel())
-        cost = float(sol.value(J))
-        iters = int(stats.get("iter_count", 0))
-        message = rs
-    except RuntimeError as exc:
-        stats = opti.stats()
-        rs = str(stats.get("return_status", exc))
-        iters = int(stats.get("iter_count", 0))
-        message = f"IPOPT: {rs}"
-        if rs == "Maximum_Iterations_Exceeded":
-            th_dbg = tuple(float(v) for v in np.asarray(opti.debug.value(theta)).ravel())
-            if all(math.isfinite(v) for v in th_dbg):
-                status = "max_iter"
-                theta_opt = th_dbg
-                cost = float(opti.debug.value(J))
-                # the debug point may violate continuity; re-measure J on a consistent trajectory
-                law_dbg = structured_law(um, theta_opt, center=center)
-                tr = _rk4_numpy(law_dbg, fs, xi, h, n_int * K)
-                Wt = (tr[::K].transpose(1, 0, 2).reshape(-1, 2) - [tx, ty]) / r
-                cost = float(cost_fn(ca.DM(theta_opt), ca.DM(Wt.T)))
-    if status != "failed" and not (math.isfinite(cost) and cost <= cost_start):
-        message += f"; J(θ*) = {cost:.6g} is not below J(θ₀) = {cost_start:.6g}, keeping θ₀"
-        status, theta_opt, cost = "failed", th0, cost_start
+
+    def remeasure(th: tuple[float, ...]) -> float:
+        """J(θ) on a consistent trajectory of the law θ (IPOPT's last iterate may violate continuity)."""
+        tr = _rk4_numpy(structured_law(um, th, center=center), fs, xi, h, n_int * K)
+        Wt = (tr[::K].transpose(1, 0, 2).reshape(-1, 2) - [tx, ty]) / r
+        return float(cost_fn(ca.DM(th), ca.DM(Wt.T)))
+
+    nlp = solve_training_nlp(opti, theta, J, theta_start=th0, cost_start=cost_start, max_iter=max_iter,
+                             remeasure=remeasure, on_iteration=on_iteration)
+    status, message, theta_opt, cost, iters = nlp.status, nlp.message, nlp.theta, nlp.cost, nlp.iterations
+    history = nlp.history
     law = structured_law(um, theta_opt, trained_on=training, center=center)
     law = dataclasses.replace(law, certificate=half_plane_gas_certificate(problem, law))
     # discretization check: the NLP's RK4 step h against h/4 on the training set (end states)
