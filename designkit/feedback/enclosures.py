@@ -55,58 +55,74 @@ def const(v: float, like: np.ndarray) -> Ivl:
     return a, a.copy()
 
 
+def _outward(lo: np.ndarray, hi: np.ndarray) -> Ivl:
+    """End points ``lo``, ``hi`` computed in round-to-nearest, moved one ulp outward (NaN → ∓∞)."""
+    return _clean(_down(lo), _up(hi))
+
+
+# inf − inf and 0·inf give NaN end points, which _outward turns into ∓∞; overflow gives ±inf: both
+# are the enclosure's business, not a warning
+_quiet = np.errstate(invalid="ignore", over="ignore")
+
+
+@_quiet
 def add(a: Ivl, b: Ivl) -> Ivl:
-    """[a] + [b], outward rounded.
+    """[a] + [b] = [a₀ + b₀, a₁ + b₁], outward rounded.
 
     Parameters
     ----------
-    a, b : (ndarray, ndarray)
-        Intervals.
+    a : (ndarray, ndarray)
+        The first summand.
+    b : (ndarray, ndarray)
+        The second summand.
 
     Returns
     -------
     (ndarray, ndarray)
         An enclosure of a + b.
     """
-    with np.errstate(invalid="ignore", over="ignore"):
-        return _clean(_down(a[0] + b[0]), _up(a[1] + b[1]))
+    return _outward(a[0] + b[0], a[1] + b[1])
 
 
+@_quiet
 def sub(a: Ivl, b: Ivl) -> Ivl:
-    """[a] − [b], outward rounded.
+    """[a] − [b] = [a₀ − b₁, a₁ − b₀], outward rounded.
 
     Parameters
     ----------
-    a, b : (ndarray, ndarray)
-        Intervals.
+    a : (ndarray, ndarray)
+        The minuend.
+    b : (ndarray, ndarray)
+        The subtrahend.
 
     Returns
     -------
     (ndarray, ndarray)
         An enclosure of a − b.
     """
-    with np.errstate(invalid="ignore", over="ignore"):
-        return _clean(_down(a[0] - b[1]), _up(a[1] - b[0]))
+    return _outward(a[0] - b[1], a[1] - b[0])
 
 
+@_quiet
 def mul(a: Ivl, b: Ivl) -> Ivl:
-    """[a] × [b], outward rounded.
+    """[a] × [b], outward rounded: the hull of the four products of end points.
 
     Parameters
     ----------
-    a, b : (ndarray, ndarray)
-        Intervals.
+    a : (ndarray, ndarray)
+        The first factor.
+    b : (ndarray, ndarray)
+        The second factor.
 
     Returns
     -------
     (ndarray, ndarray)
         An enclosure of a b.
     """
-    with np.errstate(invalid="ignore", over="ignore"):
-        p = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
-        lo = np.minimum(np.minimum(p[0], p[1]), np.minimum(p[2], p[3]))
-        hi = np.maximum(np.maximum(p[0], p[1]), np.maximum(p[2], p[3]))
-    return _clean(_down(lo), _up(hi))
+    p = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
+    lo = np.minimum(np.minimum(p[0], p[1]), np.minimum(p[2], p[3]))
+    hi = np.maximum(np.maximum(p[0], p[1]), np.maximum(p[2], p[3]))
+    return _outward(lo, hi)
 
 
 def scale(c: float, a: Ivl) -> Ivl:
@@ -127,6 +143,7 @@ def scale(c: float, a: Ivl) -> Ivl:
     return mul(const(c, a[0]), a)
 
 
+@_quiet
 def sqr(a: Ivl) -> Ivl:
     """[a]² (never negative), outward rounded.
 
@@ -143,5 +160,4 @@ def sqr(a: Ivl) -> Ivl:
     lo, hi = a
     m_lo = np.where((lo <= 0) & (hi >= 0), 0.0, np.minimum(np.abs(lo), np.abs(hi)))
     m_hi = np.maximum(np.abs(lo), np.abs(hi))
-    with np.errstate(invalid="ignore", over="ignore"):
-        return _clean(np.maximum(_down(m_lo * m_lo), 0.0), _up(m_hi * m_hi))
+    return _clean(np.maximum(_down(m_lo * m_lo), 0.0), _up(m_hi * m_hi))
