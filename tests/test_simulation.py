@@ -137,21 +137,33 @@ def test_initial_step_is_hairers_on_a_linear_field(monkeypatch: pytest.MonkeyPat
 
 def test_auto_method_rule(P, law) -> None:
     """"auto" is DOP853 where the observer error is not stiff for it, DOPRI5 where it is (α = 30)
-    and whenever samples or a monitor look between the steps; an unknown method is an error."""
+    and whenever samples or a monitor look between the steps; an unknown method is an error.
+
+    The rule (``engine.choose_method``) is decided before either engine runs: the compiled engine
+    states it at the four α (kernels the rest of the module compiles anyway); the variants — a
+    monitor, a ``t_eval`` grid, an explicit method, the feedback mode — run on the numpy engine,
+    so that this test does not compile a kernel of its own (a monitor kernel is ≈ 35 s of numba
+    on a cold cache; the compiled monitor is checked in ``test_monitor_is_the_max_over_the_trajectory``).
+    """
     z0, zh0 = _states(P, 2, seed=1)
     for alpha, want in ((0.5, "dop853"), (3.0, "dop853"), (20.0, "dop853"), (30.0, "dopri5")):
         r = simulate_batch(P, law, alpha, z0, zh0, 1.0, stop_on_target=False)
         assert r.options["method"] == want, alpha
-    r = simulate_batch(P, law, [0.5, 30.0], z0, zh0, 1.0, stop_on_target=False)
+        assert r.engine == "compiled"
+        assert simulate_batch(P, law, alpha, z0, zh0, 1.0, stop_on_target=False,
+                              engine="numpy").options["method"] == want, alpha
+    r = simulate_batch(P, law, [0.5, 30.0], z0, zh0, 1.0, stop_on_target=False, engine="numpy")
     assert r.options["method"] == "dopri5"  # the stiffest trajectory of the batch decides
     src = "def monitor(xt, yt, p):\n    return xt * xt\n"
-    r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, monitor=(src, []), stop_on_target=False)
+    r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, monitor=(src, []), stop_on_target=False, engine="numpy")
     assert r.options["method"] == "dopri5"
-    r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, t_eval=[0.0, 0.5, 1.0], stop_on_target=False)
+    r = simulate_batch(P, law, 3.0, z0, zh0, 1.0, t_eval=[0.0, 0.5, 1.0], stop_on_target=False,
+                       engine="numpy")
     assert r.options["method"] == "dopri5"
-    r = simulate_batch(P, law, 30.0, z0, zh0, 1.0, method="dop853", stop_on_target=False)
+    r = simulate_batch(P, law, 30.0, z0, zh0, 1.0, method="dop853", stop_on_target=False, engine="numpy")
     assert r.options["method"] == "dop853"
-    assert simulate_feedback_batch(P, law, z0=z0, t_final=1.0).options["method"] == "dop853"
+    fb = simulate_feedback_batch(P, law, z0=z0, t_final=1.0, engine="numpy")
+    assert fb.options["method"] == "dop853"
     with pytest.raises(ValueError, match="method"):
         simulate_batch(P, law, 3.0, z0, zh0, 1.0, method="rk4")
 

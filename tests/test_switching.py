@@ -128,11 +128,18 @@ def test_hybrid_simulator_matches_scipy_phase_by_phase(engine: str) -> None:
 
 
 def test_phase_times_and_resets_against_a_hand_computation() -> None:
-    """K = 0: the stabilization phase is ẋ = Jx, ẋ̂ = Jx̂, ε₃ = ε₃(T) e^{−α(t − T)} (hand solution)."""
+    """K = 0: the stabilization phase is ẋ = Jx, ẋ̂ = Jx̂, ε₃ = ε₃(T) e^{−α(t − T)} (hand solution).
+
+    On the numpy engine: the phase schedule and the resets are the hybrid driver's, shared by both
+    engines, and a K = 0 kernel would be compiled for this test alone (≈ 2 min of numba on a cold,
+    loaded machine); both engines are compared with scipy phase by phase in
+    ``test_hybrid_simulator_matches_scipy_phase_by_phase``.
+    """
     alpha = 0.5
     d = SwitchingDesign(oscillator(), T=1.25, K=[0.0, 0.0], alpha=alpha)
     spp = 5
-    r = simulate_switching(d, [[0.4, -0.9]], [[1.1, 0.3]], 3, samples_per_phase=spp)
+    r = simulate_switching(d, [[0.4, -0.9]], [[1.1, 0.3]], 3, samples_per_phase=spp, engine="numpy")
+    assert r.engine == "numpy"
     assert r.phases == [(0.0, "observation"), (1.25, "stabilization"), (2.5, "observation"),
                         (3.75, "stabilization"), (5.0, "observation"), (6.25, "stabilization")]
     np.testing.assert_allclose(r.t[spp::spp], 1.25 * np.arange(1, 7), rtol=0, atol=1e-12)
