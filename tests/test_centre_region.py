@@ -229,3 +229,10 @@ def test_the_report_on_a_target_at_u_min_is_verified(tmp_path, monkeypatch) -> N
     sim = cert["simulations"]["data"]
     r0 = np.linalg.norm(np.array(sim["z0"]), axis=1)
     assert sim["u_within_bounds"] and np.all(np.array(sim["final_distance_to_target"]) < r0)
+    # …at the certified weak focus's rate: the report's convergence claim is the decay law
+    # V₂(T) ≤ 2·V₂(0)/(1 − c₄V₂(0)T) (tests/test_weak_focus_simulation.py checks the rule itself)
+    wf = sim["weak_focus"]
+    assert wf is not None and wf["c4"] < 0
+    conv = next(c for c in cert["claims"] if c["id"] == "simulations_converge")
+    assert conv["status"] == "PASS", conv
+    assert np.all(np.array(wf["V2_T"]) <= wf["margin"] * np.array(wf["V2_predicted"]))

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from designkit.certificates.centre_region import REGION_KIND as CENTRE_REGION_KIND
 from designkit.certificates.general import full_state, law_region
 from designkit.certificates.local import coupled_local_stability
 from designkit.claims import timed_check
@@ -28,13 +29,63 @@ from designkit.simulation import simulate_loop
 from designkit.systems import Problem
 
 __all__ = ["section", "horizon", "initial_states", "draw_trajectories", "N_STATES", "EPS_FRACTION",
-           "DEFAULT_RADIUS", "CONVERGENCE_TOL"]
+           "DEFAULT_RADIUS", "CONVERGENCE_TOL", "WEAK_FOCUS_MARGIN", "weak_focus_decay"]
 
 TITLE = "Simulations of the coupled loop (7) from the certified region"
 N_STATES = 8
 EPS_FRACTION = 0.5
 DEFAULT_RADIUS = 0.5
 CONVERGENCE_TOL = 1e-3
+WEAK_FOCUS_MARGIN = 2.0
+
+
+def weak_focus_decay(law: FeedbackLaw, dF0: np.ndarray, dF_mid: np.ndarray, dFT: np.ndarray,
+                     T: float) -> dict[str, Any] | None:
+    """The centre case's convergence test: the decay law of the certified weak focus.
+
+    At a weak focus (a target at an input bound, the linearization of (9) a rotation) no
+    trajectory reaches a fixed tolerance in a time independent of its start: with the centre
+    certificate's V₂ = δ'Pδ and V̇ = c₄V₂² + O(|δ|⁵) (c₄ < 0,
+    :mod:`designkit.certificates.centre_region`), V₂(t) ≈ V₂(0)/(1 − c₄V₂(0)t), an algebraic decay
+    (|δ| ~ t^{−1/2}).  What is measured instead of ‖z(T) − z*‖ < tol is that law, within the
+    factor :data:`WEAK_FOCUS_MARGIN` (it absorbs the O(|δ|⁵) terms and the transient while ε
+    decays): V₂(δ(T)) ≤ margin·V₂(δ(0))/(1 − c₄V₂(δ(0))T), and V₂ still decreasing
+    (V₂(δ(T)) < V₂(δ(T/2))).  It is an observed property of the runs, not a certificate.
+
+    Parameters
+    ----------
+    law : FeedbackLaw
+        The law, carrying its centre-case certificate (``law.certificate["certified_region"]``).
+    dF0, dF_mid, dFT : (N, 2) ndarray
+        δ = z_F − z*_F of the plant at t = 0, T/2 and T.
+    T : float
+        The horizon.
+
+    Returns
+    -------
+    dict or None
+        ``ok`` (per trajectory), ``V2_0``, ``V2_T``, ``V2_predicted``, ``c4``; None when the law
+        has no centre-case certificate.
+    """
+    cert = law.certificate if isinstance(law.certificate, dict) else {}
+    reg = cert.get("certified_region")
+    if not isinstance(reg, dict) or reg.get("kind") != CENTRE_REGION_KIND:
+        return None
+    try:
+        P = np.array(reg["P_V2"], float).reshape(2, 2)
+        c4 = float(reg["c4_float"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    if not (math.isfinite(c4) and c4 < 0):
+        return None
+
+    def v2(d: np.ndarray) -> np.ndarray:
+        return np.einsum("ni,ij,nj->n", d, P, d)
+
+    V0, Vm, VT = v2(dF0), v2(dF_mid), v2(dFT)
+    pred = V0 / (1.0 - c4 * V0 * T)
+    ok = (VT <= WEAK_FOCUS_MARGIN * pred) & (VT < Vm)
+    return {"ok": ok, "V2_0": V0, "V2_T": VT, "V2_predicted": pred, "c4": c4}
 
 
 
@@ -206,6 +257,13 @@ def section(ctx: ReportContext) -> SectionResult:
         dist = np.linalg.norm(res.final_z - problem.z_target, axis=1)
         eps = np.linalg.norm(res.final_eps, axis=1)
         conv = (dist < CONVERGENCE_TOL) & (eps < CONVERGENCE_TOL)
+        mid = Z.shape[1] // 2
+        wf = (None if "no exponential rate" not in why_T else
+              weak_focus_decay(law, Z[:, 0, F] - problem.feedback_target,
+                               Z[:, mid, F] - problem.feedback_target,
+                               res.final_z[:, F] - problem.feedback_target, T))
+        if wf is not None:  # the centre case: the weak focus's algebraic decay law is the test
+            conv = wf["ok"] & (eps < CONVERGENCE_TOL)
         u_in = bool(np.all((U >= problem.system.u_min - 1e-12) & (U <= problem.system.u_max + 1e-12)))
         data: dict[str, Any] = {
             "initial_set": init["set"], "region": init["region"], "horizon_rule": why_T,
@@ -215,6 +273,11 @@ def section(ctx: ReportContext) -> SectionResult:
             "converged": conv.tolist(), "n_converged": int(conv.sum()), "n": int(conv.size),
             "tolerance": CONVERGENCE_TOL, "u_within_bounds": u_in,
             "status_counts": res.counts(), "engine": res.engine,
+            "weak_focus": None if wf is None else {
+                "c4": wf["c4"], "margin": WEAK_FOCUS_MARGIN, "V2_0": wf["V2_0"].tolist(),
+                "V2_T": wf["V2_T"].tolist(), "V2_predicted": wf["V2_predicted"].tolist(),
+                "rule": ("centre case: V₂(δ(T)) ≤ margin·V₂(δ(0))/(1 − c₄V₂(δ(0))T) and V₂(δ(T)) < "
+                         "V₂(δ(T/2)), with ‖ε(T)‖ < tol (the weak focus decays like t^(−1/2))")},
             "figure2": ("not applicable: Figure 2 is the drone's (initial state (x, y, θ) = "
                         "(3, 5, π/4), ẑ(0) = (−7, 5, 4)); this problem is simulated from the stated "
                         "set instead"),
@@ -225,20 +288,30 @@ def section(ctx: ReportContext) -> SectionResult:
                     {"n_converged": int(conv.sum()), "n": int(conv.size), "tolerance": CONVERGENCE_TOL,
                      "max_final_distance": float(dist.max()), "max_final_eps": float(eps.max()),
                      "t_final": T, "u_within_bounds": u_in},
-                    float(CONVERGENCE_TOL - max(dist.max(), eps.max())))
+                    float(CONVERGENCE_TOL - max(dist.max(), eps.max())) if wf is None else
+                    float(np.min(WEAK_FOCUS_MARGIN * wf["V2_predicted"] - wf["V2_T"])))
 
-        claim = timed_check(
-            "simulations_converge",
+        statement = (
             f"From the stated set ({init['set']}) every trajectory of (7) converges: ‖z(T) − z*‖ and "
-            f"‖ε(T)‖ < {CONVERGENCE_TOL:g} at T = {T:g}, with u within [u_min, u_max]",
+            f"‖ε(T)‖ < {CONVERGENCE_TOL:g} at T = {T:g}, with u within [u_min, u_max]" if wf is None else
+            f"From the stated set ({init['set']}) every trajectory of (7) converges at the certified "
+            f"weak focus's rate: V₂(δ(T)) ≤ {WEAK_FOCUS_MARGIN:g}·V₂(δ(0))/(1 − c₄V₂(δ(0))T) with "
+            f"c₄ = {wf['c4']:.4g}, V₂ still decreasing, and ‖ε(T)‖ < {CONVERGENCE_TOL:g} at T = {T:g}, "
+            "with u within [u_min, u_max]")
+        claim = timed_check(
+            "simulations_converge", statement,
             "designkit's simulator (DOP853/DOPRI5, per-trajectory step control), final states", "4",
             body)
         data["elapsed_s"] = time.perf_counter() - t0
         figs = {"trajectories": draw_trajectories(problem, res.t_eval, Z, ZH, U)}
         return SectionResult(
             key="simulations", title=TITLE, data=data, figures=figs, claims=[claim], status="ok",
-            text=(f"{init['set']}. {int(conv.sum())} of {conv.size} trajectories reach ‖z − z*‖, "
-                  f"‖ε‖ < {CONVERGENCE_TOL:g} by T = {T:g} (largest final distance {dist.max():.3g}, "
+            text=(f"{init['set']}. {int(conv.sum())} of {conv.size} trajectories "
+                  + (f"reach ‖z − z*‖, ‖ε‖ < {CONVERGENCE_TOL:g} by T = {T:g}" if wf is None else
+                     f"follow the weak focus's decay V₂ ≈ V₂(0)/(1 − c₄V₂(0)t) within a factor "
+                     f"{WEAK_FOCUS_MARGIN:g} (c₄ = {wf['c4']:.4g}; |δ| ~ t^(−1/2), so a fixed "
+                     f"tolerance is not the test) and have ‖ε‖ < {CONVERGENCE_TOL:g} by T = {T:g}")
+                  + f" (largest final distance {dist.max():.3g}, "
                   f"largest final error {eps.max():.3g}). Figure 2 is the drone's and is not "
                   "applicable here."))
     except Exception as exc:  # noqa: BLE001 - a section reports its failure, never raises
