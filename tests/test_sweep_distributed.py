@@ -13,6 +13,9 @@
 
 The subprocesses get their own ``DESIGNKIT_CACHE_DIR``: a copy of this process's warmed kernel
 cache, so no worker compiles (and none races another on numba's cache).  Every wait is bounded.
+The study has 640 samples a block so that the sweep outlasts the SIGINT's delivery: with 160, on an
+idle 2-core machine the whole sweep could finish between the third block on disk and the signal
+(a fresh-clone CI run saw exit 0 instead of 130).
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ psi = [0.5, 1.0, 2.0, 4.0]
 
 [[initial_states]]
 name = "disk"
-samples = 160
+samples = 640
 radius = 5.0
 seed = 3
 

@@ -51,7 +51,7 @@ orthogonal projection onto range P^{−1/2}C') and, where w > 0,
 with c = max_{u ∈ {u_min, u_max}} ‖W^{−1/2} C M₀(u) P^{−1/2}‖₂ (the norm of an affine function of u
 is convex, so its maximum over the interval is at an end point).  Hence
 
-    w(t) ≤ e^{−αμt} w(0) + (cψ/(αμ))(1 − e^{−αμt}) = ψ·``lemma1_bound``(αμ, τ, c)-bracket,
+    w(t) ≤ e^{−αμt} w(0) + (cψ/(αμ))(1 − e^{−αμt}),  so  sup_{t>τ} w(t) ≤ ψ · lemma1_bound(αμ, τ, c):
 
 Lemma 1 with α → αμ and c₁ → c.  The injection: |((K₀)_F)ᵢ e| ≤ |(K₀)_{F,i}| W^{1/2} w, so
 
@@ -614,15 +614,15 @@ class SemiGlobalCertificate:
     def verify(self, full: bool = False) -> Verdict:
         """Independent re-check of the chain.
 
-        (0) the P-norm constants (k_eff, c, μ, the injection) recomputed from the problem, the
+        (a) the P-norm constants (k_eff, c, μ, the injection) recomputed from the problem, the
             family and P (:func:`pnorm_constants`; for the paper's default k₁ = 2, c₁ = 2, μ = 1
             come out of the drone's matrices, they are not assumed) and compared;
-        (a) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells),
+        (b) the Lyapunov certificate's own ``verify()`` (exact tiling + mpmath.iv on its cells),
             and the chain's m ≤ its certified m, G ≥ its certified G, and k₁G ≥ k₁'G + k₂'·sup |∇V|
             for the recomputed injection (k₁', k₂') (interval arithmetic);
-        (b) R on the 32 cells of D_{k+1} with the largest numpy bound and 32 random ones,
+        (c) R on the 32 cells of D_{k+1} with the largest numpy bound and 32 random ones,
             re-evaluated with ``mpmath.iv`` (all cells with ``full=True``), must not exceed R;
-        (c) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_{αμ}(t)/ψ ≤ m at α = α₀ re-evaluated in
+        (d) dist, τ and the inequality k₁Gψ·sup_{t>τ} b_{αμ}(t)/ψ ≤ m at α = α₀ re-evaluated in
             ``mpmath.iv`` arithmetic (exp enclosed by mpmath's interval exp, αμ enclosed).
 
         Margin: (m − k₁Gψ·bound(α₀))/m (≥ 0 when the chain holds; ≈ 1e−9 by construction of α₀).
