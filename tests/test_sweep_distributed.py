@@ -13,9 +13,9 @@
 
 The subprocesses get their own ``DESIGNKIT_CACHE_DIR``: a copy of this process's warmed kernel
 cache, so no worker compiles (and none races another on numba's cache).  Every wait is bounded.
-The study has 640 samples a block so that the sweep outlasts the SIGINT's delivery: with 160, on an
-idle 2-core machine the whole sweep could finish between the third block on disk and the signal
-(a fresh-clone CI run saw exit 0 instead of 130).
+The client starts with SIGINT at its default disposition (a background runner would hand it SIGINT
+ignored: a fresh-clone run started with `&` saw exit 0 instead of 130), and the study has 640
+samples a block so that the sweep outlasts the signal's delivery.
 """
 
 from __future__ import annotations
@@ -159,8 +159,11 @@ def cluster(tmp_path_factory):
 def _client(cluster, store: Path) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "designkit.cli.main", "sweep", str(cluster["study"]), "--out", str(store),
            "--scheduler", cluster["addr"], "--json"]
+    # SIGINT back to its default in the client, as in a terminal: a runner that starts the suite in
+    # the background (`cmd &`, nohup) hands its children SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler, so the Ctrl-C of the test below would never arrive
     return subprocess.Popen(cmd, env=cluster["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _assert_equal_reference(cluster, store: Path) -> None:
